@@ -1,0 +1,332 @@
+//! The scene's acceleration structure: an obvhs compressed wide BVH (CWBVH) over all bounded
+//! primitives, plus a short list of infinite planes tested on their own.
+
+use crate::shape::{
+    Shape, SurfaceHit, intersect_plane, intersect_quad, intersect_sphere, intersect_triangle,
+};
+use crate::stats::Stats;
+use glam::Vec3A;
+use obvhs::aabb::Aabb;
+use obvhs::cwbvh::CwBvh;
+use obvhs::ray::{Ray, RayHit};
+use obvhs::{Boundable, BvhBuildParams};
+use std::time::Duration;
+
+/// What a primitive is part of.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Owner {
+    /// A surface with the material of this index.
+    Surface(u32),
+    /// The sphere of the light of this index.
+    Light(u32),
+}
+
+/// A bounded primitive.
+#[derive(Clone, Copy, Debug)]
+pub struct Primitive {
+    /// Geometry at time 0.
+    pub shape: Shape,
+    /// Linear velocity (zero for static primitives).
+    pub velocity: Vec3A,
+    /// What it belongs to.
+    pub owner: Owner,
+}
+
+/// An infinite plane.
+#[derive(Clone, Copy, Debug)]
+pub struct Plane {
+    /// A point at time 0.
+    pub point: Vec3A,
+    /// Unit normal.
+    pub normal: Vec3A,
+    /// Velocity.
+    pub velocity: Vec3A,
+    /// Material index.
+    pub material: u32,
+}
+
+/// A closest hit.
+#[derive(Clone, Copy, Debug)]
+pub struct Hit {
+    /// Surface data.
+    pub surface: SurfaceHit,
+    /// What was hit.
+    pub owner: Owner,
+}
+
+struct Bounded<'a>(&'a Primitive, f32, f32);
+
+impl Boundable for Bounded<'_> {
+    fn aabb(&self) -> Aabb {
+        let b0 = shape_bounds(&self.0.shape, self.0.velocity * self.1);
+        let b1 = shape_bounds(&self.0.shape, self.0.velocity * self.2);
+        b0.union(&b1)
+    }
+}
+
+fn shape_bounds(shape: &Shape, offset: Vec3A) -> Aabb {
+    let (min, max) = match *shape {
+        Shape::Sphere { center, radius } => {
+            (center - Vec3A::splat(radius), center + Vec3A::splat(radius))
+        }
+        Shape::Quad {
+            corner,
+            edge_u,
+            edge_v,
+            ..
+        } => {
+            let pts = [
+                corner,
+                corner + edge_u,
+                corner + edge_v,
+                corner + edge_u + edge_v,
+            ];
+            (
+                pts.iter().copied().fold(Vec3A::INFINITY, Vec3A::min),
+                pts.iter().copied().fold(Vec3A::NEG_INFINITY, Vec3A::max),
+            )
+        }
+        Shape::Triangle { v0, e1, e2, .. } => {
+            let pts = [v0, v0 + e1, v0 + e2];
+            (
+                pts.iter().copied().fold(Vec3A::INFINITY, Vec3A::min),
+                pts.iter().copied().fold(Vec3A::NEG_INFINITY, Vec3A::max),
+            )
+        }
+    };
+    // Pad flat boxes so axis-aligned quads and triangles keep a volume.
+    let pad = Vec3A::splat(1e-5) * (1.0 + min.abs().max(max.abs()).max_element());
+    Aabb::new(min + offset - pad, max + offset + pad)
+}
+
+/// Triangles, spheres and quads in one BVH; planes beside it.
+pub struct Accel {
+    bvh: Option<CwBvh>,
+    prims: Vec<Primitive>,
+    planes: Vec<Plane>,
+    normals: Vec<Vec3A>,
+}
+
+impl Accel {
+    /// Builds the BVH; bounds cover each primitive's motion over `[t0, t1]`.
+    #[must_use]
+    pub fn build(
+        prims: Vec<Primitive>,
+        planes: Vec<Plane>,
+        normals: Vec<Vec3A>,
+        t0: f32,
+        t1: f32,
+    ) -> Self {
+        if prims.is_empty() {
+            return Self {
+                bvh: None,
+                prims,
+                planes,
+                normals,
+            };
+        }
+        let bounded: Vec<Bounded<'_>> = prims.iter().map(|p| Bounded(p, t0, t1)).collect();
+        let bvh = obvhs::cwbvh::builder::build_cwbvh(
+            &bounded,
+            BvhBuildParams::medium_build(),
+            &mut Duration::default(),
+        );
+        let ordered = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| prims[i as usize])
+            .collect();
+        Self {
+            bvh: Some(bvh),
+            prims: ordered,
+            planes,
+            normals,
+        }
+    }
+
+    /// Number of bounded primitives.
+    #[must_use]
+    pub fn primitive_count(&self) -> usize {
+        self.prims.len()
+    }
+
+    /// The primitives, in BVH order.
+    #[must_use]
+    pub fn primitives(&self) -> &[Primitive] {
+        &self.prims
+    }
+
+    /// Whether any primitive is a triangle.
+    #[must_use]
+    pub fn has_triangles(&self) -> bool {
+        self.prims
+            .iter()
+            .any(|p| matches!(p.shape, Shape::Triangle { .. }))
+    }
+
+    #[inline]
+    fn prim_t(
+        p: &Primitive,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        time: f32,
+        stats: &mut Stats,
+    ) -> f32 {
+        let o = o - p.velocity * time;
+        match p.shape {
+            Shape::Sphere { center, radius } => intersect_sphere(center, radius, o, d, tmin, tmax),
+            Shape::Quad {
+                corner,
+                edge_u,
+                edge_v,
+                ..
+            } => intersect_quad(corner, edge_u, edge_v, o, d, tmin, tmax),
+            Shape::Triangle { v0, e1, e2, .. } => {
+                stats.triangle_tests += 1;
+                intersect_triangle(v0, e1, e2, o, d, tmin, tmax).0
+            }
+        }
+    }
+
+    /// Closest hit along `o + t·d`, `t` in (tmin, tmax), at shutter time `time`.
+    #[must_use]
+    pub fn intersect(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        time: f32,
+        stats: &mut Stats,
+    ) -> Option<Hit> {
+        let mut best_t = tmax;
+        let mut best: Option<usize> = None;
+        if let Some(bvh) = &self.bvh {
+            let mut hit = RayHit::none();
+            let ray = Ray::new(o, d, tmin, tmax);
+            if bvh.ray_traverse(ray, &mut hit, |r, id| {
+                Self::prim_t(
+                    &self.prims[id],
+                    r.origin,
+                    r.direction,
+                    r.tmin,
+                    r.tmax,
+                    time,
+                    stats,
+                )
+            }) {
+                best_t = hit.t;
+                best = Some(hit.primitive_id as usize);
+            }
+        }
+        let mut best_plane = None;
+        for (i, pl) in self.planes.iter().enumerate() {
+            let t = intersect_plane(pl.point + pl.velocity * time, pl.normal, o, d, tmin, best_t);
+            if t < best_t {
+                best_t = t;
+                best_plane = Some(i);
+            }
+        }
+        if let Some(i) = best_plane {
+            let pl = &self.planes[i];
+            return Some(Hit {
+                surface: SurfaceHit {
+                    t: best_t,
+                    ng: pl.normal,
+                    ns: pl.normal,
+                },
+                owner: Owner::Surface(pl.material),
+            });
+        }
+        let p = &self.prims[best?];
+        let o = o - p.velocity * time;
+        let (ng, ns) = match p.shape {
+            Shape::Sphere { center, radius } => {
+                let n = ((o + d * best_t - center) / radius).normalize();
+                (n, n)
+            }
+            Shape::Quad { normal, .. } => (normal, normal),
+            Shape::Triangle {
+                v0,
+                e1,
+                e2,
+                normals,
+            } => {
+                let ng = e1.cross(e2).normalize();
+                if normals == u32::MAX {
+                    (ng, ng)
+                } else {
+                    let (_, b1, b2) = intersect_triangle(v0, e1, e2, o, d, tmin, f32::INFINITY);
+                    let k = normals as usize;
+                    let n = (self.normals[k] * (1.0 - b1 - b2)
+                        + self.normals[k + 1] * b1
+                        + self.normals[k + 2] * b2)
+                        .try_normalize()
+                        .unwrap_or(ng);
+                    (ng, if n.dot(ng) < 0.0 { -n } else { n })
+                }
+            }
+        };
+        Some(Hit {
+            surface: SurfaceHit { t: best_t, ng, ns },
+            owner: p.owner,
+        })
+    }
+
+    /// Whether anything blocks `o + t·d` for `t` in (tmin, tmax).
+    #[must_use]
+    pub fn occluded(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        time: f32,
+        stats: &mut Stats,
+    ) -> bool {
+        for pl in &self.planes {
+            if intersect_plane(pl.point + pl.velocity * time, pl.normal, o, d, tmin, tmax) < tmax {
+                return true;
+            }
+        }
+        match &self.bvh {
+            Some(bvh) => !bvh.ray_traverse_miss(Ray::new(o, d, tmin, tmax), |r, id| {
+                Self::prim_t(
+                    &self.prims[id],
+                    r.origin,
+                    r.direction,
+                    r.tmin,
+                    r.tmax,
+                    time,
+                    stats,
+                )
+            }),
+            None => false,
+        }
+    }
+
+    /// Brute-force closest hit over every primitive (for tests against the BVH).
+    #[must_use]
+    pub fn intersect_brute_force(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        time: f32,
+    ) -> Option<(f32, usize)> {
+        let mut stats = Stats::default();
+        let mut best = None;
+        let mut best_t = tmax;
+        for (i, p) in self.prims.iter().enumerate() {
+            let t = Self::prim_t(p, o, d, tmin, best_t, time, &mut stats);
+            if t < best_t {
+                best_t = t;
+                best = Some((t, i));
+            }
+        }
+        best
+    }
+}

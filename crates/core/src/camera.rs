@@ -1,0 +1,69 @@
+//! Pinhole and thin-lens camera (Cook 1984; conventions of `shared/peers`: planar focus).
+
+use crate::sampling::warp::concentric_disk;
+use glam::{Vec2, Vec3A};
+
+/// A perspective camera with an optional thin lens and a shutter interval.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// Lens centre.
+    pub position: Vec3A,
+    /// Unit view direction.
+    pub forward: Vec3A,
+    /// Unit right vector (`forward × up`).
+    pub right: Vec3A,
+    /// Unit true up (`right × forward`).
+    pub up: Vec3A,
+    /// tan(vfov / 2).
+    pub tan_half_vfov: f32,
+    /// Lens radius in world units (0 = pinhole).
+    pub aperture_radius: f32,
+    /// Distance of the plane in focus along `forward`.
+    pub focus_distance: f32,
+    /// Shutter open time.
+    pub shutter_open: f32,
+    /// Shutter close time.
+    pub shutter_close: f32,
+}
+
+impl Camera {
+    /// Whether the lens needs sampling.
+    #[must_use]
+    pub fn has_lens(&self) -> bool {
+        self.aperture_radius > 0.0
+    }
+
+    /// Direction through continuous image point `(px, py)` of a `w × h` image (row 0 on top),
+    /// not normalised: `forward + sx·right + sy·up`.
+    #[inline]
+    #[must_use]
+    pub fn pinhole_dir(&self, px: f32, py: f32, w: u32, h: u32) -> Vec3A {
+        let aspect = w as f32 / h as f32;
+        let sx = (2.0 * px / w as f32 - 1.0) * self.tan_half_vfov * aspect;
+        let sy = (1.0 - 2.0 * py / h as f32) * self.tan_half_vfov;
+        self.forward + sx * self.right + sy * self.up
+    }
+
+    /// The ray through image point `(px, py)` and lens sample `u_lens` (ignored for a pinhole):
+    /// from lens point `a` towards `position + d·focus/(d·forward)` on the focal plane.
+    #[inline]
+    #[must_use]
+    pub fn ray(&self, px: f32, py: f32, w: u32, h: u32, u_lens: Vec2) -> (Vec3A, Vec3A) {
+        let d = self.pinhole_dir(px, py, w, h);
+        if !self.has_lens() {
+            return (self.position, d.normalize());
+        }
+        // d·forward = 1 by construction, so the focal point is position + d·focus.
+        let focus = self.position + d * self.focus_distance;
+        let l = concentric_disk(u_lens) * self.aperture_radius;
+        let origin = self.position + l.x * self.right + l.y * self.up;
+        let dir = (focus - origin).normalize();
+        (origin, if dir.is_finite() { dir } else { d.normalize() })
+    }
+
+    /// Depth along `forward` of a world point.
+    #[must_use]
+    pub fn depth_of(&self, p: Vec3A) -> f32 {
+        (p - self.position).dot(self.forward)
+    }
+}

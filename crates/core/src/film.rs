@@ -1,0 +1,196 @@
+//! The film: per-pixel sums of radiance, of squared radiance, and sample counts.
+//!
+//! Sums are kept in exact fixed point (i128, 2⁻⁴⁰ units): every f32 sample converts exactly
+//! up to 2⁻⁴⁰, and integer addition is associative, so samples [0, a) and [a, b) rendered
+//! apart (other threads, other passes, other machines) merge into exactly the film of [0, b).
+
+use glam::Vec3A;
+
+const SCALE: f64 = (1u64 << 40) as f64;
+/// Largest sample value kept; larger ones (never physical here) are clamped so sums cannot overflow.
+const MAX_SAMPLE: f32 = 1e12;
+
+/// Accumulated samples of an image.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Film {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Σ radiance per pixel and channel, in 2⁻⁴⁰ units.
+    pub sum: Vec<[i128; 3]>,
+    /// Σ radiance² per pixel and channel, in 2⁻⁴⁰ units.
+    pub sum_sq: Vec<[i128; 3]>,
+    /// Samples per pixel.
+    pub count: Vec<u32>,
+}
+
+impl Film {
+    /// An empty film.
+    #[must_use]
+    pub fn new(width: u32, height: u32) -> Self {
+        let n = width as usize * height as usize;
+        Self {
+            width,
+            height,
+            sum: vec![[0; 3]; n],
+            sum_sq: vec![[0; 3]; n],
+            count: vec![0; n],
+        }
+    }
+
+    /// Number of pixels.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.count.len()
+    }
+
+    /// Whether the film has no pixels.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.count.is_empty()
+    }
+
+    /// Adds one sample to pixel `i` (finite, non-negative radiance expected).
+    #[inline]
+    pub fn add(&mut self, i: usize, v: Vec3A) {
+        let v = v.clamp(Vec3A::ZERO, Vec3A::splat(MAX_SAMPLE));
+        for c in 0..3 {
+            let x = f64::from(v[c]);
+            self.sum[i][c] += (x * SCALE).round() as i128;
+            self.sum_sq[i][c] += (x * x * SCALE).round() as i128;
+        }
+        self.count[i] += 1;
+    }
+
+    /// Adds every pixel of `other` (same size) into this film.
+    ///
+    /// # Panics
+    /// If the sizes differ.
+    pub fn merge(&mut self, other: &Film) {
+        assert_eq!(
+            (self.width, self.height),
+            (other.width, other.height),
+            "film sizes differ"
+        );
+        for i in 0..self.len() {
+            for c in 0..3 {
+                self.sum[i][c] += other.sum[i][c];
+                self.sum_sq[i][c] += other.sum_sq[i][c];
+            }
+            self.count[i] += other.count[i];
+        }
+    }
+
+    /// Adds a `w × h` block film at pixel offset (x0, y0).
+    pub fn merge_block(&mut self, x0: u32, y0: u32, block: &Film) {
+        for y in 0..block.height {
+            for x in 0..block.width {
+                let src = (y * block.width + x) as usize;
+                let dst = ((y0 + y) * self.width + x0 + x) as usize;
+                for c in 0..3 {
+                    self.sum[dst][c] += block.sum[src][c];
+                    self.sum_sq[dst][c] += block.sum_sq[src][c];
+                }
+                self.count[dst] += block.count[src];
+            }
+        }
+    }
+
+    /// Mean radiance of pixel `i` (zero with no samples).
+    #[must_use]
+    pub fn mean(&self, i: usize) -> Vec3A {
+        let n = self.count[i];
+        if n == 0 {
+            return Vec3A::ZERO;
+        }
+        let k = 1.0 / (SCALE * f64::from(n));
+        let s = self.sum[i];
+        Vec3A::new(
+            (s[0] as f64 * k) as f32,
+            (s[1] as f64 * k) as f32,
+            (s[2] as f64 * k) as f32,
+        )
+    }
+
+    /// Estimated variance of pixel `i`'s mean, per channel: s²/n with s² the sample variance.
+    #[must_use]
+    pub fn variance_of_mean(&self, i: usize) -> Vec3A {
+        let n = f64::from(self.count[i]);
+        if n < 2.0 {
+            return Vec3A::ZERO;
+        }
+        let mut out = [0f32; 3];
+        for c in 0..3 {
+            let mean = self.sum[i][c] as f64 / SCALE / n;
+            let mean_sq = self.sum_sq[i][c] as f64 / SCALE / n;
+            out[c] = ((mean_sq - mean * mean).max(0.0) * n / (n - 1.0) / n) as f32;
+        }
+        Vec3A::from_array(out)
+    }
+
+    /// Linear RGB means, row-major, 3 floats per pixel.
+    #[must_use]
+    pub fn to_rgb(&self) -> Vec<f32> {
+        let mut out = Vec::with_capacity(self.len() * 3);
+        for i in 0..self.len() {
+            out.extend_from_slice(&self.mean(i).to_array());
+        }
+        out
+    }
+
+    /// Smallest per-pixel sample count.
+    #[must_use]
+    pub fn min_count(&self) -> u32 {
+        self.count.iter().copied().min().unwrap_or(0)
+    }
+
+    /// Relative standard error of the image: sqrt(mean per-pixel variance of the mean) divided
+    /// by the mean radiance (both averaged over pixels and channels).
+    #[must_use]
+    pub fn relative_error(&self) -> f64 {
+        let mut var = 0.0f64;
+        let mut mean = 0.0f64;
+        for i in 0..self.len() {
+            var += f64::from(self.variance_of_mean(i).element_sum()) / 3.0;
+            mean += f64::from(self.mean(i).element_sum()) / 3.0;
+        }
+        if mean <= 0.0 || self.is_empty() {
+            return f64::INFINITY;
+        }
+        let n = self.len() as f64;
+        (var / n).sqrt() / (mean / n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn merging_is_exact_whatever_the_split() {
+        let values: Vec<Vec3A> = (0..1000)
+            .map(|i| Vec3A::splat((i as f32 * 0.7311).sin().abs() * 10f32.powi(i % 7 - 3)))
+            .collect();
+        let mut whole = Film::new(1, 1);
+        values.iter().for_each(|v| whole.add(0, *v));
+        for split in [0, 1, 333, 999] {
+            let (mut a, mut b) = (Film::new(1, 1), Film::new(1, 1));
+            values[..split].iter().for_each(|v| a.add(0, *v));
+            values[split..].iter().for_each(|v| b.add(0, *v));
+            b.merge(&a);
+            assert_eq!(b, whole, "split at {split}");
+        }
+    }
+
+    #[test]
+    fn mean_and_variance_match_direct_formulas() {
+        let mut f = Film::new(1, 1);
+        for v in [1.0f32, 2.0, 3.0, 4.0] {
+            f.add(0, Vec3A::splat(v));
+        }
+        assert!((f.mean(0).x - 2.5).abs() < 1e-9);
+        // sample variance 5/3, of the mean 5/12
+        assert!((f.variance_of_mean(0).x - 5.0 / 12.0).abs() < 1e-6);
+    }
+}

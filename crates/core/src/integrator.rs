@@ -1,0 +1,393 @@
+//! Estimators of pixel radiance.
+//!
+//! * [`IntegratorKind::Distributed`]: Cook, Porter and Carpenter 1984. At every hit: direct
+//!   light at the diffuse part (one cone-sampled shadow ray per sphere light), one reflected ray
+//!   (mirror, or drawn from the gloss lobe) and one transmitted ray (clear, or drawn from the
+//!   translucency lobe). The effects add no rays: each sample draws one lens point, one time,
+//!   one point per light and one lobe direction per hit. Diffuse surfaces get no indirect light.
+//! * [`IntegratorKind::Path`]: an unbiased path tracer with next-event estimation for the
+//!   diffuse part and lobe sampling for the rest, used as the reference.
+//!
+//! Both treat the reflected part as the scattering distribution `k_r·p(ω)` (the seed's pdf is
+//! the lobe itself), so a sampled direction carries weight `k_r`, and one below the surface
+//! carries nothing: energy is conserved whenever k_d + k_r + k_t <= 1.
+
+use crate::accel::Owner;
+use crate::material::Material;
+use crate::math::{Frame, fresnel_dielectric, offset_scale, reflect, refract};
+use crate::sampling::PixelSampler;
+use crate::sampling::warp::{
+    cosine_hemisphere, cosine_power_lobe, cosine_power_lobe_pdf, gloss_lobe, gloss_lobe_pdf,
+};
+use crate::scene::{IntegratorKind, Scene};
+use crate::stats::Stats;
+use glam::Vec3A;
+use std::f32::consts::FRAC_1_PI;
+
+/// Hits deeper than this in the distributed ray tree choose one of reflection and
+/// transmission at random (weighted) instead of tracing both, bounding the tree's size.
+const SPLIT_DEPTH: u32 = 2;
+
+/// Luminance weights (Rec. 709).
+#[inline]
+fn luminance(c: Vec3A) -> f32 {
+    c.dot(Vec3A::new(0.2126, 0.7152, 0.0722))
+}
+
+/// One radiance estimate along a camera ray.
+pub struct Tracer<'a> {
+    scene: &'a Scene,
+    max_depth: u32,
+    time: f32,
+    /// Work counters.
+    pub stats: &'a mut Stats,
+    sampler: &'a mut PixelSampler,
+}
+
+/// Local geometry at a surface hit, oriented towards the incoming ray.
+struct Local {
+    p: Vec3A,
+    /// Shading normal on the side of the incoming ray.
+    n: Vec3A,
+    /// Geometric normal on the side of the incoming ray.
+    ng: Vec3A,
+    /// Whether the ray arrived on the outside (geometric normal side).
+    front: bool,
+    eps: f32,
+}
+
+impl<'a> Tracer<'a> {
+    /// A tracer for one camera sample at shutter time `time`.
+    pub fn new(
+        scene: &'a Scene,
+        max_depth: u32,
+        time: f32,
+        stats: &'a mut Stats,
+        sampler: &'a mut PixelSampler,
+    ) -> Self {
+        Self {
+            scene,
+            max_depth,
+            time,
+            stats,
+            sampler,
+        }
+    }
+
+    /// Radiance arriving at `o` from direction `-d`, by the chosen estimator.
+    pub fn li(&mut self, kind: IntegratorKind, o: Vec3A, d: Vec3A) -> Vec3A {
+        match kind {
+            IntegratorKind::Distributed => self.distributed(o, d, 1),
+            IntegratorKind::Path => self.path(o, d),
+        }
+    }
+
+    fn local(d: Vec3A, p: Vec3A, ng: Vec3A, ns: Vec3A) -> Local {
+        let front = d.dot(ng) < 0.0;
+        let (n, ng) = if front { (ns, ng) } else { (-ns, -ng) };
+        Local {
+            p,
+            n,
+            ng,
+            front,
+            eps: offset_scale(p),
+        }
+    }
+
+    /// Direct light from the sphere and point lights on a Lambertian surface, divided by k_d:
+    /// Σ_lights L·cos/π / pdf (unbiased cone sampling; Shirley 1996).
+    fn direct_diffuse(&mut self, s: &Local, environment: bool) -> Vec3A {
+        let mut sum = Vec3A::ZERO;
+        let origin = s.p + s.ng * s.eps;
+        for light in &self.scene.lights {
+            let u = if light.is_point() {
+                glam::Vec2::ZERO
+            } else {
+                self.stats.cone_samples += 1;
+                self.sampler.get_2d()
+            };
+            let Some(ls) = light.sample(s.p, u) else {
+                continue;
+            };
+            let cos = s.n.dot(ls.wi);
+            if cos <= 0.0 || ls.wi.dot(s.ng) <= 0.0 {
+                continue;
+            }
+            self.stats.shadow_rays += 1;
+            let tmax = ls.dist * (1.0 - 1e-5) - s.eps;
+            if !self
+                .scene
+                .accel
+                .occluded(origin, ls.wi, 0.0, tmax, self.time, self.stats)
+            {
+                sum += ls.weight * (cos * FRAC_1_PI);
+            }
+        }
+        if environment {
+            // Cosine-weighted direction: L·(cos/π)/(cos/π) = L.
+            let wi = Frame::from_z(s.n).to_world(cosine_hemisphere(self.sampler.get_2d()));
+            if wi.dot(s.ng) > 0.0 {
+                self.stats.shadow_rays += 1;
+                if !self
+                    .scene
+                    .accel
+                    .occluded(origin, wi, 0.0, f32::INFINITY, self.time, self.stats)
+                {
+                    sum += self.scene.background;
+                }
+            }
+        }
+        sum
+    }
+
+    /// Point lights seen through the gloss or translucency lobes: k·p(ω_light)·I/d².
+    /// (Sphere lights reach lobes by the sampled rays hitting them; point lights cannot be hit.)
+    fn point_lights_through_lobes(
+        &mut self,
+        s: &Local,
+        d: Vec3A,
+        m: &Material,
+        wr: Vec3A,
+        wt: Vec3A,
+        eta: f32,
+    ) -> Vec3A {
+        let mut sum = Vec3A::ZERO;
+        let mirror = reflect(d, s.n);
+        let refracted = refract(d, s.n, eta);
+        for light in &self.scene.lights {
+            if !light.is_point() {
+                continue;
+            }
+            let Some(ls) = light.sample(s.p, glam::Vec2::ZERO) else {
+                continue;
+            };
+            let above = ls.wi.dot(s.ng) > 0.0;
+            let lobe = match (above, m.gloss_n, m.translucency_n) {
+                (true, Some(n), _) if wr.max_element() > 0.0 => {
+                    wr * gloss_lobe_pdf(n, Frame::from_z(mirror).to_local(ls.wi))
+                }
+                (false, _, Some(n)) if wt.max_element() > 0.0 => match refracted {
+                    Some(t) => wt * cosine_power_lobe_pdf(n, Frame::from_z(t).to_local(ls.wi)),
+                    None => Vec3A::ZERO,
+                },
+                _ => continue,
+            };
+            if lobe.max_element() <= 0.0 {
+                continue;
+            }
+            let origin = s.p + if above { s.ng } else { -s.ng } * s.eps;
+            self.stats.shadow_rays += 1;
+            if !self.scene.accel.occluded(
+                origin,
+                ls.wi,
+                0.0,
+                ls.dist - s.eps,
+                self.time,
+                self.stats,
+            ) {
+                sum += lobe * ls.weight;
+            }
+        }
+        sum
+    }
+
+    /// Reflected and transmitted weights after Fresnel, and the relative index for refraction.
+    fn split_weights(m: &Material, s: &Local, d: Vec3A) -> (Vec3A, Vec3A, f32) {
+        let eta = if s.front { 1.0 / m.ior } else { m.ior };
+        if m.fresnel {
+            let f = fresnel_dielectric(-d.dot(s.n), eta);
+            (m.kr * f, m.kt * (1.0 - f), eta)
+        } else {
+            (m.kr, m.kt, eta)
+        }
+    }
+
+    /// A reflected direction: the mirror direction, or one drawn from the gloss lobe.
+    /// `None` if it falls below the surface (it carries nothing).
+    fn reflected_dir(&mut self, m: &Material, s: &Local, d: Vec3A) -> Option<Vec3A> {
+        let r = reflect(d, s.n);
+        let w = match m.gloss_n {
+            None => r,
+            Some(n) => {
+                self.stats.lobe_samples += 1;
+                Frame::from_z(r)
+                    .to_world(gloss_lobe(n, self.sampler.get_2d()))
+                    .normalize()
+            }
+        };
+        (w.dot(s.ng) > 0.0).then_some(w)
+    }
+
+    /// A transmitted direction and whether it leaves on the far side (false on total internal
+    /// reflection, where the transmitted share is reflected instead).
+    fn transmitted_dir(
+        &mut self,
+        m: &Material,
+        s: &Local,
+        d: Vec3A,
+        eta: f32,
+    ) -> Option<(Vec3A, bool)> {
+        let (axis, through) = match refract(d, s.n, eta) {
+            Some(t) => (t, true),
+            None => (reflect(d, s.n), false),
+        };
+        let w = match m.translucency_n {
+            None => axis,
+            Some(n) => {
+                self.stats.lobe_samples += 1;
+                Frame::from_z(axis)
+                    .to_world(cosine_power_lobe(n, self.sampler.get_2d()))
+                    .normalize()
+            }
+        };
+        let side = w.dot(s.ng);
+        if (through && side < 0.0) || (!through && side > 0.0) {
+            Some((w, through))
+        } else {
+            None
+        }
+    }
+
+    fn distributed(&mut self, o: Vec3A, d: Vec3A, depth: u32) -> Vec3A {
+        let scene = self.scene;
+        let Some(hit) = scene
+            .accel
+            .intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats)
+        else {
+            return scene.background;
+        };
+        let m = match hit.owner {
+            Owner::Light(i) => {
+                let l = &scene.lights[i as usize];
+                return if d.dot(hit.surface.ng) < 0.0 {
+                    l.radiance
+                } else {
+                    Vec3A::ZERO
+                };
+            }
+            Owner::Surface(m) => &scene.materials[m as usize],
+        };
+        let s = Self::local(d, o + d * hit.surface.t, hit.surface.ng, hit.surface.ns);
+        let mut l = m.emission;
+        if depth >= self.max_depth {
+            return l;
+        }
+        if m.is_diffuse() {
+            l += m.kd * self.direct_diffuse(&s, scene.features.environment);
+        }
+        let (mut wr, mut wt, eta) = Self::split_weights(m, &s, d);
+        if wr.max_element() <= 0.0 && wt.max_element() <= 0.0 {
+            return l;
+        }
+        if scene.features.lobes && (m.gloss_n.is_some() || m.translucency_n.is_some()) {
+            l += self.point_lights_through_lobes(&s, d, m, wr, wt, eta);
+        }
+        if depth > SPLIT_DEPTH && wr.max_element() > 0.0 && wt.max_element() > 0.0 {
+            // Choose one branch with probability proportional to its weight (unbiased).
+            let pr = luminance(wr) / (luminance(wr) + luminance(wt)).max(f32::MIN_POSITIVE);
+            if self.sampler.get_1d() < pr {
+                wr /= pr;
+                wt = Vec3A::ZERO;
+            } else {
+                wt /= 1.0 - pr;
+                wr = Vec3A::ZERO;
+            }
+        }
+        if wr.max_element() > 0.0 {
+            if let Some(w) = self.reflected_dir(m, &s, d) {
+                self.stats.secondary_rays += 1;
+                l += wr * self.distributed(s.p + s.ng * s.eps, w, depth + 1);
+            }
+        }
+        if wt.max_element() > 0.0 {
+            if let Some((w, through)) = self.transmitted_dir(m, &s, d, eta) {
+                self.stats.secondary_rays += 1;
+                let origin = s.p + if through { -s.ng } else { s.ng } * s.eps;
+                l += wt * self.distributed(origin, w, depth + 1);
+            }
+        }
+        l
+    }
+
+    fn path(&mut self, mut o: Vec3A, mut d: Vec3A) -> Vec3A {
+        let scene = self.scene;
+        let mut l = Vec3A::ZERO;
+        let mut beta = Vec3A::ONE;
+        let mut count_lights = true; // the previous vertex did not sample lights explicitly
+        let mut depth = 1;
+        loop {
+            let Some(hit) = scene
+                .accel
+                .intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats)
+            else {
+                // The background is reached only by escaping rays in the path tracer.
+                l += beta * scene.background;
+                break;
+            };
+            let m = match hit.owner {
+                Owner::Light(i) => {
+                    if count_lights && d.dot(hit.surface.ng) < 0.0 {
+                        l += beta * scene.lights[i as usize].radiance;
+                    }
+                    break;
+                }
+                Owner::Surface(m) => &scene.materials[m as usize],
+            };
+            let s = Self::local(d, o + d * hit.surface.t, hit.surface.ng, hit.surface.ns);
+            l += beta * m.emission;
+            if depth >= self.max_depth {
+                break;
+            }
+            if m.is_diffuse() {
+                l += beta * m.kd * self.direct_diffuse(&s, false);
+            }
+            let (wr, wt, eta) = Self::split_weights(m, &s, d);
+            if scene.features.lobes && (m.gloss_n.is_some() || m.translucency_n.is_some()) {
+                l += beta * self.point_lights_through_lobes(&s, d, m, wr, wt, eta);
+            }
+            let (pd, pr, pt) = (luminance(m.kd), luminance(wr), luminance(wt));
+            let total = pd + pr + pt;
+            if total <= 0.0 {
+                break;
+            }
+            let u = self.sampler.get_1d() * total;
+            if u < pd {
+                let wi = Frame::from_z(s.n).to_world(cosine_hemisphere(self.sampler.get_2d()));
+                if wi.dot(s.ng) <= 0.0 {
+                    break;
+                }
+                beta *= m.kd * (total / pd);
+                o = s.p + s.ng * s.eps;
+                d = wi;
+                count_lights = false;
+            } else if u < pd + pr {
+                let Some(w) = self.reflected_dir(m, &s, d) else {
+                    break;
+                };
+                beta *= wr * (total / pr);
+                o = s.p + s.ng * s.eps;
+                d = w;
+                count_lights = true;
+            } else {
+                let Some((w, through)) = self.transmitted_dir(m, &s, d, eta) else {
+                    break;
+                };
+                beta *= wt * (total / pt);
+                o = s.p + if through { -s.ng } else { s.ng } * s.eps;
+                d = w;
+                count_lights = true;
+            }
+            self.stats.secondary_rays += 1;
+            depth += 1;
+            // Russian roulette past a few bounces keeps long paths cheap and unbiased.
+            if depth > 4 {
+                let q = beta.max_element().min(0.95);
+                if q <= 0.0 || self.sampler.get_1d() >= q {
+                    break;
+                }
+                beta /= q;
+            }
+        }
+        l
+    }
+}

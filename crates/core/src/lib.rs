@@ -1,0 +1,36 @@
+//! # Penumbra core
+//!
+//! A CPU ray tracer for the "fuzzy" effects of Cook's distributed ray tracing (depth of field,
+//! gloss, translucency, soft shadows, motion blur), estimated by Monte Carlo integration.
+//!
+//! ```no_run
+//! use penumbra_core::{Scene, RenderSettings, render_range};
+//! let scene = Scene::load(std::path::Path::new("assets/scene1.toml")).unwrap();
+//! let settings = RenderSettings::from_scene(&scene);
+//! let (film, stats) = render_range(&scene, &settings, 0..16, 2, None);
+//! println!("{} rays, mean of pixel 0: {}", stats.rays(), film.mean(0));
+//! ```
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod accel;
+pub mod camera;
+pub mod film;
+pub mod image_io;
+pub mod integrator;
+pub mod light;
+pub mod material;
+pub mod math;
+pub mod render;
+pub mod sampling;
+pub mod scene;
+pub mod shape;
+pub mod stats;
+pub mod tonemap;
+
+pub use film::Film;
+pub use render::{Frame, RenderSettings, Renderer, Target, default_threads, render_range};
+pub use sampling::SamplerKind;
+pub use scene::{IntegratorKind, MeshCache, Scene, SceneDesc, SceneError};
+pub use stats::Stats;
+pub use tonemap::{Display, ToneMap};

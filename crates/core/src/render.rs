@@ -1,0 +1,642 @@
+//! Rendering: one camera sample, a block of pixels, a whole sample range on worker threads,
+//! and the progressive [`Renderer`] the viewer drives.
+
+use crate::film::Film;
+use crate::integrator::Tracer;
+use crate::sampling::{PixelSampler, SamplerKind};
+use crate::scene::{IntegratorKind, Scene};
+use crate::stats::Stats;
+use glam::Vec3A;
+use std::ops::Range;
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// Everything besides the scene that determines an image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct RenderSettings {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Seed.
+    pub seed: u64,
+    /// Sample generator.
+    pub sampler: SamplerKind,
+    /// Maximum path segments.
+    pub max_depth: u32,
+    /// Estimator.
+    pub integrator: IntegratorKind,
+}
+
+impl RenderSettings {
+    /// The defaults written in a scene's `[render]` table.
+    #[must_use]
+    pub fn from_scene(scene: &Scene) -> Self {
+        let r = &scene.desc.render;
+        Self {
+            width: r.width,
+            height: r.height,
+            seed: r.seed,
+            sampler: r.sampler,
+            max_depth: r.max_depth,
+            integrator: r.integrator,
+        }
+    }
+}
+
+/// Side of the square pixel blocks handed to threads.
+pub const BLOCK: u32 = 16;
+
+/// Renders one camera sample of pixel (x, y): the sampler must be started on that pixel.
+#[inline]
+pub fn render_sample(
+    scene: &Scene,
+    s: &RenderSettings,
+    sampler: &mut PixelSampler,
+    x: u32,
+    y: u32,
+    stats: &mut Stats,
+) -> Vec3A {
+    let f = scene.features;
+    let u_pix = sampler.get_2d();
+    let u_lens = if f.thin_lens {
+        stats.lens_samples += 1;
+        sampler.get_2d()
+    } else {
+        glam::Vec2::ZERO
+    };
+    let cam = &scene.camera;
+    let time = if f.motion {
+        stats.time_samples += 1;
+        cam.shutter_open + (cam.shutter_close - cam.shutter_open) * sampler.get_1d()
+    } else {
+        cam.shutter_open
+    };
+    let (o, d) = cam.ray(
+        x as f32 + u_pix.x,
+        y as f32 + u_pix.y,
+        s.width,
+        s.height,
+        u_lens,
+    );
+    stats.samples += 1;
+    stats.camera_rays += 1;
+    let l = Tracer::new(scene, s.max_depth, time, stats, sampler).li(s.integrator, o, d);
+    if l.is_finite() {
+        l.max(Vec3A::ZERO)
+    } else {
+        stats.nonfinite_samples += 1;
+        Vec3A::ZERO
+    }
+}
+
+/// A rectangle of pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Block {
+    /// Left.
+    pub x0: u32,
+    /// Top.
+    pub y0: u32,
+    /// Width.
+    pub w: u32,
+    /// Height.
+    pub h: u32,
+}
+
+/// The blocks covering a `width × height` image, row by row.
+#[must_use]
+pub fn blocks(width: u32, height: u32) -> Vec<Block> {
+    let mut out = Vec::new();
+    for y0 in (0..height).step_by(BLOCK as usize) {
+        for x0 in (0..width).step_by(BLOCK as usize) {
+            out.push(Block {
+                x0,
+                y0,
+                w: BLOCK.min(width - x0),
+                h: BLOCK.min(height - y0),
+            });
+        }
+    }
+    out
+}
+
+/// Renders samples `range` of every pixel of `block`; stops early (returning `None`) when
+/// `cancel` says so.
+pub fn render_block(
+    scene: &Scene,
+    s: &RenderSettings,
+    block: Block,
+    range: Range<u32>,
+    stats: &mut Stats,
+    cancel: &dyn Fn() -> bool,
+) -> Option<Film> {
+    let mut film = Film::new(block.w, block.h);
+    let mut sampler = PixelSampler::new(s.sampler, s.seed);
+    for by in 0..block.h {
+        if cancel() {
+            return None;
+        }
+        for bx in 0..block.w {
+            let (x, y) = (block.x0 + bx, block.y0 + by);
+            let pixel = y * s.width + x;
+            for index in range.clone() {
+                sampler.start(pixel, index);
+                let v = render_sample(scene, s, &mut sampler, x, y, stats);
+                film.add((by * block.w + bx) as usize, v);
+            }
+        }
+    }
+    Some(film)
+}
+
+/// Renders samples `range` of every pixel on `threads` threads. The result does not depend on
+/// the thread count. `progress` counts finished blocks.
+pub fn render_range(
+    scene: &Scene,
+    s: &RenderSettings,
+    range: Range<u32>,
+    threads: usize,
+    progress: Option<&AtomicUsize>,
+) -> (Film, Stats) {
+    let all = blocks(s.width, s.height);
+    let next = AtomicUsize::new(0);
+    let film = Mutex::new(Film::new(s.width, s.height));
+    let total = Mutex::new(Stats::default());
+    std::thread::scope(|sc| {
+        for _ in 0..threads.max(1) {
+            sc.spawn(|| {
+                let mut stats = Stats::default();
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&b) = all.get(k) else { break };
+                    if let Some(f) = render_block(scene, s, b, range.clone(), &mut stats, &|| false)
+                    {
+                        film.lock().expect("film lock").merge_block(b.x0, b.y0, &f);
+                    }
+                    if let Some(p) = progress {
+                        p.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+                *total.lock().expect("stats lock") += stats;
+            });
+        }
+    });
+    (
+        film.into_inner().expect("film"),
+        total.into_inner().expect("stats"),
+    )
+}
+
+/// The number of worker threads to use by default: every core.
+#[must_use]
+pub fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// An image published by the progressive renderer: always whole passes of one epoch.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    /// Epoch the frame belongs to.
+    pub epoch: u64,
+    /// Samples per pixel in it (0 for the coarse preview).
+    pub spp: u32,
+    /// Width.
+    pub width: u32,
+    /// Height.
+    pub height: u32,
+    /// Linear RGB means, 3 floats per pixel, row 0 on top.
+    pub rgb: Vec<f32>,
+    /// Whether this is the coarse low-resolution preview shown right after a restart.
+    pub preview: bool,
+    /// Relative standard error estimated from the sums of squares.
+    pub rel_error: f64,
+    /// Work done in this epoch.
+    pub stats: Stats,
+    /// Render time spent in this epoch.
+    pub elapsed: Duration,
+}
+
+/// When the progressive renderer stops refining by itself.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Target {
+    /// Stop at this many samples per pixel.
+    pub spp: Option<u32>,
+    /// Stop when the relative standard error falls below this.
+    pub rel_error: Option<f64>,
+}
+
+struct Job {
+    epoch: u64,
+    scene: Arc<Scene>,
+    settings: RenderSettings,
+    target: Target,
+    preview_scale: u32,
+}
+
+struct Accum {
+    epoch: u64,
+    film: Film,
+    spp: u32,
+    stats: Stats,
+    started: Instant,
+    /// Next pass to hand out, and the blocks of it handed out so far.
+    next_pass: u32,
+    next_block: usize,
+    /// Passes in flight: (pass, sample range, film, blocks still to finish).
+    open: Vec<(u32, Range<u32>, Film, usize)>,
+    preview_done: bool,
+    preview_claimed: bool,
+    done: bool,
+}
+
+struct Shared {
+    job: Mutex<Arc<Job>>,
+    accum: Mutex<Accum>,
+    wake: Condvar,
+    latest: Mutex<Option<Arc<Frame>>>,
+    epoch: AtomicU64,
+    paused: AtomicBool,
+    quit: AtomicBool,
+    notify: Mutex<Option<Box<dyn Fn() + Send + Sync>>>,
+    blocks: Mutex<Arc<Vec<Block>>>,
+}
+
+/// Samples per pixel in pass `p`: 1, 1, 2, 4, ... up to 8, so the first images come fast
+/// and later passes amortise per-pass work.
+fn pass_spp(p: u32) -> u32 {
+    match p {
+        0 | 1 => 1,
+        2 => 2,
+        3 => 4,
+        _ => 8,
+    }
+}
+
+fn pass_start(p: u32) -> u32 {
+    (0..p).map(pass_spp).sum()
+}
+
+/// A progressive renderer: refines an accumulation film on worker threads, pass by pass.
+///
+/// Changing the scene or settings bumps the epoch and restarts accumulation at once; stale
+/// work is dropped, and published frames always hold whole passes of a single epoch.
+pub struct Renderer {
+    shared: Arc<Shared>,
+    workers: Vec<JoinHandle<()>>,
+}
+
+impl Renderer {
+    /// Starts `threads` workers rendering `scene`.
+    #[must_use]
+    pub fn new(scene: Arc<Scene>, settings: RenderSettings, threads: usize) -> Self {
+        let job = Arc::new(Job {
+            epoch: 1,
+            scene,
+            settings,
+            target: Target::default(),
+            preview_scale: 8,
+        });
+        let shared = Arc::new(Shared {
+            accum: Mutex::new(Self::fresh_accum(&job)),
+            blocks: Mutex::new(Arc::new(blocks(settings.width, settings.height))),
+            job: Mutex::new(job),
+            wake: Condvar::new(),
+            latest: Mutex::new(None),
+            epoch: AtomicU64::new(1),
+            paused: AtomicBool::new(false),
+            quit: AtomicBool::new(false),
+            notify: Mutex::new(None),
+        });
+        let workers = (0..threads.max(1))
+            .map(|i| {
+                let sh = shared.clone();
+                std::thread::Builder::new()
+                    .name(format!("penumbra-worker-{i}"))
+                    .spawn(move || worker(&sh))
+                    .expect("spawn worker")
+            })
+            .collect();
+        Self { shared, workers }
+    }
+
+    fn fresh_accum(job: &Job) -> Accum {
+        Accum {
+            epoch: job.epoch,
+            film: Film::new(job.settings.width, job.settings.height),
+            spp: 0,
+            stats: Stats::default(),
+            started: Instant::now(),
+            next_pass: 0,
+            next_block: 0,
+            open: Vec::new(),
+            preview_done: job.preview_scale <= 1,
+            preview_claimed: false,
+            done: false,
+        }
+    }
+
+    /// Calls `f` (from a worker thread) whenever a new frame is published.
+    pub fn set_notify(&self, f: impl Fn() + Send + Sync + 'static) {
+        *self.shared.notify.lock().expect("notify lock") = Some(Box::new(f));
+    }
+
+    /// The current epoch.
+    #[must_use]
+    pub fn epoch(&self) -> u64 {
+        self.shared.epoch.load(Ordering::Acquire)
+    }
+
+    /// Replaces the scene and settings and restarts accumulation; returns the new epoch.
+    pub fn restart(&self, scene: Arc<Scene>, settings: RenderSettings) -> u64 {
+        let target = self.shared.job.lock().expect("job lock").target;
+        self.restart_with(scene, settings, target)
+    }
+
+    /// Restart with a new target too.
+    pub fn restart_with(&self, scene: Arc<Scene>, settings: RenderSettings, target: Target) -> u64 {
+        let mut job = self.shared.job.lock().expect("job lock");
+        let epoch = job.epoch + 1;
+        let new = Arc::new(Job {
+            epoch,
+            scene,
+            settings,
+            target,
+            preview_scale: job.preview_scale,
+        });
+        if (job.settings.width, job.settings.height) != (settings.width, settings.height) {
+            *self.shared.blocks.lock().expect("blocks lock") =
+                Arc::new(blocks(settings.width, settings.height));
+        }
+        *self.shared.accum.lock().expect("accum lock") = Self::fresh_accum(&new);
+        *job = new;
+        self.shared.epoch.store(epoch, Ordering::Release);
+        drop(job);
+        self.shared.wake.notify_all();
+        epoch
+    }
+
+    /// Sets when refinement stops by itself (without restarting).
+    pub fn set_target(&self, target: Target) {
+        let mut job = self.shared.job.lock().expect("job lock");
+        let j = &**job;
+        *job = Arc::new(Job {
+            epoch: j.epoch,
+            scene: j.scene.clone(),
+            settings: j.settings,
+            target,
+            preview_scale: j.preview_scale,
+        });
+        self.shared.accum.lock().expect("accum lock").done = false;
+        drop(job);
+        self.shared.wake.notify_all();
+    }
+
+    /// Sets the preview downscale factor (1 disables the coarse preview); applies at the next restart.
+    pub fn set_preview_scale(&self, scale: u32) {
+        let mut job = self.shared.job.lock().expect("job lock");
+        let j = &**job;
+        *job = Arc::new(Job {
+            epoch: j.epoch,
+            scene: j.scene.clone(),
+            settings: j.settings,
+            target: j.target,
+            preview_scale: scale.max(1),
+        });
+    }
+
+    /// Pauses or resumes the workers.
+    pub fn set_paused(&self, paused: bool) {
+        self.shared.paused.store(paused, Ordering::Release);
+        self.shared.wake.notify_all();
+    }
+
+    /// Whether paused.
+    #[must_use]
+    pub fn paused(&self) -> bool {
+        self.shared.paused.load(Ordering::Acquire)
+    }
+
+    /// Whether the current epoch reached its target.
+    #[must_use]
+    pub fn finished(&self) -> bool {
+        self.shared.accum.lock().expect("accum lock").done
+    }
+
+    /// The newest published frame (check its epoch against [`Renderer::epoch`]).
+    #[must_use]
+    pub fn latest(&self) -> Option<Arc<Frame>> {
+        self.shared.latest.lock().expect("latest lock").clone()
+    }
+
+    /// The newest frame of the current epoch, if any.
+    #[must_use]
+    pub fn current(&self) -> Option<Arc<Frame>> {
+        let e = self.epoch();
+        self.latest().filter(|f| f.epoch == e)
+    }
+
+    /// A copy of the accumulation film of the current epoch (whole passes only) and its spp.
+    #[must_use]
+    pub fn film(&self) -> (u64, u32, Film) {
+        let a = self.shared.accum.lock().expect("accum lock");
+        (a.epoch, a.spp, a.film.clone())
+    }
+
+    /// Blocks until the current epoch has at least `spp` samples per pixel (or `timeout`).
+    pub fn wait_for_spp(&self, spp: u32, timeout: Duration) -> Option<Arc<Frame>> {
+        let end = Instant::now() + timeout;
+        while Instant::now() < end {
+            if let Some(f) = self.current() {
+                if f.spp >= spp {
+                    return Some(f);
+                }
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        None
+    }
+}
+
+impl Drop for Renderer {
+    fn drop(&mut self) {
+        self.shared.quit.store(true, Ordering::Release);
+        self.shared.wake.notify_all();
+        for w in self.workers.drain(..) {
+            let _ = w.join();
+        }
+    }
+}
+
+enum Work {
+    Preview(Arc<Job>),
+    Block(Arc<Job>, u32, Range<u32>, Block),
+}
+
+fn claim(sh: &Shared) -> Option<Work> {
+    let job = sh.job.lock().expect("job lock").clone();
+    let mut a = sh.accum.lock().expect("accum lock");
+    if a.epoch != job.epoch || a.done || sh.paused.load(Ordering::Acquire) {
+        return None;
+    }
+    if !a.preview_done && !a.preview_claimed {
+        a.preview_claimed = true;
+        return Some(Work::Preview(job));
+    }
+    if let Some(t) = job.target.spp {
+        if pass_start(a.next_pass) >= t {
+            return None;
+        }
+    }
+    let blocks = sh.blocks.lock().expect("blocks lock").clone();
+    let pass = a.next_pass;
+    let start = pass_start(pass);
+    let mut end = start + pass_spp(pass);
+    if let Some(t) = job.target.spp {
+        end = end.min(t);
+    }
+    let b = blocks[a.next_block];
+    if a.next_block == 0 {
+        let (w, h) = (job.settings.width, job.settings.height);
+        a.open
+            .push((pass, start..end, Film::new(w, h), blocks.len()));
+    }
+    a.next_block += 1;
+    if a.next_block == blocks.len() {
+        a.next_block = 0;
+        a.next_pass += 1;
+    }
+    Some(Work::Block(job, pass, start..end, b))
+}
+
+/// Publishes `frame` unless a newer one of the same epoch is already out (workers commit in
+/// order under the accumulation lock but publish after releasing it).
+fn publish(sh: &Shared, frame: Frame) {
+    {
+        let mut latest = sh.latest.lock().expect("latest lock");
+        let rank = |f: &Frame| (f.epoch, u32::from(!f.preview), f.spp);
+        if latest.as_ref().is_some_and(|l| rank(l) >= rank(&frame)) {
+            return;
+        }
+        *latest = Some(Arc::new(frame));
+    }
+    if let Some(f) = sh.notify.lock().expect("notify lock").as_ref() {
+        f();
+    }
+}
+
+fn worker(sh: &Shared) {
+    loop {
+        if sh.quit.load(Ordering::Acquire) {
+            return;
+        }
+        let Some(work) = claim(sh) else {
+            let a = sh.accum.lock().expect("accum lock");
+            if !sh.quit.load(Ordering::Acquire) {
+                let _ = sh.wake.wait_timeout(a, Duration::from_millis(50));
+            }
+            continue;
+        };
+        match work {
+            Work::Preview(job) => render_preview(sh, &job),
+            Work::Block(job, pass, range, b) => {
+                let epoch = job.epoch;
+                let mut stats = Stats::default();
+                let cancel =
+                    || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
+                let Some(film) =
+                    render_block(&job.scene, &job.settings, b, range, &mut stats, &cancel)
+                else {
+                    continue;
+                };
+                let mut a = sh.accum.lock().expect("accum lock");
+                if a.epoch != epoch {
+                    continue;
+                }
+                a.stats += stats;
+                let Some(k) = a.open.iter().position(|o| o.0 == pass) else {
+                    continue;
+                };
+                a.open[k].2.merge_block(b.x0, b.y0, &film);
+                a.open[k].3 -= 1;
+                if a.open[k].3 == 0 {
+                    let (_, r, pass_film, _) = a.open.remove(k);
+                    a.film.merge(&pass_film);
+                    a.spp += r.end - r.start;
+                    a.preview_done = true;
+                    let rel_error = a.film.relative_error();
+                    let reached_spp = job.target.spp.is_some_and(|t| a.spp >= t);
+                    let reached_err = job
+                        .target
+                        .rel_error
+                        .is_some_and(|t| a.spp >= 4 && rel_error <= t);
+                    if reached_spp || reached_err {
+                        a.done = true;
+                    }
+                    let frame = Frame {
+                        epoch,
+                        spp: a.spp,
+                        width: a.film.width,
+                        height: a.film.height,
+                        rgb: a.film.to_rgb(),
+                        preview: false,
+                        rel_error,
+                        stats: a.stats,
+                        elapsed: a.started.elapsed(),
+                    };
+                    drop(a);
+                    publish(sh, frame);
+                }
+            }
+        }
+    }
+}
+
+/// One sample per pixel of a 1/scale-resolution image, upscaled by pixel replication.
+fn render_preview(sh: &Shared, job: &Job) {
+    let k = job.preview_scale.max(1);
+    let (w, h) = (job.settings.width, job.settings.height);
+    let small = RenderSettings {
+        width: w.div_ceil(k),
+        height: h.div_ceil(k),
+        ..job.settings
+    };
+    let mut stats = Stats::default();
+    let cancel = || sh.epoch.load(Ordering::Relaxed) != job.epoch;
+    let whole = Block {
+        x0: 0,
+        y0: 0,
+        w: small.width,
+        h: small.height,
+    };
+    let Some(film) = render_block(&job.scene, &small, whole, 0..1, &mut stats, &cancel) else {
+        return;
+    };
+    let mut rgb = vec![0f32; (w * h * 3) as usize];
+    for y in 0..h {
+        for x in 0..w {
+            let m = film.mean(((y / k) * small.width + x / k) as usize);
+            let i = ((y * w + x) * 3) as usize;
+            rgb[i..i + 3].copy_from_slice(&m.to_array());
+        }
+    }
+    let mut a = sh.accum.lock().expect("accum lock");
+    if a.epoch != job.epoch || a.spp > 0 {
+        return;
+    }
+    a.preview_done = true;
+    let frame = Frame {
+        epoch: job.epoch,
+        spp: 0,
+        width: w,
+        height: h,
+        rgb,
+        preview: true,
+        rel_error: f64::INFINITY,
+        stats,
+        elapsed: a.started.elapsed(),
+    };
+    drop(a);
+    publish(sh, frame);
+}

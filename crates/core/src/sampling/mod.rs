@@ -1,0 +1,11 @@
+//! Random numbers and the warps that turn them into the distributions Penumbra samples.
+//!
+//! Every warp takes its uniform numbers `u` as arguments (pbrt-v4, Mitsuba 3 style), so the
+//! chi-square tests in `tests/` can drive them directly and any [`Sampler`] can feed them.
+
+mod hash;
+mod sampler;
+pub mod warp;
+
+pub use hash::{mix64, pcg_hash};
+pub use sampler::{PixelSampler, SamplerKind};

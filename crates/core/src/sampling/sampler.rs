@@ -1,0 +1,379 @@
+//! Deterministic per-pixel samplers.
+//!
+//! Every number a sampler returns is a pure function of (seed, pixel, sample index,
+//! dimension), so an image does not depend on the thread count or on how sample ranges are
+//! split between passes or machines (STYLE.md habit 4).
+
+use super::hash::{mix64, sample_key, u32_to_unit};
+use glam::Vec2;
+use rand_mt::Mt;
+use serde::{Deserialize, Serialize};
+
+/// The sample generators Penumbra offers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum SamplerKind {
+    /// Independent uniform numbers from a PCG32 stream seeded per pixel sample.
+    Independent,
+    /// Jittered 4x4 strata for each pair of dimensions, strata shuffled per block of 16 samples.
+    Stratified,
+    /// Owen-scrambled Sobol' (0,2)-sequence, padded per dimension pair (Burley 2020).
+    #[default]
+    Sobol,
+    /// Mersenne Twister MT19937 (the seed report's generator), seeded per pixel sample.
+    Mt,
+}
+
+impl SamplerKind {
+    /// All samplers, in a fixed order (for benchmarks and tests).
+    pub const ALL: [SamplerKind; 4] = [Self::Independent, Self::Stratified, Self::Sobol, Self::Mt];
+
+    /// The name used on the command line and in scene files.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Independent => "independent",
+            Self::Stratified => "stratified",
+            Self::Sobol => "sobol",
+            Self::Mt => "mt",
+        }
+    }
+
+    /// Parses a name as written by [`SamplerKind::name`] (also accepts a few aliases).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Some(match name.to_ascii_lowercase().as_str() {
+            "independent" | "pcg" | "random" => Self::Independent,
+            "stratified" | "jittered" => Self::Stratified,
+            "sobol" | "ldsampler" | "low-discrepancy" | "owen" => Self::Sobol,
+            "mt" | "mersenne" | "mersenne-twister" | "mt19937" => Self::Mt,
+            _ => return None,
+        })
+    }
+}
+
+impl std::fmt::Display for SamplerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Minimal PCG32 (O'Neill 2014), XSH-RR output.
+#[derive(Clone, Copy, Debug)]
+struct Pcg32 {
+    state: u64,
+    inc: u64,
+}
+
+impl Pcg32 {
+    fn new(key: u64) -> Self {
+        let mut rng = Self {
+            state: 0,
+            inc: (mix64(key ^ 0x5851_f42d_4c95_7f2d) << 1) | 1,
+        };
+        rng.next_u32();
+        rng.state = rng.state.wrapping_add(key);
+        rng.next_u32();
+        rng
+    }
+
+    #[inline]
+    fn next_u32(&mut self) -> u32 {
+        let old = self.state;
+        self.state = old
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(self.inc);
+        let xorshifted = (((old >> 18) ^ old) >> 27) as u32;
+        let rot = (old >> 59) as u32;
+        xorshifted.rotate_right(rot)
+    }
+}
+
+/// Laine-Karras style hash permutation (Burley 2020, listing 2): bit i of the result depends
+/// only on bits <= i of the input.
+#[inline]
+fn laine_karras(mut x: u32, seed: u32) -> u32 {
+    x = x.wrapping_add(seed);
+    x ^= x.wrapping_mul(0x6c50_b47c);
+    x ^= x.wrapping_mul(0xb82f_1e52);
+    x ^= x.wrapping_mul(0xc7af_e638);
+    x ^= x.wrapping_mul(0x8d22_f6e6);
+    x
+}
+
+/// Nested uniform (Owen) scramble of a 32-bit binary fraction: each bit is flipped by a hash
+/// of the bits above it.
+#[inline]
+fn owen_scramble(x: u32, seed: u32) -> u32 {
+    laine_karras(x.reverse_bits(), seed).reverse_bits()
+}
+
+/// Sobol' dimension 0 (van der Corput) and 1 of the (0,2)-sequence, as 32-bit fractions.
+#[inline]
+fn sobol_02(index: u32) -> (u32, u32) {
+    let x = index.reverse_bits();
+    let mut y = 0u32;
+    let mut v = 1u32 << 31;
+    let mut i = index;
+    while i != 0 {
+        if i & 1 != 0 {
+            y ^= v;
+        }
+        i >>= 1;
+        v ^= v >> 1;
+    }
+    (x, y)
+}
+
+/// Random permutation element (Kensler 2013, "Correlated multi-jittered sampling").
+#[inline]
+fn permute(mut i: u32, l: u32, p: u32) -> u32 {
+    let mut w = l - 1;
+    w |= w >> 1;
+    w |= w >> 2;
+    w |= w >> 4;
+    w |= w >> 8;
+    w |= w >> 16;
+    loop {
+        i ^= p;
+        i = i.wrapping_mul(0xe170_893d);
+        i ^= p >> 16;
+        i ^= (i & w) >> 4;
+        i ^= p >> 8;
+        i = i.wrapping_mul(0x0929_eb3f);
+        i ^= p >> 23;
+        i ^= (i & w) >> 1;
+        i = i.wrapping_mul(1 | (p >> 27));
+        i = i.wrapping_mul(0x6935_fa69);
+        i ^= (i & w) >> 11;
+        i = i.wrapping_mul(0x74dc_b303);
+        i ^= (i & w) >> 2;
+        i = i.wrapping_mul(0x9e50_1cc3);
+        i ^= (i & w) >> 2;
+        i = i.wrapping_mul(0xc860_a3df);
+        i &= w;
+        i ^= i >> 5;
+        if i < l {
+            break;
+        }
+    }
+    (i.wrapping_add(p)) % l
+}
+
+const STRATA_SIDE: u32 = 4;
+const STRATA: u32 = STRATA_SIDE * STRATA_SIDE;
+
+enum State {
+    Pcg(Pcg32),
+    Mt(Box<Mt>),
+    Counter,
+}
+
+/// A sampler positioned at one (pixel, sample index); hands out consecutive dimensions.
+pub struct PixelSampler {
+    kind: SamplerKind,
+    seed: u64,
+    key: u64,
+    pixel: u32,
+    index: u32,
+    dim: u32,
+    state: State,
+}
+
+impl PixelSampler {
+    /// A sampler of the given kind and seed; call [`PixelSampler::start`] before drawing.
+    #[must_use]
+    pub fn new(kind: SamplerKind, seed: u64) -> Self {
+        let state = match kind {
+            SamplerKind::Independent => State::Pcg(Pcg32::new(0)),
+            SamplerKind::Mt => State::Mt(Box::new(Mt::new(0))),
+            SamplerKind::Stratified | SamplerKind::Sobol => State::Counter,
+        };
+        Self {
+            kind,
+            seed,
+            key: 0,
+            pixel: 0,
+            index: 0,
+            dim: 0,
+            state,
+        }
+    }
+
+    /// The kind of this sampler.
+    #[must_use]
+    pub fn kind(&self) -> SamplerKind {
+        self.kind
+    }
+
+    /// Positions the sampler at sample `index` of pixel `pixel` (a linear pixel id), dimension 0.
+    #[inline]
+    pub fn start(&mut self, pixel: u32, index: u32) {
+        self.pixel = pixel;
+        self.index = index;
+        self.dim = 0;
+        self.key = sample_key(self.seed, pixel, index);
+        match &mut self.state {
+            State::Pcg(rng) => *rng = Pcg32::new(self.key),
+            // MT19937 takes a 32-bit seed; fold the 64-bit key.
+            State::Mt(mt) => mt.reseed((self.key ^ (self.key >> 32)) as u32),
+            State::Counter => {}
+        }
+    }
+
+    /// The current dimension (how many slots this sample has consumed).
+    #[must_use]
+    pub fn dimension(&self) -> u32 {
+        self.dim
+    }
+
+    /// Hash of (seed, pixel, dimension), the same for every sample index of the pixel.
+    #[inline]
+    fn pixel_dim_hash(&self) -> u64 {
+        mix64(
+            mix64(
+                self.seed
+                    .wrapping_add(u64::from(self.dim).wrapping_mul(0x9e37_79b9_7f4a_7c15)),
+            ) ^ u64::from(self.pixel),
+        )
+    }
+
+    /// One number in [0, 1).
+    #[inline]
+    pub fn get_1d(&mut self) -> f32 {
+        let v = match &mut self.state {
+            State::Pcg(rng) => u32_to_unit(rng.next_u32()),
+            State::Mt(mt) => u32_to_unit(mt.next_u32()),
+            State::Counter => {
+                let h = self.pixel_dim_hash();
+                match self.kind {
+                    SamplerKind::Sobol => {
+                        let idx = owen_scramble(self.index, h as u32);
+                        u32_to_unit(owen_scramble(idx.reverse_bits(), (h >> 32) as u32))
+                    }
+                    _ => {
+                        let block = self.index / STRATA;
+                        let p = mix64(h ^ u64::from(block));
+                        let s = permute(self.index % STRATA, STRATA, p as u32);
+                        let jitter = u32_to_unit((p >> 32) as u32 ^ pcg_hash_index(self.index));
+                        (s as f32 + jitter) / STRATA as f32
+                    }
+                }
+            }
+        };
+        self.dim += 1;
+        v
+    }
+
+    /// Two numbers in [0, 1)^2, stratified together by the stratified and Sobol' samplers.
+    #[inline]
+    pub fn get_2d(&mut self) -> Vec2 {
+        let v = match &mut self.state {
+            State::Pcg(rng) => Vec2::new(u32_to_unit(rng.next_u32()), u32_to_unit(rng.next_u32())),
+            State::Mt(mt) => Vec2::new(u32_to_unit(mt.next_u32()), u32_to_unit(mt.next_u32())),
+            State::Counter => {
+                let h = self.pixel_dim_hash();
+                match self.kind {
+                    SamplerKind::Sobol => {
+                        // Shuffling the index with a nested uniform scramble keeps every
+                        // power-of-two prefix an aligned block of the sequence, hence a net.
+                        let idx = owen_scramble(self.index, h as u32);
+                        let (x, y) = sobol_02(idx);
+                        let hx = mix64(h) as u32;
+                        let hy = (mix64(h) >> 32) as u32;
+                        Vec2::new(
+                            u32_to_unit(owen_scramble(x, hx)),
+                            u32_to_unit(owen_scramble(y, hy)),
+                        )
+                    }
+                    _ => {
+                        let block = self.index / STRATA;
+                        let p = mix64(h ^ u64::from(block));
+                        let s = permute(self.index % STRATA, STRATA, p as u32);
+                        let j = mix64(p ^ u64::from(self.index));
+                        let jx = u32_to_unit(j as u32);
+                        let jy = u32_to_unit((j >> 32) as u32);
+                        Vec2::new(
+                            ((s % STRATA_SIDE) as f32 + jx) / STRATA_SIDE as f32,
+                            ((s / STRATA_SIDE) as f32 + jy) / STRATA_SIDE as f32,
+                        )
+                    }
+                }
+            }
+        };
+        self.dim += 1;
+        // Guard against rounding to exactly 1.0 in the stratified sum.
+        v.min(Vec2::splat(1.0 - f32::EPSILON / 2.0))
+    }
+}
+
+#[inline]
+fn pcg_hash_index(i: u32) -> u32 {
+    super::hash::pcg_hash(i)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn draw(kind: SamplerKind, pixel: u32, index: u32) -> Vec<f32> {
+        let mut s = PixelSampler::new(kind, 7);
+        s.start(pixel, index);
+        let mut v = vec![s.get_1d()];
+        let p = s.get_2d();
+        v.extend([p.x, p.y, s.get_1d()]);
+        v
+    }
+
+    #[test]
+    fn samples_are_pure_functions_of_pixel_index_dimension() {
+        for kind in SamplerKind::ALL {
+            let a = draw(kind, 3, 5);
+            let _ = draw(kind, 4, 6);
+            assert_eq!(a, draw(kind, 3, 5), "{kind}");
+            assert_ne!(a, draw(kind, 3, 6), "{kind}");
+            assert!(a.iter().all(|x| (0.0..1.0).contains(x)), "{kind}: {a:?}");
+        }
+    }
+
+    #[test]
+    fn sobol_prefixes_are_stratified() {
+        // The first 2^k points of one pixel's dimension pair form a (0,k,2)-net: for k = 4,
+        // every elementary interval of area 1/16 holds exactly one point.
+        let mut s = PixelSampler::new(SamplerKind::Sobol, 3);
+        for shape in [(1u32, 16u32), (2, 8), (4, 4), (8, 2), (16, 1)] {
+            let mut count = vec![0u32; 16];
+            for i in 0..16 {
+                s.start(11, i);
+                let _ = s.get_2d();
+                let p = s.get_2d();
+                let cx = (p.x * shape.0 as f32) as u32;
+                let cy = (p.y * shape.1 as f32) as u32;
+                count[(cy * shape.0 + cx) as usize] += 1;
+            }
+            assert!(count.iter().all(|&c| c == 1), "{shape:?}: {count:?}");
+        }
+    }
+
+    #[test]
+    fn stratified_blocks_cover_every_stratum() {
+        let mut s = PixelSampler::new(SamplerKind::Stratified, 1);
+        let mut count = [0u32; 16];
+        for i in 16..32 {
+            s.start(2, i);
+            let p = s.get_2d();
+            count[((p.y * 4.0) as usize) * 4 + (p.x * 4.0) as usize] += 1;
+        }
+        assert_eq!(count, [1; 16]);
+    }
+
+    #[test]
+    fn permute_is_a_permutation() {
+        for l in [1u32, 2, 5, 16, 100] {
+            let mut seen = vec![false; l as usize];
+            for i in 0..l {
+                seen[permute(i, l, 0xdead_beef) as usize] = true;
+            }
+            assert!(seen.iter().all(|&b| b), "l = {l}");
+        }
+    }
+}

@@ -1,0 +1,224 @@
+//! Warps from uniform numbers to directions and points, each with its pdf.
+//!
+//! Directions are returned in a local frame whose +z axis is the lobe axis; callers rotate
+//! them with [`crate::math::Frame`]. Every formula avoids `acos` of numbers near 1 and keeps
+//! `1 - cos` in a cancellation-free form, so exponents up to 1e9 and lights subtending
+//! 1e-12 sr stay exact.
+
+use glam::{Vec2, Vec3A};
+use std::f32::consts::{FRAC_PI_4, PI, TAU};
+
+/// Concentric square-to-disk map (Shirley and Chiu 1997): u in [0,1)^2 to the unit disk,
+/// uniform in area, continuous, no rejection.
+#[inline]
+#[must_use]
+pub fn concentric_disk(u: Vec2) -> Vec2 {
+    let o = 2.0 * u - Vec2::ONE;
+    if o.x == 0.0 && o.y == 0.0 {
+        return Vec2::ZERO;
+    }
+    let (r, theta) = if o.x.abs() > o.y.abs() {
+        (o.x, FRAC_PI_4 * (o.y / o.x))
+    } else {
+        (o.y, 0.5 * PI - FRAC_PI_4 * (o.x / o.y))
+    };
+    let (s, c) = theta.sin_cos();
+    Vec2::new(r * c, r * s)
+}
+
+/// Density of [`concentric_disk`] with respect to area on the unit disk.
+#[must_use]
+pub fn concentric_disk_pdf(p: Vec2) -> f32 {
+    if p.length_squared() <= 1.0 {
+        1.0 / PI
+    } else {
+        0.0
+    }
+}
+
+/// Builds a unit vector from `cos θ`, `sin θ` and φ around +z.
+#[inline]
+fn spherical(cos_theta: f32, sin_theta: f32, phi: f32) -> Vec3A {
+    let (sp, cp) = phi.sin_cos();
+    Vec3A::new(sin_theta * cp, sin_theta * sp, cos_theta)
+}
+
+/// The seed's gloss lobe (Shirley): pdf (N+2)/(8π)·cos^N(θ/2) over the whole sphere, θ the
+/// angle to the mirror direction (+z). Inverse CDF: cos(θ/2) = (1-u₁)^(1/(N+2)), φ = 2πu₂.
+///
+/// Stable for N up to 1e9: sin²(θ/2) = -expm1(2·ln(1-u₁)/(N+2)) has no cancellation.
+/// Near the axis it behaves like a Phong lobe cos^(N/4) θ (cos^N(θ/2) ≈ exp(-Nθ²/8)).
+#[inline]
+#[must_use]
+pub fn gloss_lobe(n: f32, u: Vec2) -> Vec3A {
+    let n = f64::from(n);
+    let ln_c2 = 2.0 * (-f64::from(u.x)).ln_1p() / (n + 2.0); // ln cos²(θ/2)
+    let s2 = -ln_c2.exp_m1(); // sin²(θ/2)
+    let c2 = 1.0 - s2;
+    let cos_theta = (c2 - s2) as f32; // cos θ = cos² - sin²
+    let sin_theta = (2.0 * (s2 * c2).sqrt()) as f32; // sin θ = 2 sin cos (of θ/2)
+    spherical(cos_theta, sin_theta, TAU * u.y)
+}
+
+/// Density of [`gloss_lobe`] (per steradian) at a local direction `w` (unit, axis +z).
+#[must_use]
+pub fn gloss_lobe_pdf(n: f32, w: Vec3A) -> f32 {
+    let n = f64::from(n);
+    // cos²(θ/2) = (1 + cos θ)/2; cos^N(θ/2) = exp(N/2·ln cos²(θ/2)).
+    let c2 = (0.5 * (1.0 + f64::from(w.z))).clamp(0.0, 1.0);
+    if c2 == 0.0 {
+        return if n == 0.0 {
+            (1.0 / (4.0 * std::f64::consts::PI)) as f32
+        } else {
+            0.0
+        };
+    }
+    ((n + 2.0) / (8.0 * std::f64::consts::PI) * (0.5 * n * c2.ln()).exp()) as f32
+}
+
+/// The seed's translucency lobe (Lawrence): pdf (N+1)/(2π)·cos^N θ over the hemisphere
+/// around +z. Inverse CDF: cos θ = u₁^(1/(N+1)), φ = 2πu₂; sin²θ = -expm1(2·ln u₁/(N+1)).
+#[inline]
+#[must_use]
+pub fn cosine_power_lobe(n: f32, u: Vec2) -> Vec3A {
+    let n = f64::from(n);
+    // Use 1-u₁ so that u₁ = 0 maps to the axis and ln never sees 0.
+    let ln_c2 = 2.0 * (-f64::from(u.x)).ln_1p() / (n + 1.0);
+    let s2 = -ln_c2.exp_m1();
+    let cos_theta = (1.0 - s2).sqrt() as f32;
+    let sin_theta = s2.sqrt() as f32;
+    spherical(cos_theta, sin_theta, TAU * u.y)
+}
+
+/// Density of [`cosine_power_lobe`] at a local direction `w`.
+#[must_use]
+pub fn cosine_power_lobe_pdf(n: f32, w: Vec3A) -> f32 {
+    if w.z <= 0.0 {
+        return 0.0;
+    }
+    let n = f64::from(n);
+    ((n + 1.0) / (2.0 * std::f64::consts::PI) * (n * f64::from(w.z).ln()).exp()) as f32
+}
+
+/// Cosine-weighted hemisphere around +z (Malley's method on the concentric disk).
+#[inline]
+#[must_use]
+pub fn cosine_hemisphere(u: Vec2) -> Vec3A {
+    let d = concentric_disk(u);
+    let z = (1.0 - d.length_squared()).max(0.0).sqrt();
+    Vec3A::new(d.x, d.y, z)
+}
+
+/// Density of [`cosine_hemisphere`].
+#[must_use]
+pub fn cosine_hemisphere_pdf(w: Vec3A) -> f32 {
+    w.z.max(0.0) / PI
+}
+
+/// Uniform direction on the unit sphere.
+#[inline]
+#[must_use]
+pub fn uniform_sphere(u: Vec2) -> Vec3A {
+    let z = 1.0 - 2.0 * u.x;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    spherical(z, r, TAU * u.y)
+}
+
+/// A cone of directions around +z with half-angle θmax, stored without cancellation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cone {
+    /// cos θmax.
+    pub cos_max: f32,
+    /// 1 - cos θmax, computed as sin²θmax / (1 + cos θmax) for tiny cones.
+    pub one_minus_cos_max: f32,
+}
+
+impl Cone {
+    /// The cone a sphere of radius `r` subtends from distance `d` > `r` to its centre.
+    #[must_use]
+    pub fn subtended_by_sphere(r: f32, d: f32) -> Self {
+        let sin2 = ((r / d) * (r / d)).min(1.0);
+        let cos_max = (1.0 - sin2).max(0.0).sqrt();
+        Self {
+            cos_max,
+            one_minus_cos_max: sin2 / (1.0 + cos_max),
+        }
+    }
+
+    /// Solid angle of the cone, 2π(1 - cos θmax).
+    #[must_use]
+    pub fn solid_angle(&self) -> f32 {
+        TAU * self.one_minus_cos_max
+    }
+
+    /// Uniform direction in the cone: 1 - cos θ = u₁·(1 - cos θmax).
+    #[inline]
+    #[must_use]
+    pub fn sample(&self, u: Vec2) -> Vec3A {
+        let one_minus_cos = u.x * self.one_minus_cos_max;
+        let cos_theta = 1.0 - one_minus_cos;
+        let sin_theta = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0).sqrt();
+        spherical(cos_theta, sin_theta, TAU * u.y)
+    }
+
+    /// Density (per steradian) of [`Cone::sample`]: constant inside the cone.
+    #[must_use]
+    pub fn pdf(&self) -> f32 {
+        1.0 / self.solid_angle()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn concentric_disk_stays_on_disk_and_hits_the_centre() {
+        assert_eq!(concentric_disk(Vec2::splat(0.5)), Vec2::ZERO);
+        for i in 0..33 {
+            for j in 0..33 {
+                let p = concentric_disk(Vec2::new(i as f32 / 32.0, j as f32 / 32.0));
+                assert!(p.length() <= 1.0 + 1e-6, "{p}");
+            }
+        }
+    }
+
+    #[test]
+    fn lobes_are_finite_at_extreme_exponents() {
+        for n in [0.0, 1e-6, 1.0, 1e3, 1e6, 1e9, f32::MAX / 4.0] {
+            for u in [
+                Vec2::ZERO,
+                Vec2::new(0.999_999_9, 0.3),
+                Vec2::new(0.5, 0.99),
+            ] {
+                let g = gloss_lobe(n, u);
+                let t = cosine_power_lobe(n, u);
+                assert!(
+                    g.is_finite() && (g.length() - 1.0).abs() < 1e-5,
+                    "gloss n={n} u={u} {g}"
+                );
+                assert!(
+                    t.is_finite() && (t.length() - 1.0).abs() < 1e-5 && t.z >= 0.0,
+                    "{t}"
+                );
+                assert!(gloss_lobe_pdf(n, g).is_finite());
+            }
+        }
+        assert!((gloss_lobe_pdf(0.0, Vec3A::Z) - 1.0 / (4.0 * PI)).abs() < 1e-7);
+        assert!((gloss_lobe_pdf(0.0, -Vec3A::Z) - 1.0 / (4.0 * PI)).abs() < 1e-7);
+    }
+
+    #[test]
+    fn tiny_cone_keeps_its_solid_angle() {
+        // A sphere of radius 1 at distance 1e6 subtends π·1e-12 sr; the naive 1 - cos gives 0.
+        let c = Cone::subtended_by_sphere(1.0, 1e6);
+        let exact = PI * 1e-12;
+        assert!(
+            (c.solid_angle() - exact).abs() / exact < 1e-5,
+            "{}",
+            c.solid_angle()
+        );
+        let w = c.sample(Vec2::new(0.999, 0.25));
+        assert!(w.is_finite() && w.z > 0.0);
+    }
+}

@@ -1,0 +1,653 @@
+//! Parsing, validation and building of render-ready scenes.
+
+use super::desc::{LightDesc, MaterialDesc, NormalMode, ObjectDesc, SceneDesc, V3};
+use super::error::{SceneError, location_of};
+use super::spans::{Step, path_at, path_string, span_of};
+use crate::accel::{Accel, Owner, Plane, Primitive};
+use crate::camera::Camera;
+use crate::light::Light;
+use crate::material::Material;
+use crate::shape::Shape;
+use glam::Vec3A;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+/// What a scene uses, decided once at build time; the integrator skips everything else.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SceneFeatures {
+    /// The camera has a lens (draws lens samples).
+    pub thin_lens: bool,
+    /// Something moves and the shutter is open (draws time samples).
+    pub motion: bool,
+    /// There are triangles.
+    pub triangles: bool,
+    /// Some light has a radius (draws cone samples).
+    pub area_lights: bool,
+    /// Some material has a gloss or translucency lobe.
+    pub lobes: bool,
+    /// The background is not black and lights diffuse surfaces.
+    pub environment: bool,
+}
+
+/// Meshes loaded from OBJ files, shared between rebuilds (the viewer rebuilds on every edit).
+#[derive(Clone, Default)]
+pub struct MeshCache {
+    inner: Arc<Mutex<HashMap<PathBuf, Arc<LoadedMesh>>>>,
+}
+
+/// Triangles of one OBJ file: positions (3 per triangle) and optional vertex normals.
+#[derive(Debug)]
+pub struct LoadedMesh {
+    positions: Vec<Vec3A>,
+    normals: Option<Vec<Vec3A>>,
+}
+
+impl MeshCache {
+    fn load(&self, path: &Path) -> Result<Arc<LoadedMesh>, String> {
+        if let Some(m) = self.inner.lock().ok().and_then(|c| c.get(path).cloned()) {
+            return Ok(m);
+        }
+        let opts = tobj::LoadOptions {
+            triangulate: true,
+            single_index: true,
+            ..Default::default()
+        };
+        let (models, _) = tobj::load_obj(path, &opts)
+            .map_err(|e| format!("cannot load OBJ `{}`: {e}", path.display()))?;
+        let mut positions = Vec::new();
+        let mut normals = Vec::new();
+        let mut all_normals = true;
+        for m in &models {
+            let mesh = &m.mesh;
+            let has_n = mesh.normals.len() == mesh.positions.len();
+            all_normals &= has_n;
+            for &i in &mesh.indices {
+                let i = i as usize;
+                let p = Vec3A::new(
+                    mesh.positions[3 * i],
+                    mesh.positions[3 * i + 1],
+                    mesh.positions[3 * i + 2],
+                );
+                if !p.is_finite() {
+                    return Err(format!("OBJ `{}` has a non-finite vertex", path.display()));
+                }
+                positions.push(p);
+                if has_n {
+                    normals.push(Vec3A::new(
+                        mesh.normals[3 * i],
+                        mesh.normals[3 * i + 1],
+                        mesh.normals[3 * i + 2],
+                    ));
+                }
+            }
+        }
+        let mesh = Arc::new(LoadedMesh {
+            positions,
+            normals: (all_normals && !normals.is_empty()).then_some(normals),
+        });
+        if let Ok(mut c) = self.inner.lock() {
+            c.insert(path.to_path_buf(), mesh.clone());
+        }
+        Ok(mesh)
+    }
+}
+
+/// A render-ready scene.
+pub struct Scene {
+    /// The description it was built from (edited by the viewer, saved back to files).
+    pub desc: SceneDesc,
+    /// Where it came from (for relative paths and error messages).
+    pub path: PathBuf,
+    /// The camera.
+    pub camera: Camera,
+    /// Materials, by index.
+    pub materials: Vec<Material>,
+    /// Lights.
+    pub lights: Vec<Light>,
+    /// Geometry.
+    pub accel: Accel,
+    /// Background radiance.
+    pub background: Vec3A,
+    /// What the scene uses.
+    pub features: SceneFeatures,
+}
+
+struct Ctx<'a> {
+    file: &'a Path,
+    text: Option<&'a str>,
+}
+
+impl Ctx<'_> {
+    fn err(&self, path: &[Step], message: impl Into<String>) -> SceneError {
+        let location = self
+            .text
+            .and_then(|t| span_of(t, path).map(|s| location_of(t, s.start)));
+        SceneError {
+            file: self.file.to_path_buf(),
+            location,
+            field: (!path.is_empty()).then(|| path_string(path)),
+            message: message.into(),
+        }
+    }
+}
+
+fn key(k: &str) -> Step {
+    Step::Key(k.to_string())
+}
+
+fn at(base: &[Step], k: &str) -> Vec<Step> {
+    let mut p = base.to_vec();
+    p.push(key(k));
+    p
+}
+
+impl Scene {
+    /// Loads and builds a scene file (TOML).
+    pub fn load(path: &Path) -> Result<Self, SceneError> {
+        Self::load_with(path, &MeshCache::default())
+    }
+
+    /// Loads a scene file, reusing meshes from `cache`.
+    pub fn load_with(path: &Path, cache: &MeshCache) -> Result<Self, SceneError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+            file: path.to_path_buf(),
+            location: None,
+            field: None,
+            message: format!("cannot read scene file: {e}"),
+        })?;
+        Self::from_toml(&text, path, cache)
+    }
+
+    /// Parses TOML text; `path` names it in errors and anchors relative mesh paths.
+    pub fn from_toml(text: &str, path: &Path, cache: &MeshCache) -> Result<Self, SceneError> {
+        let desc = parse_toml(text, path)?;
+        Self::build_inner(desc, path, Some(text), cache)
+    }
+
+    /// Builds a scene from a description (errors carry field paths but no line numbers).
+    pub fn build(desc: SceneDesc, path: &Path, cache: &MeshCache) -> Result<Self, SceneError> {
+        Self::build_inner(desc, path, None, cache)
+    }
+
+    fn build_inner(
+        desc: SceneDesc,
+        path: &Path,
+        text: Option<&str>,
+        cache: &MeshCache,
+    ) -> Result<Self, SceneError> {
+        let ctx = Ctx { file: path, text };
+        validate_render(&ctx, &desc)?;
+        let camera = build_camera(&ctx, &desc)?;
+        let mut names = HashMap::new();
+        let mut materials = Vec::new();
+        for (name, m) in &desc.materials {
+            let p = vec![key("materials"), key(name)];
+            names.insert(name.clone(), materials.len() as u32);
+            materials.push(build_material(&ctx, &p, m)?);
+        }
+        let background = match desc.background {
+            Some(b) => color(&ctx, &[key("background")], b)?,
+            None => Vec3A::ZERO,
+        };
+        let mut prims = Vec::new();
+        let mut planes = Vec::new();
+        let mut normals = Vec::new();
+        let base_dir = path.parent().unwrap_or(Path::new("."));
+        let moving_possible = camera.shutter_close > camera.shutter_open;
+        let mut moving = false;
+        for (i, o) in desc.objects.iter().enumerate() {
+            let p = vec![key("objects"), Step::Index(i)];
+            let mat_of = |name: &String| {
+                names.get(name).copied().ok_or_else(|| {
+                    let known: Vec<_> = desc.materials.keys().map(String::as_str).collect();
+                    ctx.err(
+                        &at(&p, "material"),
+                        format!(
+                            "unknown material `{name}` (defined: {})",
+                            if known.is_empty() {
+                                "none".into()
+                            } else {
+                                known.join(", ")
+                            }
+                        ),
+                    )
+                })
+            };
+            let vel = |v: &Option<V3>| -> Result<Vec3A, SceneError> {
+                v.map_or(Ok(Vec3A::ZERO), |v| vector(&ctx, &at(&p, "velocity"), v))
+            };
+            match o {
+                ObjectDesc::Sphere {
+                    center,
+                    radius,
+                    material,
+                    velocity,
+                } => {
+                    let center = vector(&ctx, &at(&p, "center"), *center)?;
+                    let radius = positive(&ctx, &at(&p, "radius"), *radius)?;
+                    let velocity = vel(velocity)?;
+                    moving |= velocity != Vec3A::ZERO;
+                    prims.push(Primitive {
+                        shape: Shape::Sphere { center, radius },
+                        velocity,
+                        owner: Owner::Surface(mat_of(material)?),
+                    });
+                }
+                ObjectDesc::Plane {
+                    point,
+                    normal,
+                    material,
+                    velocity,
+                } => {
+                    let point = vector(&ctx, &at(&p, "point"), *point)?;
+                    let normal = vector(&ctx, &at(&p, "normal"), *normal)?
+                        .try_normalize()
+                        .ok_or_else(|| ctx.err(&at(&p, "normal"), "normal must not be zero"))?;
+                    let velocity = vel(velocity)?;
+                    moving |= velocity != Vec3A::ZERO;
+                    planes.push(Plane {
+                        point,
+                        normal,
+                        velocity,
+                        material: mat_of(material)?,
+                    });
+                }
+                ObjectDesc::Quad {
+                    corner,
+                    edge_u,
+                    edge_v,
+                    material,
+                    velocity,
+                } => {
+                    let corner = vector(&ctx, &at(&p, "corner"), *corner)?;
+                    let edge_u = vector(&ctx, &at(&p, "edge_u"), *edge_u)?;
+                    let edge_v = vector(&ctx, &at(&p, "edge_v"), *edge_v)?;
+                    let normal = edge_u.cross(edge_v).try_normalize().ok_or_else(|| {
+                        ctx.err(
+                            &at(&p, "edge_v"),
+                            "edges are parallel or zero: the quad has no area",
+                        )
+                    })?;
+                    let velocity = vel(velocity)?;
+                    moving |= velocity != Vec3A::ZERO;
+                    prims.push(Primitive {
+                        shape: Shape::Quad {
+                            corner,
+                            edge_u,
+                            edge_v,
+                            normal,
+                        },
+                        velocity,
+                        owner: Owner::Surface(mat_of(material)?),
+                    });
+                }
+                ObjectDesc::Mesh {
+                    file,
+                    material,
+                    normals: mode,
+                    scale,
+                    translate,
+                    velocity,
+                } => {
+                    let owner = Owner::Surface(mat_of(material)?);
+                    let scale = match scale {
+                        Some(s) => positive(&ctx, &at(&p, "scale"), *s)?,
+                        None => 1.0,
+                    };
+                    let translate = translate
+                        .map_or(Ok(Vec3A::ZERO), |t| vector(&ctx, &at(&p, "translate"), t))?;
+                    let velocity = vel(velocity)?;
+                    moving |= velocity != Vec3A::ZERO;
+                    let full = base_dir.join(file);
+                    let mesh = cache.load(&full).map_err(|m| ctx.err(&at(&p, "file"), m))?;
+                    let smooth = match mode {
+                        NormalMode::Flat => false,
+                        NormalMode::Auto => mesh.normals.is_some(),
+                        NormalMode::Smooth => {
+                            if mesh.normals.is_none() {
+                                return Err(ctx.err(
+                                    &at(&p, "normals"),
+                                    format!("`smooth` needs vertex normals, and `{file}` has none"),
+                                ));
+                            }
+                            true
+                        }
+                    };
+                    for (k, tri) in mesh.positions.chunks_exact(3).enumerate() {
+                        let v = [tri[0], tri[1], tri[2]].map(|v| v * scale + translate);
+                        let (e1, e2) = (v[1] - v[0], v[2] - v[0]);
+                        if e1.cross(e2).length_squared() == 0.0 {
+                            continue; // degenerate triangles have no surface
+                        }
+                        let idx = if smooth {
+                            let ns = mesh
+                                .normals
+                                .as_ref()
+                                .map(|n| &n[3 * k..3 * k + 3])
+                                .unwrap_or_default();
+                            let start = normals.len() as u32;
+                            normals.extend(ns.iter().map(|n| n.normalize_or_zero()));
+                            start
+                        } else {
+                            u32::MAX
+                        };
+                        prims.push(Primitive {
+                            shape: Shape::Triangle {
+                                v0: v[0],
+                                e1,
+                                e2,
+                                normals: idx,
+                            },
+                            velocity,
+                            owner,
+                        });
+                    }
+                }
+            }
+        }
+        let mut lights = Vec::new();
+        for (i, l) in desc.lights.iter().enumerate() {
+            let p = vec![key("lights"), Step::Index(i)];
+            let light = build_light(&ctx, &p, l)?;
+            if !light.is_point() {
+                prims.push(Primitive {
+                    shape: Shape::Sphere {
+                        center: light.center,
+                        radius: light.radius,
+                    },
+                    velocity: Vec3A::ZERO,
+                    owner: Owner::Light(lights.len() as u32),
+                });
+            }
+            lights.push(light);
+        }
+        let motion = moving && moving_possible;
+        let (t0, t1) = if motion {
+            (camera.shutter_open, camera.shutter_close)
+        } else {
+            (camera.shutter_open, camera.shutter_open)
+        };
+        let accel = Accel::build(prims, planes, normals, t0, t1);
+        let features = SceneFeatures {
+            thin_lens: camera.has_lens(),
+            motion,
+            triangles: accel.has_triangles(),
+            area_lights: lights.iter().any(|l| !l.is_point()),
+            lobes: materials.iter().any(|m| {
+                (m.reflects() && m.gloss_n.is_some())
+                    || (m.transmits() && m.translucency_n.is_some())
+            }),
+            environment: background.max_element() > 0.0,
+        };
+        Ok(Self {
+            desc,
+            path: path.to_path_buf(),
+            camera,
+            materials,
+            lights,
+            accel,
+            background,
+            features,
+        })
+    }
+
+    /// Rebuilds after the description was edited (the viewer's sliders).
+    pub fn rebuild(&self, desc: SceneDesc, cache: &MeshCache) -> Result<Self, SceneError> {
+        Self::build(desc, &self.path, cache)
+    }
+
+    /// The scene's display name.
+    #[must_use]
+    pub fn name(&self) -> String {
+        self.desc.name.clone().unwrap_or_else(|| {
+            self.path
+                .file_stem()
+                .map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned())
+        })
+    }
+}
+
+/// Deserialises TOML with errors that name the file, line, column and field.
+pub fn parse_toml(text: &str, path: &Path) -> Result<SceneDesc, SceneError> {
+    toml::from_str::<SceneDesc>(text).map_err(|e| {
+        let location = e.span().map(|s| location_of(text, s.start));
+        let field_path = e.span().map(|s| path_at(text, s.start)).unwrap_or_default();
+        SceneError {
+            file: path.to_path_buf(),
+            location,
+            field: (!field_path.is_empty()).then(|| path_string(&field_path)),
+            message: e.message().trim().to_string(),
+        }
+    })
+}
+
+fn finite(ctx: &Ctx<'_>, p: &[Step], v: f32) -> Result<f32, SceneError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(ctx.err(p, format!("must be a finite number, got {v}")))
+    }
+}
+
+fn positive(ctx: &Ctx<'_>, p: &[Step], v: f32) -> Result<f32, SceneError> {
+    let v = finite(ctx, p, v)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(ctx.err(p, format!("must be > 0, got {v}")))
+    }
+}
+
+fn non_negative(ctx: &Ctx<'_>, p: &[Step], v: f32) -> Result<f32, SceneError> {
+    let v = finite(ctx, p, v)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(ctx.err(p, format!("must be >= 0, got {v}")))
+    }
+}
+
+fn vector(ctx: &Ctx<'_>, p: &[Step], v: V3) -> Result<Vec3A, SceneError> {
+    for (i, x) in v.iter().enumerate() {
+        if !x.is_finite() {
+            let mut q = p.to_vec();
+            q.push(Step::Index(i));
+            return Err(ctx.err(&q, format!("must be a finite number, got {x}")));
+        }
+    }
+    Ok(Vec3A::from_array(v))
+}
+
+fn color(ctx: &Ctx<'_>, p: &[Step], v: V3) -> Result<Vec3A, SceneError> {
+    let c = vector(ctx, p, v)?;
+    if c.min_element() < 0.0 {
+        return Err(ctx.err(p, format!("colour components must be >= 0, got {v:?}")));
+    }
+    Ok(c)
+}
+
+fn validate_render(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<(), SceneError> {
+    let r = &d.render;
+    let p = [key("render")];
+    if r.width == 0 || r.width > 16384 {
+        return Err(ctx.err(
+            &at(&p, "width"),
+            format!("must be in 1..=16384, got {}", r.width),
+        ));
+    }
+    if r.height == 0 || r.height > 16384 {
+        return Err(ctx.err(
+            &at(&p, "height"),
+            format!("must be in 1..=16384, got {}", r.height),
+        ));
+    }
+    if r.spp == 0 {
+        return Err(ctx.err(&at(&p, "spp"), "must be >= 1"));
+    }
+    if r.max_depth == 0 || r.max_depth > 64 {
+        return Err(ctx.err(
+            &at(&p, "max_depth"),
+            format!("must be in 1..=64, got {}", r.max_depth),
+        ));
+    }
+    Ok(())
+}
+
+fn build_camera(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<Camera, SceneError> {
+    let c = &d.camera;
+    let p = [key("camera")];
+    let position = vector(ctx, &at(&p, "position"), c.position)?;
+    let look_at = vector(ctx, &at(&p, "look_at"), c.look_at)?;
+    let up = vector(ctx, &at(&p, "up"), c.up)?;
+    let forward = (look_at - position)
+        .try_normalize()
+        .ok_or_else(|| ctx.err(&at(&p, "look_at"), "must differ from `position`"))?;
+    let right = forward.cross(up).try_normalize().ok_or_else(|| {
+        ctx.err(
+            &at(&p, "up"),
+            "must not be zero or parallel to the view direction",
+        )
+    })?;
+    let true_up = right.cross(forward);
+    let vfov = finite(ctx, &at(&p, "vfov_deg"), c.vfov_deg)?;
+    if !(vfov > 0.0 && vfov < 180.0) {
+        return Err(ctx.err(
+            &at(&p, "vfov_deg"),
+            format!("must be in (0, 180) degrees, got {vfov}"),
+        ));
+    }
+    let tan_half_vfov = (0.5 * vfov.to_radians()).tan();
+    let aperture_radius = match (c.aperture_radius, c.f_number) {
+        (Some(_), Some(_)) => {
+            return Err(ctx.err(
+                &at(&p, "f_number"),
+                "give `aperture_radius` or `f_number`, not both",
+            ));
+        }
+        (Some(a), None) => non_negative(ctx, &at(&p, "aperture_radius"), a)?,
+        (None, Some(f)) => {
+            let f = positive(ctx, &at(&p, "f_number"), f)?;
+            // Focal length of a 24 mm-high film at this field of view, in metres.
+            let focal_length = 0.012 / tan_half_vfov;
+            focal_length / (2.0 * f)
+        }
+        (None, None) => 0.0,
+    };
+    let focus_distance = match c.focus_distance {
+        Some(f) => positive(ctx, &at(&p, "focus_distance"), f)?,
+        None => (look_at - position).length(),
+    };
+    let shutter_open = finite(ctx, &at(&p, "shutter_open"), c.shutter_open)?;
+    let shutter_close = finite(ctx, &at(&p, "shutter_close"), c.shutter_close)?;
+    if shutter_close < shutter_open {
+        return Err(ctx.err(
+            &at(&p, "shutter_close"),
+            format!("must be >= shutter_open ({shutter_open}), got {shutter_close}"),
+        ));
+    }
+    Ok(Camera {
+        position,
+        forward,
+        right,
+        up: true_up,
+        tan_half_vfov,
+        aperture_radius,
+        focus_distance,
+        shutter_open,
+        shutter_close,
+    })
+}
+
+fn build_material(ctx: &Ctx<'_>, p: &[Step], m: &MaterialDesc) -> Result<Material, SceneError> {
+    let kd = m
+        .diffuse
+        .map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(p, "diffuse"), c))?;
+    let kr = m.k_reflected.map_or(Ok(Vec3A::ZERO), |w| {
+        color(ctx, &at(p, "k_reflected"), w.rgb())
+    })?;
+    let kt = m.k_transmitted.map_or(Ok(Vec3A::ZERO), |w| {
+        color(ctx, &at(p, "k_transmitted"), w.rgb())
+    })?;
+    let emission = m
+        .emission
+        .map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(p, "emission"), c))?;
+    let exponent = |name: &str, n: Option<f32>| -> Result<Option<f32>, SceneError> {
+        match n {
+            None => Ok(None),
+            Some(n) if n.is_nan() => Err(ctx.err(&at(p, name), "must be a number >= 0, got NaN")),
+            // N = inf is the sharp limit: the same as leaving N out.
+            Some(n) if n == f32::INFINITY => Ok(None),
+            Some(n) if n < 0.0 => Err(ctx.err(&at(p, name), format!("must be >= 0, got {n}"))),
+            Some(n) => Ok(Some(n)),
+        }
+    };
+    let gloss_n = exponent("gloss_n", m.gloss_n)?;
+    let translucency_n = exponent("translucency_n", m.translucency_n)?;
+    let ior = match m.ior {
+        Some(i) => positive(ctx, &at(p, "ior"), i)?,
+        None => 1.0,
+    };
+    Ok(Material {
+        kd,
+        kr,
+        gloss_n,
+        kt,
+        ior,
+        translucency_n,
+        fresnel: m.fresnel,
+        emission,
+    })
+}
+
+fn build_light(ctx: &Ctx<'_>, p: &[Step], l: &LightDesc) -> Result<Light, SceneError> {
+    let LightDesc::Sphere {
+        center,
+        radius,
+        radiance,
+        color: col,
+        power,
+    } = l;
+    let center = vector(ctx, &at(p, "center"), *center)?;
+    let radius = non_negative(ctx, &at(p, "radius"), *radius)?;
+    let col = col.map_or(Ok(Vec3A::ONE), |c| color(ctx, &at(p, "color"), c))?;
+    use std::f32::consts::PI;
+    match (radiance, power) {
+        (Some(_), Some(_)) => Err(ctx.err(&at(p, "power"), "give `radiance` or `power`, not both")),
+        (None, None) => Err(ctx.err(p, "missing field `radiance` (W/m²/sr) or `power` (W)")),
+        (Some(r), None) => {
+            let r = color(ctx, &at(p, "radiance"), *r)? * col;
+            if radius == 0.0 {
+                return Err(ctx.err(
+                    &at(p, "radiance"),
+                    "a point light (radius 0) has no surface: give `power` instead",
+                ));
+            }
+            Ok(Light {
+                center,
+                radius,
+                radiance: r,
+                intensity: Vec3A::ZERO,
+            })
+        }
+        (None, Some(w)) => {
+            let w = non_negative(ctx, &at(p, "power"), *w)?;
+            let phi = col * w;
+            if radius == 0.0 {
+                Ok(Light {
+                    center,
+                    radius,
+                    radiance: Vec3A::ZERO,
+                    intensity: phi / (4.0 * PI),
+                })
+            } else {
+                Ok(Light {
+                    center,
+                    radius,
+                    radiance: phi / (4.0 * PI * PI * radius * radius),
+                    intensity: Vec3A::ZERO,
+                })
+            }
+        }
+    }
+}

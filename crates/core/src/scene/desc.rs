@@ -1,0 +1,281 @@
+//! The scene file as written by users: plain serde types mirroring `docs/scene-format.md`.
+//!
+//! Every table rejects unknown keys, so a typo is an error rather than a silent default.
+
+use crate::sampling::SamplerKind;
+use serde::{Deserialize, Serialize};
+
+/// Three numbers: a point, a direction or an RGB colour.
+pub type V3 = [f32; 3];
+
+/// A whole scene file.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SceneDesc {
+    /// Free-form name shown in the viewer and written into exports.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Render defaults (overridable on the command line).
+    #[serde(default)]
+    pub render: RenderDesc,
+    /// The camera.
+    pub camera: CameraDesc,
+    /// Radiance of rays that hit nothing; non-black backgrounds also light the scene.
+    #[serde(default)]
+    pub background: Option<V3>,
+    /// Named materials.
+    #[serde(default)]
+    pub materials: std::collections::BTreeMap<String, MaterialDesc>,
+    /// Geometry.
+    #[serde(default)]
+    pub objects: Vec<ObjectDesc>,
+    /// Sphere and point lights.
+    #[serde(default)]
+    pub lights: Vec<LightDesc>,
+}
+
+/// Which estimator computes pixel values.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IntegratorKind {
+    /// Cook's distributed ray tracing: direct light at diffuse surfaces, reflected and
+    /// transmitted rays (sharp or sampled from the gloss and translucency lobes).
+    #[default]
+    Distributed,
+    /// Unbiased path tracing with next-event estimation (the reference).
+    Path,
+}
+
+impl IntegratorKind {
+    /// Name used on the command line and in files.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Distributed => "distributed",
+            Self::Path => "path",
+        }
+    }
+}
+
+/// `[render]`: defaults for image size, sampling and integrator.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RenderDesc {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Samples per pixel for a finished render.
+    pub spp: u32,
+    /// Seed of every random number.
+    pub seed: u64,
+    /// Sample generator.
+    pub sampler: SamplerKind,
+    /// Maximum number of path segments (camera ray = 1).
+    pub max_depth: u32,
+    /// Estimator.
+    pub integrator: IntegratorKind,
+}
+
+impl Default for RenderDesc {
+    fn default() -> Self {
+        Self {
+            width: 640,
+            height: 360,
+            spp: 64,
+            seed: 0,
+            sampler: SamplerKind::default(),
+            max_depth: 8,
+            integrator: IntegratorKind::default(),
+        }
+    }
+}
+
+/// `[camera]`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CameraDesc {
+    /// Centre of the lens.
+    pub position: V3,
+    /// Point the camera looks at.
+    pub look_at: V3,
+    /// Up vector (default +y).
+    #[serde(default = "default_up")]
+    pub up: V3,
+    /// Full vertical field of view in degrees.
+    #[serde(default = "default_vfov")]
+    pub vfov_deg: f32,
+    /// Lens radius in world units (0 = pinhole). Exclusive with `f_number`.
+    #[serde(default)]
+    pub aperture_radius: Option<f32>,
+    /// f-number; the lens radius is focal_length / (2 f_number), the focal length being that of
+    /// a 24 mm-high film at this field of view, in metres (scene units taken as metres).
+    #[serde(default)]
+    pub f_number: Option<f32>,
+    /// Distance of the plane in focus along the view axis (default: distance to `look_at`).
+    #[serde(default)]
+    pub focus_distance: Option<f32>,
+    /// Shutter opening time.
+    #[serde(default)]
+    pub shutter_open: f32,
+    /// Shutter closing time (equal to `shutter_open` = no motion blur).
+    #[serde(default)]
+    pub shutter_close: f32,
+}
+
+fn default_up() -> V3 {
+    [0.0, 1.0, 0.0]
+}
+fn default_vfov() -> f32 {
+    40.0
+}
+
+/// A material: a sum of diffuse, reflected and transmitted parts, plus emission.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialDesc {
+    /// Lambertian reflectance k_d (RGB in [0,1]).
+    #[serde(default)]
+    pub diffuse: Option<V3>,
+    /// Weight of the reflected ray k_r (scalar or RGB).
+    #[serde(default)]
+    pub k_reflected: Option<Weight>,
+    /// Gloss exponent N of the reflected lobe; absent = perfect mirror.
+    #[serde(default, alias = "phong_n")]
+    pub gloss_n: Option<f32>,
+    /// Weight of the transmitted ray k_t (scalar or RGB).
+    #[serde(default)]
+    pub k_transmitted: Option<Weight>,
+    /// Index of refraction of the inside (outside is 1).
+    #[serde(default)]
+    pub ior: Option<f32>,
+    /// Translucency exponent N of the transmitted lobe; absent = clear refraction.
+    #[serde(default)]
+    pub translucency_n: Option<f32>,
+    /// Scale k_r by the Fresnel reflectance and k_t by the transmittance (a real dielectric).
+    #[serde(default)]
+    pub fresnel: bool,
+    /// Emitted radiance (seen by camera and reflected rays; does not light diffuse surfaces).
+    #[serde(default)]
+    pub emission: Option<V3>,
+}
+
+/// A scalar or RGB weight.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum Weight {
+    /// Same weight in every channel.
+    Scalar(f32),
+    /// Per-channel weight.
+    Rgb(V3),
+}
+
+impl Weight {
+    /// As RGB.
+    #[must_use]
+    pub fn rgb(self) -> V3 {
+        match self {
+            Self::Scalar(s) => [s; 3],
+            Self::Rgb(c) => c,
+        }
+    }
+}
+
+/// How mesh normals are shaded.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NormalMode {
+    /// Smooth if the OBJ has vertex normals, flat otherwise.
+    #[default]
+    Auto,
+    /// Geometric face normals.
+    Flat,
+    /// Interpolated vertex normals (required in the file).
+    Smooth,
+}
+
+/// One object.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
+pub enum ObjectDesc {
+    /// A sphere.
+    Sphere {
+        /// Centre at shutter time 0.
+        center: V3,
+        /// Radius (> 0).
+        radius: f32,
+        /// Material name.
+        material: String,
+        /// Velocity in world units per unit of shutter time.
+        #[serde(default)]
+        velocity: Option<V3>,
+    },
+    /// An infinite plane.
+    Plane {
+        /// A point on the plane.
+        point: V3,
+        /// Normal (need not be unit).
+        normal: V3,
+        /// Material name.
+        material: String,
+        /// Velocity.
+        #[serde(default)]
+        velocity: Option<V3>,
+    },
+    /// A parallelogram `corner + u·edge_u + v·edge_v`, u, v in [0,1].
+    Quad {
+        /// One corner.
+        corner: V3,
+        /// First edge.
+        edge_u: V3,
+        /// Second edge.
+        edge_v: V3,
+        /// Material name.
+        material: String,
+        /// Velocity.
+        #[serde(default)]
+        velocity: Option<V3>,
+    },
+    /// A triangle mesh from a Wavefront OBJ file.
+    Mesh {
+        /// Path, relative to the scene file's folder.
+        file: String,
+        /// Material name.
+        material: String,
+        /// Normal shading.
+        #[serde(default)]
+        normals: NormalMode,
+        /// Uniform scale applied first.
+        #[serde(default)]
+        scale: Option<f32>,
+        /// Translation applied after scaling.
+        #[serde(default)]
+        translate: Option<V3>,
+        /// Velocity.
+        #[serde(default)]
+        velocity: Option<V3>,
+    },
+}
+
+/// One light.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
+pub enum LightDesc {
+    /// A sphere light (radius 0 = point light).
+    Sphere {
+        /// Centre.
+        center: V3,
+        /// Radius (>= 0; 0 is a point light).
+        #[serde(default)]
+        radius: f32,
+        /// Emitted radiance of the surface, W·m⁻²·sr⁻¹ per channel (sphere lights only).
+        #[serde(default)]
+        radiance: Option<V3>,
+        /// Colour multiplied by `power` (default white).
+        #[serde(default)]
+        color: Option<V3>,
+        /// Total emitted power in watts per channel (times `color`).
+        #[serde(default)]
+        power: Option<f32>,
+    },
+}

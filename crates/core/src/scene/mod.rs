@@ -1,0 +1,14 @@
+//! Scenes: the file description ([`SceneDesc`]), and the render-ready [`Scene`] built from it
+//! by one fallible step that validates physics and builds the BVH (STYLE.md habit 1).
+
+mod build;
+pub mod desc;
+mod error;
+mod spans;
+
+pub use build::{MeshCache, Scene, SceneFeatures};
+pub use desc::{
+    CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, SceneDesc, Weight,
+};
+pub use error::{Location, SceneError};
+pub use spans::{Step, path_string};
