@@ -3,6 +3,7 @@
 
 use crate::film::Film;
 use crate::integrator::Tracer;
+use crate::photon::{PhotonMap, PhotonMaps, PhotonSetup, SharedMaps};
 use crate::sampling::{PixelSampler, SamplerKind};
 use crate::scene::{IntegratorKind, Scene};
 use crate::stats::Stats;
@@ -50,6 +51,7 @@ impl RenderSettings {
 pub const BLOCK: u32 = 16;
 
 /// Renders one camera sample of pixel (x, y): the sampler must be started on that pixel.
+/// (The photon integrator renders as `distributed` here: it needs [`render_sample_with`].)
 #[inline]
 pub fn render_sample(
     scene: &Scene,
@@ -57,6 +59,20 @@ pub fn render_sample(
     sampler: &mut PixelSampler,
     x: u32,
     y: u32,
+    stats: &mut Stats,
+) -> Vec3A {
+    render_sample_with(scene, s, sampler, x, y, None, stats)
+}
+
+/// [`render_sample`] with the photon map of this sample index (photon integrator).
+#[inline]
+pub fn render_sample_with(
+    scene: &Scene,
+    s: &RenderSettings,
+    sampler: &mut PixelSampler,
+    x: u32,
+    y: u32,
+    photons: Option<&PhotonMap>,
     stats: &mut Stats,
 ) -> Vec3A {
     let f = scene.features;
@@ -74,10 +90,18 @@ pub fn render_sample(
     } else {
         cam.shutter_open
     };
-    let (o, d) = cam.ray(x as f32 + u_pix.x, y as f32 + u_pix.y, s.width, s.height, u_lens);
+    let (o, d) = cam.ray(
+        x as f32 + u_pix.x,
+        y as f32 + u_pix.y,
+        s.width,
+        s.height,
+        u_lens,
+    );
     stats.samples += 1;
     stats.camera_rays += 1;
-    let l = Tracer::new(scene, s.max_depth, time, stats, sampler).li(s.integrator, o, d);
+    let l = Tracer::new(scene, s.max_depth, time, stats, sampler)
+        .with_photons(photons)
+        .li(s.integrator, o, d);
     if l.is_finite() {
         l.max(Vec3A::ZERO)
     } else {
@@ -105,19 +129,38 @@ pub fn blocks(width: u32, height: u32) -> Vec<Block> {
     let mut out = Vec::new();
     for y0 in (0..height).step_by(BLOCK as usize) {
         for x0 in (0..width).step_by(BLOCK as usize) {
-            out.push(Block { x0, y0, w: BLOCK.min(width - x0), h: BLOCK.min(height - y0) });
+            out.push(Block {
+                x0,
+                y0,
+                w: BLOCK.min(width - x0),
+                h: BLOCK.min(height - y0),
+            });
         }
     }
     out
 }
 
 /// Renders samples `range` of every pixel of `block`; stops early (returning `None`) when
-/// `cancel` says so.
+/// `cancel` says so. (Without photon maps; see [`render_block_with`].)
 pub fn render_block(
     scene: &Scene,
     s: &RenderSettings,
     block: Block,
     range: Range<u32>,
+    stats: &mut Stats,
+    cancel: &dyn Fn() -> bool,
+) -> Option<Film> {
+    render_block_with(scene, s, block, range, &[], stats, cancel)
+}
+
+/// [`render_block`] with `photons[i]` the photon map of sample index `range.start + i`
+/// (empty: none).
+pub fn render_block_with(
+    scene: &Scene,
+    s: &RenderSettings,
+    block: Block,
+    range: Range<u32>,
+    photons: &[&PhotonMap],
     stats: &mut Stats,
     cancel: &dyn Fn() -> bool,
 ) -> Option<Film> {
@@ -132,7 +175,8 @@ pub fn render_block(
             let pixel = y * s.width + x;
             for index in range.clone() {
                 sampler.start(pixel, index);
-                let v = render_sample(scene, s, &mut sampler, x, y, stats);
+                let map = photons.get((index - range.start) as usize).copied();
+                let v = render_sample_with(scene, s, &mut sampler, x, y, map, stats);
                 film.add((by * block.w + bx) as usize, v);
             }
         }
@@ -142,6 +186,10 @@ pub fn render_block(
 
 /// Renders samples `range` of every pixel on `threads` threads. The result does not depend on
 /// the thread count. `progress` counts finished blocks.
+///
+/// With the photon integrator, the range is rendered in chunks of sample indices: the photon
+/// maps of a chunk are traced (on all threads), then its samples; `progress` then rises in
+/// proportion over the chunks and still ends at the block count.
 pub fn render_range(
     scene: &Scene,
     s: &RenderSettings,
@@ -149,7 +197,46 @@ pub fn render_range(
     threads: usize,
     progress: Option<&AtomicUsize>,
 ) -> (Film, Stats) {
+    let Some(setup) = PhotonSetup::new(scene, s) else {
+        return render_range_with(scene, s, range, &[], threads, progress.map(|p| (p, 0, 1)));
+    };
+    // Keep a chunk's maps within about 2^22 photons (~170 MB).
+    let chunk = ((1u32 << 22) / setup.count.max(1)).clamp(1, 64);
+    let chunks = (range.end.saturating_sub(range.start))
+        .div_ceil(chunk)
+        .max(1);
+    let mut film = Film::new(s.width, s.height);
+    let mut stats = Stats::default();
+    for c in 0..chunks {
+        let a = range.start + c * chunk;
+        let sub = a..(a + chunk).min(range.end);
+        let maps = PhotonMaps::build(scene, &setup, sub.clone(), threads, &mut stats);
+        let (f, st) = render_range_with(
+            scene,
+            s,
+            sub,
+            &maps.refs(),
+            threads,
+            progress.map(|p| (p, c, chunks)),
+        );
+        film.merge(&f);
+        stats += st;
+    }
+    (film, stats)
+}
+
+/// Renders samples `range` with `photons` (see [`render_block_with`]); progress is
+/// `(counter, chunk, chunks)`: blocks of this call count `1/chunks` each, after `chunk` chunks.
+fn render_range_with(
+    scene: &Scene,
+    s: &RenderSettings,
+    range: Range<u32>,
+    photons: &[&PhotonMap],
+    threads: usize,
+    progress: Option<(&AtomicUsize, u32, u32)>,
+) -> (Film, Stats) {
     let all = blocks(s.width, s.height);
+    let done = AtomicUsize::new(0);
     let next = AtomicUsize::new(0);
     let film = Mutex::new(Film::new(s.width, s.height));
     let total = Mutex::new(Stats::default());
@@ -160,18 +247,35 @@ pub fn render_range(
                 loop {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&b) = all.get(k) else { break };
-                    if let Some(f) = render_block(scene, s, b, range.clone(), &mut stats, &|| false) {
+                    if let Some(f) =
+                        render_block_with(scene, s, b, range.clone(), photons, &mut stats, &|| {
+                            false
+                        })
+                    {
                         film.lock().expect("film lock").merge_block(b.x0, b.y0, &f);
                     }
-                    if let Some(p) = progress {
-                        p.fetch_add(1, Ordering::Relaxed);
+                    match progress {
+                        Some((p, _, 1)) => {
+                            p.fetch_add(1, Ordering::Relaxed);
+                        }
+                        Some((p, chunk, chunks)) => {
+                            let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+                            p.fetch_max(
+                                (chunk as usize * all.len() + n) / chunks as usize,
+                                Ordering::Relaxed,
+                            );
+                        }
+                        None => {}
                     }
                 }
                 *total.lock().expect("stats lock") += stats;
             });
         }
     });
-    (film.into_inner().expect("film"), total.into_inner().expect("stats"))
+    (
+        film.into_inner().expect("film"),
+        total.into_inner().expect("stats"),
+    )
 }
 
 /// The number of worker threads to use by default: every core.
@@ -218,6 +322,12 @@ struct Job {
     settings: RenderSettings,
     target: Target,
     preview_scale: u32,
+    /// Photon maps the job needs (photon integrator), decided once per job.
+    photons: Option<Arc<PhotonSetup>>,
+}
+
+fn photon_setup(scene: &Scene, settings: &RenderSettings) -> Option<Arc<PhotonSetup>> {
+    PhotonSetup::new(scene, settings).map(Arc::new)
 }
 
 struct Accum {
@@ -231,6 +341,8 @@ struct Accum {
     next_block: usize,
     /// Passes in flight: (pass, sample range, film, blocks still to finish).
     open: Vec<(u32, Range<u32>, Film, usize)>,
+    /// Photon maps of the pass being handed out (photon integrator).
+    pass_photons: Option<Arc<SharedMaps>>,
     preview_done: bool,
     preview_claimed: bool,
     done: bool,
@@ -276,7 +388,15 @@ impl Renderer {
     /// Starts `threads` workers rendering `scene`.
     #[must_use]
     pub fn new(scene: Arc<Scene>, settings: RenderSettings, threads: usize) -> Self {
-        let job = Arc::new(Job { epoch: 1, scene, settings, target: Target::default(), preview_scale: 8 });
+        let photons = photon_setup(&scene, &settings);
+        let job = Arc::new(Job {
+            epoch: 1,
+            scene,
+            settings,
+            target: Target::default(),
+            preview_scale: 8,
+            photons,
+        });
         let shared = Arc::new(Shared {
             accum: Mutex::new(Self::fresh_accum(&job)),
             blocks: Mutex::new(Arc::new(blocks(settings.width, settings.height))),
@@ -310,6 +430,7 @@ impl Renderer {
             next_pass: 0,
             next_block: 0,
             open: Vec::new(),
+            pass_photons: None,
             preview_done: job.preview_scale <= 1,
             preview_claimed: false,
             done: false,
@@ -337,9 +458,18 @@ impl Renderer {
     pub fn restart_with(&self, scene: Arc<Scene>, settings: RenderSettings, target: Target) -> u64 {
         let mut job = self.shared.job.lock().expect("job lock");
         let epoch = job.epoch + 1;
-        let new = Arc::new(Job { epoch, scene, settings, target, preview_scale: job.preview_scale });
+        let photons = photon_setup(&scene, &settings);
+        let new = Arc::new(Job {
+            epoch,
+            scene,
+            settings,
+            target,
+            preview_scale: job.preview_scale,
+            photons,
+        });
         if (job.settings.width, job.settings.height) != (settings.width, settings.height) {
-            *self.shared.blocks.lock().expect("blocks lock") = Arc::new(blocks(settings.width, settings.height));
+            *self.shared.blocks.lock().expect("blocks lock") =
+                Arc::new(blocks(settings.width, settings.height));
         }
         *self.shared.accum.lock().expect("accum lock") = Self::fresh_accum(&new);
         *job = new;
@@ -359,6 +489,7 @@ impl Renderer {
             settings: j.settings,
             target,
             preview_scale: j.preview_scale,
+            photons: j.photons.clone(),
         });
         self.shared.accum.lock().expect("accum lock").done = false;
         drop(job);
@@ -375,6 +506,7 @@ impl Renderer {
             settings: j.settings,
             target: j.target,
             preview_scale: scale.max(1),
+            photons: j.photons.clone(),
         });
     }
 
@@ -443,7 +575,7 @@ impl Drop for Renderer {
 
 enum Work {
     Preview(Arc<Job>),
-    Block(Arc<Job>, u32, Range<u32>, Block),
+    Block(Arc<Job>, u32, Range<u32>, Block, Option<Arc<SharedMaps>>),
 }
 
 fn claim(sh: &Shared) -> Option<Work> {
@@ -471,14 +603,20 @@ fn claim(sh: &Shared) -> Option<Work> {
     let b = blocks[a.next_block];
     if a.next_block == 0 {
         let (w, h) = (job.settings.width, job.settings.height);
-        a.open.push((pass, start..end, Film::new(w, h), blocks.len()));
+        a.open
+            .push((pass, start..end, Film::new(w, h), blocks.len()));
+        a.pass_photons = job
+            .photons
+            .as_ref()
+            .map(|_| Arc::new(SharedMaps::new(start..end)));
     }
+    let photons = a.pass_photons.clone();
     a.next_block += 1;
     if a.next_block == blocks.len() {
         a.next_block = 0;
         a.next_pass += 1;
     }
-    Some(Work::Block(job, pass, start..end, b))
+    Some(Work::Block(job, pass, start..end, b, photons))
 }
 
 /// Publishes `frame` unless a newer one of the same epoch is already out (workers commit in
@@ -511,11 +649,25 @@ fn worker(sh: &Shared) {
         };
         match work {
             Work::Preview(job) => render_preview(sh, &job),
-            Work::Block(job, pass, range, b) => {
+            Work::Block(job, pass, range, b, photons) => {
                 let epoch = job.epoch;
                 let mut stats = Stats::default();
-                let cancel = || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
-                let Some(film) = render_block(&job.scene, &job.settings, b, range, &mut stats, &cancel) else {
+                let cancel =
+                    || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
+                // The first workers to reach a pass trace its photon maps (one map each).
+                let maps = match (&photons, &job.photons) {
+                    (Some(m), Some(setup)) if !cancel() => m.get_all(&job.scene, setup, &mut stats),
+                    _ => Vec::new(),
+                };
+                let Some(film) = render_block_with(
+                    &job.scene,
+                    &job.settings,
+                    b,
+                    range,
+                    &maps,
+                    &mut stats,
+                    &cancel,
+                ) else {
                     continue;
                 };
                 let mut a = sh.accum.lock().expect("accum lock");
@@ -535,7 +687,10 @@ fn worker(sh: &Shared) {
                     a.preview_done = true;
                     let rel_error = a.film.relative_error();
                     let reached_spp = job.target.spp.is_some_and(|t| a.spp >= t);
-                    let reached_err = job.target.rel_error.is_some_and(|t| a.spp >= 4 && rel_error <= t);
+                    let reached_err = job
+                        .target
+                        .rel_error
+                        .is_some_and(|t| a.spp >= 4 && rel_error <= t);
                     if reached_spp || reached_err {
                         a.done = true;
                     }
@@ -562,10 +717,19 @@ fn worker(sh: &Shared) {
 fn render_preview(sh: &Shared, job: &Job) {
     let k = job.preview_scale.max(1);
     let (w, h) = (job.settings.width, job.settings.height);
-    let small = RenderSettings { width: w.div_ceil(k), height: h.div_ceil(k), ..job.settings };
+    let small = RenderSettings {
+        width: w.div_ceil(k),
+        height: h.div_ceil(k),
+        ..job.settings
+    };
     let mut stats = Stats::default();
     let cancel = || sh.epoch.load(Ordering::Relaxed) != job.epoch;
-    let whole = Block { x0: 0, y0: 0, w: small.width, h: small.height };
+    let whole = Block {
+        x0: 0,
+        y0: 0,
+        w: small.width,
+        h: small.height,
+    };
     let Some(film) = render_block(&job.scene, &small, whole, 0..1, &mut stats, &cancel) else {
         return;
     };

@@ -25,13 +25,17 @@ pub struct Stats {
     pub triangle_tests: u64,
     /// Non-finite sample values replaced by zero before reaching the film.
     pub nonfinite_samples: u64,
+    /// Rays traced by photons (photon integrator).
+    pub photon_rays: u64,
+    /// Photons emitted (photon integrator).
+    pub photons: u64,
 }
 
 impl Stats {
     /// All rays traced.
     #[must_use]
     pub fn rays(&self) -> u64 {
-        self.camera_rays + self.secondary_rays + self.shadow_rays
+        self.camera_rays + self.secondary_rays + self.shadow_rays + self.photon_rays
     }
 }
 
@@ -47,5 +51,7 @@ impl AddAssign for Stats {
         self.lobe_samples += o.lobe_samples;
         self.triangle_tests += o.triangle_tests;
         self.nonfinite_samples += o.nonfinite_samples;
+        self.photon_rays += o.photon_rays;
+        self.photons += o.photons;
     }
 }

@@ -44,6 +44,9 @@ pub enum IntegratorKind {
     Distributed,
     /// Unbiased path tracing with next-event estimation (the reference).
     Path,
+    /// Distributed ray tracing plus photon-mapped caustics and indirect diffuse light
+    /// (progressive photon mapping; see `docs/photon-mapping.md`).
+    Photon,
 }
 
 impl IntegratorKind {
@@ -53,7 +56,22 @@ impl IntegratorKind {
         match self {
             Self::Distributed => "distributed",
             Self::Path => "path",
+            Self::Photon => "photon",
         }
+    }
+
+    /// Every integrator, in the order the viewer lists them.
+    pub const ALL: [IntegratorKind; 3] = [Self::Distributed, Self::Photon, Self::Path];
+
+    /// Parses a name as written by [`IntegratorKind::name`] (and the alias `cook`).
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Some(match name.to_ascii_lowercase().as_str() {
+            "distributed" | "cook" => Self::Distributed,
+            "path" => Self::Path,
+            "photon" | "ppm" => Self::Photon,
+            _ => return None,
+        })
     }
 }
 
@@ -75,6 +93,18 @@ pub struct RenderDesc {
     pub max_depth: u32,
     /// Estimator.
     pub integrator: IntegratorKind,
+    /// Photons emitted per photon map (one map per sample index) with the `photon` integrator;
+    /// absent = half the pixel count, within 16384..=262144.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub photons: Option<u32>,
+    /// Initial photon lookup radius in world units; absent = 0.5 % of the scene's diagonal.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub photon_radius: Option<f32>,
+    /// Radius shrinking parameter α in (0, 1) of progressive photon mapping; absent = 2/3.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub photon_alpha: Option<f32>,
+    /// Photon-map indirect diffuse light too (false: caustics only).
+    pub photon_indirect: bool,
 }
 
 impl Default for RenderDesc {
@@ -87,6 +117,10 @@ impl Default for RenderDesc {
             sampler: SamplerKind::default(),
             max_depth: 8,
             integrator: IntegratorKind::default(),
+            photons: None,
+            photon_radius: None,
+            photon_alpha: None,
+            photon_indirect: true,
         }
     }
 }

@@ -6,7 +6,9 @@ pub mod desc;
 mod error;
 mod spans;
 
-pub use build::{MeshCache, Scene, SceneFeatures};
-pub use desc::{CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, SceneDesc, Weight};
+pub use build::{MAX_PHOTONS, MeshCache, Scene, SceneFeatures};
+pub use desc::{
+    CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, SceneDesc, Weight,
+};
 pub use error::{Location, SceneError};
 pub use spans::{Step, path_string};

@@ -1,0 +1,186 @@
+//! The photon side of [`IntegratorKind::Photon`](crate::scene::IntegratorKind::Photon): photon
+//! tracing from the lights with the integrator's own scattering choices, and the estimates at
+//! the camera's diffuse hits (caustic density estimate, final gather). A child of `integrator`
+//! so that photons scatter by the very code camera paths use (`split_weights`, `reflected_dir`,
+//! `transmitted_dir`).
+
+use super::{Local, Tracer, luminance};
+use crate::accel::Owner;
+use crate::light::Light;
+use crate::math::{Frame, offset_scale};
+use crate::photon::Photon;
+use crate::sampling::warp::{cosine_hemisphere, uniform_sphere};
+use glam::{Vec3, Vec3A};
+
+impl Tracer<'_> {
+    /// Photon-mapped light at a diffuse hit of the camera path at `depth` (segments so far),
+    /// divided by k_d: caustics by density estimation, indirect light by one final-gather ray.
+    /// Zero without a photon map.
+    #[inline]
+    pub(super) fn photon_estimate(&mut self, s: &Local, depth: u32) -> Vec3A {
+        let Some(map) = self.photons else {
+            return Vec3A::ZERO;
+        };
+        // The photon's segments plus the camera's stay within max_depth, as in the path
+        // tracer, so that both estimate the same truncated sum.
+        let mut l = map.radiance_over_kd(s.p, s.n, self.max_depth.saturating_sub(depth), true);
+        if map.indirect && depth + 2 <= self.max_depth {
+            // (1/k_d)·∫ k_d/π L cos dω with a cosine-distributed ω: the estimate is L itself.
+            let wi = Frame::from_z(s.n).to_world(cosine_hemisphere(self.sampler.get_2d()));
+            if wi.dot(s.ng) > 0.0 {
+                self.stats.secondary_rays += 1;
+                l += self.gather(s.p + s.ng * s.eps, wi, depth + 1);
+            }
+        }
+        l
+    }
+
+    /// Radiance along a final-gather ray, from photons only: light sources seen along it count
+    /// nothing (the shadow rays and the caustic estimate at the gather's origin hold them);
+    /// specular, glossy and translucent surfaces are followed by one weighted branch each.
+    fn gather(&mut self, o: Vec3A, d: Vec3A, depth: u32) -> Vec3A {
+        let scene = self.scene;
+        let Some(map) = self.photons else {
+            return Vec3A::ZERO;
+        };
+        let Some(hit) = scene
+            .accel
+            .intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats)
+        else {
+            return Vec3A::ZERO;
+        };
+        let Owner::Surface(mi) = hit.owner else {
+            return Vec3A::ZERO;
+        };
+        let m = &scene.materials[mi as usize];
+        if depth >= self.max_depth {
+            return Vec3A::ZERO;
+        }
+        let s = Self::local(d, o + d * hit.surface.t, hit.surface.ng, hit.surface.ns);
+        let mut l = Vec3A::ZERO;
+        if m.is_diffuse() {
+            l += m.kd * map.radiance_over_kd(s.p, s.n, self.max_depth - depth, false);
+        }
+        let (wr, wt, eta) = Self::split_weights(m, &s, d);
+        let (pr, pt) = (luminance(wr), luminance(wt));
+        if pr + pt <= 0.0 {
+            return l;
+        }
+        // One branch, chosen in proportion to its weight (unbiased, and keeps gathers cheap).
+        if self.sampler.get_1d() * (pr + pt) < pr {
+            if let Some(w) = self.reflected_dir(m, &s, d) {
+                self.stats.secondary_rays += 1;
+                l += wr * ((pr + pt) / pr) * self.gather(s.p + s.ng * s.eps, w, depth + 1);
+            }
+        } else if let Some((w, through)) = self.transmitted_dir(m, &s, d, eta) {
+            self.stats.secondary_rays += 1;
+            let origin = s.p + if through { -s.ng } else { s.ng } * s.eps;
+            l += wt * ((pr + pt) / pt) * self.gather(origin, w, depth + 1);
+        }
+        l
+    }
+
+    /// Emits one photon of flux `power` from `light` and follows it, storing it at every diffuse
+    /// surface it reaches (only after specular, glossy or translucent events, and not straight
+    /// from the light, when `indirect` is false: then only caustics are mapped).
+    ///
+    /// Sphere lights: a uniform point on the sphere (pdf 1/A) and a cosine-weighted direction
+    /// about its normal (pdf cos/π) give flux L·cos/(pdf_A·pdf_ω) = πAL = Φ per photon before
+    /// the 1/N split. Point lights: a uniform direction, Φ = 4πI.
+    pub(crate) fn trace_photon(
+        &mut self,
+        light: &Light,
+        power: Vec3A,
+        indirect: bool,
+        out: &mut Vec<Photon>,
+    ) {
+        let scene = self.scene;
+        let u_pos = self.sampler.get_2d();
+        let u_dir = self.sampler.get_2d();
+        let (mut o, mut d) = if light.is_point() {
+            (light.center, uniform_sphere(u_pos))
+        } else {
+            let n = uniform_sphere(u_pos);
+            let p = light.center + n * light.radius;
+            (
+                p + n * offset_scale(p),
+                Frame::from_z(n)
+                    .to_world(cosine_hemisphere(u_dir))
+                    .normalize(),
+            )
+        };
+        let mut beta = power;
+        let mut segments = 1u32;
+        let mut caustic = true;
+        loop {
+            self.stats.photon_rays += 1;
+            let Some(hit) = scene
+                .accel
+                .intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats)
+            else {
+                break;
+            };
+            let Owner::Surface(mi) = hit.owner else {
+                break; // lights absorb, as they end camera paths
+            };
+            let m = &scene.materials[mi as usize];
+            let s = Self::local(d, o + d * hit.surface.t, hit.surface.ng, hit.surface.ns);
+            if m.is_diffuse() && (indirect || (caustic && segments >= 2)) {
+                let n = Vec3::from(s.n);
+                out.push(Photon {
+                    p: Vec3::from(s.p),
+                    n,
+                    power: Vec3::from(beta),
+                    segments: segments as u16,
+                    caustic,
+                });
+            }
+            // A camera path needs at least one segment to reach this photon's next landing.
+            if segments + 2 > self.max_depth {
+                break;
+            }
+            let (wr, wt, eta) = Self::split_weights(m, &s, d);
+            // Without indirect light a diffuse bounce can add nothing: leave it out of the choice.
+            let pd = if indirect { luminance(m.kd) } else { 0.0 };
+            let (pr, pt) = (luminance(wr), luminance(wt));
+            let total = pd + pr + pt;
+            if total <= 0.0 {
+                break;
+            }
+            let u = self.sampler.get_1d() * total;
+            if u < pd {
+                let wi = Frame::from_z(s.n).to_world(cosine_hemisphere(self.sampler.get_2d()));
+                if wi.dot(s.ng) <= 0.0 {
+                    break;
+                }
+                beta *= m.kd * (total / pd);
+                o = s.p + s.ng * s.eps;
+                d = wi;
+                caustic = false;
+            } else if u < pd + pr {
+                let Some(w) = self.reflected_dir(m, &s, d) else {
+                    break;
+                };
+                beta *= wr * (total / pr);
+                o = s.p + s.ng * s.eps;
+                d = w;
+            } else {
+                let Some((w, through)) = self.transmitted_dir(m, &s, d, eta) else {
+                    break;
+                };
+                beta *= wt * (total / pt);
+                o = s.p + if through { -s.ng } else { s.ng } * s.eps;
+                d = w;
+            }
+            segments += 1;
+            // Russian roulette on the throughput relative to the emitted flux.
+            if segments > 4 {
+                let q = (beta.max_element() / power.max_element()).min(0.95);
+                if q <= 0.0 || self.sampler.get_1d() >= q {
+                    break;
+                }
+                beta /= q;
+            }
+        }
+    }
+}
