@@ -129,7 +129,7 @@ impl<'a> Tracer<'a> {
                 continue;
             }
             self.stats.shadow_rays += 1;
-            let tmax = ls.dist * (1.0 - 1e-5) - s.eps;
+            let tmax = light.shadow_tmax(origin, &ls, s.eps);
             if !self
                 .scene
                 .accel

@@ -46,6 +46,36 @@ impl Light {
         }
     }
 
+    /// How far a shadow ray from `origin` (the shading point offset by `eps`) along `ls.wi` may
+    /// go before reaching the light.
+    ///
+    /// For a sphere this is the distance to the sphere from `origin` itself, by the very
+    /// intersection routine the BVH uses, shortened by a relative 1e-5: the distance from the
+    /// un-offset point minus `eps` is not enough, since an offset along the surface normal shortens
+    /// the path to a near, curved light by up to `eps·(cos θ + d sin²θ/√(r² - d² sin²θ))`
+    /// (unbounded at the cone's edge), and the light then shadowed itself (21 % of the light
+    /// lost inside a closed sphere with a light of radius 0.05 at its centre).
+    #[inline]
+    #[must_use]
+    pub fn shadow_tmax(&self, origin: Vec3A, ls: &LightSample, eps: f32) -> f32 {
+        if self.is_point() {
+            return ls.dist - eps;
+        }
+        let t = crate::shape::intersect_sphere(
+            self.center,
+            self.radius,
+            origin,
+            ls.wi,
+            0.0,
+            f32::INFINITY,
+        );
+        if t.is_finite() {
+            t * (1.0 - 1e-5)
+        } else {
+            ls.dist * (1.0 - 1e-5) - eps
+        }
+    }
+
     /// Samples a direction from `p` (Shirley, "Monte Carlo techniques for direct lighting
     /// calculations" 1996: uniform in the subtended cone). `None` if `p` is inside the sphere:
     /// the surface emits outward only, so nothing reaches an interior point.
