@@ -145,23 +145,44 @@ pub fn scene_extent(scene: &Scene) -> f32 {
     }
 }
 
+/// The materials some object uses (materials are built in the order of the file's table).
+fn used_materials(scene: &Scene) -> Vec<&crate::material::Material> {
+    use crate::scene::ObjectDesc;
+    let names: Vec<&String> = scene.desc.materials.keys().collect();
+    let mut used = vec![false; scene.materials.len()];
+    for o in &scene.desc.objects {
+        let (ObjectDesc::Sphere { material, .. }
+        | ObjectDesc::Plane { material, .. }
+        | ObjectDesc::Quad { material, .. }
+        | ObjectDesc::Mesh { material, .. }) = o;
+        if let Some(i) = names.iter().position(|n| *n == material) {
+            used[i] = true;
+        }
+    }
+    scene
+        .materials
+        .iter()
+        .zip(used)
+        .filter_map(|(m, u)| u.then_some(m))
+        .collect()
+}
+
 /// Whether light can reach a diffuse surface after a specular, glossy or translucent one: some
-/// light has power, some material is diffuse and some reflects or transmits.
+/// light has power, and among the materials in use some is diffuse and some reflects or
+/// transmits (a conservative test: it does not ask whether the surfaces see each other).
 #[must_use]
 pub fn has_caustic_paths(scene: &Scene) -> bool {
+    let used = used_materials(scene);
     scene.lights.iter().any(|l| l.power().max_element() > 0.0)
-        && scene.materials.iter().any(|m| m.is_diffuse())
-        && scene
-            .materials
-            .iter()
-            .any(|m| m.reflects() || m.transmits())
+        && used.iter().any(|m| m.is_diffuse())
+        && used.iter().any(|m| m.reflects() || m.transmits())
 }
 
 /// Whether light can reach a diffuse surface after another diffuse one.
 #[must_use]
 pub fn has_indirect_paths(scene: &Scene) -> bool {
     scene.lights.iter().any(|l| l.power().max_element() > 0.0)
-        && scene.materials.iter().any(|m| m.is_diffuse())
+        && used_materials(scene).iter().any(|m| m.is_diffuse())
 }
 
 /// Default photons per map for a `width × height` image: half the pixel count, within
