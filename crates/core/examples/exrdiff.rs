@@ -3,8 +3,7 @@
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let a = penumbra_core::image_io::read_exr(std::path::Path::new(&args[1])).expect("read test");
-    let b =
-        penumbra_core::image_io::read_exr(std::path::Path::new(&args[2])).expect("read reference");
+    let b = penumbra_core::image_io::read_exr(std::path::Path::new(&args[2])).expect("read reference");
     let (w, h) = (a.width as usize, a.height as usize);
     let tiles = 8;
     let (mut ta, mut tb) = (0f64, 0f64);
@@ -22,19 +21,10 @@ fn main() {
             }
             ta += sa;
             tb += sb;
-            line += &format!(
-                "{:6.3}/{:<6.3} ",
-                sa / sb.max(1e-9),
-                sb / ((w * h * 3 / tiles / tiles) as f64)
-            );
+            line += &format!("{:6.3}/{:<6.3} ", sa / sb.max(1e-9), sb / ((w * h * 3 / tiles / tiles) as f64));
         }
         println!("{line}");
     }
     let n = (w * h * 3) as f64;
-    println!(
-        "whole image: test/reference = {:.4} (means {:.5} / {:.5})",
-        ta / tb,
-        ta / n,
-        tb / n
-    );
+    println!("whole image: test/reference = {:.4} (means {:.5} / {:.5})", ta / tb, ta / n, tb / n);
 }

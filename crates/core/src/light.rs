@@ -61,19 +61,8 @@ impl Light {
         if self.is_point() {
             return ls.dist - eps;
         }
-        let t = crate::shape::intersect_sphere(
-            self.center,
-            self.radius,
-            origin,
-            ls.wi,
-            0.0,
-            f32::INFINITY,
-        );
-        if t.is_finite() {
-            t * (1.0 - 1e-5)
-        } else {
-            ls.dist * (1.0 - 1e-5) - eps
-        }
+        let t = crate::shape::intersect_sphere(self.center, self.radius, origin, ls.wi, 0.0, f32::INFINITY);
+        if t.is_finite() { t * (1.0 - 1e-5) } else { ls.dist * (1.0 - 1e-5) - eps }
     }
 
     /// Samples a direction from `p` (Shirley, "Monte Carlo techniques for direct lighting
@@ -89,11 +78,7 @@ impl Light {
             if d == 0.0 {
                 return None;
             }
-            return Some(LightSample {
-                wi: to_c / d,
-                dist: d,
-                weight: self.intensity / d2,
-            });
+            return Some(LightSample { wi: to_c / d, dist: d, weight: self.intensity / d2 });
         }
         if d <= self.radius * (1.0 + 1e-6) {
             return None;
@@ -107,10 +92,6 @@ impl Light {
         let b = d * cos_t;
         let perp2 = (to_c - b * wi).length_squared();
         let dist = (b - (self.radius * self.radius - perp2).max(0.0).sqrt()).max(0.0);
-        Some(LightSample {
-            wi,
-            dist,
-            weight: self.radiance * cone.solid_angle(),
-        })
+        Some(LightSample { wi, dist, weight: self.radiance * cone.solid_angle() })
     }
 }

@@ -90,18 +90,10 @@ pub fn render_sample_with(
     } else {
         cam.shutter_open
     };
-    let (o, d) = cam.ray(
-        x as f32 + u_pix.x,
-        y as f32 + u_pix.y,
-        s.width,
-        s.height,
-        u_lens,
-    );
+    let (o, d) = cam.ray(x as f32 + u_pix.x, y as f32 + u_pix.y, s.width, s.height, u_lens);
     stats.samples += 1;
     stats.camera_rays += 1;
-    let l = Tracer::new(scene, s.max_depth, time, stats, sampler)
-        .with_photons(photons)
-        .li(s.integrator, o, d);
+    let l = Tracer::new(scene, s.max_depth, time, stats, sampler).with_photons(photons).li(s.integrator, o, d);
     if l.is_finite() {
         l.max(Vec3A::ZERO)
     } else {
@@ -129,12 +121,7 @@ pub fn blocks(width: u32, height: u32) -> Vec<Block> {
     let mut out = Vec::new();
     for y0 in (0..height).step_by(BLOCK as usize) {
         for x0 in (0..width).step_by(BLOCK as usize) {
-            out.push(Block {
-                x0,
-                y0,
-                w: BLOCK.min(width - x0),
-                h: BLOCK.min(height - y0),
-            });
+            out.push(Block { x0, y0, w: BLOCK.min(width - x0), h: BLOCK.min(height - y0) });
         }
     }
     out
@@ -202,23 +189,14 @@ pub fn render_range(
     };
     // Keep a chunk's maps within about 2^22 photons (~170 MB).
     let chunk = ((1u32 << 22) / setup.count.max(1)).clamp(1, 64);
-    let chunks = (range.end.saturating_sub(range.start))
-        .div_ceil(chunk)
-        .max(1);
+    let chunks = (range.end.saturating_sub(range.start)).div_ceil(chunk).max(1);
     let mut film = Film::new(s.width, s.height);
     let mut stats = Stats::default();
     for c in 0..chunks {
         let a = range.start + c * chunk;
         let sub = a..(a + chunk).min(range.end);
         let maps = PhotonMaps::build(scene, &setup, sub.clone(), threads, &mut stats);
-        let (f, st) = render_range_with(
-            scene,
-            s,
-            sub,
-            &maps.refs(),
-            threads,
-            progress.map(|p| (p, c, chunks)),
-        );
+        let (f, st) = render_range_with(scene, s, sub, &maps.refs(), threads, progress.map(|p| (p, c, chunks)));
         film.merge(&f);
         stats += st;
     }
@@ -247,11 +225,7 @@ fn render_range_with(
                 loop {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&b) = all.get(k) else { break };
-                    if let Some(f) =
-                        render_block_with(scene, s, b, range.clone(), photons, &mut stats, &|| {
-                            false
-                        })
-                    {
+                    if let Some(f) = render_block_with(scene, s, b, range.clone(), photons, &mut stats, &|| false) {
                         film.lock().expect("film lock").merge_block(b.x0, b.y0, &f);
                     }
                     match progress {
@@ -260,10 +234,7 @@ fn render_range_with(
                         }
                         Some((p, chunk, chunks)) => {
                             let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-                            p.fetch_max(
-                                (chunk as usize * all.len() + n) / chunks as usize,
-                                Ordering::Relaxed,
-                            );
+                            p.fetch_max((chunk as usize * all.len() + n) / chunks as usize, Ordering::Relaxed);
                         }
                         None => {}
                     }
@@ -272,10 +243,7 @@ fn render_range_with(
             });
         }
     });
-    (
-        film.into_inner().expect("film"),
-        total.into_inner().expect("stats"),
-    )
+    (film.into_inner().expect("film"), total.into_inner().expect("stats"))
 }
 
 /// The number of worker threads to use by default: every core.
@@ -389,14 +357,7 @@ impl Renderer {
     #[must_use]
     pub fn new(scene: Arc<Scene>, settings: RenderSettings, threads: usize) -> Self {
         let photons = photon_setup(&scene, &settings);
-        let job = Arc::new(Job {
-            epoch: 1,
-            scene,
-            settings,
-            target: Target::default(),
-            preview_scale: 8,
-            photons,
-        });
+        let job = Arc::new(Job { epoch: 1, scene, settings, target: Target::default(), preview_scale: 8, photons });
         let shared = Arc::new(Shared {
             accum: Mutex::new(Self::fresh_accum(&job)),
             blocks: Mutex::new(Arc::new(blocks(settings.width, settings.height))),
@@ -459,17 +420,9 @@ impl Renderer {
         let mut job = self.shared.job.lock().expect("job lock");
         let epoch = job.epoch + 1;
         let photons = photon_setup(&scene, &settings);
-        let new = Arc::new(Job {
-            epoch,
-            scene,
-            settings,
-            target,
-            preview_scale: job.preview_scale,
-            photons,
-        });
+        let new = Arc::new(Job { epoch, scene, settings, target, preview_scale: job.preview_scale, photons });
         if (job.settings.width, job.settings.height) != (settings.width, settings.height) {
-            *self.shared.blocks.lock().expect("blocks lock") =
-                Arc::new(blocks(settings.width, settings.height));
+            *self.shared.blocks.lock().expect("blocks lock") = Arc::new(blocks(settings.width, settings.height));
         }
         *self.shared.accum.lock().expect("accum lock") = Self::fresh_accum(&new);
         *job = new;
@@ -603,12 +556,8 @@ fn claim(sh: &Shared) -> Option<Work> {
     let b = blocks[a.next_block];
     if a.next_block == 0 {
         let (w, h) = (job.settings.width, job.settings.height);
-        a.open
-            .push((pass, start..end, Film::new(w, h), blocks.len()));
-        a.pass_photons = job
-            .photons
-            .as_ref()
-            .map(|_| Arc::new(SharedMaps::new(start..end)));
+        a.open.push((pass, start..end, Film::new(w, h), blocks.len()));
+        a.pass_photons = job.photons.as_ref().map(|_| Arc::new(SharedMaps::new(start..end)));
     }
     let photons = a.pass_photons.clone();
     a.next_block += 1;
@@ -652,22 +601,14 @@ fn worker(sh: &Shared) {
             Work::Block(job, pass, range, b, photons) => {
                 let epoch = job.epoch;
                 let mut stats = Stats::default();
-                let cancel =
-                    || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
+                let cancel = || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
                 // The first workers to reach a pass trace its photon maps (one map each).
                 let maps = match (&photons, &job.photons) {
                     (Some(m), Some(setup)) if !cancel() => m.get_all(&job.scene, setup, &mut stats),
                     _ => Vec::new(),
                 };
-                let Some(film) = render_block_with(
-                    &job.scene,
-                    &job.settings,
-                    b,
-                    range,
-                    &maps,
-                    &mut stats,
-                    &cancel,
-                ) else {
+                let Some(film) = render_block_with(&job.scene, &job.settings, b, range, &maps, &mut stats, &cancel)
+                else {
                     continue;
                 };
                 let mut a = sh.accum.lock().expect("accum lock");
@@ -687,10 +628,7 @@ fn worker(sh: &Shared) {
                     a.preview_done = true;
                     let rel_error = a.film.relative_error();
                     let reached_spp = job.target.spp.is_some_and(|t| a.spp >= t);
-                    let reached_err = job
-                        .target
-                        .rel_error
-                        .is_some_and(|t| a.spp >= 4 && rel_error <= t);
+                    let reached_err = job.target.rel_error.is_some_and(|t| a.spp >= 4 && rel_error <= t);
                     if reached_spp || reached_err {
                         a.done = true;
                     }
@@ -717,19 +655,10 @@ fn worker(sh: &Shared) {
 fn render_preview(sh: &Shared, job: &Job) {
     let k = job.preview_scale.max(1);
     let (w, h) = (job.settings.width, job.settings.height);
-    let small = RenderSettings {
-        width: w.div_ceil(k),
-        height: h.div_ceil(k),
-        ..job.settings
-    };
+    let small = RenderSettings { width: w.div_ceil(k), height: h.div_ceil(k), ..job.settings };
     let mut stats = Stats::default();
     let cancel = || sh.epoch.load(Ordering::Relaxed) != job.epoch;
-    let whole = Block {
-        x0: 0,
-        y0: 0,
-        w: small.width,
-        h: small.height,
-    };
+    let whole = Block { x0: 0, y0: 0, w: small.width, h: small.height };
     let Some(film) = render_block(&job.scene, &small, whole, 0..1, &mut stats, &cancel) else {
         return;
     };

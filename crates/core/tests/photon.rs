@@ -4,17 +4,14 @@
 use penumbra_core::photon::{PhotonMap, PhotonSetup};
 use penumbra_core::scene::{LightDesc, ObjectDesc};
 use penumbra_core::{
-    Film, IntegratorKind, MeshCache, RenderSettings, Renderer, Scene, SceneDesc, Target,
-    render_range,
+    Film, IntegratorKind, MeshCache, RenderSettings, Renderer, Scene, SceneDesc, Target, render_range,
 };
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;
 
 fn asset(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../assets")
-        .join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets").join(name)
 }
 
 fn build(desc: SceneDesc) -> Scene {
@@ -23,9 +20,7 @@ fn build(desc: SceneDesc) -> Scene {
 
 /// The caustic scene at `w × h`, with the light's radius set to `light_radius`.
 fn caustic(w: u32, h: u32, light_radius: f32) -> Scene {
-    let mut desc = Scene::load(&asset("caustic.toml"))
-        .expect("caustic.toml loads")
-        .desc;
+    let mut desc = Scene::load(&asset("caustic.toml")).expect("caustic.toml loads").desc;
     desc.render.width = w;
     desc.render.height = h;
     let LightDesc::Sphere { radius, .. } = &mut desc.lights[0];
@@ -34,10 +29,7 @@ fn caustic(w: u32, h: u32, light_radius: f32) -> Scene {
 }
 
 fn settings(scene: &Scene, integrator: IntegratorKind) -> RenderSettings {
-    RenderSettings {
-        integrator,
-        ..RenderSettings::from_scene(scene)
-    }
+    RenderSettings { integrator, ..RenderSettings::from_scene(scene) }
 }
 
 /// Relative RMSE of `film` against `reference` over `tile × tile` pixel means (per channel),
@@ -84,32 +76,15 @@ fn photon_integrator_converges_to_the_path_tracer_on_the_caustic_scene() {
         start = end;
         errors.push((end, tile_error(&film, &reference, 4)));
     }
-    let (distributed, _) = render_range(
-        &scene,
-        &settings(&scene, IntegratorKind::Distributed),
-        0..256,
-        2,
-        None,
-    );
+    let (distributed, _) = render_range(&scene, &settings(&scene, IntegratorKind::Distributed), 0..256, 2, None);
     let cook = tile_error(&distributed, &reference, 4);
-    eprintln!(
-        "photon vs path (4x4 tiles, relative RMSE): {errors:?}; distributed at 256 spp: {cook:.4}"
-    );
+    eprintln!("photon vs path (4x4 tiles, relative RMSE): {errors:?}; distributed at 256 spp: {cook:.4}");
     for w in errors.windows(2) {
-        assert!(
-            w[1].1 < w[0].1,
-            "error must fall as passes accumulate: {errors:?}"
-        );
+        assert!(w[1].1 < w[0].1, "error must fall as passes accumulate: {errors:?}");
     }
     let last = errors.last().expect("errors").1;
-    assert!(
-        last < 0.05,
-        "photon vs path at 256 spp: relative tile RMSE {last:.4} >= 0.05"
-    );
-    assert!(
-        cook > 3.0 * last,
-        "distributed ({cook:.4}) should miss what photons add ({last:.4})"
-    );
+    assert!(last < 0.05, "photon vs path at 256 spp: relative tile RMSE {last:.4} >= 0.05");
+    assert!(cook > 3.0 * last, "distributed ({cook:.4}) should miss what photons add ({last:.4})");
 }
 
 #[test]
@@ -146,11 +121,9 @@ fn emitted_photon_power_sums_to_the_lights_power() {
         center = [-2, 2, 0]
         power = 7
     "#;
-    let scene =
-        Scene::from_toml(text, Path::new("energy.toml"), &MeshCache::default()).expect("scene");
+    let scene = Scene::from_toml(text, Path::new("energy.toml"), &MeshCache::default()).expect("scene");
     let s = RenderSettings::from_scene(&scene);
-    let setup =
-        PhotonSetup::new(&scene, &s).expect("a diffuse plane under lights needs indirect photons");
+    let setup = PhotonSetup::new(&scene, &s).expect("a diffuse plane under lights needs indirect photons");
     assert!((1000..=1003).contains(&setup.count), "{}", setup.count);
     let power: glam::Vec3A = scene.lights.iter().map(|l| l.power()).sum();
     for (index, threads) in [(0, 1), (5, 2)] {
@@ -160,24 +133,11 @@ fn emitted_photon_power_sums_to_the_lights_power() {
         assert_eq!(map.emitted_count, setup.count);
         for c in 0..3 {
             let rel = (map.emitted[c] - f64::from(power[c])).abs() / f64::from(power[c]);
-            assert!(
-                rel < 1e-5,
-                "channel {c}: emitted {} W, lights {} W",
-                map.emitted[c],
-                power[c]
-            );
+            assert!(rel < 1e-5, "channel {c}: emitted {} W, lights {} W", map.emitted[c], power[c]);
         }
         // Stored photons never carry more than was emitted in total (albedo < 1, no gain).
-        let stored: f64 = map
-            .photons
-            .iter()
-            .filter(|p| p.segments == 1)
-            .map(|p| f64::from(p.power.x))
-            .sum();
-        assert!(
-            stored > 0.0 && stored < map.emitted[0],
-            "direct photons on the plane: {stored}"
-        );
+        let stored: f64 = map.photons.iter().filter(|p| p.segments == 1).map(|p| f64::from(p.power.x)).sum();
+        assert!(stored > 0.0 && stored < map.emitted[0], "direct photons on the plane: {stored}");
     }
 }
 
@@ -209,8 +169,7 @@ fn furnace(a: f32, r: f32, extra: &str) -> Scene {
         power = 100
     "#
     );
-    Scene::from_toml(&text, Path::new("furnace.toml"), &MeshCache::default())
-        .expect("furnace scene")
+    Scene::from_toml(&text, Path::new("furnace.toml"), &MeshCache::default()).expect("furnace scene")
 }
 
 /// Radiance of the furnace's wall: direct irradiance E₀ = Φ/(4πR²) everywhere, and each bounce
@@ -222,32 +181,17 @@ fn furnace_radiance(a: f64, r: f64) -> f64 {
 }
 
 fn film_mean(f: &Film) -> f64 {
-    (0..f.len())
-        .map(|i| f64::from(f.mean(i).element_sum()) / 3.0)
-        .sum::<f64>()
-        / f.len() as f64
+    (0..f.len()).map(|i| f64::from(f.mean(i).element_sum()) / 3.0).sum::<f64>() / f.len() as f64
 }
 
 #[test]
 fn furnace_reaches_the_analytic_radiance_with_the_path_tracer() {
     for (a, r) in [(0.5f32, 0.05f32), (0.8, 0.2)] {
         let scene = furnace(a, r, "");
-        let (film, _) = render_range(
-            &scene,
-            &settings(&scene, IntegratorKind::Path),
-            0..256,
-            2,
-            None,
-        );
-        let (got, want) = (
-            film_mean(&film),
-            furnace_radiance(f64::from(a), f64::from(r)),
-        );
+        let (film, _) = render_range(&scene, &settings(&scene, IntegratorKind::Path), 0..256, 2, None);
+        let (got, want) = (film_mean(&film), furnace_radiance(f64::from(a), f64::from(r)));
         eprintln!("furnace a = {a}, r = {r}: path {got:.5}, analytic {want:.5}");
-        assert!(
-            (got - want).abs() / want < 0.01,
-            "a = {a}, r = {r}: path tracer {got}, analytic {want}"
-        );
+        assert!((got - want).abs() / want < 0.01, "a = {a}, r = {r}: path tracer {got}, analytic {want}");
         // Every pixel too, within its own noise.
         for i in 0..film.len() {
             let v = f64::from(film.mean(i).x);
@@ -262,23 +206,11 @@ fn furnace_reaches_the_analytic_radiance_with_photon_mapping() {
     // uniform radiosity is exact up to the curvature of the wall within the radius.
     let (a, r) = (0.5f32, 0.05f32);
     let scene = furnace(a, r, "photons = 4000\nphoton_radius = 0.1");
-    let (film, stats) = render_range(
-        &scene,
-        &settings(&scene, IntegratorKind::Photon),
-        0..64,
-        2,
-        None,
-    );
+    let (film, stats) = render_range(&scene, &settings(&scene, IntegratorKind::Photon), 0..64, 2, None);
     assert_eq!(stats.photons, 64 * 4000);
-    let (got, want) = (
-        film_mean(&film),
-        furnace_radiance(f64::from(a), f64::from(r)),
-    );
+    let (got, want) = (film_mean(&film), furnace_radiance(f64::from(a), f64::from(r)));
     eprintln!("furnace a = {a}: photon {got:.5}, analytic {want:.5}");
-    assert!(
-        (got - want).abs() / want < 0.02,
-        "photon mapping {got}, analytic {want}"
-    );
+    assert!((got - want).abs() / want < 0.02, "photon mapping {got}, analytic {want}");
 }
 
 #[test]
@@ -297,20 +229,8 @@ fn same_seed_gives_the_same_image_on_1_and_2_threads_for_each_integrator() {
         a.merge(&b);
         assert_eq!(a, one, "{}: split ranges differ", kind.name());
     }
-    let (p, _) = render_range(
-        &scene,
-        &settings(&scene, IntegratorKind::Photon),
-        0..6,
-        2,
-        None,
-    );
-    let (d, _) = render_range(
-        &scene,
-        &settings(&scene, IntegratorKind::Distributed),
-        0..6,
-        2,
-        None,
-    );
+    let (p, _) = render_range(&scene, &settings(&scene, IntegratorKind::Photon), 0..6, 2, None);
+    let (d, _) = render_range(&scene, &settings(&scene, IntegratorKind::Distributed), 0..6, 2, None);
     assert_ne!(p, d, "photon maps must add light to the caustic scene");
 }
 
@@ -319,55 +239,31 @@ fn progressive_renderer_builds_photon_maps_per_pass_and_matches_render_range() {
     let scene = Arc::new(caustic(40, 24, 0.1));
     let s = settings(&scene, IntegratorKind::Photon);
     let r = Renderer::new(scene.clone(), s, 2);
-    r.set_target(Target {
-        spp: Some(8),
-        rel_error: None,
-    });
-    let frame = r
-        .wait_for_spp(8, Duration::from_secs(120))
-        .expect("8 spp within two minutes");
+    r.set_target(Target { spp: Some(8), rel_error: None });
+    let frame = r.wait_for_spp(8, Duration::from_secs(120)).expect("8 spp within two minutes");
     assert_eq!(frame.spp, 8);
-    assert!(
-        frame.stats.photons >= 8 * 16_384,
-        "photons traced: {}",
-        frame.stats.photons
-    );
+    assert!(frame.stats.photons >= 8 * 16_384, "photons traced: {}", frame.stats.photons);
     let (_, spp, film) = r.film();
     assert_eq!(spp, 8);
     let (expected, _) = render_range(&scene, &s, 0..8, 1, None);
-    assert_eq!(
-        film, expected,
-        "progressive passes differ from one render of samples 0..8"
-    );
+    assert_eq!(film, expected, "progressive passes differ from one render of samples 0..8");
 }
 
 #[test]
 fn no_photon_pass_when_nothing_needs_one() {
     // Diffuse only, indirect off: photons could only map direct light, which shadow rays give.
-    let mut desc = Scene::load(&asset("caustic.toml"))
-        .expect("caustic.toml")
-        .desc;
+    let mut desc = Scene::load(&asset("caustic.toml")).expect("caustic.toml").desc;
     desc.render.width = 16;
     desc.render.height = 12;
     desc.render.photon_indirect = false;
-    desc.objects
-        .retain(|o| !matches!(o, ObjectDesc::Sphere { .. }));
+    desc.objects.retain(|o| !matches!(o, ObjectDesc::Sphere { .. }));
     let scene = build(desc.clone());
     let s = settings(&scene, IntegratorKind::Photon);
     assert!(PhotonSetup::new(&scene, &s).is_none());
     let (film, stats) = render_range(&scene, &s, 0..2, 2, None);
     assert_eq!(stats.photons, 0);
-    let (cook, _) = render_range(
-        &scene,
-        &settings(&scene, IntegratorKind::Distributed),
-        0..2,
-        2,
-        None,
-    );
-    assert_eq!(
-        film, cook,
-        "without photon maps, photon renders as distributed"
-    );
+    let (cook, _) = render_range(&scene, &settings(&scene, IntegratorKind::Distributed), 0..2, 2, None);
+    assert_eq!(film, cook, "without photon maps, photon renders as distributed");
     // Indirect on: a map of indirect light is needed even without glass...
     desc.render.photon_indirect = true;
     let scene = build(desc.clone());
@@ -377,8 +273,7 @@ fn no_photon_pass_when_nothing_needs_one() {
     let mut d = scene.desc.clone();
     d.render.photon_indirect = false;
     let scene = build(d);
-    let setup = PhotonSetup::new(&scene, &settings(&scene, IntegratorKind::Photon))
-        .expect("caustics need photons");
+    let setup = PhotonSetup::new(&scene, &settings(&scene, IntegratorKind::Photon)).expect("caustics need photons");
     assert!(!setup.indirect);
     // Other integrators never trace photons.
     assert!(PhotonSetup::new(&scene, &settings(&scene, IntegratorKind::Path)).is_none());
@@ -389,11 +284,7 @@ fn photon_options_are_validated_with_their_field() {
     let base = std::fs::read_to_string(asset("caustic.toml")).expect("caustic.toml");
     for (line, field, words) in [
         ("photon_radius = 0.0", "render.photon_radius", "must be > 0"),
-        (
-            "photon_radius = -1.0",
-            "render.photon_radius",
-            "must be > 0",
-        ),
+        ("photon_radius = -1.0", "render.photon_radius", "must be > 0"),
         ("photon_alpha = 1.0", "render.photon_alpha", "(0, 1)"),
         ("photons = 100000000", "render.photons", "at most"),
     ] {
@@ -402,18 +293,10 @@ fn photon_options_are_validated_with_their_field() {
             .err()
             .unwrap_or_else(|| panic!("`{line}` must be rejected"));
         let msg = e.to_string();
-        assert!(
-            msg.contains(field) && msg.contains(words),
-            "`{line}`: {msg}"
-        );
+        assert!(msg.contains(field) && msg.contains(words), "`{line}`: {msg}");
     }
-    let text = base.replacen(
-        "[render]\n",
-        "[render]\nphotons = 5000\nphoton_radius = 0.02\n",
-        1,
-    );
-    let scene = Scene::from_toml(&text, &asset("caustic.toml"), &MeshCache::default())
-        .expect("valid options");
+    let text = base.replacen("[render]\n", "[render]\nphotons = 5000\nphoton_radius = 0.02\n", 1);
+    let scene = Scene::from_toml(&text, &asset("caustic.toml"), &MeshCache::default()).expect("valid options");
     let setup = PhotonSetup::new(&scene, &settings(&scene, IntegratorKind::Photon)).expect("setup");
     assert_eq!((setup.count, setup.radius), (5000, 0.02));
     assert!(setup.radius_at(63) < 0.02 * 0.6);

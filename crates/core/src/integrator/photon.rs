@@ -43,10 +43,7 @@ impl Tracer<'_> {
         let Some(map) = self.photons else {
             return Vec3A::ZERO;
         };
-        let Some(hit) = scene
-            .accel
-            .intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats)
-        else {
+        let Some(hit) = scene.accel.intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats) else {
             return Vec3A::ZERO;
         };
         let Owner::Surface(mi) = hit.owner else {
@@ -87,13 +84,7 @@ impl Tracer<'_> {
     /// Sphere lights: a uniform point on the sphere (pdf 1/A) and a cosine-weighted direction
     /// about its normal (pdf cos/π) give flux L·cos/(pdf_A·pdf_ω) = πAL = Φ per photon before
     /// the 1/N split. Point lights: a uniform direction, Φ = 4πI.
-    pub(crate) fn trace_photon(
-        &mut self,
-        light: &Light,
-        power: Vec3A,
-        indirect: bool,
-        out: &mut Vec<Photon>,
-    ) {
+    pub(crate) fn trace_photon(&mut self, light: &Light, power: Vec3A, indirect: bool, out: &mut Vec<Photon>) {
         let scene = self.scene;
         let u_pos = self.sampler.get_2d();
         let u_dir = self.sampler.get_2d();
@@ -102,22 +93,14 @@ impl Tracer<'_> {
         } else {
             let n = uniform_sphere(u_pos);
             let p = light.center + n * light.radius;
-            (
-                p + n * offset_scale(p),
-                Frame::from_z(n)
-                    .to_world(cosine_hemisphere(u_dir))
-                    .normalize(),
-            )
+            (p + n * offset_scale(p), Frame::from_z(n).to_world(cosine_hemisphere(u_dir)).normalize())
         };
         let mut beta = power;
         let mut segments = 1u32;
         let mut caustic = true;
         loop {
             self.stats.photon_rays += 1;
-            let Some(hit) = scene
-                .accel
-                .intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats)
-            else {
+            let Some(hit) = scene.accel.intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats) else {
                 break;
             };
             let Owner::Surface(mi) = hit.owner else {
@@ -127,13 +110,7 @@ impl Tracer<'_> {
             let s = Self::local(d, o + d * hit.surface.t, hit.surface.ng, hit.surface.ns);
             if m.is_diffuse() && (indirect || (caustic && segments >= 2)) {
                 let n = Vec3::from(s.n);
-                out.push(Photon {
-                    p: Vec3::from(s.p),
-                    n,
-                    power: Vec3::from(beta),
-                    segments: segments as u16,
-                    caustic,
-                });
+                out.push(Photon { p: Vec3::from(s.p), n, power: Vec3::from(beta), segments: segments as u16, caustic });
             }
             // A camera path needs at least one segment to reach this photon's next landing.
             if segments + 2 > self.max_depth {

@@ -59,12 +59,7 @@ impl HashGrid {
             items[*slot as usize] = i as u32;
             *slot += 1;
         }
-        Self {
-            inv_cell,
-            mask,
-            start,
-            items,
-        }
+        Self { inv_cell, mask, start, items }
     }
 
     /// Whether nothing was stored.
@@ -132,8 +127,7 @@ mod tests {
             let g = HashGrid::build(&pts, r);
             for q in 0..200u64 {
                 let h = mix64(q ^ 0xabc);
-                let p = Vec3A::new(unit(h), unit(mix64(h)), unit(mix64(h ^ 3))) * 5.0
-                    - Vec3A::splat(2.5);
+                let p = Vec3A::new(unit(h), unit(mix64(h)), unit(mix64(h ^ 3))) * 5.0 - Vec3A::splat(2.5);
                 let mut found = Vec::new();
                 g.for_each_candidate(p, |i| {
                     if pts[i as usize].distance_squared(p) < r * r {
@@ -144,9 +138,8 @@ mod tests {
                 let n = found.len();
                 found.dedup();
                 assert_eq!(n, found.len(), "an index was visited twice");
-                let brute: Vec<u32> = (0..pts.len() as u32)
-                    .filter(|&i| pts[i as usize].distance_squared(p) < r * r)
-                    .collect();
+                let brute: Vec<u32> =
+                    (0..pts.len() as u32).filter(|&i| pts[i as usize].distance_squared(p) < r * r).collect();
                 assert_eq!(found, brute, "r = {r}, p = {p}");
             }
         }

@@ -103,21 +103,9 @@ pub fn scene_extent(scene: &Scene) -> f32 {
     };
     for p in scene.accel.primitives() {
         match p.shape {
-            Shape::Sphere { center, radius } => {
-                add(center - Vec3A::splat(radius), center + Vec3A::splat(radius))
-            }
-            Shape::Quad {
-                corner,
-                edge_u,
-                edge_v,
-                ..
-            } => {
-                for q in [
-                    corner,
-                    corner + edge_u,
-                    corner + edge_v,
-                    corner + edge_u + edge_v,
-                ] {
+            Shape::Sphere { center, radius } => add(center - Vec3A::splat(radius), center + Vec3A::splat(radius)),
+            Shape::Quad { corner, edge_u, edge_v, .. } => {
+                for q in [corner, corner + edge_u, corner + edge_v, corner + edge_u + edge_v] {
                     add(q, q);
                 }
             }
@@ -129,19 +117,14 @@ pub fn scene_extent(scene: &Scene) -> f32 {
         }
     }
     for l in &scene.lights {
-        add(
-            l.center - Vec3A::splat(l.radius),
-            l.center + Vec3A::splat(l.radius),
-        );
+        add(l.center - Vec3A::splat(l.radius), l.center + Vec3A::splat(l.radius));
     }
     let d = (hi - lo).length();
     if d.is_finite() && d > 0.0 {
         d
     } else {
         let c = &scene.desc.camera;
-        (Vec3A::from_array(c.look_at) - Vec3A::from_array(c.position))
-            .length()
-            .max(1e-3)
+        (Vec3A::from_array(c.look_at) - Vec3A::from_array(c.position)).length().max(1e-3)
     }
 }
 
@@ -159,12 +142,7 @@ fn used_materials(scene: &Scene) -> Vec<&crate::material::Material> {
             used[i] = true;
         }
     }
-    scene
-        .materials
-        .iter()
-        .zip(used)
-        .filter_map(|(m, u)| u.then_some(m))
-        .collect()
+    scene.materials.iter().zip(used).filter_map(|(m, u)| u.then_some(m)).collect()
 }
 
 /// Whether light can reach a diffuse surface after a specular, glossy or translucent one: some
@@ -181,8 +159,7 @@ pub fn has_caustic_paths(scene: &Scene) -> bool {
 /// Whether light can reach a diffuse surface after another diffuse one.
 #[must_use]
 pub fn has_indirect_paths(scene: &Scene) -> bool {
-    scene.lights.iter().any(|l| l.power().max_element() > 0.0)
-        && used_materials(scene).iter().any(|m| m.is_diffuse())
+    scene.lights.iter().any(|l| l.power().max_element() > 0.0) && used_materials(scene).iter().any(|m| m.is_diffuse())
 }
 
 /// Default photons per map for a `width × height` image: half the pixel count, within
@@ -214,23 +191,15 @@ impl PhotonSetup {
         if s.max_depth < 3 {
             return None;
         }
-        let count = r
-            .photons
-            .unwrap_or_else(|| default_photon_count(s.width, s.height));
+        let count = r.photons.unwrap_or_else(|| default_photon_count(s.width, s.height));
         if count == 0 {
             return None;
         }
-        let radius = r
-            .photon_radius
-            .unwrap_or_else(|| DEFAULT_RADIUS_FRACTION * scene_extent(scene));
+        let radius = r.photon_radius.unwrap_or_else(|| DEFAULT_RADIUS_FRACTION * scene_extent(scene));
         let alpha = r.photon_alpha.unwrap_or(DEFAULT_ALPHA);
         // Photons per light in proportion to power (luminance), at least one per lit light;
         // fixed counts instead of a random choice make the emitted power exact.
-        let lum: Vec<f64> = scene
-            .lights
-            .iter()
-            .map(|l| f64::from(luminance(l.power()).max(0.0)))
-            .collect();
+        let lum: Vec<f64> = scene.lights.iter().map(|l| f64::from(luminance(l.power()).max(0.0))).collect();
         let total: f64 = lum.iter().sum();
         let mut light_start = Vec::with_capacity(lum.len() + 1);
         let mut next = 0u32;
@@ -301,13 +270,7 @@ pub struct PhotonMap {
 impl PhotonMap {
     /// Traces map `index` of `setup` on `threads` threads (the result does not depend on them).
     #[must_use]
-    pub fn build(
-        scene: &Scene,
-        setup: &PhotonSetup,
-        index: u32,
-        threads: usize,
-        stats: &mut Stats,
-    ) -> Self {
+    pub fn build(scene: &Scene, setup: &PhotonSetup, index: u32, threads: usize, stats: &mut Stats) -> Self {
         let chunks = setup.count.div_ceil(CHUNK) as usize;
         let trace_chunk = |c: usize, stats: &mut Stats| {
             let mut out = Vec::new();
@@ -345,10 +308,7 @@ impl PhotonMap {
                 }
             });
             *stats += total.into_inner().expect("stats");
-            slots
-                .into_iter()
-                .map(|s| s.into_inner().expect("slot").expect("chunk traced"))
-                .collect()
+            slots.into_iter().map(|s| s.into_inner().expect("slot").expect("chunk traced")).collect()
         };
         let mut photons = Vec::with_capacity(results.iter().map(|r| r.0.len()).sum());
         let mut emitted = [0f64; 3];
@@ -361,14 +321,7 @@ impl PhotonMap {
         let radius = setup.radius_at(index);
         let points: Vec<Vec3A> = photons.iter().map(|p| Vec3A::from(p.p)).collect();
         let grid = HashGrid::build(&points, radius);
-        Self {
-            photons,
-            radius,
-            emitted,
-            emitted_count: setup.count,
-            indirect: setup.indirect,
-            grid,
-        }
+        Self { photons, radius, emitted, emitted_count: setup.count, indirect: setup.indirect, grid }
     }
 
     /// Reflected radiance of a diffuse surface at `p` (normal `n`, facing the viewer) divided by
@@ -447,14 +400,8 @@ impl PhotonMaps {
         threads: usize,
         stats: &mut Stats,
     ) -> Self {
-        let maps = range
-            .clone()
-            .map(|i| PhotonMap::build(scene, setup, i, threads, stats))
-            .collect();
-        Self {
-            first: range.start,
-            maps,
-        }
+        let maps = range.clone().map(|i| PhotonMap::build(scene, setup, i, threads, stats)).collect();
+        Self { first: range.start, maps }
     }
 
     /// The maps as references, in index order.
@@ -491,12 +438,7 @@ impl SharedMaps {
     }
 
     /// Every map, building unclaimed ones on this thread and waiting for those being built.
-    pub fn get_all(
-        &self,
-        scene: &Scene,
-        setup: &PhotonSetup,
-        stats: &mut Stats,
-    ) -> Vec<&PhotonMap> {
+    pub fn get_all(&self, scene: &Scene, setup: &PhotonSetup, stats: &mut Stats) -> Vec<&PhotonMap> {
         loop {
             let k = self.next.fetch_add(1, std::sync::atomic::Ordering::AcqRel);
             if k >= self.maps.len() {
@@ -519,10 +461,7 @@ mod tests {
         let r1 = radius_at(2.0, 0.5, 1);
         assert!((r1 * r1 - 4.0 * 1.5 / 2.0).abs() < 1e-5);
         // r_i² ~ i^(α-1): the radius keeps shrinking, ever more slowly.
-        let (a, b) = (
-            radius_at(1.0, 2.0 / 3.0, 100),
-            radius_at(1.0, 2.0 / 3.0, 10_000),
-        );
+        let (a, b) = (radius_at(1.0, 2.0 / 3.0, 100), radius_at(1.0, 2.0 / 3.0, 10_000));
         assert!(b < a && a < 1.0);
         let slope = (f64::from(b).ln() - f64::from(a).ln()) * 2.0 / (100f64.ln());
         assert!((slope - (2.0 / 3.0 - 1.0)).abs() < 0.01, "{slope}");
