@@ -196,6 +196,24 @@ impl Accel {
     /// Whether anything blocks `o + t·d` for `t` in (tmin, tmax).
     #[must_use]
     pub fn occluded(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> bool {
+        self.occluded_except(o, d, tmin, tmax, time, None, stats)
+    }
+
+    /// Like [`Accel::occluded`], but primitives of `ignore` never block: a shadow ray towards a
+    /// sphere light must not be stopped by that light's own surface, which a near-tangent ray
+    /// from an offset origin can clip well before the sampled distance.
+    #[allow(clippy::too_many_arguments)]
+    #[must_use]
+    pub fn occluded_except(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        time: f32,
+        ignore: Option<Owner>,
+        stats: &mut Stats,
+    ) -> bool {
         for pl in &self.planes {
             if intersect_plane(pl.point + pl.velocity * time, pl.normal, o, d, tmin, tmax) < tmax {
                 return true;
@@ -203,7 +221,11 @@ impl Accel {
         }
         match &self.bvh {
             Some(bvh) => !bvh.ray_traverse_miss(Ray::new(o, d, tmin, tmax), |r, id| {
-                Self::prim_t(&self.prims[id], r.origin, r.direction, r.tmin, r.tmax, time, stats)
+                let p = &self.prims[id];
+                if Some(p.owner) == ignore {
+                    return f32::INFINITY;
+                }
+                Self::prim_t(p, r.origin, r.direction, r.tmin, r.tmax, time, stats)
             }),
             None => false,
         }

@@ -85,7 +85,7 @@ impl<'a> Tracer<'a> {
     fn direct_diffuse(&mut self, s: &Local, environment: bool) -> Vec3A {
         let mut sum = Vec3A::ZERO;
         let origin = s.p + s.ng * s.eps;
-        for light in &self.scene.lights {
+        for (li, light) in self.scene.lights.iter().enumerate() {
             let u = if light.is_point() {
                 glam::Vec2::ZERO
             } else {
@@ -100,8 +100,10 @@ impl<'a> Tracer<'a> {
                 continue;
             }
             self.stats.shadow_rays += 1;
-            let tmax = ls.dist * (1.0 - 1e-5) - s.eps;
-            if !self.scene.accel.occluded(origin, ls.wi, 0.0, tmax, self.time, self.stats) {
+            // The light's own sphere never blocks its shadow ray; stop just short of its surface.
+            let tmax = ls.dist * (1.0 - 1e-4);
+            let own = Some(Owner::Light(li as u32));
+            if !self.scene.accel.occluded_except(origin, ls.wi, 0.0, tmax, self.time, own, self.stats) {
                 sum += ls.weight * (cos * FRAC_1_PI);
             }
         }
@@ -155,7 +157,14 @@ impl<'a> Tracer<'a> {
             }
             let origin = s.p + if above { s.ng } else { -s.ng } * s.eps;
             self.stats.shadow_rays += 1;
-            if !self.scene.accel.occluded(origin, ls.wi, 0.0, ls.dist - s.eps, self.time, self.stats) {
+            if !self.scene.accel.occluded(
+                origin,
+                ls.wi,
+                0.0,
+                ls.dist * (1.0 - 1e-4) - 2.0 * s.eps,
+                self.time,
+                self.stats,
+            ) {
                 sum += lobe * ls.weight;
             }
         }

@@ -54,15 +54,19 @@ pub fn gloss_lobe(n: f32, u: Vec2) -> Vec3A {
 }
 
 /// Density of [`gloss_lobe`] (per steradian) at a local direction `w` (unit, axis +z).
+///
+/// sin²(θ/2) = (1 - cos θ)/2 is taken from the tangential components, (x² + y²)/(2(1 + z)),
+/// so lobes of exponent 1e6 and beyond keep their precision near the axis.
 #[must_use]
 pub fn gloss_lobe_pdf(n: f32, w: Vec3A) -> f32 {
     let n = f64::from(n);
-    // cos²(θ/2) = (1 + cos θ)/2; cos^N(θ/2) = exp(N/2·ln cos²(θ/2)).
-    let c2 = (0.5 * (1.0 + f64::from(w.z))).clamp(0.0, 1.0);
-    if c2 == 0.0 {
+    let (x, y, z) = (f64::from(w.x), f64::from(w.y), f64::from(w.z));
+    let s2 = if z > 0.0 { (x * x + y * y) / (2.0 * (1.0 + z)) } else { 0.5 * (1.0 - z) }.clamp(0.0, 1.0);
+    if s2 >= 1.0 {
         return if n == 0.0 { (1.0 / (4.0 * std::f64::consts::PI)) as f32 } else { 0.0 };
     }
-    ((n + 2.0) / (8.0 * std::f64::consts::PI) * (0.5 * n * c2.ln()).exp()) as f32
+    // cos^N(θ/2) = exp(N/2 · ln(1 - sin²(θ/2))).
+    ((n + 2.0) / (8.0 * std::f64::consts::PI) * (0.5 * n * (-s2).ln_1p()).exp()) as f32
 }
 
 /// The seed's translucency lobe (Lawrence): pdf (N+1)/(2π)·cos^N θ over the hemisphere
@@ -79,14 +83,15 @@ pub fn cosine_power_lobe(n: f32, u: Vec2) -> Vec3A {
     spherical(cos_theta, sin_theta, TAU * u.y)
 }
 
-/// Density of [`cosine_power_lobe`] at a local direction `w`.
+/// Density of [`cosine_power_lobe`] at a local direction `w` (cos^N θ = exp(N/2·ln(1 - sin²θ))).
 #[must_use]
 pub fn cosine_power_lobe_pdf(n: f32, w: Vec3A) -> f32 {
     if w.z <= 0.0 {
         return 0.0;
     }
     let n = f64::from(n);
-    ((n + 1.0) / (2.0 * std::f64::consts::PI) * (n * f64::from(w.z).ln()).exp()) as f32
+    let sin2 = (f64::from(w.x).powi(2) + f64::from(w.y).powi(2)).min(1.0);
+    ((n + 1.0) / (2.0 * std::f64::consts::PI) * (0.5 * n * (-sin2).ln_1p()).exp()) as f32
 }
 
 /// Cosine-weighted hemisphere around +z (Malley's method on the concentric disk).

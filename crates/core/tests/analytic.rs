@@ -1,0 +1,157 @@
+//! Closed-form checks: irradiance from a sphere light, the thin-lens blur circle, furnaces.
+
+mod common;
+
+use common::{render, scene};
+use penumbra_core::SamplerKind;
+
+#[test]
+fn sphere_light_irradiance_on_a_diffuse_plane_matches_the_closed_form() {
+    // A diffuse plane of albedo a under a sphere light fully above its tangent plane shows
+    // a·L·(r/d)²·cos θ (E = L·π·(r/d)²·cos θ). The camera looks straight down with a 2° field,
+    // so every pixel sees a point near the origin.
+    let (a, l, r) = (0.8f64, 10.0f64, 0.5f64);
+    let sc = scene(&format!(
+        r#"
+        [render]
+        width = 8
+        height = 8
+        [camera]
+        position = [0, 1, 0]
+        look_at = [0, 0, 0]
+        up = [0, 0, -1]
+        vfov_deg = 2
+        [materials.white]
+        diffuse = [{a}, {a}, {a}]
+        [[objects]]
+        type = "plane"
+        point = [0, 0, 0]
+        normal = [0, 1, 0]
+        material = "white"
+        [[lights]]
+        type = "sphere"
+        center = [1.5, 2.0, 0.5]
+        radius = {r}
+        radiance = [{l}, {l}, {l}]
+        "#
+    ));
+    let (film, _) = render(&sc, 256, SamplerKind::Sobol, 2);
+    let cam = sc.camera;
+    let mut worst = 0.0f64;
+    for y in 0..8u32 {
+        for x in 0..8u32 {
+            // Pixel centre on the plane y = 0.
+            let d = cam.pinhole_dir(x as f32 + 0.5, y as f32 + 0.5, 8, 8);
+            let t = cam.position.y / -d.y;
+            let p = cam.position + d * t;
+            let to_l = glam::DVec3::new(1.5 - f64::from(p.x), 2.0 - f64::from(p.y), 0.5 - f64::from(p.z));
+            let dist = to_l.length();
+            let expected = a * l * (r / dist).powi(2) * (to_l.y / dist);
+            let got = f64::from(film.mean((y * 8 + x) as usize).x);
+            worst = worst.max((got - expected).abs() / expected);
+        }
+    }
+    assert!(worst < 0.01, "irradiance off by {:.3}% at worst", worst * 100.0);
+}
+
+#[test]
+fn blur_circle_of_an_out_of_focus_point_matches_the_thin_lens_formula() {
+    // A small sphere light at depth z, camera focused at f: its image is its own disc
+    // convolved with a blur disc of radius A·|1 - f/z| (focal-plane units), i.e.
+    // A·|1-f/z|·H/(2 f tan(vfov/2)) pixels. Second moments add under convolution:
+    // E[r²] = R_blur²/2 + R_sphere²/2 + 1/6 (box filter).
+    let (h, vfov, aperture, focus, z, rad) = (128u32, 20.0f64, 0.2f64, 4.0f64, 2.0f64, 0.05f64);
+    let sc = scene(&format!(
+        r#"
+        [render]
+        width = {h}
+        height = {h}
+        [camera]
+        position = [0, 0, 0]
+        look_at = [0, 0, -1]
+        vfov_deg = {vfov}
+        aperture_radius = {aperture}
+        focus_distance = {focus}
+        [[lights]]
+        type = "sphere"
+        center = [0, 0, -{z}]
+        radius = {rad}
+        radiance = [1, 1, 1]
+        "#
+    ));
+    let (film, stats) = render(&sc, 64, SamplerKind::Sobol, 2);
+    assert_eq!(stats.lens_samples, stats.samples);
+    let c = f64::from(h) / 2.0;
+    let (mut w, mut m2) = (0.0f64, 0.0f64);
+    for y in 0..h {
+        for x in 0..h {
+            let v = f64::from(film.mean((y * h + x) as usize).x);
+            let (dx, dy) = (f64::from(x) + 0.5 - c, f64::from(y) + 0.5 - c);
+            w += v;
+            m2 += v * (dx * dx + dy * dy);
+        }
+    }
+    let tan = (vfov.to_radians() / 2.0).tan();
+    let px_per_unit_at = |depth: f64| f64::from(h) / (2.0 * depth * tan);
+    let blur = aperture * (1.0 - focus / z).abs() * px_per_unit_at(focus);
+    // Angular radius of the sphere, projected.
+    let sphere = (rad / (z * z - rad * rad).sqrt()) * f64::from(h) / (2.0 * tan);
+    let measured = (2.0 * (m2 / w - 1.0 / 6.0) - sphere * sphere).sqrt();
+    assert!((measured - blur).abs() / blur < 0.02, "blur radius {measured:.2} px, thin-lens formula {blur:.2} px");
+}
+
+fn furnace(material: &str, integrator: &str) -> (f64, f64) {
+    // A sphere under a uniform white background (radiance 1) that also lights it: no
+    // material with k_d + k_r + k_t <= 1 may return more than 1.
+    let sc = scene(&format!(
+        r#"
+        background = [1, 1, 1]
+        [render]
+        width = 24
+        height = 24
+        integrator = "{integrator}"
+        [camera]
+        position = [0, 0, 3]
+        look_at = [0, 0, 0]
+        vfov_deg = 30
+        [materials.m]
+        {material}
+        [[objects]]
+        type = "sphere"
+        center = [0, 0, 0]
+        radius = 1
+        material = "m"
+        "#
+    ));
+    let (film, _) = render(&sc, 64, SamplerKind::Sobol, 2);
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for i in 0..film.len() {
+        let v = film.mean(i);
+        for c in 0..3 {
+            lo = lo.min(f64::from(v[c]));
+            hi = hi.max(f64::from(v[c]));
+        }
+    }
+    (lo, hi)
+}
+
+#[test]
+fn furnace_creates_no_energy() {
+    for integrator in ["distributed", "path"] {
+        // Convex sphere: diffuse and mirror parts see only the background, so the sum is exact.
+        for m in ["diffuse = [1, 1, 1]", "k_reflected = 1", "diffuse = [0.5, 0.5, 0.5]\nk_reflected = 0.5"] {
+            let (lo, hi) = furnace(m, integrator);
+            assert!(lo > 0.995 && hi < 1.005, "{integrator} `{m}`: pixels in [{lo}, {hi}], expected 1");
+        }
+        for m in [
+            "k_reflected = 1\ngloss_n = 3",
+            "k_reflected = 1\ngloss_n = 0",
+            "diffuse = [0.4, 0.4, 0.4]\nk_reflected = 0.3\nk_transmitted = 0.3\nior = 1.5",
+            "k_reflected = 1\nk_transmitted = 1\nior = 1.5\nfresnel = true",
+            "k_transmitted = 1\nior = 1.33\ntranslucency_n = 2",
+        ] {
+            let (_, hi) = furnace(m, integrator);
+            assert!(hi < 1.0 + 0.02, "{integrator} `{m}`: a pixel reached {hi} > 1");
+        }
+    }
+}
