@@ -51,7 +51,7 @@ fn sphere_light_irradiance_on_a_diffuse_plane_matches_the_closed_form() {
             worst = worst.max((got - expected).abs() / expected);
         }
     }
-    assert!(worst < 0.01, "irradiance off by {:.3}% at worst", worst * 100.0);
+    assert!(worst < 0.005, "irradiance off by {:.3}% at worst", worst * 100.0);
 }
 
 #[test]

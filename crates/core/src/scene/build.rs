@@ -324,8 +324,18 @@ impl Scene {
 /// Deserialises TOML with errors that name the file, line, column and field.
 pub fn parse_toml(text: &str, path: &Path) -> Result<SceneDesc, SceneError> {
     toml::from_str::<SceneDesc>(text).map_err(|e| {
-        let location = e.span().map(|s| location_of(text, s.start));
-        let field_path = e.span().map(|s| path_at(text, s.start)).unwrap_or_default();
+        let mut location = e.span().map(|s| location_of(text, s.start));
+        let mut field_path = e.span().map(|s| path_at(text, s.start)).unwrap_or_default();
+        // Internally tagged tables (objects, lights) report the whole table: point at the
+        // offending key itself.
+        if let Some(name) = e.message().strip_prefix("unknown field `").and_then(|m| m.split('`').next()) {
+            let mut p = field_path.clone();
+            p.push(Step::Key(name.to_string()));
+            if let Some(span) = span_of(text, &p) {
+                location = Some(location_of(text, span.start));
+                field_path = p;
+            }
+        }
         SceneError {
             file: path.to_path_buf(),
             location,

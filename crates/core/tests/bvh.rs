@@ -1,0 +1,106 @@
+//! The BVH against brute force: random triangles, spheres and quads, empty and degenerate sets.
+
+mod common;
+
+use glam::Vec3A;
+use penumbra_core::accel::{Accel, Owner, Primitive};
+use penumbra_core::sampling::{PixelSampler, SamplerKind};
+use penumbra_core::shape::Shape;
+use penumbra_core::stats::Stats;
+
+struct Rng(PixelSampler, u32);
+impl Rng {
+    fn new(seed: u64) -> Self {
+        Self(PixelSampler::new(SamplerKind::Independent, seed), 0)
+    }
+    fn f(&mut self) -> f32 {
+        if self.1 % 64 == 0 {
+            self.0.start(self.1 / 64, 0);
+        }
+        self.1 += 1;
+        self.0.get_1d()
+    }
+    fn v(&mut self, s: f32) -> Vec3A {
+        Vec3A::new(self.f() - 0.5, self.f() - 0.5, self.f() - 0.5) * s
+    }
+}
+
+fn random_prims(rng: &mut Rng, n: usize, degenerate: bool, moving: bool) -> Vec<Primitive> {
+    (0..n)
+        .map(|i| {
+            let c = rng.v(20.0);
+            let shape = match i % 3 {
+                0 => {
+                    let (a, b) = (rng.v(2.0), if degenerate && i % 2 == 0 { Vec3A::ZERO } else { rng.v(2.0) });
+                    Shape::Triangle { v0: c, e1: a, e2: b, normals: u32::MAX }
+                }
+                1 => Shape::Sphere { center: c, radius: 0.05 + rng.f() },
+                _ => {
+                    let (u, v) = (rng.v(3.0), rng.v(3.0));
+                    Shape::Quad { corner: c, edge_u: u, edge_v: v, normal: u.cross(v).normalize_or_zero() }
+                }
+            };
+            let velocity = if moving { rng.v(4.0) } else { Vec3A::ZERO };
+            Primitive { shape, velocity, owner: Owner::Surface(i as u32) }
+        })
+        .collect()
+}
+
+fn check(accel: &Accel, rng: &mut Rng, rays: usize, moving: bool) {
+    let mut stats = Stats::default();
+    for _ in 0..rays {
+        let o = rng.v(40.0);
+        let d = (rng.v(2.0) + Vec3A::splat(1e-3)).normalize();
+        let time = if moving { rng.f() } else { 0.0 };
+        let bvh = accel.intersect(o, d, 0.0, f32::INFINITY, time, &mut stats).map(|h| h.surface.t);
+        let brute = accel.intersect_brute_force(o, d, 0.0, f32::INFINITY, time).map(|(t, _)| t);
+        match (bvh, brute) {
+            (None, None) => {}
+            (Some(a), Some(b)) => assert!((a - b).abs() <= 1e-4 * b.max(1.0), "closest hit {a} vs brute force {b}"),
+            other => panic!("BVH and brute force disagree: {other:?} for o={o} d={d}"),
+        }
+        let tmax = brute.unwrap_or(50.0) * 0.999;
+        let occl = accel.occluded(o, d, 0.0, tmax, time, &mut stats);
+        let brute_occl = accel.intersect_brute_force(o, d, 0.0, tmax, time).is_some();
+        assert_eq!(occl, brute_occl, "occlusion differs for o={o} d={d} tmax={tmax}");
+    }
+}
+
+#[test]
+fn bvh_matches_brute_force_on_random_primitives() {
+    let mut rng = Rng::new(1);
+    for n in [1usize, 2, 3, 7, 100, 2000] {
+        let accel = Accel::build(random_prims(&mut rng, n, false, false), vec![], vec![], 0.0, 0.0);
+        check(&accel, &mut rng, 2000, false);
+    }
+}
+
+#[test]
+fn bvh_bounds_cover_motion() {
+    let mut rng = Rng::new(2);
+    let accel = Accel::build(random_prims(&mut rng, 500, false, true), vec![], vec![], 0.0, 1.0);
+    check(&accel, &mut rng, 3000, true);
+}
+
+#[test]
+fn empty_and_degenerate_inputs() {
+    let mut stats = Stats::default();
+    let empty = Accel::build(vec![], vec![], vec![], 0.0, 0.0);
+    assert!(empty.intersect(Vec3A::ZERO, Vec3A::Z, 0.0, f32::INFINITY, 0.0, &mut stats).is_none());
+    assert!(!empty.occluded(Vec3A::ZERO, Vec3A::Z, 0.0, f32::INFINITY, 0.0, &mut stats));
+    let mut rng = Rng::new(3);
+    // Zero-area triangles never report hits, and do not break the build.
+    let accel = Accel::build(random_prims(&mut rng, 300, true, false), vec![], vec![], 0.0, 0.0);
+    check(&accel, &mut rng, 2000, false);
+    // All primitives at one point.
+    let same: Vec<Primitive> = (0..50)
+        .map(|i| Primitive {
+            shape: Shape::Sphere { center: Vec3A::new(1.0, 2.0, 3.0), radius: 0.5 },
+            velocity: Vec3A::ZERO,
+            owner: Owner::Surface(i),
+        })
+        .collect();
+    let accel = Accel::build(same, vec![], vec![], 0.0, 0.0);
+    let h = accel.intersect(Vec3A::new(1.0, 2.0, -3.0), Vec3A::Z, 0.0, f32::INFINITY, 0.0, &mut stats).unwrap();
+    assert!((h.surface.t - 5.5).abs() < 1e-5);
+}

@@ -1,0 +1,55 @@
+//! Images are functions of (seed, pixel, sample index, dimension): the same on any number of
+//! threads, and sample ranges rendered apart merge into exactly the image rendered at once.
+
+mod common;
+
+use penumbra_core::{Film, RenderSettings, SamplerKind, Scene, render_range};
+use std::path::Path;
+
+fn small(path: &str) -> (Scene, RenderSettings) {
+    let scene = Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets").join(path)).unwrap();
+    let mut s = RenderSettings::from_scene(&scene);
+    s.width = 40;
+    s.height = 24;
+    (scene, s)
+}
+
+#[test]
+fn image_is_bit_identical_on_any_thread_count() {
+    for scene in ["scene1.toml", "scene2.toml", "scene4.toml"] {
+        let (sc, mut s) = small(scene);
+        for sampler in SamplerKind::ALL {
+            s.sampler = sampler;
+            let (a, sa) = render_range(&sc, &s, 0..6, 1, None);
+            let (b, sb) = render_range(&sc, &s, 0..6, 3, None);
+            assert!(a == b, "{scene} {sampler}: 1 and 3 threads differ");
+            assert_eq!(sa, sb, "{scene} {sampler}: work counters differ");
+        }
+    }
+}
+
+#[test]
+fn split_sample_ranges_merge_into_the_single_render() {
+    for scene in ["scene1.toml", "scene4.toml"] {
+        let (sc, mut s) = small(scene);
+        for sampler in SamplerKind::ALL {
+            s.sampler = sampler;
+            let (whole, _) = render_range(&sc, &s, 0..9, 2, None);
+            let mut merged = Film::new(s.width, s.height);
+            for r in [0..2, 2..3, 3..9] {
+                merged.merge(&render_range(&sc, &s, r, 2, None).0);
+            }
+            assert!(merged == whole, "{scene} {sampler}: merged ranges differ from the single render");
+            assert_eq!(merged.to_rgb(), whole.to_rgb());
+        }
+    }
+}
+
+#[test]
+fn different_seeds_give_different_noise() {
+    let (sc, mut s) = small("scene3.toml");
+    let (a, _) = render_range(&sc, &s, 0..2, 2, None);
+    s.seed = 1;
+    let (b, _) = render_range(&sc, &s, 0..2, 2, None);
+    assert!(a != b);
+}

@@ -1,0 +1,103 @@
+//! The progressive renderer: epochs, restarts, whole-pass frames, targets.
+
+use penumbra_core::{RenderSettings, Renderer, Scene, Target, render_range};
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Duration;
+
+fn scene(name: &str) -> Arc<Scene> {
+    Arc::new(Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets").join(name)).unwrap())
+}
+
+fn small(sc: &Scene) -> RenderSettings {
+    RenderSettings { width: 48, height: 27, ..RenderSettings::from_scene(sc) }
+}
+
+#[test]
+fn progressive_film_equals_a_direct_render_of_the_same_samples() {
+    let sc = scene("scene1.toml");
+    let s = small(&sc);
+    let r = Renderer::new(sc.clone(), s, 2);
+    r.set_target(Target { spp: Some(11), rel_error: None });
+    let f = r.wait_for_spp(11, Duration::from_secs(60)).expect("renderer reached 11 spp");
+    assert_eq!(f.spp, 11, "the target stops refinement exactly");
+    assert!(!f.preview);
+    let (epoch, spp, film) = r.film();
+    assert_eq!((epoch, spp), (r.epoch(), 11));
+    let (direct, _) = render_range(&sc, &s, 0..11, 1, None);
+    assert!(film == direct, "progressive passes differ from a direct render of samples 0..11");
+    assert_eq!(f.rgb, direct.to_rgb());
+    std::thread::sleep(Duration::from_millis(100));
+    assert!(r.finished());
+    assert_eq!(r.current().unwrap().spp, 11, "nothing renders past the target");
+}
+
+#[test]
+fn restart_bumps_the_epoch_and_never_shows_stale_frames() {
+    let sc = scene("scene3.toml");
+    let s = small(&sc);
+    let r = Renderer::new(sc.clone(), s, 2);
+    r.wait_for_spp(4, Duration::from_secs(60)).unwrap();
+    let e0 = r.epoch();
+    let moved = {
+        let mut d = sc.desc.clone();
+        let penumbra_core::scene::LightDesc::Sphere { center, .. } = &mut d.lights[0];
+        center[1] = 2.0;
+        Arc::new(sc.rebuild(d, &Default::default()).unwrap())
+    };
+    let e1 = r.restart(moved.clone(), s);
+    assert_eq!(e1, e0 + 1);
+    // Right after a restart, no frame of the old epoch is offered as current.
+    assert!(r.current().is_none_or(|f| f.epoch == e1));
+    // The first frame of the new epoch may be the coarse preview; whole passes follow.
+    let mut saw_preview_or_full = false;
+    for _ in 0..2000 {
+        if let Some(f) = r.current() {
+            assert_eq!(f.epoch, e1);
+            assert_eq!(f.rgb.len(), (s.width * s.height * 3) as usize);
+            saw_preview_or_full = true;
+            if f.spp >= 2 {
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(saw_preview_or_full);
+    let f = r.wait_for_spp(2, Duration::from_secs(60)).unwrap();
+    let (direct, _) = render_range(&moved, &s, 0..f.spp, 1, None);
+    assert_eq!(f.rgb, direct.to_rgb(), "frame after restart holds whole passes of the new scene only");
+}
+
+#[test]
+fn pause_stops_refinement_and_resume_continues() {
+    let sc = scene("scene4.toml");
+    let r = Renderer::new(sc.clone(), small(&sc), 2);
+    r.wait_for_spp(1, Duration::from_secs(60)).unwrap();
+    r.set_paused(true);
+    std::thread::sleep(Duration::from_millis(300));
+    let a = r.current().unwrap().spp;
+    std::thread::sleep(Duration::from_millis(300));
+    let b = r.current().unwrap().spp;
+    assert!(b <= a + 16, "paused renderer kept going: {a} -> {b}");
+    let c = r.current().unwrap().spp;
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(c, r.current().unwrap().spp, "still refining while paused");
+    r.set_paused(false);
+    assert!(r.wait_for_spp(c + 1, Duration::from_secs(60)).is_some());
+}
+
+#[test]
+fn noise_target_stops_refinement() {
+    let sc = scene("scene3.toml");
+    let r = Renderer::new(sc.clone(), small(&sc), 2);
+    r.set_target(Target { spp: None, rel_error: Some(0.05) });
+    for _ in 0..30_000 {
+        if r.finished() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(r.finished(), "never reached 5% relative error");
+    let f = r.current().unwrap();
+    assert!(f.rel_error <= 0.05, "{}", f.rel_error);
+}

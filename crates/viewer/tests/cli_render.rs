@@ -1,0 +1,80 @@
+//! The `penumbra render` command end to end.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_penumbra"))
+}
+
+fn repo(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("penumbra-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+#[test]
+fn render_writes_png_and_linear_exr_and_reports_speed() {
+    let (png, exr) = (tmp("s1.png"), tmp("s1.exr"));
+    let out = bin()
+        .args(["render", repo("assets/scene1.toml").to_str().unwrap(), "--spp", "2", "--width", "32", "--height", "18"])
+        .args(["--out", png.to_str().unwrap(), "--exr", exr.to_str().unwrap(), "--quiet", "--threads", "2"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("samples/s") && stdout.contains("rays/s"), "{stdout}");
+    let img = penumbra_core::image_io::read_exr(&exr).unwrap();
+    assert_eq!((img.width, img.height), (32, 18));
+    assert!(img.rgb.iter().all(|v| v.is_finite()) && img.rgb.iter().any(|v| *v > 0.0));
+    let text = penumbra_core::image_io::read_png_text(&png).unwrap();
+    assert!(text.iter().any(|(k, v)| k == "penumbra.spp" && v == "2"), "{text:?}");
+    // No temporary files are left next to the outputs.
+    let leftovers: Vec<_> = std::fs::read_dir(png.parent().unwrap())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty());
+}
+
+#[test]
+fn reference_comparison_of_an_image_with_itself_is_zero() {
+    let exr = tmp("ref.exr");
+    let scene = repo("assets/scene3.toml");
+    let args = ["render", scene.to_str().unwrap(), "--spp", "1", "--width", "16", "--height", "9"];
+    assert!(bin().args(args).args(["--exr", exr.to_str().unwrap(), "-q"]).status().unwrap().success());
+    let out = bin().args(args).args(["--reference", exr.to_str().unwrap(), "-q"]).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && stdout.contains("rmse 0.000000e0"), "{stdout}");
+}
+
+#[test]
+fn bad_scenes_exit_nonzero_with_a_located_message_and_no_panic() {
+    for (file, needle) in [
+        ("tests/data/bad/negative_radius.toml", "negative_radius.toml:11:"),
+        ("tests/data/bad/unknown_key.toml", "unknown_key.toml:11:"),
+        ("tests/data/bad/malformed.toml", "malformed.toml:"),
+        ("tests/data/bad/missing_obj.toml", "no-such-mesh.obj"),
+        ("no/such/scene.toml", "no/such/scene.toml"),
+    ] {
+        let out = bin()
+            .args(["render", repo(file).to_str().unwrap(), "--out", tmp("x.png").to_str().unwrap()])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{file}: {stderr}");
+        assert!(stderr.contains(needle), "{file}: `{stderr}` lacks `{needle}`");
+        assert!(!stderr.contains("panicked"), "{file}: {stderr}");
+    }
+    let out = bin()
+        .args(["render", repo("assets/scene1.toml").to_str().unwrap(), "--out", "x.png", "--sampler", "bogus"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown sampler `bogus`"));
+}
