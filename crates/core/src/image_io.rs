@@ -111,7 +111,56 @@ pub fn encode_exr(width: u32, height: u32, rgb: &[f32], attrs: &[(String, String
     );
     let mut buf = Cursor::new(Vec::new());
     Image::from_layer(layer).write().to_buffered(&mut buf).map_err(|e| e.to_string())?;
-    Ok(buf.into_inner())
+    let mut bytes = buf.into_inner();
+    canonicalize_exr_header(&mut bytes)?;
+    Ok(bytes)
+}
+
+/// Sorts the header attributes of a single-part EXR file by name, in place.
+///
+/// The exr crate writes custom attributes in hash-map order, which differs from run to run, so
+/// the same image and metadata would give different bytes. Sorting keeps the header's length
+/// (so the chunk offsets after it stay valid) and makes the file a function of its contents.
+pub fn canonicalize_exr_header(bytes: &mut [u8]) -> Result<(), String> {
+    const MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
+    if bytes.len() < 8 || bytes[..4] != MAGIC {
+        return Err("not an EXR file".into());
+    }
+    let flags = u32::from_le_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]);
+    if flags & 0x1000 != 0 {
+        return Ok(()); // multi-part: several headers; left as written
+    }
+    let start = 8;
+    let mut at = start;
+    let mut attrs: Vec<(usize, usize)> = Vec::new();
+    let cstr = |b: &[u8], from: usize| b[from..].iter().position(|&c| c == 0).map(|n| from + n + 1);
+    loop {
+        if at >= bytes.len() {
+            return Err("truncated EXR header".into());
+        }
+        if bytes[at] == 0 {
+            break;
+        }
+        let after_name = cstr(bytes, at).ok_or("truncated EXR header")?;
+        let after_type = cstr(bytes, after_name).ok_or("truncated EXR header")?;
+        let size_at = after_type;
+        if size_at + 4 > bytes.len() {
+            return Err("truncated EXR header".into());
+        }
+        let size = i32::from_le_bytes([bytes[size_at], bytes[size_at + 1], bytes[size_at + 2], bytes[size_at + 3]]);
+        let end = size_at + 4 + usize::try_from(size).map_err(|_| "negative EXR attribute size")?;
+        if end > bytes.len() {
+            return Err("truncated EXR header".into());
+        }
+        attrs.push((at, end));
+        at = end;
+    }
+    let mut sorted: Vec<&[u8]> = attrs.iter().map(|&(s, e)| &bytes[s..e]).collect();
+    let name = |a: &[u8]| a.iter().position(|&c| c == 0).map_or(a, |n| &a[..n]).to_vec();
+    sorted.sort_by_key(|a| name(a));
+    let joined: Vec<u8> = sorted.concat();
+    bytes[start..at].copy_from_slice(&joined);
+    Ok(())
 }
 
 /// Writes a linear EXR atomically.
@@ -171,4 +220,28 @@ pub fn read_exr_attributes(path: &Path) -> Result<Vec<(String, String)>, ImageEr
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exr_bytes_are_a_function_of_the_image_and_metadata() {
+        let rgb: Vec<f32> = (0..4 * 3 * 3).map(|i| i as f32 * 0.25).collect();
+        let attrs: Vec<(String, String)> = (0..8).map(|i| (format!("penumbra.k{i}"), format!("v{i}"))).collect();
+        let first = encode_exr(4, 3, &rgb, &attrs).expect("encode");
+        for _ in 0..6 {
+            assert_eq!(encode_exr(4, 3, &rgb, &attrs).expect("encode"), first);
+        }
+        let dir = std::env::temp_dir().join(format!("penumbra-exr-det-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("a.exr");
+        std::fs::write(&path, &first).expect("write");
+        assert_eq!(read_exr(&path).expect("read").rgb, rgb);
+        let mut read = read_exr_attributes(&path).expect("attrs");
+        read.sort();
+        assert_eq!(read, attrs);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

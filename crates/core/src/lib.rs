@@ -21,6 +21,7 @@ pub mod integrator;
 pub mod light;
 pub mod material;
 pub mod math;
+pub mod partial;
 pub mod render;
 pub mod sampling;
 pub mod scene;

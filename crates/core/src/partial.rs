@@ -1,0 +1,775 @@
+//! Partial renders: the raw accumulation of an exact set of sample indices, stored as an EXR
+//! file, and their merge.
+//!
+//! A partial holds a [`Film`] (exact fixed-point sums, sums of squares and counts) and a
+//! [`PartialHeader`] naming everything that decides the image: a content hash of the scene,
+//! the resolution, seed, sampler, integrator, maximum depth, shutter override and the sample
+//! indices it holds. Because every random number is a function of (seed, pixel, sample index,
+//! dimension) and the film sums are exact integers, partials of disjoint sample sets merge into
+//! exactly the film a single render of their union gives, whatever the split and order.
+//!
+//! ## File format (version 1)
+//! An ordinary OpenEXR file, one scan-line layer, ZIP-compressed, with 25 `UINT` channels:
+//! `count` (samples per pixel) and, for each of `sum` and `sq` (sum of squares) and each colour
+//! `r`, `g`, `b`, the signed 128-bit value split into four 32-bit words `w0` (lowest) .. `w3`
+//! (e.g. `sum.g.w2`). The layer's text attributes are the header (`penumbra.*` keys, see
+//! [`PartialHeader::attributes`]), including `penumbra.checksum`: the FNV-1a 64-bit hash of
+//! the canonical header text ([`PartialHeader::canonical`]) followed by the pixel payload
+//! (per pixel: sum r, g, b then sq r, g, b as 16-byte little-endian two's complement, then the
+//! count as 4-byte little-endian). A truncated, corrupted or edited file fails to decode or
+//! fails the checksum, and is never merged.
+
+use crate::film::Film;
+use crate::render::RenderSettings;
+use crate::sampling::SamplerKind;
+use crate::scene::{IntegratorKind, ObjectDesc, RenderDesc, Scene};
+use std::fmt;
+use std::ops::Range;
+
+/// Version of the partial file format written by this build.
+pub const FORMAT_VERSION: u32 = 1;
+
+const CHANNEL_COLOURS: [&str; 3] = ["r", "g", "b"];
+
+/// FNV-1a, 64-bit (Fowler, Noll, Vo): the hash of partial checksums and scene hashes.
+#[derive(Clone, Copy, Debug)]
+pub struct Fnv64(u64);
+
+impl Default for Fnv64 {
+    fn default() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv64 {
+    /// Adds bytes.
+    #[inline]
+    pub fn write(&mut self, bytes: &[u8]) {
+        let mut h = self.0;
+        for &b in bytes {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        self.0 = h;
+    }
+
+    /// The hash so far.
+    #[must_use]
+    pub fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+/// FNV-1a 64 of `bytes`.
+#[must_use]
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    let mut h = Fnv64::default();
+    h.write(bytes);
+    h.finish()
+}
+
+/// Content hash of a scene: FNV-1a 64 of the scene description serialised as TOML with its
+/// `[render]` table reset to the defaults (the effective render settings are recorded in the
+/// partial's header on their own), followed by the length and bytes of each referenced mesh
+/// file, in order.
+///
+/// Hashing the parsed description rather than the file bytes makes partials independent of
+/// comments, formatting and where the file lies (a worker may get a copy in another folder),
+/// while any change that can alter the image (geometry, materials, lights, camera, shutter —
+/// including a command-line shutter override applied to the description — and the mesh
+/// contents) changes the hash.
+#[must_use]
+pub fn scene_hash(scene: &Scene) -> u64 {
+    let mut desc = scene.desc.clone();
+    desc.render = RenderDesc::default();
+    let text = toml::to_string(&desc).unwrap_or_else(|_| format!("{desc:?}"));
+    let mut h = Fnv64::default();
+    h.write(b"penumbra-scene-v1\n");
+    h.write(text.as_bytes());
+    let base = scene.path.parent().unwrap_or(std::path::Path::new("."));
+    for o in &desc.objects {
+        if let ObjectDesc::Mesh { file, .. } = o {
+            let bytes = std::fs::read(base.join(file)).unwrap_or_default();
+            h.write(&(bytes.len() as u64).to_le_bytes());
+            h.write(&bytes);
+        }
+    }
+    h.finish()
+}
+
+/// A sorted set of disjoint, non-adjacent, non-empty sample index ranges.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Hash)]
+pub struct SampleSet(Vec<Range<u32>>);
+
+impl SampleSet {
+    /// The set holding `range` (empty if the range is).
+    #[must_use]
+    pub fn from_range(range: Range<u32>) -> Self {
+        if range.is_empty() { Self(Vec::new()) } else { Self(vec![range]) }
+    }
+
+    /// The ranges, sorted, disjoint and with gaps between them.
+    #[must_use]
+    pub fn ranges(&self) -> &[Range<u32>] {
+        &self.0
+    }
+
+    /// Number of sample indices in the set.
+    #[must_use]
+    pub fn len(&self) -> u64 {
+        self.0.iter().map(|r| u64::from(r.end - r.start)).sum()
+    }
+
+    /// Whether the set is empty.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    /// The single range `0..n` this set is, if it is one.
+    #[must_use]
+    pub fn as_prefix(&self) -> Option<u32> {
+        match self.0.as_slice() {
+            [r] if r.start == 0 => Some(r.end),
+            _ => None,
+        }
+    }
+
+    /// The first index in both sets, if any.
+    #[must_use]
+    pub fn overlap(&self, other: &Self) -> Option<Range<u32>> {
+        for a in &self.0 {
+            for b in &other.0 {
+                let (s, e) = (a.start.max(b.start), a.end.min(b.end));
+                if s < e {
+                    return Some(s..e);
+                }
+            }
+        }
+        None
+    }
+
+    /// The union of two sets (which may overlap).
+    #[must_use]
+    pub fn union(&self, other: &Self) -> Self {
+        let mut all: Vec<Range<u32>> = self.0.iter().chain(&other.0).cloned().collect();
+        all.sort_by_key(|r| (r.start, r.end));
+        let mut out: Vec<Range<u32>> = Vec::new();
+        for r in all {
+            match out.last_mut() {
+                Some(last) if r.start <= last.end => last.end = last.end.max(r.end),
+                _ => out.push(r),
+            }
+        }
+        Self(out)
+    }
+
+    /// The ranges of `0..end` missing from the set.
+    #[must_use]
+    pub fn gaps_below(&self, end: u32) -> Vec<Range<u32>> {
+        let mut out = Vec::new();
+        let mut at = 0;
+        for r in &self.0 {
+            if r.start > at {
+                out.push(at..r.start.min(end));
+            }
+            at = at.max(r.end);
+        }
+        if at < end {
+            out.push(at..end);
+        }
+        out.retain(|r| !r.is_empty());
+        out
+    }
+
+    /// Parses `A..B[,C..D...]` (an empty string is the empty set).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let mut set = Self::default();
+        for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let r = parse_range(part)?;
+            let one = Self::from_range(r.clone());
+            if let Some(o) = set.overlap(&one) {
+                return Err(format!("sample ranges overlap at {}..{}", o.start, o.end));
+            }
+            set = set.union(&one);
+        }
+        Ok(set)
+    }
+}
+
+impl fmt::Display for SampleSet {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, r) in self.0.iter().enumerate() {
+            if i > 0 {
+                f.write_str(",")?;
+            }
+            write!(f, "{}..{}", r.start, r.end)?;
+        }
+        Ok(())
+    }
+}
+
+/// Parses a sample range `A..B` (A < B).
+pub fn parse_range(text: &str) -> Result<Range<u32>, String> {
+    let (a, b) = text.split_once("..").ok_or_else(|| format!("`{text}` is not a range A..B"))?;
+    let a: u32 = a.trim().parse().map_err(|_| format!("`{text}`: `{a}` is not a sample index"))?;
+    let b: u32 = b.trim().parse().map_err(|_| format!("`{text}`: `{b}` is not a sample index"))?;
+    if a >= b {
+        return Err(format!("`{text}`: the range is empty (need A < B)"));
+    }
+    Ok(a..b)
+}
+
+/// Parses a shutter interval `OPEN..CLOSE` (finite, OPEN <= CLOSE).
+pub fn parse_shutter(text: &str) -> Result<(f32, f32), String> {
+    let (a, b) = text.split_once("..").ok_or_else(|| format!("`{text}` is not a shutter interval OPEN..CLOSE"))?;
+    let a: f32 = a.trim().parse().map_err(|_| format!("`{text}`: `{a}` is not a number"))?;
+    let b: f32 = b.trim().parse().map_err(|_| format!("`{text}`: `{b}` is not a number"))?;
+    if !a.is_finite() || !b.is_finite() || b < a {
+        return Err(format!("`{text}`: need finite OPEN <= CLOSE"));
+    }
+    Ok((a, b))
+}
+
+/// Formats a shutter interval as `OPEN..CLOSE` (shortest round-trip decimals).
+#[must_use]
+pub fn format_shutter(s: (f32, f32)) -> String {
+    format!("{:?}..{:?}", s.0, s.1)
+}
+
+/// Everything that decides a partial's pixels, besides the sample indices' values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PartialHeader {
+    /// Display name of the scene (written into final images' metadata).
+    pub scene_name: String,
+    /// [`scene_hash`] of the scene rendered.
+    pub scene_hash: u64,
+    /// Render settings (resolution, seed, sampler, integrator, max depth).
+    pub settings: RenderSettings,
+    /// Shutter interval given on the command line, if any (it is also in the scene hash).
+    pub shutter: Option<(f32, f32)>,
+    /// Sample indices accumulated.
+    pub samples: SampleSet,
+}
+
+impl PartialHeader {
+    /// The header of a render of `samples` of `scene` with `settings`.
+    #[must_use]
+    pub fn new(scene: &Scene, settings: &RenderSettings, shutter: Option<(f32, f32)>, samples: SampleSet) -> Self {
+        Self { scene_name: scene.name(), scene_hash: scene_hash(scene), settings: *settings, shutter, samples }
+    }
+
+    /// The header as `penumbra.*` text attributes (without the checksum).
+    #[must_use]
+    pub fn attributes(&self) -> Vec<(String, String)> {
+        let s = &self.settings;
+        let mut v = vec![
+            ("penumbra.partial".to_string(), FORMAT_VERSION.to_string()),
+            ("penumbra.scene".to_string(), self.scene_name.clone()),
+            ("penumbra.scene_hash".to_string(), format!("{:016x}", self.scene_hash)),
+            ("penumbra.width".to_string(), s.width.to_string()),
+            ("penumbra.height".to_string(), s.height.to_string()),
+            ("penumbra.seed".to_string(), s.seed.to_string()),
+            ("penumbra.sampler".to_string(), s.sampler.name().to_string()),
+            ("penumbra.integrator".to_string(), s.integrator.name().to_string()),
+            ("penumbra.max_depth".to_string(), s.max_depth.to_string()),
+            ("penumbra.samples".to_string(), self.samples.to_string()),
+        ];
+        if let Some(sh) = self.shutter {
+            v.push(("penumbra.shutter".to_string(), format_shutter(sh)));
+        }
+        v
+    }
+
+    /// The header as one line of text, the first part of the checksummed bytes.
+    #[must_use]
+    pub fn canonical(&self) -> String {
+        let mut out = String::new();
+        for (k, v) in self.attributes() {
+            out.push_str(&k);
+            out.push('=');
+            out.push_str(&v.replace('\\', "\\\\").replace('\n', "\\n"));
+            out.push('\n');
+        }
+        out
+    }
+
+    fn from_attributes(attrs: &[(String, String)]) -> Result<Self, PartialError> {
+        let get = |k: &str| {
+            attrs
+                .iter()
+                .find(|(key, _)| key == k)
+                .map(|(_, v)| v.as_str())
+                .ok_or_else(|| PartialError::Format(format!("missing header attribute `{k}`")))
+        };
+        let bad = |k: &str, v: &str| PartialError::Format(format!("bad header attribute `{k}` = `{v}`"));
+        let num = |k: &str| -> Result<u64, PartialError> {
+            let v = get(k)?;
+            v.parse().map_err(|_| bad(k, v))
+        };
+        let version = get("penumbra.partial")?;
+        if version != FORMAT_VERSION.to_string() {
+            return Err(PartialError::Version(version.to_string()));
+        }
+        let hash = get("penumbra.scene_hash")?;
+        let scene_hash = u64::from_str_radix(hash, 16).map_err(|_| bad("penumbra.scene_hash", hash))?;
+        let sampler_name = get("penumbra.sampler")?;
+        let sampler = SamplerKind::from_name(sampler_name).ok_or_else(|| bad("penumbra.sampler", sampler_name))?;
+        let integrator = match get("penumbra.integrator")? {
+            "distributed" => IntegratorKind::Distributed,
+            "path" => IntegratorKind::Path,
+            v => return Err(bad("penumbra.integrator", v)),
+        };
+        let to_u32 = |k: &str| -> Result<u32, PartialError> {
+            let v = num(k)?;
+            u32::try_from(v).map_err(|_| bad(k, &v.to_string()))
+        };
+        let settings = RenderSettings {
+            width: to_u32("penumbra.width")?,
+            height: to_u32("penumbra.height")?,
+            seed: num("penumbra.seed")?,
+            sampler,
+            max_depth: to_u32("penumbra.max_depth")?,
+            integrator,
+        };
+        let samples_text = get("penumbra.samples")?;
+        let samples = SampleSet::parse(samples_text).map_err(|_| bad("penumbra.samples", samples_text))?;
+        let shutter = match attrs.iter().find(|(k, _)| k == "penumbra.shutter") {
+            Some((_, v)) => Some(parse_shutter(v).map_err(|_| bad("penumbra.shutter", v))?),
+            None => None,
+        };
+        Ok(Self { scene_name: get("penumbra.scene")?.to_string(), scene_hash, settings, shutter, samples })
+    }
+
+    /// Why partials with these headers cannot be added, if they cannot (samples aside).
+    #[must_use]
+    pub fn mismatch(&self, other: &Self) -> Option<String> {
+        let (a, b) = (&self.settings, &other.settings);
+        if (a.width, a.height) != (b.width, b.height) {
+            return Some(format!("resolution {}x{} vs {}x{}", b.width, b.height, a.width, a.height));
+        }
+        if self.scene_hash != other.scene_hash || self.scene_name != other.scene_name {
+            let what = match (self.shutter, other.shutter) {
+                (x, y) if x != y => format!(
+                    "shutter {} vs {}",
+                    other.shutter.map_or("(scene's)".into(), format_shutter),
+                    self.shutter.map_or("(scene's)".into(), format_shutter)
+                ),
+                _ => format!(
+                    "scene `{}` (hash {:016x}) vs `{}` (hash {:016x})",
+                    other.scene_name, other.scene_hash, self.scene_name, self.scene_hash
+                ),
+            };
+            return Some(what);
+        }
+        if a.seed != b.seed {
+            return Some(format!("seed {} vs {}", b.seed, a.seed));
+        }
+        if a.sampler != b.sampler {
+            return Some(format!("sampler {} vs {}", b.sampler.name(), a.sampler.name()));
+        }
+        if a.integrator != b.integrator {
+            return Some(format!("integrator {} vs {}", b.integrator.name(), a.integrator.name()));
+        }
+        if a.max_depth != b.max_depth {
+            return Some(format!("max_depth {} vs {}", b.max_depth, a.max_depth));
+        }
+        if self.shutter != other.shutter {
+            return Some("shutter override differs".into());
+        }
+        None
+    }
+}
+
+/// A partial render: header and accumulation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Partial {
+    /// What was rendered.
+    pub header: PartialHeader,
+    /// The sums.
+    pub film: Film,
+}
+
+/// A partial file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum PartialError {
+    /// Not a readable EXR, or not a partial.
+    #[error("not a valid penumbra partial: {0}")]
+    Format(String),
+    /// Written by another format version.
+    #[error("partial format version {0} is not supported (this build reads version 1)")]
+    Version(String),
+    /// The payload or header does not match the checksum.
+    #[error("checksum mismatch (header says {expected:016x}, contents hash to {actual:016x}): the file is corrupt")]
+    Checksum {
+        /// From the header.
+        expected: u64,
+        /// Computed.
+        actual: u64,
+    },
+}
+
+/// The checksum of a header and film (see the module docs).
+#[must_use]
+pub fn checksum(header: &PartialHeader, film: &Film) -> u64 {
+    let mut h = Fnv64::default();
+    h.write(header.canonical().as_bytes());
+    let mut buf = Vec::with_capacity(100 * 256);
+    for i in 0..film.len() {
+        for c in 0..3 {
+            buf.extend_from_slice(&film.sum[i][c].to_le_bytes());
+        }
+        for c in 0..3 {
+            buf.extend_from_slice(&film.sum_sq[i][c].to_le_bytes());
+        }
+        buf.extend_from_slice(&film.count[i].to_le_bytes());
+        if buf.len() >= 100 * 255 {
+            h.write(&buf);
+            buf.clear();
+        }
+    }
+    h.write(&buf);
+    h.finish()
+}
+
+/// Name of the channel holding word `w` of colour `c` of `which` (`sum` or `sq`).
+fn word_channel(which: &str, c: usize, w: usize) -> String {
+    format!("{which}.{}.w{w}", CHANNEL_COLOURS[c])
+}
+
+impl Partial {
+    /// A partial of `film` with `header`.
+    ///
+    /// # Panics
+    /// If the film's size differs from the header's resolution.
+    #[must_use]
+    pub fn new(header: PartialHeader, film: Film) -> Self {
+        assert_eq!((film.width, film.height), (header.settings.width, header.settings.height), "film size");
+        Self { header, film }
+    }
+
+    /// Encodes as an EXR file (see the module docs).
+    pub fn encode(&self) -> Result<Vec<u8>, PartialError> {
+        use exr::prelude::*;
+        let f = &self.film;
+        let n = f.len();
+        let mut channels: Vec<AnyChannel<FlatSamples>> = Vec::with_capacity(25);
+        channels.push(AnyChannel::new("count", FlatSamples::U32(f.count.clone())));
+        for (which, data) in [("sum", &f.sum), ("sq", &f.sum_sq)] {
+            for c in 0..3 {
+                for w in 0..4 {
+                    let words: Vec<u32> = (0..n).map(|i| ((data[i][c] as u128) >> (32 * w)) as u32).collect();
+                    channels.push(AnyChannel::new(word_channel(which, c, w).as_str(), FlatSamples::U32(words)));
+                }
+            }
+        }
+        let mut la = LayerAttributes::default();
+        la.software_name = Some(Text::from("Penumbra"));
+        let mut attrs = self.header.attributes();
+        attrs.push(("penumbra.checksum".into(), format!("{:016x}", checksum(&self.header, f))));
+        for (k, v) in &attrs {
+            la.other.insert(Text::from(k.as_str()), AttributeValue::Text(Text::from(v.as_str())));
+        }
+        let layer = Layer::new(
+            (f.width as usize, f.height as usize),
+            la,
+            Encoding::SMALL_LOSSLESS,
+            AnyChannels::sort(SmallVec::from_vec(channels)),
+        );
+        let mut buf = std::io::Cursor::new(Vec::new());
+        Image::from_layer(layer)
+            .write()
+            .to_buffered(&mut buf)
+            .map_err(|e| PartialError::Format(format!("cannot encode: {e}")))?;
+        let mut bytes = buf.into_inner();
+        crate::image_io::canonicalize_exr_header(&mut bytes).map_err(PartialError::Format)?;
+        Ok(bytes)
+    }
+
+    /// Decodes and verifies an EXR partial.
+    pub fn decode(bytes: &[u8]) -> Result<Self, PartialError> {
+        use exr::meta::attribute::AttributeValue;
+        use exr::prelude::*;
+        let image = read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .pedantic()
+            .from_buffered(std::io::Cursor::new(bytes))
+            .map_err(|e| PartialError::Format(format!("cannot read EXR: {e}")))?;
+        let layer = &image.layer_data;
+        let mut attrs = Vec::new();
+        for (k, v) in &layer.attributes.other {
+            if let AttributeValue::Text(t) = v {
+                attrs.push((k.to_string(), t.to_string()));
+            }
+        }
+        if !attrs.iter().any(|(k, _)| k == "penumbra.partial") {
+            return Err(PartialError::Format("an EXR without a `penumbra.partial` header (a finished image?)".into()));
+        }
+        let header = PartialHeader::from_attributes(&attrs)?;
+        let expected = attrs
+            .iter()
+            .find(|(k, _)| k == "penumbra.checksum")
+            .and_then(|(_, v)| u64::from_str_radix(v, 16).ok())
+            .ok_or_else(|| PartialError::Format("missing or bad header attribute `penumbra.checksum`".into()))?;
+        let (w, h) = (header.settings.width, header.settings.height);
+        if (layer.size.x(), layer.size.y()) != (w as usize, h as usize) {
+            return Err(PartialError::Format(format!(
+                "the header says {w}x{h} but the pixels are {}x{}",
+                layer.size.x(),
+                layer.size.y()
+            )));
+        }
+        let channel = |name: &str| -> std::result::Result<&Vec<u32>, PartialError> {
+            let c = layer
+                .channel_data
+                .list
+                .iter()
+                .find(|c| c.name.to_string() == name)
+                .ok_or_else(|| PartialError::Format(format!("missing channel `{name}`")))?;
+            match &c.sample_data {
+                FlatSamples::U32(v) if v.len() == w as usize * h as usize => Ok(v),
+                _ => Err(PartialError::Format(format!("channel `{name}` is not {w}x{h} UINT samples"))),
+            }
+        };
+        let mut film = Film::new(w, h);
+        film.count.clone_from(channel("count")?);
+        for (which, data) in [("sum", &mut film.sum), ("sq", &mut film.sum_sq)] {
+            for c in 0..3 {
+                for wd in 0..4 {
+                    let words = channel(&word_channel(which, c, wd))?;
+                    for (px, &word) in data.iter_mut().zip(words) {
+                        px[c] = ((px[c] as u128) | (u128::from(word) << (32 * wd))) as i128;
+                    }
+                }
+            }
+        }
+        let actual = checksum(&header, &film);
+        if actual != expected {
+            return Err(PartialError::Checksum { expected, actual });
+        }
+        let n = header.samples.len();
+        if let Some(i) = film.count.iter().position(|&c| u64::from(c) != n) {
+            return Err(PartialError::Format(format!(
+                "pixel {i} holds {} samples but the header lists {n} ({})",
+                film.count[i], header.samples
+            )));
+        }
+        Ok(Self { header, film })
+    }
+}
+
+/// Why a set of partials cannot be merged; `file` indexes the offending input.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum MergeError {
+    /// No input.
+    Empty,
+    /// Input `file` was rendered differently from input `first`.
+    Mismatch {
+        /// The offending input.
+        file: usize,
+        /// The input it was compared with.
+        first: usize,
+        /// What differs.
+        what: String,
+    },
+    /// Inputs `file` and `other` hold some of the same samples.
+    Overlap {
+        /// The offending input.
+        file: usize,
+        /// An earlier input.
+        other: usize,
+        /// Samples in both.
+        range: Range<u32>,
+    },
+}
+
+/// Adds partials of disjoint sample sets of one scene and settings. The result is exactly the
+/// partial a single render of the union would give.
+pub fn merge(parts: &[Partial]) -> Result<Partial, MergeError> {
+    let first = parts.first().ok_or(MergeError::Empty)?;
+    let mut out = first.clone();
+    for (k, p) in parts.iter().enumerate().skip(1) {
+        if let Some(what) = first.header.mismatch(&p.header) {
+            return Err(MergeError::Mismatch { file: k, first: 0, what });
+        }
+        for (j, q) in parts[..k].iter().enumerate() {
+            if let Some(range) = q.header.samples.overlap(&p.header.samples) {
+                return Err(MergeError::Overlap { file: k, other: j, range });
+            }
+        }
+        out.film.merge(&p.film);
+        out.header.samples = out.header.samples.union(&p.header.samples);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::render_range;
+    use crate::scene::MeshCache;
+    use std::path::Path;
+
+    const SCENE: &str = r#"
+name = "partial test"
+[render]
+width = 21
+height = 13
+[camera]
+position = [0.0, 1.0, 5.0]
+look_at = [0.0, 0.5, 0.0]
+aperture_radius = 0.05
+shutter_open = 0.0
+shutter_close = 1.0
+[materials.white]
+diffuse = [0.8, 0.8, 0.8]
+[materials.glossy]
+k_reflected = 0.6
+gloss_n = 50
+diffuse = [0.2, 0.1, 0.05]
+[[objects]]
+type = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 1.0, 0.0]
+material = "white"
+[[objects]]
+type = "sphere"
+center = [0.0, 0.6, 0.0]
+radius = 0.6
+material = "glossy"
+velocity = [0.3, 0.0, 0.0]
+[[lights]]
+type = "sphere"
+center = [2.0, 4.0, 3.0]
+radius = 0.5
+power = 400.0
+"#;
+
+    fn scene() -> Scene {
+        Scene::from_toml(SCENE, Path::new("mem/partial.toml"), &MeshCache::default()).expect("scene")
+    }
+
+    fn part(scene: &Scene, r: Range<u32>) -> Partial {
+        let s = RenderSettings::from_scene(scene);
+        let (film, _) = render_range(scene, &s, r.clone(), 2, None);
+        Partial::new(PartialHeader::new(scene, &s, None, SampleSet::from_range(r)), film)
+    }
+
+    #[test]
+    fn encoding_is_deterministic() {
+        let sc = scene();
+        let p = part(&sc, 0..2);
+        let a = p.encode().expect("encode");
+        for _ in 0..4 {
+            assert_eq!(p.encode().expect("encode"), a);
+        }
+    }
+
+    #[test]
+    fn encode_decode_round_trips_exactly() {
+        let sc = scene();
+        let mut p = part(&sc, 3..7);
+        // Extreme values survive the word split.
+        p.film.sum[0] = [i128::MAX, i128::MIN, -1];
+        p.film.sum_sq[1] = [1 << 100, -(1 << 90), 12345];
+        let bytes = p.encode().expect("encode");
+        let q = Partial::decode(&bytes).expect("decode");
+        assert_eq!(p, q);
+    }
+
+    #[test]
+    fn split_ranges_merge_into_the_single_render() {
+        let sc = scene();
+        let whole = part(&sc, 0..12);
+        let pieces = [part(&sc, 5..9), part(&sc, 0..5), part(&sc, 9..12)];
+        let decoded: Vec<Partial> =
+            pieces.iter().map(|p| Partial::decode(&p.encode().expect("encode")).expect("decode")).collect();
+        let merged = merge(&decoded).expect("merge");
+        assert_eq!(merged.header.samples.as_prefix(), Some(12));
+        assert_eq!(merged, whole);
+        assert_eq!(merged.film.to_rgb(), whole.film.to_rgb());
+    }
+
+    #[test]
+    fn every_corrupted_byte_is_detected() {
+        let sc = scene();
+        let bytes = part(&sc, 0..2).encode().expect("encode");
+        let mut undetected = Vec::new();
+        // Flip one bit at a spread of offsets across the header and payload.
+        for k in 0..97 {
+            let at = k * (bytes.len() - 1) / 96;
+            let mut b = bytes.clone();
+            b[at] ^= 0x10;
+            if let Ok(p) = Partial::decode(&b) {
+                // Only bytes the decoder ignores may change (e.g. padding): the data must be equal.
+                if p != Partial::decode(&bytes).expect("clean") {
+                    undetected.push(at);
+                }
+            }
+        }
+        assert!(undetected.is_empty(), "corruptions decoded to different data at {undetected:?}");
+        for cut in [bytes.len() / 3, bytes.len() - 1, 10] {
+            assert!(Partial::decode(&bytes[..cut]).is_err(), "truncated at {cut}");
+        }
+    }
+
+    #[test]
+    fn checksum_catches_a_changed_payload() {
+        let sc = scene();
+        let p = part(&sc, 0..2);
+        let mut q = p.clone();
+        q.film.sum[5][1] += 1;
+        assert_ne!(checksum(&p.header, &p.film), checksum(&q.header, &q.film));
+        let mut h = p.header.clone();
+        h.samples = SampleSet::from_range(0..3);
+        assert_ne!(checksum(&p.header, &p.film), checksum(&h, &p.film));
+    }
+
+    #[test]
+    fn merge_refuses_overlaps_and_mismatches() {
+        let sc = scene();
+        let (a, b) = (part(&sc, 0..4), part(&sc, 3..6));
+        assert!(
+            matches!(merge(&[a.clone(), b]), Err(MergeError::Overlap { file: 1, other: 0, range }) if range == (3..4))
+        );
+        let mut c = part(&sc, 4..6);
+        c.header.settings.seed = 99;
+        assert!(matches!(merge(&[a.clone(), c]), Err(MergeError::Mismatch { file: 1, .. })));
+        let mut d = part(&sc, 4..6);
+        d.header.scene_hash ^= 1;
+        assert!(matches!(merge(&[a, d]), Err(MergeError::Mismatch { file: 1, .. })));
+    }
+
+    #[test]
+    fn scene_hash_follows_content_not_formatting() {
+        let a = scene();
+        let reformatted = SCENE.replace("radius = 0.6", "radius   =   0.60   # comment");
+        let b = Scene::from_toml(&reformatted, Path::new("elsewhere/x.toml"), &MeshCache::default()).expect("b");
+        assert_eq!(scene_hash(&a), scene_hash(&b));
+        let spp = SCENE.replace("height = 13", "height = 13\nspp = 3\nseed = 4");
+        let c = Scene::from_toml(&spp, Path::new("c.toml"), &MeshCache::default()).expect("c");
+        assert_eq!(scene_hash(&a), scene_hash(&c), "render defaults are recorded separately");
+        let moved = SCENE.replace("radius = 0.6", "radius = 0.61");
+        let d = Scene::from_toml(&moved, Path::new("d.toml"), &MeshCache::default()).expect("d");
+        assert_ne!(scene_hash(&a), scene_hash(&d));
+    }
+
+    #[test]
+    fn sample_sets_parse_union_and_find_gaps() {
+        let s = SampleSet::parse("8..12,0..4").expect("parse");
+        assert_eq!(s.to_string(), "0..4,8..12");
+        assert_eq!(s.len(), 8);
+        assert_eq!(s.gaps_below(16), vec![4..8, 12..16]);
+        assert_eq!(s.union(&SampleSet::from_range(4..8)).as_prefix(), Some(12));
+        assert!(SampleSet::parse("0..4,3..5").is_err());
+        assert!(parse_range("4..4").is_err());
+        assert!(parse_range("a..4").is_err());
+        assert_eq!(parse_shutter("0.25..0.5"), Ok((0.25, 0.5)));
+        assert!(parse_shutter("0.5..0.25").is_err());
+        assert_eq!(format_shutter((0.1, 1.0)), "0.1..1.0");
+    }
+}
