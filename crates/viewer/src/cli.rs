@@ -1,9 +1,10 @@
 //! The command line: `penumbra render`, `penumbra view`, ...
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use penumbra_core::image_io::{read_exr, write_exr, write_png};
+use penumbra_core::image_io::{read_exr, write_atomic, write_exr, write_png};
+use penumbra_core::partial::{self, MergeError, Partial, PartialHeader, SampleSet, format_shutter};
 use penumbra_core::render::blocks;
 use penumbra_core::{
     Display, IntegratorKind, MeshCache, RenderSettings, SamplerKind, Scene, ToneMap, default_threads, render_range,
@@ -23,8 +24,13 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Render a scene headless to PNG (tonemapped sRGB) and/or EXR (linear radiance).
+    /// Render a scene headless to PNG (tonemapped sRGB) and/or EXR (linear radiance), or a
+    /// range of sample indices to a partial (`--samples A..B --partial part.exr`).
     Render(RenderArgs),
+    /// Add partial renders of disjoint sample ranges into an image (or a bigger partial).
+    Merge(MergeArgs),
+    /// Check partial files (readable, checksum, header) and print their headers.
+    Verify(VerifyArgs),
 }
 
 /// Options of `penumbra render`.
@@ -39,8 +45,18 @@ pub struct RenderArgs {
     #[arg(long)]
     pub exr: Option<PathBuf>,
     /// Samples per pixel (default: the scene's `render.spp`).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "samples")]
     pub spp: Option<u32>,
+    /// Render only sample indices A..B (A inclusive, B exclusive) instead of 0..spp.
+    #[arg(long, value_name = "A..B")]
+    pub samples: Option<String>,
+    /// Write the raw accumulation (sums, sums of squares, counts and header) as a partial EXR
+    /// for `penumbra merge`.
+    #[arg(long, value_name = "PART.exr")]
+    pub partial: Option<PathBuf>,
+    /// Override the camera's shutter interval (e.g. one frame of an animation).
+    #[arg(long, value_name = "OPEN..CLOSE", allow_hyphen_values = true)]
+    pub shutter: Option<String>,
     /// Image width (default: the scene's).
     #[arg(long)]
     pub width: Option<u32>,
@@ -76,11 +92,50 @@ pub struct RenderArgs {
     pub quiet: bool,
 }
 
+/// Options of `penumbra merge`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct MergeArgs {
+    /// Partial files (from `penumbra render --partial`), in any order.
+    #[arg(required = true)]
+    pub partials: Vec<PathBuf>,
+    /// Output PNG (tonemapped sRGB); the partials must cover samples 0..B exactly.
+    #[arg(long, short)]
+    pub out: Option<PathBuf>,
+    /// Output EXR (linear RGB, 32-bit float); the partials must cover samples 0..B exactly.
+    #[arg(long)]
+    pub exr: Option<PathBuf>,
+    /// Output partial holding the union of the inputs' samples (which need not start at 0).
+    #[arg(long, value_name = "PART.exr")]
+    pub partial: Option<PathBuf>,
+    /// Exposure of the PNG in stops.
+    #[arg(long, default_value_t = 0.0)]
+    pub exposure: f32,
+    /// Tone curve of the PNG: clamp or reinhard.
+    #[arg(long, default_value = "clamp")]
+    pub tonemap: String,
+    /// Print nothing on success.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Options of `penumbra verify`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct VerifyArgs {
+    /// Partial files.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// One JSON object per line and file instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
 /// Runs the command line; errors print as one clear message and exit with status 1.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Render(args)) => render(&args).map(|_| ()),
+        Some(Command::Merge(args)) => merge(&args),
+        Some(Command::Verify(args)) => verify(&args),
         None => {
             println!("No viewer in this build yet; try `penumbra render assets/scene1.toml --out scene1.png`.");
             Ok(())
@@ -113,6 +168,26 @@ pub fn parse_integrator(name: &str) -> Result<IntegratorKind> {
 /// Loads a scene file.
 pub fn load_scene(path: &Path) -> Result<Scene> {
     Ok(Scene::load_with(path, &MeshCache::default())?)
+}
+
+/// Loads a scene file, with the camera's shutter interval replaced by `shutter` if given.
+pub fn load_scene_with_shutter(path: &Path, shutter: Option<(f32, f32)>) -> Result<Scene> {
+    let cache = MeshCache::default();
+    let scene = Scene::load_with(path, &cache)?;
+    let Some((open, close)) = shutter else { return Ok(scene) };
+    let mut desc = scene.desc.clone();
+    desc.camera.shutter_open = open;
+    desc.camera.shutter_close = close;
+    scene.rebuild(desc, &cache).with_context(|| format!("--shutter {}", format_shutter((open, close))))
+}
+
+/// Parses `--tonemap`.
+pub fn parse_tonemap(name: &str) -> Result<ToneMap> {
+    Ok(match name {
+        "clamp" => ToneMap::Clamp,
+        "reinhard" => ToneMap::Reinhard,
+        t => bail!("unknown tonemap `{t}` (expected clamp or reinhard)"),
+    })
 }
 
 /// Render settings from the scene's defaults and the command line.
@@ -159,20 +234,21 @@ pub struct RenderReport {
 
 /// `penumbra render`.
 pub fn render(a: &RenderArgs) -> Result<RenderReport> {
-    if a.out.is_none() && a.exr.is_none() && a.reference.is_none() {
-        bail!("nothing to write: give --out image.png and/or --exr image.exr");
+    if a.out.is_none() && a.exr.is_none() && a.reference.is_none() && a.partial.is_none() {
+        bail!("nothing to write: give --out image.png, --exr image.exr and/or --partial part.exr");
     }
-    let scene = load_scene(&a.scene)?;
+    let shutter = a.shutter.as_deref().map(partial::parse_shutter).transpose().map_err(|e| anyhow!("--shutter {e}"))?;
+    let scene = load_scene_with_shutter(&a.scene, shutter)?;
     let s = settings_from(&scene, a)?;
-    let spp = a.spp.unwrap_or(scene.desc.render.spp);
+    let range = match &a.samples {
+        Some(r) => partial::parse_range(r).map_err(|e| anyhow!("--samples {e}"))?,
+        None => 0..a.spp.unwrap_or(scene.desc.render.spp),
+    };
+    let spp = range.end - range.start;
     if spp == 0 {
         bail!("--spp must be >= 1");
     }
-    let tonemap = match a.tonemap.as_str() {
-        "clamp" => ToneMap::Clamp,
-        "reinhard" => ToneMap::Reinhard,
-        t => bail!("unknown tonemap `{t}` (expected clamp or reinhard)"),
-    };
+    let tonemap = parse_tonemap(&a.tonemap)?;
     if !a.exposure.is_finite() {
         bail!("--exposure must be a finite number");
     }
@@ -186,7 +262,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     );
     let t0 = Instant::now();
     let (film, stats) = std::thread::scope(|sc| {
-        let h = sc.spawn(|| render_range(&scene, &s, 0..spp, threads, Some(&progress)));
+        let h = sc.spawn(|| render_range(&scene, &s, range.clone(), threads, Some(&progress)));
         while !h.is_finished() {
             bar.set_position(progress.load(Ordering::Relaxed) as u64);
             std::thread::sleep(std::time::Duration::from_millis(50));
@@ -196,21 +272,21 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     let secs = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let rgb = film.to_rgb();
-    let meta = metadata(&scene, &s, spp);
-    if let Some(out) = &a.out {
-        let rgba = Display { exposure: a.exposure, tonemap }.apply(&rgb);
-        write_png(out, s.width, s.height, &rgba, &meta)?;
-    }
-    if let Some(exr) = &a.exr {
-        write_exr(exr, s.width, s.height, &rgb, &meta)?;
+    let meta = metadata_for(&scene.name(), &s, spp, shutter);
+    write_images(a.out.as_deref(), a.exr.as_deref(), &s, &rgb, &meta, Display { exposure: a.exposure, tonemap })?;
+    if let Some(path) = &a.partial {
+        let header = PartialHeader::new(&scene, &s, shutter, SampleSet::from_range(range.clone()));
+        let bytes = Partial::new(header, film).encode().with_context(|| format!("{}", path.display()))?;
+        write_atomic(path, &bytes)?;
     }
     let samples = stats.samples as f64;
     println!(
-        "rendered {} at {}x{}, {} spp ({} sampler, {} integrator, {} threads) in {:.3} s: {:.3} M samples/s, {:.3} M rays/s ({:.2} rays/sample)",
+        "rendered {} at {}x{}, {} spp{} ({} sampler, {} integrator, {} threads) in {:.3} s: {:.3} M samples/s, {:.3} M rays/s ({:.2} rays/sample)",
         scene.name(),
         s.width,
         s.height,
         spp,
+        if range.start == 0 { String::new() } else { format!(" (samples {}..{})", range.start, range.end) },
         s.sampler,
         s.integrator.name(),
         threads,
@@ -266,12 +342,190 @@ pub fn compare(
 
 /// Metadata written into exported images.
 pub fn metadata(scene: &Scene, s: &RenderSettings, spp: u32) -> Vec<(String, String)> {
-    vec![
+    metadata_for(&scene.name(), s, spp, None)
+}
+
+/// Metadata written into exported images, from the scene's name; a shutter given on the
+/// command line is recorded too.
+pub fn metadata_for(
+    scene_name: &str,
+    s: &RenderSettings,
+    spp: u32,
+    shutter: Option<(f32, f32)>,
+) -> Vec<(String, String)> {
+    let mut m = vec![
         ("Software".into(), format!("Penumbra {}", env!("CARGO_PKG_VERSION"))),
-        ("penumbra.scene".into(), scene.name()),
+        ("penumbra.scene".into(), scene_name.to_string()),
         ("penumbra.spp".into(), spp.to_string()),
         ("penumbra.seed".into(), s.seed.to_string()),
         ("penumbra.sampler".into(), s.sampler.name().into()),
         ("penumbra.integrator".into(), s.integrator.name().into()),
-    ]
+    ];
+    if let Some(sh) = shutter {
+        m.push(("penumbra.shutter".into(), format_shutter(sh)));
+    }
+    m
+}
+
+/// Writes the finished PNG and/or EXR of linear `rgb`.
+fn write_images(
+    out: Option<&Path>,
+    exr: Option<&Path>,
+    s: &RenderSettings,
+    rgb: &[f32],
+    meta: &[(String, String)],
+    display: Display,
+) -> Result<()> {
+    if let Some(out) = out {
+        write_png(out, s.width, s.height, &display.apply(rgb), meta)?;
+    }
+    if let Some(exr) = exr {
+        write_exr(exr, s.width, s.height, rgb, meta)?;
+    }
+    Ok(())
+}
+
+/// Reads and verifies one partial file; errors name the file.
+pub fn read_partial(path: &Path) -> Result<Partial> {
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    Partial::decode(&bytes).with_context(|| format!("{}", path.display()))
+}
+
+/// `penumbra merge`.
+pub fn merge(a: &MergeArgs) -> Result<()> {
+    if a.out.is_none() && a.exr.is_none() && a.partial.is_none() {
+        bail!("nothing to write: give --out image.png, --exr image.exr and/or --partial merged.exr");
+    }
+    let tonemap = parse_tonemap(&a.tonemap)?;
+    if !a.exposure.is_finite() {
+        bail!("--exposure must be a finite number");
+    }
+    let t0 = Instant::now();
+    let parts = a.partials.iter().map(|p| read_partial(p)).collect::<Result<Vec<_>>>()?;
+    let name = |i: usize| a.partials[i].display().to_string();
+    let merged = partial::merge(&parts).map_err(|e| match e {
+        MergeError::Empty => anyhow!("no partials given"),
+        MergeError::Mismatch { file, first, what } => {
+            anyhow!(
+                "{} does not match {}: {what}; partials of different scenes or settings cannot be merged",
+                name(file),
+                name(first)
+            )
+        }
+        MergeError::Overlap { file, other, range } => anyhow!(
+            "{} and {} both hold samples {}..{}; partials must hold disjoint sample ranges",
+            name(file),
+            name(other),
+            range.start,
+            range.end
+        ),
+    })?;
+    let h = &merged.header;
+    let s = h.settings;
+    let end = h.samples.ranges().last().map_or(0, |r| r.end);
+    if a.out.is_some() || a.exr.is_some() {
+        if h.samples.as_prefix().is_none() {
+            let gaps: Vec<String> =
+                h.samples.gaps_below(end).iter().map(|r| format!("{}..{}", r.start, r.end)).collect();
+            bail!(
+                "the partials hold samples {} but a finished image needs 0..{end} with none missing: samples {} are missing",
+                h.samples,
+                gaps.join(", ")
+            );
+        }
+        let rgb = merged.film.to_rgb();
+        let meta = metadata_for(&h.scene_name, &s, end, h.shutter);
+        write_images(a.out.as_deref(), a.exr.as_deref(), &s, &rgb, &meta, Display { exposure: a.exposure, tonemap })?;
+    }
+    if let Some(path) = &a.partial {
+        let bytes = merged.encode().with_context(|| format!("{}", path.display()))?;
+        write_atomic(path, &bytes)?;
+    }
+    if !a.quiet {
+        println!(
+            "merged {} partials of {} at {}x{}: samples {} in {:.3} s",
+            parts.len(),
+            h.scene_name,
+            s.width,
+            s.height,
+            h.samples,
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
+fn json_string(s: &str) -> String {
+    let mut out = String::from("\"");
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            c if u32::from(c) < 0x20 => out.push_str(&format!("\\u{:04x}", u32::from(c))),
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+    out
+}
+
+/// `penumbra verify`: exits non-zero if any file is not a valid partial.
+pub fn verify(a: &VerifyArgs) -> Result<()> {
+    let mut bad = 0;
+    for path in &a.files {
+        let file = path.display().to_string();
+        match read_partial(path) {
+            Ok(p) => {
+                let h = &p.header;
+                let s = &h.settings;
+                if a.json {
+                    println!(
+                        "{{\"file\":{},\"ok\":true,\"scene\":{},\"scene_hash\":\"{:016x}\",\"width\":{},\"height\":{},\"seed\":{},\"sampler\":\"{}\",\"integrator\":\"{}\",\"max_depth\":{},\"shutter\":{},\"samples\":\"{}\",\"checksum\":\"{:016x}\"}}",
+                        json_string(&file),
+                        json_string(&h.scene_name),
+                        h.scene_hash,
+                        s.width,
+                        s.height,
+                        s.seed,
+                        s.sampler.name(),
+                        s.integrator.name(),
+                        s.max_depth,
+                        h.shutter.map_or("null".into(), |sh| json_string(&format_shutter(sh))),
+                        h.samples,
+                        partial::checksum(h, &p.film)
+                    );
+                } else {
+                    println!(
+                        "ok {file}: {} (scene hash {:016x}) {}x{}, seed {}, {} sampler, {} integrator, max depth {}{}, samples {}",
+                        h.scene_name,
+                        h.scene_hash,
+                        s.width,
+                        s.height,
+                        s.seed,
+                        s.sampler.name(),
+                        s.integrator.name(),
+                        s.max_depth,
+                        h.shutter.map_or(String::new(), |sh| format!(", shutter {}", format_shutter(sh))),
+                        h.samples
+                    );
+                }
+            }
+            Err(e) => {
+                bad += 1;
+                if a.json {
+                    println!(
+                        "{{\"file\":{},\"ok\":false,\"error\":{}}}",
+                        json_string(&file),
+                        json_string(&format!("{e:#}"))
+                    );
+                } else {
+                    eprintln!("error: {e:#}");
+                }
+            }
+        }
+    }
+    if bad > 0 {
+        bail!("{bad} of {} files are not valid partials", a.files.len());
+    }
+    Ok(())
 }
