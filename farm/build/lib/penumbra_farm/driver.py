@@ -1,0 +1,277 @@
+"""The driver: submits chunks as Ray tasks, verifies and merges partials as they arrive,
+recomputes lost, failed and corrupt chunks, and writes the finished frames."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import plan
+from .plan import Chunk
+
+
+class FarmError(RuntimeError):
+    """A render that cannot finish (printed as one error line)."""
+
+
+@dataclass
+class FrameState:
+    index: int
+    shutter: tuple[float, float] | None
+    out: str | None
+    exr: str | None
+    chunks: list[Chunk]
+    done: set = field(default_factory=set)
+    pending: list = field(default_factory=list)  # verified partial files not yet merged
+    merged: Path | None = None  # running merge of the chunks merged so far
+    merged_samples: int = 0
+    scene_hash: str | None = None
+    last_merge: float = field(default_factory=time.monotonic)
+    finished: bool = False
+
+    @property
+    def name(self) -> str:
+        return f"frame {self.index}"
+
+
+def run_tool(cmd: list[str]) -> subprocess.CompletedProcess:
+    return subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+class Farm:
+    """One farm run (all frames). `opts` is the parsed command line (see cli.py)."""
+
+    def __init__(self, opts, log=None):
+        self.o = opts
+        self.log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+        self.binary = resolve_binary(opts.binary)
+        self.workdir = Path(opts.workdir or tempfile.mkdtemp(prefix="penumbra-farm-"))
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        self.own_workdir = opts.workdir is None
+        self.t0 = time.monotonic()
+        self.retries = 0
+        self.corrupt = 0
+        shutters: list[tuple[float, float] | None]
+        if opts.frames > 1 or opts.frame_shutter is not None:
+            if opts.frame_shutter is None:
+                raise FarmError("--frames needs --frame-shutter D (the length of each frame's shutter interval)")
+            shutters = list(
+                plan.frame_shutters(opts.frames, opts.frame_shutter, opts.frame_start, opts.frame_interval)
+            )
+        else:
+            shutters = [plan.parse_shutter(opts.shutter) if opts.shutter else None]
+        ranges = plan.split_samples(opts.spp, opts.chunks)
+        self.frames = [
+            FrameState(
+                index=f,
+                shutter=sh,
+                out=plan.frame_path(opts.out, f, len(shutters)),
+                exr=plan.frame_path(opts.exr, f, len(shutters)),
+                chunks=[Chunk(f, k, a, b) for k, (a, b) in enumerate(ranges)],
+            )
+            for f, sh in enumerate(shutters)
+        ]
+        self.total = sum(len(fr.chunks) for fr in self.frames)
+
+    # ---- tools -------------------------------------------------------------------------
+
+    def verify(self, path: Path) -> dict:
+        """Runs `penumbra verify --json` on one partial."""
+        r = run_tool([self.binary, "verify", "--json", str(path)])
+        try:
+            info = json.loads(r.stdout.strip().splitlines()[0])
+        except (IndexError, ValueError):
+            return {"ok": False, "error": (r.stderr or r.stdout).strip() or f"penumbra verify exited {r.returncode}"}
+        if r.returncode != 0:
+            info["ok"] = False
+        return info
+
+    def merge(self, inputs: list[Path], partial: Path | None = None, out=None, exr=None) -> None:
+        cmd = [self.binary, "merge", *map(str, inputs), "--quiet"]
+        if partial is not None:
+            cmd += ["--partial", str(partial)]
+        if out:
+            cmd += ["--out", out, "--exposure", str(self.o.exposure), "--tonemap", self.o.tonemap]
+        if exr:
+            cmd += ["--exr", exr]
+        r = run_tool(cmd)
+        if r.returncode != 0:
+            raise FarmError(f"penumbra merge failed: {r.stderr.strip()}")
+
+    # ---- chunk results -----------------------------------------------------------------
+
+    def accept(self, fr: FrameState, ch: Chunk, result: dict) -> bool:
+        """Stores and verifies a returned partial; False if it must be recomputed."""
+        path = self.workdir / f"f{fr.index:04d}_c{ch.index:04d}_{ch.a}-{ch.b}.exr"
+        tmp = path.with_suffix(".tmp")
+        tmp.write_bytes(result["data"])
+        info = self.verify(tmp)
+        problem = None
+        if not info.get("ok"):
+            problem = info.get("error", "invalid partial")
+        elif info.get("samples") != ch.samples:
+            problem = f"holds samples {info.get('samples')}, expected {ch.samples}"
+        elif fr.scene_hash is not None and info.get("scene_hash") != fr.scene_hash:
+            problem = f"scene hash {info.get('scene_hash')} differs from the frame's {fr.scene_hash}"
+        if problem:
+            tmp.unlink(missing_ok=True)
+            self.corrupt += 1
+            self.log(
+                f"corrupt partial: {fr.name} chunk {ch.index} (samples {ch.samples}) from {result.get('node')}: "
+                f"{problem}; recomputing"
+            )
+            return False
+        fr.scene_hash = fr.scene_hash or info.get("scene_hash")
+        os.replace(tmp, path)
+        fr.pending.append(path)
+        fr.done.add(ch.index)
+        return True
+
+    def maybe_merge(self, fr: FrameState, force: bool = False) -> None:
+        """Folds verified partials into the frame's running merge: in batches, so the driver
+        keeps one partial per frame on disk while a long render goes on."""
+        if not fr.pending:
+            return
+        due = len(fr.pending) >= self.o.merge_batch or time.monotonic() - fr.last_merge >= self.o.merge_interval
+        if not (force or due):
+            return
+        inputs = ([fr.merged] if fr.merged else []) + fr.pending
+        target = self.workdir / f"f{fr.index:04d}_merged.exr"
+        tmp = self.workdir / f"f{fr.index:04d}_merged.tmp.exr"
+        self.merge(inputs, partial=tmp)
+        os.replace(tmp, target)
+        if not self.o.keep_partials:
+            for p in fr.pending:
+                p.unlink(missing_ok=True)
+        fr.merged = target
+        fr.merged_samples = sum(self._chunk(fr, k).b - self._chunk(fr, k).a for k in fr.done)
+        fr.pending = []
+        fr.last_merge = time.monotonic()
+
+    @staticmethod
+    def _chunk(fr: FrameState, k: int) -> Chunk:
+        return fr.chunks[k]
+
+    def finish(self, fr: FrameState) -> None:
+        inputs = ([fr.merged] if fr.merged else []) + fr.pending
+        outs = [x for x in (fr.out, fr.exr) if x]
+        for x in outs:
+            Path(x).parent.mkdir(parents=True, exist_ok=True)
+        self.merge(inputs, out=fr.out, exr=fr.exr)
+        fr.finished = True
+        if not self.o.keep_partials:
+            for p in inputs:
+                p.unlink(missing_ok=True)
+        self.log(f"{fr.name} done: {', '.join(outs)} ({self.o.spp} spp)")
+
+    # ---- the run -----------------------------------------------------------------------
+
+    def job(self, fr: FrameState, ch: Chunk, worker_binary: str, scene_path: str) -> dict:
+        args = plan.render_args(self.o) + ["--threads", str(self.o.threads_per_task or self.o.cpus_per_task)]
+        if fr.shutter is not None:
+            args += ["--shutter", f"{plan.format_float(fr.shutter[0])}..{plan.format_float(fr.shutter[1])}"]
+        return {"key": ch.key, "a": ch.a, "b": ch.b, "args": args, "binary": worker_binary, "scene": scene_path}
+
+    def run(self, ray) -> None:
+        """Renders every frame on the connected Ray cluster."""
+        from .worker import run_chunk
+
+        o = self.o
+        scene_ref = ray.put(plan.scene_bundle(o.scene)) if o.ship_scene else None
+        binary_ref = ray.put(plan.binary_bundle(self.binary)) if o.ship_binary else None
+        worker_binary = o.worker_binary or self.binary
+        scene_path = str(Path(o.scene).resolve())
+        faults = None
+        if o.fail_once or o.kill_once or o.corrupt_once:
+            marker_dir = Path(o.fault_dir or (self.workdir / "faults"))
+            marker_dir.mkdir(parents=True, exist_ok=True)
+            faults = plan.Faults(
+                str(marker_dir.resolve()),
+                [plan.normalise_chunk_key(k) for k in o.fail_once],
+                [plan.normalise_chunk_key(k) for k in o.kill_once],
+                [plan.normalise_chunk_key(k) for k in o.corrupt_once],
+            ).to_dict()
+        options = {"num_cpus": o.cpus_per_task, "max_retries": o.max_retries, "retry_exceptions": True}
+        if o.spread:
+            options["scheduling_strategy"] = "SPREAD"
+        task = ray.remote(run_chunk).options(**options)
+
+        pending: dict = {}
+
+        def submit(fr: FrameState, ch: Chunk) -> None:
+            ch.attempts += 1
+            ref = task.remote(self.job(fr, ch, worker_binary, scene_path), scene_ref, binary_ref, faults)
+            pending[ref] = (fr, ch)
+
+        for fr in self.frames:
+            for ch in fr.chunks:
+                submit(fr, ch)
+        self.log(
+            f"submitted {self.total} chunks ({len(self.frames)} frame(s) x {len(self.frames[0].chunks)} chunks, "
+            f"{o.spp} spp) to a cluster of {int(ray.cluster_resources().get('CPU', 0))} CPUs"
+        )
+        finished = 0
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+            for ref in ready:
+                fr, ch = pending.pop(ref)
+                try:
+                    result = ray.get(ref)
+                except ray.exceptions.RayError as e:  # failed after Ray's own retries, or lost
+                    first = str(e).strip().splitlines()
+                    why = first[-1] if first else type(e).__name__
+                    if ch.attempts >= o.max_attempts:
+                        raise FarmError(
+                            f"{fr.name} chunk {ch.index} (samples {ch.samples}) failed {ch.attempts} times; "
+                            f"last error: {why}"
+                        ) from None
+                    self.retries += 1
+                    self.log(f"{fr.name} chunk {ch.index} failed ({type(e).__name__}: {why}); resubmitting")
+                    submit(fr, ch)
+                    continue
+                if not self.accept(fr, ch, result):
+                    if ch.attempts >= o.max_attempts:
+                        raise FarmError(f"{fr.name} chunk {ch.index} returned a corrupt partial {ch.attempts} times")
+                    submit(fr, ch)
+                    continue
+                finished += 1
+                el = time.monotonic() - self.t0
+                eta = el / finished * (self.total - finished)
+                self.log(
+                    f"[{finished:>{len(str(self.total))}}/{self.total}] {fr.name} chunk {ch.index} samples {ch.samples} "
+                    f"from {result.get('node')} in {result.get('seconds', 0):.2f} s"
+                    f" | elapsed {el:.1f} s, eta {eta:.1f} s, retries {self.retries}, corrupt {self.corrupt}"
+                )
+                if len(fr.done) == len(fr.chunks):
+                    self.finish(fr)
+                else:
+                    self.maybe_merge(fr)
+        self.log(
+            f"farm finished {len(self.frames)} frame(s), {self.total} chunks in {time.monotonic() - self.t0:.1f} s "
+            f"({self.retries} resubmitted after failures, {self.corrupt} corrupt partials recomputed)"
+        )
+
+    def cleanup(self, ok: bool) -> None:
+        if ok and self.own_workdir and not self.o.keep_partials:
+            shutil.rmtree(self.workdir, ignore_errors=True)
+        elif not ok:
+            self.log(f"partials kept in {self.workdir}")
+
+
+def resolve_binary(binary: str | None) -> str:
+    """The penumbra binary the driver runs (verify, merge)."""
+    cand = binary or os.environ.get("PENUMBRA_BIN") or "penumbra"
+    found = shutil.which(cand) if os.sep not in cand else (cand if os.access(cand, os.X_OK) else None)
+    if not found:
+        raise FarmError(
+            f"penumbra binary `{cand}` not found: build it (cargo build --release) and pass "
+            "--binary target/release/penumbra, or put `penumbra` on PATH"
+        )
+    return str(Path(found).resolve())
