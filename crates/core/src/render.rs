@@ -46,6 +46,29 @@ impl RenderSettings {
     }
 }
 
+/// Largest image rendered (8K UHD is 33.2 Mpx): the film needs about 100 bytes per pixel.
+pub const MAX_PIXELS: u64 = 1 << 25;
+
+impl RenderSettings {
+    /// Checks the image size and depth; the message names the offending option.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(1..=16384).contains(&self.width) || !(1..=16384).contains(&self.height) {
+            return Err(format!("width and height must be in 1..=16384, got {}x{}", self.width, self.height));
+        }
+        let px = u64::from(self.width) * u64::from(self.height);
+        if px > MAX_PIXELS {
+            return Err(format!(
+                "{}x{} is {px} pixels; at most {MAX_PIXELS} are supported (the film takes ~100 bytes per pixel)",
+                self.width, self.height
+            ));
+        }
+        if !(1..=64).contains(&self.max_depth) {
+            return Err(format!("max_depth must be in 1..=64, got {}", self.max_depth));
+        }
+        Ok(())
+    }
+}
+
 /// Side of the square pixel blocks handed to threads.
 pub const BLOCK: u32 = 16;
 

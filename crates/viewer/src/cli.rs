@@ -217,6 +217,7 @@ pub fn settings_from(scene: &Scene, a: &RenderArgs) -> Result<RenderSettings> {
         }
         s.max_depth = d;
     }
+    s.validate().map_err(|e| anyhow::anyhow!("--width/--height/--max-depth: {e}"))?;
     Ok(s)
 }
 

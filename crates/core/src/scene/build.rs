@@ -387,6 +387,12 @@ fn validate_render(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<(), SceneError> {
     if r.height == 0 || r.height > 16384 {
         return Err(ctx.err(&at(&p, "height"), format!("must be in 1..=16384, got {}", r.height)));
     }
+    if u64::from(r.width) * u64::from(r.height) > crate::render::MAX_PIXELS {
+        return Err(ctx.err(
+            &at(&p, "width"),
+            format!("{}x{} pixels is more than the {} supported", r.width, r.height, crate::render::MAX_PIXELS),
+        ));
+    }
     if r.spp == 0 {
         return Err(ctx.err(&at(&p, "spp"), "must be >= 1"));
     }
