@@ -16,7 +16,9 @@ use crate::accel::Owner;
 use crate::material::Material;
 use crate::math::{Frame, fresnel_dielectric, offset_scale, reflect, refract};
 use crate::sampling::PixelSampler;
-use crate::sampling::warp::{cosine_hemisphere, cosine_power_lobe, cosine_power_lobe_pdf, gloss_lobe, gloss_lobe_pdf};
+use crate::sampling::warp::{
+    Cone, cosine_hemisphere, cosine_power_lobe, cosine_power_lobe_pdf, gloss_lobe, gloss_lobe_pdf,
+};
 use crate::scene::{IntegratorKind, Scene};
 use crate::stats::Stats;
 use glam::Vec3A;
@@ -30,6 +32,14 @@ const SPLIT_DEPTH: u32 = 2;
 #[inline]
 fn luminance(c: Vec3A) -> f32 {
     c.dot(Vec3A::new(0.2126, 0.7152, 0.0722))
+}
+
+/// How the path tracer counts a light its next ray hits.
+#[derive(Clone, Copy)]
+enum LightCount {
+    Full,
+    None,
+    Mis(f32),
 }
 
 /// One radiance estimate along a camera ray.
@@ -69,7 +79,7 @@ impl<'a> Tracer<'a> {
     /// Radiance arriving at `o` from direction `-d`, by the chosen estimator.
     pub fn li(&mut self, kind: IntegratorKind, o: Vec3A, d: Vec3A) -> Vec3A {
         match kind {
-            IntegratorKind::Distributed => self.distributed(o, d, 1),
+            IntegratorKind::Distributed => self.distributed(o, d, 1, None),
             IntegratorKind::Path => self.path(o, d),
         }
     }
@@ -171,6 +181,58 @@ impl<'a> Tracer<'a> {
         sum
     }
 
+    /// Radiance of light `i` seen along a ray from `o`, weighted by the balance heuristic when
+    /// the ray was drawn from a gloss lobe with density `lobe_pdf` (the light was also sampled
+    /// explicitly at that vertex, see [`Tracer::gloss_light_sampling`]).
+    fn light_seen(&self, i: u32, o: Vec3A, lobe_pdf: Option<f32>) -> Vec3A {
+        let light = &self.scene.lights[i as usize];
+        match lobe_pdf {
+            None => light.radiance,
+            Some(pg) => {
+                let d = (light.center - o).length();
+                if d <= light.radius {
+                    return light.radiance;
+                }
+                let pl = Cone::subtended_by_sphere(light.radius, d).pdf();
+                light.radiance * (pg / (pg + pl))
+            }
+        }
+    }
+
+    /// Sphere lights through a gloss lobe by light sampling, combined with lobe sampling by the
+    /// balance heuristic (Veach 1997): Σ k_r·p_g(ω)·L·w_l/p_l with w_l = p_l/(p_l + c·p_g),
+    /// where `c` is the probability that the lobe technique is used at this vertex. Wide lobes
+    /// (small N) see small bright lights mostly through this term instead of as fireflies.
+    fn gloss_light_sampling(&mut self, s: &Local, d: Vec3A, n: f32, wr: Vec3A, c: f32) -> Vec3A {
+        let mut sum = Vec3A::ZERO;
+        let frame = Frame::from_z(reflect(d, s.n));
+        let origin = s.p + s.ng * s.eps;
+        for (li, light) in self.scene.lights.iter().enumerate() {
+            if light.is_point() {
+                continue;
+            }
+            self.stats.cone_samples += 1;
+            let u = self.sampler.get_2d();
+            let Some(ls) = light.sample(s.p, u) else { continue };
+            if ls.wi.dot(s.ng) <= 0.0 {
+                continue;
+            }
+            let pg = gloss_lobe_pdf(n, frame.to_local(ls.wi));
+            if pg <= 0.0 {
+                continue;
+            }
+            let pl = Cone::subtended_by_sphere(light.radius, (light.center - s.p).length()).pdf();
+            self.stats.shadow_rays += 1;
+            let own = Some(Owner::Light(li as u32));
+            if !self.scene.accel.occluded_except(origin, ls.wi, 0.0, ls.dist * (1.0 - 1e-4), self.time, own, self.stats)
+            {
+                // ls.weight = L / p_l.
+                sum += wr * ls.weight * (pg * pl / (pl + c * pg));
+            }
+        }
+        sum
+    }
+
     /// Reflected and transmitted weights after Fresnel, and the relative index for refraction.
     fn split_weights(m: &Material, s: &Local, d: Vec3A) -> (Vec3A, Vec3A, f32) {
         let eta = if s.front { 1.0 / m.ior } else { m.ior };
@@ -184,16 +246,18 @@ impl<'a> Tracer<'a> {
 
     /// A reflected direction: the mirror direction, or one drawn from the gloss lobe.
     /// `None` if it falls below the surface (it carries nothing).
-    fn reflected_dir(&mut self, m: &Material, s: &Local, d: Vec3A) -> Option<Vec3A> {
+    /// Also returns the lobe density of the direction (`None` for a mirror).
+    fn reflected_dir(&mut self, m: &Material, s: &Local, d: Vec3A) -> Option<(Vec3A, Option<f32>)> {
         let r = reflect(d, s.n);
-        let w = match m.gloss_n {
-            None => r,
+        let (w, pdf) = match m.gloss_n {
+            None => (r, None),
             Some(n) => {
                 self.stats.lobe_samples += 1;
-                Frame::from_z(r).to_world(gloss_lobe(n, self.sampler.get_2d())).normalize()
+                let local = gloss_lobe(n, self.sampler.get_2d());
+                (Frame::from_z(r).to_world(local).normalize(), Some(gloss_lobe_pdf(n, local)))
             }
         };
-        (w.dot(s.ng) > 0.0).then_some(w)
+        (w.dot(s.ng) > 0.0).then_some((w, pdf))
     }
 
     /// A transmitted direction and whether it leaves on the far side (false on total internal
@@ -214,15 +278,16 @@ impl<'a> Tracer<'a> {
         if (through && side < 0.0) || (!through && side > 0.0) { Some((w, through)) } else { None }
     }
 
-    fn distributed(&mut self, o: Vec3A, d: Vec3A, depth: u32) -> Vec3A {
+    /// `lobe_pdf`: density of `d` if it was drawn from a gloss lobe whose vertex also sampled
+    /// the lights (for the MIS weight of a light it hits).
+    fn distributed(&mut self, o: Vec3A, d: Vec3A, depth: u32, lobe_pdf: Option<f32>) -> Vec3A {
         let scene = self.scene;
         let Some(hit) = scene.accel.intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats) else {
             return scene.background;
         };
         let m = match hit.owner {
             Owner::Light(i) => {
-                let l = &scene.lights[i as usize];
-                return if d.dot(hit.surface.ng) < 0.0 { l.radiance } else { Vec3A::ZERO };
+                return if d.dot(hit.surface.ng) < 0.0 { self.light_seen(i, o, lobe_pdf) } else { Vec3A::ZERO };
             }
             Owner::Surface(m) => &scene.materials[m as usize],
         };
@@ -253,16 +318,20 @@ impl<'a> Tracer<'a> {
             }
         }
         if wr.max_element() > 0.0 {
-            if let Some(w) = self.reflected_dir(m, &s, d) {
+            let mis = m.gloss_n.is_some() && scene.features.area_lights;
+            if let (true, Some(n)) = (mis, m.gloss_n) {
+                l += self.gloss_light_sampling(&s, d, n, wr, 1.0);
+            }
+            if let Some((w, pdf)) = self.reflected_dir(m, &s, d) {
                 self.stats.secondary_rays += 1;
-                l += wr * self.distributed(s.p + s.ng * s.eps, w, depth + 1);
+                l += wr * self.distributed(s.p + s.ng * s.eps, w, depth + 1, if mis { pdf } else { None });
             }
         }
         if wt.max_element() > 0.0 {
             if let Some((w, through)) = self.transmitted_dir(m, &s, d, eta) {
                 self.stats.secondary_rays += 1;
                 let origin = s.p + if through { -s.ng } else { s.ng } * s.eps;
-                l += wt * self.distributed(origin, w, depth + 1);
+                l += wt * self.distributed(origin, w, depth + 1, None);
             }
         }
         l
@@ -272,7 +341,10 @@ impl<'a> Tracer<'a> {
         let scene = self.scene;
         let mut l = Vec3A::ZERO;
         let mut beta = Vec3A::ONE;
-        let mut count_lights = true; // the previous vertex did not sample lights explicitly
+        // How a light hit by the next ray counts: fully (after the camera, a mirror or a
+        // translucent lobe), not at all (after a diffuse bounce: next-event estimation took
+        // it), or MIS-weighted with this lobe density (after a gloss bounce).
+        let mut light_weight = LightCount::Full;
         let mut depth = 1;
         loop {
             let Some(hit) = scene.accel.intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats) else {
@@ -282,8 +354,12 @@ impl<'a> Tracer<'a> {
             };
             let m = match hit.owner {
                 Owner::Light(i) => {
-                    if count_lights && d.dot(hit.surface.ng) < 0.0 {
-                        l += beta * scene.lights[i as usize].radiance;
+                    if d.dot(hit.surface.ng) < 0.0 {
+                        match light_weight {
+                            LightCount::Full => l += beta * scene.lights[i as usize].radiance,
+                            LightCount::Mis(pdf) => l += beta * self.light_seen(i, o, Some(pdf)),
+                            LightCount::None => {}
+                        }
                     }
                     break;
                 }
@@ -306,6 +382,10 @@ impl<'a> Tracer<'a> {
             if total <= 0.0 {
                 break;
             }
+            let mis = m.gloss_n.is_some() && scene.features.area_lights && pr > 0.0;
+            if let (true, Some(n)) = (mis, m.gloss_n) {
+                l += beta * self.gloss_light_sampling(&s, d, n, wr, pr / total);
+            }
             let u = self.sampler.get_1d() * total;
             if u < pd {
                 let wi = Frame::from_z(s.n).to_world(cosine_hemisphere(self.sampler.get_2d()));
@@ -315,15 +395,18 @@ impl<'a> Tracer<'a> {
                 beta *= m.kd * (total / pd);
                 o = s.p + s.ng * s.eps;
                 d = wi;
-                count_lights = false;
+                light_weight = LightCount::None;
             } else if u < pd + pr {
-                let Some(w) = self.reflected_dir(m, &s, d) else {
+                let Some((w, pdf)) = self.reflected_dir(m, &s, d) else {
                     break;
                 };
                 beta *= wr * (total / pr);
                 o = s.p + s.ng * s.eps;
                 d = w;
-                count_lights = true;
+                light_weight = match (mis, pdf) {
+                    (true, Some(p)) => LightCount::Mis(p * pr / total),
+                    _ => LightCount::Full,
+                };
             } else {
                 let Some((w, through)) = self.transmitted_dir(m, &s, d, eta) else {
                     break;
@@ -331,7 +414,7 @@ impl<'a> Tracer<'a> {
                 beta *= wt * (total / pt);
                 o = s.p + if through { -s.ng } else { s.ng } * s.eps;
                 d = w;
-                count_lights = true;
+                light_weight = LightCount::Full;
             }
             self.stats.secondary_rays += 1;
             depth += 1;

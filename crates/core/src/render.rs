@@ -252,7 +252,7 @@ struct Accum {
     /// Next pass to hand out, and the blocks of it handed out so far.
     next_pass: u32,
     next_block: usize,
-    /// Passes in flight: (pass, sample range, film, blocks still to finish).
+    /// Passes in flight, in pass order: (pass, sample range, film, blocks still to finish).
     open: Vec<(u32, Range<u32>, Film, usize)>,
     preview_done: bool,
     preview_claimed: bool,
@@ -551,10 +551,15 @@ fn worker(sh: &Shared) {
                 };
                 a.open[k].2.merge_block(b.x0, b.y0, &film);
                 a.open[k].3 -= 1;
-                if a.open[k].3 == 0 {
-                    let (_, r, pass_film, _) = a.open.remove(k);
+                // Commit finished passes in order, so a frame always holds samples [0, spp).
+                let mut committed = false;
+                while a.open.first().is_some_and(|o| o.3 == 0) {
+                    let (_, r, pass_film, _) = a.open.remove(0);
                     a.film.merge(&pass_film);
                     a.spp += r.end - r.start;
+                    committed = true;
+                }
+                if committed {
                     a.preview_done = true;
                     let rel_error = a.film.relative_error();
                     let reached_spp = job.target.spp.is_some_and(|t| a.spp >= t);

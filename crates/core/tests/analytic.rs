@@ -155,3 +155,71 @@ fn furnace_creates_no_energy() {
         }
     }
 }
+
+#[test]
+fn glossy_reflection_of_a_sphere_light_matches_quadrature() {
+    // A gloss plane (k_r = 1) reflecting a sphere light: L_o = L·∫_cone p_g(ω) dω. The
+    // integral is computed here by a 400x400 midpoint rule over the cone; the renderer combines
+    // lobe sampling and light sampling (MIS), and must agree within 1% for both integrators.
+    use glam::{Vec2, Vec3A};
+    use penumbra_core::light::Light;
+    use penumbra_core::math::{Frame, reflect};
+    use penumbra_core::sampling::warp::{Cone, gloss_lobe_pdf};
+    for n in [2.0f32, 20.0, 200.0] {
+        for integrator in ["distributed", "path"] {
+            let sc = scene(&format!(
+                r#"
+                [render]
+                width = 4
+                height = 4
+                integrator = "{integrator}"
+                [camera]
+                position = [0, 1, 1]
+                look_at = [0, 0, 0]
+                vfov_deg = 0.5
+                [materials.gloss]
+                k_reflected = 1
+                gloss_n = {n}
+                [[objects]]
+                type = "plane"
+                point = [0, 0, 0]
+                normal = [0, 1, 0]
+                material = "gloss"
+                [[lights]]
+                type = "sphere"
+                center = [0.3, 1.6, -1.8]
+                radius = 0.4
+                radiance = [5, 5, 5]
+                "#
+            ));
+            let (film, stats) = render(&sc, 1024, SamplerKind::Sobol, 2);
+            assert!(stats.cone_samples > 0, "light sampling at gloss hits");
+            let got: f64 = (0..16).map(|i| f64::from(film.mean(i).x)).sum::<f64>() / 16.0;
+            // Quadrature at the image centre.
+            let p = Vec3A::ZERO;
+            let r = reflect(Vec3A::new(0.0, -1.0, -1.0).normalize(), Vec3A::Y);
+            let light = Light {
+                center: Vec3A::new(0.3, 1.6, -1.8),
+                radius: 0.4,
+                radiance: Vec3A::splat(5.0),
+                intensity: Vec3A::ZERO,
+            };
+            let cone = Cone::subtended_by_sphere(light.radius, (light.center - p).length());
+            let axis = Frame::from_z((light.center - p).normalize());
+            let lobe = Frame::from_z(r);
+            let k = 400;
+            let mut sum = 0.0f64;
+            for i in 0..k {
+                for j in 0..k {
+                    let u = Vec2::new((i as f32 + 0.5) / k as f32, (j as f32 + 0.5) / k as f32);
+                    let w = axis.to_world(cone.sample(u));
+                    if w.y > 0.0 {
+                        sum += f64::from(gloss_lobe_pdf(n, lobe.to_local(w)));
+                    }
+                }
+            }
+            let expected = 5.0 * sum / (k * k) as f64 * f64::from(cone.solid_angle());
+            assert!((got - expected).abs() / expected < 0.01, "{integrator} N={n}: {got} vs quadrature {expected}");
+        }
+    }
+}
