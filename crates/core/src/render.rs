@@ -47,6 +47,29 @@ impl RenderSettings {
     }
 }
 
+/// Largest image rendered (8K UHD is 33.2 Mpx): the film needs about 100 bytes per pixel.
+pub const MAX_PIXELS: u64 = 1 << 25;
+
+impl RenderSettings {
+    /// Checks the image size and depth; the message names the offending option.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(1..=16384).contains(&self.width) || !(1..=16384).contains(&self.height) {
+            return Err(format!("width and height must be in 1..=16384, got {}x{}", self.width, self.height));
+        }
+        let px = u64::from(self.width) * u64::from(self.height);
+        if px > MAX_PIXELS {
+            return Err(format!(
+                "{}x{} is {px} pixels; at most {MAX_PIXELS} are supported (the film takes ~100 bytes per pixel)",
+                self.width, self.height
+            ));
+        }
+        if !(1..=64).contains(&self.max_depth) {
+            return Err(format!("max_depth must be in 1..=64, got {}", self.max_depth));
+        }
+        Ok(())
+    }
+}
+
 /// Side of the square pixel blocks handed to threads.
 pub const BLOCK: u32 = 16;
 
@@ -307,7 +330,7 @@ struct Accum {
     /// Next pass to hand out, and the blocks of it handed out so far.
     next_pass: u32,
     next_block: usize,
-    /// Passes in flight: (pass, sample range, film, blocks still to finish).
+    /// Passes in flight, in pass order: (pass, sample range, film, blocks still to finish).
     open: Vec<(u32, Range<u32>, Film, usize)>,
     /// Photon maps of the pass being handed out (photon integrator).
     pass_photons: Option<Arc<SharedMaps>>,
@@ -621,10 +644,15 @@ fn worker(sh: &Shared) {
                 };
                 a.open[k].2.merge_block(b.x0, b.y0, &film);
                 a.open[k].3 -= 1;
-                if a.open[k].3 == 0 {
-                    let (_, r, pass_film, _) = a.open.remove(k);
+                // Commit finished passes in order, so a frame always holds samples [0, spp).
+                let mut committed = false;
+                while a.open.first().is_some_and(|o| o.3 == 0) {
+                    let (_, r, pass_film, _) = a.open.remove(0);
                     a.film.merge(&pass_film);
                     a.spp += r.end - r.start;
+                    committed = true;
+                }
+                if committed {
                     a.preview_done = true;
                     let rel_error = a.film.relative_error();
                     let reached_spp = job.target.spp.is_some_and(|t| a.spp >= t);

@@ -65,7 +65,7 @@ impl Tracer<'_> {
         }
         // One branch, chosen in proportion to its weight (unbiased, and keeps gathers cheap).
         if self.sampler.get_1d() * (pr + pt) < pr {
-            if let Some(w) = self.reflected_dir(m, &s, d) {
+            if let Some((w, _)) = self.reflected_dir(m, &s, d) {
                 self.stats.secondary_rays += 1;
                 l += wr * ((pr + pt) / pr) * self.gather(s.p + s.ng * s.eps, w, depth + 1);
             }
@@ -135,7 +135,7 @@ impl Tracer<'_> {
                 d = wi;
                 caustic = false;
             } else if u < pd + pr {
-                let Some(w) = self.reflected_dir(m, &s, d) else {
+                let Some((w, _)) = self.reflected_dir(m, &s, d) else {
                     break;
                 };
                 beta *= wr * (total / pr);

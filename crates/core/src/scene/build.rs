@@ -324,8 +324,18 @@ impl Scene {
 /// Deserialises TOML with errors that name the file, line, column and field.
 pub fn parse_toml(text: &str, path: &Path) -> Result<SceneDesc, SceneError> {
     toml::from_str::<SceneDesc>(text).map_err(|e| {
-        let location = e.span().map(|s| location_of(text, s.start));
-        let field_path = e.span().map(|s| path_at(text, s.start)).unwrap_or_default();
+        let mut location = e.span().map(|s| location_of(text, s.start));
+        let mut field_path = e.span().map(|s| path_at(text, s.start)).unwrap_or_default();
+        // Internally tagged tables (objects, lights) report the whole table: point at the
+        // offending key itself.
+        if let Some(name) = e.message().strip_prefix("unknown field `").and_then(|m| m.split('`').next()) {
+            let mut p = field_path.clone();
+            p.push(Step::Key(name.to_string()));
+            if let Some(span) = span_of(text, &p) {
+                location = Some(location_of(text, span.start));
+                field_path = p;
+            }
+        }
         SceneError {
             file: path.to_path_buf(),
             location,
@@ -379,6 +389,12 @@ fn validate_render(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<(), SceneError> {
     }
     if r.height == 0 || r.height > 16384 {
         return Err(ctx.err(&at(&p, "height"), format!("must be in 1..=16384, got {}", r.height)));
+    }
+    if u64::from(r.width) * u64::from(r.height) > crate::render::MAX_PIXELS {
+        return Err(ctx.err(
+            &at(&p, "width"),
+            format!("{}x{} pixels is more than the {} supported", r.width, r.height, crate::render::MAX_PIXELS),
+        ));
     }
     if r.spp == 0 {
         return Err(ctx.err(&at(&p, "spp"), "must be >= 1"));
