@@ -4,9 +4,12 @@
 mod build;
 pub mod desc;
 mod error;
+pub mod peers;
 mod spans;
 
 pub use build::{MeshCache, Scene, SceneFeatures};
-pub use desc::{CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, SceneDesc, Weight};
+pub use desc::{
+    CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, SceneDesc, Weight,
+};
 pub use error::{Location, SceneError};
 pub use spans::{Step, path_string};
