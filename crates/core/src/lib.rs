@@ -21,6 +21,7 @@ pub mod integrator;
 pub mod light;
 pub mod material;
 pub mod math;
+pub mod metrics;
 pub mod render;
 pub mod sampling;
 pub mod scene;
@@ -29,7 +30,10 @@ pub mod stats;
 pub mod tonemap;
 
 pub use film::Film;
-pub use render::{Frame, RenderSettings, Renderer, Target, default_threads, render_range};
+pub use render::{
+    Frame, NoiseRender, RenderSettings, Renderer, Target, default_threads, render_range,
+    render_to_noise,
+};
 pub use sampling::SamplerKind;
 pub use scene::{IntegratorKind, MeshCache, Scene, SceneDesc, SceneError};
 pub use stats::Stats;

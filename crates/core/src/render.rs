@@ -189,6 +189,62 @@ pub fn render_range(
     )
 }
 
+/// What [`render_to_noise`] returns.
+#[derive(Clone, Debug)]
+pub struct NoiseRender {
+    /// The accumulated film.
+    pub film: Film,
+    /// Work done.
+    pub stats: Stats,
+    /// Samples per pixel reached.
+    pub spp: u32,
+    /// The film's estimated relative standard error ([`Film::relative_error`]) at the end.
+    pub rel_error: f64,
+    /// Passes rendered.
+    pub passes: u32,
+}
+
+/// Renders progressive passes until the film's estimated relative error (from the per-pixel
+/// sums of squares) is at most `target`, or `max_spp` is reached.
+///
+/// The first pass takes `min_spp` samples (at least 4, so every pixel has a variance); each
+/// further pass aims at the spp the error predicts (error ∝ 1/√spp), at most 4× the current
+/// count. Sample ranges are contiguous, so the result is exactly the film of `0..spp`.
+pub fn render_to_noise(
+    scene: &Scene,
+    s: &RenderSettings,
+    target: f64,
+    min_spp: u32,
+    max_spp: u32,
+    threads: usize,
+) -> NoiseRender {
+    let max_spp = max_spp.max(1);
+    let first = min_spp.max(4).min(max_spp);
+    let (mut film, mut stats) = render_range(scene, s, 0..first, threads, None);
+    let mut spp = first;
+    let mut passes = 1;
+    let mut rel_error = film.relative_error();
+    while rel_error > target && spp < max_spp {
+        let predicted = f64::from(spp) * (rel_error / target).powi(2) * 1.05;
+        let next = (predicted.ceil() as u64)
+            .clamp(u64::from(spp) + 1, u64::from(spp) * 4)
+            .min(u64::from(max_spp)) as u32;
+        let (f, st) = render_range(scene, s, spp..next, threads, None);
+        film.merge(&f);
+        stats += st;
+        spp = next;
+        passes += 1;
+        rel_error = film.relative_error();
+    }
+    NoiseRender {
+        film,
+        stats,
+        spp,
+        rel_error,
+        passes,
+    }
+}
+
 /// The number of worker threads to use by default: every core.
 #[must_use]
 pub fn default_threads() -> usize {

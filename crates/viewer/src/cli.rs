@@ -26,6 +26,17 @@ pub struct Cli {
 enum Command {
     /// Render a scene headless to PNG (tonemapped sRGB) and/or EXR (linear radiance).
     Render(RenderArgs),
+    /// Convergence benchmark: error against a reference per sampler and spp, sampler and
+    /// effect costs (`--peers KIT`: the peers scenes; `--interactive`: the progressive renderer).
+    Bench(crate::bench::BenchArgs),
+    /// Convert a peers-scene/1 JSON file to a Penumbra TOML scene.
+    ImportPeers {
+        /// The JSON scene.
+        input: PathBuf,
+        /// The TOML file to write.
+        #[arg(long, short)]
+        out: PathBuf,
+    },
 }
 
 /// Options of `penumbra render`.
@@ -72,6 +83,10 @@ pub struct RenderArgs {
     /// Compare the result with this linear EXR and print RMSE and relative MSE.
     #[arg(long)]
     pub reference: Option<PathBuf>,
+    /// Render progressive passes until the estimated relative error of the image (from the
+    /// per-pixel sums of squares) is at most this, e.g. 0.01; `--spp` is then the maximum.
+    #[arg(long)]
+    pub noise: Option<f64>,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -82,6 +97,8 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Render(args)) => render(&args).map(|_| ()),
+        Some(Command::Bench(args)) => crate::bench::bench(&args),
+        Some(Command::ImportPeers { input, out }) => import_peers(&input, &out),
         None => {
             println!(
                 "No viewer in this build yet; try `penumbra render assets/scene1.toml --out scene1.png`."
@@ -198,15 +215,39 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
         )
         .expect("template"),
     );
-    let t0 = Instant::now();
-    let (film, stats) = std::thread::scope(|sc| {
-        let h = sc.spawn(|| render_range(&scene, &s, 0..spp, threads, Some(&progress)));
-        while !h.is_finished() {
-            bar.set_position(progress.load(Ordering::Relaxed) as u64);
-            std::thread::sleep(std::time::Duration::from_millis(50));
+    if let Some(x) = a.noise {
+        if !(x.is_finite() && x > 0.0) {
+            bail!("--noise must be a positive number, e.g. 0.01");
         }
-        h.join().expect("render thread")
-    });
+    }
+    let t0 = Instant::now();
+    let (film, stats, spp) = if let Some(target) = a.noise {
+        // --spp is the cap; without it, effectively unbounded.
+        let max = a.spp.unwrap_or(1 << 20);
+        let r = penumbra_core::render_to_noise(&scene, &s, target, 4, max, threads);
+        println!(
+            "noise target {target}: estimated relative error {:.5} after {} passes, {} spp{}",
+            r.rel_error,
+            r.passes,
+            r.spp,
+            if r.rel_error > target {
+                " (stopped at the --spp cap)"
+            } else {
+                ""
+            }
+        );
+        (r.film, r.stats, r.spp)
+    } else {
+        let (film, stats) = std::thread::scope(|sc| {
+            let h = sc.spawn(|| render_range(&scene, &s, 0..spp, threads, Some(&progress)));
+            while !h.is_finished() {
+                bar.set_position(progress.load(Ordering::Relaxed) as u64);
+                std::thread::sleep(std::time::Duration::from_millis(50));
+            }
+            h.join().expect("render thread")
+        });
+        (film, stats, spp)
+    };
     let secs = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let rgb = film.to_rgb();
@@ -263,16 +304,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     })
 }
 
-/// Error of an image against a reference.
-#[derive(Clone, Copy, Debug)]
-pub struct ErrorMetrics {
-    /// Root mean squared error over pixels and channels.
-    pub rmse: f64,
-    /// RMSE divided by the reference's mean.
-    pub rel_rmse: f64,
-    /// Mean of (t - r)² / (r² + 0.01) (relative MSE as in the peers kit).
-    pub relmse: f64,
-}
+pub use penumbra_core::metrics::ErrorMetrics;
 
 /// Compares linear RGB with a reference image of the same size.
 pub fn compare(
@@ -290,20 +322,30 @@ pub fn compare(
             height
         );
     }
-    let (mut se, mut rel, mut mean) = (0f64, 0f64, 0f64);
-    for (t, r) in rgb.iter().zip(&reference.rgb) {
-        let (t, r) = (f64::from(*t), f64::from(*r));
-        se += (t - r) * (t - r);
-        rel += (t - r) * (t - r) / (r * r + 0.01);
-        mean += r;
-    }
-    let n = rgb.len() as f64;
-    let rmse = (se / n).sqrt();
-    Ok(ErrorMetrics {
-        rmse,
-        rel_rmse: rmse / (mean / n),
-        relmse: rel / n,
-    })
+    Ok(penumbra_core::metrics::compare(rgb, &reference.rgb, None))
+}
+
+/// `penumbra import-peers`: peers JSON to a TOML scene (mesh paths rewritten for the new folder).
+pub fn import_peers(input: &Path, out: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(input)
+        .with_context(|| format!("cannot read {}", input.display()))?;
+    let peers = penumbra_core::scene::peers::parse(&text, input)?;
+    let out_dir = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let desc = peers.to_desc_rebased(input, out_dir)?;
+    let toml = toml::to_string(&desc).context("serialising the scene")?;
+    let header = format!(
+        "# Imported from {} (peers-scene/1) by `penumbra import-peers`.\n",
+        input.display()
+    );
+    std::fs::write(out, header + &toml)
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    // Check that the written file loads.
+    load_scene(out)?;
+    println!("wrote {}", out.display());
+    Ok(())
 }
 
 /// Metadata written into exported images.
