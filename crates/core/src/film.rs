@@ -10,6 +10,16 @@ const SCALE: f64 = (1u64 << 40) as f64;
 /// Largest sample value kept; larger ones (never physical here) are clamped so sums cannot overflow.
 const MAX_SAMPLE: f32 = 1e12;
 
+/// Rounds a non-negative scaled value to fixed point. Values below 2⁶² (every radiance below
+/// ~4·10⁶, squares below ~2·10³) go through i64, which is a single instruction, where an f64 to
+/// i128 conversion is a library call; the result is the same.
+#[inline]
+fn to_fixed(x: f64) -> i128 {
+    const LIMIT: f64 = (1u64 << 62) as f64;
+    let r = x.round();
+    if r < LIMIT { i128::from(r as i64) } else { r as i128 }
+}
+
 /// Accumulated samples of an image.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Film {
@@ -57,8 +67,8 @@ impl Film {
         let v = v.clamp(Vec3A::ZERO, Vec3A::splat(MAX_SAMPLE));
         for c in 0..3 {
             let x = f64::from(v[c]);
-            self.sum[i][c] += (x * SCALE).round() as i128;
-            self.sum_sq[i][c] += (x * x * SCALE).round() as i128;
+            self.sum[i][c] += to_fixed(x * SCALE);
+            self.sum_sq[i][c] += to_fixed(x * x * SCALE);
         }
         self.count[i] += 1;
     }

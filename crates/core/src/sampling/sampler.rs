@@ -107,10 +107,53 @@ fn owen_scramble(x: u32, seed: u32) -> u32 {
     laine_karras(x.reverse_bits(), seed).reverse_bits()
 }
 
+/// Sobol' dimension 1 for one byte of the index: `SOBOL1[k][b]` is the XOR of the generator
+/// matrix columns selected by the bits of `b << 8k` (columns v₀ = 2³¹, vᵢ₊₁ = vᵢ ^ (vᵢ >> 1)).
+/// Four lookups replace a loop over all 32 bits of a scrambled index.
+static SOBOL1: [[u32; 256]; 4] = sobol1_tables();
+
+const fn sobol1_tables() -> [[u32; 256]; 4] {
+    let mut cols = [0u32; 32];
+    let mut v = 1u32 << 31;
+    let mut i = 0;
+    while i < 32 {
+        cols[i] = v;
+        v ^= v >> 1;
+        i += 1;
+    }
+    let mut t = [[0u32; 256]; 4];
+    let mut k = 0;
+    while k < 4 {
+        let mut b = 0;
+        while b < 256 {
+            let mut y = 0u32;
+            let mut bit = 0;
+            while bit < 8 {
+                if b & (1 << bit) != 0 {
+                    y ^= cols[8 * k + bit];
+                }
+                bit += 1;
+            }
+            t[k][b] = y;
+            b += 1;
+        }
+        k += 1;
+    }
+    t
+}
+
 /// Sobol' dimension 0 (van der Corput) and 1 of the (0,2)-sequence, as 32-bit fractions.
 #[inline]
 fn sobol_02(index: u32) -> (u32, u32) {
     let x = index.reverse_bits();
+    let b = index.to_le_bytes();
+    let y = SOBOL1[0][b[0] as usize] ^ SOBOL1[1][b[1] as usize] ^ SOBOL1[2][b[2] as usize] ^ SOBOL1[3][b[3] as usize];
+    (x, y)
+}
+
+/// The bit-by-bit definition of [`sobol_02`]'s second dimension (kept for the test).
+#[cfg(test)]
+fn sobol_1_reference(index: u32) -> u32 {
     let mut y = 0u32;
     let mut v = 1u32 << 31;
     let mut i = index;
@@ -121,7 +164,7 @@ fn sobol_02(index: u32) -> (u32, u32) {
         i >>= 1;
         v ^= v >> 1;
     }
-    (x, y)
+    y
 }
 
 /// Random permutation element (Kensler 2013, "Correlated multi-jittered sampling").
@@ -278,8 +321,8 @@ impl PixelSampler {
                         // power-of-two prefix an aligned block of the sequence, hence a net.
                         let idx = owen_scramble(self.index, h as u32);
                         let (x, y) = sobol_02(idx);
-                        let hx = mix64(h) as u32;
-                        let hy = (mix64(h) >> 32) as u32;
+                        let hh = mix64(h);
+                        let (hx, hy) = (hh as u32, (hh >> 32) as u32);
                         Vec2::new(
                             u32_to_unit(owen_scramble(x, hx)),
                             u32_to_unit(owen_scramble(y, hy)),
@@ -364,6 +407,13 @@ mod tests {
             count[((p.y * 4.0) as usize) * 4 + (p.x * 4.0) as usize] += 1;
         }
         assert_eq!(count, [1; 16]);
+    }
+
+    #[test]
+    fn sobol_tables_match_the_bitwise_definition() {
+        for i in (0..1000u32).chain([u32::MAX, 0x8000_0000, 0x1234_5678, 0xdead_beef]) {
+            assert_eq!(sobol_02(i).1, sobol_1_reference(i), "index {i:#x}");
+        }
     }
 
     #[test]
