@@ -126,13 +126,17 @@ fn at(base: &[Step], k: &str) -> Vec<Step> {
 }
 
 impl Scene {
-    /// Loads and builds a scene file (TOML).
+    /// Loads and builds a scene file (TOML, or peers JSON).
     pub fn load(path: &Path) -> Result<Self, SceneError> {
         Self::load_with(path, &MeshCache::default())
     }
 
-    /// Loads a scene file, reusing meshes from `cache`.
+    /// Loads a scene file, reusing meshes from `cache`: TOML, or `peers-scene/1` JSON when the
+    /// name ends in `.json` (see [`super::peers`]).
     pub fn load_with(path: &Path, cache: &MeshCache) -> Result<Self, SceneError> {
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
+            return Self::build(super::peers::load_desc(path)?, path, cache);
+        }
         let text = std::fs::read_to_string(path).map_err(|e| SceneError {
             file: path.to_path_buf(),
             location: None,
