@@ -81,7 +81,15 @@ pub fn fnv1a64(bytes: &[u8]) -> u64 {
 #[must_use]
 pub fn scene_hash(scene: &Scene) -> u64 {
     let mut desc = scene.desc.clone();
-    desc.render = RenderDesc::default();
+    let r = &scene.desc.render;
+    // Photon-map options change the image (settings carry the rest of `[render]`).
+    desc.render = RenderDesc {
+        photons: r.photons,
+        photon_radius: r.photon_radius,
+        photon_alpha: r.photon_alpha,
+        photon_indirect: r.photon_indirect,
+        ..RenderDesc::default()
+    };
     let text = toml::to_string(&desc).unwrap_or_else(|_| format!("{desc:?}"));
     let mut h = Fnv64::default();
     h.write(b"penumbra-scene-v1\n");
@@ -315,11 +323,9 @@ impl PartialHeader {
         let scene_hash = u64::from_str_radix(hash, 16).map_err(|_| bad("penumbra.scene_hash", hash))?;
         let sampler_name = get("penumbra.sampler")?;
         let sampler = SamplerKind::from_name(sampler_name).ok_or_else(|| bad("penumbra.sampler", sampler_name))?;
-        let integrator = match get("penumbra.integrator")? {
-            "distributed" => IntegratorKind::Distributed,
-            "path" => IntegratorKind::Path,
-            v => return Err(bad("penumbra.integrator", v)),
-        };
+        let integrator_name = get("penumbra.integrator")?;
+        let integrator =
+            IntegratorKind::from_name(integrator_name).ok_or_else(|| bad("penumbra.integrator", integrator_name))?;
         let to_u32 = |k: &str| -> Result<u32, PartialError> {
             let v = num(k)?;
             u32::try_from(v).map_err(|_| bad(k, &v.to_string()))
