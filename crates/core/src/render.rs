@@ -176,6 +176,25 @@ pub fn render_block_with(
 ) -> Option<Film> {
     let mut film = Film::new(block.w, block.h);
     let mut sampler = PixelSampler::new(s.sampler, s.seed);
+    if !photons.is_empty() {
+        // One photon map at a time over the whole block keeps it in cache (the film's exact
+        // sums make the order of samples irrelevant).
+        for (k, index) in range.clone().enumerate() {
+            let map = photons.get(k).copied();
+            for by in 0..block.h {
+                if cancel() {
+                    return None;
+                }
+                for bx in 0..block.w {
+                    let (x, y) = (block.x0 + bx, block.y0 + by);
+                    sampler.start(y * s.width + x, index);
+                    let v = render_sample_with(scene, s, &mut sampler, x, y, map, stats);
+                    film.add((by * block.w + bx) as usize, v);
+                }
+            }
+        }
+        return Some(film);
+    }
     for by in 0..block.h {
         if cancel() {
             return None;
@@ -185,8 +204,7 @@ pub fn render_block_with(
             let pixel = y * s.width + x;
             for index in range.clone() {
                 sampler.start(pixel, index);
-                let map = photons.get((index - range.start) as usize).copied();
-                let v = render_sample_with(scene, s, &mut sampler, x, y, map, stats);
+                let v = render_sample(scene, s, &mut sampler, x, y, stats);
                 film.add((by * block.w + bx) as usize, v);
             }
         }

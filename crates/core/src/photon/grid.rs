@@ -9,15 +9,13 @@
 
 use glam::Vec3A;
 
-/// Photon indices bucketed by hashed cell.
+/// Bucket ranges of a hashed grid over items sorted by bucket.
 #[derive(Clone, Debug, Default)]
 pub struct HashGrid {
     inv_cell: f32,
     mask: u64,
-    /// `start[b]..start[b + 1]` indexes `items` for bucket `b`.
+    /// `start[b]..start[b + 1]` is the range of the sorted items in bucket `b`.
     start: Vec<u32>,
-    /// Point indices sorted by bucket (stable: ascending index within a bucket).
-    items: Vec<u32>,
 }
 
 #[inline]
@@ -30,21 +28,24 @@ fn cell_hash(x: i32, y: i32, z: i32) -> u64 {
 }
 
 impl HashGrid {
-    /// Buckets `points` for queries of radius `radius` (> 0).
-    #[must_use]
-    pub fn build(points: &[Vec3A], radius: f32) -> Self {
-        let n = points.len();
+    /// Sorts `items` by bucket (a stable counting sort, so the order within a bucket is the
+    /// input order) for queries of radius `radius` (> 0), and returns the grid over them.
+    /// Queries then walk contiguous runs of `items`.
+    pub fn build_sorted<T: Copy>(items: &mut Vec<T>, position: impl Fn(&T) -> Vec3A, radius: f32) -> Self {
+        let n = items.len();
         if n == 0 || radius <= 0.0 || !radius.is_finite() {
             return Self::default();
         }
-        let buckets = (2 * n).next_power_of_two().max(16);
+        let buckets = n.next_power_of_two().max(16);
         let mask = buckets as u64 - 1;
         let inv_cell = 0.5 / radius;
-        let bucket_of = |p: Vec3A| {
-            let c = (p * inv_cell).floor();
-            (cell_hash(c.x as i32, c.y as i32, c.z as i32) & mask) as usize
-        };
-        let keys: Vec<u32> = points.iter().map(|&p| bucket_of(p) as u32).collect();
+        let keys: Vec<u32> = items
+            .iter()
+            .map(|t| {
+                let c = (position(t) * inv_cell).floor();
+                (cell_hash(c.x as i32, c.y as i32, c.z as i32) & mask) as u32
+            })
+            .collect();
         let mut start = vec![0u32; buckets + 1];
         for &k in &keys {
             start[k as usize + 1] += 1;
@@ -53,26 +54,27 @@ impl HashGrid {
             start[b + 1] += start[b];
         }
         let mut fill = start.clone();
-        let mut items = vec![0u32; n];
-        for (i, &k) in keys.iter().enumerate() {
+        let mut sorted = items.clone();
+        for (t, &k) in items.iter().zip(&keys) {
             let slot = &mut fill[k as usize];
-            items[*slot as usize] = i as u32;
+            sorted[*slot as usize] = *t;
             *slot += 1;
         }
-        Self { inv_cell, mask, start, items }
+        *items = sorted;
+        Self { inv_cell, mask, start }
     }
 
     /// Whether nothing was stored.
     #[must_use]
     pub fn is_empty(&self) -> bool {
-        self.items.is_empty()
+        self.start.last().is_none_or(|&n| n == 0)
     }
 
-    /// Calls `f` with the index of every stored point in the 2×2×2 cells around `p` (a superset
-    /// of the points within the build radius; each index at most once).
+    /// Calls `f` with the index (into the sorted items) of every item in the 2×2×2 cells
+    /// around `p`: a superset of the items within the build radius, each at most once.
     #[inline]
-    pub fn for_each_candidate(&self, p: Vec3A, mut f: impl FnMut(u32)) {
-        if self.items.is_empty() {
+    pub fn for_each_candidate(&self, p: Vec3A, mut f: impl FnMut(usize)) {
+        if self.is_empty() {
             return;
         }
         // The cells overlapping [p - r, p + r]: with cells of side 2r these are the cell of p
@@ -97,7 +99,7 @@ impl HashGrid {
                     }
                     seen[k] = b;
                     k += 1;
-                    for &i in &self.items[self.start[b] as usize..self.start[b + 1] as usize] {
+                    for i in self.start[b] as usize..self.start[b + 1] as usize {
                         f(i);
                     }
                 }
@@ -124,14 +126,15 @@ mod tests {
             })
             .collect();
         for r in [0.01f32, 0.1, 0.37, 3.0] {
-            let g = HashGrid::build(&pts, r);
+            let mut tagged: Vec<(Vec3A, u32)> = pts.iter().copied().zip(0..).collect();
+            let g = HashGrid::build_sorted(&mut tagged, |t| t.0, r);
             for q in 0..200u64 {
                 let h = mix64(q ^ 0xabc);
                 let p = Vec3A::new(unit(h), unit(mix64(h)), unit(mix64(h ^ 3))) * 5.0 - Vec3A::splat(2.5);
                 let mut found = Vec::new();
                 g.for_each_candidate(p, |i| {
-                    if pts[i as usize].distance_squared(p) < r * r {
-                        found.push(i);
+                    if tagged[i].0.distance_squared(p) < r * r {
+                        found.push(tagged[i].1);
                     }
                 });
                 found.sort_unstable();
@@ -147,11 +150,11 @@ mod tests {
 
     #[test]
     fn empty_and_degenerate_inputs() {
-        let g = HashGrid::build(&[], 1.0);
+        let g = HashGrid::build_sorted(&mut Vec::<Vec3A>::new(), |p| *p, 1.0);
         g.for_each_candidate(Vec3A::ZERO, |_| panic!("empty grid visited a point"));
-        let g = HashGrid::build(&[Vec3A::ZERO; 5], 0.0);
+        let g = HashGrid::build_sorted(&mut vec![Vec3A::ZERO; 5], |p| *p, 0.0);
         assert!(g.is_empty());
-        let g = HashGrid::build(&[Vec3A::ONE; 5], 0.5);
+        let g = HashGrid::build_sorted(&mut vec![Vec3A::ONE; 5], |p| *p, 0.5);
         let mut n = 0;
         g.for_each_candidate(Vec3A::ONE, |_| n += 1);
         assert_eq!(n, 5);

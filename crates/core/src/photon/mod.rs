@@ -250,11 +250,14 @@ pub fn radius_at(r1: f32, alpha: f32, index: u32) -> f32 {
     r2.sqrt() as f32
 }
 
-/// One photon map: the photons of one camera sample index and their lookup grid.
+/// One photon map: the photons of one camera sample index and their lookup grids.
 #[derive(Clone, Debug, Default)]
 pub struct PhotonMap {
-    /// Stored photons, in photon-index order.
+    /// Every stored photon, sorted by grid bucket (photon-index order within a bucket).
     pub photons: Vec<Photon>,
+    /// The caustic photons (`L S+ D`), sorted by their own grid's bucket: the lookup at every
+    /// camera hit walks only these.
+    pub caustics: Vec<Photon>,
     /// Lookup radius.
     pub radius: f32,
     /// Total power emitted by the photons of this map (W per channel, summed in f64).
@@ -265,6 +268,7 @@ pub struct PhotonMap {
     /// caustic photons).
     pub indirect: bool,
     grid: HashGrid,
+    caustic_grid: HashGrid,
 }
 
 impl PhotonMap {
@@ -319,9 +323,23 @@ impl PhotonMap {
             }
         }
         let radius = setup.radius_at(index);
-        let points: Vec<Vec3A> = photons.iter().map(|p| Vec3A::from(p.p)).collect();
-        let grid = HashGrid::build(&points, radius);
-        Self { photons, radius, emitted, emitted_count: setup.count, indirect: setup.indirect, grid }
+        let mut caustics: Vec<Photon> = photons.iter().filter(|p| p.caustic && p.segments >= 2).copied().collect();
+        let caustic_grid = HashGrid::build_sorted(&mut caustics, |p| Vec3A::from(p.p), radius);
+        let grid = if setup.indirect {
+            HashGrid::build_sorted(&mut photons, |p| Vec3A::from(p.p), radius)
+        } else {
+            HashGrid::default()
+        };
+        Self {
+            photons,
+            caustics,
+            radius,
+            emitted,
+            emitted_count: setup.count,
+            indirect: setup.indirect,
+            grid,
+            caustic_grid,
+        }
     }
 
     /// Reflected radiance of a diffuse surface at `p` (normal `n`, facing the viewer) divided by
@@ -331,19 +349,18 @@ impl PhotonMap {
     #[inline]
     #[must_use]
     pub fn radiance_over_kd(&self, p: Vec3A, n: Vec3A, max_segments: u32, caustics: bool) -> Vec3A {
-        let min_segments = if caustics { 2 } else { 1 };
-        if self.grid.is_empty() || max_segments < min_segments {
+        let (grid, photons, min_segments) =
+            if caustics { (&self.caustic_grid, &self.caustics, 2) } else { (&self.grid, &self.photons, 1) };
+        if grid.is_empty() || max_segments < min_segments {
             return Vec3A::ZERO;
         }
         let r2 = self.radius * self.radius;
         let mut sum = Vec3A::ZERO;
-        self.grid.for_each_candidate(p, |i| {
-            let ph = &self.photons[i as usize];
-            let seg = u32::from(ph.segments);
+        grid.for_each_candidate(p, |i| {
+            let ph = &photons[i];
             if Vec3A::from(ph.p).distance_squared(p) < r2
                 && Vec3A::from(ph.n).dot(n) > 0.0
-                && seg <= max_segments
-                && (!caustics || (ph.caustic && seg >= 2))
+                && u32::from(ph.segments) <= max_segments
             {
                 sum += Vec3A::from(ph.power);
             }
