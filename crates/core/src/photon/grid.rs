@@ -14,6 +14,9 @@ use glam::Vec3A;
 pub struct HashGrid {
     inv_cell: f32,
     mask: u64,
+    /// Bounds of the items grown by the radius: queries outside find nothing.
+    lo: Vec3A,
+    hi: Vec3A,
     /// `start[b]..start[b + 1]` is the range of the sorted items in bucket `b`.
     start: Vec<u32>,
 }
@@ -36,7 +39,9 @@ impl HashGrid {
         if n == 0 || radius <= 0.0 || !radius.is_finite() {
             return Self::default();
         }
-        let buckets = n.next_power_of_two().max(16);
+        // Two buckets per item or more: a query walks 8 buckets and meets about 4 items of
+        // unrelated cells, cheap beside the ~5 candidates per item found.
+        let buckets = (2 * n).next_power_of_two().max(64);
         let mask = buckets as u64 - 1;
         let inv_cell = 0.5 / radius;
         let keys: Vec<u32> = items
@@ -61,7 +66,12 @@ impl HashGrid {
             *slot += 1;
         }
         *items = sorted;
-        Self { inv_cell, mask, start }
+        let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+        for t in items.iter() {
+            lo = lo.min(position(t));
+            hi = hi.max(position(t));
+        }
+        Self { inv_cell, mask, lo: lo - Vec3A::splat(radius), hi: hi + Vec3A::splat(radius), start }
     }
 
     /// Whether nothing was stored.
@@ -74,7 +84,7 @@ impl HashGrid {
     /// around `p`: a superset of the items within the build radius, each at most once.
     #[inline]
     pub fn for_each_candidate(&self, p: Vec3A, mut f: impl FnMut(usize)) {
-        if self.is_empty() {
+        if self.is_empty() || p.cmplt(self.lo).any() || p.cmpgt(self.hi).any() {
             return;
         }
         // The cells overlapping [p - r, p + r]: with cells of side 2r these are the cell of p
