@@ -52,6 +52,11 @@ pub const DEFAULT_ALPHA: f32 = 2.0 / 3.0;
 /// Default initial radius as a fraction of the diagonal of the bounded geometry.
 pub const DEFAULT_RADIUS_FRACTION: f32 = 0.005;
 
+/// Final-gather lookups use this multiple of the radius: their blur is averaged over the
+/// gather directions and never seen directly, and four times the photons per estimate make
+/// gathers far less noisy. (It shrinks with the radius, so the estimate stays consistent.)
+pub const GATHER_RADIUS_SCALE: f32 = 2.0;
+
 /// Salt that separates photon random numbers from camera samples of the same seed.
 const PHOTON_SALT: u64 = 0x7068_6f74_6f6e_5f31; // "photon_1"
 
@@ -258,8 +263,10 @@ pub struct PhotonMap {
     /// The caustic photons (`L S+ D`), sorted by their own grid's bucket: the lookup at every
     /// camera hit walks only these.
     pub caustics: Vec<Photon>,
-    /// Lookup radius.
+    /// Lookup radius of the caustic estimate (seen directly).
     pub radius: f32,
+    /// Lookup radius at final-gather points ([`GATHER_RADIUS_SCALE`] × `radius`).
+    pub gather_radius: f32,
     /// Total power emitted by the photons of this map (W per channel, summed in f64).
     pub emitted: [f64; 3],
     /// Photons emitted.
@@ -325,8 +332,9 @@ impl PhotonMap {
         let radius = setup.radius_at(index);
         let mut caustics: Vec<Photon> = photons.iter().filter(|p| p.caustic && p.segments >= 2).copied().collect();
         let caustic_grid = HashGrid::build_sorted(&mut caustics, |p| Vec3A::from(p.p), radius);
+        let gather_radius = radius * GATHER_RADIUS_SCALE;
         let grid = if setup.indirect {
-            HashGrid::build_sorted(&mut photons, |p| Vec3A::from(p.p), radius)
+            HashGrid::build_sorted(&mut photons, |p| Vec3A::from(p.p), gather_radius)
         } else {
             HashGrid::default()
         };
@@ -334,6 +342,7 @@ impl PhotonMap {
             photons,
             caustics,
             radius,
+            gather_radius,
             emitted,
             emitted_count: setup.count,
             indirect: setup.indirect,
@@ -354,7 +363,8 @@ impl PhotonMap {
         if grid.is_empty() || max_segments < min_segments {
             return Vec3A::ZERO;
         }
-        let r2 = self.radius * self.radius;
+        let r = if caustics { self.radius } else { self.gather_radius };
+        let r2 = r * r;
         let mut sum = Vec3A::ZERO;
         grid.for_each_candidate(p, |i| {
             let ph = &photons[i];
