@@ -49,7 +49,7 @@ use std::f32::consts::PI;
 /// estimate, smaller reduces bias faster).
 pub const DEFAULT_ALPHA: f32 = 2.0 / 3.0;
 
-/// Default initial radius as a fraction of the diagonal of the bounded geometry.
+/// Default initial radius as a fraction of the scene's size ([`scene_size`]).
 pub const DEFAULT_RADIUS_FRACTION: f32 = 0.005;
 
 /// Final-gather lookups use this multiple of the radius: their blur is averaged over the
@@ -133,6 +133,19 @@ pub fn scene_extent(scene: &Scene) -> f32 {
     }
 }
 
+/// The size photon radii are measured against: the smaller of the diagonal of the bounded
+/// geometry ([`scene_extent`]) and the diagonal of the view at the distance the camera looks
+/// at (a huge ground quad must not blur the caustic of a small ball in the middle of the view).
+#[must_use]
+pub fn scene_size(scene: &Scene, aspect: f32) -> f32 {
+    let c = &scene.desc.camera;
+    let d = (Vec3A::from_array(c.look_at) - Vec3A::from_array(c.position)).length();
+    let h = 2.0 * d * scene.camera.tan_half_vfov;
+    let view = h * (1.0 + aspect * aspect).sqrt();
+    let extent = scene_extent(scene);
+    if view.is_finite() && view > 0.0 { extent.min(view) } else { extent }
+}
+
 /// The materials some object uses (materials are built in the order of the file's table).
 fn used_materials(scene: &Scene) -> Vec<&crate::material::Material> {
     use crate::scene::ObjectDesc;
@@ -200,7 +213,8 @@ impl PhotonSetup {
         if count == 0 {
             return None;
         }
-        let radius = r.photon_radius.unwrap_or_else(|| DEFAULT_RADIUS_FRACTION * scene_extent(scene));
+        let aspect = s.width as f32 / s.height.max(1) as f32;
+        let radius = r.photon_radius.unwrap_or_else(|| DEFAULT_RADIUS_FRACTION * scene_size(scene, aspect));
         let alpha = r.photon_alpha.unwrap_or(DEFAULT_ALPHA);
         // Photons per light in proportion to power (luminance), at least one per lit light;
         // fixed counts instead of a random choice make the emitted power exact.
