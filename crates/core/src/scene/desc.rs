@@ -104,7 +104,13 @@ pub struct RenderDesc {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub photon_alpha: Option<f32>,
     /// Photon-map indirect diffuse light too (false: caustics only).
+    #[serde(skip_serializing_if = "is_true")]
     pub photon_indirect: bool,
+}
+
+#[allow(clippy::trivially_copy_pass_by_ref)] // serde's skip_serializing_if passes a reference
+fn is_true(b: &bool) -> bool {
+    *b
 }
 
 impl Default for RenderDesc {
