@@ -301,3 +301,45 @@ fn photon_options_are_validated_with_their_field() {
     assert_eq!((setup.count, setup.radius), (5000, 0.02));
     assert!(setup.radius_at(63) < 0.02 * 0.6);
 }
+
+#[test]
+fn emissive_surfaces_light_diffuse_ones_through_the_final_gather() {
+    // Emissive surfaces emit no photons; the final gather sees them, as the path tracer's
+    // diffuse bounces do (one bounce: the floor is the only diffuse surface).
+    let text = r#"
+        [render]
+        width = 24
+        height = 16
+        [camera]
+        position = [0, 1, 3]
+        look_at = [0, 0, 0]
+        [materials.floor]
+        diffuse = [0.5, 0.5, 0.5]
+        [materials.panel]
+        emission = [2.0, 1.5, 1.0]
+        [[objects]]
+        type = "plane"
+        point = [0, 0, 0]
+        normal = [0, 1, 0]
+        material = "floor"
+        [[objects]]
+        type = "quad"
+        corner = [-2, 1.5, -2]
+        edge_u = [0, 0, 4]
+        edge_v = [4, 0, 0]
+        material = "panel"
+        [[lights]]
+        type = "sphere"
+        center = [0, 1, 0]
+        radius = 0.1
+        power = 1
+    "#;
+    let scene = Scene::from_toml(text, Path::new("panel.toml"), &MeshCache::default()).expect("scene");
+    let (path, _) = render_range(&scene, &settings(&scene, IntegratorKind::Path), 0..256, 2, None);
+    let (photon, _) = render_range(&scene, &settings(&scene, IntegratorKind::Photon), 0..256, 2, None);
+    let (cook, _) = render_range(&scene, &settings(&scene, IntegratorKind::Distributed), 0..16, 2, None);
+    let (p, t, d) = (film_mean(&photon), film_mean(&path), film_mean(&cook));
+    eprintln!("emissive panel: photon {p:.4}, path {t:.4}, distributed {d:.4}");
+    assert!((p - t).abs() / t < 0.02, "photon {p} vs path {t}");
+    assert!(d < 0.8 * t, "distributed ({d}) leaves the panel's light out");
+}

@@ -24,37 +24,42 @@ impl Tracer<'_> {
         // The photon's segments plus the camera's stay within max_depth, as in the path
         // tracer, so that both estimate the same truncated sum.
         let mut l = map.radiance_over_kd(s.p, s.n, self.max_depth.saturating_sub(depth), true);
-        if map.indirect && depth + 2 <= self.max_depth {
+        // (The distributed tracer stops before max_depth, so the gather vertex still counts.)
+        if map.indirect {
             // (1/k_d)·∫ k_d/π L cos dω with a cosine-distributed ω: the estimate is L itself.
             let wi = Frame::from_z(s.n).to_world(cosine_hemisphere(self.sampler.get_2d()));
             if wi.dot(s.ng) > 0.0 {
                 self.stats.secondary_rays += 1;
-                l += self.gather(s.p + s.ng * s.eps, wi, depth + 1);
+                l += self.gather(s.p + s.ng * s.eps, wi, depth + 1, true);
             }
         }
         l
     }
 
-    /// Radiance along a final-gather ray, from photons only: light sources seen along it count
-    /// nothing (the shadow rays and the caustic estimate at the gather's origin hold them);
-    /// specular, glossy and translucent surfaces are followed by one weighted branch each.
-    fn gather(&mut self, o: Vec3A, d: Vec3A, depth: u32) -> Vec3A {
+    /// Radiance along a final-gather ray: photons at diffuse hits, plus emissive surfaces (which
+    /// emit no photons) and, after a specular, glossy or translucent event, the background.
+    /// Lights seen along it count nothing (the shadow rays and the caustic estimate at the
+    /// gather's origin hold them), nor does the background seen straight from the origin (the
+    /// distributed tracer's environment sample holds it). Specular, glossy and translucent
+    /// surfaces are followed by one weighted branch each. `first`: the ray leaves the origin.
+    fn gather(&mut self, o: Vec3A, d: Vec3A, depth: u32, first: bool) -> Vec3A {
         let scene = self.scene;
         let Some(map) = self.photons else {
             return Vec3A::ZERO;
         };
         let Some(hit) = scene.accel.intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats) else {
-            return Vec3A::ZERO;
+            return if first { Vec3A::ZERO } else { scene.background };
         };
         let Owner::Surface(mi) = hit.owner else {
             return Vec3A::ZERO;
         };
         let m = &scene.materials[mi as usize];
+        // As in the path tracer, emission counts at the last vertex too.
+        let mut l = m.emission;
         if depth >= self.max_depth {
-            return Vec3A::ZERO;
+            return l;
         }
         let s = Self::local(d, o + d * hit.surface.t, hit.surface.ng, hit.surface.ns);
-        let mut l = Vec3A::ZERO;
         if m.is_diffuse() {
             l += m.kd * map.radiance_over_kd(s.p, s.n, self.max_depth - depth, false);
         }
@@ -67,12 +72,12 @@ impl Tracer<'_> {
         if self.sampler.get_1d() * (pr + pt) < pr {
             if let Some((w, _)) = self.reflected_dir(m, &s, d) {
                 self.stats.secondary_rays += 1;
-                l += wr * ((pr + pt) / pr) * self.gather(s.p + s.ng * s.eps, w, depth + 1);
+                l += wr * ((pr + pt) / pr) * self.gather(s.p + s.ng * s.eps, w, depth + 1, false);
             }
         } else if let Some((w, through)) = self.transmitted_dir(m, &s, d, eta) {
             self.stats.secondary_rays += 1;
             let origin = s.p + if through { -s.ng } else { s.ng } * s.eps;
-            l += wt * ((pr + pt) / pt) * self.gather(origin, w, depth + 1);
+            l += wt * ((pr + pt) / pt) * self.gather(origin, w, depth + 1, false);
         }
         l
     }
