@@ -25,6 +25,21 @@ pub struct Cli {
 enum Command {
     /// Render a scene headless to PNG (tonemapped sRGB) and/or EXR (linear radiance).
     Render(RenderArgs),
+    /// Open the interactive viewer (the default when no command is given).
+    View(ViewArgs),
+}
+
+/// Options of `penumbra view`.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct ViewArgs {
+    /// Scene file (TOML); default: the built-in scene1. Reloaded when it changes on disk.
+    pub scene: Option<PathBuf>,
+    /// Render worker threads (default: all cores, or `PENUMBRA_THREADS`).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Render resolution as a fraction of the scene's `[render]` size (0.05 to 4).
+    #[arg(long, default_value_t = 1.0)]
+    pub scale: f32,
 }
 
 /// Options of `penumbra render`.
@@ -81,10 +96,8 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Render(args)) => render(&args).map(|_| ()),
-        None => {
-            println!("No viewer in this build yet; try `penumbra render assets/scene1.toml --out scene1.png`.");
-            Ok(())
-        }
+        Some(Command::View(args)) => view(&args),
+        None => view(&ViewArgs { scale: 1.0, ..ViewArgs::default() }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -93,6 +106,29 @@ pub fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn env_number<T: std::str::FromStr>(name: &str) -> Option<T> {
+    std::env::var(name).ok().and_then(|v| v.trim().parse().ok())
+}
+
+/// `penumbra view` (and `penumbra` alone).
+///
+/// Environment: `PENUMBRA_THREADS` (worker threads), `PENUMBRA_STATS=1` (log the UI frame rate
+/// and restart latency to stderr), `PENUMBRA_AUTO_EDIT_MS=N` (nudge the aperture every N ms, a
+/// scripted slider change for measurements).
+pub fn view(a: &ViewArgs) -> Result<()> {
+    if !(a.scale.is_finite() && (0.05..=4.0).contains(&a.scale)) {
+        bail!("--scale must be in 0.05..=4, got {}", a.scale);
+    }
+    let threads = a.threads.or_else(|| env_number("PENUMBRA_THREADS")).unwrap_or_else(default_threads).max(1);
+    let opts = crate::app::Options {
+        threads,
+        resolution_scale: a.scale,
+        log_stats: std::env::var("PENUMBRA_STATS").is_ok_and(|v| !v.is_empty() && v != "0"),
+        auto_edit: env_number::<u64>("PENUMBRA_AUTO_EDIT_MS").filter(|&ms| ms > 0).map(std::time::Duration::from_millis),
+    };
+    crate::app::run(a.scene.clone().map(crate::app::Source::File), opts)
 }
 
 /// Parses a sampler name with a helpful error.

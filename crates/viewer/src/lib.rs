@@ -1,4 +1,11 @@
 //! Penumbra's command-line interface and interactive viewer.
 #![forbid(unsafe_code)]
 
+pub mod app;
 pub mod cli;
+pub mod edit;
+pub mod export;
+pub mod orbit;
+pub mod scenes;
+pub mod state;
+pub mod ui;

@@ -1,0 +1,557 @@
+//! The viewer application: runtime handles (renderer, scene, texture, watched file) and the
+//! per-frame loop: poll, upload the newest frame, draw the panels, apply their commands.
+
+use crate::edit::{self, Selection};
+use crate::orbit;
+use crate::scenes::{self, BUILTIN};
+use crate::state::{Command, MAX_SCALE, MAX_SIDE, MIN_SCALE, UiState};
+use crate::ui;
+use egui::{ColorImage, TextureHandle, TextureOptions};
+use glam::Vec3A;
+use penumbra_core::image_io::write_atomic;
+use penumbra_core::scene::CameraDesc;
+use penumbra_core::{Display, Frame, MeshCache, RenderSettings, Renderer, Scene, SceneDesc, Stats};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime};
+
+/// How often a watched scene file's modification time is checked.
+const WATCH_PERIOD: Duration = Duration::from_millis(500);
+
+/// Start-up options (from the command line and environment).
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Worker threads.
+    pub threads: usize,
+    /// Render resolution as a fraction of the scene's size.
+    pub resolution_scale: f32,
+    /// Log UI frame rate and restart latency to stderr (`PENUMBRA_STATS=1`).
+    pub log_stats: bool,
+    /// Nudge the aperture every this often (`PENUMBRA_AUTO_EDIT_MS`): a scripted "slider
+    /// change" for measuring restart latency under Xvfb.
+    pub auto_edit: Option<Duration>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self { threads: penumbra_core::default_threads(), resolution_scale: 1.0, log_stats: false, auto_edit: None }
+    }
+}
+
+/// Where the current scene came from.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Source {
+    /// An embedded assets scene (index into [`BUILTIN`]).
+    Builtin(usize),
+    /// A file on disk (watched for changes).
+    File(PathBuf),
+}
+
+impl Source {
+    /// Short name for export file names.
+    #[must_use]
+    pub fn stem(&self) -> String {
+        let p = match self {
+            Self::Builtin(i) => Path::new(BUILTIN[*i].file),
+            Self::File(p) => p.as_path(),
+        };
+        p.file_stem().map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned())
+    }
+}
+
+/// Modification-time polling of the open scene file.
+struct Watch {
+    path: PathBuf,
+    mtime: Option<SystemTime>,
+    last_poll: Instant,
+}
+
+impl Watch {
+    fn new(path: PathBuf) -> Self {
+        let mtime = mtime(&path);
+        Self { path, mtime, last_poll: Instant::now() }
+    }
+
+    /// Whether the file changed since the last call (checks at most every [`WATCH_PERIOD`]).
+    fn changed(&mut self) -> bool {
+        if self.last_poll.elapsed() < WATCH_PERIOD {
+            return false;
+        }
+        self.last_poll = Instant::now();
+        let m = mtime(&self.path);
+        if m.is_some() && m != self.mtime {
+            self.mtime = m;
+            return true;
+        }
+        false
+    }
+}
+
+fn mtime(path: &Path) -> Option<SystemTime> {
+    std::fs::metadata(path).and_then(|m| m.modified()).ok()
+}
+
+/// Frame-rate and latency counters (logged with `PENUMBRA_STATS=1`).
+#[derive(Debug, Default)]
+pub struct Metrics {
+    /// UI frames drawn in the current logging window.
+    pub frames: u64,
+    /// Frames uploaded to the texture in the current logging window.
+    pub uploads: u64,
+    window_start: Option<Instant>,
+    /// When the last restart was requested.
+    restart_at: Option<Instant>,
+    /// Restart → first image of the new epoch on screen (preview or pass), last restart.
+    pub last_first_image: Option<Duration>,
+    /// Restart → first full-resolution pass on screen, last restart.
+    pub last_first_pass: Option<Duration>,
+    first_pass_pending: bool,
+}
+
+/// The viewer: UI state plus runtime handles.
+pub struct ViewerApp {
+    /// What the user chose.
+    pub state: UiState,
+    renderer: Renderer,
+    scene: Arc<Scene>,
+    settings: RenderSettings,
+    cache: MeshCache,
+    source: Source,
+    watch: Option<Watch>,
+    home_camera: CameraDesc,
+    texture: Option<TextureHandle>,
+    /// Frame on screen, only ever of the current epoch (cleared on restart).
+    shown: Option<Arc<Frame>>,
+    shown_display: Display,
+    notify_set: bool,
+    opts: Options,
+    /// Counters.
+    pub metrics: Metrics,
+    last_auto_edit: Instant,
+}
+
+/// Read-only view of the runtime for the panels.
+pub struct View<'a> {
+    /// The scene being rendered.
+    pub scene: &'a Scene,
+    /// Render settings.
+    pub settings: &'a RenderSettings,
+    /// Frame on screen (current epoch), if any yet.
+    pub frame: Option<&'a Frame>,
+    /// Its texture (may still show the previous epoch's image right after a restart).
+    pub texture: Option<&'a TextureHandle>,
+    /// Current epoch.
+    pub epoch: u64,
+    /// Whether the target was reached.
+    pub finished: bool,
+    /// Where the scene came from.
+    pub source: &'a Source,
+}
+
+fn load(source: &Source, cache: &MeshCache) -> Result<Scene, String> {
+    match source {
+        Source::Builtin(i) => {
+            let b = BUILTIN[*i];
+            Scene::from_toml(b.toml, Path::new(b.file), cache).map_err(|e| e.to_string())
+        }
+        Source::File(p) => Scene::load_with(p, cache).map_err(|e| e.to_string()),
+    }
+}
+
+/// Render settings of `scene` at `scale` of its resolution, each side in 1..=[`MAX_SIDE`].
+#[must_use]
+pub fn scaled_settings(scene: &Scene, scale: f32) -> RenderSettings {
+    let mut s = RenderSettings::from_scene(scene);
+    let scale = if scale.is_finite() { scale.clamp(MIN_SCALE, MAX_SCALE) } else { 1.0 };
+    let side = |n: u32| ((n as f32 * scale).round() as u32).clamp(1, MAX_SIDE);
+    s.width = side(s.width);
+    s.height = side(s.height);
+    s
+}
+
+impl ViewerApp {
+    /// Opens `source` (the default scene when `None`) and starts rendering it.
+    pub fn new(source: Option<Source>, opts: Options) -> Result<Self, String> {
+        let source = source.unwrap_or(Source::Builtin(scenes::DEFAULT));
+        let cache = MeshCache::default();
+        let scene = Arc::new(load(&source, &cache)?);
+        let mut state = UiState { resolution_scale: opts.resolution_scale, ..UiState::default() };
+        state.selection = Selection::default_for(&scene.desc);
+        if let Source::File(p) = &source {
+            state.open_path = p.display().to_string();
+        }
+        let settings = scaled_settings(&scene, state.resolution_scale);
+        let renderer = Renderer::new(scene.clone(), settings, opts.threads.max(1));
+        renderer.set_target(state.target());
+        let watch = match &source {
+            Source::File(p) => Some(Watch::new(p.clone())),
+            Source::Builtin(_) => None,
+        };
+        let metrics = Metrics { restart_at: Some(Instant::now()), first_pass_pending: true, ..Metrics::default() };
+        Ok(Self {
+            home_camera: scene.desc.camera.clone(),
+            state,
+            renderer,
+            scene,
+            settings,
+            cache,
+            source,
+            watch,
+            texture: None,
+            shown: None,
+            shown_display: Display::default(),
+            notify_set: false,
+            opts,
+            metrics,
+            last_auto_edit: Instant::now(),
+        })
+    }
+
+    /// The scene being rendered.
+    #[must_use]
+    pub fn scene(&self) -> &Arc<Scene> {
+        &self.scene
+    }
+
+    /// Render settings of the current epoch.
+    #[must_use]
+    pub fn settings(&self) -> &RenderSettings {
+        &self.settings
+    }
+
+    /// The renderer's current epoch.
+    #[must_use]
+    pub fn epoch(&self) -> u64 {
+        self.renderer.epoch()
+    }
+
+    /// The frame on screen (always of the current epoch), if one arrived since the last restart.
+    #[must_use]
+    pub fn shown(&self) -> Option<&Arc<Frame>> {
+        self.shown.as_ref()
+    }
+
+    /// Samples per pixel on screen (0 right after a restart, and for the coarse preview).
+    #[must_use]
+    pub fn shown_spp(&self) -> u32 {
+        self.shown.as_ref().map_or(0, |f| f.spp)
+    }
+
+    /// Where the scene came from.
+    #[must_use]
+    pub fn source(&self) -> &Source {
+        &self.source
+    }
+
+    /// One UI frame. eframe calls it through [`eframe::App::ui`]; the headless tests call it directly.
+    pub fn ui(&mut self, ui: &mut egui::Ui) {
+        let ctx = ui.ctx().clone();
+        if !self.notify_set {
+            let c = ctx.clone();
+            self.renderer.set_notify(move || c.request_repaint());
+            self.notify_set = true;
+        }
+        let mut commands = Vec::new();
+        self.poll_watch();
+        self.poll_auto_edit(&mut commands);
+        ctx.input_mut(|i| {
+            for f in std::mem::take(&mut i.raw.dropped_files) {
+                let p = f.path().to_path_buf();
+                if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml")) {
+                    commands.push(Command::Open(p));
+                } else {
+                    self.state.error(format!("not a scene file (.toml): {}", p.display()));
+                }
+            }
+            if i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::S)) {
+                commands.push(Command::Export);
+            }
+        });
+        self.upload(&ctx);
+        let view = View {
+            scene: &self.scene,
+            settings: &self.settings,
+            frame: self.shown.as_deref(),
+            texture: self.texture.as_ref(),
+            epoch: self.renderer.epoch(),
+            finished: self.renderer.finished(),
+            source: &self.source,
+        };
+        commands.extend(ui::draw(ui, &mut self.state, &view));
+        for c in commands {
+            self.apply(c);
+        }
+        // Display-only changes made this frame are picked up right away.
+        if self.state.display != self.shown_display {
+            self.upload(&ctx);
+        }
+        if self.watch.is_some() || self.opts.auto_edit.is_some() {
+            ctx.request_repaint_after(WATCH_PERIOD);
+        }
+        self.count_frame();
+    }
+
+    /// Uploads the newest frame of the current epoch if it is new or the display changed.
+    /// Never waits on the renderer: `current()` only clones an `Arc` under a short lock.
+    fn upload(&mut self, ctx: &egui::Context) {
+        let newest = self.renderer.current();
+        let is_new = match (&newest, &self.shown) {
+            (Some(n), Some(s)) => !Arc::ptr_eq(n, s),
+            (Some(_), None) => true,
+            _ => false,
+        };
+        let Some(frame) = (if is_new { newest } else { self.shown.clone() }) else { return };
+        if !is_new && self.state.display == self.shown_display && self.texture.is_some() {
+            return;
+        }
+        let rgba = self.state.display.apply(&frame.rgb);
+        let image = ColorImage::from_rgba_unmultiplied([frame.width as usize, frame.height as usize], &rgba);
+        let options = TextureOptions::LINEAR;
+        match &mut self.texture {
+            Some(t) => t.set(image, options),
+            None => self.texture = Some(ctx.load_texture("penumbra-render", image, options)),
+        }
+        if is_new {
+            self.note_first_images(&frame);
+            self.metrics.uploads += 1;
+        }
+        self.shown = Some(frame);
+        self.shown_display = self.state.display;
+    }
+
+    fn note_first_images(&mut self, frame: &Frame) {
+        let Some(t0) = self.metrics.restart_at else { return };
+        if self.shown.is_none() {
+            let dt = t0.elapsed();
+            self.metrics.last_first_image = Some(dt);
+            if self.opts.log_stats {
+                let kind = if frame.preview { "coarse preview" } else { "full pass" };
+                eprintln!("[penumbra] restart -> first image ({kind}) {:.1} ms", dt.as_secs_f64() * 1e3);
+            }
+        }
+        if !frame.preview && self.metrics.first_pass_pending {
+            self.metrics.first_pass_pending = false;
+            let dt = t0.elapsed();
+            self.metrics.last_first_pass = Some(dt);
+            if self.opts.log_stats {
+                eprintln!(
+                    "[penumbra] restart -> first full pass ({}x{}) {:.1} ms",
+                    frame.width,
+                    frame.height,
+                    dt.as_secs_f64() * 1e3
+                );
+            }
+        }
+    }
+
+    fn count_frame(&mut self) {
+        let m = &mut self.metrics;
+        m.frames += 1;
+        let start = *m.window_start.get_or_insert_with(Instant::now);
+        let dt = start.elapsed().as_secs_f64();
+        if dt >= 2.0 {
+            if self.opts.log_stats {
+                let spp = self.shown.as_ref().map_or(0, |f| f.spp);
+                eprintln!(
+                    "[penumbra] ui {:.1} fps ({} frames in {:.1} s), {} images uploaded, epoch {}, {} spp",
+                    m.frames as f64 / dt,
+                    m.frames,
+                    dt,
+                    m.uploads,
+                    self.renderer.epoch(),
+                    spp
+                );
+            }
+            m.frames = 0;
+            m.uploads = 0;
+            m.window_start = Some(Instant::now());
+        }
+    }
+
+    fn poll_watch(&mut self) {
+        let Some(w) = &mut self.watch else { return };
+        if !w.changed() {
+            return;
+        }
+        let path = w.path.clone();
+        match Scene::load_with(&path, &self.cache) {
+            Ok(scene) => {
+                self.state.scene_error = None;
+                self.state.info(format!("reloaded {}", path.display()));
+                self.home_camera = scene.desc.camera.clone();
+                self.install(scene);
+            }
+            Err(e) => self.state.scene_error = Some(format!("reload failed, showing the last good scene:\n{e}")),
+        }
+    }
+
+    fn poll_auto_edit(&mut self, commands: &mut Vec<Command>) {
+        let Some(period) = self.opts.auto_edit else { return };
+        if self.last_auto_edit.elapsed() >= period {
+            self.last_auto_edit = Instant::now();
+            let a = self.scene.camera.aperture_radius;
+            commands.push(Command::Set(edit::Param::Aperture, if a > 0.1 { 0.05 } else { 0.2 }));
+        }
+    }
+
+    /// Replaces the scene (same resolution rule) and restarts.
+    fn install(&mut self, scene: Scene) {
+        self.state.selection.fix(&scene.desc);
+        self.scene = Arc::new(scene);
+        self.restart();
+    }
+
+    fn restart(&mut self) {
+        self.settings = scaled_settings(&self.scene, self.state.resolution_scale);
+        self.renderer.restart_with(self.scene.clone(), self.settings, self.state.target());
+        self.shown = None;
+        self.metrics.restart_at = Some(Instant::now());
+        self.metrics.first_pass_pending = true;
+    }
+
+    /// Rebuilds the scene from an edited description; on error keeps the current scene.
+    fn edit_desc(&mut self, f: impl FnOnce(&mut SceneDesc) -> bool) {
+        let mut desc = self.scene.desc.clone();
+        if !f(&mut desc) || desc == self.scene.desc {
+            return;
+        }
+        match Scene::build(desc, &self.scene.path, &self.cache) {
+            Ok(s) => {
+                self.state.scene_error = None;
+                self.install(s);
+            }
+            Err(e) => self.state.error(e.to_string()),
+        }
+    }
+
+    fn open(&mut self, source: Source) {
+        match load(&source, &self.cache) {
+            Ok(scene) => {
+                self.state.scene_error = None;
+                self.state.selection = Selection::default_for(&scene.desc);
+                self.home_camera = scene.desc.camera.clone();
+                self.watch = match &source {
+                    Source::File(p) => Some(Watch::new(p.clone())),
+                    Source::Builtin(_) => None,
+                };
+                if let Source::File(p) = &source {
+                    self.state.open_path = p.display().to_string();
+                }
+                self.state.info(format!("opened {}", scene.name()));
+                self.source = source;
+                self.install(scene);
+            }
+            Err(e) => self.state.error(e),
+        }
+    }
+
+    /// Depth along the view axis of the surface under image point (u, v) ∈ [0, 1]², v down.
+    #[must_use]
+    pub fn depth_at(&self, u: f32, v: f32) -> Option<f32> {
+        let cam = &self.scene.camera;
+        let (w, h) = (self.settings.width, self.settings.height);
+        let d = cam.pinhole_dir(u * w as f32, v * h as f32, w, h).try_normalize()?;
+        let hit = self.scene.accel.intersect(cam.position, d, 1e-4, f32::INFINITY, cam.shutter_open, &mut Stats::default())?;
+        let p: Vec3A = cam.position + d * hit.surface.t;
+        let depth = cam.depth_of(p);
+        (depth.is_finite() && depth > 0.0).then_some(depth)
+    }
+
+    /// Applies one command from the panels.
+    pub fn apply(&mut self, c: Command) {
+        match c {
+            Command::Set(p, v) => {
+                let sel = self.state.selection.clone();
+                self.edit_desc(|d| edit::set(d, &sel, p, v));
+            }
+            Command::SelectMaterial(m) => self.state.selection.material = Some(m),
+            Command::SelectLight(i) => self.state.selection.light = i,
+            Command::Orbit(yaw, pitch) => self.edit_desc(|d| {
+                orbit::orbit(&mut d.camera, yaw, pitch);
+                true
+            }),
+            Command::Pan(dx, dy) => self.edit_desc(|d| {
+                orbit::pan(&mut d.camera, dx, dy);
+                true
+            }),
+            Command::Zoom(f) => self.edit_desc(|d| {
+                orbit::zoom(&mut d.camera, f);
+                true
+            }),
+            Command::ResetCamera => {
+                let home = self.home_camera.clone();
+                self.edit_desc(|d| {
+                    d.camera = home;
+                    true
+                });
+            }
+            Command::FocusAt(u, v) => match self.depth_at(u, v) {
+                Some(depth) => {
+                    let sel = self.state.selection.clone();
+                    self.edit_desc(|d| edit::set(d, &sel, edit::Param::FocusDistance, depth));
+                    self.state.info(format!("focus distance {:.3}", self.scene.camera.focus_distance));
+                }
+                None => self.state.info("nothing under the cursor to focus on"),
+            },
+            Command::SetPaused(p) => {
+                self.state.paused = p;
+                self.renderer.set_paused(p);
+            }
+            Command::UpdateTarget => self.renderer.set_target(self.state.target()),
+            Command::UpdateResolution => {
+                if scaled_settings(&self.scene, self.state.resolution_scale) != self.settings {
+                    self.restart();
+                }
+            }
+            Command::LoadBuiltin(i) => self.open(Source::Builtin(i)),
+            Command::Open(p) => self.open(Source::File(p)),
+            Command::SaveSceneAs(p) => self.save_scene(&p),
+            Command::Export => self.export(),
+        }
+    }
+
+    fn save_scene(&mut self, path: &Path) {
+        let result = toml::to_string(&self.scene.desc)
+            .map_err(|e| e.to_string())
+            .and_then(|text| write_atomic(path, text.as_bytes()).map_err(|e| e.to_string()));
+        match result {
+            Ok(()) => self.state.info(format!("saved {}", path.display())),
+            Err(e) => self.state.error(format!("cannot save the scene: {e}")),
+        }
+    }
+
+    fn export(&mut self) {
+        let Some(frame) = self.shown.clone() else {
+            self.state.error("no image of the current settings yet: nothing to export");
+            return;
+        };
+        let meta =
+            crate::export::metadata(&self.scene, &self.settings, &frame, self.state.display, &self.state.selection);
+        let dir = PathBuf::from(&self.state.export_dir);
+        match crate::export::export(&dir, &self.source.stem(), &frame, self.state.display, &meta) {
+            Ok((png, exr)) => self.state.info(format!("exported {} and {}", png.display(), exr.display())),
+            Err(e) => self.state.error(format!("export failed: {e:#}")),
+        }
+    }
+}
+
+impl eframe::App for ViewerApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        ViewerApp::ui(self, ui);
+    }
+}
+
+/// Opens the viewer window (blocks until it is closed).
+pub fn run(source: Option<Source>, opts: Options) -> anyhow::Result<()> {
+    let app = ViewerApp::new(source, opts).map_err(|e| anyhow::anyhow!(e))?;
+    let native = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("Penumbra")
+            .with_inner_size([1100.0, 640.0])
+            .with_min_inner_size([120.0, 80.0])
+            .with_drag_and_drop(true),
+        ..Default::default()
+    };
+    eframe::run_native("Penumbra", native, Box::new(|_cc| Ok(Box::new(app))))
+        .map_err(|e| anyhow::anyhow!("cannot open the viewer window: {e}"))
+}

@@ -1,0 +1,116 @@
+//! UI state: what the user chose, apart from runtime handles (renderer, textures, files).
+
+use crate::edit::{Param, Selection};
+use penumbra_core::{Display, Target};
+use std::path::PathBuf;
+
+/// How the render resolution is chosen.
+pub const MIN_SCALE: f32 = 0.05;
+/// Largest resolution scale (of the scene's `[render]` size).
+pub const MAX_SCALE: f32 = 4.0;
+/// Largest render width or height in pixels, whatever the scale.
+pub const MAX_SIDE: u32 = 4096;
+
+/// Everything the controls edit that is not part of the scene description.
+#[derive(Clone, Debug)]
+pub struct UiState {
+    /// Exposure and tone curve: display only, never restarts the render.
+    pub display: Display,
+    /// Stop refining at this many samples per pixel (0 = never).
+    pub target_spp: u32,
+    /// Stop refining when the relative noise falls below this (0 = never).
+    pub target_noise: f32,
+    /// Workers paused.
+    pub paused: bool,
+    /// Material and light the sliders edit.
+    pub selection: Selection,
+    /// Render resolution as a fraction of the scene's `[render]` width and height.
+    pub resolution_scale: f32,
+    /// Path typed in File > Open.
+    pub open_path: String,
+    /// Path typed in "Save scene as".
+    pub save_path: String,
+    /// Folder exports are written to.
+    pub export_dir: String,
+    /// Whether the "Open file" window is shown.
+    pub show_open: bool,
+    /// Last message for the user: (text, is_error).
+    pub message: Option<(String, bool)>,
+    /// Error of the last reload or edit that failed (the last good scene stays on screen).
+    pub scene_error: Option<String>,
+}
+
+impl Default for UiState {
+    fn default() -> Self {
+        Self {
+            display: Display::default(),
+            target_spp: 1024,
+            target_noise: 0.0,
+            paused: false,
+            selection: Selection::default(),
+            resolution_scale: 1.0,
+            open_path: String::new(),
+            save_path: "scene-edited.toml".into(),
+            export_dir: ".".into(),
+            show_open: false,
+            message: None,
+            scene_error: None,
+        }
+    }
+}
+
+impl UiState {
+    /// The renderer's stopping rule.
+    #[must_use]
+    pub fn target(&self) -> Target {
+        Target {
+            spp: (self.target_spp > 0).then_some(self.target_spp),
+            rel_error: (self.target_noise > 0.0).then_some(f64::from(self.target_noise)),
+        }
+    }
+
+    /// Sets an informational message.
+    pub fn info(&mut self, text: impl Into<String>) {
+        self.message = Some((text.into(), false));
+    }
+
+    /// Sets an error message.
+    pub fn error(&mut self, text: impl Into<String>) {
+        self.message = Some((text.into(), true));
+    }
+}
+
+/// What the UI asks the app to do; applied after all panels are drawn.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Command {
+    /// Set a scene parameter (rebuild and restart).
+    Set(Param, f32),
+    /// Select the material the gloss and translucency sliders edit.
+    SelectMaterial(String),
+    /// Select the light the light sliders edit.
+    SelectLight(usize),
+    /// Orbit by (yaw, pitch) radians.
+    Orbit(f32, f32),
+    /// Pan by fractions of the image height.
+    Pan(f32, f32),
+    /// Multiply the camera distance.
+    Zoom(f32),
+    /// Restore the camera of the loaded file.
+    ResetCamera,
+    /// Focus on the surface under image point (u, v) in [0, 1]² (v down).
+    FocusAt(f32, f32),
+    /// Pause or resume.
+    SetPaused(bool),
+    /// Apply [`UiState::target`].
+    UpdateTarget,
+    /// Apply [`UiState::resolution_scale`] (restart).
+    UpdateResolution,
+    /// Load an embedded scene.
+    LoadBuiltin(usize),
+    /// Load a scene file (and watch it).
+    Open(PathBuf),
+    /// Write the current description as TOML.
+    SaveSceneAs(PathBuf),
+    /// Export the displayed frame as PNG + EXR into [`UiState::export_dir`].
+    Export,
+}

@@ -1,0 +1,131 @@
+//! The controls panel: scene sliders, display, refinement and files.
+
+use crate::app::View;
+use crate::edit::{self, Param};
+use crate::state::{Command, MAX_SCALE, MIN_SCALE, UiState};
+use penumbra_core::ToneMap;
+
+fn slider(ui: &mut egui::Ui, view: &View<'_>, state: &UiState, p: Param, out: &mut Vec<Command>) {
+    let Some(mut v) = edit::get(view.scene, &state.selection, p) else {
+        ui.add_enabled(false, egui::Slider::new(&mut 0.0f32, p.range()).text(p.label()))
+            .on_disabled_hover_text("does not apply to the selected material or light");
+        return;
+    };
+    let mut s = egui::Slider::new(&mut v, p.range()).text(p.label()).clamping(egui::SliderClamping::Always);
+    if p.logarithmic() {
+        let smallest = if matches!(p, Param::GlossN | Param::TranslucencyN) { 0.1 } else { 0.01 };
+        s = s.logarithmic(true).smallest_positive(smallest);
+    }
+    if ui.add(s).changed() {
+        out.push(Command::Set(p, v));
+    }
+}
+
+/// Draws the controls.
+pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut Vec<Command>) {
+    let desc = &view.scene.desc;
+    ui.heading("Camera");
+    slider(ui, view, state, Param::Aperture, out);
+    slider(ui, view, state, Param::FocusDistance, out);
+    if edit::has_motion(desc) {
+        slider(ui, view, state, Param::Shutter, out);
+    }
+    ui.horizontal(|ui| {
+        if ui.button("Reset camera").clicked() {
+            out.push(Command::ResetCamera);
+        }
+        ui.weak("drag: orbit · shift/middle drag: pan · wheel: zoom · click: focus");
+    });
+
+    ui.separator();
+    ui.heading("Material");
+    let names: Vec<&String> =
+        desc.materials.keys().filter(|n| edit::reflects(desc, n) || edit::transmits(desc, n)).collect();
+    let current = state.selection.material.clone().unwrap_or_else(|| "none".into());
+    egui::ComboBox::from_label("Material").selected_text(&current).show_ui(ui, |ui| {
+        for n in &names {
+            if ui.selectable_label(**n == current, n.as_str()).clicked() {
+                out.push(Command::SelectMaterial((*n).clone()));
+            }
+        }
+    });
+    slider(ui, view, state, Param::GlossN, out);
+    slider(ui, view, state, Param::TranslucencyN, out);
+    ui.weak("N = 1e6 is the sharp limit (mirror, clear glass); 0 spreads over the hemisphere.");
+
+    ui.separator();
+    ui.heading("Light");
+    if desc.lights.len() > 1 {
+        let light = state.selection.light;
+        egui::ComboBox::from_label("Light").selected_text(format!("light {light}")).show_ui(ui, |ui| {
+            for i in 0..desc.lights.len() {
+                if ui.selectable_label(i == light, format!("light {i}")).clicked() {
+                    out.push(Command::SelectLight(i));
+                }
+            }
+        });
+    }
+    for p in [Param::LightX, Param::LightY, Param::LightZ, Param::LightRadius] {
+        slider(ui, view, state, p, out);
+    }
+
+    ui.separator();
+    ui.heading("Display (no restart)");
+    ui.add(egui::Slider::new(&mut state.display.exposure, -10.0..=10.0).text("Exposure").suffix(" stops"));
+    let mut reinhard = state.display.tonemap == ToneMap::Reinhard;
+    if ui.checkbox(&mut reinhard, "Reinhard tonemap").changed() {
+        state.display.tonemap = if reinhard { ToneMap::Reinhard } else { ToneMap::Clamp };
+    }
+
+    ui.separator();
+    ui.heading("Refinement");
+    ui.horizontal(|ui| {
+        let label = if state.paused { "Resume" } else { "Pause" };
+        if ui.button(label).clicked() {
+            out.push(Command::SetPaused(!state.paused));
+        }
+        if view.finished {
+            ui.label("target reached");
+        }
+    });
+    let spp = ui.add(
+        egui::Slider::new(&mut state.target_spp, 0..=65536).logarithmic(true).text("Target spp"),
+    );
+    let noise = ui.add(
+        egui::Slider::new(&mut state.target_noise, 0.0..=0.5)
+            .logarithmic(true)
+            .smallest_positive(1e-4)
+            .text("Target noise"),
+    );
+    if spp.changed() || noise.changed() {
+        out.push(Command::UpdateTarget);
+    }
+    ui.weak("0 = no limit. Noise is the relative standard error of the image mean.");
+    let res = ui.add(
+        egui::Slider::new(&mut state.resolution_scale, MIN_SCALE..=MAX_SCALE)
+            .logarithmic(true)
+            .text("Resolution")
+            .clamping(egui::SliderClamping::Always),
+    );
+    ui.weak(format!("render {}x{} (of the scene's {}x{})", view.settings.width, view.settings.height, desc.render.width, desc.render.height));
+    if res.changed() {
+        out.push(Command::UpdateResolution);
+    }
+
+    ui.separator();
+    ui.heading("Files");
+    ui.horizontal(|ui| {
+        ui.label("Export folder");
+        ui.add(egui::TextEdit::singleline(&mut state.export_dir).desired_width(120.0));
+    });
+    if ui.button("Export PNG + EXR (Ctrl+S)").clicked() {
+        out.push(Command::Export);
+    }
+    ui.horizontal(|ui| {
+        ui.label("Scene file");
+        ui.add(egui::TextEdit::singleline(&mut state.save_path).desired_width(120.0));
+    });
+    if ui.button("Save scene as").clicked() && !state.save_path.trim().is_empty() {
+        out.push(Command::SaveSceneAs(state.save_path.trim().into()));
+    }
+}

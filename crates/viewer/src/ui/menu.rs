@@ -1,0 +1,57 @@
+//! The menu bar (File, Scene) and the File > Open window.
+
+use crate::app::{Source, View};
+use crate::scenes::BUILTIN;
+use crate::state::{Command, UiState};
+
+/// Draws the menu bar.
+pub fn bar(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut Vec<Command>) {
+    egui::MenuBar::new().ui(ui, |ui| {
+        ui.menu_button("File", |ui| {
+            if ui.button("Open…").clicked() {
+                state.show_open = true;
+            }
+            if ui.button("Save scene as").clicked() && !state.save_path.trim().is_empty() {
+                out.push(Command::SaveSceneAs(state.save_path.trim().into()));
+            }
+            if ui.button("Export PNG + EXR (Ctrl+S)").clicked() {
+                out.push(Command::Export);
+            }
+            if ui.button("Quit").clicked() {
+                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+        });
+        ui.menu_button("Scene", |ui| {
+            for (i, b) in BUILTIN.iter().enumerate() {
+                let current = *view.source == Source::Builtin(i);
+                if ui.selectable_label(current, b.file).clicked() {
+                    out.push(Command::LoadBuiltin(i));
+                }
+            }
+        });
+        ui.separator();
+        ui.label(view.scene.name());
+        if let Source::File(p) = view.source {
+            ui.weak(format!("({}, reloads on change)", p.display()));
+        }
+    });
+}
+
+/// The File > Open window: a path field (no native dialog, so no GTK dependency). Dropping a
+/// .toml file on the window opens it too.
+pub fn open_window(ui: &mut egui::Ui, state: &mut UiState, out: &mut Vec<Command>) {
+    if !state.show_open {
+        return;
+    }
+    let mut open = true;
+    egui::Window::new("Open scene").open(&mut open).collapsible(false).show(ui.ctx(), |ui| {
+        ui.label("Scene file (TOML), or drop one on the window:");
+        let edit = ui.add(egui::TextEdit::singleline(&mut state.open_path).desired_width(320.0));
+        let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+        if (ui.button("Open").clicked() || enter) && !state.open_path.trim().is_empty() {
+            out.push(Command::Open(state.open_path.trim().into()));
+            state.show_open = false;
+        }
+    });
+    state.show_open &= open;
+}

@@ -1,0 +1,31 @@
+//! The panels. Each takes the UI state and a read-only [`View`] of the runtime and returns
+//! [`Command`]s, which the app applies after everything is drawn.
+
+mod controls;
+mod image;
+mod menu;
+mod status;
+
+use crate::app::View;
+use crate::state::{Command, UiState};
+
+/// Accessibility label of the image widget (tests click it).
+pub const IMAGE_LABEL: &str = "Rendered image";
+
+/// Draws the whole window.
+pub fn draw(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>) -> Vec<Command> {
+    let mut out = Vec::new();
+    egui::Panel::top("menu").show(ui, |ui| menu::bar(ui, state, view, &mut out));
+    egui::Panel::bottom("status").show(ui, |ui| status::bar(ui, state, view));
+    egui::Panel::left("controls").default_size(290.0).resizable(true).show(ui, |ui| {
+        egui::ScrollArea::vertical().show(ui, |ui| controls::panel(ui, state, view, &mut out));
+    });
+    egui::CentralPanel::default().show(ui, |ui| {
+        if let Some(e) = &state.scene_error {
+            ui.colored_label(ui.visuals().error_fg_color, e);
+        }
+        image::panel(ui, view, &mut out);
+    });
+    menu::open_window(ui, state, &mut out);
+    out
+}

@@ -1,0 +1,49 @@
+//! The status bar: progress of the current epoch and the last message.
+
+use crate::app::View;
+use crate::state::UiState;
+
+/// Draws the status bar.
+pub fn bar(ui: &mut egui::Ui, state: &UiState, view: &View<'_>) {
+    ui.horizontal_wrapped(|ui| {
+        match view.frame {
+            Some(f) => {
+                let secs = f.elapsed.as_secs_f64().max(1e-9);
+                let kind = if f.preview { " (coarse preview)" } else { "" };
+                ui.label(format!("{} spp{kind}", f.spp));
+                ui.separator();
+                ui.label(format!("{:.2} M samples/s", f.stats.samples as f64 / secs / 1e6));
+                ui.separator();
+                ui.label(format!("{:.2} M rays/s", f.stats.rays() as f64 / secs / 1e6));
+                ui.separator();
+                ui.label(format!("{:.1} s", f.elapsed.as_secs_f64()));
+                ui.separator();
+                if f.rel_error.is_finite() {
+                    ui.label(format!("noise {:.2} %", f.rel_error * 100.0));
+                } else {
+                    ui.label("noise -");
+                }
+            }
+            None => {
+                ui.label("0 spp (restarting)");
+            }
+        }
+        ui.separator();
+        ui.label(format!("{}x{} · epoch {}", view.settings.width, view.settings.height, view.epoch));
+        if state.paused {
+            ui.separator();
+            ui.strong("paused");
+        } else if view.finished {
+            ui.separator();
+            ui.strong("done");
+        }
+        if let Some((m, is_error)) = &state.message {
+            ui.separator();
+            if *is_error {
+                ui.colored_label(ui.visuals().error_fg_color, m);
+            } else {
+                ui.label(m);
+            }
+        }
+    });
+}
