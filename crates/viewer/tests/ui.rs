@@ -196,6 +196,9 @@ fn export_writes_png_and_exr_with_metadata() {
     settled(&mut h);
     h.get_by_role_and_label(Role::Button, "Pause").click();
     h.step();
+    // Passes in flight when pausing still land; let them, so the frame stays put.
+    std::thread::sleep(Duration::from_millis(500));
+    h.run_steps(3);
     let frame = h.state().shown().unwrap().clone();
     h.get_by_label("Export PNG + EXR (Ctrl+S)").click();
     h.step();
@@ -298,8 +301,10 @@ fn reload_on_change_keeps_the_last_good_scene() {
 fn scene_menu_lists_and_opens_every_assets_scene() {
     let mut h = harness(None);
     for (i, b) in penumbra_viewer::scenes::BUILTIN.iter().enumerate() {
-        h.get_by_label("Scene").click();
-        h.step();
+        if h.query_by_label(b.file).is_none() {
+            h.get_by_label("Scene").click();
+            h.step();
+        }
         h.get_by_label(b.file).click();
         h.step();
         assert_eq!(*h.state().source(), Source::Builtin(i));
