@@ -34,7 +34,12 @@ pub struct Options {
 
 impl Default for Options {
     fn default() -> Self {
-        Self { threads: penumbra_core::default_threads(), resolution_scale: 1.0, log_stats: false, auto_edit: None }
+        Self {
+            threads: penumbra_core::default_threads(),
+            resolution_scale: 1.0,
+            log_stats: false,
+            auto_edit: None,
+        }
     }
 }
 
@@ -55,7 +60,8 @@ impl Source {
             Self::Builtin(i) => Path::new(BUILTIN[*i].file),
             Self::File(p) => p.as_path(),
         };
-        p.file_stem().map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned())
+        p.file_stem()
+            .map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned())
     }
 }
 
@@ -69,7 +75,11 @@ struct Watch {
 impl Watch {
     fn new(path: PathBuf) -> Self {
         let mtime = mtime(&path);
-        Self { path, mtime, last_poll: Instant::now() }
+        Self {
+            path,
+            mtime,
+            last_poll: Instant::now(),
+        }
     }
 
     /// Whether the file changed since the last call (checks at most every [`WATCH_PERIOD`]).
@@ -162,7 +172,11 @@ fn load(source: &Source, cache: &MeshCache) -> Result<Scene, String> {
 #[must_use]
 pub fn scaled_settings(scene: &Scene, scale: f32) -> RenderSettings {
     let mut s = RenderSettings::from_scene(scene);
-    let scale = if scale.is_finite() { scale.clamp(MIN_SCALE, MAX_SCALE) } else { 1.0 };
+    let scale = if scale.is_finite() {
+        scale.clamp(MIN_SCALE, MAX_SCALE)
+    } else {
+        1.0
+    };
     let side = |n: u32| ((n as f32 * scale).round() as u32).clamp(1, MAX_SIDE);
     s.width = side(s.width);
     s.height = side(s.height);
@@ -175,7 +189,10 @@ impl ViewerApp {
         let source = source.unwrap_or(Source::Builtin(scenes::DEFAULT));
         let cache = MeshCache::default();
         let scene = Arc::new(load(&source, &cache)?);
-        let mut state = UiState { resolution_scale: opts.resolution_scale, ..UiState::default() };
+        let mut state = UiState {
+            resolution_scale: opts.resolution_scale,
+            ..UiState::default()
+        };
         state.selection = Selection::default_for(&scene.desc);
         if let Source::File(p) = &source {
             state.open_path = p.display().to_string();
@@ -187,7 +204,11 @@ impl ViewerApp {
             Source::File(p) => Some(Watch::new(p.clone())),
             Source::Builtin(_) => None,
         };
-        let metrics = Metrics { restart_at: Some(Instant::now()), first_pass_pending: true, ..Metrics::default() };
+        let metrics = Metrics {
+            restart_at: Some(Instant::now()),
+            first_pass_pending: true,
+            ..Metrics::default()
+        };
         Ok(Self {
             home_camera: scene.desc.camera.clone(),
             state,
@@ -237,6 +258,21 @@ impl ViewerApp {
         self.shown.as_ref().map_or(0, |f| f.spp)
     }
 
+    /// Whether refinement reached its target.
+    #[must_use]
+    pub fn finished(&self) -> bool {
+        // The renderer marks an epoch done only when a pass claimed under the new target lands;
+        // lowering the target below the passes already handed out never sets it, so the frame
+        // on screen is checked against the target as well.
+        let t = self.state.target();
+        self.renderer.finished()
+            || self.shown.as_ref().is_some_and(|f| {
+                !f.preview
+                    && (t.spp.is_some_and(|n| f.spp >= n)
+                        || t.rel_error.is_some_and(|e| f.spp >= 4 && f.rel_error <= e))
+            })
+    }
+
     /// Where the scene came from.
     #[must_use]
     pub fn source(&self) -> &Source {
@@ -257,13 +293,19 @@ impl ViewerApp {
         ctx.input_mut(|i| {
             for f in std::mem::take(&mut i.raw.dropped_files) {
                 let p = f.path().to_path_buf();
-                if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml")) {
+                if p.extension()
+                    .is_some_and(|e| e.eq_ignore_ascii_case("toml"))
+                {
                     commands.push(Command::Open(p));
                 } else {
-                    self.state.error(format!("not a scene file (.toml): {}", p.display()));
+                    self.state
+                        .error(format!("not a scene file (.toml): {}", p.display()));
                 }
             }
-            if i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::S)) {
+            if i.consume_shortcut(&egui::KeyboardShortcut::new(
+                egui::Modifiers::COMMAND,
+                egui::Key::S,
+            )) {
                 commands.push(Command::Export);
             }
         });
@@ -274,7 +316,7 @@ impl ViewerApp {
             frame: self.shown.as_deref(),
             texture: self.texture.as_ref(),
             epoch: self.renderer.epoch(),
-            finished: self.renderer.finished(),
+            finished: self.finished(),
             source: &self.source,
         };
         commands.extend(ui::draw(ui, &mut self.state, &view));
@@ -300,12 +342,17 @@ impl ViewerApp {
             (Some(_), None) => true,
             _ => false,
         };
-        let Some(frame) = (if is_new { newest } else { self.shown.clone() }) else { return };
+        let Some(frame) = (if is_new { newest } else { self.shown.clone() }) else {
+            return;
+        };
         if !is_new && self.state.display == self.shown_display && self.texture.is_some() {
             return;
         }
         let rgba = self.state.display.apply(&frame.rgb);
-        let image = ColorImage::from_rgba_unmultiplied([frame.width as usize, frame.height as usize], &rgba);
+        let image = ColorImage::from_rgba_unmultiplied(
+            [frame.width as usize, frame.height as usize],
+            &rgba,
+        );
         let options = TextureOptions::LINEAR;
         match &mut self.texture {
             Some(t) => t.set(image, options),
@@ -320,13 +367,22 @@ impl ViewerApp {
     }
 
     fn note_first_images(&mut self, frame: &Frame) {
-        let Some(t0) = self.metrics.restart_at else { return };
+        let Some(t0) = self.metrics.restart_at else {
+            return;
+        };
         if self.shown.is_none() {
             let dt = t0.elapsed();
             self.metrics.last_first_image = Some(dt);
             if self.opts.log_stats {
-                let kind = if frame.preview { "coarse preview" } else { "full pass" };
-                eprintln!("[penumbra] restart -> first image ({kind}) {:.1} ms", dt.as_secs_f64() * 1e3);
+                let kind = if frame.preview {
+                    "coarse preview"
+                } else {
+                    "full pass"
+                };
+                eprintln!(
+                    "[penumbra] restart -> first image ({kind}) {:.1} ms",
+                    dt.as_secs_f64() * 1e3
+                );
             }
         }
         if !frame.preview && self.metrics.first_pass_pending {
@@ -381,16 +437,24 @@ impl ViewerApp {
                 self.home_camera = scene.desc.camera.clone();
                 self.install(scene);
             }
-            Err(e) => self.state.scene_error = Some(format!("reload failed, showing the last good scene:\n{e}")),
+            Err(e) => {
+                self.state.scene_error =
+                    Some(format!("reload failed, showing the last good scene:\n{e}"))
+            }
         }
     }
 
     fn poll_auto_edit(&mut self, commands: &mut Vec<Command>) {
-        let Some(period) = self.opts.auto_edit else { return };
+        let Some(period) = self.opts.auto_edit else {
+            return;
+        };
         if self.last_auto_edit.elapsed() >= period {
             self.last_auto_edit = Instant::now();
             let a = self.scene.camera.aperture_radius;
-            commands.push(Command::Set(edit::Param::Aperture, if a > 0.1 { 0.05 } else { 0.2 }));
+            commands.push(Command::Set(
+                edit::Param::Aperture,
+                if a > 0.1 { 0.05 } else { 0.2 },
+            ));
         }
     }
 
@@ -403,7 +467,8 @@ impl ViewerApp {
 
     fn restart(&mut self) {
         self.settings = scaled_settings(&self.scene, self.state.resolution_scale);
-        self.renderer.restart_with(self.scene.clone(), self.settings, self.state.target());
+        self.renderer
+            .restart_with(self.scene.clone(), self.settings, self.state.target());
         self.shown = None;
         self.metrics.restart_at = Some(Instant::now());
         self.metrics.first_pass_pending = true;
@@ -450,8 +515,17 @@ impl ViewerApp {
     pub fn depth_at(&self, u: f32, v: f32) -> Option<f32> {
         let cam = &self.scene.camera;
         let (w, h) = (self.settings.width, self.settings.height);
-        let d = cam.pinhole_dir(u * w as f32, v * h as f32, w, h).try_normalize()?;
-        let hit = self.scene.accel.intersect(cam.position, d, 1e-4, f32::INFINITY, cam.shutter_open, &mut Stats::default())?;
+        let d = cam
+            .pinhole_dir(u * w as f32, v * h as f32, w, h)
+            .try_normalize()?;
+        let hit = self.scene.accel.intersect(
+            cam.position,
+            d,
+            1e-4,
+            f32::INFINITY,
+            cam.shutter_open,
+            &mut Stats::default(),
+        )?;
         let p: Vec3A = cam.position + d * hit.surface.t;
         let depth = cam.depth_of(p);
         (depth.is_finite() && depth > 0.0).then_some(depth)
@@ -489,7 +563,10 @@ impl ViewerApp {
                 Some(depth) => {
                     let sel = self.state.selection.clone();
                     self.edit_desc(|d| edit::set(d, &sel, edit::Param::FocusDistance, depth));
-                    self.state.info(format!("focus distance {:.3}", self.scene.camera.focus_distance));
+                    self.state.info(format!(
+                        "focus distance {:.3}",
+                        self.scene.camera.focus_distance
+                    ));
                 }
                 None => self.state.info("nothing under the cursor to focus on"),
             },
@@ -522,14 +599,23 @@ impl ViewerApp {
 
     fn export(&mut self) {
         let Some(frame) = self.shown.clone() else {
-            self.state.error("no image of the current settings yet: nothing to export");
+            self.state
+                .error("no image of the current settings yet: nothing to export");
             return;
         };
-        let meta =
-            crate::export::metadata(&self.scene, &self.settings, &frame, self.state.display, &self.state.selection);
+        let meta = crate::export::metadata(
+            &self.scene,
+            &self.settings,
+            &frame,
+            self.state.display,
+            &self.state.selection,
+        );
         let dir = PathBuf::from(&self.state.export_dir);
         match crate::export::export(&dir, &self.source.stem(), &frame, self.state.display, &meta) {
-            Ok((png, exr)) => self.state.info(format!("exported {} and {}", png.display(), exr.display())),
+            Ok((png, exr)) => {
+                self.state
+                    .info(format!("exported {} and {}", png.display(), exr.display()))
+            }
             Err(e) => self.state.error(format!("export failed: {e:#}")),
         }
     }

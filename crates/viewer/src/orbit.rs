@@ -20,12 +20,16 @@ fn frame(c: &CameraDesc) -> Option<(Vec3, Vec3, Vec3)> {
 /// Orbits the camera around `look_at`: `yaw` about the up vector, `pitch` about the right
 /// vector (radians), keeping the view from flipping over the poles.
 pub fn orbit(c: &mut CameraDesc, yaw: f32, pitch: f32) {
-    let (Some(_), Some(world_up)) = (frame(c), v(c.up).try_normalize()) else { return };
+    let (Some(_), Some(world_up)) = (frame(c), v(c.up).try_normalize()) else {
+        return;
+    };
     let target = v(c.look_at);
     let offset = v(c.position) - target;
     let mut rotated = Quat::from_axis_angle(world_up, -yaw) * offset;
     // Pitch, limited so the angle between the offset and the up vector stays in [2°, 178°].
-    let right = (target - (target + rotated)).cross(world_up).try_normalize();
+    let right = (target - (target + rotated))
+        .cross(world_up)
+        .try_normalize();
     if let Some(right) = right {
         let angle = rotated.angle_between(world_up);
         let limit = 2f32.to_radians();
@@ -41,7 +45,9 @@ pub fn orbit(c: &mut CameraDesc, yaw: f32, pitch: f32) {
 /// Pans the camera and its target in the image plane by `(dx, dy)` fractions of the image
 /// height (so a drag across the image moves the scene with the cursor at the target's depth).
 pub fn pan(c: &mut CameraDesc, dx: f32, dy: f32) {
-    let Some((forward, right, up)) = frame(c) else { return };
+    let Some((forward, right, up)) = frame(c) else {
+        return;
+    };
     let dist = (v(c.look_at) - v(c.position)).length();
     let half_height = dist * (c.vfov_deg.to_radians() / 2.0).tan();
     let shift = (-dx * right + dy * up) * 2.0 * half_height;
@@ -102,7 +108,11 @@ mod tests {
         for _ in 0..100 {
             orbit(&mut c, 0.0, -0.5);
         }
-        assert!(frame(&c).is_some(), "camera became degenerate: {:?}", c.position);
+        assert!(
+            frame(&c).is_some(),
+            "camera became degenerate: {:?}",
+            c.position
+        );
         assert!((dist(&c) - 5.0).abs() < 1e-3);
     }
 

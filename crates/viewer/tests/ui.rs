@@ -15,12 +15,19 @@ use std::time::{Duration, Instant};
 const TIMEOUT: Duration = Duration::from_secs(60);
 
 fn options() -> Options {
-    Options { threads: 2, resolution_scale: 0.15, log_stats: false, auto_edit: None }
+    Options {
+        threads: 2,
+        resolution_scale: 0.15,
+        log_stats: false,
+        auto_edit: None,
+    }
 }
 
 fn harness(source: Option<Source>) -> Harness<'static, ViewerApp> {
     let app = ViewerApp::new(source, options()).expect("scene loads");
-    let mut h = Harness::builder().with_size([1100.0, 700.0]).build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
+    let mut h = Harness::builder()
+        .with_size([1100.0, 1000.0])
+        .build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
     h.run_steps(2);
     h
 }
@@ -58,14 +65,25 @@ fn temp_dir(name: &str) -> PathBuf {
 fn check_slider_restarts(h: &mut Harness<'_, ViewerApp>, label: &str, value: f64) {
     let before = settled(h);
     let epoch = h.state().epoch();
-    h.get_by_role_and_label(Role::Slider, label).set_value_accesskit(value);
+    h.get_by_role_and_label(Role::Slider, label)
+        .set_value_accesskit(value);
     h.step();
     assert!(h.state().epoch() > epoch, "{label}: epoch did not bump");
-    assert_eq!(h.state().shown_spp(), 0, "{label}: spp did not go back to 0");
+    assert_eq!(
+        h.state().shown_spp(),
+        0,
+        "{label}: spp did not go back to 0"
+    );
     let after = settled(h);
     let d = mean_abs_diff(&before, &after);
-    assert!(d > 1e-4, "{label}: image did not change (mean abs diff {d})");
-    assert!(after.iter().all(|c| c.is_finite()), "{label}: non-finite pixels");
+    assert!(
+        d > 1e-4,
+        "{label}: image did not change (mean abs diff {d})"
+    );
+    assert!(
+        after.iter().all(|c| c.is_finite()),
+        "{label}: non-finite pixels"
+    );
 }
 
 #[test]
@@ -95,12 +113,23 @@ fn shutter_slider_restarts_on_a_moving_scene() {
 #[test]
 fn sliders_at_their_extremes_render_finite_images() {
     let mut h = harness(None);
-    for label in ["Aperture", "Focus distance", "Gloss N", "Translucency N", "Light y", "Light radius"] {
+    for label in [
+        "Aperture",
+        "Focus distance",
+        "Gloss N",
+        "Translucency N",
+        "Light y",
+        "Light radius",
+    ] {
         for value in [-1e9, 1e9] {
-            h.get_by_role_and_label(Role::Slider, label).set_value_accesskit(value);
+            h.get_by_role_and_label(Role::Slider, label)
+                .set_value_accesskit(value);
             h.step();
             let rgb = settled(&mut h);
-            assert!(rgb.iter().all(|c| c.is_finite() && *c >= 0.0), "{label}={value}: bad pixels");
+            assert!(
+                rgb.iter().all(|c| c.is_finite() && *c >= 0.0),
+                "{label}={value}: bad pixels"
+            );
         }
     }
 }
@@ -112,13 +141,21 @@ fn display_only_changes_do_not_restart() {
     step_until(&mut h, "2 spp", |a| a.shown_spp() >= 2);
     let epoch = h.state().epoch();
     let spp = h.state().shown_spp();
-    h.get_by_role_and_label(Role::Slider, "Exposure").set_value_accesskit(2.0);
+    h.get_by_role_and_label(Role::Slider, "Exposure")
+        .set_value_accesskit(2.0);
     h.step();
     assert_eq!(h.state().state.display.exposure, 2.0);
     h.get_by_label("Reinhard tonemap").click();
     h.step();
-    assert_eq!(h.state().state.display.tonemap, penumbra_core::ToneMap::Reinhard);
-    assert_eq!(h.state().epoch(), epoch, "a display change restarted the render");
+    assert_eq!(
+        h.state().state.display.tonemap,
+        penumbra_core::ToneMap::Reinhard
+    );
+    assert_eq!(
+        h.state().epoch(),
+        epoch,
+        "a display change restarted the render"
+    );
     assert!(h.state().shown_spp() >= spp, "accumulation was lost");
 }
 
@@ -152,19 +189,27 @@ fn click_on_the_image_focuses_on_the_hit_depth() {
     let epoch = h.state().epoch();
     click_image(&mut h, 0.5, 0.5);
     let focus = h.state().scene().camera.focus_distance;
-    assert!((focus - expected).abs() < 2e-3, "focus {focus}, expected {expected}");
+    assert!(
+        (focus - expected).abs() < 2e-3,
+        "focus {focus}, expected {expected}"
+    );
     assert!(h.state().epoch() > epoch, "focusing did not restart");
 
     // Lower in the image, the ray hits the ground plane y = 0: depth = t·(d·forward).
     let cam = h.state().scene().camera;
     let s = *h.state().settings();
     let (u, v) = (0.5, 0.95);
-    let dir = cam.pinhole_dir(u * s.width as f32, v * s.height as f32, s.width, s.height).normalize();
+    let dir = cam
+        .pinhole_dir(u * s.width as f32, v * s.height as f32, s.width, s.height)
+        .normalize();
     let t = -cam.position.y / dir.y;
     let expected = t * dir.dot(cam.forward);
     click_image(&mut h, u, v);
     let focus = h.state().scene().camera.focus_distance;
-    assert!((focus - expected).abs() < 2e-2 * expected, "ground focus {focus}, expected {expected}");
+    assert!(
+        (focus - expected).abs() < 2e-2 * expected,
+        "ground focus {focus}, expected {expected}"
+    );
 }
 
 fn png_size(path: &Path) -> (u32, u32) {
@@ -175,7 +220,10 @@ fn png_size(path: &Path) -> (u32, u32) {
 }
 
 fn get<'a>(meta: &'a [(String, String)], key: &str) -> &'a str {
-    meta.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str()).unwrap_or_else(|| panic!("no {key} in {meta:?}"))
+    meta.iter()
+        .find(|(k, _)| k == key)
+        .map(|(_, v)| v.as_str())
+        .unwrap_or_else(|| panic!("no {key} in {meta:?}"))
 }
 
 fn exported(dir: &Path, ext: &str) -> Vec<PathBuf> {
@@ -204,13 +252,26 @@ fn export_writes_png_and_exr_with_metadata() {
     h.step();
     let pngs = exported(&dir, "png");
     let exrs = exported(&dir, "exr");
-    assert_eq!((pngs.len(), exrs.len()), (1, 1), "{:?}", h.state().state.message);
+    assert_eq!(
+        (pngs.len(), exrs.len()),
+        (1, 1),
+        "{:?}",
+        h.state().state.message
+    );
     assert_eq!(png_size(&pngs[0]), (frame.width, frame.height));
     let meta = read_png_text(&pngs[0]).unwrap();
     assert_eq!(get(&meta, "penumbra.spp"), frame.spp.to_string());
     assert_eq!(get(&meta, "penumbra.seed"), "0");
     assert!(get(&meta, "penumbra.scene").starts_with("scene1"));
-    for key in ["aperture_radius", "focus_distance", "gloss_n", "translucency_n", "light_x", "light_y", "light_z"] {
+    for key in [
+        "aperture_radius",
+        "focus_distance",
+        "gloss_n",
+        "translucency_n",
+        "light_x",
+        "light_y",
+        "light_z",
+    ] {
         get(&meta, &format!("penumbra.{key}"));
     }
     assert_eq!(get(&meta, "penumbra.light_radius"), "1.2");
@@ -219,7 +280,12 @@ fn export_writes_png_and_exr_with_metadata() {
     assert_eq!((exr.width, exr.height), (frame.width, frame.height));
     assert_eq!(exr.rgb, frame.rgb, "the EXR is not the displayed frame");
     let attrs = read_exr_attributes(&exrs[0]).unwrap();
-    assert!(attrs.iter().any(|(k, v)| k.contains("penumbra.spp") && v.contains(&frame.spp.to_string())), "{attrs:?}");
+    assert!(
+        attrs
+            .iter()
+            .any(|(k, v)| k.contains("penumbra.spp") && v.contains(&frame.spp.to_string())),
+        "{attrs:?}"
+    );
     // No temporary files left behind by the atomic writes.
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 2);
 
@@ -228,7 +294,12 @@ fn export_writes_png_and_exr_with_metadata() {
     h.state_mut().state.export_dir = dir2.display().to_string();
     h.key_press_modifiers(Modifiers::COMMAND, egui::Key::S);
     h.step();
-    assert_eq!(exported(&dir2, "png").len(), 1, "{:?}", h.state().state.message);
+    assert_eq!(
+        exported(&dir2, "png").len(),
+        1,
+        "{:?}",
+        h.state().state.message
+    );
     assert_eq!(exported(&dir2, "exr").len(), 1);
 }
 
@@ -236,11 +307,13 @@ fn export_writes_png_and_exr_with_metadata() {
 fn save_scene_as_round_trips() {
     let mut h = harness(None);
     let dir = temp_dir("save");
-    h.get_by_role_and_label(Role::Slider, "Aperture").set_value_accesskit(0.3);
+    h.get_by_role_and_label(Role::Slider, "Aperture")
+        .set_value_accesskit(0.3);
     h.step();
     let path = dir.join("edited.toml");
     h.state_mut().state.save_path = path.display().to_string();
-    h.get_by_role_and_label(Role::Button, "Save scene as").click();
+    h.get_by_role_and_label(Role::Button, "Save scene as")
+        .click();
     h.step();
     let back = penumbra_core::Scene::load(&path).unwrap();
     assert_eq!(back.desc, h.state().scene().desc);
@@ -250,13 +323,22 @@ fn save_scene_as_round_trips() {
 #[test]
 fn pause_resume_and_target_spp() {
     let mut h = harness(None);
-    h.get_by_role_and_label(Role::Slider, "Target spp").set_value_accesskit(2.0);
+    h.get_by_role_and_label(Role::Slider, "Target spp")
+        .set_value_accesskit(2.0);
     h.step();
-    step_until(&mut h, "the target", |a| a.shown_spp() >= 2);
+    // Passes already handed out when the target drops still land, so it may overshoot by them.
+    step_until(&mut h, "the target", |a| a.finished() && a.shown_spp() >= 2);
+    let spp = h.state().shown_spp();
     std::thread::sleep(Duration::from_millis(300));
     h.run_steps(3);
-    assert_eq!(h.state().shown_spp(), 2, "refinement went past the target");
-    h.get_by_role_and_label(Role::Slider, "Target spp").set_value_accesskit(0.0);
+    assert_eq!(
+        h.state().shown_spp(),
+        spp,
+        "refinement went on after the target"
+    );
+    assert!(spp <= 2 + 8, "{spp} spp for a target of 2");
+    h.get_by_role_and_label(Role::Slider, "Target spp")
+        .set_value_accesskit(0.0);
     h.step();
     h.get_by_role_and_label(Role::Button, "Pause").click();
     h.step();
@@ -268,10 +350,16 @@ fn pause_resume_and_target_spp() {
     let paused_spp = h.state().shown_spp();
     std::thread::sleep(Duration::from_millis(300));
     h.run_steps(3);
-    assert_eq!(h.state().shown_spp(), paused_spp, "refinement continued while paused (from {spp})");
+    assert_eq!(
+        h.state().shown_spp(),
+        paused_spp,
+        "refinement continued while paused (from {spp})"
+    );
     h.get_by_role_and_label(Role::Button, "Resume").click();
     h.step();
-    step_until(&mut h, "refinement after resume", |a| a.shown_spp() > paused_spp);
+    step_until(&mut h, "refinement after resume", |a| {
+        a.shown_spp() > paused_spp
+    });
 }
 
 #[test]
@@ -284,14 +372,28 @@ fn reload_on_change_keeps_the_last_good_scene() {
     settled(&mut h);
     let epoch = h.state().epoch();
     std::thread::sleep(Duration::from_millis(50));
-    std::fs::write(&path, "[camera]\nposition = [0, 0, 0]\nlook_at = [0, 0, -1]\nbogus = 1\n").unwrap();
-    step_until(&mut h, "the reload error", |a| a.state.scene_error.is_some());
+    std::fs::write(
+        &path,
+        "[camera]\nposition = [0, 0, 0]\nlook_at = [0, 0, -1]\nbogus = 1\n",
+    )
+    .unwrap();
+    step_until(&mut h, "the reload error", |a| {
+        a.state.scene_error.is_some()
+    });
     let err = h.state().state.scene_error.clone().unwrap();
     assert!(err.contains("bogus"), "{err}");
-    assert_eq!(h.state().epoch(), epoch, "an invalid file replaced the scene");
+    assert_eq!(
+        h.state().epoch(),
+        epoch,
+        "an invalid file replaced the scene"
+    );
     assert!(h.state().scene().name().starts_with("scene1"));
     std::thread::sleep(Duration::from_millis(50));
-    std::fs::write(&path, text.replace("aperture_radius = 0.12", "aperture_radius = 0.3")).unwrap();
+    std::fs::write(
+        &path,
+        text.replace("aperture_radius = 0.12", "aperture_radius = 0.3"),
+    )
+    .unwrap();
     step_until(&mut h, "the reload", |a| a.epoch() > epoch);
     assert!(h.state().state.scene_error.is_none());
     assert_eq!(h.state().scene().camera.aperture_radius, 0.3);
@@ -303,10 +405,10 @@ fn scene_menu_lists_and_opens_every_assets_scene() {
     for (i, b) in penumbra_viewer::scenes::BUILTIN.iter().enumerate() {
         if h.query_by_label(b.file).is_none() {
             h.get_by_label("Scene").click();
-            h.step();
+            h.run_steps(3);
         }
         h.get_by_label(b.file).click();
-        h.step();
+        h.run_steps(2);
         assert_eq!(*h.state().source(), Source::Builtin(i));
     }
 }
@@ -321,21 +423,52 @@ fn camera_controls_restart_and_reset() {
     // Drag: orbit.
     let p0 = r.center();
     h.event(egui::Event::PointerMoved(p0));
-    h.event(egui::Event::PointerButton { pos: p0, button: egui::PointerButton::Primary, pressed: true, modifiers: Modifiers::default() });
+    h.event(egui::Event::PointerButton {
+        pos: p0,
+        button: egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: Modifiers::default(),
+    });
     for k in 1..=5 {
-        h.event(egui::Event::PointerMoved(p0 + egui::vec2(20.0 * k as f32, 0.0)));
+        h.event(egui::Event::PointerMoved(
+            p0 + egui::vec2(20.0 * k as f32, 0.0),
+        ));
     }
-    h.event(egui::Event::PointerButton { pos: p0 + egui::vec2(100.0, 0.0), button: egui::PointerButton::Primary, pressed: false, modifiers: Modifiers::default() });
+    h.event(egui::Event::PointerButton {
+        pos: p0 + egui::vec2(100.0, 0.0),
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: Modifiers::default(),
+    });
     h.step();
     assert!(h.state().epoch() > epoch);
-    assert_ne!(h.state().scene().desc.camera.position, home.position, "drag did not orbit");
-    assert_eq!(h.state().scene().desc.camera.focus_distance, home.focus_distance, "a drag must not focus");
+    assert_ne!(
+        h.state().scene().desc.camera.position,
+        home.position,
+        "drag did not orbit"
+    );
+    assert_eq!(
+        h.state().scene().desc.camera.focus_distance,
+        home.focus_distance,
+        "a drag must not focus"
+    );
     // Scroll: zoom.
     let before = h.state().scene().desc.camera.position;
-    h.event(egui::Event::MouseWheel { unit: egui::MouseWheelUnit::Point, delta: egui::vec2(0.0, 50.0), phase: egui::TouchPhase::Move, source: egui::MouseWheelSource::Wheel, modifiers: Modifiers::default() });
+    h.event(egui::Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Point,
+        delta: egui::vec2(0.0, 50.0),
+        phase: egui::TouchPhase::Move,
+        source: egui::MouseWheelSource::Wheel,
+        modifiers: Modifiers::default(),
+    });
     h.run_steps(10);
-    assert_ne!(h.state().scene().desc.camera.position, before, "scroll did not zoom");
-    h.get_by_role_and_label(Role::Button, "Reset camera").click();
+    assert_ne!(
+        h.state().scene().desc.camera.position,
+        before,
+        "scroll did not zoom"
+    );
+    h.get_by_role_and_label(Role::Button, "Reset camera")
+        .click();
     h.step();
     assert_eq!(h.state().scene().desc.camera, home);
 }
@@ -347,7 +480,11 @@ fn tiny_and_huge_windows_stay_responsive() {
         h.set_size(egui::vec2(size[0], size[1]));
         let t0 = Instant::now();
         h.run_steps(5);
-        assert!(t0.elapsed() < Duration::from_secs(5), "{size:?}: UI frames took {:?}", t0.elapsed());
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "{size:?}: UI frames took {:?}",
+            t0.elapsed()
+        );
     }
     let rgb = settled(&mut h);
     assert!(rgb.iter().all(|c| c.is_finite()));
