@@ -20,7 +20,7 @@ mkdir -p "$OUT"
 rm -f "$OUT"/*.png "$OUT"/*.log
 
 fail() { echo "viewer smoke: FAIL: $*" >&2; [ -f "$OUT/viewer.log" ] && tail -20 "$OUT/viewer.log" >&2; exit 1; }
-for tool in Xvfb import convert compare; do
+for tool in Xvfb import identify compare; do
   command -v "$tool" >/dev/null || fail "$tool not found (see the package list at the top of $0)"
 done
 [ -x "$BIN" ] || fail "$BIN not built (cargo build --release)"
@@ -56,7 +56,7 @@ import -window root "$OUT/shot2.png"
 kill -0 "$APP" 2>/dev/null || fail "the viewer died after the screenshots"
 
 for s in shot1 shot2; do
-  sd=$(convert "$OUT/$s.png" -colorspace Gray -format '%[fx:standard_deviation]' info:)
+  sd=$(identify -format '%[fx:standard_deviation]' "$OUT/$s.png")
   echo "viewer smoke: $s stddev $sd"
   awk -v s="$sd" 'BEGIN { exit !(s > 0.03) }' || fail "$s is flat (stddev $sd): nothing rendered"
 done

@@ -11,7 +11,9 @@ use glam::Vec3A;
 use penumbra_core::image_io::write_atomic;
 use penumbra_core::scene::CameraDesc;
 use penumbra_core::{Display, Frame, MeshCache, RenderSettings, Renderer, Scene, SceneDesc, Stats};
+use std::cell::RefCell;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime};
 
@@ -30,6 +32,9 @@ pub struct Options {
     /// Nudge the aperture every this often (`PENUMBRA_AUTO_EDIT_MS`): a scripted "slider
     /// change" for measuring restart latency under Xvfb.
     pub auto_edit: Option<Duration>,
+    /// Repaint every frame even with nothing new (`PENUMBRA_CONTINUOUS=1`), to measure the
+    /// UI's highest frame rate while rendering.
+    pub continuous: bool,
 }
 
 impl Default for Options {
@@ -39,6 +44,7 @@ impl Default for Options {
             resolution_scale: 1.0,
             log_stats: false,
             auto_edit: None,
+            continuous: false,
         }
     }
 }
@@ -106,6 +112,10 @@ fn mtime(path: &Path) -> Option<SystemTime> {
 pub struct Metrics {
     /// UI frames drawn in the current logging window.
     pub frames: u64,
+    /// Time spent in [`ViewerApp::ui`] in the current window (sum and maximum).
+    pub ui_time: Duration,
+    /// Longest [`ViewerApp::ui`] call in the current window.
+    pub ui_time_max: Duration,
     /// Frames uploaded to the texture in the current logging window.
     pub uploads: u64,
     window_start: Option<Instant>,
@@ -281,6 +291,7 @@ impl ViewerApp {
 
     /// One UI frame. eframe calls it through [`eframe::App::ui`]; the headless tests call it directly.
     pub fn ui(&mut self, ui: &mut egui::Ui) {
+        let t0 = Instant::now();
         let ctx = ui.ctx().clone();
         if !self.notify_set {
             let c = ctx.clone();
@@ -330,7 +341,10 @@ impl ViewerApp {
         if self.watch.is_some() || self.opts.auto_edit.is_some() {
             ctx.request_repaint_after(WATCH_PERIOD);
         }
-        self.count_frame();
+        if self.opts.continuous {
+            ctx.request_repaint();
+        }
+        self.count_frame(t0.elapsed());
     }
 
     /// Uploads the newest frame of the current epoch if it is new or the display changed.
@@ -400,19 +414,23 @@ impl ViewerApp {
         }
     }
 
-    fn count_frame(&mut self) {
+    fn count_frame(&mut self, ui_time: Duration) {
         let m = &mut self.metrics;
         m.frames += 1;
+        m.ui_time += ui_time;
+        m.ui_time_max = m.ui_time_max.max(ui_time);
         let start = *m.window_start.get_or_insert_with(Instant::now);
         let dt = start.elapsed().as_secs_f64();
         if dt >= 2.0 {
             if self.opts.log_stats {
                 let spp = self.shown.as_ref().map_or(0, |f| f.spp);
                 eprintln!(
-                    "[penumbra] ui {:.1} fps ({} frames in {:.1} s), {} images uploaded, epoch {}, {} spp",
+                    "[penumbra] ui {:.1} fps ({} frames in {:.1} s; app code {:.2} ms/frame mean, {:.1} ms max), {} images uploaded, epoch {}, {} spp",
                     m.frames as f64 / dt,
                     m.frames,
                     dt,
+                    m.ui_time.as_secs_f64() * 1e3 / m.frames as f64,
+                    m.ui_time_max.as_secs_f64() * 1e3,
                     m.uploads,
                     self.renderer.epoch(),
                     spp
@@ -420,6 +438,8 @@ impl ViewerApp {
             }
             m.frames = 0;
             m.uploads = 0;
+            m.ui_time = Duration::ZERO;
+            m.ui_time_max = Duration::ZERO;
             m.window_start = Some(Instant::now());
         }
     }
@@ -628,16 +648,53 @@ impl eframe::App for ViewerApp {
 }
 
 /// Opens the viewer window (blocks until it is closed).
+///
+/// The window is drawn with OpenGL (glow) by default: on software rasterisers (llvmpipe under
+/// Xvfb, 2 cores busy rendering) it ran at 16-35 frames/s where wgpu on lavapipe managed 4.
+/// `PENUMBRA_RENDERER=wgpu` picks wgpu, and wgpu is tried anyway when OpenGL cannot start.
 pub fn run(source: Option<Source>, opts: Options) -> anyhow::Result<()> {
-    let app = ViewerApp::new(source, opts).map_err(|e| anyhow::anyhow!(e))?;
-    let native = eframe::NativeOptions {
-        viewport: egui::ViewportBuilder::default()
-            .with_title("Penumbra")
-            .with_inner_size([1100.0, 640.0])
-            .with_min_inner_size([120.0, 80.0])
-            .with_drag_and_drop(true),
-        ..Default::default()
+    let app = Rc::new(RefCell::new(Some(
+        ViewerApp::new(source, opts).map_err(|e| anyhow::anyhow!(e))?,
+    )));
+    let order = match std::env::var("PENUMBRA_RENDERER").as_deref() {
+        Ok("wgpu") => vec![eframe::Renderer::Wgpu],
+        _ => vec![eframe::Renderer::Glow, eframe::Renderer::Wgpu],
     };
-    eframe::run_native("Penumbra", native, Box::new(|_cc| Ok(Box::new(app))))
-        .map_err(|e| anyhow::anyhow!("cannot open the viewer window: {e}"))
+    let mut last_error = None;
+    for renderer in order {
+        let native = eframe::NativeOptions {
+            renderer,
+            viewport: egui::ViewportBuilder::default()
+                .with_title("Penumbra")
+                .with_inner_size([1100.0, 640.0])
+                .with_min_inner_size([120.0, 80.0])
+                .with_drag_and_drop(true),
+            ..Default::default()
+        };
+        let slot = app.clone();
+        let result = eframe::run_native(
+            "Penumbra",
+            native,
+            Box::new(move |_cc| {
+                let app = slot
+                    .borrow_mut()
+                    .take()
+                    .ok_or("the viewer was already started")?;
+                Ok(Box::new(app) as Box<dyn eframe::App>)
+            }),
+        );
+        match result {
+            Ok(()) => return Ok(()),
+            // Retry with the next renderer only if the window never got the app.
+            Err(e) if app.borrow().is_some() => {
+                eprintln!("penumbra: the {renderer:?} renderer failed ({e}); trying the next one");
+                last_error = Some(e);
+            }
+            Err(e) => return Err(anyhow::anyhow!("the viewer window failed: {e}")),
+        }
+    }
+    Err(anyhow::anyhow!(
+        "cannot open the viewer window: {}",
+        last_error.map_or_else(String::new, |e| e.to_string())
+    ))
 }

@@ -120,7 +120,8 @@ fn env_number<T: std::str::FromStr>(name: &str) -> Option<T> {
 ///
 /// Environment: `PENUMBRA_THREADS` (worker threads), `PENUMBRA_STATS=1` (log the UI frame rate
 /// and restart latency to stderr), `PENUMBRA_AUTO_EDIT_MS=N` (nudge the aperture every N ms, a
-/// scripted slider change for measurements).
+/// scripted slider change for measurements), `PENUMBRA_CONTINUOUS=1` (repaint every frame, to
+/// measure the highest UI frame rate).
 pub fn view(a: &ViewArgs) -> Result<()> {
     if !(a.scale.is_finite() && (0.05..=4.0).contains(&a.scale)) {
         bail!("--scale must be in 0.05..=4, got {}", a.scale);
@@ -134,6 +135,7 @@ pub fn view(a: &ViewArgs) -> Result<()> {
         threads,
         resolution_scale: a.scale,
         log_stats: std::env::var("PENUMBRA_STATS").is_ok_and(|v| !v.is_empty() && v != "0"),
+        continuous: std::env::var("PENUMBRA_CONTINUOUS").is_ok_and(|v| !v.is_empty() && v != "0"),
         auto_edit: env_number::<u64>("PENUMBRA_AUTO_EDIT_MS")
             .filter(|&ms| ms > 0)
             .map(std::time::Duration::from_millis),
