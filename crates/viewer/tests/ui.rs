@@ -20,6 +20,7 @@ fn options() -> Options {
         resolution_scale: 0.15,
         log_stats: false,
         auto_edit: None,
+        continuous: false,
     }
 }
 
