@@ -490,3 +490,49 @@ fn tiny_and_huge_windows_stay_responsive() {
     let rgb = settled(&mut h);
     assert!(rgb.iter().all(|c| c.is_finite()));
 }
+
+#[derive(Debug)]
+struct Dropped(PathBuf);
+
+impl egui::DroppedFile for Dropped {
+    fn path(&self) -> &Path {
+        &self.0
+    }
+    fn bytes(&self) -> Result<Vec<u8>, String> {
+        std::fs::read(&self.0).map_err(|e| e.to_string())
+    }
+}
+
+#[test]
+fn dropping_a_scene_file_opens_it_and_file_open_too() {
+    let dir = temp_dir("drop");
+    let path = dir.join("dropped.toml");
+    std::fs::write(&path, penumbra_viewer::scenes::BUILTIN[1].toml).unwrap();
+    let mut h = harness(None);
+    h.input_mut()
+        .dropped_files
+        .push(std::sync::Arc::new(Dropped(path.clone())));
+    h.step();
+    assert_eq!(*h.state().source(), Source::File(path.clone()));
+    assert!(h.state().scene().name().starts_with("scene2"));
+
+    // A dropped file that is not a scene is refused with a message.
+    h.input_mut()
+        .dropped_files
+        .push(std::sync::Arc::new(Dropped(dir.join("notes.txt"))));
+    h.step();
+    assert_eq!(*h.state().source(), Source::File(path));
+
+    // File > Open… with a typed path.
+    let other = dir.join("typed.toml");
+    std::fs::write(&other, penumbra_viewer::scenes::BUILTIN[5].toml).unwrap();
+    h.get_by_label("File").click();
+    h.run_steps(3);
+    h.get_by_label("Open…").click();
+    h.run_steps(3);
+    h.state_mut().state.open_path = other.display().to_string();
+    h.get_by_role_and_label(Role::Button, "Open").click();
+    h.run_steps(2);
+    assert_eq!(*h.state().source(), Source::File(other));
+    assert!(h.state().scene().name().contains("motion"));
+}
