@@ -329,8 +329,10 @@ fn pause_resume_and_target_spp() {
     h.step();
     // Passes already handed out when the target drops still land, so it may overshoot by them.
     step_until(&mut h, "the target", |a| a.finished() && a.shown_spp() >= 2);
+    std::thread::sleep(Duration::from_millis(500));
+    h.run_steps(3);
     let spp = h.state().shown_spp();
-    std::thread::sleep(Duration::from_millis(300));
+    std::thread::sleep(Duration::from_millis(500));
     h.run_steps(3);
     assert_eq!(
         h.state().shown_spp(),
@@ -345,11 +347,11 @@ fn pause_resume_and_target_spp() {
     h.step();
     assert!(h.state().state.paused);
     let spp = h.state().shown_spp();
-    std::thread::sleep(Duration::from_millis(300));
+    std::thread::sleep(Duration::from_millis(600));
     h.run_steps(3);
     // At most the passes in flight when pausing complete.
     let paused_spp = h.state().shown_spp();
-    std::thread::sleep(Duration::from_millis(300));
+    std::thread::sleep(Duration::from_millis(600));
     h.run_steps(3);
     assert_eq!(
         h.state().shown_spp(),
