@@ -39,12 +39,12 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
     if edit::has_motion(desc) {
         slider(ui, view, state, Param::Shutter, out);
     }
-    ui.horizontal(|ui| {
-        if ui.button("Reset camera").clicked() {
-            out.push(Command::ResetCamera);
-        }
-        ui.weak("drag: orbit · shift/middle drag: pan · wheel: zoom · click: focus");
-    });
+    if ui.button("Reset camera").clicked() {
+        out.push(Command::ResetCamera);
+    }
+    ui.weak(
+        "On the image: click to focus, drag to orbit, shift- or middle-drag to pan, wheel to zoom.",
+    );
 
     ui.separator();
     ui.heading("Material");
