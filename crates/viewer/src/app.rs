@@ -195,14 +195,27 @@ pub fn scaled_settings(scene: &Scene, scale: f32) -> RenderSettings {
 
 impl ViewerApp {
     /// Opens `source` (the default scene when `None`) and starts rendering it.
+    ///
+    /// A scene file that exists but does not load opens the default scene with the error on
+    /// screen, and is watched: fixing the file loads it. A missing file is an error.
     pub fn new(source: Option<Source>, opts: Options) -> Result<Self, String> {
         let source = source.unwrap_or(Source::Builtin(scenes::DEFAULT));
         let cache = MeshCache::default();
-        let scene = Arc::new(load(&source, &cache)?);
         let mut state = UiState {
             resolution_scale: opts.resolution_scale,
             ..UiState::default()
         };
+        let scene = match load(&source, &cache) {
+            Ok(s) => s,
+            Err(e) if matches!(&source, Source::File(p) if p.is_file()) => {
+                state.scene_error = Some(format!(
+                    "{e}\n(showing the default scene until the file is fixed)"
+                ));
+                load(&Source::Builtin(scenes::DEFAULT), &cache)?
+            }
+            Err(e) => return Err(e),
+        };
+        let scene = Arc::new(scene);
         state.selection = Selection::default_for(&scene.desc);
         if let Source::File(p) = &source {
             state.open_path = p.display().to_string();

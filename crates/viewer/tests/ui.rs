@@ -538,3 +538,23 @@ fn dropping_a_scene_file_opens_it_and_file_open_too() {
     assert_eq!(*h.state().source(), Source::File(other));
     assert!(h.state().scene().name().contains("motion"));
 }
+
+#[test]
+fn an_invalid_file_at_start_shows_its_error_and_loads_once_fixed() {
+    let dir = temp_dir("start-invalid");
+    let path = dir.join("broken.toml");
+    std::fs::write(&path, "this is not toml [").unwrap();
+    let mut h = harness(Some(Source::File(path.clone())));
+    assert!(h.state().state.scene_error.is_some());
+    assert!(
+        h.state().scene().name().starts_with("scene1"),
+        "the default scene is shown"
+    );
+    std::thread::sleep(Duration::from_millis(50));
+    std::fs::write(&path, penumbra_viewer::scenes::BUILTIN[1].toml).unwrap();
+    step_until(&mut h, "the fixed file", |a| {
+        a.scene().name().starts_with("scene2")
+    });
+    assert!(h.state().state.scene_error.is_none());
+    assert!(ViewerApp::new(Some(Source::File(dir.join("missing.toml"))), options()).is_err());
+}
