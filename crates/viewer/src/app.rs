@@ -144,6 +144,9 @@ pub struct ViewerApp {
     shown: Option<Arc<Frame>>,
     shown_display: Display,
     notify_set: bool,
+    /// `Renderer::finished` as of the newest frame: asked once per new frame, not every UI
+    /// frame, because it takes the accumulation lock that workers hold while merging a pass.
+    renderer_done: bool,
     opts: Options,
     /// Counters.
     pub metrics: Metrics,
@@ -245,6 +248,7 @@ impl ViewerApp {
             shown: None,
             shown_display: Display::default(),
             notify_set: false,
+            renderer_done: false,
             opts,
             metrics,
             last_auto_edit: Instant::now(),
@@ -288,7 +292,7 @@ impl ViewerApp {
         // lowering the target below the passes already handed out never sets it, so the frame
         // on screen is checked against the target as well.
         let t = self.state.target();
-        self.renderer.finished()
+        self.renderer_done
             || self.shown.as_ref().is_some_and(|f| {
                 !f.preview
                     && (t.spp.is_some_and(|n| f.spp >= n)
@@ -386,6 +390,7 @@ impl ViewerApp {
             None => self.texture = Some(ctx.load_texture("penumbra-render", image, options)),
         }
         if is_new {
+            self.renderer_done = self.renderer.finished();
             self.note_first_images(&frame);
             self.metrics.uploads += 1;
         }
@@ -503,6 +508,7 @@ impl ViewerApp {
         self.renderer
             .restart_with(self.scene.clone(), self.settings, self.state.target());
         self.shown = None;
+        self.renderer_done = false;
         self.metrics.restart_at = Some(Instant::now());
         self.metrics.first_pass_pending = true;
     }
@@ -607,7 +613,10 @@ impl ViewerApp {
                 self.state.paused = p;
                 self.renderer.set_paused(p);
             }
-            Command::UpdateTarget => self.renderer.set_target(self.state.target()),
+            Command::UpdateTarget => {
+                self.renderer.set_target(self.state.target());
+                self.renderer_done = false;
+            }
             Command::UpdateResolution => {
                 if scaled_settings(&self.scene, self.state.resolution_scale) != self.settings {
                     self.restart();

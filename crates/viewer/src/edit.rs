@@ -89,7 +89,7 @@ impl Param {
             Self::FocusDistance => 0.05..=200.0,
             Self::GlossN | Self::TranslucencyN => 0.0..=MAX_N,
             Self::LightX | Self::LightY | Self::LightZ => -50.0..=50.0,
-            Self::LightRadius => 0.0..=10.0,
+            Self::LightRadius => 0.0..=5.0,
             Self::Shutter => 0.0..=4.0,
         }
     }

@@ -98,7 +98,7 @@ fn every_scene1_slider_restarts_and_changes_the_image() {
         ("Light x", 8.0),
         ("Light y", 2.5),
         ("Light z", -6.0),
-        ("Light radius", 6.0),
+        ("Light radius", 4.0),
     ] {
         check_slider_restarts(&mut h, label, value);
     }
