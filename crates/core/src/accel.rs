@@ -1,9 +1,7 @@
 //! The scene's acceleration structure: an obvhs compressed wide BVH (CWBVH) over all bounded
 //! primitives, plus a short list of infinite planes tested on their own.
 
-use crate::shape::{
-    Shape, SurfaceHit, intersect_plane, intersect_quad, intersect_sphere, intersect_triangle,
-};
+use crate::shape::{Shape, SurfaceHit, intersect_plane, intersect_quad, intersect_sphere, intersect_triangle};
 use crate::stats::Stats;
 use glam::Vec3A;
 use obvhs::aabb::Aabb;
@@ -66,21 +64,9 @@ impl Boundable for Bounded<'_> {
 
 fn shape_bounds(shape: &Shape, offset: Vec3A) -> Aabb {
     let (min, max) = match *shape {
-        Shape::Sphere { center, radius } => {
-            (center - Vec3A::splat(radius), center + Vec3A::splat(radius))
-        }
-        Shape::Quad {
-            corner,
-            edge_u,
-            edge_v,
-            ..
-        } => {
-            let pts = [
-                corner,
-                corner + edge_u,
-                corner + edge_v,
-                corner + edge_u + edge_v,
-            ];
+        Shape::Sphere { center, radius } => (center - Vec3A::splat(radius), center + Vec3A::splat(radius)),
+        Shape::Quad { corner, edge_u, edge_v, .. } => {
+            let pts = [corner, corner + edge_u, corner + edge_v, corner + edge_u + edge_v];
             (
                 pts.iter().copied().fold(Vec3A::INFINITY, Vec3A::min),
                 pts.iter().copied().fold(Vec3A::NEG_INFINITY, Vec3A::max),
@@ -110,38 +96,15 @@ pub struct Accel {
 impl Accel {
     /// Builds the BVH; bounds cover each primitive's motion over `[t0, t1]`.
     #[must_use]
-    pub fn build(
-        prims: Vec<Primitive>,
-        planes: Vec<Plane>,
-        normals: Vec<Vec3A>,
-        t0: f32,
-        t1: f32,
-    ) -> Self {
+    pub fn build(prims: Vec<Primitive>, planes: Vec<Plane>, normals: Vec<Vec3A>, t0: f32, t1: f32) -> Self {
         if prims.is_empty() {
-            return Self {
-                bvh: None,
-                prims,
-                planes,
-                normals,
-            };
+            return Self { bvh: None, prims, planes, normals };
         }
         let bounded: Vec<Bounded<'_>> = prims.iter().map(|p| Bounded(p, t0, t1)).collect();
-        let bvh = obvhs::cwbvh::builder::build_cwbvh(
-            &bounded,
-            BvhBuildParams::medium_build(),
-            &mut Duration::default(),
-        );
-        let ordered = bvh
-            .primitive_indices
-            .iter()
-            .map(|&i| prims[i as usize])
-            .collect();
-        Self {
-            bvh: Some(bvh),
-            prims: ordered,
-            planes,
-            normals,
-        }
+        let bvh =
+            obvhs::cwbvh::builder::build_cwbvh(&bounded, BvhBuildParams::medium_build(), &mut Duration::default());
+        let ordered = bvh.primitive_indices.iter().map(|&i| prims[i as usize]).collect();
+        Self { bvh: Some(bvh), prims: ordered, planes, normals }
     }
 
     /// Number of bounded primitives.
@@ -159,30 +122,15 @@ impl Accel {
     /// Whether any primitive is a triangle.
     #[must_use]
     pub fn has_triangles(&self) -> bool {
-        self.prims
-            .iter()
-            .any(|p| matches!(p.shape, Shape::Triangle { .. }))
+        self.prims.iter().any(|p| matches!(p.shape, Shape::Triangle { .. }))
     }
 
     #[inline]
-    fn prim_t(
-        p: &Primitive,
-        o: Vec3A,
-        d: Vec3A,
-        tmin: f32,
-        tmax: f32,
-        time: f32,
-        stats: &mut Stats,
-    ) -> f32 {
+    fn prim_t(p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> f32 {
         let o = o - p.velocity * time;
         match p.shape {
             Shape::Sphere { center, radius } => intersect_sphere(center, radius, o, d, tmin, tmax),
-            Shape::Quad {
-                corner,
-                edge_u,
-                edge_v,
-                ..
-            } => intersect_quad(corner, edge_u, edge_v, o, d, tmin, tmax),
+            Shape::Quad { corner, edge_u, edge_v, .. } => intersect_quad(corner, edge_u, edge_v, o, d, tmin, tmax),
             Shape::Triangle { v0, e1, e2, .. } => {
                 stats.triangle_tests += 1;
                 intersect_triangle(v0, e1, e2, o, d, tmin, tmax).0
@@ -192,30 +140,14 @@ impl Accel {
 
     /// Closest hit along `o + t·d`, `t` in (tmin, tmax), at shutter time `time`.
     #[must_use]
-    pub fn intersect(
-        &self,
-        o: Vec3A,
-        d: Vec3A,
-        tmin: f32,
-        tmax: f32,
-        time: f32,
-        stats: &mut Stats,
-    ) -> Option<Hit> {
+    pub fn intersect(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> Option<Hit> {
         let mut best_t = tmax;
         let mut best: Option<usize> = None;
         if let Some(bvh) = &self.bvh {
             let mut hit = RayHit::none();
             let ray = Ray::new(o, d, tmin, tmax);
             if bvh.ray_traverse(ray, &mut hit, |r, id| {
-                Self::prim_t(
-                    &self.prims[id],
-                    r.origin,
-                    r.direction,
-                    r.tmin,
-                    r.tmax,
-                    time,
-                    stats,
-                )
+                Self::prim_t(&self.prims[id], r.origin, r.direction, r.tmin, r.tmax, time, stats)
             }) {
                 best_t = hit.t;
                 best = Some(hit.primitive_id as usize);
@@ -232,11 +164,7 @@ impl Accel {
         if let Some(i) = best_plane {
             let pl = &self.planes[i];
             return Some(Hit {
-                surface: SurfaceHit {
-                    t: best_t,
-                    ng: pl.normal,
-                    ns: pl.normal,
-                },
+                surface: SurfaceHit { t: best_t, ng: pl.normal, ns: pl.normal },
                 owner: Owner::Surface(pl.material),
             });
         }
@@ -248,44 +176,26 @@ impl Accel {
                 (n, n)
             }
             Shape::Quad { normal, .. } => (normal, normal),
-            Shape::Triangle {
-                v0,
-                e1,
-                e2,
-                normals,
-            } => {
+            Shape::Triangle { v0, e1, e2, normals } => {
                 let ng = e1.cross(e2).normalize();
                 if normals == u32::MAX {
                     (ng, ng)
                 } else {
                     let (_, b1, b2) = intersect_triangle(v0, e1, e2, o, d, tmin, f32::INFINITY);
                     let k = normals as usize;
-                    let n = (self.normals[k] * (1.0 - b1 - b2)
-                        + self.normals[k + 1] * b1
-                        + self.normals[k + 2] * b2)
+                    let n = (self.normals[k] * (1.0 - b1 - b2) + self.normals[k + 1] * b1 + self.normals[k + 2] * b2)
                         .try_normalize()
                         .unwrap_or(ng);
                     (ng, if n.dot(ng) < 0.0 { -n } else { n })
                 }
             }
         };
-        Some(Hit {
-            surface: SurfaceHit { t: best_t, ng, ns },
-            owner: p.owner,
-        })
+        Some(Hit { surface: SurfaceHit { t: best_t, ng, ns }, owner: p.owner })
     }
 
     /// Whether anything blocks `o + t·d` for `t` in (tmin, tmax).
     #[must_use]
-    pub fn occluded(
-        &self,
-        o: Vec3A,
-        d: Vec3A,
-        tmin: f32,
-        tmax: f32,
-        time: f32,
-        stats: &mut Stats,
-    ) -> bool {
+    pub fn occluded(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> bool {
         for pl in &self.planes {
             if intersect_plane(pl.point + pl.velocity * time, pl.normal, o, d, tmin, tmax) < tmax {
                 return true;
@@ -293,15 +203,7 @@ impl Accel {
         }
         match &self.bvh {
             Some(bvh) => !bvh.ray_traverse_miss(Ray::new(o, d, tmin, tmax), |r, id| {
-                Self::prim_t(
-                    &self.prims[id],
-                    r.origin,
-                    r.direction,
-                    r.tmin,
-                    r.tmax,
-                    time,
-                    stats,
-                )
+                Self::prim_t(&self.prims[id], r.origin, r.direction, r.tmin, r.tmax, time, stats)
             }),
             None => false,
         }
@@ -309,14 +211,7 @@ impl Accel {
 
     /// Brute-force closest hit over every primitive (for tests against the BVH).
     #[must_use]
-    pub fn intersect_brute_force(
-        &self,
-        o: Vec3A,
-        d: Vec3A,
-        tmin: f32,
-        tmax: f32,
-        time: f32,
-    ) -> Option<(f32, usize)> {
+    pub fn intersect_brute_force(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32) -> Option<(f32, usize)> {
         let mut stats = Stats::default();
         let mut best = None;
         let mut best_t = tmax;

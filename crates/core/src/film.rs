@@ -30,13 +30,7 @@ impl Film {
     #[must_use]
     pub fn new(width: u32, height: u32) -> Self {
         let n = width as usize * height as usize;
-        Self {
-            width,
-            height,
-            sum: vec![[0; 3]; n],
-            sum_sq: vec![[0; 3]; n],
-            count: vec![0; n],
-        }
+        Self { width, height, sum: vec![[0; 3]; n], sum_sq: vec![[0; 3]; n], count: vec![0; n] }
     }
 
     /// Number of pixels.
@@ -68,11 +62,7 @@ impl Film {
     /// # Panics
     /// If the sizes differ.
     pub fn merge(&mut self, other: &Film) {
-        assert_eq!(
-            (self.width, self.height),
-            (other.width, other.height),
-            "film sizes differ"
-        );
+        assert_eq!((self.width, self.height), (other.width, other.height), "film sizes differ");
         for i in 0..self.len() {
             for c in 0..3 {
                 self.sum[i][c] += other.sum[i][c];
@@ -106,11 +96,7 @@ impl Film {
         }
         let k = 1.0 / (SCALE * f64::from(n));
         let s = self.sum[i];
-        Vec3A::new(
-            (s[0] as f64 * k) as f32,
-            (s[1] as f64 * k) as f32,
-            (s[2] as f64 * k) as f32,
-        )
+        Vec3A::new((s[0] as f64 * k) as f32, (s[1] as f64 * k) as f32, (s[2] as f64 * k) as f32)
     }
 
     /// Estimated variance of pixel `i`'s mean, per channel: s²/n with s² the sample variance.
@@ -169,9 +155,8 @@ mod tests {
 
     #[test]
     fn merging_is_exact_whatever_the_split() {
-        let values: Vec<Vec3A> = (0..1000)
-            .map(|i| Vec3A::splat((i as f32 * 0.7311).sin().abs() * 10f32.powi(i % 7 - 3)))
-            .collect();
+        let values: Vec<Vec3A> =
+            (0..1000).map(|i| Vec3A::splat((i as f32 * 0.7311).sin().abs() * 10f32.powi(i % 7 - 3))).collect();
         let mut whole = Film::new(1, 1);
         values.iter().for_each(|v| whole.add(0, *v));
         for split in [0, 1, 333, 999] {

@@ -28,22 +28,10 @@ pub enum ImageError {
 /// renamed over the target, so a crash never leaves a half-written or lost file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
     use std::io::Write;
-    let io = |source| ImageError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .ok_or_else(|| io(std::io::Error::other("no file name")))?;
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+    let io = |source| ImageError::Io { path: path.to_path_buf(), source };
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().ok_or_else(|| io(std::io::Error::other("no file name")))?;
+    let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -57,12 +45,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
 }
 
 /// Encodes RGBA8 pixels as PNG with `tEXt` chunks.
-pub fn encode_png(
-    width: u32,
-    height: u32,
-    rgba: &[u8],
-    text: &[(String, String)],
-) -> Result<Vec<u8>, String> {
+pub fn encode_png(width: u32, height: u32, rgba: &[u8], text: &[(String, String)]) -> Result<Vec<u8>, String> {
     let mut out = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut out, width, height);
@@ -70,8 +53,7 @@ pub fn encode_png(
         enc.set_depth(png::BitDepth::Eight);
         enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
         for (k, v) in text {
-            enc.add_text_chunk(k.clone(), v.clone())
-                .map_err(|e| e.to_string())?;
+            enc.add_text_chunk(k.clone(), v.clone()).map_err(|e| e.to_string())?;
         }
         let mut w = enc.write_header().map_err(|e| e.to_string())?;
         w.write_image_data(rgba).map_err(|e| e.to_string())?;
@@ -87,30 +69,19 @@ pub fn write_png(
     rgba: &[u8],
     text: &[(String, String)],
 ) -> Result<(), ImageError> {
-    let bytes = encode_png(width, height, rgba, text).map_err(|message| ImageError::Format {
-        path: path.to_path_buf(),
-        message,
-    })?;
+    let bytes = encode_png(width, height, rgba, text)
+        .map_err(|message| ImageError::Format { path: path.to_path_buf(), message })?;
     write_atomic(path, &bytes)
 }
 
 /// Reads the text chunks of a PNG file.
 pub fn read_png_text(path: &Path) -> Result<Vec<(String, String)>, ImageError> {
-    let f = std::fs::File::open(path).map_err(|source| ImageError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let f = std::fs::File::open(path).map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
     let dec = png::Decoder::new(std::io::BufReader::new(f));
-    let r = dec.read_info().map_err(|e| ImageError::Format {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
+    let r = dec.read_info().map_err(|e| ImageError::Format { path: path.to_path_buf(), message: e.to_string() })?;
     let info = r.info();
-    let mut out: Vec<(String, String)> = info
-        .uncompressed_latin1_text
-        .iter()
-        .map(|t| (t.keyword.clone(), t.text.clone()))
-        .collect();
+    let mut out: Vec<(String, String)> =
+        info.uncompressed_latin1_text.iter().map(|t| (t.keyword.clone(), t.text.clone())).collect();
     for t in &info.utf8_text {
         if let Ok(s) = t.get_text() {
             out.push((t.keyword.clone(), s));
@@ -121,21 +92,13 @@ pub fn read_png_text(path: &Path) -> Result<Vec<(String, String)>, ImageError> {
 
 /// Encodes linear RGB (3 floats per pixel, row 0 on top) as a 32-bit float EXR with string
 /// attributes.
-pub fn encode_exr(
-    width: u32,
-    height: u32,
-    rgb: &[f32],
-    attrs: &[(String, String)],
-) -> Result<Vec<u8>, String> {
+pub fn encode_exr(width: u32, height: u32, rgb: &[f32], attrs: &[(String, String)]) -> Result<Vec<u8>, String> {
     use exr::prelude::*;
     let w = width as usize;
     let mut la = LayerAttributes::default();
     la.software_name = Some(Text::from("Penumbra"));
     for (k, v) in attrs {
-        la.other.insert(
-            Text::from(k.as_str()),
-            AttributeValue::Text(Text::from(v.as_str())),
-        );
+        la.other.insert(Text::from(k.as_str()), AttributeValue::Text(Text::from(v.as_str())));
     }
     let layer = Layer::new(
         (w, height as usize),
@@ -147,10 +110,7 @@ pub fn encode_exr(
         }),
     );
     let mut buf = Cursor::new(Vec::new());
-    Image::from_layer(layer)
-        .write()
-        .to_buffered(&mut buf)
-        .map_err(|e| e.to_string())?;
+    Image::from_layer(layer).write().to_buffered(&mut buf).map_err(|e| e.to_string())?;
     Ok(buf.into_inner())
 }
 
@@ -162,10 +122,8 @@ pub fn write_exr(
     rgb: &[f32],
     attrs: &[(String, String)],
 ) -> Result<(), ImageError> {
-    let bytes = encode_exr(width, height, rgb, attrs).map_err(|message| ImageError::Format {
-        path: path.to_path_buf(),
-        message,
-    })?;
+    let bytes = encode_exr(width, height, rgb, attrs)
+        .map_err(|message| ImageError::Format { path: path.to_path_buf(), message })?;
     write_atomic(path, &bytes)
 }
 
@@ -193,27 +151,17 @@ pub fn read_exr(path: &Path) -> Result<RgbImage, ImageError> {
             px[i + 2] = b;
         },
     )
-    .map_err(|e| ImageError::Format {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
+    .map_err(|e| ImageError::Format { path: path.to_path_buf(), message: e.to_string() })?;
     let layer = &img.layer_data;
     let size = layer.size;
-    Ok(RgbImage {
-        width: size.x() as u32,
-        height: size.y() as u32,
-        rgb: layer.channel_data.pixels.1.clone(),
-    })
+    Ok(RgbImage { width: size.x() as u32, height: size.y() as u32, rgb: layer.channel_data.pixels.1.clone() })
 }
 
 /// Reads the string attributes of an EXR file's first layer.
 pub fn read_exr_attributes(path: &Path) -> Result<Vec<(String, String)>, ImageError> {
     use exr::meta::attribute::AttributeValue;
-    let meta =
-        exr::meta::MetaData::read_from_file(path, false).map_err(|e| ImageError::Format {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .map_err(|e| ImageError::Format { path: path.to_path_buf(), message: e.to_string() })?;
     let mut out = Vec::new();
     if let Some(h) = meta.headers.first() {
         for (k, v) in &h.own_attributes.other {

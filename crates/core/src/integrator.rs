@@ -16,9 +16,7 @@ use crate::accel::Owner;
 use crate::material::Material;
 use crate::math::{Frame, fresnel_dielectric, offset_scale, reflect, refract};
 use crate::sampling::PixelSampler;
-use crate::sampling::warp::{
-    cosine_hemisphere, cosine_power_lobe, cosine_power_lobe_pdf, gloss_lobe, gloss_lobe_pdf,
-};
+use crate::sampling::warp::{cosine_hemisphere, cosine_power_lobe, cosine_power_lobe_pdf, gloss_lobe, gloss_lobe_pdf};
 use crate::scene::{IntegratorKind, Scene};
 use crate::stats::Stats;
 use glam::Vec3A;
@@ -65,13 +63,7 @@ impl<'a> Tracer<'a> {
         stats: &'a mut Stats,
         sampler: &'a mut PixelSampler,
     ) -> Self {
-        Self {
-            scene,
-            max_depth,
-            time,
-            stats,
-            sampler,
-        }
+        Self { scene, max_depth, time, stats, sampler }
     }
 
     /// Radiance arriving at `o` from direction `-d`, by the chosen estimator.
@@ -85,13 +77,7 @@ impl<'a> Tracer<'a> {
     fn local(d: Vec3A, p: Vec3A, ng: Vec3A, ns: Vec3A) -> Local {
         let front = d.dot(ng) < 0.0;
         let (n, ng) = if front { (ns, ng) } else { (-ns, -ng) };
-        Local {
-            p,
-            n,
-            ng,
-            front,
-            eps: offset_scale(p),
-        }
+        Local { p, n, ng, front, eps: offset_scale(p) }
     }
 
     /// Direct light from the sphere and point lights on a Lambertian surface, divided by k_d:
@@ -115,11 +101,7 @@ impl<'a> Tracer<'a> {
             }
             self.stats.shadow_rays += 1;
             let tmax = ls.dist * (1.0 - 1e-5) - s.eps;
-            if !self
-                .scene
-                .accel
-                .occluded(origin, ls.wi, 0.0, tmax, self.time, self.stats)
-            {
+            if !self.scene.accel.occluded(origin, ls.wi, 0.0, tmax, self.time, self.stats) {
                 sum += ls.weight * (cos * FRAC_1_PI);
             }
         }
@@ -128,11 +110,7 @@ impl<'a> Tracer<'a> {
             let wi = Frame::from_z(s.n).to_world(cosine_hemisphere(self.sampler.get_2d()));
             if wi.dot(s.ng) > 0.0 {
                 self.stats.shadow_rays += 1;
-                if !self
-                    .scene
-                    .accel
-                    .occluded(origin, wi, 0.0, f32::INFINITY, self.time, self.stats)
-                {
+                if !self.scene.accel.occluded(origin, wi, 0.0, f32::INFINITY, self.time, self.stats) {
                     sum += self.scene.background;
                 }
             }
@@ -177,14 +155,7 @@ impl<'a> Tracer<'a> {
             }
             let origin = s.p + if above { s.ng } else { -s.ng } * s.eps;
             self.stats.shadow_rays += 1;
-            if !self.scene.accel.occluded(
-                origin,
-                ls.wi,
-                0.0,
-                ls.dist - s.eps,
-                self.time,
-                self.stats,
-            ) {
+            if !self.scene.accel.occluded(origin, ls.wi, 0.0, ls.dist - s.eps, self.time, self.stats) {
                 sum += lobe * ls.weight;
             }
         }
@@ -210,9 +181,7 @@ impl<'a> Tracer<'a> {
             None => r,
             Some(n) => {
                 self.stats.lobe_samples += 1;
-                Frame::from_z(r)
-                    .to_world(gloss_lobe(n, self.sampler.get_2d()))
-                    .normalize()
+                Frame::from_z(r).to_world(gloss_lobe(n, self.sampler.get_2d())).normalize()
             }
         };
         (w.dot(s.ng) > 0.0).then_some(w)
@@ -220,13 +189,7 @@ impl<'a> Tracer<'a> {
 
     /// A transmitted direction and whether it leaves on the far side (false on total internal
     /// reflection, where the transmitted share is reflected instead).
-    fn transmitted_dir(
-        &mut self,
-        m: &Material,
-        s: &Local,
-        d: Vec3A,
-        eta: f32,
-    ) -> Option<(Vec3A, bool)> {
+    fn transmitted_dir(&mut self, m: &Material, s: &Local, d: Vec3A, eta: f32) -> Option<(Vec3A, bool)> {
         let (axis, through) = match refract(d, s.n, eta) {
             Some(t) => (t, true),
             None => (reflect(d, s.n), false),
@@ -235,35 +198,22 @@ impl<'a> Tracer<'a> {
             None => axis,
             Some(n) => {
                 self.stats.lobe_samples += 1;
-                Frame::from_z(axis)
-                    .to_world(cosine_power_lobe(n, self.sampler.get_2d()))
-                    .normalize()
+                Frame::from_z(axis).to_world(cosine_power_lobe(n, self.sampler.get_2d())).normalize()
             }
         };
         let side = w.dot(s.ng);
-        if (through && side < 0.0) || (!through && side > 0.0) {
-            Some((w, through))
-        } else {
-            None
-        }
+        if (through && side < 0.0) || (!through && side > 0.0) { Some((w, through)) } else { None }
     }
 
     fn distributed(&mut self, o: Vec3A, d: Vec3A, depth: u32) -> Vec3A {
         let scene = self.scene;
-        let Some(hit) = scene
-            .accel
-            .intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats)
-        else {
+        let Some(hit) = scene.accel.intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats) else {
             return scene.background;
         };
         let m = match hit.owner {
             Owner::Light(i) => {
                 let l = &scene.lights[i as usize];
-                return if d.dot(hit.surface.ng) < 0.0 {
-                    l.radiance
-                } else {
-                    Vec3A::ZERO
-                };
+                return if d.dot(hit.surface.ng) < 0.0 { l.radiance } else { Vec3A::ZERO };
             }
             Owner::Surface(m) => &scene.materials[m as usize],
         };
@@ -316,10 +266,7 @@ impl<'a> Tracer<'a> {
         let mut count_lights = true; // the previous vertex did not sample lights explicitly
         let mut depth = 1;
         loop {
-            let Some(hit) = scene
-                .accel
-                .intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats)
-            else {
+            let Some(hit) = scene.accel.intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats) else {
                 // The background is reached only by escaping rays in the path tracer.
                 l += beta * scene.background;
                 break;

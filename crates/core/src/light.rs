@@ -59,11 +59,7 @@ impl Light {
             if d == 0.0 {
                 return None;
             }
-            return Some(LightSample {
-                wi: to_c / d,
-                dist: d,
-                weight: self.intensity / d2,
-            });
+            return Some(LightSample { wi: to_c / d, dist: d, weight: self.intensity / d2 });
         }
         if d <= self.radius * (1.0 + 1e-6) {
             return None;
@@ -77,10 +73,6 @@ impl Light {
         let b = d * cos_t;
         let perp2 = (to_c - b * wi).length_squared();
         let dist = (b - (self.radius * self.radius - perp2).max(0.0).sqrt()).max(0.0);
-        Some(LightSample {
-            wi,
-            dist,
-            weight: self.radiance * cone.solid_angle(),
-        })
+        Some(LightSample { wi, dist, weight: self.radiance * cone.solid_angle() })
     }
 }

@@ -74,13 +74,7 @@ pub fn render_sample(
     } else {
         cam.shutter_open
     };
-    let (o, d) = cam.ray(
-        x as f32 + u_pix.x,
-        y as f32 + u_pix.y,
-        s.width,
-        s.height,
-        u_lens,
-    );
+    let (o, d) = cam.ray(x as f32 + u_pix.x, y as f32 + u_pix.y, s.width, s.height, u_lens);
     stats.samples += 1;
     stats.camera_rays += 1;
     let l = Tracer::new(scene, s.max_depth, time, stats, sampler).li(s.integrator, o, d);
@@ -111,12 +105,7 @@ pub fn blocks(width: u32, height: u32) -> Vec<Block> {
     let mut out = Vec::new();
     for y0 in (0..height).step_by(BLOCK as usize) {
         for x0 in (0..width).step_by(BLOCK as usize) {
-            out.push(Block {
-                x0,
-                y0,
-                w: BLOCK.min(width - x0),
-                h: BLOCK.min(height - y0),
-            });
+            out.push(Block { x0, y0, w: BLOCK.min(width - x0), h: BLOCK.min(height - y0) });
         }
     }
     out
@@ -171,8 +160,7 @@ pub fn render_range(
                 loop {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&b) = all.get(k) else { break };
-                    if let Some(f) = render_block(scene, s, b, range.clone(), &mut stats, &|| false)
-                    {
+                    if let Some(f) = render_block(scene, s, b, range.clone(), &mut stats, &|| false) {
                         film.lock().expect("film lock").merge_block(b.x0, b.y0, &f);
                     }
                     if let Some(p) = progress {
@@ -183,10 +171,7 @@ pub fn render_range(
             });
         }
     });
-    (
-        film.into_inner().expect("film"),
-        total.into_inner().expect("stats"),
-    )
+    (film.into_inner().expect("film"), total.into_inner().expect("stats"))
 }
 
 /// The number of worker threads to use by default: every core.
@@ -291,13 +276,7 @@ impl Renderer {
     /// Starts `threads` workers rendering `scene`.
     #[must_use]
     pub fn new(scene: Arc<Scene>, settings: RenderSettings, threads: usize) -> Self {
-        let job = Arc::new(Job {
-            epoch: 1,
-            scene,
-            settings,
-            target: Target::default(),
-            preview_scale: 8,
-        });
+        let job = Arc::new(Job { epoch: 1, scene, settings, target: Target::default(), preview_scale: 8 });
         let shared = Arc::new(Shared {
             accum: Mutex::new(Self::fresh_accum(&job)),
             blocks: Mutex::new(Arc::new(blocks(settings.width, settings.height))),
@@ -358,16 +337,9 @@ impl Renderer {
     pub fn restart_with(&self, scene: Arc<Scene>, settings: RenderSettings, target: Target) -> u64 {
         let mut job = self.shared.job.lock().expect("job lock");
         let epoch = job.epoch + 1;
-        let new = Arc::new(Job {
-            epoch,
-            scene,
-            settings,
-            target,
-            preview_scale: job.preview_scale,
-        });
+        let new = Arc::new(Job { epoch, scene, settings, target, preview_scale: job.preview_scale });
         if (job.settings.width, job.settings.height) != (settings.width, settings.height) {
-            *self.shared.blocks.lock().expect("blocks lock") =
-                Arc::new(blocks(settings.width, settings.height));
+            *self.shared.blocks.lock().expect("blocks lock") = Arc::new(blocks(settings.width, settings.height));
         }
         *self.shared.accum.lock().expect("accum lock") = Self::fresh_accum(&new);
         *job = new;
@@ -499,8 +471,7 @@ fn claim(sh: &Shared) -> Option<Work> {
     let b = blocks[a.next_block];
     if a.next_block == 0 {
         let (w, h) = (job.settings.width, job.settings.height);
-        a.open
-            .push((pass, start..end, Film::new(w, h), blocks.len()));
+        a.open.push((pass, start..end, Film::new(w, h), blocks.len()));
     }
     a.next_block += 1;
     if a.next_block == blocks.len() {
@@ -543,11 +514,8 @@ fn worker(sh: &Shared) {
             Work::Block(job, pass, range, b) => {
                 let epoch = job.epoch;
                 let mut stats = Stats::default();
-                let cancel =
-                    || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
-                let Some(film) =
-                    render_block(&job.scene, &job.settings, b, range, &mut stats, &cancel)
-                else {
+                let cancel = || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
+                let Some(film) = render_block(&job.scene, &job.settings, b, range, &mut stats, &cancel) else {
                     continue;
                 };
                 let mut a = sh.accum.lock().expect("accum lock");
@@ -567,10 +535,7 @@ fn worker(sh: &Shared) {
                     a.preview_done = true;
                     let rel_error = a.film.relative_error();
                     let reached_spp = job.target.spp.is_some_and(|t| a.spp >= t);
-                    let reached_err = job
-                        .target
-                        .rel_error
-                        .is_some_and(|t| a.spp >= 4 && rel_error <= t);
+                    let reached_err = job.target.rel_error.is_some_and(|t| a.spp >= 4 && rel_error <= t);
                     if reached_spp || reached_err {
                         a.done = true;
                     }
@@ -597,19 +562,10 @@ fn worker(sh: &Shared) {
 fn render_preview(sh: &Shared, job: &Job) {
     let k = job.preview_scale.max(1);
     let (w, h) = (job.settings.width, job.settings.height);
-    let small = RenderSettings {
-        width: w.div_ceil(k),
-        height: h.div_ceil(k),
-        ..job.settings
-    };
+    let small = RenderSettings { width: w.div_ceil(k), height: h.div_ceil(k), ..job.settings };
     let mut stats = Stats::default();
     let cancel = || sh.epoch.load(Ordering::Relaxed) != job.epoch;
-    let whole = Block {
-        x0: 0,
-        y0: 0,
-        w: small.width,
-        h: small.height,
-    };
+    let whole = Block { x0: 0, y0: 0, w: small.width, h: small.height };
     let Some(film) = render_block(&job.scene, &small, whole, 0..1, &mut stats, &cancel) else {
         return;
     };

@@ -54,14 +54,7 @@ pub struct SurfaceHit {
 /// (pbrt-v4 §6.8.1 / Ray Tracing Gems ch. 7): b'² - (|f|² - r²) computed as r² - |f - (f·d)d|².
 #[inline]
 #[must_use]
-pub fn intersect_sphere(
-    center: Vec3A,
-    radius: f32,
-    o: Vec3A,
-    d: Vec3A,
-    tmin: f32,
-    tmax: f32,
-) -> f32 {
+pub fn intersect_sphere(center: Vec3A, radius: f32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
     let f = o - center;
     let a = d.length_squared();
     let b = -f.dot(d);
@@ -115,25 +108,13 @@ pub fn intersect_triangle(
         return (f32::INFINITY, 0.0, 0.0);
     }
     let t = e2.dot(q) * inv;
-    if t > tmin && t < tmax {
-        (t, b1, b2)
-    } else {
-        (f32::INFINITY, 0.0, 0.0)
-    }
+    if t > tmin && t < tmax { (t, b1, b2) } else { (f32::INFINITY, 0.0, 0.0) }
 }
 
 /// Ray-parallelogram test; returns (t, u, v).
 #[inline]
 #[must_use]
-pub fn intersect_quad(
-    corner: Vec3A,
-    edge_u: Vec3A,
-    edge_v: Vec3A,
-    o: Vec3A,
-    d: Vec3A,
-    tmin: f32,
-    tmax: f32,
-) -> f32 {
+pub fn intersect_quad(corner: Vec3A, edge_u: Vec3A, edge_v: Vec3A, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
     // A quad is two triangles sharing the diagonal; test it as one parallelogram with the
     // Möller-Trumbore barycentrics relaxed to the unit square.
     let p = d.cross(edge_v);
@@ -153,34 +134,19 @@ pub fn intersect_quad(
         return f32::INFINITY;
     }
     let t = edge_v.dot(q) * inv;
-    if t > tmin && t < tmax {
-        t
-    } else {
-        f32::INFINITY
-    }
+    if t > tmin && t < tmax { t } else { f32::INFINITY }
 }
 
 /// Ray-plane test (plane through `point` with unit `normal`).
 #[inline]
 #[must_use]
-pub fn intersect_plane(
-    point: Vec3A,
-    normal: Vec3A,
-    o: Vec3A,
-    d: Vec3A,
-    tmin: f32,
-    tmax: f32,
-) -> f32 {
+pub fn intersect_plane(point: Vec3A, normal: Vec3A, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
     let denom = normal.dot(d);
     if denom.abs() < 1e-12 {
         return f32::INFINITY;
     }
     let t = (point - o).dot(normal) / denom;
-    if t > tmin && t < tmax {
-        t
-    } else {
-        f32::INFINITY
-    }
+    if t > tmin && t < tmax { t } else { f32::INFINITY }
 }
 
 #[cfg(test)]
@@ -189,64 +155,25 @@ mod tests {
 
     #[test]
     fn sphere_hits_from_outside_and_inside_and_far_away() {
-        let t = intersect_sphere(
-            Vec3A::ZERO,
-            1.0,
-            Vec3A::new(0.0, 0.0, -5.0),
-            Vec3A::Z,
-            0.0,
-            f32::INFINITY,
-        );
+        let t = intersect_sphere(Vec3A::ZERO, 1.0, Vec3A::new(0.0, 0.0, -5.0), Vec3A::Z, 0.0, f32::INFINITY);
         assert!((t - 4.0).abs() < 1e-6);
         let t = intersect_sphere(Vec3A::ZERO, 1.0, Vec3A::ZERO, Vec3A::Z, 0.0, f32::INFINITY);
         assert!((t - 1.0).abs() < 1e-6);
         // A sphere of radius 1 at distance 1e5: the naive discriminant loses it to rounding.
-        let t = intersect_sphere(
-            Vec3A::new(0.0, 0.0, 1e5),
-            1.0,
-            Vec3A::ZERO,
-            Vec3A::Z,
-            0.0,
-            f32::INFINITY,
-        );
+        let t = intersect_sphere(Vec3A::new(0.0, 0.0, 1e5), 1.0, Vec3A::ZERO, Vec3A::Z, 0.0, f32::INFINITY);
         assert!((t - (1e5 - 1.0)).abs() < 0.02, "{t}");
-        let t = intersect_sphere(
-            Vec3A::ZERO,
-            1.0,
-            Vec3A::new(0.0, 2.0, -5.0),
-            Vec3A::Z,
-            0.0,
-            f32::INFINITY,
-        );
+        let t = intersect_sphere(Vec3A::ZERO, 1.0, Vec3A::new(0.0, 2.0, -5.0), Vec3A::Z, 0.0, f32::INFINITY);
         assert!(t.is_infinite());
     }
 
     #[test]
     fn quad_and_triangle_agree_with_their_definitions() {
         let o = Vec3A::new(0.25, 0.25, 1.0);
-        let t = intersect_quad(
-            Vec3A::ZERO,
-            Vec3A::X,
-            Vec3A::Y,
-            o,
-            -Vec3A::Z,
-            0.0,
-            f32::INFINITY,
-        );
+        let t = intersect_quad(Vec3A::ZERO, Vec3A::X, Vec3A::Y, o, -Vec3A::Z, 0.0, f32::INFINITY);
         assert!((t - 1.0).abs() < 1e-6);
-        let t = intersect_quad(
-            Vec3A::ZERO,
-            Vec3A::X,
-            Vec3A::Y,
-            Vec3A::new(0.9, 0.9, 1.0),
-            -Vec3A::Z,
-            0.0,
-            f32::INFINITY,
-        );
-        assert!(
-            (t - 1.0).abs() < 1e-6,
-            "quad covers the whole parallelogram"
-        );
+        let t =
+            intersect_quad(Vec3A::ZERO, Vec3A::X, Vec3A::Y, Vec3A::new(0.9, 0.9, 1.0), -Vec3A::Z, 0.0, f32::INFINITY);
+        assert!((t - 1.0).abs() < 1e-6, "quad covers the whole parallelogram");
         let (t, ..) = intersect_triangle(
             Vec3A::ZERO,
             Vec3A::X,

@@ -17,11 +17,7 @@ pub enum ToneMap {
 #[inline]
 #[must_use]
 pub fn srgb_encode(x: f32) -> f32 {
-    if x <= 0.003_130_8 {
-        12.92 * x
-    } else {
-        1.055 * x.powf(1.0 / 2.4) - 0.055
-    }
+    if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 }
 }
 
 /// Display settings.
@@ -35,10 +31,7 @@ pub struct Display {
 
 impl Default for Display {
     fn default() -> Self {
-        Self {
-            exposure: 0.0,
-            tonemap: ToneMap::Clamp,
-        }
+        Self { exposure: 0.0, tonemap: ToneMap::Clamp }
     }
 }
 
@@ -47,11 +40,7 @@ impl Display {
     #[inline]
     #[must_use]
     pub fn map(&self, x: f32, scale: f32) -> u8 {
-        let x = if x.is_finite() {
-            (x * scale).max(0.0)
-        } else {
-            0.0
-        };
+        let x = if x.is_finite() { (x * scale).max(0.0) } else { 0.0 };
         let y = match self.tonemap {
             ToneMap::Clamp => x.min(1.0),
             ToneMap::Reinhard => x / (1.0 + x),
@@ -65,12 +54,7 @@ impl Display {
         let scale = self.exposure.exp2();
         let mut out = Vec::with_capacity(rgb.len() / 3 * 4);
         for p in rgb.chunks_exact(3) {
-            out.extend_from_slice(&[
-                self.map(p[0], scale),
-                self.map(p[1], scale),
-                self.map(p[2], scale),
-                255,
-            ]);
+            out.extend_from_slice(&[self.map(p[0], scale), self.map(p[1], scale), self.map(p[2], scale), 255]);
         }
         out
     }

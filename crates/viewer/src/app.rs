@@ -66,8 +66,7 @@ impl Source {
             Self::Builtin(i) => Path::new(BUILTIN[*i].file),
             Self::File(p) => p.as_path(),
         };
-        p.file_stem()
-            .map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned())
+        p.file_stem().map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned())
     }
 }
 
@@ -81,11 +80,7 @@ struct Watch {
 impl Watch {
     fn new(path: PathBuf) -> Self {
         let mtime = mtime(&path);
-        Self {
-            path,
-            mtime,
-            last_poll: Instant::now(),
-        }
+        Self { path, mtime, last_poll: Instant::now() }
     }
 
     /// Whether the file changed since the last call (checks at most every [`WATCH_PERIOD`]).
@@ -185,11 +180,7 @@ fn load(source: &Source, cache: &MeshCache) -> Result<Scene, String> {
 #[must_use]
 pub fn scaled_settings(scene: &Scene, scale: f32) -> RenderSettings {
     let mut s = RenderSettings::from_scene(scene);
-    let scale = if scale.is_finite() {
-        scale.clamp(MIN_SCALE, MAX_SCALE)
-    } else {
-        1.0
-    };
+    let scale = if scale.is_finite() { scale.clamp(MIN_SCALE, MAX_SCALE) } else { 1.0 };
     let side = |n: u32| ((n as f32 * scale).round() as u32).clamp(1, MAX_SIDE);
     s.width = side(s.width);
     s.height = side(s.height);
@@ -204,16 +195,11 @@ impl ViewerApp {
     pub fn new(source: Option<Source>, opts: Options) -> Result<Self, String> {
         let source = source.unwrap_or(Source::Builtin(scenes::DEFAULT));
         let cache = MeshCache::default();
-        let mut state = UiState {
-            resolution_scale: opts.resolution_scale,
-            ..UiState::default()
-        };
+        let mut state = UiState { resolution_scale: opts.resolution_scale, ..UiState::default() };
         let scene = match load(&source, &cache) {
             Ok(s) => s,
             Err(e) if matches!(&source, Source::File(p) if p.is_file()) => {
-                state.scene_error = Some(format!(
-                    "{e}\n(showing the default scene until the file is fixed)"
-                ));
+                state.scene_error = Some(format!("{e}\n(showing the default scene until the file is fixed)"));
                 load(&Source::Builtin(scenes::DEFAULT), &cache)?
             }
             Err(e) => return Err(e),
@@ -230,11 +216,7 @@ impl ViewerApp {
             Source::File(p) => Some(Watch::new(p.clone())),
             Source::Builtin(_) => None,
         };
-        let metrics = Metrics {
-            restart_at: Some(Instant::now()),
-            first_pass_pending: true,
-            ..Metrics::default()
-        };
+        let metrics = Metrics { restart_at: Some(Instant::now()), first_pass_pending: true, ..Metrics::default() };
         Ok(Self {
             home_camera: scene.desc.camera.clone(),
             state,
@@ -321,19 +303,13 @@ impl ViewerApp {
         ctx.input_mut(|i| {
             for f in std::mem::take(&mut i.raw.dropped_files) {
                 let p = f.path().to_path_buf();
-                if p.extension()
-                    .is_some_and(|e| e.eq_ignore_ascii_case("toml"))
-                {
+                if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml")) {
                     commands.push(Command::Open(p));
                 } else {
-                    self.state
-                        .error(format!("not a scene file (.toml): {}", p.display()));
+                    self.state.error(format!("not a scene file (.toml): {}", p.display()));
                 }
             }
-            if i.consume_shortcut(&egui::KeyboardShortcut::new(
-                egui::Modifiers::COMMAND,
-                egui::Key::S,
-            )) {
+            if i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::S)) {
                 commands.push(Command::Export);
             }
         });
@@ -380,10 +356,7 @@ impl ViewerApp {
             return;
         }
         let rgba = self.state.display.apply(&frame.rgb);
-        let image = ColorImage::from_rgba_unmultiplied(
-            [frame.width as usize, frame.height as usize],
-            &rgba,
-        );
+        let image = ColorImage::from_rgba_unmultiplied([frame.width as usize, frame.height as usize], &rgba);
         let options = TextureOptions::LINEAR;
         match &mut self.texture {
             Some(t) => t.set(image, options),
@@ -406,15 +379,8 @@ impl ViewerApp {
             let dt = t0.elapsed();
             self.metrics.last_first_image = Some(dt);
             if self.opts.log_stats {
-                let kind = if frame.preview {
-                    "coarse preview"
-                } else {
-                    "full pass"
-                };
-                eprintln!(
-                    "[penumbra] restart -> first image ({kind}) {:.1} ms",
-                    dt.as_secs_f64() * 1e3
-                );
+                let kind = if frame.preview { "coarse preview" } else { "full pass" };
+                eprintln!("[penumbra] restart -> first image ({kind}) {:.1} ms", dt.as_secs_f64() * 1e3);
             }
         }
         if !frame.preview && self.metrics.first_pass_pending {
@@ -475,10 +441,7 @@ impl ViewerApp {
                 self.home_camera = scene.desc.camera.clone();
                 self.install(scene);
             }
-            Err(e) => {
-                self.state.scene_error =
-                    Some(format!("reload failed, showing the last good scene:\n{e}"))
-            }
+            Err(e) => self.state.scene_error = Some(format!("reload failed, showing the last good scene:\n{e}")),
         }
     }
 
@@ -489,10 +452,7 @@ impl ViewerApp {
         if self.last_auto_edit.elapsed() >= period {
             self.last_auto_edit = Instant::now();
             let a = self.scene.camera.aperture_radius;
-            commands.push(Command::Set(
-                edit::Param::Aperture,
-                if a > 0.1 { 0.05 } else { 0.2 },
-            ));
+            commands.push(Command::Set(edit::Param::Aperture, if a > 0.1 { 0.05 } else { 0.2 }));
         }
     }
 
@@ -505,8 +465,7 @@ impl ViewerApp {
 
     fn restart(&mut self) {
         self.settings = scaled_settings(&self.scene, self.state.resolution_scale);
-        self.renderer
-            .restart_with(self.scene.clone(), self.settings, self.state.target());
+        self.renderer.restart_with(self.scene.clone(), self.settings, self.state.target());
         self.shown = None;
         self.renderer_done = false;
         self.metrics.restart_at = Some(Instant::now());
@@ -554,9 +513,7 @@ impl ViewerApp {
     pub fn depth_at(&self, u: f32, v: f32) -> Option<f32> {
         let cam = &self.scene.camera;
         let (w, h) = (self.settings.width, self.settings.height);
-        let d = cam
-            .pinhole_dir(u * w as f32, v * h as f32, w, h)
-            .try_normalize()?;
+        let d = cam.pinhole_dir(u * w as f32, v * h as f32, w, h).try_normalize()?;
         let hit = self.scene.accel.intersect(
             cam.position,
             d,
@@ -602,10 +559,7 @@ impl ViewerApp {
                 Some(depth) => {
                     let sel = self.state.selection.clone();
                     self.edit_desc(|d| edit::set(d, &sel, edit::Param::FocusDistance, depth));
-                    self.state.info(format!(
-                        "focus distance {:.3}",
-                        self.scene.camera.focus_distance
-                    ));
+                    self.state.info(format!("focus distance {:.3}", self.scene.camera.focus_distance));
                 }
                 None => self.state.info("nothing under the cursor to focus on"),
             },
@@ -641,23 +595,14 @@ impl ViewerApp {
 
     fn export(&mut self) {
         let Some(frame) = self.shown.clone() else {
-            self.state
-                .error("no image of the current settings yet: nothing to export");
+            self.state.error("no image of the current settings yet: nothing to export");
             return;
         };
-        let meta = crate::export::metadata(
-            &self.scene,
-            &self.settings,
-            &frame,
-            self.state.display,
-            &self.state.selection,
-        );
+        let meta =
+            crate::export::metadata(&self.scene, &self.settings, &frame, self.state.display, &self.state.selection);
         let dir = PathBuf::from(&self.state.export_dir);
         match crate::export::export(&dir, &self.source.stem(), &frame, self.state.display, &meta) {
-            Ok((png, exr)) => {
-                self.state
-                    .info(format!("exported {} and {}", png.display(), exr.display()))
-            }
+            Ok((png, exr)) => self.state.info(format!("exported {} and {}", png.display(), exr.display())),
             Err(e) => self.state.error(format!("export failed: {e:#}")),
         }
     }
@@ -669,15 +614,44 @@ impl eframe::App for ViewerApp {
     }
 }
 
+/// Lowers the scheduling priority of the renderer's worker threads (nice 10), so that when every
+/// core is busy the UI thread and a software rasteriser still get theirs: under Xvfb on 2 busy
+/// cores the UI drew 10-21 frames/s with the workers at normal priority and 27-36 with them
+/// niced, while the workers still take all otherwise idle CPU. Linux only; `renice` is in the
+/// essential bsdutils package, and failures are ignored. `PENUMBRA_NICE=0` turns it off.
+fn lower_worker_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        let Ok(tasks) = std::fs::read_dir("/proc/self/task") else { return };
+        let tids: Vec<String> = tasks
+            .flatten()
+            .filter(|t| {
+                // Thread names are cut to 15 bytes: "penumbra-worker-3" reads "penumbra-worker".
+                std::fs::read_to_string(t.path().join("comm")).is_ok_and(|c| c.starts_with("penumbra-worker"))
+            })
+            .map(|t| t.file_name().to_string_lossy().into_owned())
+            .collect();
+        if !tids.is_empty() {
+            let _ = std::process::Command::new("renice")
+                .args(["-n", "10", "-p"])
+                .args(&tids)
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .status();
+        }
+    }
+}
+
 /// Opens the viewer window (blocks until it is closed).
 ///
 /// The window is drawn with OpenGL (glow) by default: on software rasterisers (llvmpipe under
 /// Xvfb, 2 cores busy rendering) it ran at 16-35 frames/s where wgpu on lavapipe managed 4.
 /// `PENUMBRA_RENDERER=wgpu` picks wgpu, and wgpu is tried anyway when OpenGL cannot start.
 pub fn run(source: Option<Source>, opts: Options) -> anyhow::Result<()> {
-    let app = Rc::new(RefCell::new(Some(
-        ViewerApp::new(source, opts).map_err(|e| anyhow::anyhow!(e))?,
-    )));
+    let app = Rc::new(RefCell::new(Some(ViewerApp::new(source, opts).map_err(|e| anyhow::anyhow!(e))?)));
+    if std::env::var("PENUMBRA_NICE").map_or(true, |v| v != "0") {
+        lower_worker_priority();
+    }
     let order = match std::env::var("PENUMBRA_RENDERER").as_deref() {
         Ok("wgpu") => vec![eframe::Renderer::Wgpu],
         _ => vec![eframe::Renderer::Glow, eframe::Renderer::Wgpu],
@@ -698,10 +672,7 @@ pub fn run(source: Option<Source>, opts: Options) -> anyhow::Result<()> {
             "Penumbra",
             native,
             Box::new(move |_cc| {
-                let app = slot
-                    .borrow_mut()
-                    .take()
-                    .ok_or("the viewer was already started")?;
+                let app = slot.borrow_mut().take().ok_or("the viewer was already started")?;
                 Ok(Box::new(app) as Box<dyn eframe::App>)
             }),
         );
@@ -715,8 +686,5 @@ pub fn run(source: Option<Source>, opts: Options) -> anyhow::Result<()> {
             Err(e) => return Err(anyhow::anyhow!("the viewer window failed: {e}")),
         }
     }
-    Err(anyhow::anyhow!(
-        "cannot open the viewer window: {}",
-        last_error.map_or_else(String::new, |e| e.to_string())
-    ))
+    Err(anyhow::anyhow!("cannot open the viewer window: {}", last_error.map_or_else(String::new, |e| e.to_string())))
 }

@@ -6,8 +6,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use penumbra_core::image_io::{read_exr, write_exr, write_png};
 use penumbra_core::render::blocks;
 use penumbra_core::{
-    Display, IntegratorKind, MeshCache, RenderSettings, SamplerKind, Scene, ToneMap,
-    default_threads, render_range,
+    Display, IntegratorKind, MeshCache, RenderSettings, SamplerKind, Scene, ToneMap, default_threads, render_range,
 };
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -98,10 +97,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Some(Command::Render(args)) => render(&args).map(|_| ()),
         Some(Command::View(args)) => view(&args),
-        None => view(&ViewArgs {
-            scale: 1.0,
-            ..ViewArgs::default()
-        }),
+        None => view(&ViewArgs { scale: 1.0, ..ViewArgs::default() }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -126,11 +122,7 @@ pub fn view(a: &ViewArgs) -> Result<()> {
     if !(a.scale.is_finite() && (0.05..=4.0).contains(&a.scale)) {
         bail!("--scale must be in 0.05..=4, got {}", a.scale);
     }
-    let threads = a
-        .threads
-        .or_else(|| env_number("PENUMBRA_THREADS"))
-        .unwrap_or_else(default_threads)
-        .max(1);
+    let threads = a.threads.or_else(|| env_number("PENUMBRA_THREADS")).unwrap_or_else(default_threads).max(1);
     let opts = crate::app::Options {
         threads,
         resolution_scale: a.scale,
@@ -145,9 +137,8 @@ pub fn view(a: &ViewArgs) -> Result<()> {
 
 /// Parses a sampler name with a helpful error.
 pub fn parse_sampler(name: &str) -> Result<SamplerKind> {
-    SamplerKind::from_name(name).with_context(|| {
-        format!("unknown sampler `{name}` (expected independent, stratified, sobol or mt)")
-    })
+    SamplerKind::from_name(name)
+        .with_context(|| format!("unknown sampler `{name}` (expected independent, stratified, sobol or mt)"))
 }
 
 /// Parses an integrator name.
@@ -174,11 +165,7 @@ pub fn settings_from(scene: &Scene, a: &RenderArgs) -> Result<RenderSettings> {
         s.height = h;
     }
     if !(1..=16384).contains(&s.width) || !(1..=16384).contains(&s.height) {
-        bail!(
-            "--width and --height must be in 1..=16384, got {}x{}",
-            s.width,
-            s.height
-        );
+        bail!("--width and --height must be in 1..=16384, got {}x{}", s.width, s.height);
     }
     if let Some(seed) = a.seed {
         s.seed = seed;
@@ -232,16 +219,10 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     let threads = a.threads.unwrap_or_else(default_threads).max(1);
     let n_blocks = blocks(s.width, s.height).len();
     let progress = AtomicUsize::new(0);
-    let bar = if a.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(n_blocks as u64)
-    };
+    let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(n_blocks as u64) };
     bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} blocks, eta {eta}",
-        )
-        .expect("template"),
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} blocks, eta {eta}")
+            .expect("template"),
     );
     let t0 = Instant::now();
     let (film, stats) = std::thread::scope(|sc| {
@@ -257,11 +238,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     let rgb = film.to_rgb();
     let meta = metadata(&scene, &s, spp);
     if let Some(out) = &a.out {
-        let rgba = Display {
-            exposure: a.exposure,
-            tonemap,
-        }
-        .apply(&rgb);
+        let rgba = Display { exposure: a.exposure, tonemap }.apply(&rgb);
         write_png(out, s.width, s.height, &rgba, &meta)?;
     }
     if let Some(exr) = &a.exr {
@@ -283,29 +260,15 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
         stats.rays() as f64 / samples.max(1.0)
     );
     if stats.nonfinite_samples > 0 {
-        println!(
-            "warning: {} non-finite samples were replaced by zero",
-            stats.nonfinite_samples
-        );
+        println!("warning: {} non-finite samples were replaced by zero", stats.nonfinite_samples);
     }
     if let Some(r) = &a.reference {
         let reference = read_exr(r)?;
-        let m = compare(&rgb, s.width, s.height, &reference)
-            .with_context(|| format!("comparing with {}", r.display()))?;
-        println!(
-            "vs {}: rmse {:.6e}, rel_rmse {:.5}, relmse {:.6e}",
-            r.display(),
-            m.rmse,
-            m.rel_rmse,
-            m.relmse
-        );
+        let m =
+            compare(&rgb, s.width, s.height, &reference).with_context(|| format!("comparing with {}", r.display()))?;
+        println!("vs {}: rmse {:.6e}, rel_rmse {:.5}, relmse {:.6e}", r.display(), m.rmse, m.rel_rmse, m.relmse);
     }
-    Ok(RenderReport {
-        seconds: secs,
-        rgb,
-        settings: s,
-        spp,
-    })
+    Ok(RenderReport { seconds: secs, rgb, settings: s, spp })
 }
 
 /// Error of an image against a reference.
@@ -327,13 +290,7 @@ pub fn compare(
     reference: &penumbra_core::image_io::RgbImage,
 ) -> Result<ErrorMetrics> {
     if (reference.width, reference.height) != (width, height) {
-        bail!(
-            "the reference is {}x{}, the render {}x{}",
-            reference.width,
-            reference.height,
-            width,
-            height
-        );
+        bail!("the reference is {}x{}, the render {}x{}", reference.width, reference.height, width, height);
     }
     let (mut se, mut rel, mut mean) = (0f64, 0f64, 0f64);
     for (t, r) in rgb.iter().zip(&reference.rgb) {
@@ -344,20 +301,13 @@ pub fn compare(
     }
     let n = rgb.len() as f64;
     let rmse = (se / n).sqrt();
-    Ok(ErrorMetrics {
-        rmse,
-        rel_rmse: rmse / (mean / n),
-        relmse: rel / n,
-    })
+    Ok(ErrorMetrics { rmse, rel_rmse: rmse / (mean / n), relmse: rel / n })
 }
 
 /// Metadata written into exported images.
 pub fn metadata(scene: &Scene, s: &RenderSettings, spp: u32) -> Vec<(String, String)> {
     vec![
-        (
-            "Software".into(),
-            format!("Penumbra {}", env!("CARGO_PKG_VERSION")),
-        ),
+        ("Software".into(), format!("Penumbra {}", env!("CARGO_PKG_VERSION"))),
         ("penumbra.scene".into(), scene.name()),
         ("penumbra.spp".into(), spp.to_string()),
         ("penumbra.seed".into(), s.seed.to_string()),

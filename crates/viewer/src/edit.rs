@@ -97,10 +97,7 @@ impl Param {
     /// Whether the slider is logarithmic.
     #[must_use]
     pub fn logarithmic(self) -> bool {
-        matches!(
-            self,
-            Self::FocusDistance | Self::GlossN | Self::TranslucencyN
-        )
+        matches!(self, Self::FocusDistance | Self::GlossN | Self::TranslucencyN)
     }
 }
 
@@ -118,27 +115,14 @@ impl Selection {
     /// transmits at all), and the first light.
     #[must_use]
     pub fn default_for(desc: &SceneDesc) -> Self {
-        let lobed = desc
-            .materials
-            .iter()
-            .find(|(_, m)| m.gloss_n.is_some() || m.translucency_n.is_some());
-        let any = desc
-            .materials
-            .iter()
-            .find(|(n, _)| reflects(desc, n) || transmits(desc, n));
-        Self {
-            material: lobed.or(any).map(|(n, _)| n.clone()),
-            light: 0,
-        }
+        let lobed = desc.materials.iter().find(|(_, m)| m.gloss_n.is_some() || m.translucency_n.is_some());
+        let any = desc.materials.iter().find(|(n, _)| reflects(desc, n) || transmits(desc, n));
+        Self { material: lobed.or(any).map(|(n, _)| n.clone()), light: 0 }
     }
 
     /// Drops references that no longer exist in `desc`.
     pub fn fix(&mut self, desc: &SceneDesc) {
-        if self
-            .material
-            .as_ref()
-            .is_none_or(|m| !desc.materials.contains_key(m))
-        {
+        if self.material.as_ref().is_none_or(|m| !desc.materials.contains_key(m)) {
             self.material = Self::default_for(desc).material;
         }
         if self.light >= desc.lights.len() {
@@ -154,17 +138,13 @@ fn weight_nonzero(w: Option<Weight>) -> bool {
 /// Whether material `name` has a reflected ray.
 #[must_use]
 pub fn reflects(desc: &SceneDesc, name: &str) -> bool {
-    desc.materials
-        .get(name)
-        .is_some_and(|m| weight_nonzero(m.k_reflected))
+    desc.materials.get(name).is_some_and(|m| weight_nonzero(m.k_reflected))
 }
 
 /// Whether material `name` has a transmitted ray.
 #[must_use]
 pub fn transmits(desc: &SceneDesc, name: &str) -> bool {
-    desc.materials
-        .get(name)
-        .is_some_and(|m| weight_nonzero(m.k_transmitted))
+    desc.materials.get(name).is_some_and(|m| weight_nonzero(m.k_transmitted))
 }
 
 /// Whether anything in the scene moves (the shutter slider only shows then).
@@ -206,9 +186,7 @@ pub fn get(scene: &Scene, sel: &Selection, p: Param) -> Option<f32> {
             let LightDesc::Sphere { radius, .. } = light?;
             Some(*radius)
         }
-        Param::Shutter => {
-            has_motion(desc).then_some(desc.camera.shutter_close - desc.camera.shutter_open)
-        }
+        Param::Shutter => has_motion(desc).then_some(desc.camera.shutter_close - desc.camera.shutter_open),
     }
 }
 
@@ -226,11 +204,7 @@ const MIN_RADIANCE_LIGHT_RADIUS: f32 = 1e-3;
 /// Writes `v` (clamped to the slider range) into `desc`. Returns false when `p` does not apply.
 pub fn set(desc: &mut SceneDesc, sel: &Selection, p: Param, v: f32) -> bool {
     let r = p.range();
-    let v = if v.is_finite() {
-        v.clamp(*r.start(), *r.end())
-    } else {
-        *r.start()
-    };
+    let v = if v.is_finite() { v.clamp(*r.start(), *r.end()) } else { *r.start() };
     match p {
         Param::Aperture => {
             desc.camera.aperture_radius = Some(v);
@@ -238,11 +212,7 @@ pub fn set(desc: &mut SceneDesc, sel: &Selection, p: Param, v: f32) -> bool {
         }
         Param::FocusDistance => desc.camera.focus_distance = Some(v),
         Param::GlossN | Param::TranslucencyN => {
-            let Some(m) = sel
-                .material
-                .as_ref()
-                .and_then(|m| desc.materials.get_mut(m))
-            else {
+            let Some(m) = sel.material.as_ref().and_then(|m| desc.materials.get_mut(m)) else {
                 return false;
             };
             // The slider's top end is the sharp limit; N = 1e6 is indistinguishable from it.
@@ -253,23 +223,12 @@ pub fn set(desc: &mut SceneDesc, sel: &Selection, p: Param, v: f32) -> bool {
             }
         }
         Param::LightX | Param::LightY | Param::LightZ | Param::LightRadius => {
-            let Some(LightDesc::Sphere {
-                center,
-                radius,
-                radiance,
-                power,
-                ..
-            }) = desc.lights.get_mut(sel.light)
-            else {
+            let Some(LightDesc::Sphere { center, radius, radiance, power, .. }) = desc.lights.get_mut(sel.light) else {
                 return false;
             };
             if p == Param::LightRadius {
                 let radiance_only = radiance.is_some() && power.is_none();
-                *radius = if radiance_only {
-                    v.max(MIN_RADIANCE_LIGHT_RADIUS)
-                } else {
-                    v
-                };
+                *radius = if radiance_only { v.max(MIN_RADIANCE_LIGHT_RADIUS) } else { v };
             } else {
                 center[axis(p)] = v;
             }
@@ -292,12 +251,7 @@ mod tests {
     use std::path::Path;
 
     fn scene(i: usize) -> Scene {
-        Scene::from_toml(
-            BUILTIN[i].toml,
-            Path::new(BUILTIN[i].file),
-            &MeshCache::default(),
-        )
-        .unwrap()
+        Scene::from_toml(BUILTIN[i].toml, Path::new(BUILTIN[i].file), &MeshCache::default()).unwrap()
     }
 
     #[test]
@@ -343,11 +297,7 @@ mod tests {
                     }
                     let built = Scene::build(desc, &s.path, &MeshCache::default())
                         .unwrap_or_else(|e| panic!("{} {p:?}={v}: {e}", BUILTIN[i].file));
-                    let settings = RenderSettings {
-                        width: 24,
-                        height: 14,
-                        ..RenderSettings::from_scene(&built)
-                    };
+                    let settings = RenderSettings { width: 24, height: 14, ..RenderSettings::from_scene(&built) };
                     let (film, stats) = render_range(&built, &settings, 0..2, 1, None);
                     let rgb = film.to_rgb();
                     assert!(

@@ -18,14 +18,8 @@ pub fn metadata(
 ) -> Vec<(String, String)> {
     let mut m = crate::cli::metadata(scene, settings, frame.spp);
     m.push(("penumbra.epoch".into(), frame.epoch.to_string()));
-    m.push((
-        "penumbra.resolution".into(),
-        format!("{}x{}", frame.width, frame.height),
-    ));
-    m.push((
-        "penumbra.rel_error".into(),
-        format!("{:.6}", frame.rel_error),
-    ));
+    m.push(("penumbra.resolution".into(), format!("{}x{}", frame.width, frame.height)));
+    m.push(("penumbra.rel_error".into(), format!("{:.6}", frame.rel_error)));
     for p in Param::ALL {
         if let Some(v) = edit::get(scene, sel, p) {
             m.push((format!("penumbra.{}", p.key()), v.to_string()));
@@ -40,17 +34,11 @@ pub fn metadata(
             m.push((format!("penumbra.materials.{name}.gloss_n"), n.to_string()));
         }
         if let Some(n) = mat.translucency_n {
-            m.push((
-                format!("penumbra.materials.{name}.translucency_n"),
-                n.to_string(),
-            ));
+            m.push((format!("penumbra.materials.{name}.translucency_n"), n.to_string()));
         }
     }
     let c = &scene.desc.camera;
-    m.push((
-        "penumbra.camera.position".into(),
-        format!("{:?}", c.position),
-    ));
+    m.push(("penumbra.camera.position".into(), format!("{:?}", c.position)));
     m.push(("penumbra.camera.look_at".into(), format!("{:?}", c.look_at)));
     m.push(("penumbra.exposure".into(), display.exposure.to_string()));
     let tm = match display.tonemap {
@@ -60,16 +48,7 @@ pub fn metadata(
     m.push(("penumbra.tonemap".into(), tm.into()));
     // PNG tEXt is Latin-1: keep values printable ASCII so every reader shows them.
     for (_, v) in &mut m {
-        *v = v
-            .chars()
-            .map(|c| {
-                if c.is_ascii() && !c.is_ascii_control() {
-                    c
-                } else {
-                    '?'
-                }
-            })
-            .collect();
+        *v = v.chars().map(|c| if c.is_ascii() && !c.is_ascii_control() { c } else { '?' }).collect();
     }
     m
 }
@@ -77,16 +56,7 @@ pub fn metadata(
 /// File stem for exports of `stem`'s frame: `scene1-e3-64spp`.
 #[must_use]
 pub fn file_stem(stem: &str, frame: &Frame) -> String {
-    let safe: String = stem
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect();
+    let safe: String = stem.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect();
     format!("{safe}-e{}-{}spp", frame.epoch, frame.spp)
 }
 
@@ -105,13 +75,7 @@ pub fn export(
     let name = file_stem(stem, frame);
     let png = dir.join(format!("{name}.png"));
     let exr = dir.join(format!("{name}.exr"));
-    write_png(
-        &png,
-        frame.width,
-        frame.height,
-        &display.apply(&frame.rgb),
-        meta,
-    )?;
+    write_png(&png, frame.width, frame.height, &display.apply(&frame.rgb), meta)?;
     write_exr(&exr, frame.width, frame.height, &frame.rgb, meta)?;
     Ok((png, exr))
 }

@@ -27,9 +27,7 @@ pub fn orbit(c: &mut CameraDesc, yaw: f32, pitch: f32) {
     let offset = v(c.position) - target;
     let mut rotated = Quat::from_axis_angle(world_up, -yaw) * offset;
     // Pitch, limited so the angle between the offset and the up vector stays in [2°, 178°].
-    let right = (target - (target + rotated))
-        .cross(world_up)
-        .try_normalize();
+    let right = (target - (target + rotated)).cross(world_up).try_normalize();
     if let Some(right) = right {
         let angle = rotated.angle_between(world_up);
         let limit = 2f32.to_radians();
@@ -108,11 +106,7 @@ mod tests {
         for _ in 0..100 {
             orbit(&mut c, 0.0, -0.5);
         }
-        assert!(
-            frame(&c).is_some(),
-            "camera became degenerate: {:?}",
-            c.position
-        );
+        assert!(frame(&c).is_some(), "camera became degenerate: {:?}", c.position);
         assert!((dist(&c) - 5.0).abs() < 1e-3);
     }
 

@@ -11,30 +11,12 @@ pub struct Builtin {
 
 /// Every scene in `assets/` (none of them loads external files, so embedding them is enough).
 pub const BUILTIN: &[Builtin] = &[
-    Builtin {
-        file: "scene1.toml",
-        toml: include_str!("../../../assets/scene1.toml"),
-    },
-    Builtin {
-        file: "scene2.toml",
-        toml: include_str!("../../../assets/scene2.toml"),
-    },
-    Builtin {
-        file: "scene3-y2.toml",
-        toml: include_str!("../../../assets/scene3-y2.toml"),
-    },
-    Builtin {
-        file: "scene3.toml",
-        toml: include_str!("../../../assets/scene3.toml"),
-    },
-    Builtin {
-        file: "scene3-y15.toml",
-        toml: include_str!("../../../assets/scene3-y15.toml"),
-    },
-    Builtin {
-        file: "scene4.toml",
-        toml: include_str!("../../../assets/scene4.toml"),
-    },
+    Builtin { file: "scene1.toml", toml: include_str!("../../../assets/scene1.toml") },
+    Builtin { file: "scene2.toml", toml: include_str!("../../../assets/scene2.toml") },
+    Builtin { file: "scene3-y2.toml", toml: include_str!("../../../assets/scene3-y2.toml") },
+    Builtin { file: "scene3.toml", toml: include_str!("../../../assets/scene3.toml") },
+    Builtin { file: "scene3-y15.toml", toml: include_str!("../../../assets/scene3-y15.toml") },
+    Builtin { file: "scene4.toml", toml: include_str!("../../../assets/scene4.toml") },
 ];
 
 /// Index of the default scene (scene1: depth of field and gloss).
@@ -59,10 +41,7 @@ mod tests {
         for e in std::fs::read_dir(dir).unwrap() {
             let name = e.unwrap().file_name().to_string_lossy().into_owned();
             if name.ends_with(".toml") {
-                assert!(
-                    BUILTIN.iter().any(|b| b.file == name),
-                    "{name} is not in scenes::BUILTIN"
-                );
+                assert!(BUILTIN.iter().any(|b| b.file == name), "{name} is not in scenes::BUILTIN");
             }
         }
     }

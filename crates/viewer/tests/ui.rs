@@ -15,20 +15,13 @@ use std::time::{Duration, Instant};
 const TIMEOUT: Duration = Duration::from_secs(60);
 
 fn options() -> Options {
-    Options {
-        threads: 2,
-        resolution_scale: 0.15,
-        log_stats: false,
-        auto_edit: None,
-        continuous: false,
-    }
+    Options { threads: 2, resolution_scale: 0.15, log_stats: false, auto_edit: None, continuous: false }
 }
 
 fn harness(source: Option<Source>) -> Harness<'static, ViewerApp> {
     let app = ViewerApp::new(source, options()).expect("scene loads");
-    let mut h = Harness::builder()
-        .with_size([1100.0, 1000.0])
-        .build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
+    let mut h =
+        Harness::builder().with_size([1100.0, 1000.0]).build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
     h.run_steps(2);
     h
 }
@@ -66,25 +59,14 @@ fn temp_dir(name: &str) -> PathBuf {
 fn check_slider_restarts(h: &mut Harness<'_, ViewerApp>, label: &str, value: f64) {
     let before = settled(h);
     let epoch = h.state().epoch();
-    h.get_by_role_and_label(Role::Slider, label)
-        .set_value_accesskit(value);
+    h.get_by_role_and_label(Role::Slider, label).set_value_accesskit(value);
     h.step();
     assert!(h.state().epoch() > epoch, "{label}: epoch did not bump");
-    assert_eq!(
-        h.state().shown_spp(),
-        0,
-        "{label}: spp did not go back to 0"
-    );
+    assert_eq!(h.state().shown_spp(), 0, "{label}: spp did not go back to 0");
     let after = settled(h);
     let d = mean_abs_diff(&before, &after);
-    assert!(
-        d > 1e-4,
-        "{label}: image did not change (mean abs diff {d})"
-    );
-    assert!(
-        after.iter().all(|c| c.is_finite()),
-        "{label}: non-finite pixels"
-    );
+    assert!(d > 1e-4, "{label}: image did not change (mean abs diff {d})");
+    assert!(after.iter().all(|c| c.is_finite()), "{label}: non-finite pixels");
 }
 
 #[test]
@@ -114,23 +96,12 @@ fn shutter_slider_restarts_on_a_moving_scene() {
 #[test]
 fn sliders_at_their_extremes_render_finite_images() {
     let mut h = harness(None);
-    for label in [
-        "Aperture",
-        "Focus distance",
-        "Gloss N",
-        "Translucency N",
-        "Light y",
-        "Light radius",
-    ] {
+    for label in ["Aperture", "Focus distance", "Gloss N", "Translucency N", "Light y", "Light radius"] {
         for value in [-1e9, 1e9] {
-            h.get_by_role_and_label(Role::Slider, label)
-                .set_value_accesskit(value);
+            h.get_by_role_and_label(Role::Slider, label).set_value_accesskit(value);
             h.step();
             let rgb = settled(&mut h);
-            assert!(
-                rgb.iter().all(|c| c.is_finite() && *c >= 0.0),
-                "{label}={value}: bad pixels"
-            );
+            assert!(rgb.iter().all(|c| c.is_finite() && *c >= 0.0), "{label}={value}: bad pixels");
         }
     }
 }
@@ -142,21 +113,13 @@ fn display_only_changes_do_not_restart() {
     step_until(&mut h, "2 spp", |a| a.shown_spp() >= 2);
     let epoch = h.state().epoch();
     let spp = h.state().shown_spp();
-    h.get_by_role_and_label(Role::Slider, "Exposure")
-        .set_value_accesskit(2.0);
+    h.get_by_role_and_label(Role::Slider, "Exposure").set_value_accesskit(2.0);
     h.step();
     assert_eq!(h.state().state.display.exposure, 2.0);
     h.get_by_label("Reinhard tonemap").click();
     h.step();
-    assert_eq!(
-        h.state().state.display.tonemap,
-        penumbra_core::ToneMap::Reinhard
-    );
-    assert_eq!(
-        h.state().epoch(),
-        epoch,
-        "a display change restarted the render"
-    );
+    assert_eq!(h.state().state.display.tonemap, penumbra_core::ToneMap::Reinhard);
+    assert_eq!(h.state().epoch(), epoch, "a display change restarted the render");
     assert!(h.state().shown_spp() >= spp, "accumulation was lost");
 }
 
@@ -190,27 +153,19 @@ fn click_on_the_image_focuses_on_the_hit_depth() {
     let epoch = h.state().epoch();
     click_image(&mut h, 0.5, 0.5);
     let focus = h.state().scene().camera.focus_distance;
-    assert!(
-        (focus - expected).abs() < 2e-3,
-        "focus {focus}, expected {expected}"
-    );
+    assert!((focus - expected).abs() < 2e-3, "focus {focus}, expected {expected}");
     assert!(h.state().epoch() > epoch, "focusing did not restart");
 
     // Lower in the image, the ray hits the ground plane y = 0: depth = t·(d·forward).
     let cam = h.state().scene().camera;
     let s = *h.state().settings();
     let (u, v) = (0.5, 0.95);
-    let dir = cam
-        .pinhole_dir(u * s.width as f32, v * s.height as f32, s.width, s.height)
-        .normalize();
+    let dir = cam.pinhole_dir(u * s.width as f32, v * s.height as f32, s.width, s.height).normalize();
     let t = -cam.position.y / dir.y;
     let expected = t * dir.dot(cam.forward);
     click_image(&mut h, u, v);
     let focus = h.state().scene().camera.focus_distance;
-    assert!(
-        (focus - expected).abs() < 2e-2 * expected,
-        "ground focus {focus}, expected {expected}"
-    );
+    assert!((focus - expected).abs() < 2e-2 * expected, "ground focus {focus}, expected {expected}");
 }
 
 fn png_size(path: &Path) -> (u32, u32) {
@@ -221,10 +176,7 @@ fn png_size(path: &Path) -> (u32, u32) {
 }
 
 fn get<'a>(meta: &'a [(String, String)], key: &str) -> &'a str {
-    meta.iter()
-        .find(|(k, _)| k == key)
-        .map(|(_, v)| v.as_str())
-        .unwrap_or_else(|| panic!("no {key} in {meta:?}"))
+    meta.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str()).unwrap_or_else(|| panic!("no {key} in {meta:?}"))
 }
 
 fn exported(dir: &Path, ext: &str) -> Vec<PathBuf> {
@@ -253,26 +205,13 @@ fn export_writes_png_and_exr_with_metadata() {
     h.step();
     let pngs = exported(&dir, "png");
     let exrs = exported(&dir, "exr");
-    assert_eq!(
-        (pngs.len(), exrs.len()),
-        (1, 1),
-        "{:?}",
-        h.state().state.message
-    );
+    assert_eq!((pngs.len(), exrs.len()), (1, 1), "{:?}", h.state().state.message);
     assert_eq!(png_size(&pngs[0]), (frame.width, frame.height));
     let meta = read_png_text(&pngs[0]).unwrap();
     assert_eq!(get(&meta, "penumbra.spp"), frame.spp.to_string());
     assert_eq!(get(&meta, "penumbra.seed"), "0");
     assert!(get(&meta, "penumbra.scene").starts_with("scene1"));
-    for key in [
-        "aperture_radius",
-        "focus_distance",
-        "gloss_n",
-        "translucency_n",
-        "light_x",
-        "light_y",
-        "light_z",
-    ] {
+    for key in ["aperture_radius", "focus_distance", "gloss_n", "translucency_n", "light_x", "light_y", "light_z"] {
         get(&meta, &format!("penumbra.{key}"));
     }
     assert_eq!(get(&meta, "penumbra.light_radius"), "1.2");
@@ -281,12 +220,7 @@ fn export_writes_png_and_exr_with_metadata() {
     assert_eq!((exr.width, exr.height), (frame.width, frame.height));
     assert_eq!(exr.rgb, frame.rgb, "the EXR is not the displayed frame");
     let attrs = read_exr_attributes(&exrs[0]).unwrap();
-    assert!(
-        attrs
-            .iter()
-            .any(|(k, v)| k.contains("penumbra.spp") && v.contains(&frame.spp.to_string())),
-        "{attrs:?}"
-    );
+    assert!(attrs.iter().any(|(k, v)| k.contains("penumbra.spp") && v.contains(&frame.spp.to_string())), "{attrs:?}");
     // No temporary files left behind by the atomic writes.
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 2);
 
@@ -295,12 +229,7 @@ fn export_writes_png_and_exr_with_metadata() {
     h.state_mut().state.export_dir = dir2.display().to_string();
     h.key_press_modifiers(Modifiers::COMMAND, egui::Key::S);
     h.step();
-    assert_eq!(
-        exported(&dir2, "png").len(),
-        1,
-        "{:?}",
-        h.state().state.message
-    );
+    assert_eq!(exported(&dir2, "png").len(), 1, "{:?}", h.state().state.message);
     assert_eq!(exported(&dir2, "exr").len(), 1);
 }
 
@@ -308,13 +237,11 @@ fn export_writes_png_and_exr_with_metadata() {
 fn save_scene_as_round_trips() {
     let mut h = harness(None);
     let dir = temp_dir("save");
-    h.get_by_role_and_label(Role::Slider, "Aperture")
-        .set_value_accesskit(0.3);
+    h.get_by_role_and_label(Role::Slider, "Aperture").set_value_accesskit(0.3);
     h.step();
     let path = dir.join("edited.toml");
     h.state_mut().state.save_path = path.display().to_string();
-    h.get_by_role_and_label(Role::Button, "Save scene as")
-        .click();
+    h.get_by_role_and_label(Role::Button, "Save scene as").click();
     h.step();
     let back = penumbra_core::Scene::load(&path).unwrap();
     assert_eq!(back.desc, h.state().scene().desc);
@@ -324,8 +251,7 @@ fn save_scene_as_round_trips() {
 #[test]
 fn pause_resume_and_target_spp() {
     let mut h = harness(None);
-    h.get_by_role_and_label(Role::Slider, "Target spp")
-        .set_value_accesskit(2.0);
+    h.get_by_role_and_label(Role::Slider, "Target spp").set_value_accesskit(2.0);
     h.step();
     // Passes already handed out when the target drops still land, so it may overshoot by them.
     step_until(&mut h, "the target", |a| a.finished() && a.shown_spp() >= 2);
@@ -334,14 +260,9 @@ fn pause_resume_and_target_spp() {
     let spp = h.state().shown_spp();
     std::thread::sleep(Duration::from_millis(500));
     h.run_steps(3);
-    assert_eq!(
-        h.state().shown_spp(),
-        spp,
-        "refinement went on after the target"
-    );
+    assert_eq!(h.state().shown_spp(), spp, "refinement went on after the target");
     assert!(spp <= 2 + 8, "{spp} spp for a target of 2");
-    h.get_by_role_and_label(Role::Slider, "Target spp")
-        .set_value_accesskit(0.0);
+    h.get_by_role_and_label(Role::Slider, "Target spp").set_value_accesskit(0.0);
     h.step();
     h.get_by_role_and_label(Role::Button, "Pause").click();
     h.step();
@@ -353,16 +274,10 @@ fn pause_resume_and_target_spp() {
     let paused_spp = h.state().shown_spp();
     std::thread::sleep(Duration::from_millis(600));
     h.run_steps(3);
-    assert_eq!(
-        h.state().shown_spp(),
-        paused_spp,
-        "refinement continued while paused (from {spp})"
-    );
+    assert_eq!(h.state().shown_spp(), paused_spp, "refinement continued while paused (from {spp})");
     h.get_by_role_and_label(Role::Button, "Resume").click();
     h.step();
-    step_until(&mut h, "refinement after resume", |a| {
-        a.shown_spp() > paused_spp
-    });
+    step_until(&mut h, "refinement after resume", |a| a.shown_spp() > paused_spp);
 }
 
 #[test]
@@ -375,28 +290,14 @@ fn reload_on_change_keeps_the_last_good_scene() {
     settled(&mut h);
     let epoch = h.state().epoch();
     std::thread::sleep(Duration::from_millis(50));
-    std::fs::write(
-        &path,
-        "[camera]\nposition = [0, 0, 0]\nlook_at = [0, 0, -1]\nbogus = 1\n",
-    )
-    .unwrap();
-    step_until(&mut h, "the reload error", |a| {
-        a.state.scene_error.is_some()
-    });
+    std::fs::write(&path, "[camera]\nposition = [0, 0, 0]\nlook_at = [0, 0, -1]\nbogus = 1\n").unwrap();
+    step_until(&mut h, "the reload error", |a| a.state.scene_error.is_some());
     let err = h.state().state.scene_error.clone().unwrap();
     assert!(err.contains("bogus"), "{err}");
-    assert_eq!(
-        h.state().epoch(),
-        epoch,
-        "an invalid file replaced the scene"
-    );
+    assert_eq!(h.state().epoch(), epoch, "an invalid file replaced the scene");
     assert!(h.state().scene().name().starts_with("scene1"));
     std::thread::sleep(Duration::from_millis(50));
-    std::fs::write(
-        &path,
-        text.replace("aperture_radius = 0.12", "aperture_radius = 0.3"),
-    )
-    .unwrap();
+    std::fs::write(&path, text.replace("aperture_radius = 0.12", "aperture_radius = 0.3")).unwrap();
     step_until(&mut h, "the reload", |a| a.epoch() > epoch);
     assert!(h.state().state.scene_error.is_none());
     assert_eq!(h.state().scene().camera.aperture_radius, 0.3);
@@ -433,9 +334,7 @@ fn camera_controls_restart_and_reset() {
         modifiers: Modifiers::default(),
     });
     for k in 1..=5 {
-        h.event(egui::Event::PointerMoved(
-            p0 + egui::vec2(20.0 * k as f32, 0.0),
-        ));
+        h.event(egui::Event::PointerMoved(p0 + egui::vec2(20.0 * k as f32, 0.0)));
     }
     h.event(egui::Event::PointerButton {
         pos: p0 + egui::vec2(100.0, 0.0),
@@ -445,16 +344,8 @@ fn camera_controls_restart_and_reset() {
     });
     h.step();
     assert!(h.state().epoch() > epoch);
-    assert_ne!(
-        h.state().scene().desc.camera.position,
-        home.position,
-        "drag did not orbit"
-    );
-    assert_eq!(
-        h.state().scene().desc.camera.focus_distance,
-        home.focus_distance,
-        "a drag must not focus"
-    );
+    assert_ne!(h.state().scene().desc.camera.position, home.position, "drag did not orbit");
+    assert_eq!(h.state().scene().desc.camera.focus_distance, home.focus_distance, "a drag must not focus");
     // Scroll: zoom.
     let before = h.state().scene().desc.camera.position;
     h.event(egui::Event::MouseWheel {
@@ -465,13 +356,8 @@ fn camera_controls_restart_and_reset() {
         modifiers: Modifiers::default(),
     });
     h.run_steps(10);
-    assert_ne!(
-        h.state().scene().desc.camera.position,
-        before,
-        "scroll did not zoom"
-    );
-    h.get_by_role_and_label(Role::Button, "Reset camera")
-        .click();
+    assert_ne!(h.state().scene().desc.camera.position, before, "scroll did not zoom");
+    h.get_by_role_and_label(Role::Button, "Reset camera").click();
     h.step();
     assert_eq!(h.state().scene().desc.camera, home);
 }
@@ -483,11 +369,7 @@ fn tiny_and_huge_windows_stay_responsive() {
         h.set_size(egui::vec2(size[0], size[1]));
         let t0 = Instant::now();
         h.run_steps(5);
-        assert!(
-            t0.elapsed() < Duration::from_secs(5),
-            "{size:?}: UI frames took {:?}",
-            t0.elapsed()
-        );
+        assert!(t0.elapsed() < Duration::from_secs(5), "{size:?}: UI frames took {:?}", t0.elapsed());
     }
     let rgb = settled(&mut h);
     assert!(rgb.iter().all(|c| c.is_finite()));
@@ -511,17 +393,13 @@ fn dropping_a_scene_file_opens_it_and_file_open_too() {
     let path = dir.join("dropped.toml");
     std::fs::write(&path, penumbra_viewer::scenes::BUILTIN[1].toml).unwrap();
     let mut h = harness(None);
-    h.input_mut()
-        .dropped_files
-        .push(std::sync::Arc::new(Dropped(path.clone())));
+    h.input_mut().dropped_files.push(std::sync::Arc::new(Dropped(path.clone())));
     h.step();
     assert_eq!(*h.state().source(), Source::File(path.clone()));
     assert!(h.state().scene().name().starts_with("scene2"));
 
     // A dropped file that is not a scene is refused with a message.
-    h.input_mut()
-        .dropped_files
-        .push(std::sync::Arc::new(Dropped(dir.join("notes.txt"))));
+    h.input_mut().dropped_files.push(std::sync::Arc::new(Dropped(dir.join("notes.txt"))));
     h.step();
     assert_eq!(*h.state().source(), Source::File(path));
 
@@ -546,15 +424,10 @@ fn an_invalid_file_at_start_shows_its_error_and_loads_once_fixed() {
     std::fs::write(&path, "this is not toml [").unwrap();
     let mut h = harness(Some(Source::File(path.clone())));
     assert!(h.state().state.scene_error.is_some());
-    assert!(
-        h.state().scene().name().starts_with("scene1"),
-        "the default scene is shown"
-    );
+    assert!(h.state().scene().name().starts_with("scene1"), "the default scene is shown");
     std::thread::sleep(Duration::from_millis(50));
     std::fs::write(&path, penumbra_viewer::scenes::BUILTIN[1].toml).unwrap();
-    step_until(&mut h, "the fixed file", |a| {
-        a.scene().name().starts_with("scene2")
-    });
+    step_until(&mut h, "the fixed file", |a| a.scene().name().starts_with("scene2"));
     assert!(h.state().state.scene_error.is_none());
     assert!(ViewerApp::new(Some(Source::File(dir.join("missing.toml"))), options()).is_err());
 }

@@ -66,10 +66,7 @@ struct Pcg32 {
 
 impl Pcg32 {
     fn new(key: u64) -> Self {
-        let mut rng = Self {
-            state: 0,
-            inc: (mix64(key ^ 0x5851_f42d_4c95_7f2d) << 1) | 1,
-        };
+        let mut rng = Self { state: 0, inc: (mix64(key ^ 0x5851_f42d_4c95_7f2d) << 1) | 1 };
         rng.next_u32();
         rng.state = rng.state.wrapping_add(key);
         rng.next_u32();
@@ -79,9 +76,7 @@ impl Pcg32 {
     #[inline]
     fn next_u32(&mut self) -> u32 {
         let old = self.state;
-        self.state = old
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(self.inc);
+        self.state = old.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(self.inc);
         let xorshifted = (((old >> 18) ^ old) >> 27) as u32;
         let rot = (old >> 59) as u32;
         xorshifted.rotate_right(rot)
@@ -188,15 +183,7 @@ impl PixelSampler {
             SamplerKind::Mt => State::Mt(Box::new(Mt::new(0))),
             SamplerKind::Stratified | SamplerKind::Sobol => State::Counter,
         };
-        Self {
-            kind,
-            seed,
-            key: 0,
-            pixel: 0,
-            index: 0,
-            dim: 0,
-            state,
-        }
+        Self { kind, seed, key: 0, pixel: 0, index: 0, dim: 0, state }
     }
 
     /// The kind of this sampler.
@@ -230,10 +217,8 @@ impl PixelSampler {
     #[inline]
     fn pixel_dim_hash(&self) -> u64 {
         mix64(
-            mix64(
-                self.seed
-                    .wrapping_add(u64::from(self.dim).wrapping_mul(0x9e37_79b9_7f4a_7c15)),
-            ) ^ u64::from(self.pixel),
+            mix64(self.seed.wrapping_add(u64::from(self.dim).wrapping_mul(0x9e37_79b9_7f4a_7c15)))
+                ^ u64::from(self.pixel),
         )
     }
 
@@ -280,10 +265,7 @@ impl PixelSampler {
                         let (x, y) = sobol_02(idx);
                         let hx = mix64(h) as u32;
                         let hy = (mix64(h) >> 32) as u32;
-                        Vec2::new(
-                            u32_to_unit(owen_scramble(x, hx)),
-                            u32_to_unit(owen_scramble(y, hy)),
-                        )
+                        Vec2::new(u32_to_unit(owen_scramble(x, hx)), u32_to_unit(owen_scramble(y, hy)))
                     }
                     _ => {
                         let block = self.index / STRATA;

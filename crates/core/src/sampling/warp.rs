@@ -17,11 +17,8 @@ pub fn concentric_disk(u: Vec2) -> Vec2 {
     if o.x == 0.0 && o.y == 0.0 {
         return Vec2::ZERO;
     }
-    let (r, theta) = if o.x.abs() > o.y.abs() {
-        (o.x, FRAC_PI_4 * (o.y / o.x))
-    } else {
-        (o.y, 0.5 * PI - FRAC_PI_4 * (o.x / o.y))
-    };
+    let (r, theta) =
+        if o.x.abs() > o.y.abs() { (o.x, FRAC_PI_4 * (o.y / o.x)) } else { (o.y, 0.5 * PI - FRAC_PI_4 * (o.x / o.y)) };
     let (s, c) = theta.sin_cos();
     Vec2::new(r * c, r * s)
 }
@@ -29,11 +26,7 @@ pub fn concentric_disk(u: Vec2) -> Vec2 {
 /// Density of [`concentric_disk`] with respect to area on the unit disk.
 #[must_use]
 pub fn concentric_disk_pdf(p: Vec2) -> f32 {
-    if p.length_squared() <= 1.0 {
-        1.0 / PI
-    } else {
-        0.0
-    }
+    if p.length_squared() <= 1.0 { 1.0 / PI } else { 0.0 }
 }
 
 /// Builds a unit vector from `cos θ`, `sin θ` and φ around +z.
@@ -67,11 +60,7 @@ pub fn gloss_lobe_pdf(n: f32, w: Vec3A) -> f32 {
     // cos²(θ/2) = (1 + cos θ)/2; cos^N(θ/2) = exp(N/2·ln cos²(θ/2)).
     let c2 = (0.5 * (1.0 + f64::from(w.z))).clamp(0.0, 1.0);
     if c2 == 0.0 {
-        return if n == 0.0 {
-            (1.0 / (4.0 * std::f64::consts::PI)) as f32
-        } else {
-            0.0
-        };
+        return if n == 0.0 { (1.0 / (4.0 * std::f64::consts::PI)) as f32 } else { 0.0 };
     }
     ((n + 2.0) / (8.0 * std::f64::consts::PI) * (0.5 * n * c2.ln()).exp()) as f32
 }
@@ -139,10 +128,7 @@ impl Cone {
     pub fn subtended_by_sphere(r: f32, d: f32) -> Self {
         let sin2 = ((r / d) * (r / d)).min(1.0);
         let cos_max = (1.0 - sin2).max(0.0).sqrt();
-        Self {
-            cos_max,
-            one_minus_cos_max: sin2 / (1.0 + cos_max),
-        }
+        Self { cos_max, one_minus_cos_max: sin2 / (1.0 + cos_max) }
     }
 
     /// Solid angle of the cone, 2π(1 - cos θmax).
@@ -186,21 +172,11 @@ mod tests {
     #[test]
     fn lobes_are_finite_at_extreme_exponents() {
         for n in [0.0, 1e-6, 1.0, 1e3, 1e6, 1e9, f32::MAX / 4.0] {
-            for u in [
-                Vec2::ZERO,
-                Vec2::new(0.999_999_9, 0.3),
-                Vec2::new(0.5, 0.99),
-            ] {
+            for u in [Vec2::ZERO, Vec2::new(0.999_999_9, 0.3), Vec2::new(0.5, 0.99)] {
                 let g = gloss_lobe(n, u);
                 let t = cosine_power_lobe(n, u);
-                assert!(
-                    g.is_finite() && (g.length() - 1.0).abs() < 1e-5,
-                    "gloss n={n} u={u} {g}"
-                );
-                assert!(
-                    t.is_finite() && (t.length() - 1.0).abs() < 1e-5 && t.z >= 0.0,
-                    "{t}"
-                );
+                assert!(g.is_finite() && (g.length() - 1.0).abs() < 1e-5, "gloss n={n} u={u} {g}");
+                assert!(t.is_finite() && (t.length() - 1.0).abs() < 1e-5 && t.z >= 0.0, "{t}");
                 assert!(gloss_lobe_pdf(n, g).is_finite());
             }
         }
@@ -213,11 +189,7 @@ mod tests {
         // A sphere of radius 1 at distance 1e6 subtends π·1e-12 sr; the naive 1 - cos gives 0.
         let c = Cone::subtended_by_sphere(1.0, 1e6);
         let exact = PI * 1e-12;
-        assert!(
-            (c.solid_angle() - exact).abs() / exact < 1e-5,
-            "{}",
-            c.solid_angle()
-        );
+        assert!((c.solid_angle() - exact).abs() / exact < 1e-5, "{}", c.solid_angle());
         let w = c.sample(Vec2::new(0.999, 0.25));
         assert!(w.is_finite() && w.z > 0.0);
     }

@@ -48,13 +48,9 @@ impl MeshCache {
         if let Some(m) = self.inner.lock().ok().and_then(|c| c.get(path).cloned()) {
             return Ok(m);
         }
-        let opts = tobj::LoadOptions {
-            triangulate: true,
-            single_index: true,
-            ..Default::default()
-        };
-        let (models, _) = tobj::load_obj(path, &opts)
-            .map_err(|e| format!("cannot load OBJ `{}`: {e}", path.display()))?;
+        let opts = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
+        let (models, _) =
+            tobj::load_obj(path, &opts).map_err(|e| format!("cannot load OBJ `{}`: {e}", path.display()))?;
         let mut positions = Vec::new();
         let mut normals = Vec::new();
         let mut all_normals = true;
@@ -64,28 +60,17 @@ impl MeshCache {
             all_normals &= has_n;
             for &i in &mesh.indices {
                 let i = i as usize;
-                let p = Vec3A::new(
-                    mesh.positions[3 * i],
-                    mesh.positions[3 * i + 1],
-                    mesh.positions[3 * i + 2],
-                );
+                let p = Vec3A::new(mesh.positions[3 * i], mesh.positions[3 * i + 1], mesh.positions[3 * i + 2]);
                 if !p.is_finite() {
                     return Err(format!("OBJ `{}` has a non-finite vertex", path.display()));
                 }
                 positions.push(p);
                 if has_n {
-                    normals.push(Vec3A::new(
-                        mesh.normals[3 * i],
-                        mesh.normals[3 * i + 1],
-                        mesh.normals[3 * i + 2],
-                    ));
+                    normals.push(Vec3A::new(mesh.normals[3 * i], mesh.normals[3 * i + 1], mesh.normals[3 * i + 2]));
                 }
             }
         }
-        let mesh = Arc::new(LoadedMesh {
-            positions,
-            normals: (all_normals && !normals.is_empty()).then_some(normals),
-        });
+        let mesh = Arc::new(LoadedMesh { positions, normals: (all_normals && !normals.is_empty()).then_some(normals) });
         if let Ok(mut c) = self.inner.lock() {
             c.insert(path.to_path_buf(), mesh.clone());
         }
@@ -120,9 +105,7 @@ struct Ctx<'a> {
 
 impl Ctx<'_> {
     fn err(&self, path: &[Step], message: impl Into<String>) -> SceneError {
-        let location = self
-            .text
-            .and_then(|t| span_of(t, path).map(|s| location_of(t, s.start)));
+        let location = self.text.and_then(|t| span_of(t, path).map(|s| location_of(t, s.start)));
         SceneError {
             file: self.file.to_path_buf(),
             location,
@@ -170,12 +153,7 @@ impl Scene {
         Self::build_inner(desc, path, None, cache)
     }
 
-    fn build_inner(
-        desc: SceneDesc,
-        path: &Path,
-        text: Option<&str>,
-        cache: &MeshCache,
-    ) -> Result<Self, SceneError> {
+    fn build_inner(desc: SceneDesc, path: &Path, text: Option<&str>, cache: &MeshCache) -> Result<Self, SceneError> {
         let ctx = Ctx { file: path, text };
         validate_render(&ctx, &desc)?;
         let camera = build_camera(&ctx, &desc)?;
@@ -205,11 +183,7 @@ impl Scene {
                         &at(&p, "material"),
                         format!(
                             "unknown material `{name}` (defined: {})",
-                            if known.is_empty() {
-                                "none".into()
-                            } else {
-                                known.join(", ")
-                            }
+                            if known.is_empty() { "none".into() } else { known.join(", ") }
                         ),
                     )
                 })
@@ -218,12 +192,7 @@ impl Scene {
                 v.map_or(Ok(Vec3A::ZERO), |v| vector(&ctx, &at(&p, "velocity"), v))
             };
             match o {
-                ObjectDesc::Sphere {
-                    center,
-                    radius,
-                    material,
-                    velocity,
-                } => {
+                ObjectDesc::Sphere { center, radius, material, velocity } => {
                     let center = vector(&ctx, &at(&p, "center"), *center)?;
                     let radius = positive(&ctx, &at(&p, "radius"), *radius)?;
                     let velocity = vel(velocity)?;
@@ -234,69 +203,37 @@ impl Scene {
                         owner: Owner::Surface(mat_of(material)?),
                     });
                 }
-                ObjectDesc::Plane {
-                    point,
-                    normal,
-                    material,
-                    velocity,
-                } => {
+                ObjectDesc::Plane { point, normal, material, velocity } => {
                     let point = vector(&ctx, &at(&p, "point"), *point)?;
                     let normal = vector(&ctx, &at(&p, "normal"), *normal)?
                         .try_normalize()
                         .ok_or_else(|| ctx.err(&at(&p, "normal"), "normal must not be zero"))?;
                     let velocity = vel(velocity)?;
                     moving |= velocity != Vec3A::ZERO;
-                    planes.push(Plane {
-                        point,
-                        normal,
-                        velocity,
-                        material: mat_of(material)?,
-                    });
+                    planes.push(Plane { point, normal, velocity, material: mat_of(material)? });
                 }
-                ObjectDesc::Quad {
-                    corner,
-                    edge_u,
-                    edge_v,
-                    material,
-                    velocity,
-                } => {
+                ObjectDesc::Quad { corner, edge_u, edge_v, material, velocity } => {
                     let corner = vector(&ctx, &at(&p, "corner"), *corner)?;
                     let edge_u = vector(&ctx, &at(&p, "edge_u"), *edge_u)?;
                     let edge_v = vector(&ctx, &at(&p, "edge_v"), *edge_v)?;
                     let normal = edge_u.cross(edge_v).try_normalize().ok_or_else(|| {
-                        ctx.err(
-                            &at(&p, "edge_v"),
-                            "edges are parallel or zero: the quad has no area",
-                        )
+                        ctx.err(&at(&p, "edge_v"), "edges are parallel or zero: the quad has no area")
                     })?;
                     let velocity = vel(velocity)?;
                     moving |= velocity != Vec3A::ZERO;
                     prims.push(Primitive {
-                        shape: Shape::Quad {
-                            corner,
-                            edge_u,
-                            edge_v,
-                            normal,
-                        },
+                        shape: Shape::Quad { corner, edge_u, edge_v, normal },
                         velocity,
                         owner: Owner::Surface(mat_of(material)?),
                     });
                 }
-                ObjectDesc::Mesh {
-                    file,
-                    material,
-                    normals: mode,
-                    scale,
-                    translate,
-                    velocity,
-                } => {
+                ObjectDesc::Mesh { file, material, normals: mode, scale, translate, velocity } => {
                     let owner = Owner::Surface(mat_of(material)?);
                     let scale = match scale {
                         Some(s) => positive(&ctx, &at(&p, "scale"), *s)?,
                         None => 1.0,
                     };
-                    let translate = translate
-                        .map_or(Ok(Vec3A::ZERO), |t| vector(&ctx, &at(&p, "translate"), t))?;
+                    let translate = translate.map_or(Ok(Vec3A::ZERO), |t| vector(&ctx, &at(&p, "translate"), t))?;
                     let velocity = vel(velocity)?;
                     moving |= velocity != Vec3A::ZERO;
                     let full = base_dir.join(file);
@@ -321,11 +258,7 @@ impl Scene {
                             continue; // degenerate triangles have no surface
                         }
                         let idx = if smooth {
-                            let ns = mesh
-                                .normals
-                                .as_ref()
-                                .map(|n| &n[3 * k..3 * k + 3])
-                                .unwrap_or_default();
+                            let ns = mesh.normals.as_ref().map(|n| &n[3 * k..3 * k + 3]).unwrap_or_default();
                             let start = normals.len() as u32;
                             normals.extend(ns.iter().map(|n| n.normalize_or_zero()));
                             start
@@ -333,12 +266,7 @@ impl Scene {
                             u32::MAX
                         };
                         prims.push(Primitive {
-                            shape: Shape::Triangle {
-                                v0: v[0],
-                                e1,
-                                e2,
-                                normals: idx,
-                            },
+                            shape: Shape::Triangle { v0: v[0], e1, e2, normals: idx },
                             velocity,
                             owner,
                         });
@@ -352,10 +280,7 @@ impl Scene {
             let light = build_light(&ctx, &p, l)?;
             if !light.is_point() {
                 prims.push(Primitive {
-                    shape: Shape::Sphere {
-                        center: light.center,
-                        radius: light.radius,
-                    },
+                    shape: Shape::Sphere { center: light.center, radius: light.radius },
                     velocity: Vec3A::ZERO,
                     owner: Owner::Light(lights.len() as u32),
                 });
@@ -374,22 +299,12 @@ impl Scene {
             motion,
             triangles: accel.has_triangles(),
             area_lights: lights.iter().any(|l| !l.is_point()),
-            lobes: materials.iter().any(|m| {
-                (m.reflects() && m.gloss_n.is_some())
-                    || (m.transmits() && m.translucency_n.is_some())
-            }),
+            lobes: materials
+                .iter()
+                .any(|m| (m.reflects() && m.gloss_n.is_some()) || (m.transmits() && m.translucency_n.is_some())),
             environment: background.max_element() > 0.0,
         };
-        Ok(Self {
-            desc,
-            path: path.to_path_buf(),
-            camera,
-            materials,
-            lights,
-            accel,
-            background,
-            features,
-        })
+        Ok(Self { desc, path: path.to_path_buf(), camera, materials, lights, accel, background, features })
     }
 
     /// Rebuilds after the description was edited (the viewer's sliders).
@@ -401,9 +316,7 @@ impl Scene {
     #[must_use]
     pub fn name(&self) -> String {
         self.desc.name.clone().unwrap_or_else(|| {
-            self.path
-                .file_stem()
-                .map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned())
+            self.path.file_stem().map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned())
         })
     }
 }
@@ -423,29 +336,17 @@ pub fn parse_toml(text: &str, path: &Path) -> Result<SceneDesc, SceneError> {
 }
 
 fn finite(ctx: &Ctx<'_>, p: &[Step], v: f32) -> Result<f32, SceneError> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(ctx.err(p, format!("must be a finite number, got {v}")))
-    }
+    if v.is_finite() { Ok(v) } else { Err(ctx.err(p, format!("must be a finite number, got {v}"))) }
 }
 
 fn positive(ctx: &Ctx<'_>, p: &[Step], v: f32) -> Result<f32, SceneError> {
     let v = finite(ctx, p, v)?;
-    if v > 0.0 {
-        Ok(v)
-    } else {
-        Err(ctx.err(p, format!("must be > 0, got {v}")))
-    }
+    if v > 0.0 { Ok(v) } else { Err(ctx.err(p, format!("must be > 0, got {v}"))) }
 }
 
 fn non_negative(ctx: &Ctx<'_>, p: &[Step], v: f32) -> Result<f32, SceneError> {
     let v = finite(ctx, p, v)?;
-    if v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(ctx.err(p, format!("must be >= 0, got {v}")))
-    }
+    if v >= 0.0 { Ok(v) } else { Err(ctx.err(p, format!("must be >= 0, got {v}"))) }
 }
 
 fn vector(ctx: &Ctx<'_>, p: &[Step], v: V3) -> Result<Vec3A, SceneError> {
@@ -471,25 +372,16 @@ fn validate_render(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<(), SceneError> {
     let r = &d.render;
     let p = [key("render")];
     if r.width == 0 || r.width > 16384 {
-        return Err(ctx.err(
-            &at(&p, "width"),
-            format!("must be in 1..=16384, got {}", r.width),
-        ));
+        return Err(ctx.err(&at(&p, "width"), format!("must be in 1..=16384, got {}", r.width)));
     }
     if r.height == 0 || r.height > 16384 {
-        return Err(ctx.err(
-            &at(&p, "height"),
-            format!("must be in 1..=16384, got {}", r.height),
-        ));
+        return Err(ctx.err(&at(&p, "height"), format!("must be in 1..=16384, got {}", r.height)));
     }
     if r.spp == 0 {
         return Err(ctx.err(&at(&p, "spp"), "must be >= 1"));
     }
     if r.max_depth == 0 || r.max_depth > 64 {
-        return Err(ctx.err(
-            &at(&p, "max_depth"),
-            format!("must be in 1..=64, got {}", r.max_depth),
-        ));
+        return Err(ctx.err(&at(&p, "max_depth"), format!("must be in 1..=64, got {}", r.max_depth)));
     }
     Ok(())
 }
@@ -503,27 +395,19 @@ fn build_camera(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<Camera, SceneError> {
     let forward = (look_at - position)
         .try_normalize()
         .ok_or_else(|| ctx.err(&at(&p, "look_at"), "must differ from `position`"))?;
-    let right = forward.cross(up).try_normalize().ok_or_else(|| {
-        ctx.err(
-            &at(&p, "up"),
-            "must not be zero or parallel to the view direction",
-        )
-    })?;
+    let right = forward
+        .cross(up)
+        .try_normalize()
+        .ok_or_else(|| ctx.err(&at(&p, "up"), "must not be zero or parallel to the view direction"))?;
     let true_up = right.cross(forward);
     let vfov = finite(ctx, &at(&p, "vfov_deg"), c.vfov_deg)?;
     if !(vfov > 0.0 && vfov < 180.0) {
-        return Err(ctx.err(
-            &at(&p, "vfov_deg"),
-            format!("must be in (0, 180) degrees, got {vfov}"),
-        ));
+        return Err(ctx.err(&at(&p, "vfov_deg"), format!("must be in (0, 180) degrees, got {vfov}")));
     }
     let tan_half_vfov = (0.5 * vfov.to_radians()).tan();
     let aperture_radius = match (c.aperture_radius, c.f_number) {
         (Some(_), Some(_)) => {
-            return Err(ctx.err(
-                &at(&p, "f_number"),
-                "give `aperture_radius` or `f_number`, not both",
-            ));
+            return Err(ctx.err(&at(&p, "f_number"), "give `aperture_radius` or `f_number`, not both"));
         }
         (Some(a), None) => non_negative(ctx, &at(&p, "aperture_radius"), a)?,
         (None, Some(f)) => {
@@ -541,10 +425,9 @@ fn build_camera(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<Camera, SceneError> {
     let shutter_open = finite(ctx, &at(&p, "shutter_open"), c.shutter_open)?;
     let shutter_close = finite(ctx, &at(&p, "shutter_close"), c.shutter_close)?;
     if shutter_close < shutter_open {
-        return Err(ctx.err(
-            &at(&p, "shutter_close"),
-            format!("must be >= shutter_open ({shutter_open}), got {shutter_close}"),
-        ));
+        return Err(
+            ctx.err(&at(&p, "shutter_close"), format!("must be >= shutter_open ({shutter_open}), got {shutter_close}"))
+        );
     }
     Ok(Camera {
         position,
@@ -560,18 +443,10 @@ fn build_camera(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<Camera, SceneError> {
 }
 
 fn build_material(ctx: &Ctx<'_>, p: &[Step], m: &MaterialDesc) -> Result<Material, SceneError> {
-    let kd = m
-        .diffuse
-        .map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(p, "diffuse"), c))?;
-    let kr = m.k_reflected.map_or(Ok(Vec3A::ZERO), |w| {
-        color(ctx, &at(p, "k_reflected"), w.rgb())
-    })?;
-    let kt = m.k_transmitted.map_or(Ok(Vec3A::ZERO), |w| {
-        color(ctx, &at(p, "k_transmitted"), w.rgb())
-    })?;
-    let emission = m
-        .emission
-        .map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(p, "emission"), c))?;
+    let kd = m.diffuse.map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(p, "diffuse"), c))?;
+    let kr = m.k_reflected.map_or(Ok(Vec3A::ZERO), |w| color(ctx, &at(p, "k_reflected"), w.rgb()))?;
+    let kt = m.k_transmitted.map_or(Ok(Vec3A::ZERO), |w| color(ctx, &at(p, "k_transmitted"), w.rgb()))?;
+    let emission = m.emission.map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(p, "emission"), c))?;
     let exponent = |name: &str, n: Option<f32>| -> Result<Option<f32>, SceneError> {
         match n {
             None => Ok(None),
@@ -588,26 +463,11 @@ fn build_material(ctx: &Ctx<'_>, p: &[Step], m: &MaterialDesc) -> Result<Materia
         Some(i) => positive(ctx, &at(p, "ior"), i)?,
         None => 1.0,
     };
-    Ok(Material {
-        kd,
-        kr,
-        gloss_n,
-        kt,
-        ior,
-        translucency_n,
-        fresnel: m.fresnel,
-        emission,
-    })
+    Ok(Material { kd, kr, gloss_n, kt, ior, translucency_n, fresnel: m.fresnel, emission })
 }
 
 fn build_light(ctx: &Ctx<'_>, p: &[Step], l: &LightDesc) -> Result<Light, SceneError> {
-    let LightDesc::Sphere {
-        center,
-        radius,
-        radiance,
-        color: col,
-        power,
-    } = l;
+    let LightDesc::Sphere { center, radius, radiance, color: col, power } = l;
     let center = vector(ctx, &at(p, "center"), *center)?;
     let radius = non_negative(ctx, &at(p, "radius"), *radius)?;
     let col = col.map_or(Ok(Vec3A::ONE), |c| color(ctx, &at(p, "color"), c))?;
@@ -618,35 +478,19 @@ fn build_light(ctx: &Ctx<'_>, p: &[Step], l: &LightDesc) -> Result<Light, SceneE
         (Some(r), None) => {
             let r = color(ctx, &at(p, "radiance"), *r)? * col;
             if radius == 0.0 {
-                return Err(ctx.err(
-                    &at(p, "radiance"),
-                    "a point light (radius 0) has no surface: give `power` instead",
-                ));
+                return Err(
+                    ctx.err(&at(p, "radiance"), "a point light (radius 0) has no surface: give `power` instead")
+                );
             }
-            Ok(Light {
-                center,
-                radius,
-                radiance: r,
-                intensity: Vec3A::ZERO,
-            })
+            Ok(Light { center, radius, radiance: r, intensity: Vec3A::ZERO })
         }
         (None, Some(w)) => {
             let w = non_negative(ctx, &at(p, "power"), *w)?;
             let phi = col * w;
             if radius == 0.0 {
-                Ok(Light {
-                    center,
-                    radius,
-                    radiance: Vec3A::ZERO,
-                    intensity: phi / (4.0 * PI),
-                })
+                Ok(Light { center, radius, radiance: Vec3A::ZERO, intensity: phi / (4.0 * PI) })
             } else {
-                Ok(Light {
-                    center,
-                    radius,
-                    radiance: phi / (4.0 * PI * PI * radius * radius),
-                    intensity: Vec3A::ZERO,
-                })
+                Ok(Light { center, radius, radiance: phi / (4.0 * PI * PI * radius * radius), intensity: Vec3A::ZERO })
             }
         }
     }

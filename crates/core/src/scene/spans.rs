@@ -70,8 +70,7 @@ fn walk_table(t: &DeTable<'_>, offset: usize, path: &mut Vec<Step>) {
     for (k, v) in t.iter() {
         let ks = k.span();
         let vs = v.span();
-        let covers =
-            (ks.start <= offset && offset < ks.end) || (vs.start <= offset && offset < vs.end);
+        let covers = (ks.start <= offset && offset < ks.end) || (vs.start <= offset && offset < vs.end);
         if covers {
             path.push(Step::Key(k.get_ref().to_string()));
             walk_value(v.get_ref(), offset, path);

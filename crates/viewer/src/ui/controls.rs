@@ -7,22 +7,13 @@ use penumbra_core::ToneMap;
 
 fn slider(ui: &mut egui::Ui, view: &View<'_>, state: &UiState, p: Param, out: &mut Vec<Command>) {
     let Some(mut v) = edit::get(view.scene, &state.selection, p) else {
-        ui.add_enabled(
-            false,
-            egui::Slider::new(&mut 0.0f32, p.range()).text(p.label()),
-        )
-        .on_disabled_hover_text("does not apply to the selected material or light");
+        ui.add_enabled(false, egui::Slider::new(&mut 0.0f32, p.range()).text(p.label()))
+            .on_disabled_hover_text("does not apply to the selected material or light");
         return;
     };
-    let mut s = egui::Slider::new(&mut v, p.range())
-        .text(p.label())
-        .clamping(egui::SliderClamping::Always);
+    let mut s = egui::Slider::new(&mut v, p.range()).text(p.label()).clamping(egui::SliderClamping::Always);
     if p.logarithmic() {
-        let smallest = if matches!(p, Param::GlossN | Param::TranslucencyN) {
-            0.1
-        } else {
-            0.01
-        };
+        let smallest = if matches!(p, Param::GlossN | Param::TranslucencyN) { 0.1 } else { 0.01 };
         s = s.logarithmic(true).smallest_positive(smallest);
     }
     if ui.add(s).changed() {
@@ -42,31 +33,20 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
     if ui.button("Reset camera").clicked() {
         out.push(Command::ResetCamera);
     }
-    ui.weak(
-        "On the image: click to focus, drag to orbit, shift- or middle-drag to pan, wheel to zoom.",
-    );
+    ui.weak("On the image: click to focus, drag to orbit, shift- or middle-drag to pan, wheel to zoom.");
 
     ui.separator();
     ui.heading("Material");
-    let names: Vec<&String> = desc
-        .materials
-        .keys()
-        .filter(|n| edit::reflects(desc, n) || edit::transmits(desc, n))
-        .collect();
-    let current = state
-        .selection
-        .material
-        .clone()
-        .unwrap_or_else(|| "none".into());
-    egui::ComboBox::from_label("Material")
-        .selected_text(&current)
-        .show_ui(ui, |ui| {
-            for n in &names {
-                if ui.selectable_label(**n == current, n.as_str()).clicked() {
-                    out.push(Command::SelectMaterial((*n).clone()));
-                }
+    let names: Vec<&String> =
+        desc.materials.keys().filter(|n| edit::reflects(desc, n) || edit::transmits(desc, n)).collect();
+    let current = state.selection.material.clone().unwrap_or_else(|| "none".into());
+    egui::ComboBox::from_label("Material").selected_text(&current).show_ui(ui, |ui| {
+        for n in &names {
+            if ui.selectable_label(**n == current, n.as_str()).clicked() {
+                out.push(Command::SelectMaterial((*n).clone()));
             }
-        });
+        }
+    });
     slider(ui, view, state, Param::GlossN, out);
     slider(ui, view, state, Param::TranslucencyN, out);
     ui.weak("N = 1e6 is the sharp limit (mirror, clear glass); 0 spreads over the hemisphere.");
@@ -75,42 +55,24 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
     ui.heading("Light");
     if desc.lights.len() > 1 {
         let light = state.selection.light;
-        egui::ComboBox::from_label("Light")
-            .selected_text(format!("light {light}"))
-            .show_ui(ui, |ui| {
-                for i in 0..desc.lights.len() {
-                    if ui
-                        .selectable_label(i == light, format!("light {i}"))
-                        .clicked()
-                    {
-                        out.push(Command::SelectLight(i));
-                    }
+        egui::ComboBox::from_label("Light").selected_text(format!("light {light}")).show_ui(ui, |ui| {
+            for i in 0..desc.lights.len() {
+                if ui.selectable_label(i == light, format!("light {i}")).clicked() {
+                    out.push(Command::SelectLight(i));
                 }
-            });
+            }
+        });
     }
-    for p in [
-        Param::LightX,
-        Param::LightY,
-        Param::LightZ,
-        Param::LightRadius,
-    ] {
+    for p in [Param::LightX, Param::LightY, Param::LightZ, Param::LightRadius] {
         slider(ui, view, state, p, out);
     }
 
     ui.separator();
     ui.heading("Display (no restart)");
-    ui.add(
-        egui::Slider::new(&mut state.display.exposure, -10.0..=10.0)
-            .text("Exposure")
-            .suffix(" stops"),
-    );
+    ui.add(egui::Slider::new(&mut state.display.exposure, -10.0..=10.0).text("Exposure").suffix(" stops"));
     let mut reinhard = state.display.tonemap == ToneMap::Reinhard;
     if ui.checkbox(&mut reinhard, "Reinhard tonemap").changed() {
-        state.display.tonemap = if reinhard {
-            ToneMap::Reinhard
-        } else {
-            ToneMap::Clamp
-        };
+        state.display.tonemap = if reinhard { ToneMap::Reinhard } else { ToneMap::Clamp };
     }
 
     ui.separator();
@@ -124,11 +86,7 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
             ui.label("target reached");
         }
     });
-    let spp = ui.add(
-        egui::Slider::new(&mut state.target_spp, 0..=65536)
-            .logarithmic(true)
-            .text("Target spp"),
-    );
+    let spp = ui.add(egui::Slider::new(&mut state.target_spp, 0..=65536).logarithmic(true).text("Target spp"));
     let noise = ui.add(
         egui::Slider::new(&mut state.target_noise, 0.0..=0.5)
             .logarithmic(true)
@@ -157,16 +115,14 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
     ui.heading("Files");
     ui.horizontal(|ui| {
         let l = ui.label("Export folder");
-        ui.add(egui::TextEdit::singleline(&mut state.export_dir).desired_width(120.0))
-            .labelled_by(l.id);
+        ui.add(egui::TextEdit::singleline(&mut state.export_dir).desired_width(120.0)).labelled_by(l.id);
     });
     if ui.button("Export PNG + EXR (Ctrl+S)").clicked() {
         out.push(Command::Export);
     }
     ui.horizontal(|ui| {
         let l = ui.label("Scene file");
-        ui.add(egui::TextEdit::singleline(&mut state.save_path).desired_width(120.0))
-            .labelled_by(l.id);
+        ui.add(egui::TextEdit::singleline(&mut state.save_path).desired_width(120.0)).labelled_by(l.id);
     });
     if ui.button("Save scene as").clicked() && !state.save_path.trim().is_empty() {
         out.push(Command::SaveSceneAs(state.save_path.trim().into()));

@@ -11,21 +11,13 @@ use egui::{Color32, PointerButton, Rect, Sense, pos2, vec2};
 pub fn fit(avail: Rect, w: u32, h: u32) -> Rect {
     let aspect = w.max(1) as f32 / h.max(1) as f32;
     let (aw, ah) = (avail.width().max(1.0), avail.height().max(1.0));
-    let size = if aw / ah > aspect {
-        vec2(ah * aspect, ah)
-    } else {
-        vec2(aw, aw / aspect)
-    };
+    let size = if aw / ah > aspect { vec2(ah * aspect, ah) } else { vec2(aw, aw / aspect) };
     Rect::from_center_size(avail.center(), size.max(vec2(1.0, 1.0)))
 }
 
 /// Draws the image and turns clicks, drags and scrolling on it into commands.
 pub fn panel(ui: &mut egui::Ui, view: &View<'_>, out: &mut Vec<Command>) {
-    let rect = fit(
-        ui.available_rect_before_wrap(),
-        view.settings.width,
-        view.settings.height,
-    );
+    let rect = fit(ui.available_rect_before_wrap(), view.settings.width, view.settings.height);
     let response = ui.allocate_rect(rect, Sense::click_and_drag());
     response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Image, true, IMAGE_LABEL));
     match view.texture {
@@ -47,18 +39,10 @@ pub fn panel(ui: &mut egui::Ui, view: &View<'_>, out: &mut Vec<Command>) {
     let delta = response.drag_delta();
     if delta != egui::Vec2::ZERO {
         let shift = ui.input(|i| i.modifiers.shift);
-        if response.dragged_by(PointerButton::Middle)
-            || (response.dragged_by(PointerButton::Primary) && shift)
-        {
-            out.push(Command::Pan(
-                delta.x / rect.height(),
-                delta.y / rect.height(),
-            ));
+        if response.dragged_by(PointerButton::Middle) || (response.dragged_by(PointerButton::Primary) && shift) {
+            out.push(Command::Pan(delta.x / rect.height(), delta.y / rect.height()));
         } else if response.dragged_by(PointerButton::Primary) {
-            out.push(Command::Orbit(
-                delta.x * ORBIT_RAD_PER_POINT,
-                -delta.y * ORBIT_RAD_PER_POINT,
-            ));
+            out.push(Command::Orbit(delta.x * ORBIT_RAD_PER_POINT, -delta.y * ORBIT_RAD_PER_POINT));
         }
     }
     if response.hovered() {

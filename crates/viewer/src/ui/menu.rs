@@ -44,19 +44,14 @@ pub fn open_window(ui: &mut egui::Ui, state: &mut UiState, out: &mut Vec<Command
         return;
     }
     let mut open = true;
-    egui::Window::new("Open scene")
-        .open(&mut open)
-        .collapsible(false)
-        .show(ui.ctx(), |ui| {
-            let l = ui.label("Scene file (TOML), or drop one on the window:");
-            let edit = ui
-                .add(egui::TextEdit::singleline(&mut state.open_path).desired_width(320.0))
-                .labelled_by(l.id);
-            let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
-            if (ui.button("Open").clicked() || enter) && !state.open_path.trim().is_empty() {
-                out.push(Command::Open(state.open_path.trim().into()));
-                state.show_open = false;
-            }
-        });
+    egui::Window::new("Open scene").open(&mut open).collapsible(false).show(ui.ctx(), |ui| {
+        let l = ui.label("Scene file (TOML), or drop one on the window:");
+        let edit = ui.add(egui::TextEdit::singleline(&mut state.open_path).desired_width(320.0)).labelled_by(l.id);
+        let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+        if (ui.button("Open").clicked() || enter) && !state.open_path.trim().is_empty() {
+            out.push(Command::Open(state.open_path.trim().into()));
+            state.show_open = false;
+        }
+    });
     state.show_open &= open;
 }

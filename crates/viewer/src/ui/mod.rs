@@ -17,12 +17,9 @@ pub fn draw(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>) -> Vec<Comm
     let mut out = Vec::new();
     egui::Panel::top("menu").show(ui, |ui| menu::bar(ui, state, view, &mut out));
     egui::Panel::bottom("status").show(ui, |ui| status::bar(ui, state, view));
-    egui::Panel::left("controls")
-        .default_size(290.0)
-        .resizable(true)
-        .show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| controls::panel(ui, state, view, &mut out));
-        });
+    egui::Panel::left("controls").default_size(290.0).resizable(true).show(ui, |ui| {
+        egui::ScrollArea::vertical().show(ui, |ui| controls::panel(ui, state, view, &mut out));
+    });
     egui::CentralPanel::default().show(ui, |ui| {
         if let Some(e) = &state.scene_error {
             ui.colored_label(ui.visuals().error_fg_color, e);

@@ -12,15 +12,9 @@ pub fn bar(ui: &mut egui::Ui, state: &UiState, view: &View<'_>) {
                 let kind = if f.preview { " (coarse preview)" } else { "" };
                 ui.label(format!("{} spp{kind}", f.spp));
                 ui.separator();
-                ui.label(format!(
-                    "{:.2} M samples/s",
-                    f.stats.samples as f64 / secs / 1e6
-                ));
+                ui.label(format!("{:.2} M samples/s", f.stats.samples as f64 / secs / 1e6));
                 ui.separator();
-                ui.label(format!(
-                    "{:.2} M rays/s",
-                    f.stats.rays() as f64 / secs / 1e6
-                ));
+                ui.label(format!("{:.2} M rays/s", f.stats.rays() as f64 / secs / 1e6));
                 ui.separator();
                 ui.label(format!("{:.1} s", f.elapsed.as_secs_f64()));
                 ui.separator();
@@ -35,10 +29,7 @@ pub fn bar(ui: &mut egui::Ui, state: &UiState, view: &View<'_>) {
             }
         }
         ui.separator();
-        ui.label(format!(
-            "{}x{} · epoch {}",
-            view.settings.width, view.settings.height, view.epoch
-        ));
+        ui.label(format!("{}x{} · epoch {}", view.settings.width, view.settings.height, view.epoch));
         if state.paused {
             ui.separator();
             ui.strong("paused");
