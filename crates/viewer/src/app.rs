@@ -619,18 +619,26 @@ impl eframe::App for ViewerApp {
 /// cores the UI drew 10-21 frames/s with the workers at normal priority and 27-36 with them
 /// niced, while the workers still take all otherwise idle CPU. Linux only; `renice` is in the
 /// essential bsdutils package, and failures are ignored. `PENUMBRA_NICE=0` turns it off.
-fn lower_worker_priority() {
+fn lower_worker_priority(workers: usize) {
     #[cfg(target_os = "linux")]
     {
-        let Ok(tasks) = std::fs::read_dir("/proc/self/task") else { return };
-        let tids: Vec<String> = tasks
-            .flatten()
-            .filter(|t| {
-                // Thread names are cut to 15 bytes: "penumbra-worker-3" reads "penumbra-worker".
-                std::fs::read_to_string(t.path().join("comm")).is_ok_and(|c| c.starts_with("penumbra-worker"))
-            })
-            .map(|t| t.file_name().to_string_lossy().into_owned())
-            .collect();
+        // Threads name themselves once they run, so wait (briefly) until all have.
+        let mut tids = Vec::new();
+        for _ in 0..50 {
+            let Ok(tasks) = std::fs::read_dir("/proc/self/task") else { return };
+            tids = tasks
+                .flatten()
+                .filter(|t| {
+                    // Thread names are cut to 15 bytes: "penumbra-worker-3" reads "penumbra-worker".
+                    std::fs::read_to_string(t.path().join("comm")).is_ok_and(|c| c.starts_with("penumbra-worker"))
+                })
+                .map(|t| t.file_name().to_string_lossy().into_owned())
+                .collect::<Vec<_>>();
+            if tids.len() >= workers {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(4));
+        }
         if !tids.is_empty() {
             let _ = std::process::Command::new("renice")
                 .args(["-n", "10", "-p"])
@@ -640,6 +648,8 @@ fn lower_worker_priority() {
                 .status();
         }
     }
+    #[cfg(not(target_os = "linux"))]
+    let _ = workers;
 }
 
 /// Opens the viewer window (blocks until it is closed).
@@ -648,9 +658,10 @@ fn lower_worker_priority() {
 /// Xvfb, 2 cores busy rendering) it ran at 16-35 frames/s where wgpu on lavapipe managed 4.
 /// `PENUMBRA_RENDERER=wgpu` picks wgpu, and wgpu is tried anyway when OpenGL cannot start.
 pub fn run(source: Option<Source>, opts: Options) -> anyhow::Result<()> {
+    let workers = opts.threads.max(1);
     let app = Rc::new(RefCell::new(Some(ViewerApp::new(source, opts).map_err(|e| anyhow::anyhow!(e))?)));
     if std::env::var("PENUMBRA_NICE").map_or(true, |v| v != "0") {
-        lower_worker_priority();
+        lower_worker_priority(workers);
     }
     let order = match std::env::var("PENUMBRA_RENDERER").as_deref() {
         Ok("wgpu") => vec![eframe::Renderer::Wgpu],
