@@ -614,7 +614,7 @@ impl eframe::App for ViewerApp {
     }
 }
 
-/// Lowers the scheduling priority of the renderer's worker threads (nice 10), so that when every
+/// Lowers the scheduling priority of the renderer's worker threads (nice 5), so that when every
 /// core is busy the UI thread and a software rasteriser still get theirs: under Xvfb on 2 busy
 /// cores the UI drew 10-21 frames/s with the workers at normal priority and 27-36 with them
 /// niced, while the workers still take all otherwise idle CPU. Linux only; `renice` is in the
@@ -641,7 +641,7 @@ fn lower_worker_priority(workers: usize) {
         }
         if !tids.is_empty() {
             let _ = std::process::Command::new("renice")
-                .args(["-n", "10", "-p"])
+                .args(["-n", "5", "-p"])
                 .args(&tids)
                 .stdout(std::process::Stdio::null())
                 .stderr(std::process::Stdio::null())
