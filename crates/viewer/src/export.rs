@@ -19,7 +19,9 @@ pub fn metadata(
     let mut m = crate::cli::metadata(scene, settings, frame.spp);
     m.push(("penumbra.epoch".into(), frame.epoch.to_string()));
     m.push(("penumbra.resolution".into(), format!("{}x{}", frame.width, frame.height)));
-    m.push(("penumbra.rel_error".into(), format!("{:.6}", frame.rel_error)));
+    if frame.spp >= 2 && frame.rel_error.is_finite() {
+        m.push(("penumbra.rel_error".into(), format!("{:.6}", frame.rel_error)));
+    }
     for p in Param::ALL {
         if let Some(v) = edit::get(scene, sel, p) {
             m.push((format!("penumbra.{}", p.key()), v.to_string()));

@@ -47,11 +47,27 @@ fn mean_abs_diff(a: &[f32], b: &[f32]) -> f32 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f32>() / a.len() as f32
 }
 
-fn temp_dir(name: &str) -> PathBuf {
+/// A fresh folder under the system temp dir, removed when the test ends.
+struct TempDir(PathBuf);
+
+impl std::ops::Deref for TempDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn temp_dir(name: &str) -> TempDir {
     let d = std::env::temp_dir().join(format!("penumbra-ui-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    TempDir(d)
 }
 
 /// Sets the slider `label` to `value` and checks the renderer restarted (epoch bumped, spp back
@@ -222,7 +238,7 @@ fn export_writes_png_and_exr_with_metadata() {
     let attrs = read_exr_attributes(&exrs[0]).unwrap();
     assert!(attrs.iter().any(|(k, v)| k.contains("penumbra.spp") && v.contains(&frame.spp.to_string())), "{attrs:?}");
     // No temporary files left behind by the atomic writes.
-    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 2);
+    assert_eq!(std::fs::read_dir(&*dir).unwrap().count(), 2);
 
     // The shortcut exports too.
     let dir2 = temp_dir("export-shortcut");

@@ -18,7 +18,8 @@ pub fn bar(ui: &mut egui::Ui, state: &UiState, view: &View<'_>) {
                 ui.separator();
                 ui.label(format!("{:.1} s", f.elapsed.as_secs_f64()));
                 ui.separator();
-                if f.rel_error.is_finite() {
+                // One sample per pixel has no variance estimate (the core reports 0).
+                if f.spp >= 2 && f.rel_error.is_finite() {
                     ui.label(format!("noise {:.2} %", f.rel_error * 100.0));
                 } else {
                     ui.label("noise -");
