@@ -46,6 +46,29 @@ impl RenderSettings {
     }
 }
 
+/// Largest image rendered (8K UHD is 33.2 Mpx): the film needs about 100 bytes per pixel.
+pub const MAX_PIXELS: u64 = 1 << 25;
+
+impl RenderSettings {
+    /// Checks the image size and depth; the message names the offending option.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(1..=16384).contains(&self.width) || !(1..=16384).contains(&self.height) {
+            return Err(format!("width and height must be in 1..=16384, got {}x{}", self.width, self.height));
+        }
+        let px = u64::from(self.width) * u64::from(self.height);
+        if px > MAX_PIXELS {
+            return Err(format!(
+                "{}x{} is {px} pixels; at most {MAX_PIXELS} are supported (the film takes ~100 bytes per pixel)",
+                self.width, self.height
+            ));
+        }
+        if !(1..=64).contains(&self.max_depth) {
+            return Err(format!("max_depth must be in 1..=64, got {}", self.max_depth));
+        }
+        Ok(())
+    }
+}
+
 /// Side of the square pixel blocks handed to threads.
 pub const BLOCK: u32 = 16;
 
@@ -174,6 +197,55 @@ pub fn render_range(
     (film.into_inner().expect("film"), total.into_inner().expect("stats"))
 }
 
+/// What [`render_to_noise`] returns.
+#[derive(Clone, Debug)]
+pub struct NoiseRender {
+    /// The accumulated film.
+    pub film: Film,
+    /// Work done.
+    pub stats: Stats,
+    /// Samples per pixel reached.
+    pub spp: u32,
+    /// The film's estimated relative standard error ([`Film::relative_error`]) at the end.
+    pub rel_error: f64,
+    /// Passes rendered.
+    pub passes: u32,
+}
+
+/// Renders progressive passes until the film's estimated relative error (from the per-pixel
+/// sums of squares) is at most `target`, or `max_spp` is reached.
+///
+/// The first pass takes `min_spp` samples (at least 4, so every pixel has a variance); each
+/// further pass aims at the spp the error predicts (error ∝ 1/√spp), at most 4× the current
+/// count. Sample ranges are contiguous, so the result is exactly the film of `0..spp`.
+pub fn render_to_noise(
+    scene: &Scene,
+    s: &RenderSettings,
+    target: f64,
+    min_spp: u32,
+    max_spp: u32,
+    threads: usize,
+) -> NoiseRender {
+    let max_spp = max_spp.max(1);
+    let first = min_spp.max(4).min(max_spp);
+    let (mut film, mut stats) = render_range(scene, s, 0..first, threads, None);
+    let mut spp = first;
+    let mut passes = 1;
+    let mut rel_error = film.relative_error();
+    while rel_error > target && spp < max_spp {
+        let predicted = f64::from(spp) * (rel_error / target).powi(2) * 1.05;
+        let next =
+            (predicted.ceil() as u64).clamp(u64::from(spp) + 1, u64::from(spp) * 4).min(u64::from(max_spp)) as u32;
+        let (f, st) = render_range(scene, s, spp..next, threads, None);
+        film.merge(&f);
+        stats += st;
+        spp = next;
+        passes += 1;
+        rel_error = film.relative_error();
+    }
+    NoiseRender { film, stats, spp, rel_error, passes }
+}
+
 /// The number of worker threads to use by default: every core.
 #[must_use]
 pub fn default_threads() -> usize {
@@ -229,7 +301,7 @@ struct Accum {
     /// Next pass to hand out, and the blocks of it handed out so far.
     next_pass: u32,
     next_block: usize,
-    /// Passes in flight: (pass, sample range, film, blocks still to finish).
+    /// Passes in flight, in pass order: (pass, sample range, film, blocks still to finish).
     open: Vec<(u32, Range<u32>, Film, usize)>,
     preview_done: bool,
     preview_claimed: bool,
@@ -528,10 +600,15 @@ fn worker(sh: &Shared) {
                 };
                 a.open[k].2.merge_block(b.x0, b.y0, &film);
                 a.open[k].3 -= 1;
-                if a.open[k].3 == 0 {
-                    let (_, r, pass_film, _) = a.open.remove(k);
+                // Commit finished passes in order, so a frame always holds samples [0, spp).
+                let mut committed = false;
+                while a.open.first().is_some_and(|o| o.3 == 0) {
+                    let (_, r, pass_film, _) = a.open.remove(0);
                     a.film.merge(&pass_film);
                     a.spp += r.end - r.start;
+                    committed = true;
+                }
+                if committed {
                     a.preview_done = true;
                     let rel_error = a.film.relative_error();
                     let reached_spp = job.target.spp.is_some_and(|t| a.spp >= t);

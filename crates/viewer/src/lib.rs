@@ -2,10 +2,12 @@
 #![forbid(unsafe_code)]
 
 pub mod app;
+pub mod bench;
 pub mod cli;
 pub mod edit;
 pub mod export;
 pub mod orbit;
+pub mod plot;
 pub mod scenes;
 pub mod state;
 pub mod ui;

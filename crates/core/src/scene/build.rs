@@ -126,13 +126,17 @@ fn at(base: &[Step], k: &str) -> Vec<Step> {
 }
 
 impl Scene {
-    /// Loads and builds a scene file (TOML).
+    /// Loads and builds a scene file (TOML, or peers JSON).
     pub fn load(path: &Path) -> Result<Self, SceneError> {
         Self::load_with(path, &MeshCache::default())
     }
 
-    /// Loads a scene file, reusing meshes from `cache`.
+    /// Loads a scene file, reusing meshes from `cache`: TOML, or `peers-scene/1` JSON when the
+    /// name ends in `.json` (see [`super::peers`]).
     pub fn load_with(path: &Path, cache: &MeshCache) -> Result<Self, SceneError> {
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
+            return Self::build(super::peers::load_desc(path)?, path, cache);
+        }
         let text = std::fs::read_to_string(path).map_err(|e| SceneError {
             file: path.to_path_buf(),
             location: None,
@@ -324,8 +328,18 @@ impl Scene {
 /// Deserialises TOML with errors that name the file, line, column and field.
 pub fn parse_toml(text: &str, path: &Path) -> Result<SceneDesc, SceneError> {
     toml::from_str::<SceneDesc>(text).map_err(|e| {
-        let location = e.span().map(|s| location_of(text, s.start));
-        let field_path = e.span().map(|s| path_at(text, s.start)).unwrap_or_default();
+        let mut location = e.span().map(|s| location_of(text, s.start));
+        let mut field_path = e.span().map(|s| path_at(text, s.start)).unwrap_or_default();
+        // Internally tagged tables (objects, lights) report the whole table: point at the
+        // offending key itself.
+        if let Some(name) = e.message().strip_prefix("unknown field `").and_then(|m| m.split('`').next()) {
+            let mut p = field_path.clone();
+            p.push(Step::Key(name.to_string()));
+            if let Some(span) = span_of(text, &p) {
+                location = Some(location_of(text, span.start));
+                field_path = p;
+            }
+        }
         SceneError {
             file: path.to_path_buf(),
             location,
@@ -376,6 +390,12 @@ fn validate_render(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<(), SceneError> {
     }
     if r.height == 0 || r.height > 16384 {
         return Err(ctx.err(&at(&p, "height"), format!("must be in 1..=16384, got {}", r.height)));
+    }
+    if u64::from(r.width) * u64::from(r.height) > crate::render::MAX_PIXELS {
+        return Err(ctx.err(
+            &at(&p, "width"),
+            format!("{}x{} pixels is more than the {} supported", r.width, r.height, crate::render::MAX_PIXELS),
+        ));
     }
     if r.spp == 0 {
         return Err(ctx.err(&at(&p, "spp"), "must be >= 1"));

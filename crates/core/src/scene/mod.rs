@@ -4,6 +4,7 @@
 mod build;
 pub mod desc;
 mod error;
+pub mod peers;
 mod spans;
 
 pub use build::{MeshCache, Scene, SceneFeatures};
