@@ -14,7 +14,8 @@ use penumbra_core::{Display, Frame, MeshCache, RenderSettings, Renderer, Scene, 
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock, mpsc};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime};
 
 /// How often a watched scene file's modification time is checked.
@@ -102,6 +103,67 @@ fn mtime(path: &Path) -> Option<SystemTime> {
     std::fs::metadata(path).and_then(|m| m.modified()).ok()
 }
 
+/// Frames up to this many pixels are tonemapped on the UI thread (about 5 ms for 640x360);
+/// bigger ones on a helper thread, so a 2560x1440 pass (close to a second of tonemapping on a
+/// busy 2-core machine) never stalls the UI.
+const SYNC_TONEMAP_PIXELS: usize = 400_000;
+
+/// Linear frame to display pixels.
+fn tonemap(frame: &Frame, display: Display) -> ColorImage {
+    let rgba = display.apply(&frame.rgb);
+    ColorImage::from_rgba_unmultiplied([frame.width as usize, frame.height as usize], &rgba)
+}
+
+type Tonemapped = (Arc<Frame>, Display, ColorImage);
+
+/// A helper thread that tonemaps big frames, one at a time, and asks for a repaint when done.
+struct Tonemapper {
+    jobs: Option<mpsc::Sender<(Arc<Frame>, Display)>>,
+    done: mpsc::Receiver<Tonemapped>,
+    /// A job is in flight (at most one: the UI sends the newest frame when the last one is back).
+    busy: bool,
+    repaint: Arc<OnceLock<egui::Context>>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Tonemapper {
+    fn new() -> Self {
+        let (jobs, rx) = mpsc::channel::<(Arc<Frame>, Display)>();
+        let (tx, done) = mpsc::channel::<Tonemapped>();
+        let repaint = Arc::new(OnceLock::<egui::Context>::new());
+        let ctx = repaint.clone();
+        let thread = std::thread::Builder::new()
+            .name("penumbra-tonemap".into())
+            .spawn(move || {
+                for (frame, display) in rx {
+                    let image = tonemap(&frame, display);
+                    if tx.send((frame, display, image)).is_err() {
+                        return;
+                    }
+                    if let Some(c) = ctx.get() {
+                        c.request_repaint();
+                    }
+                }
+            })
+            .ok();
+        Self { jobs: Some(jobs), done, busy: false, repaint, thread }
+    }
+
+    /// Queues a frame; false if the helper is gone.
+    fn send(&self, frame: Arc<Frame>, display: Display) -> bool {
+        self.jobs.as_ref().is_some_and(|j| j.send((frame, display)).is_ok())
+    }
+}
+
+impl Drop for Tonemapper {
+    fn drop(&mut self) {
+        self.jobs = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
 /// Frame-rate and latency counters (logged with `PENUMBRA_STATS=1`).
 #[derive(Debug, Default)]
 pub struct Metrics {
@@ -139,6 +201,7 @@ pub struct ViewerApp {
     shown: Option<Arc<Frame>>,
     shown_display: Display,
     notify_set: bool,
+    tonemapper: Tonemapper,
     /// `Renderer::finished` as of the newest frame: asked once per new frame, not every UI
     /// frame, because it takes the accumulation lock that workers hold while merging a pass.
     renderer_done: bool,
@@ -230,6 +293,7 @@ impl ViewerApp {
             shown: None,
             shown_display: Display::default(),
             notify_set: false,
+            tonemapper: Tonemapper::new(),
             renderer_done: false,
             opts,
             metrics,
@@ -259,6 +323,13 @@ impl ViewerApp {
     #[must_use]
     pub fn shown(&self) -> Option<&Arc<Frame>> {
         self.shown.as_ref()
+    }
+
+    /// Display settings of the image on screen (lags [`UiState::display`] while a big frame is
+    /// being tonemapped off the UI thread).
+    #[must_use]
+    pub fn shown_display(&self) -> Display {
+        self.shown_display
     }
 
     /// Samples per pixel on screen (0 right after a restart, and for the coarse preview).
@@ -295,6 +366,7 @@ impl ViewerApp {
         if !self.notify_set {
             let c = ctx.clone();
             self.renderer.set_notify(move || c.request_repaint());
+            let _ = self.tonemapper.repaint.set(ctx.clone());
             self.notify_set = true;
         }
         let mut commands = Vec::new();
@@ -340,9 +412,16 @@ impl ViewerApp {
         self.count_frame(t0.elapsed());
     }
 
-    /// Uploads the newest frame of the current epoch if it is new or the display changed.
-    /// Never waits on the renderer: `current()` only clones an `Arc` under a short lock.
+    /// Puts the newest frame of the current epoch on screen if it is new or the display changed.
+    /// Never waits on the renderer (`current()` only clones an `Arc` under a short lock) nor on
+    /// tonemapping a big frame, which goes to the helper thread.
     fn upload(&mut self, ctx: &egui::Context) {
+        while let Ok((frame, display, image)) = self.tonemapper.done.try_recv() {
+            self.tonemapper.busy = false;
+            if frame.epoch == self.renderer.epoch() {
+                self.show(ctx, frame, display, image);
+            }
+        }
         let newest = self.renderer.current();
         let is_new = match (&newest, &self.shown) {
             (Some(n), Some(s)) => !Arc::ptr_eq(n, s),
@@ -352,23 +431,31 @@ impl ViewerApp {
         let Some(frame) = (if is_new { newest } else { self.shown.clone() }) else {
             return;
         };
-        if !is_new && self.state.display == self.shown_display && self.texture.is_some() {
+        let display = self.state.display;
+        if !is_new && display == self.shown_display && self.texture.is_some() {
             return;
         }
-        let rgba = self.state.display.apply(&frame.rgb);
-        let image = ColorImage::from_rgba_unmultiplied([frame.width as usize, frame.height as usize], &rgba);
+        if frame.rgb.len() / 3 <= SYNC_TONEMAP_PIXELS {
+            let image = tonemap(&frame, display);
+            self.show(ctx, frame, display, image);
+        } else if !self.tonemapper.busy {
+            self.tonemapper.busy = self.tonemapper.send(frame, display);
+        }
+    }
+
+    fn show(&mut self, ctx: &egui::Context, frame: Arc<Frame>, display: Display, image: ColorImage) {
         let options = TextureOptions::LINEAR;
         match &mut self.texture {
             Some(t) => t.set(image, options),
             None => self.texture = Some(ctx.load_texture("penumbra-render", image, options)),
         }
-        if is_new {
+        if !self.shown.as_ref().is_some_and(|s| Arc::ptr_eq(s, &frame)) {
             self.renderer_done = self.renderer.finished();
             self.note_first_images(&frame);
             self.metrics.uploads += 1;
         }
         self.shown = Some(frame);
-        self.shown_display = self.state.display;
+        self.shown_display = display;
     }
 
     fn note_first_images(&mut self, frame: &Frame) {

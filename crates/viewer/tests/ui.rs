@@ -447,3 +447,25 @@ fn an_invalid_file_at_start_shows_its_error_and_loads_once_fixed() {
     assert!(h.state().state.scene_error.is_none());
     assert!(ViewerApp::new(Some(Source::File(dir.join("missing.toml"))), options()).is_err());
 }
+
+#[test]
+fn big_frames_are_tonemapped_off_the_ui_thread() {
+    // 960x540 is above the synchronous tonemapping limit.
+    let app = ViewerApp::new(None, Options { resolution_scale: 1.5, ..options() }).unwrap();
+    let mut h =
+        Harness::builder().with_size([1100.0, 1000.0]).build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
+    assert_eq!((h.state().settings().width, h.state().settings().height), (960, 540));
+    step_until(&mut h, "the coarse preview", |a| a.shown().is_some());
+    let shown = h.state().shown().unwrap().clone();
+    assert_eq!(shown.epoch, h.state().epoch());
+    assert_eq!((shown.width, shown.height), (960, 540));
+    h.get_by_role_and_label(Role::Slider, "Exposure").set_value_accesskit(-1.0);
+    h.step();
+    step_until(&mut h, "the re-tonemapped frame", |a| a.shown_display().exposure == -1.0);
+    // A restart while a job may be in flight: the stale result is dropped, never shown.
+    h.get_by_role_and_label(Role::Slider, "Aperture").set_value_accesskit(0.3);
+    h.step();
+    let epoch = h.state().epoch();
+    step_until(&mut h, "a frame of the new epoch", |a| a.shown().is_some());
+    assert_eq!(h.state().shown().unwrap().epoch, epoch);
+}
