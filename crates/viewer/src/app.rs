@@ -202,6 +202,9 @@ pub struct ViewerApp {
     shown_display: Display,
     notify_set: bool,
     tonemapper: Tonemapper,
+    export_tx: mpsc::Sender<Result<String, String>>,
+    export_rx: mpsc::Receiver<Result<String, String>>,
+    exports_running: usize,
     /// `Renderer::finished` as of the newest frame: asked once per new frame, not every UI
     /// frame, because it takes the accumulation lock that workers hold while merging a pass.
     renderer_done: bool,
@@ -268,6 +271,7 @@ impl ViewerApp {
             Err(e) => return Err(e),
         };
         let scene = Arc::new(scene);
+        let (export_tx, export_rx) = mpsc::channel();
         state.selection = Selection::default_for(&scene.desc);
         if let Source::File(p) = &source {
             state.open_path = p.display().to_string();
@@ -294,6 +298,9 @@ impl ViewerApp {
             shown_display: Display::default(),
             notify_set: false,
             tonemapper: Tonemapper::new(),
+            export_tx,
+            export_rx,
+            exports_running: 0,
             renderer_done: false,
             opts,
             metrics,
@@ -371,6 +378,7 @@ impl ViewerApp {
         }
         let mut commands = Vec::new();
         self.poll_watch();
+        self.poll_exports();
         self.poll_auto_edit(&mut commands);
         ctx.input_mut(|i| {
             for f in std::mem::take(&mut i.raw.dropped_files) {
@@ -688,9 +696,41 @@ impl ViewerApp {
         let meta =
             crate::export::metadata(&self.scene, &self.settings, &frame, self.state.display, &self.state.selection);
         let dir = PathBuf::from(&self.state.export_dir);
-        match crate::export::export(&dir, &self.source.stem(), &frame, self.state.display, &meta) {
-            Ok((png, exr)) => self.state.info(format!("exported {} and {}", png.display(), exr.display())),
-            Err(e) => self.state.error(format!("export failed: {e:#}")),
+        let (stem, display, tx) = (self.source.stem(), self.state.display, self.export_tx.clone());
+        let ctx = self.tonemapper.repaint.get().cloned();
+        self.exports_running += 1;
+        self.state.info("exporting…");
+        // Encoding a 4x frame takes seconds: never on the UI thread. The files are written
+        // atomically, so a half-done export is never visible.
+        let spawned = std::thread::Builder::new().name("penumbra-export".into()).spawn(move || {
+            let message = match crate::export::export(&dir, &stem, &frame, display, &meta) {
+                Ok((png, exr)) => Ok(format!("exported {} and {}", png.display(), exr.display())),
+                Err(e) => Err(format!("export failed: {e:#}")),
+            };
+            let _ = tx.send(message);
+            if let Some(c) = ctx {
+                c.request_repaint();
+            }
+        });
+        if let Err(e) = spawned {
+            self.exports_running -= 1;
+            self.state.error(format!("export failed: {e}"));
+        }
+    }
+
+    /// Exports started and not finished yet.
+    #[must_use]
+    pub fn exports_running(&self) -> usize {
+        self.exports_running
+    }
+
+    fn poll_exports(&mut self) {
+        while let Ok(message) = self.export_rx.try_recv() {
+            self.exports_running = self.exports_running.saturating_sub(1);
+            match message {
+                Ok(m) => self.state.info(m),
+                Err(m) => self.state.error(m),
+            }
         }
     }
 }

@@ -219,6 +219,7 @@ fn export_writes_png_and_exr_with_metadata() {
     let frame = h.state().shown().unwrap().clone();
     h.get_by_label("Export PNG + EXR (Ctrl+S)").click();
     h.step();
+    step_until(&mut h, "the export", |a| a.exports_running() == 0);
     let pngs = exported(&dir, "png");
     let exrs = exported(&dir, "exr");
     assert_eq!((pngs.len(), exrs.len()), (1, 1), "{:?}", h.state().state.message);
@@ -245,6 +246,7 @@ fn export_writes_png_and_exr_with_metadata() {
     h.state_mut().state.export_dir = dir2.display().to_string();
     h.key_press_modifiers(Modifiers::COMMAND, egui::Key::S);
     h.step();
+    step_until(&mut h, "the export", |a| a.exports_running() == 0);
     assert_eq!(exported(&dir2, "png").len(), 1, "{:?}", h.state().state.message);
     assert_eq!(exported(&dir2, "exr").len(), 1);
 }
