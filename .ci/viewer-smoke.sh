@@ -6,7 +6,10 @@
 #
 # Installs nothing. It needs these Debian packages (installed by .ci/run):
 #   xvfb libxcursor1 libxi6 libxrandr2 libxkbcommon-x11-0 mesa-vulkan-drivers libegl1 libegl-mesa0 imagemagick
-# (plus coreutils, grep and awk from the base system).
+# (plus coreutils, grep, awk and renice from the base system). Recommended as well:
+#   libgl1 libglx-mesa0 libgl1-mesa-dri
+# which give the window OpenGL (glow) on llvmpipe, 5-8x the UI frame rate of wgpu on lavapipe;
+# without them the viewer falls back to wgpu by itself and the test still passes.
 #
 # Environment: PENUMBRA_BIN (default target/release/penumbra), SMOKE_DISPLAY (default :97),
 # SMOKE_SECONDS (delay before the first screenshot, default 5).
