@@ -15,6 +15,11 @@ cd "$(dirname "$0")/.."
 REPO=$PWD
 PASSED=0
 FAILED=0
+same() { # same A B: byte-identical files (on a difference, show the EXR headers' text)
+  cmp "$1" "$2" && return 0
+  diff <(strings -n 3 "$1" | head -n 40) <(strings -n 3 "$2" | head -n 40) | head -n 20
+  return 1
+}
 pass() { PASSED=$((PASSED + 1)); echo "ok: $*"; }
 fail() { FAILED=$((FAILED + 1)); echo "FAILED: $*"; }
 
@@ -46,7 +51,6 @@ export RAY_USAGE_STATS_ENABLED=0   # no usage reports leave the machine
 export RAY_AUTH_TOKEN_PATH=$WORK/token
 "$VENV/bin/python" -c 'import secrets; print(secrets.token_hex(32))' >"$RAY_AUTH_TOKEN_PATH"
 PORT=$("$VENV/bin/python" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
-CLIENT_PORT=$("$VENV/bin/python" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
 HEAD=127.0.0.2 # Ray rewrites 127.0.0.1 to the machine's external address; other 127/8 addresses it keeps
 NODE_PIDS=()
 
@@ -71,8 +75,8 @@ stop_node() { # stop_node PID: SIGTERM (the node drains and stops its processes)
 cleanup() {
   local rc=$?
   set +e
-  for pid in "${NODE_PIDS[@]}"; do
-    stop_node "$pid"
+  for ((i = ${#NODE_PIDS[@]} - 1; i >= 0; i--)); do # workers first, the head last
+    stop_node "${NODE_PIDS[$i]}"
   done
   if [ "$rc" -ne 0 ] || [ "$FAILED" -ne 0 ]; then
     for f in "$WORK"/*.log; do
@@ -80,13 +84,16 @@ cleanup() {
       tail -n 25 "$f"
     done
   fi
-  rm -rf "$WORK"
+  if [ -n "${FARM_CI_KEEP:-}" ]; then echo "kept $WORK"; else rm -rf "$WORK"; fi
   exit "$rc"
 }
 trap cleanup EXIT
 
-wait_nodes() { # wait_nodes N: until the cluster has N alive nodes (at most 120 s)
-  "$VENV/bin/python" - "$HEAD:$PORT" "$1" <<'EOF'
+wait_nodes() { # wait_nodes N: until the cluster has N alive nodes (at most 150 s)
+  for pid in "${NODE_PIDS[@]}"; do
+    kill -0 "$pid" 2>/dev/null || { echo "a ray node (pid $pid) exited while starting"; return 1; }
+  done
+  timeout 150 "$VENV/bin/python" - "$HEAD:$PORT" "$1" <<'EOF'
 import sys, time, ray
 ray.init(address=sys.argv[1], _node_ip_address="127.0.0.2", logging_level="ERROR", log_to_driver=False)
 want, end = int(sys.argv[2]), time.time() + 120
@@ -99,9 +106,8 @@ EOF
 
 echo "== farm: start a Ray head ($HEAD:$PORT) and worker nodes (127.0.0.3, 127.0.0.4)"
 t0=$(date +%s)
-start_node head --head --node-ip-address=$HEAD --port="$PORT" --ray-client-server-port="$CLIENT_PORT" \
-  --include-dashboard=false --temp-dir="$WORK/ray"
-sleep 2
+start_node head --head --node-ip-address=$HEAD --port="$PORT" --include-dashboard=false --temp-dir="$WORK/ray"
+wait_nodes 1
 start_node worker1 --address="$HEAD:$PORT" --node-ip-address=127.0.0.3
 wait_nodes 2
 echo "cluster up in $(($(date +%s) - t0)) s"
@@ -116,7 +122,7 @@ echo "== farm: 6 chunks with a task that fails once, a worker killed mid-render 
 "$BIN" render "$SCENE" "${SIZE[@]}" --spp 24 --out "$OUT/single.png" --exr "$OUT/single.exr" --quiet
 if "${FARM[@]}" "$SCENE" "${SIZE[@]}" --spp 24 --chunks 6 --out "$OUT/farm.png" --exr "$OUT/farm.exr" \
   --fail-once 1 --kill-once 3 --corrupt-once 4 --fault-dir "$WORK/faults" 2>&1 | tee "$WORK/farm1.log"; then
-  if cmp "$OUT/single.exr" "$OUT/farm.exr" && cmp "$OUT/single.png" "$OUT/farm.png"; then
+  if same "$OUT/single.exr" "$OUT/farm.exr" && same "$OUT/single.png" "$OUT/farm.png"; then
     pass "chunked render with faults is bit-identical to the single render (EXR and PNG bytes)"
   else
     fail "chunked render differs from the single render"
@@ -145,7 +151,7 @@ if "${FARM[@]}" "$SCENE" "${SIZE[@]}" --spp 8 --chunks 3 --frames 2 --frame-shut
   for f in 0 1; do
     sh=$([ $f = 0 ] && echo 0.0..0.5 || echo 0.5..1.0)
     "$BIN" render "$SCENE" "${SIZE[@]}" --spp 8 --shutter "$sh" --exr "$OUT/single_$f.exr" --quiet
-    cmp "$OUT/single_$f.exr" "$OUT/anim_$f.exr" || ok_frames=0
+    same "$OUT/single_$f.exr" "$OUT/anim_$f.exr" || ok_frames=0
   done
   if cmp -s "$OUT/anim_0.exr" "$OUT/anim_1.exr"; then ok_frames=0; echo "the two frames are equal"; fi
   if [ $ok_frames = 1 ]; then pass "animation frames equal single renders of their shutter intervals"; else fail "animation frames"; fi
@@ -163,12 +169,17 @@ farm_pid=$!
 # Kill node 127.0.0.4 (SIGKILL of its whole process group: raylet, Ray workers and their
 # penumbra renders) while it is rendering a chunk.
 W2=$(cat "$WORK/worker2.pid")
+renders_under() { # renders_under PID: is a `penumbra` process a descendant of PID?
+  ps -eo pid=,ppid=,comm= | awk -v root="$1" '
+    { parent[$1] = $2; name[$1] = $3 }
+    END { for (p in name) if (name[p] == "penumbra") { q = p; while (q > 1) { if (q == root) exit 0; q = parent[q] } } exit 1 }'
+}
 for _ in $(seq 1 300); do
-  ps -eo pgid=,comm= | awk -v g="$W2" '$1 == g && $2 == "penumbra" { found = 1 } END { exit !found }' && break
+  renders_under "$W2" && break
   kill -0 "$farm_pid" 2>/dev/null || break
   sleep 0.1
 done
-if ps -eo pgid=,comm= | awk -v g="$W2" '$1 == g && $2 == "penumbra" { found = 1 } END { exit !found }'; then
+if renders_under "$W2"; then
   echo "killing worker node 127.0.0.4 mid-render at $(date +%T)"
   mid_render=1
 else
@@ -178,7 +189,7 @@ fi
 kill -KILL -- "-$W2" 2>/dev/null || true
 if wait "$farm_pid"; then
   cat "$WORK/farm3.log" | grep -v "^\[" || true
-  if cmp "$OUT/single_big.exr" "$OUT/farm_big.exr"; then
+  if same "$OUT/single_big.exr" "$OUT/farm_big.exr"; then
     pass "render survived a worker node killed mid-render ($mid_render) and is bit-identical"
   else
     fail "render after a killed worker node differs"

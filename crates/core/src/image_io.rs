@@ -103,7 +103,10 @@ pub fn encode_exr(width: u32, height: u32, rgb: &[f32], attrs: &[(String, String
     let layer = Layer::new(
         (w, height as usize),
         la,
-        Encoding::FAST_LOSSLESS,
+        // FAST_LOSSLESS (RLE, 64x64 tiles) but with tiles written in increasing order: with an
+        // unspecified order the exr crate writes them as its threads finish compressing them,
+        // and the same image gives different bytes from run to run.
+        Encoding { line_order: LineOrder::Increasing, ..Encoding::FAST_LOSSLESS },
         SpecificChannels::rgb(|p: Vec2<usize>| {
             let i = (p.y() * w + p.x()) * 3;
             (rgb[i], rgb[i + 1], rgb[i + 2])
@@ -233,6 +236,13 @@ mod tests {
         let first = encode_exr(4, 3, &rgb, &attrs).expect("encode");
         for _ in 0..6 {
             assert_eq!(encode_exr(4, 3, &rgb, &attrs).expect("encode"), first);
+        }
+        // Many tiles, compressed on several threads, with sizes that differ.
+        let (w, h) = (400u32, 300u32);
+        let big: Vec<f32> = (0..w * h * 3).map(|i| ((i % 977) as f32).sin().abs() * (i % 5) as f32).collect();
+        let first_big = encode_exr(w, h, &big, &attrs).expect("encode");
+        for _ in 0..6 {
+            assert_eq!(encode_exr(w, h, &big, &attrs).expect("encode"), first_big);
         }
         let dir = std::env::temp_dir().join(format!("penumbra-exr-det-{}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("dir");

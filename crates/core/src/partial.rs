@@ -667,6 +667,20 @@ power = 400.0
         for _ in 0..4 {
             assert_eq!(p.encode().expect("encode"), a);
         }
+        // Many blocks, compressed on several threads.
+        let mut h = p.header.clone();
+        (h.settings.width, h.settings.height) = (64, 300);
+        let mut film = Film::new(64, 300);
+        for (i, px) in film.sum.iter_mut().enumerate() {
+            *px = [(i * i) as i128, (i % 7) as i128 * 1_000_000_007, 3];
+        }
+        film.count.fill(2);
+        let big = Partial::new(h, film);
+        let first = big.encode().expect("encode");
+        for _ in 0..4 {
+            assert_eq!(big.encode().expect("encode"), first);
+        }
+        assert_eq!(Partial::decode(&first).expect("decode"), big);
     }
 
     #[test]
