@@ -96,6 +96,10 @@ def connect(ray, o) -> None:
     if address:
         ray.init(address=address, **kwargs)
     else:
+        # A Ray instance of this machine alone: on Linux it listens on a loopback address (Ray
+        # would otherwise pick the machine's external address; it rewrites 127.0.0.1 to it).
+        if not o.node_ip_address and sys.platform.startswith("linux"):
+            kwargs["_node_ip_address"] = "127.0.0.2"
         ray.init(num_cpus=o.num_cpus, include_dashboard=False, **kwargs)
 
 
