@@ -8,7 +8,7 @@
 #
 # Usage: bash farm/ci.sh            (from anywhere; builds target/release/penumbra if needed)
 # Env:   PENUMBRA_FARM_VENV  venv to use/create (default ~/.venvs/penumbra-farm)
-#        RAY_SPEC            pip requirement for Ray (default ray==2.61.0)
+#        RAY_SPEC            pip requirement for Ray (default ray[client]==2.61.0)
 #        PYTHON              interpreter for the venv (default python3)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -34,7 +34,7 @@ PY=${PYTHON:-python3}
 if [ ! -x "$VENV/bin/python" ]; then
   "$PY" -m venv "$VENV"
 fi
-"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "${RAY_SPEC:-ray==2.61.0}" pytest
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "${RAY_SPEC:-ray[client]==2.61.0}" pytest
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "$REPO/farm"
 "$VENV/bin/python" -c 'import ray, sys; print("python", sys.version.split()[0], "ray", ray.__version__)'
 
@@ -50,7 +50,9 @@ WORK=$(mktemp -d /tmp/pfci.XXXXXX) # short: Ray's unix socket paths live under i
 export RAY_USAGE_STATS_ENABLED=0   # no usage reports leave the machine
 export RAY_AUTH_TOKEN_PATH=$WORK/token
 "$VENV/bin/python" -c 'import secrets; print(secrets.token_hex(32))' >"$RAY_AUTH_TOKEN_PATH"
-PORT=$("$VENV/bin/python" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
+free_port() { "$VENV/bin/python" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
+PORT=$(free_port)
+CLIENT_PORT=$(free_port)
 HEAD=127.0.0.2 # Ray rewrites 127.0.0.1 to the machine's external address; other 127/8 addresses it keeps
 NODE_PIDS=()
 
@@ -106,7 +108,8 @@ EOF
 
 echo "== farm: start a Ray head ($HEAD:$PORT) and worker nodes (127.0.0.3, 127.0.0.4)"
 t0=$(date +%s)
-start_node head --head --node-ip-address=$HEAD --port="$PORT" --include-dashboard=false --temp-dir="$WORK/ray"
+start_node head --head --node-ip-address=$HEAD --port="$PORT" --ray-client-server-port="$CLIENT_PORT" \
+  --include-dashboard=false --temp-dir="$WORK/ray"
 wait_nodes 1
 start_node worker1 --address="$HEAD:$PORT" --node-ip-address=127.0.0.3
 wait_nodes 2
@@ -157,6 +160,15 @@ if "${FARM[@]}" "$SCENE" "${SIZE[@]}" --spp 8 --chunks 3 --frames 2 --frame-shut
   if [ $ok_frames = 1 ]; then pass "animation frames equal single renders of their shutter intervals"; else fail "animation frames"; fi
 else
   fail "penumbra-farm --frames exited non-zero"
+fi
+
+echo "== farm: through Ray Client (ray://$HEAD:$CLIENT_PORT)"
+"$BIN" render "$SCENE" --width 80 --height 45 --spp 12 --exr "$OUT/single_client.exr" --quiet
+if "$VENV/bin/penumbra-farm" "$SCENE" --width 80 --height 45 --spp 12 --chunks 3 --exr "$OUT/client.exr" \
+  --binary "$BIN" --address "ray://$HEAD:$CLIENT_PORT" --quiet && same "$OUT/single_client.exr" "$OUT/client.exr"; then
+  pass "Ray Client render is bit-identical"
+else
+  fail "Ray Client render"
 fi
 
 echo "== farm: a worker node stopped mid-render"
