@@ -587,24 +587,60 @@ pub enum MergeError {
     },
 }
 
+/// Adds partials one at a time (so only the sum and the partial being added are in memory),
+/// checking that each matches the first and holds samples no earlier one holds.
+#[derive(Debug, Default)]
+pub struct Merger {
+    sum: Option<Partial>,
+    inputs: Vec<SampleSet>,
+}
+
+impl Merger {
+    /// An empty merge.
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds the next input (numbered in the errors by the order of the calls, from 0).
+    pub fn add(&mut self, p: Partial) -> Result<(), MergeError> {
+        let k = self.inputs.len();
+        match &mut self.sum {
+            None => {
+                self.inputs.push(p.header.samples.clone());
+                self.sum = Some(p);
+            }
+            Some(sum) => {
+                if let Some(what) = sum.header.mismatch(&p.header) {
+                    return Err(MergeError::Mismatch { file: k, first: 0, what });
+                }
+                for (j, q) in self.inputs.iter().enumerate() {
+                    if let Some(range) = q.overlap(&p.header.samples) {
+                        return Err(MergeError::Overlap { file: k, other: j, range });
+                    }
+                }
+                sum.film.merge(&p.film);
+                sum.header.samples = sum.header.samples.union(&p.header.samples);
+                self.inputs.push(p.header.samples);
+            }
+        }
+        Ok(())
+    }
+
+    /// The sum of the inputs.
+    pub fn finish(self) -> Result<Partial, MergeError> {
+        self.sum.ok_or(MergeError::Empty)
+    }
+}
+
 /// Adds partials of disjoint sample sets of one scene and settings. The result is exactly the
 /// partial a single render of the union would give.
 pub fn merge(parts: &[Partial]) -> Result<Partial, MergeError> {
-    let first = parts.first().ok_or(MergeError::Empty)?;
-    let mut out = first.clone();
-    for (k, p) in parts.iter().enumerate().skip(1) {
-        if let Some(what) = first.header.mismatch(&p.header) {
-            return Err(MergeError::Mismatch { file: k, first: 0, what });
-        }
-        for (j, q) in parts[..k].iter().enumerate() {
-            if let Some(range) = q.header.samples.overlap(&p.header.samples) {
-                return Err(MergeError::Overlap { file: k, other: j, range });
-            }
-        }
-        out.film.merge(&p.film);
-        out.header.samples = out.header.samples.union(&p.header.samples);
+    let mut m = Merger::new();
+    for p in parts {
+        m.add(p.clone())?;
     }
-    Ok(out)
+    m.finish()
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use penumbra_core::image_io::{read_exr, write_atomic, write_exr, write_png};
-use penumbra_core::partial::{self, MergeError, Partial, PartialHeader, SampleSet, format_shutter};
+use penumbra_core::partial::{self, MergeError, Merger, Partial, PartialHeader, SampleSet, format_shutter};
 use penumbra_core::render::blocks;
 use penumbra_core::{
     Display, IntegratorKind, MeshCache, RenderSettings, SamplerKind, Scene, ToneMap, default_threads, render_range,
@@ -401,9 +401,8 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
         bail!("--exposure must be a finite number");
     }
     let t0 = Instant::now();
-    let parts = a.partials.iter().map(|p| read_partial(p)).collect::<Result<Vec<_>>>()?;
     let name = |i: usize| a.partials[i].display().to_string();
-    let merged = partial::merge(&parts).map_err(|e| match e {
+    let describe = |e: MergeError| match e {
         MergeError::Empty => anyhow!("no partials given"),
         MergeError::Mismatch { file, first, what } => {
             anyhow!(
@@ -419,7 +418,13 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
             range.start,
             range.end
         ),
-    })?;
+    };
+    // One partial in memory at a time besides the sum.
+    let mut merger = Merger::new();
+    for path in &a.partials {
+        merger.add(read_partial(path)?).map_err(describe)?;
+    }
+    let merged = merger.finish().map_err(describe)?;
     let h = &merged.header;
     let s = h.settings;
     let end = h.samples.ranges().last().map_or(0, |r| r.end);
@@ -444,7 +449,7 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
     if !a.quiet {
         println!(
             "merged {} partials of {} at {}x{}: samples {} in {:.3} s",
-            parts.len(),
+            a.partials.len(),
             h.scene_name,
             s.width,
             s.height,
