@@ -174,7 +174,8 @@ class Farm:
     # ---- the run -----------------------------------------------------------------------
 
     def job(self, fr: FrameState, ch: Chunk, worker_binary: str, scene_path: str) -> dict:
-        args = plan.render_args(self.o) + ["--threads", str(self.o.threads_per_task or self.o.cpus_per_task)]
+        threads = self.o.threads_per_task or max(1, int(self.o.cpus_per_task))
+        args = plan.render_args(self.o) + ["--threads", str(threads)]
         if fr.shutter is not None:
             args += ["--shutter", f"{plan.format_float(fr.shutter[0])}..{plan.format_float(fr.shutter[1])}"]
         return {"key": ch.key, "a": ch.a, "b": ch.b, "args": args, "binary": worker_binary, "scene": scene_path}

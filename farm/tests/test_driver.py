@@ -115,3 +115,15 @@ def test_worker_fail_once_hook(tmp_path, scene4, penumbra_bin):
         worker.run_chunk(job, None, None, faults)
     r = worker.run_chunk(job, None, None, faults)
     assert r["data"][:4] == b"\x76\x2f\x31\x01"
+
+
+def test_job_passes_render_settings(tmp_path, scene4, penumbra_bin):
+    o = opts(tmp_path, scene4, penumbra_bin, "--cpus-per-task", "2", "--seed", "5", "--shutter", "0.25..0.5")
+    farm = Farm(o, log=lambda m: None)
+    fr = farm.frames[0]
+    job = farm.job(fr, fr.chunks[1], "penumbra", "/s.toml")
+    args = job["args"]
+    assert args[args.index("--threads") + 1] == "2"
+    assert args[args.index("--seed") + 1] == "5"
+    assert args[args.index("--shutter") + 1] == "0.25..0.5"
+    assert (job["a"], job["b"], job["key"]) == (fr.chunks[1].a, fr.chunks[1].b, "0:1")
