@@ -35,7 +35,9 @@ if [ ! -x "$VENV/bin/python" ]; then
   "$PY" -m venv "$VENV"
 fi
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "${RAY_SPEC:-ray[client]==2.61.0}" pytest
+rm -rf "$REPO/farm/build" "$REPO"/farm/*.egg-info # no stale build of an older checkout
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "$REPO/farm"
+rm -rf "$REPO/farm/build" "$REPO"/farm/*.egg-info
 "$VENV/bin/python" -c 'import ray, sys; print("python", sys.version.split()[0], "ray", ray.__version__)'
 
 echo "== farm: unit tests (pytest)"
