@@ -140,11 +140,6 @@ if "${FARM[@]}" "$SCENE" "${SIZE[@]}" --spp 24 --chunks 6 --out "$OUT/farm.png" 
   else
     fail "the corrupt partial was not reported"
   fi
-  if grep -q "from 127.0.0.2 " "$WORK/farm1.log" && grep -q "from 127.0.0.3 " "$WORK/farm1.log"; then
-    pass "chunks ran on both the head and the worker node"
-  else
-    fail "chunks did not run on both nodes"
-  fi
 else
   fail "penumbra-farm with faults exited non-zero"
 fi
@@ -211,6 +206,15 @@ if wait "$farm_pid"; then
 else
   cat "$WORK/farm3.log"
   fail "penumbra-farm exited non-zero after a worker node was killed"
+fi
+
+# Which nodes rendered chunks (success lines of the two fault tests; tiny chunks may all land
+# on one node in one test, so both tests count).
+if cat "$WORK/farm1.log" "$WORK/farm3.log" | grep -q "from 127.0.0.2 " &&
+  cat "$WORK/farm1.log" "$WORK/farm3.log" | grep -q "from 127.0.0.3 "; then
+  pass "chunks ran on both the head (127.0.0.2) and a worker node (127.0.0.3)"
+else
+  fail "chunks did not run on both the head and a worker node"
 fi
 
 echo "== farm: the driver refuses to merge what does not belong together"
