@@ -75,6 +75,11 @@ def parser() -> argparse.ArgumentParser:
     m = p.add_argument_group("merging and files")
     m.add_argument("--workdir", help="folder for partials (default: a temporary folder, removed on success)")
     m.add_argument("--keep-partials", action="store_true", help="keep every chunk's partial in --workdir")
+    m.add_argument(
+        "--resume",
+        action="store_true",
+        help="take up the verified partials an interrupted run left in --workdir (same scene and options)",
+    )
     m.add_argument("--merge-batch", type=int, default=8, help="merge arrived partials in batches of N (default 8)")
     m.add_argument("--merge-interval", type=float, default=10.0, help="... or at least every S seconds (default 10)")
     t = p.add_argument_group("fault injection (tests)")

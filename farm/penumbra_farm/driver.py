@@ -79,6 +79,47 @@ class Farm:
             for f, sh in enumerate(shutters)
         ]
         self.total = sum(len(fr.chunks) for fr in self.frames)
+        if opts.resume and opts.workdir is None:
+            raise FarmError("--resume needs the --workdir of the interrupted run")
+
+    def resume(self) -> None:
+        """Takes up the verified partials an interrupted run left in --workdir: a frame's running
+        merge and single chunks. Only the chunks they do not hold are rendered."""
+        reused = 0
+        for fr in self.frames:
+            merged = self.workdir / f"f{fr.index:04d}_merged.exr"
+            if merged.exists():
+                info = self.verify(merged)
+                if not info.get("ok"):
+                    raise FarmError(f"{merged}: {info.get('error')}; remove it or use another --workdir")
+                have = plan.parse_sample_set(info["samples"])
+                for ch in fr.chunks:
+                    inside = any(a <= ch.a and ch.b <= b for a, b in have)
+                    touches = any(a < ch.b and ch.a < b for a, b in have)
+                    if inside:
+                        fr.done.add(ch.index)
+                    elif touches:
+                        raise FarmError(
+                            f"{merged} holds samples {info['samples']}, which do not line up with the "
+                            f"chunks of --spp {self.o.spp} --chunks {self.o.chunks}; use the same options or another --workdir"
+                        )
+                fr.merged, fr.scene_hash = merged, info.get("scene_hash")
+                reused += len(fr.done)
+            for ch in fr.chunks:
+                path = self.workdir / f"f{fr.index:04d}_c{ch.index:04d}_{ch.a}-{ch.b}.exr"
+                if ch.index in fr.done or not path.exists():
+                    continue
+                info = self.verify(path)
+                if info.get("ok") and info.get("samples") == ch.samples and (
+                    fr.scene_hash is None or info.get("scene_hash") == fr.scene_hash
+                ):
+                    fr.scene_hash = fr.scene_hash or info.get("scene_hash")
+                    fr.pending.append(path)
+                    fr.done.add(ch.index)
+                    reused += 1
+                else:
+                    path.unlink()
+        self.log(f"resuming from {self.workdir}: {reused} of {self.total} chunks already rendered")
 
     # ---- tools -------------------------------------------------------------------------
 
@@ -211,9 +252,17 @@ class Farm:
             ref = task.remote(self.job(fr, ch, worker_binary, scene_path), scene_ref, binary_ref, faults)
             pending[ref] = (fr, ch)
 
+        if o.resume:
+            self.resume()
         for fr in self.frames:
+            if len(fr.done) == len(fr.chunks) and not fr.finished:
+                self.finish(fr)
             for ch in fr.chunks:
-                submit(fr, ch)
+                if ch.index not in fr.done:
+                    submit(fr, ch)
+        if not pending:
+            self.log("nothing left to render")
+            return
         self.log(
             f"submitted {self.total} chunks ({len(self.frames)} frame(s) x {len(self.frames[0].chunks)} chunks, "
             f"{o.spp} spp) to a cluster of {int(ray.cluster_resources().get('CPU', 0))} CPUs"

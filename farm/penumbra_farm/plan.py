@@ -30,6 +30,17 @@ def split_samples(spp: int, chunks: int) -> list[tuple[int, int]]:
     return out
 
 
+def parse_sample_set(text: str) -> list[tuple[int, int]]:
+    """Parses `A..B[,C..D...]` as written in partial headers."""
+    out = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        a, sep, b = part.partition("..")
+        if not sep:
+            raise ValueError(f"`{text}` is not a sample set")
+        out.append((int(a), int(b)))
+    return out
+
+
 def format_float(x: float) -> str:
     """A decimal that round-trips (Python's repr), as `penumbra render --shutter` expects."""
     return repr(float(x))

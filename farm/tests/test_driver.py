@@ -127,3 +127,24 @@ def test_job_passes_render_settings(tmp_path, scene4, penumbra_bin):
     assert args[args.index("--seed") + 1] == "5"
     assert args[args.index("--shutter") + 1] == "0.25..0.5"
     assert (job["a"], job["b"], job["key"]) == (fr.chunks[1].a, fr.chunks[1].b, "0:1")
+
+
+def test_resume_renders_only_what_an_interrupted_run_left(tmp_path, scene4, penumbra_bin):
+    work = str(tmp_path / "work")
+    # First run: chunk 3 keeps failing, the farm gives up; chunks 0..2 are verified and kept
+    # (with --merge-batch 2, some of them already in the running merge).
+    o = opts(tmp_path, scene4, penumbra_bin, "--workdir", work, "--max-attempts", "1")
+    farm = Farm(o, log=lambda m: None)
+    with pytest.raises(FarmError):
+        farm.run(FakeRay(fail_first={"0:3"}))
+    assert not (tmp_path / "farm.exr").exists()
+    # Chunk boundaries that do not line up with the running merge (samples 0..5) are refused.
+    o = opts(tmp_path, scene4, penumbra_bin, "--workdir", work, "--resume", "--chunks", "3")
+    with pytest.raises(FarmError, match="line up"):
+        Farm(o, log=lambda m: None).run(FakeRay())
+    o = opts(tmp_path, scene4, penumbra_bin, "--workdir", work, "--resume")
+    ray = FakeRay()
+    Farm(o, log=lambda m: None).run(ray)
+    assert ray.calls == ["0:3"]
+    single(tmp_path, scene4, penumbra_bin)
+    assert (tmp_path / "farm.exr").read_bytes() == (tmp_path / "single.exr").read_bytes()
