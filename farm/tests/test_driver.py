@@ -65,6 +65,8 @@ class FakeRay:
 
 
 def opts(tmp_path, scene, binary, *extra):
+    if "--workdir" not in extra:  # keep the partials under pytest's tmp_path
+        extra = (*extra, "--workdir", str(tmp_path / "partials"))
     return cli.parser().parse_args(
         [str(scene), "--spp", "9", "--chunks", "4", "--width", "24", "--height", "14", "--binary", binary,
          "--exr", str(tmp_path / "farm.exr"), "--out", str(tmp_path / "farm.png"), "--merge-batch", "2", *extra]
