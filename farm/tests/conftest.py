@@ -19,3 +19,9 @@ def penumbra_bin() -> str:
 @pytest.fixture(scope="session")
 def scene4() -> Path:
     return REPO / "assets" / "scene4.toml"
+
+
+@pytest.fixture(autouse=True)
+def farm_cache(tmp_path, monkeypatch):
+    """Shipped scenes and binaries are unpacked under the test's tmp_path."""
+    monkeypatch.setenv("PENUMBRA_FARM_CACHE", str(tmp_path / "cache"))
