@@ -51,6 +51,7 @@ fi
 WORK=$(mktemp -d /tmp/pfci.XXXXXX) # short: Ray's unix socket paths live under it
 export RAY_USAGE_STATS_ENABLED=0   # no usage reports leave the machine
 export RAY_AUTH_TOKEN_PATH=$WORK/token
+export PENUMBRA_FARM_CACHE=$WORK/cache # where the workers unpack shipped scenes and binaries
 "$VENV/bin/python" -c 'import secrets; print(secrets.token_hex(32))' >"$RAY_AUTH_TOKEN_PATH"
 free_port() { "$VENV/bin/python" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
 PORT=$(free_port)
