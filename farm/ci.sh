@@ -162,9 +162,20 @@ fi
 
 echo "== farm: through Ray Client (ray://$HEAD:$CLIENT_PORT)"
 "$BIN" render "$SCENE" --width 80 --height 45 --spp 12 --exr "$OUT/single_client.exr" --quiet
-if "$VENV/bin/penumbra-farm" "$SCENE" --width 80 --height 45 --spp 12 --chunks 3 --exr "$OUT/client.exr" \
-  --binary "$BIN" --address "ray://$HEAD:$CLIENT_PORT" --quiet && same "$OUT/single_client.exr" "$OUT/client.exr"; then
-  pass "Ray Client render is bit-identical"
+client_render() {
+  "$VENV/bin/penumbra-farm" "$SCENE" --width 80 --height 45 --spp 12 --chunks 3 --exr "$OUT/client.exr" \
+    --binary "$BIN" --address "ray://$HEAD:$CLIENT_PORT" --quiet
+}
+# Ray Client's per-client server has been seen to fail to start once in a while on a loaded
+# machine (its log is shown); one more connection is allowed.
+client_note=""
+if ! client_render; then
+  tail -n 20 "$WORK"/ray/session_latest/logs/ray_client_server_2*.err 2>/dev/null || true
+  client_note=" (on the second connection)"
+  client_render || true
+fi
+if [ -e "$OUT/client.exr" ] && same "$OUT/single_client.exr" "$OUT/client.exr"; then
+  pass "Ray Client render is bit-identical$client_note"
 else
   fail "Ray Client render"
 fi
