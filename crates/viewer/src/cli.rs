@@ -4,7 +4,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use penumbra_core::image_io::{read_exr, write_atomic, write_exr, write_png};
-use penumbra_core::partial::{self, MergeError, Partial, PartialHeader, SampleSet, format_shutter};
+use penumbra_core::partial::{self, MergeError, Merger, Partial, PartialHeader, SampleSet, format_shutter};
 use penumbra_core::render::blocks;
 use penumbra_core::{
     Display, IntegratorKind, MeshCache, RenderSettings, SamplerKind, Scene, ToneMap, default_threads, render_range,
@@ -42,6 +42,21 @@ enum Command {
         #[arg(long, short)]
         out: PathBuf,
     },
+    /// Open the interactive viewer (the default when no command is given).
+    View(ViewArgs),
+}
+
+/// Options of `penumbra view`.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct ViewArgs {
+    /// Scene file (TOML); default: the built-in scene1. Reloaded when it changes on disk.
+    pub scene: Option<PathBuf>,
+    /// Render worker threads (default: all cores, or `PENUMBRA_THREADS`).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Render resolution as a fraction of the scene's `[render]` size (0.05 to 4).
+    #[arg(long, default_value_t = 1.0)]
+    pub scale: f32,
 }
 
 /// Options of `penumbra render`.
@@ -164,10 +179,8 @@ pub fn main() -> ExitCode {
         Some(Command::Verify(args)) => verify(&args),
         Some(Command::Bench(args)) => crate::bench::bench(&args),
         Some(Command::ImportPeers { input, out }) => import_peers(&input, &out),
-        None => {
-            println!("No viewer in this build yet; try `penumbra render assets/scene1.toml --out scene1.png`.");
-            Ok(())
-        }
+        Some(Command::View(args)) => view(&args),
+        None => view(&ViewArgs { scale: 1.0, ..ViewArgs::default() }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -176,6 +189,33 @@ pub fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn env_number<T: std::str::FromStr>(name: &str) -> Option<T> {
+    std::env::var(name).ok().and_then(|v| v.trim().parse().ok())
+}
+
+/// `penumbra view` (and `penumbra` alone).
+///
+/// Environment: `PENUMBRA_THREADS` (worker threads), `PENUMBRA_STATS=1` (log the UI frame rate
+/// and restart latency to stderr), `PENUMBRA_AUTO_EDIT_MS=N` (nudge the aperture every N ms, a
+/// scripted slider change for measurements), `PENUMBRA_CONTINUOUS=1` (repaint every frame, to
+/// measure the highest UI frame rate).
+pub fn view(a: &ViewArgs) -> Result<()> {
+    if !(a.scale.is_finite() && (0.05..=4.0).contains(&a.scale)) {
+        bail!("--scale must be in 0.05..=4, got {}", a.scale);
+    }
+    let threads = a.threads.or_else(|| env_number("PENUMBRA_THREADS")).unwrap_or_else(default_threads).max(1);
+    let opts = crate::app::Options {
+        threads,
+        resolution_scale: a.scale,
+        log_stats: std::env::var("PENUMBRA_STATS").is_ok_and(|v| !v.is_empty() && v != "0"),
+        continuous: std::env::var("PENUMBRA_CONTINUOUS").is_ok_and(|v| !v.is_empty() && v != "0"),
+        auto_edit: env_number::<u64>("PENUMBRA_AUTO_EDIT_MS")
+            .filter(|&ms| ms > 0)
+            .map(std::time::Duration::from_millis),
+    };
+    crate::app::run(a.scene.clone().map(crate::app::Source::File), opts)
 }
 
 /// Parses a sampler name with a helpful error.
@@ -477,9 +517,8 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
         bail!("--exposure must be a finite number");
     }
     let t0 = Instant::now();
-    let parts = a.partials.iter().map(|p| read_partial(p)).collect::<Result<Vec<_>>>()?;
     let name = |i: usize| a.partials[i].display().to_string();
-    let merged = partial::merge(&parts).map_err(|e| match e {
+    let describe = |e: MergeError| match e {
         MergeError::Empty => anyhow!("no partials given"),
         MergeError::Mismatch { file, first, what } => {
             anyhow!(
@@ -495,7 +534,13 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
             range.start,
             range.end
         ),
-    })?;
+    };
+    // One partial in memory at a time besides the sum.
+    let mut merger = Merger::new();
+    for path in &a.partials {
+        merger.add(read_partial(path)?).map_err(describe)?;
+    }
+    let merged = merger.finish().map_err(describe)?;
     let h = &merged.header;
     let s = h.settings;
     let end = h.samples.ranges().last().map_or(0, |r| r.end);
@@ -520,7 +565,7 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
     if !a.quiet {
         println!(
             "merged {} partials of {} at {}x{}: samples {} in {:.3} s",
-            parts.len(),
+            a.partials.len(),
             h.scene_name,
             s.width,
             s.height,
