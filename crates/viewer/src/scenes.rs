@@ -17,6 +17,7 @@ pub const BUILTIN: &[Builtin] = &[
     Builtin { file: "scene3.toml", toml: include_str!("../../../assets/scene3.toml") },
     Builtin { file: "scene3-y15.toml", toml: include_str!("../../../assets/scene3-y15.toml") },
     Builtin { file: "scene4.toml", toml: include_str!("../../../assets/scene4.toml") },
+    Builtin { file: "caustic.toml", toml: include_str!("../../../assets/caustic.toml") },
 ];
 
 /// Index of the default scene (scene1: depth of field and gloss).
