@@ -675,6 +675,18 @@ impl ViewerApp {
             Command::Open(p) => self.open(Source::File(p)),
             Command::SaveSceneAs(p) => self.save_scene(&p),
             Command::Export => self.export(),
+            Command::SetIntegrator(k) => self.edit_desc(|d| {
+                d.render.integrator = k;
+                true
+            }),
+            Command::SetPhotons(n) => self.edit_desc(|d| {
+                d.render.photons = n;
+                true
+            }),
+            Command::SetPhotonRadius(r) => self.edit_desc(|d| {
+                d.render.photon_radius = r;
+                true
+            }),
         }
     }
 

@@ -113,4 +113,10 @@ pub enum Command {
     SaveSceneAs(PathBuf),
     /// Export the displayed frame as PNG + EXR into [`UiState::export_dir`].
     Export,
+    /// Set the scene's integrator (`[render] integrator`; rebuild and restart).
+    SetIntegrator(penumbra_core::IntegratorKind),
+    /// Set the photons per photon map (`[render] photons`; `None` = the default).
+    SetPhotons(Option<u32>),
+    /// Set the initial photon radius (`[render] photon_radius`; `None` = the default).
+    SetPhotonRadius(Option<f32>),
 }

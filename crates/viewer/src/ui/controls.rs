@@ -3,7 +3,8 @@
 use crate::app::View;
 use crate::edit::{self, Param};
 use crate::state::{Command, MAX_SCALE, MIN_SCALE, UiState};
-use penumbra_core::ToneMap;
+use penumbra_core::photon::PhotonSetup;
+use penumbra_core::{IntegratorKind, ToneMap};
 
 fn slider(ui: &mut egui::Ui, view: &View<'_>, state: &UiState, p: Param, out: &mut Vec<Command>) {
     let Some(mut v) = edit::get(view.scene, &state.selection, p) else {
@@ -19,6 +20,45 @@ fn slider(ui: &mut egui::Ui, view: &View<'_>, state: &UiState, p: Param, out: &m
     if ui.add(s).changed() {
         out.push(Command::Set(p, v));
     }
+}
+
+/// The integrator choice and, for photon mapping, the photon count and initial radius (shown
+/// resolved: the defaults derive from the image and scene size).
+fn integrator(ui: &mut egui::Ui, view: &View<'_>, out: &mut Vec<Command>) {
+    ui.heading("Integrator");
+    let current = view.settings.integrator;
+    egui::ComboBox::from_label("Integrator").selected_text(current.name()).show_ui(ui, |ui| {
+        for k in IntegratorKind::ALL {
+            if ui.selectable_label(k == current, k.name()).clicked() && k != current {
+                out.push(Command::SetIntegrator(k));
+            }
+        }
+    });
+    if current != IntegratorKind::Photon {
+        return;
+    }
+    let Some(setup) = PhotonSetup::new(view.scene, view.settings) else {
+        ui.weak("No photon maps needed: nothing reaches a diffuse surface through glass or a mirror, and indirect light is off.");
+        return;
+    };
+    let mut photons = setup.count;
+    let s = egui::Slider::new(&mut photons, 1000..=1_000_000).logarithmic(true).text("Photons per sample");
+    if ui.add(s).changed() {
+        out.push(Command::SetPhotons(Some(photons)));
+    }
+    let mut radius = setup.radius;
+    let size = penumbra_core::photon::scene_extent(view.scene);
+    let s = egui::Slider::new(&mut radius, (size * 1e-4)..=(size * 0.05)).logarithmic(true).text("Photon radius");
+    if ui.add(s).changed() {
+        out.push(Command::SetPhotonRadius(Some(radius)));
+    }
+    if (view.scene.desc.render.photons.is_some() || view.scene.desc.render.photon_radius.is_some())
+        && ui.button("Default photon settings").clicked()
+    {
+        out.push(Command::SetPhotons(None));
+        out.push(Command::SetPhotonRadius(None));
+    }
+    ui.weak("Photon maps per sample; the radius shrinks as samples accumulate (progressive photon mapping).");
 }
 
 /// Draws the controls.
@@ -66,6 +106,9 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
     for p in [Param::LightX, Param::LightY, Param::LightZ, Param::LightRadius] {
         slider(ui, view, state, p, out);
     }
+
+    ui.separator();
+    integrator(ui, view, out);
 
     ui.separator();
     ui.heading("Display (no restart)");
