@@ -99,6 +99,11 @@ fn shape_bounds(shape: &Shape, offset: Vec3A) -> Aabb {
     Aabb::new(min + offset - pad, max + offset + pad)
 }
 
+/// Up to this many bounded primitives are tested one after the other instead of through the
+/// BVH: for a handful of spheres and quads a flat loop beats decoding 8-wide nodes (P1, P2 of
+/// the peers scenes: about a quarter of the render time went to traversal).
+const LINEAR_MAX: usize = 8;
+
 /// Triangles, spheres and quads in one BVH; planes beside it.
 pub struct Accel {
     bvh: Option<CwBvh>,
@@ -203,7 +208,15 @@ impl Accel {
     ) -> Option<Hit> {
         let mut best_t = tmax;
         let mut best: Option<usize> = None;
-        if let Some(bvh) = &self.bvh {
+        if self.prims.len() <= LINEAR_MAX {
+            for (i, p) in self.prims.iter().enumerate() {
+                let t = Self::prim_t(p, o, d, tmin, best_t, time, stats);
+                if t < best_t {
+                    best_t = t;
+                    best = Some(i);
+                }
+            }
+        } else if let Some(bvh) = &self.bvh {
             let mut hit = RayHit::none();
             let ray = Ray::new(o, d, tmin, tmax);
             if bvh.ray_traverse(ray, &mut hit, |r, id| {
@@ -311,6 +324,11 @@ impl Accel {
             if intersect_plane(pl.point + pl.velocity * time, pl.normal, o, d, tmin, tmax) < tmax {
                 return true;
             }
+        }
+        if self.prims.len() <= LINEAR_MAX {
+            return self.prims.iter().any(|p| {
+                Some(p.owner) != except && Self::prim_t(p, o, d, tmin, tmax, time, stats) < tmax
+            });
         }
         match &self.bvh {
             Some(bvh) => !bvh.ray_traverse_miss(Ray::new(o, d, tmin, tmax), |r, id| {

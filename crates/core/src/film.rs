@@ -12,12 +12,15 @@ const MAX_SAMPLE: f32 = 1e12;
 
 /// Rounds a non-negative scaled value to fixed point. Values below 2⁶² (every radiance below
 /// ~4·10⁶, squares below ~2·10³) go through i64, which is a single instruction, where an f64 to
-/// i128 conversion is a library call; the result is the same.
+/// i128 conversion is a library call; they round half to even (`round` is a library call too).
 #[inline]
 fn to_fixed(x: f64) -> i128 {
     const LIMIT: f64 = (1u64 << 62) as f64;
-    let r = x.round();
-    if r < LIMIT { i128::from(r as i64) } else { r as i128 }
+    if x < LIMIT {
+        i128::from(x.round_ties_even() as i64)
+    } else {
+        x.round() as i128
+    }
 }
 
 /// Accumulated samples of an image.

@@ -102,13 +102,14 @@ fn laine_karras(mut x: u32, seed: u32) -> u32 {
 
 /// Nested uniform (Owen) scramble of a 32-bit binary fraction: each bit is flipped by a hash
 /// of the bits above it.
-#[inline]
+#[cfg(test)]
 fn owen_scramble(x: u32, seed: u32) -> u32 {
     laine_karras(x.reverse_bits(), seed).reverse_bits()
 }
 
-/// Sobol' dimension 1 for one byte of the index: `SOBOL1[k][b]` is the XOR of the generator
-/// matrix columns selected by the bits of `b << 8k` (columns v₀ = 2³¹, vᵢ₊₁ = vᵢ ^ (vᵢ >> 1)).
+/// Sobol' dimension 1 for one byte of the index, bit-reversed: `SOBOL1[k][b]` is the XOR of
+/// the generator matrix columns selected by the bits of `b << 8k` (columns v₀ = 2³¹,
+/// vᵢ₊₁ = vᵢ ^ (vᵢ >> 1)), reversed because the Owen scramble works on reversed bits.
 /// Four lookups replace a loop over all 32 bits of a scrambled index.
 static SOBOL1: [[u32; 256]; 4] = sobol1_tables();
 
@@ -134,7 +135,7 @@ const fn sobol1_tables() -> [[u32; 256]; 4] {
                 }
                 bit += 1;
             }
-            t[k][b] = y;
+            t[k][b] = y.reverse_bits();
             b += 1;
         }
         k += 1;
@@ -142,13 +143,20 @@ const fn sobol1_tables() -> [[u32; 256]; 4] {
     t
 }
 
-/// Sobol' dimension 0 (van der Corput) and 1 of the (0,2)-sequence, as 32-bit fractions.
+/// Sobol' dimension 1 of the (0,2)-sequence, bit-reversed.
 #[inline]
-fn sobol_02(index: u32) -> (u32, u32) {
-    let x = index.reverse_bits();
+fn sobol_1_reversed(index: u32) -> u32 {
     let b = index.to_le_bytes();
-    let y = SOBOL1[0][b[0] as usize] ^ SOBOL1[1][b[1] as usize] ^ SOBOL1[2][b[2] as usize] ^ SOBOL1[3][b[3] as usize];
-    (x, y)
+    SOBOL1[0][b[0] as usize]
+        ^ SOBOL1[1][b[1] as usize]
+        ^ SOBOL1[2][b[2] as usize]
+        ^ SOBOL1[3][b[3] as usize]
+}
+
+/// Sobol' dimension 0 (van der Corput) and 1 of the (0,2)-sequence, as 32-bit fractions.
+#[cfg(test)]
+fn sobol_02(index: u32) -> (u32, u32) {
+    (index.reverse_bits(), sobol_1_reversed(index).reverse_bits())
 }
 
 /// The bit-by-bit definition of [`sobol_02`]'s second dimension (kept for the test).
@@ -218,6 +226,8 @@ pub struct PixelSampler {
     key: u64,
     pixel: u32,
     index: u32,
+    /// `index.reverse_bits()`, computed once per sample.
+    index_rev: u32,
     dim: u32,
     state: State,
 }
@@ -237,6 +247,7 @@ impl PixelSampler {
             key: 0,
             pixel: 0,
             index: 0,
+            index_rev: 0,
             dim: 0,
             state,
         }
@@ -253,6 +264,7 @@ impl PixelSampler {
     pub fn start(&mut self, pixel: u32, index: u32) {
         self.pixel = pixel;
         self.index = index;
+        self.index_rev = index.reverse_bits();
         self.dim = 0;
         self.key = sample_key(self.seed, pixel, index);
         match &mut self.state {
@@ -290,8 +302,10 @@ impl PixelSampler {
                 let h = self.pixel_dim_hash();
                 match self.kind {
                     SamplerKind::Sobol => {
-                        let idx = owen_scramble(self.index, h as u32);
-                        u32_to_unit(owen_scramble(idx.reverse_bits(), (h >> 32) as u32))
+                        // owen(owen(i, a).reverse_bits(), b) with owen(x, s) =
+                        // rev(lk(rev(x), s)): the inner reversals cancel.
+                        let idx = laine_karras(self.index_rev, h as u32).reverse_bits();
+                        u32_to_unit(laine_karras(idx, (h >> 32) as u32).reverse_bits())
                     }
                     _ => {
                         let block = self.index / STRATA;
@@ -319,13 +333,15 @@ impl PixelSampler {
                     SamplerKind::Sobol => {
                         // Shuffling the index with a nested uniform scramble keeps every
                         // power-of-two prefix an aligned block of the sequence, hence a net.
-                        let idx = owen_scramble(self.index, h as u32);
-                        let (x, y) = sobol_02(idx);
+                        // Reversals cancelled: idx = owen(index) = rev(lk(rev(index))),
+                        // owen(rev(idx)) = rev(lk(idx)), owen(y) = rev(lk(rev(y))).
+                        let idx = laine_karras(self.index_rev, h as u32).reverse_bits();
+                        let y_rev = sobol_1_reversed(idx);
                         let hh = mix64(h);
                         let (hx, hy) = (hh as u32, (hh >> 32) as u32);
                         Vec2::new(
-                            u32_to_unit(owen_scramble(x, hx)),
-                            u32_to_unit(owen_scramble(y, hy)),
+                            u32_to_unit(laine_karras(idx, hx).reverse_bits()),
+                            u32_to_unit(laine_karras(y_rev, hy).reverse_bits()),
                         )
                     }
                     _ => {
@@ -407,6 +423,29 @@ mod tests {
             count[((p.y * 4.0) as usize) * 4 + (p.x * 4.0) as usize] += 1;
         }
         assert_eq!(count, [1; 16]);
+    }
+
+    #[test]
+    fn cancelled_reversals_equal_the_nested_scrambles() {
+        for (i, h) in [
+            (0u32, 1u64),
+            (5, 0xdead_beef_1234),
+            (1 << 20, 77),
+            (u32::MAX, 3),
+        ] {
+            let idx = owen_scramble(i, h as u32);
+            let (x, y) = sobol_02(idx);
+            let fast_idx = laine_karras(i.reverse_bits(), h as u32).reverse_bits();
+            assert_eq!(idx, fast_idx);
+            assert_eq!(
+                owen_scramble(x, 9),
+                laine_karras(fast_idx, 9).reverse_bits()
+            );
+            assert_eq!(
+                owen_scramble(y, 9),
+                laine_karras(sobol_1_reversed(fast_idx), 9).reverse_bits()
+            );
+        }
     }
 
     #[test]
