@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=target/ci/bench
-rm -rf "$OUT"
+rm -rf "$OUT"; mkdir -p "$OUT"
 ./target/release/penumbra bench assets/scene1.toml --out "$OUT" --width 32 --height 18 \
   --ladder 1,4 --ref-spp 16 --effect-spp 1 --cache "$OUT/cache" > "$OUT.log" 2>&1 || { cat "$OUT.log"; exit 1; }
 for f in convergence.csv convergence.png slopes.csv effects.csv sampler_cost.csv summary.md; do

@@ -1,7 +1,7 @@
 //! The film: per-pixel sums of radiance, of squared radiance, and sample counts.
 //!
-//! Sums are kept in exact fixed point (i128, 2⁻⁴⁰ units): every f32 sample converts exactly
-//! up to 2⁻⁴⁰, and integer addition is associative, so samples [0, a) and [a, b) rendered
+//! Sums are kept in exact fixed point (i128, 2⁻⁴⁰ units): every f32 sample converts to within
+//! 2⁻⁴⁰, and integer addition is associative, so samples [0, a) and [a, b) rendered
 //! apart (other threads, other passes, other machines) merge into exactly the film of [0, b).
 
 use glam::Vec3A;
@@ -10,16 +10,17 @@ const SCALE: f64 = (1u64 << 40) as f64;
 /// Largest sample value kept; larger ones (never physical here) are clamped so sums cannot overflow.
 const MAX_SAMPLE: f32 = 1e12;
 
-/// Rounds a non-negative scaled value to fixed point. Values below 2⁶² (every radiance below
-/// ~4·10⁶, squares below ~2·10³) go through i64, which is a single instruction, where an f64 to
-/// i128 conversion is a library call; they round half to even (`round` is a library call too).
+/// Converts a non-negative scaled value to fixed point, truncating (a bias below 2⁻⁴⁰ per
+/// sample, far under f32 precision). Values below 2⁶² (every radiance below ~4·10⁶, squares
+/// below ~2·10³) go through i64, a single instruction, where an f64 to i128 conversion is a
+/// library call.
 #[inline]
 fn to_fixed(x: f64) -> i128 {
     const LIMIT: f64 = (1u64 << 62) as f64;
     if x < LIMIT {
-        i128::from(x.round_ties_even() as i64)
+        i128::from(x as i64)
     } else {
-        x.round() as i128
+        x as i128
     }
 }
 

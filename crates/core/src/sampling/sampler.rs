@@ -230,6 +230,17 @@ pub struct PixelSampler {
     index_rev: u32,
     dim: u32,
     state: State,
+    /// `seed_dim_key(seed, d)` for the first dimensions, computed once per sampler.
+    dim_keys: Box<[u64; DIM_KEYS]>,
+}
+
+/// Dimensions whose (seed, dimension) key is tabulated.
+const DIM_KEYS: usize = 64;
+
+/// The per-(seed, dimension) half of [`PixelSampler::pixel_dim_hash`].
+#[inline]
+fn seed_dim_key(seed: u64, dim: u32) -> u64 {
+    mix64(seed.wrapping_add(u64::from(dim).wrapping_mul(0x9e37_79b9_7f4a_7c15)))
 }
 
 impl PixelSampler {
@@ -250,6 +261,7 @@ impl PixelSampler {
             index_rev: 0,
             dim: 0,
             state,
+            dim_keys: Box::new(std::array::from_fn(|d| seed_dim_key(seed, d as u32))),
         }
     }
 
@@ -284,12 +296,13 @@ impl PixelSampler {
     /// Hash of (seed, pixel, dimension), the same for every sample index of the pixel.
     #[inline]
     fn pixel_dim_hash(&self) -> u64 {
-        mix64(
-            mix64(
-                self.seed
-                    .wrapping_add(u64::from(self.dim).wrapping_mul(0x9e37_79b9_7f4a_7c15)),
-            ) ^ u64::from(self.pixel),
-        )
+        let d = self.dim as usize;
+        let seed_dim = if d < DIM_KEYS {
+            self.dim_keys[d]
+        } else {
+            seed_dim_key(self.seed, self.dim)
+        };
+        mix64(seed_dim ^ u64::from(self.pixel))
     }
 
     /// One number in [0, 1).
