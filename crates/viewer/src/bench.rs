@@ -526,7 +526,7 @@ fn bench_scene(
         );
         let _ = writeln!(
             sampler_csv,
-            "{},{},{},{},{t_eq},{e}",
+            "\"{}\",{},{},{},{t_eq},{e}",
             scene.name(),
             k.name(),
             fmt_opt(*bt),
@@ -534,11 +534,23 @@ fn bench_scene(
         );
     }
     std::fs::write(dir.join("slopes.csv"), sampler_csv)?;
-    let _ = writeln!(md, "\n![convergence]({}/convergence.png)\n", dir.display());
+    // Relative to the combined summary in --out (the scene's own summary fixes it below).
+    let rel = dir
+        .strip_prefix(&a.out)
+        .ok()
+        .filter(|p| !p.as_os_str().is_empty());
+    let img = rel.map_or_else(
+        || "convergence.png".to_string(),
+        |r| format!("{}/convergence.png", r.display()),
+    );
+    let _ = writeln!(md, "\n![convergence]({img})\n");
     if !a.no_effects {
         md += &effects(&scene, &s, threads, a.effect_spp, &dir.join("effects.csv"))?;
     }
-    std::fs::write(dir.join("summary.md"), &md)?;
+    std::fs::write(
+        dir.join("summary.md"),
+        md.replace(&format!("({img})"), "(convergence.png)"),
+    )?;
     println!(
         "wrote {}/convergence.csv, convergence.png, slopes.csv, summary.md",
         dir.display()
@@ -612,7 +624,7 @@ fn write_convergence_csv(path: &Path, scene: &str, rungs: &[Rung]) -> Result<()>
     for r in rungs {
         let _ = writeln!(
             csv,
-            "{scene},{},{},{:.6},{:.1},{:.1},{:.4},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.4},{:.4},{:.2}",
+            "\"{scene}\",{},{},{:.6},{:.1},{:.1},{:.4},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.4},{:.4},{:.2}",
             r.sampler.name(),
             r.spp,
             r.seconds,
@@ -636,35 +648,40 @@ fn write_convergence_csv(path: &Path, scene: &str, rungs: &[Rung]) -> Result<()>
 /// (a typical camera sample here draws 2-10 dimensions), on one thread.
 fn sampler_costs(out: &Path) -> Result<String> {
     let mut md = String::from("## Sampler cost (one thread, `start` + 8 `get_2d` per sample)\n\n");
-    md += "| sampler | ns per sample (start + 8 draws) | ns per draw, start excluded | ns per start |\n|---|---|---|---|\n";
+    md += "Best of 5 runs. A draw is one `get_2d` (two numbers).\n\n| sampler | ns per sample (start + 8 draws) | ns per draw | ns per start |\n|---|---|---|---|\n";
     let mut csv =
         String::from("sampler,ns_per_sample_start_plus_8_draws,ns_per_draw,ns_per_start\n");
     let n = 200_000u32;
     for kind in SamplerKind::ALL {
         let mut s = PixelSampler::new(kind, 1);
         let mut acc = 0f32;
-        let t0 = Instant::now();
-        for i in 0..n {
-            s.start(i % 4096, i / 4096);
-            for _ in 0..8 {
-                let v = s.get_2d();
-                acc += v.x + v.y;
+        // Best of 5 runs: the machine is shared, and the fastest run is the least disturbed.
+        let (mut per_sample, mut per_64) = (f64::INFINITY, f64::INFINITY);
+        for _ in 0..5 {
+            let t0 = Instant::now();
+            for i in 0..n {
+                s.start(i % 4096, i / 4096);
+                for _ in 0..8 {
+                    let v = s.get_2d();
+                    acc += v.x + v.y;
+                }
             }
-        }
-        let per_sample = t0.elapsed().as_secs_f64() * 1e9 / f64::from(n);
-        // Draws without restarting: 64 draws per start.
-        let t1 = Instant::now();
-        let m = n / 8;
-        for i in 0..m {
-            s.start(i % 4096, i / 4096);
-            for _ in 0..64 {
-                let v = s.get_2d();
-                acc += v.x + v.y;
+            per_sample = per_sample.min(t0.elapsed().as_secs_f64() * 1e9 / f64::from(n));
+            // Draws without restarting: 64 draws per start.
+            let t1 = Instant::now();
+            let m = n / 8;
+            for i in 0..m {
+                s.start(i % 4096, i / 4096);
+                for _ in 0..64 {
+                    let v = s.get_2d();
+                    acc += v.x + v.y;
+                }
             }
+            per_64 = per_64.min(t1.elapsed().as_secs_f64() * 1e9 / f64::from(m));
         }
-        let per_64 = t1.elapsed().as_secs_f64() * 1e9 / f64::from(m);
-        let per_start = ((per_sample * 64.0 - per_64 * 8.0) / 56.0).max(0.0);
-        let per_draw = ((per_64 - per_start) / 64.0).max(0.0);
+        // per_sample = start + 8 d, per_64 = start + 64 d.
+        let per_draw = ((per_64 - per_sample) / 56.0).max(0.0);
+        let per_start = (per_sample - 8.0 * per_draw).max(0.0);
         std::hint::black_box(acc);
         println!(
             "sampler cost {:<11}: {per_sample:8.1} ns/sample (start + 8 draws), {per_draw:6.2} ns/draw, {per_start:8.1} ns/start",
@@ -838,9 +855,14 @@ fn effects(
     for (name, desc) in variants {
         let sc = Scene::build(desc, &scene.path, &MeshCache::default())?;
         let load = load1();
-        let t0 = Instant::now();
-        let (_, st) = render_range(&sc, s, 0..spp, threads, None);
-        let secs = t0.elapsed().as_secs_f64();
+        // Best of 3 (shared machine); the counters are the same every time.
+        let mut secs = f64::INFINITY;
+        let mut st = Stats::default();
+        for _ in 0..3 {
+            let t0 = Instant::now();
+            st = render_range(&sc, s, 0..spp, threads, None).1;
+            secs = secs.min(t0.elapsed().as_secs_f64());
+        }
         let n = st.samples.max(1) as f64;
         // Wall time × threads / samples = CPU time per sample.
         let us = secs * threads as f64 * 1e6 / n;
@@ -863,7 +885,7 @@ fn effects(
         );
         let _ = writeln!(
             csv,
-            "{},{name},{:.4},{us:.4},{:.4},{:.4},{:.4},{:.4},{:.2},{load:.2}",
+            "\"{}\",\"{name}\",{:.4},{us:.4},{:.4},{:.4},{:.4},{:.4},{:.2},{load:.2}",
             scene.name(),
             st.rays() as f64 / n,
             per(st.lens_samples),
@@ -873,7 +895,7 @@ fn effects(
             per(st.triangle_tests)
         );
     }
-    md += "\nµs/sample is CPU time (wall time × threads / samples).\n\n";
+    md += "\nµs/sample is CPU time (best-of-3 wall time × threads / samples).\n\n";
     std::fs::write(csv_path, csv)?;
     Ok(md)
 }
