@@ -336,6 +336,7 @@ pub fn import_peers(input: &Path, out: &Path) -> Result<()> {
         .unwrap_or(Path::new("."));
     let desc = peers.to_desc_rebased(input, out_dir)?;
     let toml = toml::to_string(&desc).context("serialising the scene")?;
+    std::fs::create_dir_all(out_dir).with_context(|| format!("cannot create {}", out_dir.display()))?;
     let header = format!(
         "# Imported from {} (peers-scene/1) by `penumbra import-peers`.\n",
         input.display()
