@@ -83,6 +83,9 @@ pub struct RenderArgs {
     /// Compare the result with this linear EXR and print RMSE and relative MSE.
     #[arg(long)]
     pub reference: Option<PathBuf>,
+    /// Per-pixel variance of the reference's mean (EXR): also print the noise-corrected error.
+    #[arg(long, requires = "reference")]
+    pub ref_var: Option<PathBuf>,
     /// Render progressive passes until the estimated relative error of the image (from the
     /// per-pixel sums of squares) is at most this, e.g. 0.01; `--spp` is then the maximum.
     #[arg(long)]
@@ -295,6 +298,25 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
             m.rel_rmse,
             m.relmse
         );
+        if let Some(v) = &a.ref_var {
+            let var = read_exr(v)?;
+            if (var.width, var.height) != (s.width, s.height) {
+                bail!(
+                    "--ref-var is {}x{}, the render {}x{}",
+                    var.width,
+                    var.height,
+                    s.width,
+                    s.height
+                );
+            }
+            let m = penumbra_core::metrics::compare(&rgb, &reference.rgb, Some(&var.rgb));
+            println!(
+                "noise-corrected (reference variance {}): rmse_c {:.6e}, rel_rmse_c {:.5}",
+                v.display(),
+                m.rmse_c,
+                m.rel_rmse_c
+            );
+        }
     }
     Ok(RenderReport {
         seconds: secs,
@@ -336,7 +358,8 @@ pub fn import_peers(input: &Path, out: &Path) -> Result<()> {
         .unwrap_or(Path::new("."));
     let desc = peers.to_desc_rebased(input, out_dir)?;
     let toml = toml::to_string(&desc).context("serialising the scene")?;
-    std::fs::create_dir_all(out_dir).with_context(|| format!("cannot create {}", out_dir.display()))?;
+    std::fs::create_dir_all(out_dir)
+        .with_context(|| format!("cannot create {}", out_dir.display()))?;
     let header = format!(
         "# Imported from {} (peers-scene/1) by `penumbra import-peers`.\n",
         input.display()
