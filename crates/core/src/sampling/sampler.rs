@@ -278,11 +278,18 @@ impl PixelSampler {
         self.index = index;
         self.index_rev = index.reverse_bits();
         self.dim = 0;
-        self.key = sample_key(self.seed, pixel, index);
+        // Only the stream generators need the per-sample key; the counter-based samplers hash
+        // (pixel, dimension) and index on their own.
         match &mut self.state {
-            State::Pcg(rng) => *rng = Pcg32::new(self.key),
+            State::Pcg(rng) => {
+                self.key = sample_key(self.seed, pixel, index);
+                *rng = Pcg32::new(self.key);
+            }
             // MT19937 takes a 32-bit seed; fold the 64-bit key.
-            State::Mt(mt) => mt.reseed((self.key ^ (self.key >> 32)) as u32),
+            State::Mt(mt) => {
+                self.key = sample_key(self.seed, pixel, index);
+                mt.reseed((self.key ^ (self.key >> 32)) as u32);
+            }
             State::Counter => {}
         }
     }
