@@ -306,6 +306,18 @@ struct Accum {
     preview_done: bool,
     preview_claimed: bool,
     done: bool,
+    /// When to stop (kept here so that workers read it under the same lock as the film).
+    target: Target,
+    /// First sample index of the next pass to hand out, and the range of the current one.
+    next_start: u32,
+    pass_range: Range<u32>,
+}
+
+impl Accum {
+    fn reached(&self, rel_error: f64) -> bool {
+        self.target.spp.is_some_and(|t| self.spp >= t)
+            || self.target.rel_error.is_some_and(|t| self.spp >= 4 && rel_error <= t)
+    }
 }
 
 struct Shared {
@@ -331,8 +343,8 @@ fn pass_spp(p: u32) -> u32 {
     }
 }
 
-fn pass_start(p: u32) -> u32 {
-    (0..p).map(pass_spp).sum()
+fn blocks_len(sh: &Shared) -> usize {
+    sh.blocks.lock().expect("blocks lock").len()
 }
 
 /// A progressive renderer: refines an accumulation film on worker threads, pass by pass.
@@ -385,6 +397,9 @@ impl Renderer {
             preview_done: job.preview_scale <= 1,
             preview_claimed: false,
             done: false,
+            target: job.target,
+            next_start: 0,
+            pass_range: 0..0,
         }
     }
 
@@ -432,7 +447,12 @@ impl Renderer {
             target,
             preview_scale: j.preview_scale,
         });
-        self.shared.accum.lock().expect("accum lock").done = false;
+        let mut a = self.shared.accum.lock().expect("accum lock");
+        a.target = target;
+        // A target at or below what is already accumulated is reached at once.
+        let rel_error = if a.spp > 0 { a.film.relative_error() } else { f64::INFINITY };
+        a.done = a.spp > 0 && a.reached(rel_error);
+        drop(a);
         drop(job);
         self.shared.wake.notify_all();
     }
@@ -528,29 +548,29 @@ fn claim(sh: &Shared) -> Option<Work> {
         a.preview_claimed = true;
         return Some(Work::Preview(job));
     }
-    if let Some(t) = job.target.spp {
-        if pass_start(a.next_pass) >= t {
+    if a.next_block == 0 {
+        // A new pass starts where the last one ended (targets may change between passes).
+        let start = a.next_start;
+        if a.target.spp.is_some_and(|t| start >= t) {
             return None;
         }
+        let end = a.target.spp.map_or(start + pass_spp(a.next_pass), |t| (start + pass_spp(a.next_pass)).min(t));
+        let (w, h) = (job.settings.width, job.settings.height);
+        let pass = a.next_pass;
+        a.open.push((pass, start..end, Film::new(w, h), blocks_len(sh)));
+        a.pass_range = start..end;
+        a.next_start = end;
     }
     let blocks = sh.blocks.lock().expect("blocks lock").clone();
     let pass = a.next_pass;
-    let start = pass_start(pass);
-    let mut end = start + pass_spp(pass);
-    if let Some(t) = job.target.spp {
-        end = end.min(t);
-    }
+    let range = a.pass_range.clone();
     let b = blocks[a.next_block];
-    if a.next_block == 0 {
-        let (w, h) = (job.settings.width, job.settings.height);
-        a.open.push((pass, start..end, Film::new(w, h), blocks.len()));
-    }
     a.next_block += 1;
     if a.next_block == blocks.len() {
         a.next_block = 0;
         a.next_pass += 1;
     }
-    Some(Work::Block(job, pass, start..end, b))
+    Some(Work::Block(job, pass, range, b))
 }
 
 /// Publishes `frame` unless a newer one of the same epoch is already out (workers commit in
@@ -611,9 +631,7 @@ fn worker(sh: &Shared) {
                 if committed {
                     a.preview_done = true;
                     let rel_error = a.film.relative_error();
-                    let reached_spp = job.target.spp.is_some_and(|t| a.spp >= t);
-                    let reached_err = job.target.rel_error.is_some_and(|t| a.spp >= 4 && rel_error <= t);
-                    if reached_spp || reached_err {
+                    if a.reached(rel_error) {
                         a.done = true;
                     }
                     let frame = Frame {

@@ -97,13 +97,14 @@ fn laine_karras(mut x: u32, seed: u32) -> u32 {
 
 /// Nested uniform (Owen) scramble of a 32-bit binary fraction: each bit is flipped by a hash
 /// of the bits above it.
-#[inline]
+#[cfg(test)]
 fn owen_scramble(x: u32, seed: u32) -> u32 {
     laine_karras(x.reverse_bits(), seed).reverse_bits()
 }
 
-/// Sobol' dimension 1 for one byte of the index: `SOBOL1[k][b]` is the XOR of the generator
-/// matrix columns selected by the bits of `b << 8k` (columns v₀ = 2³¹, vᵢ₊₁ = vᵢ ^ (vᵢ >> 1)).
+/// Sobol' dimension 1 for one byte of the index, bit-reversed: `SOBOL1[k][b]` is the XOR of
+/// the generator matrix columns selected by the bits of `b << 8k` (columns v₀ = 2³¹,
+/// vᵢ₊₁ = vᵢ ^ (vᵢ >> 1)), reversed because the Owen scramble works on reversed bits.
 /// Four lookups replace a loop over all 32 bits of a scrambled index.
 static SOBOL1: [[u32; 256]; 4] = sobol1_tables();
 
@@ -129,7 +130,7 @@ const fn sobol1_tables() -> [[u32; 256]; 4] {
                 }
                 bit += 1;
             }
-            t[k][b] = y;
+            t[k][b] = y.reverse_bits();
             b += 1;
         }
         k += 1;
@@ -137,13 +138,17 @@ const fn sobol1_tables() -> [[u32; 256]; 4] {
     t
 }
 
-/// Sobol' dimension 0 (van der Corput) and 1 of the (0,2)-sequence, as 32-bit fractions.
+/// Sobol' dimension 1 of the (0,2)-sequence, bit-reversed.
 #[inline]
-fn sobol_02(index: u32) -> (u32, u32) {
-    let x = index.reverse_bits();
+fn sobol_1_reversed(index: u32) -> u32 {
     let b = index.to_le_bytes();
-    let y = SOBOL1[0][b[0] as usize] ^ SOBOL1[1][b[1] as usize] ^ SOBOL1[2][b[2] as usize] ^ SOBOL1[3][b[3] as usize];
-    (x, y)
+    SOBOL1[0][b[0] as usize] ^ SOBOL1[1][b[1] as usize] ^ SOBOL1[2][b[2] as usize] ^ SOBOL1[3][b[3] as usize]
+}
+
+/// Sobol' dimension 0 (van der Corput) and 1 of the (0,2)-sequence, as 32-bit fractions.
+#[cfg(test)]
+fn sobol_02(index: u32) -> (u32, u32) {
+    (index.reverse_bits(), sobol_1_reversed(index).reverse_bits())
 }
 
 /// The bit-by-bit definition of [`sobol_02`]'s second dimension (kept for the test).
@@ -213,8 +218,21 @@ pub struct PixelSampler {
     key: u64,
     pixel: u32,
     index: u32,
+    /// `index.reverse_bits()`, computed once per sample.
+    index_rev: u32,
     dim: u32,
     state: State,
+    /// `seed_dim_key(seed, d)` for the first dimensions, computed once per sampler.
+    dim_keys: Box<[u64; DIM_KEYS]>,
+}
+
+/// Dimensions whose (seed, dimension) key is tabulated.
+const DIM_KEYS: usize = 64;
+
+/// The per-(seed, dimension) half of [`PixelSampler::pixel_dim_hash`].
+#[inline]
+fn seed_dim_key(seed: u64, dim: u32) -> u64 {
+    mix64(seed.wrapping_add(u64::from(dim).wrapping_mul(0x9e37_79b9_7f4a_7c15)))
 }
 
 impl PixelSampler {
@@ -226,7 +244,17 @@ impl PixelSampler {
             SamplerKind::Mt => State::Mt(Box::new(Mt::new(0))),
             SamplerKind::Stratified | SamplerKind::Sobol => State::Counter,
         };
-        Self { kind, seed, key: 0, pixel: 0, index: 0, dim: 0, state }
+        Self {
+            kind,
+            seed,
+            key: 0,
+            pixel: 0,
+            index: 0,
+            index_rev: 0,
+            dim: 0,
+            state,
+            dim_keys: Box::new(std::array::from_fn(|d| seed_dim_key(seed, d as u32))),
+        }
     }
 
     /// The kind of this sampler.
@@ -240,12 +268,20 @@ impl PixelSampler {
     pub fn start(&mut self, pixel: u32, index: u32) {
         self.pixel = pixel;
         self.index = index;
+        self.index_rev = index.reverse_bits();
         self.dim = 0;
-        self.key = sample_key(self.seed, pixel, index);
+        // Only the stream generators need the per-sample key; the counter-based samplers hash
+        // (pixel, dimension) and index on their own.
         match &mut self.state {
-            State::Pcg(rng) => *rng = Pcg32::new(self.key),
+            State::Pcg(rng) => {
+                self.key = sample_key(self.seed, pixel, index);
+                *rng = Pcg32::new(self.key);
+            }
             // MT19937 takes a 32-bit seed; fold the 64-bit key.
-            State::Mt(mt) => mt.reseed((self.key ^ (self.key >> 32)) as u32),
+            State::Mt(mt) => {
+                self.key = sample_key(self.seed, pixel, index);
+                mt.reseed((self.key ^ (self.key >> 32)) as u32);
+            }
             State::Counter => {}
         }
     }
@@ -259,10 +295,9 @@ impl PixelSampler {
     /// Hash of (seed, pixel, dimension), the same for every sample index of the pixel.
     #[inline]
     fn pixel_dim_hash(&self) -> u64 {
-        mix64(
-            mix64(self.seed.wrapping_add(u64::from(self.dim).wrapping_mul(0x9e37_79b9_7f4a_7c15)))
-                ^ u64::from(self.pixel),
-        )
+        let d = self.dim as usize;
+        let seed_dim = if d < DIM_KEYS { self.dim_keys[d] } else { seed_dim_key(self.seed, self.dim) };
+        mix64(seed_dim ^ u64::from(self.pixel))
     }
 
     /// One number in [0, 1).
@@ -275,8 +310,10 @@ impl PixelSampler {
                 let h = self.pixel_dim_hash();
                 match self.kind {
                     SamplerKind::Sobol => {
-                        let idx = owen_scramble(self.index, h as u32);
-                        u32_to_unit(owen_scramble(idx.reverse_bits(), (h >> 32) as u32))
+                        // owen(owen(i, a).reverse_bits(), b) with owen(x, s) =
+                        // rev(lk(rev(x), s)): the inner reversals cancel.
+                        let idx = laine_karras(self.index_rev, h as u32).reverse_bits();
+                        u32_to_unit(laine_karras(idx, (h >> 32) as u32).reverse_bits())
                     }
                     _ => {
                         let block = self.index / STRATA;
@@ -304,11 +341,16 @@ impl PixelSampler {
                     SamplerKind::Sobol => {
                         // Shuffling the index with a nested uniform scramble keeps every
                         // power-of-two prefix an aligned block of the sequence, hence a net.
-                        let idx = owen_scramble(self.index, h as u32);
-                        let (x, y) = sobol_02(idx);
+                        // Reversals cancelled: idx = owen(index) = rev(lk(rev(index))),
+                        // owen(rev(idx)) = rev(lk(idx)), owen(y) = rev(lk(rev(y))).
+                        let idx = laine_karras(self.index_rev, h as u32).reverse_bits();
+                        let y_rev = sobol_1_reversed(idx);
                         let hh = mix64(h);
                         let (hx, hy) = (hh as u32, (hh >> 32) as u32);
-                        Vec2::new(u32_to_unit(owen_scramble(x, hx)), u32_to_unit(owen_scramble(y, hy)))
+                        Vec2::new(
+                            u32_to_unit(laine_karras(idx, hx).reverse_bits()),
+                            u32_to_unit(laine_karras(y_rev, hy).reverse_bits()),
+                        )
                     }
                     _ => {
                         let block = self.index / STRATA;
@@ -389,6 +431,18 @@ mod tests {
             count[((p.y * 4.0) as usize) * 4 + (p.x * 4.0) as usize] += 1;
         }
         assert_eq!(count, [1; 16]);
+    }
+
+    #[test]
+    fn cancelled_reversals_equal_the_nested_scrambles() {
+        for (i, h) in [(0u32, 1u64), (5, 0xdead_beef_1234), (1 << 20, 77), (u32::MAX, 3)] {
+            let idx = owen_scramble(i, h as u32);
+            let (x, y) = sobol_02(idx);
+            let fast_idx = laine_karras(i.reverse_bits(), h as u32).reverse_bits();
+            assert_eq!(idx, fast_idx);
+            assert_eq!(owen_scramble(x, 9), laine_karras(fast_idx, 9).reverse_bits());
+            assert_eq!(owen_scramble(y, 9), laine_karras(sobol_1_reversed(fast_idx), 9).reverse_bits());
+        }
     }
 
     #[test]
