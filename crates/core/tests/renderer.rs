@@ -101,3 +101,23 @@ fn noise_target_stops_refinement() {
     let f = r.current().unwrap();
     assert!(f.rel_error <= 0.05, "{}", f.rel_error);
 }
+
+#[test]
+fn changing_the_target_mid_render_keeps_frames_a_prefix_of_samples() {
+    let sc = scene("scene2.toml");
+    let s = small(&sc);
+    let r = Renderer::new(sc.clone(), s, 2);
+    r.set_target(Target { spp: Some(5), rel_error: None });
+    r.wait_for_spp(5, Duration::from_secs(60)).unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    assert!(r.finished());
+    // Lowering the target below what is accumulated finishes at once.
+    r.set_target(Target { spp: Some(2), rel_error: None });
+    assert!(r.finished());
+    // Raising it continues from sample 5, with no gap in the sample indices.
+    r.set_target(Target { spp: Some(13), rel_error: None });
+    let f = r.wait_for_spp(13, Duration::from_secs(60)).unwrap();
+    assert_eq!(f.spp, 13);
+    let (direct, _) = render_range(&sc, &s, 0..13, 2, None);
+    assert_eq!(f.rgb, direct.to_rgb());
+}
