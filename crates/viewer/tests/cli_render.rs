@@ -78,3 +78,35 @@ fn bad_scenes_exit_nonzero_with_a_located_message_and_no_panic() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown sampler `bogus`"));
 }
+
+#[test]
+fn photon_integrator_and_photon_options_from_the_command_line() {
+    let exr = tmp("caustic.exr");
+    let scene = repo("assets/caustic.toml");
+    let out = bin()
+        .args(["render", scene.to_str().unwrap(), "--spp", "2", "--width", "24", "--height", "16", "--threads", "2"])
+        .args(["--integrator", "photon", "--photons", "3000", "--photon-radius", "0.05", "--exr"])
+        .arg(&exr)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        stdout.contains("photon integrator") && stdout.contains("photons: 6000 emitted (3000 per sample index)"),
+        "{stdout}"
+    );
+    for (flag, value, needle) in [
+        ("--integrator", "ppmx", "expected distributed, photon or path"),
+        ("--photon-radius=-1", "", "--photon-radius"),
+    ] {
+        let out = bin()
+            .args(["render", scene.to_str().unwrap(), "--spp", "1", "--width", "8", "--height", "8", flag])
+            .args((!value.is_empty()).then_some(value))
+            .arg("--exr")
+            .arg(&exr)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && stderr.contains(needle), "{flag} {value}: {stderr}");
+    }
+}
