@@ -39,6 +39,24 @@ fn luminance(c: Vec3A) -> f32 {
     c.dot(Vec3A::new(0.2126, 0.7152, 0.0722))
 }
 
+/// Which part of a material scattered a sampled bounce.
+enum Lobe {
+    /// The Lambertian part.
+    Diffuse,
+    /// The reflected part, with the gloss-lobe density of the direction (`None`: mirror).
+    Reflected(Option<f32>),
+    /// The transmitted part.
+    Transmitted,
+}
+
+/// A sampled bounce: the new ray, the throughput factor, and the part that scattered it.
+struct Bounce {
+    o: Vec3A,
+    d: Vec3A,
+    weight: Vec3A,
+    lobe: Lobe,
+}
+
 /// How the path tracer counts a light its next ray hits.
 #[derive(Clone, Copy)]
 enum LightCount {
@@ -247,6 +265,39 @@ impl<'a> Tracer<'a> {
         sum
     }
 
+    /// Chooses the diffuse, reflected or transmitted part with probability proportional to
+    /// `probs` (luminances; `total` their sum > 0) and samples its direction. Returns the new
+    /// ray, the throughput factor k/P(part), and the part; `None` if the direction carries
+    /// nothing. Shared by the path tracer and the photon tracer.
+    #[allow(clippy::too_many_arguments)]
+    fn sample_bounce(
+        &mut self,
+        m: &Material,
+        s: &Local,
+        d: Vec3A,
+        (wr, wt, eta): (Vec3A, Vec3A, f32),
+        (pd, pr, pt): (f32, f32, f32),
+    ) -> Option<Bounce> {
+        let total = pd + pr + pt;
+        let u = self.sampler.get_1d() * total;
+        if u < pd {
+            let wi = Frame::from_z(s.n).to_world(cosine_hemisphere(self.sampler.get_2d()));
+            (wi.dot(s.ng) > 0.0).then(|| Bounce {
+                o: s.p + s.ng * s.eps,
+                d: wi,
+                weight: m.kd * (total / pd),
+                lobe: Lobe::Diffuse,
+            })
+        } else if u < pd + pr {
+            let (w, pdf) = self.reflected_dir(m, s, d)?;
+            Some(Bounce { o: s.p + s.ng * s.eps, d: w, weight: wr * (total / pr), lobe: Lobe::Reflected(pdf) })
+        } else {
+            let (w, through) = self.transmitted_dir(m, s, d, eta)?;
+            let o = s.p + if through { -s.ng } else { s.ng } * s.eps;
+            Some(Bounce { o, d: w, weight: wt * (total / pt), lobe: Lobe::Transmitted })
+        }
+    }
+
     /// Reflected and transmitted weights after Fresnel, and the relative index for refraction.
     fn split_weights(m: &Material, s: &Local, d: Vec3A) -> (Vec3A, Vec3A, f32) {
         let eta = if s.front { 1.0 / m.ior } else { m.ior };
@@ -400,36 +451,14 @@ impl<'a> Tracer<'a> {
             if let (true, Some(n)) = (mis, m.gloss_n) {
                 l += beta * self.gloss_light_sampling(&s, d, n, wr, pr / total);
             }
-            let u = self.sampler.get_1d() * total;
-            if u < pd {
-                let wi = Frame::from_z(s.n).to_world(cosine_hemisphere(self.sampler.get_2d()));
-                if wi.dot(s.ng) <= 0.0 {
-                    break;
-                }
-                beta *= m.kd * (total / pd);
-                o = s.p + s.ng * s.eps;
-                d = wi;
-                light_weight = LightCount::None;
-            } else if u < pd + pr {
-                let Some((w, pdf)) = self.reflected_dir(m, &s, d) else {
-                    break;
-                };
-                beta *= wr * (total / pr);
-                o = s.p + s.ng * s.eps;
-                d = w;
-                light_weight = match (mis, pdf) {
-                    (true, Some(p)) => LightCount::Mis(p * pr / total),
-                    _ => LightCount::Full,
-                };
-            } else {
-                let Some((w, through)) = self.transmitted_dir(m, &s, d, eta) else {
-                    break;
-                };
-                beta *= wt * (total / pt);
-                o = s.p + if through { -s.ng } else { s.ng } * s.eps;
-                d = w;
-                light_weight = LightCount::Full;
-            }
+            let Some(b) = self.sample_bounce(m, &s, d, (wr, wt, eta), (pd, pr, pt)) else { break };
+            beta *= b.weight;
+            (o, d) = (b.o, b.d);
+            light_weight = match b.lobe {
+                Lobe::Diffuse => LightCount::None,
+                Lobe::Reflected(Some(p)) if mis => LightCount::Mis(p * pr / total),
+                Lobe::Reflected(_) | Lobe::Transmitted => LightCount::Full,
+            };
             self.stats.secondary_rays += 1;
             depth += 1;
             // Russian roulette past a few bounces keeps long paths cheap and unbiased.

@@ -4,7 +4,7 @@
 //! so that photons scatter by the very code camera paths use (`split_weights`, `reflected_dir`,
 //! `transmitted_dir`).
 
-use super::{Local, Tracer, luminance};
+use super::{Lobe, Local, Tracer, luminance};
 use crate::accel::Owner;
 use crate::light::Light;
 use crate::math::{Frame, offset_scale};
@@ -129,30 +129,11 @@ impl Tracer<'_> {
             if total <= 0.0 {
                 break;
             }
-            let u = self.sampler.get_1d() * total;
-            if u < pd {
-                let wi = Frame::from_z(s.n).to_world(cosine_hemisphere(self.sampler.get_2d()));
-                if wi.dot(s.ng) <= 0.0 {
-                    break;
-                }
-                beta *= m.kd * (total / pd);
-                o = s.p + s.ng * s.eps;
-                d = wi;
+            let Some(b) = self.sample_bounce(m, &s, d, (wr, wt, eta), (pd, pr, pt)) else { break };
+            beta *= b.weight;
+            (o, d) = (b.o, b.d);
+            if matches!(b.lobe, Lobe::Diffuse) {
                 caustic = false;
-            } else if u < pd + pr {
-                let Some((w, _)) = self.reflected_dir(m, &s, d) else {
-                    break;
-                };
-                beta *= wr * (total / pr);
-                o = s.p + s.ng * s.eps;
-                d = w;
-            } else {
-                let Some((w, through)) = self.transmitted_dir(m, &s, d, eta) else {
-                    break;
-                };
-                beta *= wt * (total / pt);
-                o = s.p + if through { -s.ng } else { s.ng } * s.eps;
-                d = w;
             }
             segments += 1;
             // Russian roulette on the throughput relative to the emitted flux.
