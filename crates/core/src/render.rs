@@ -441,10 +441,6 @@ fn pass_spp(p: u32) -> u32 {
     }
 }
 
-fn blocks_len(sh: &Shared) -> usize {
-    sh.blocks.lock().expect("blocks lock").len()
-}
-
 /// A progressive renderer: refines an accumulation film on worker threads, pass by pass.
 ///
 /// Changing the scene or settings bumps the epoch and restarts accumulation at once; stale
@@ -651,6 +647,7 @@ fn claim(sh: &Shared) -> Option<Work> {
         a.preview_claimed = true;
         return Some(Work::Preview(job));
     }
+    let blocks = sh.blocks.lock().expect("blocks lock").clone();
     if a.next_block == 0 {
         // A new pass starts where the last one ended (targets may change between passes).
         let start = a.next_start;
@@ -660,7 +657,7 @@ fn claim(sh: &Shared) -> Option<Work> {
         let end = a.target.spp.map_or(start + pass_spp(a.next_pass), |t| (start + pass_spp(a.next_pass)).min(t));
         let (w, h) = (job.settings.width, job.settings.height);
         let pass = a.next_pass;
-        a.open.push((pass, start..end, Film::new(w, h), blocks_len(sh)));
+        a.open.push((pass, start..end, Film::new(w, h), blocks.len()));
         a.pass_range = start..end;
         a.next_start = end;
         // The pass's photon maps, traced by the first workers that reach its blocks.
