@@ -112,6 +112,12 @@ impl Accel {
         Self { bvh: Some(bvh), prims: ordered, planes, normals }
     }
 
+    /// Whether rays test the primitives one after the other (few primitives, no BVH walk).
+    #[must_use]
+    pub fn is_flat(&self) -> bool {
+        self.prims.len() <= LINEAR_MAX
+    }
+
     /// Number of bounded primitives.
     #[must_use]
     pub fn primitive_count(&self) -> usize {

@@ -16,6 +16,7 @@
 //! carries nothing: energy is conserved whenever k_d + k_r + k_t <= 1.
 
 use crate::accel::Owner;
+use crate::light::LightSample;
 use crate::material::Material;
 use crate::math::{Frame, fresnel_dielectric, offset_scale, reflect, refract};
 use crate::sampling::PixelSampler;
@@ -74,6 +75,8 @@ pub struct Tracer<'a> {
     pub stats: &'a mut Stats,
     sampler: &'a mut PixelSampler,
     photons: Option<&'a crate::photon::PhotonMap>,
+    /// Samples per sphere light at the next diffuse vertex (then 1).
+    light_split: u32,
 }
 
 /// Local geometry at a surface hit, oriented towards the incoming ray.
@@ -97,7 +100,7 @@ impl<'a> Tracer<'a> {
         stats: &'a mut Stats,
         sampler: &'a mut PixelSampler,
     ) -> Self {
-        Self { scene, max_depth, time, stats, sampler, photons: None }
+        Self { scene, max_depth, time, stats, sampler, photons: None, light_split: 1 }
     }
 
     /// Uses `map` for the photon integrator's density estimates (without one, `photon`
@@ -105,6 +108,14 @@ impl<'a> Tracer<'a> {
     #[must_use]
     pub fn with_photons(mut self, map: Option<&'a crate::photon::PhotonMap>) -> Self {
         self.photons = map;
+        self
+    }
+
+    /// Takes `k` samples of each sphere light at the first diffuse vertex of the path (Cook's
+    /// shadow-ray splitting; `k` = 1 by default).
+    #[must_use]
+    pub fn with_light_samples(mut self, k: u32) -> Self {
+        self.light_split = k.max(1);
         self
     }
 
@@ -127,27 +138,28 @@ impl<'a> Tracer<'a> {
     fn direct_diffuse(&mut self, s: &Local, environment: bool) -> Vec3A {
         let mut sum = Vec3A::ZERO;
         let origin = s.p + s.ng * s.eps;
+        // Splitting: the first diffuse vertex of a camera path takes `light_split` samples of
+        // each sphere light; later vertices take one.
+        let k = std::mem::replace(&mut self.light_split, 1);
         for (li, light) in self.scene.lights.iter().enumerate() {
-            let u = if light.is_point() {
-                glam::Vec2::ZERO
-            } else {
-                self.stats.cone_samples += 1;
-                self.sampler.get_2d()
-            };
-            let Some(ls) = light.sample(s.p, u) else {
-                continue;
-            };
-            let cos = s.n.dot(ls.wi);
-            if cos <= 0.0 || ls.wi.dot(s.ng) <= 0.0 {
+            let Some(from) = light.seen_from(s.p) else { continue };
+            if light.is_point() {
+                sum += self.light_contribution(s, origin, li, from.sample(glam::Vec2::ZERO));
                 continue;
             }
-            self.stats.shadow_rays += 1;
-            // The light's own sphere never blocks its shadow ray; stop just short of its surface.
-            let tmax = ls.dist * (1.0 - 1e-4);
-            let own = Some(Owner::Light(li as u32));
-            if !self.scene.accel.occluded_except(origin, ls.wi, 0.0, tmax, self.time, own, self.stats) {
-                sum += ls.weight * (cos * FRAC_1_PI);
+            self.stats.cone_samples += u64::from(k);
+            let mut part = Vec3A::ZERO;
+            let mut us = [glam::Vec2::ZERO; 16];
+            for first in (0..k).step_by(us.len()) {
+                let n = (k - first).min(us.len() as u32);
+                let us = &mut us[..n as usize];
+                self.sampler.get_2d_split(first, k, us);
+                for &u in us.iter() {
+                    part += self.light_contribution(s, origin, li, from.sample(u));
+                }
             }
+            self.sampler.skip_dimension();
+            sum += if k == 1 { part } else { part / k as f32 };
         }
         if environment {
             // Cosine-weighted direction: L·(cos/π)/(cos/π) = L.
@@ -160,6 +172,24 @@ impl<'a> Tracer<'a> {
             }
         }
         sum
+    }
+
+    /// One sample of light `li` at `s`: L·cos/π / pdf if the shadow ray is clear.
+    #[inline]
+    fn light_contribution(&mut self, s: &Local, origin: Vec3A, li: usize, ls: LightSample) -> Vec3A {
+        let cos = s.n.dot(ls.wi);
+        if cos <= 0.0 || ls.wi.dot(s.ng) <= 0.0 {
+            return Vec3A::ZERO;
+        }
+        self.stats.shadow_rays += 1;
+        // The light's own sphere never blocks its shadow ray; stop just short of its surface.
+        let tmax = ls.dist * (1.0 - 1e-4);
+        let own = Some(Owner::Light(li as u32));
+        if self.scene.accel.occluded_except(origin, ls.wi, 0.0, tmax, self.time, own, self.stats) {
+            Vec3A::ZERO
+        } else {
+            ls.weight * (cos * FRAC_1_PI)
+        }
     }
 
     /// Point lights seen through the gloss or translucency lobes: k·p(ω_light)·I/d².

@@ -52,6 +52,14 @@ impl Light {
     #[inline]
     #[must_use]
     pub fn sample(&self, p: Vec3A, u: Vec2) -> Option<LightSample> {
+        Some(self.seen_from(p)?.sample(u))
+    }
+
+    /// What sampling this light from `p` needs, computed once for several samples.
+    /// `None` if `p` is inside a sphere light or on a point light.
+    #[inline]
+    #[must_use]
+    pub fn seen_from(&self, p: Vec3A) -> Option<LightFrom> {
         let to_c = self.center - p;
         let d2 = to_c.length_squared();
         let d = d2.sqrt();
@@ -59,20 +67,60 @@ impl Light {
             if d == 0.0 {
                 return None;
             }
-            return Some(LightSample { wi: to_c / d, dist: d, weight: self.intensity / d2 });
+            let axis = to_c / d;
+            return Some(LightFrom {
+                frame: Frame { s: Vec3A::X, t: Vec3A::Y, n: axis },
+                cone: Cone { cos_max: 1.0, one_minus_cos_max: 0.0 },
+                d,
+                radius: 0.0,
+                weight: self.intensity / d2,
+            });
         }
         if d <= self.radius * (1.0 + 1e-6) {
             return None;
         }
         let cone = Cone::subtended_by_sphere(self.radius, d);
-        let axis = to_c / d;
-        let wi = Frame::from_z(axis).to_world(cone.sample(u)).normalize();
+        Some(LightFrom {
+            frame: Frame::from_z(to_c / d),
+            cone,
+            d,
+            radius: self.radius,
+            weight: self.radiance * cone.solid_angle(),
+        })
+    }
+}
+
+/// A light as seen from one shading point (see [`Light::seen_from`]).
+#[derive(Clone, Copy, Debug)]
+pub struct LightFrom {
+    /// Frame around the direction to the centre.
+    frame: Frame,
+    /// Subtended cone (zero for a point light).
+    cone: Cone,
+    /// Distance to the centre.
+    d: f32,
+    /// Radius (0 for a point light).
+    radius: f32,
+    /// What every sample carries: radiance / pdf, or I/d² for a point light.
+    weight: Vec3A,
+}
+
+impl LightFrom {
+    /// One direction: uniform in the cone of a sphere light (`u` ignored for a point light).
+    #[inline]
+    #[must_use]
+    pub fn sample(&self, u: Vec2) -> LightSample {
+        if self.radius == 0.0 {
+            return LightSample { wi: self.frame.n, dist: self.d, weight: self.weight };
+        }
+        // Unit within rounding: the cone sample is unit and the frame orthonormal.
+        let local = self.cone.sample(u);
+        let wi = self.frame.to_world(local);
         // Distance to the near surface along wi: d·cosθ - sqrt(r² - d²sin²θ), clamped at the
         // grazing edge of the cone where rounding can make the root negative.
-        let cos_t = wi.dot(axis).min(1.0);
-        let b = d * cos_t;
-        let perp2 = (to_c - b * wi).length_squared();
-        let dist = (b - (self.radius * self.radius - perp2).max(0.0).sqrt()).max(0.0);
-        Some(LightSample { wi, dist, weight: self.radiance * cone.solid_angle() })
+        let b = self.d * local.z;
+        let sin2 = (local.x * local.x + local.y * local.y).min(1.0);
+        let dist = (b - (self.radius * self.radius - self.d * self.d * sin2).max(0.0).sqrt()).max(0.0);
+        LightSample { wi, dist, weight: self.weight }
     }
 }

@@ -281,6 +281,7 @@ impl PartialHeader {
             ("penumbra.sampler".to_string(), s.sampler.name().to_string()),
             ("penumbra.integrator".to_string(), s.integrator.name().to_string()),
             ("penumbra.max_depth".to_string(), s.max_depth.to_string()),
+            ("penumbra.light_samples".to_string(), s.light_samples.to_string()),
             ("penumbra.samples".to_string(), self.samples.to_string()),
         ];
         if let Some(sh) = self.shutter {
@@ -337,6 +338,12 @@ impl PartialHeader {
             sampler,
             max_depth: to_u32("penumbra.max_depth")?,
             integrator,
+            // Partials written before light splitting existed took one sample per light.
+            light_samples: if attrs.iter().any(|(k, _)| k == "penumbra.light_samples") {
+                to_u32("penumbra.light_samples")?
+            } else {
+                1
+            },
         };
         let samples_text = get("penumbra.samples")?;
         let samples = SampleSet::parse(samples_text).map_err(|_| bad("penumbra.samples", samples_text))?;
@@ -379,6 +386,9 @@ impl PartialHeader {
         }
         if a.max_depth != b.max_depth {
             return Some(format!("max_depth {} vs {}", b.max_depth, a.max_depth));
+        }
+        if a.light_samples != b.light_samples {
+            return Some(format!("light_samples {} vs {}", b.light_samples, a.light_samples));
         }
         if self.shutter != other.shutter {
             return Some("shutter override differs".into());

@@ -29,6 +29,8 @@ pub struct RenderSettings {
     pub max_depth: u32,
     /// Estimator.
     pub integrator: IntegratorKind,
+    /// Samples of each sphere light at the first diffuse vertex of every camera path.
+    pub light_samples: u32,
 }
 
 impl RenderSettings {
@@ -43,6 +45,7 @@ impl RenderSettings {
             sampler: r.sampler,
             max_depth: r.max_depth,
             integrator: r.integrator,
+            light_samples: r.light_samples.unwrap_or_else(|| scene.auto_light_samples()),
         }
     }
 }
@@ -66,9 +69,15 @@ impl RenderSettings {
         if !(1..=64).contains(&self.max_depth) {
             return Err(format!("max_depth must be in 1..=64, got {}", self.max_depth));
         }
+        if !(1..=MAX_LIGHT_SAMPLES).contains(&self.light_samples) {
+            return Err(format!("light_samples must be in 1..={MAX_LIGHT_SAMPLES}, got {}", self.light_samples));
+        }
         Ok(())
     }
 }
+
+/// Most samples per sphere light at a camera path's first diffuse vertex.
+pub const MAX_LIGHT_SAMPLES: u32 = 256;
 
 /// Side of the square pixel blocks handed to threads.
 pub const BLOCK: u32 = 16;
@@ -116,7 +125,10 @@ pub fn render_sample_with(
     let (o, d) = cam.ray(x as f32 + u_pix.x, y as f32 + u_pix.y, s.width, s.height, u_lens);
     stats.samples += 1;
     stats.camera_rays += 1;
-    let l = Tracer::new(scene, s.max_depth, time, stats, sampler).with_photons(photons).li(s.integrator, o, d);
+    let l = Tracer::new(scene, s.max_depth, time, stats, sampler)
+        .with_photons(photons)
+        .with_light_samples(s.light_samples)
+        .li(s.integrator, o, d);
     if l.is_finite() {
         l.max(Vec3A::ZERO)
     } else {

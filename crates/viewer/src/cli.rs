@@ -115,6 +115,11 @@ pub struct RenderArgs {
     /// Maximum path segments (default: the scene's).
     #[arg(long)]
     pub max_depth: Option<u32>,
+    /// Samples of each sphere light at the first diffuse hit of every camera ray (shadow-ray
+    /// splitting; default: the scene's `render.light_samples`, else 4 for a few primitives,
+    /// 2 with meshes, halved with three or more sphere lights, 1 without sphere lights).
+    #[arg(long)]
+    pub light_samples: Option<u32>,
     /// Exposure of the PNG in stops.
     #[arg(long, default_value_t = 0.0)]
     pub exposure: f32,
@@ -307,7 +312,14 @@ pub fn settings_from(scene: &Scene, a: &RenderArgs) -> Result<RenderSettings> {
         }
         s.max_depth = d;
     }
-    s.validate().map_err(|e| anyhow::anyhow!("--width/--height/--max-depth: {e}"))?;
+    if let Some(k) = a.light_samples {
+        let max = penumbra_core::render::MAX_LIGHT_SAMPLES;
+        if !(1..=max).contains(&k) {
+            bail!("--light-samples must be in 1..={max}, got {k}");
+        }
+        s.light_samples = k;
+    }
+    s.validate().map_err(|e| anyhow::anyhow!("--width/--height/--max-depth/--light-samples: {e}"))?;
     Ok(s)
 }
 
@@ -618,7 +630,7 @@ pub fn verify(a: &VerifyArgs) -> Result<()> {
                 let s = &h.settings;
                 if a.json {
                     println!(
-                        "{{\"file\":{},\"ok\":true,\"scene\":{},\"scene_hash\":\"{:016x}\",\"width\":{},\"height\":{},\"seed\":{},\"sampler\":\"{}\",\"integrator\":\"{}\",\"max_depth\":{},\"shutter\":{},\"samples\":\"{}\",\"checksum\":\"{:016x}\"}}",
+                        "{{\"file\":{},\"ok\":true,\"scene\":{},\"scene_hash\":\"{:016x}\",\"width\":{},\"height\":{},\"seed\":{},\"sampler\":\"{}\",\"integrator\":\"{}\",\"max_depth\":{},\"light_samples\":{},\"shutter\":{},\"samples\":\"{}\",\"checksum\":\"{:016x}\"}}",
                         json_string(&file),
                         json_string(&h.scene_name),
                         h.scene_hash,
@@ -628,13 +640,14 @@ pub fn verify(a: &VerifyArgs) -> Result<()> {
                         s.sampler.name(),
                         s.integrator.name(),
                         s.max_depth,
+                        s.light_samples,
                         h.shutter.map_or("null".into(), |sh| json_string(&format_shutter(sh))),
                         h.samples,
                         partial::checksum(h, &p.film)
                     );
                 } else {
                     println!(
-                        "ok {file}: {} (scene hash {:016x}) {}x{}, seed {}, {} sampler, {} integrator, max depth {}{}, samples {}",
+                        "ok {file}: {} (scene hash {:016x}) {}x{}, seed {}, {} sampler, {} integrator, max depth {}, light samples {}{}, samples {}",
                         h.scene_name,
                         h.scene_hash,
                         s.width,
@@ -643,6 +656,7 @@ pub fn verify(a: &VerifyArgs) -> Result<()> {
                         s.sampler.name(),
                         s.integrator.name(),
                         s.max_depth,
+                        s.light_samples,
                         h.shutter.map_or(String::new(), |sh| format!(", shutter {}", format_shutter(sh))),
                         h.samples
                     );

@@ -329,6 +329,40 @@ impl PixelSampler {
         v
     }
 
+    /// Points `first .. first + out.len()` of `k` in the current 2D dimension, into `out`,
+    /// without moving to the next dimension (call [`PixelSampler::skip_dimension`] after the
+    /// last ones). For the Sobol' and stratified samplers point `j` is point `index·k + j` of
+    /// the pixel's sequence in that dimension, so the `k·spp` points of a pixel form one
+    /// stratified set (splitting: several shadow rays per camera ray); the stream samplers
+    /// just draw the next numbers.
+    #[inline]
+    pub fn get_2d_split(&mut self, first: u32, k: u32, out: &mut [Vec2]) {
+        if self.kind == SamplerKind::Sobol {
+            let keys = sobol_keys(self.pixel_dim_hash());
+            let base = self.index.wrapping_mul(k);
+            for (j, o) in (first..).zip(out.iter_mut()) {
+                *o = sobol_2d_keyed(base.wrapping_add(j).reverse_bits(), keys)
+                    .min(Vec2::splat(1.0 - f32::EPSILON / 2.0));
+            }
+            return;
+        }
+        let (index, index_rev) = (self.index, self.index_rev);
+        for (j, o) in (first..).zip(out.iter_mut()) {
+            self.index = index.wrapping_mul(k).wrapping_add(j);
+            self.index_rev = self.index.reverse_bits();
+            *o = self.get_2d();
+            self.dim -= 1;
+        }
+        self.index = index;
+        self.index_rev = index_rev;
+    }
+
+    /// Moves to the next dimension (after [`PixelSampler::get_2d_split`]).
+    #[inline]
+    pub fn skip_dimension(&mut self) {
+        self.dim += 1;
+    }
+
     /// Two numbers in [0, 1)^2, stratified together by the stratified and Sobol' samplers.
     #[inline]
     pub fn get_2d(&mut self) -> Vec2 {
@@ -338,20 +372,7 @@ impl PixelSampler {
             State::Counter => {
                 let h = self.pixel_dim_hash();
                 match self.kind {
-                    SamplerKind::Sobol => {
-                        // Shuffling the index with a nested uniform scramble keeps every
-                        // power-of-two prefix an aligned block of the sequence, hence a net.
-                        // Reversals cancelled: idx = owen(index) = rev(lk(rev(index))),
-                        // owen(rev(idx)) = rev(lk(idx)), owen(y) = rev(lk(rev(y))).
-                        let idx = laine_karras(self.index_rev, h as u32).reverse_bits();
-                        let y_rev = sobol_1_reversed(idx);
-                        let hh = mix64(h);
-                        let (hx, hy) = (hh as u32, (hh >> 32) as u32);
-                        Vec2::new(
-                            u32_to_unit(laine_karras(idx, hx).reverse_bits()),
-                            u32_to_unit(laine_karras(y_rev, hy).reverse_bits()),
-                        )
-                    }
+                    SamplerKind::Sobol => sobol_2d(self.index_rev, h),
                     _ => {
                         let block = self.index / STRATA;
                         let p = mix64(h ^ u64::from(block));
@@ -371,6 +392,31 @@ impl PixelSampler {
         // Guard against rounding to exactly 1.0 in the stratified sum.
         v.min(Vec2::splat(1.0 - f32::EPSILON / 2.0))
     }
+}
+
+/// Point `rev(index_rev)` of the padded Owen-scrambled Sobol' (0,2)-sequence of the (pixel,
+/// dimension) with hash `h`. Shuffling the index with a nested uniform scramble keeps every
+/// power-of-two prefix an aligned block of the sequence, hence a net (Burley 2020).
+/// Reversals cancelled: idx = owen(index) = rev(lk(rev(index))), owen(rev(idx)) = rev(lk(idx)),
+/// owen(y) = rev(lk(rev(y))).
+#[inline]
+fn sobol_2d(index_rev: u32, h: u64) -> Vec2 {
+    sobol_2d_keyed(index_rev, sobol_keys(h))
+}
+
+/// The three scramble seeds (index, x, y) of a (pixel, dimension) hash.
+#[inline]
+fn sobol_keys(h: u64) -> [u32; 3] {
+    let hh = mix64(h);
+    [h as u32, hh as u32, (hh >> 32) as u32]
+}
+
+/// [`sobol_2d`] with the seeds of [`sobol_keys`].
+#[inline]
+fn sobol_2d_keyed(index_rev: u32, [hi, hx, hy]: [u32; 3]) -> Vec2 {
+    let idx = laine_karras(index_rev, hi).reverse_bits();
+    let y_rev = sobol_1_reversed(idx);
+    Vec2::new(u32_to_unit(laine_karras(idx, hx).reverse_bits()), u32_to_unit(laine_karras(y_rev, hy).reverse_bits()))
 }
 
 #[inline]

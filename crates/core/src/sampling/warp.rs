@@ -17,10 +17,25 @@ pub fn concentric_disk(u: Vec2) -> Vec2 {
     if o.x == 0.0 && o.y == 0.0 {
         return Vec2::ZERO;
     }
-    let (r, theta) =
-        if o.x.abs() > o.y.abs() { (o.x, FRAC_PI_4 * (o.y / o.x)) } else { (o.y, 0.5 * PI - FRAC_PI_4 * (o.x / o.y)) };
-    let (s, c) = theta.sin_cos();
-    Vec2::new(r * c, r * s)
+    // Polar angle π/4·(y/x) in the left and right wedges, π/2 - π/4·(x/y) in the others
+    // (sin and cos swapped there).
+    if o.x.abs() > o.y.abs() {
+        let (s, c) = sin_cos_octant(FRAC_PI_4 * (o.y / o.x));
+        Vec2::new(o.x * c, o.x * s)
+    } else {
+        let (s, c) = sin_cos_octant(FRAC_PI_4 * (o.x / o.y));
+        Vec2::new(o.y * s, o.y * c)
+    }
+}
+
+/// sin and cos of `x` in [-π/4, π/4] by Taylor polynomials (errors below 3·10⁻⁸, under half
+/// an f32 ulp of 1), several times cheaper than `f32::sin_cos`.
+#[inline]
+fn sin_cos_octant(x: f32) -> (f32, f32) {
+    let x2 = x * x;
+    let s = x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362_880.0)))));
+    let c = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0 - x2 / 3_628_800.0))));
+    (s, c)
 }
 
 /// Density of [`concentric_disk`] with respect to area on the unit disk.
@@ -31,9 +46,27 @@ pub fn concentric_disk_pdf(p: Vec2) -> f32 {
 
 /// Builds a unit vector from `cos θ`, `sin θ` and φ around +z.
 #[inline]
-fn spherical(cos_theta: f32, sin_theta: f32, phi: f32) -> Vec3A {
-    let (sp, cp) = phi.sin_cos();
+fn spherical(cos_theta: f32, sin_theta: f32, turns: f32) -> Vec3A {
+    let (sp, cp) = sin_cos_turns(turns);
     Vec3A::new(sin_theta * cp, sin_theta * sp, cos_theta)
+}
+
+/// sin and cos of 2π·`t` for `t` in [0, 1): reduced to an octant, where the polynomials of
+/// [`sin_cos_octant`] hold, and mapped back by symmetry without branches.
+#[inline]
+fn sin_cos_turns(t: f32) -> (f32, f32) {
+    let e = (t * 8.0).clamp(0.0, 7.999_999_5);
+    let o = e as u32; // octant 0..7
+    let f = e - o as f32;
+    // Within an octant the angle from the nearest multiple of π/2 is f·π/4 (even octants)
+    // or (1 - f)·π/4 (odd octants, sin and cos swapped).
+    let odd = o & 1 == 1;
+    let (s, c) = sin_cos_octant(FRAC_PI_4 * if odd { 1.0 - f } else { f });
+    let (s, c) = if odd { (c, s) } else { (s, c) };
+    // Rotate by the quadrant q·π/2: (s, c) → (c, -s) → (-s, -c) → (-c, s).
+    let q = o >> 1;
+    let (s, c) = if q & 1 == 1 { (c, -s) } else { (s, c) };
+    if q & 2 == 2 { (-s, -c) } else { (s, c) }
 }
 
 /// The seed's gloss lobe (Shirley): pdf (N+2)/(8π)·cos^N(θ/2) over the whole sphere, θ the
@@ -50,7 +83,7 @@ pub fn gloss_lobe(n: f32, u: Vec2) -> Vec3A {
     let c2 = 1.0 - s2;
     let cos_theta = (c2 - s2) as f32; // cos θ = cos² - sin²
     let sin_theta = (2.0 * (s2 * c2).sqrt()) as f32; // sin θ = 2 sin cos (of θ/2)
-    spherical(cos_theta, sin_theta, TAU * u.y)
+    spherical(cos_theta, sin_theta, u.y)
 }
 
 /// Density of [`gloss_lobe`] (per steradian) at a local direction `w` (unit, axis +z).
@@ -80,7 +113,7 @@ pub fn cosine_power_lobe(n: f32, u: Vec2) -> Vec3A {
     let s2 = -ln_c2.exp_m1();
     let cos_theta = (1.0 - s2).sqrt() as f32;
     let sin_theta = s2.sqrt() as f32;
-    spherical(cos_theta, sin_theta, TAU * u.y)
+    spherical(cos_theta, sin_theta, u.y)
 }
 
 /// Density of [`cosine_power_lobe`] at a local direction `w` (cos^N θ = exp(N/2·ln(1 - sin²θ))).
@@ -115,7 +148,7 @@ pub fn cosine_hemisphere_pdf(w: Vec3A) -> f32 {
 pub fn uniform_sphere(u: Vec2) -> Vec3A {
     let z = 1.0 - 2.0 * u.x;
     let r = (1.0 - z * z).max(0.0).sqrt();
-    spherical(z, r, TAU * u.y)
+    spherical(z, r, u.y)
 }
 
 /// A cone of directions around +z with half-angle θmax, stored without cancellation.
@@ -149,7 +182,7 @@ impl Cone {
         let one_minus_cos = u.x * self.one_minus_cos_max;
         let cos_theta = 1.0 - one_minus_cos;
         let sin_theta = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0).sqrt();
-        spherical(cos_theta, sin_theta, TAU * u.y)
+        spherical(cos_theta, sin_theta, u.y)
     }
 
     /// Density (per steradian) of [`Cone::sample`]: constant inside the cone.
@@ -162,6 +195,28 @@ impl Cone {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sin_cos_of_turns_matches_the_library() {
+        for i in 0..100_000 {
+            let t = i as f32 / 100_000.0;
+            let (s, c) = sin_cos_turns(t);
+            let (s0, c0) = (std::f64::consts::TAU * f64::from(t)).sin_cos();
+            assert!((f64::from(s) - s0).abs() < 2.5e-7 && (f64::from(c) - c0).abs() < 2.5e-7, "t = {t}: {s} {c}");
+        }
+        let (s, c) = sin_cos_turns(1.0 - f32::EPSILON / 2.0);
+        assert!(s <= 0.0 && s > -1e-6 && (c - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn octant_sin_cos_matches_the_library() {
+        for i in -1000..=1000 {
+            let x = FRAC_PI_4 * i as f32 / 1000.0;
+            let (s, c) = sin_cos_octant(x);
+            let (s0, c0) = f64::from(x).sin_cos();
+            assert!((f64::from(s) - s0).abs() < 1.2e-7 && (f64::from(c) - c0).abs() < 1.2e-7, "x = {x}: {s} {c}");
+        }
+    }
 
     #[test]
     fn concentric_disk_stays_on_disk_and_hits_the_centre() {

@@ -98,6 +98,24 @@ pub struct Scene {
     pub features: SceneFeatures,
 }
 
+impl Scene {
+    /// Samples per sphere light at the first diffuse vertex of a camera path when the scene
+    /// does not say: splitting pays where a shadow ray costs much less than a camera sample.
+    /// 4 when the geometry is a handful of primitives tested in a flat loop (a shadow ray
+    /// there costs about a sixth of a camera sample), 2 with a BVH (meshes: a shadow ray costs
+    /// nearly as much as the camera ray), halved with three or more sphere lights; 1 without
+    /// sphere lights (point lights are exact with one). Measured in `docs/benchmarks.md` §6.
+    #[must_use]
+    pub fn auto_light_samples(&self) -> u32 {
+        let spheres = self.lights.iter().filter(|l| !l.is_point()).count();
+        if spheres == 0 {
+            return 1;
+        }
+        let k = if self.accel.is_flat() { 4 } else { 2 };
+        if spheres >= 3 { (k / 2).max(1) } else { k }
+    }
+}
+
 struct Ctx<'a> {
     file: &'a Path,
     text: Option<&'a str>,
@@ -405,6 +423,12 @@ fn validate_render(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<(), SceneError> {
     }
     if r.max_depth == 0 || r.max_depth > 64 {
         return Err(ctx.err(&at(&p, "max_depth"), format!("must be in 1..=64, got {}", r.max_depth)));
+    }
+    if let Some(k) = r.light_samples {
+        let max = crate::render::MAX_LIGHT_SAMPLES;
+        if !(1..=max).contains(&k) {
+            return Err(ctx.err(&at(&p, "light_samples"), format!("must be in 1..={max}, got {k}")));
+        }
     }
     if let Some(n) = r.photons {
         if n > MAX_PHOTONS {

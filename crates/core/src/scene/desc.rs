@@ -93,6 +93,10 @@ pub struct RenderDesc {
     pub max_depth: u32,
     /// Estimator.
     pub integrator: IntegratorKind,
+    /// Samples of each sphere light at the first diffuse vertex of a camera path (shadow-ray
+    /// splitting); absent = chosen from the scene (see `Scene::auto_light_samples`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub light_samples: Option<u32>,
     /// Photons emitted per photon map (one map per sample index) with the `photon` integrator;
     /// absent = half the pixel count, within 16384..=262144.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -123,6 +127,7 @@ impl Default for RenderDesc {
             sampler: SamplerKind::default(),
             max_depth: 8,
             integrator: IntegratorKind::default(),
+            light_samples: None,
             photons: None,
             photon_radius: None,
             photon_alpha: None,
