@@ -3,7 +3,7 @@
 mod common;
 
 use common::{render, scene};
-use penumbra_core::SamplerKind;
+use penumbra_core::{RenderSettings, SamplerKind, render_range};
 
 #[test]
 fn sphere_light_irradiance_on_a_diffuse_plane_matches_the_closed_form() {
@@ -35,7 +35,19 @@ fn sphere_light_irradiance_on_a_diffuse_plane_matches_the_closed_form() {
         radiance = [{l}, {l}, {l}]
         "#
     ));
-    let (film, _) = render(&sc, 256, SamplerKind::Sobol, 2);
+    // One light sample per camera sample, the scene's automatic split (4 here), and a split
+    // that is no power of two: each is unbiased.
+    for k in [1, sc.auto_light_samples(), 7] {
+        let mut s = RenderSettings::from_scene(&sc);
+        s.light_samples = k;
+        let (film, _) = render_range(&sc, &s, 0..256, 2, None);
+        let worst = worst_irradiance_error(&sc, &film, a, l, r);
+        assert!(worst < 0.005, "light_samples = {k}: irradiance off by {:.3}% at worst", worst * 100.0);
+    }
+    assert_eq!(sc.auto_light_samples(), 4);
+}
+
+fn worst_irradiance_error(sc: &penumbra_core::Scene, film: &penumbra_core::Film, a: f64, l: f64, r: f64) -> f64 {
     let cam = sc.camera;
     let mut worst = 0.0f64;
     for y in 0..8u32 {
@@ -51,7 +63,7 @@ fn sphere_light_irradiance_on_a_diffuse_plane_matches_the_closed_form() {
             worst = worst.max((got - expected).abs() / expected);
         }
     }
-    assert!(worst < 0.005, "irradiance off by {:.3}% at worst", worst * 100.0);
+    worst
 }
 
 #[test]

@@ -139,3 +139,22 @@ fn peers_scenes_agree_with_the_references() {
         assert!(m.rel_rmse < 0.05, "{name}: {m:?}");
     }
 }
+
+/// Shadow-ray splitting (`light_samples`): k light samples per camera sample lower the error
+/// at equal spp where the penumbra dominates it, and stay unbiased (the error keeps falling).
+#[test]
+fn light_splitting_lowers_the_error_at_equal_spp() {
+    let (r, var) = reference();
+    for sampler in [SamplerKind::Independent, SamplerKind::Sobol] {
+        let e: Vec<f64> = [1u32, 4, 16]
+            .iter()
+            .map(|&k| {
+                let s = RenderSettings { sampler, seed: 3, light_samples: k, ..RenderSettings::from_scene(scene()) };
+                let (film, _) = render_range(scene(), &s, 0..16, 2, None);
+                compare(&film.to_rgb(), r, Some(var)).rel_rmse_c
+            })
+            .collect();
+        eprintln!("{sampler}: rel_rmse_c at 16 spp for k = 1, 4, 16: {e:?}");
+        assert!(e[1] < 0.9 * e[0] && e[2] < e[1], "{sampler}: {e:?}");
+    }
+}

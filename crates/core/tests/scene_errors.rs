@@ -54,6 +54,11 @@ fn negative_radius() {
 }
 
 #[test]
+fn zero_light_samples() {
+    assert_error("bad/zero_light_samples.toml", 4, "render.light_samples", &["1..=256", "got 0"]);
+}
+
+#[test]
 fn negative_exponent() {
     assert_error("bad/negative_n.toml", 7, "materials.shiny.gloss_n", &[">= 0", "-3"]);
 }

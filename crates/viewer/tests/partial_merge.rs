@@ -133,11 +133,12 @@ fn merge_refuses_mismatched_partials() {
     let scene = assets("scene4.toml");
     let base = d.join("base.exr");
     render_partial(&scene, "0..2", &base, &[]);
-    let cases: [(&str, Vec<&str>, &str); 5] = [
+    let cases: [(&str, Vec<&str>, &str); 6] = [
         ("seed.exr", vec!["--seed", "7"], "seed"),
         ("sampler.exr", vec!["--sampler", "independent"], "sampler"),
         ("integrator.exr", vec!["--integrator", "path"], "integrator"),
         ("depth.exr", vec!["--max-depth", "3"], "max_depth"),
+        ("split.exr", vec!["--light-samples", "3"], "light_samples"),
         ("size.exr", vec!["--width", "36"], "resolution"),
     ];
     for (file, extra, what) in &cases {

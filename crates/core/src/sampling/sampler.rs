@@ -449,6 +449,61 @@ mod tests {
     }
 
     #[test]
+    fn split_points_of_all_samples_form_one_net() {
+        // 16 samples × 4 split points = the first 64 points of the pixel's sequence in that
+        // dimension: a (0,6,2)-net, one point in every elementary interval of area 1/64. A
+        // non-power-of-two split (k = 3) still yields the sequence's first 48 points, whose
+        // first 32 form a (0,5,2)-net.
+        for (k, spp) in [(4u32, 16u32), (3, 16)] {
+            let mut s = PixelSampler::new(SamplerKind::Sobol, 9);
+            let mut pts = Vec::new();
+            for i in 0..spp {
+                s.start(21, i);
+                let _ = s.get_1d();
+                let mut out = vec![Vec2::ZERO; k as usize];
+                // Two calls, as the integrator makes for k > its buffer.
+                s.get_2d_split(0, k, &mut out[..1]);
+                s.get_2d_split(1, k, &mut out[1..]);
+                s.skip_dimension();
+                assert_eq!(s.dimension(), 2);
+                // The dimension after the split is the one a plain draw would reach.
+                let after = s.get_2d();
+                s.start(21, i);
+                let _ = s.get_1d();
+                let _ = s.get_2d();
+                assert_eq!(after, s.get_2d());
+                pts.extend(out);
+            }
+            let n = pts.len();
+            let m = if n.is_power_of_two() { n } else { n.next_power_of_two() / 2 };
+            let log = m.trailing_zeros();
+            for a in 0..=log {
+                let (wx, wy) = (1u32 << a, 1u32 << (log - a));
+                let mut count = vec![0u32; m];
+                for p in &pts[..m] {
+                    let c = ((p.y * wy as f32) as u32 * wx + (p.x * wx as f32) as u32) as usize;
+                    count[c] += 1;
+                }
+                assert!(count.iter().all(|&c| c == 1), "k = {k}, {wx}x{wy}: {count:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn split_points_of_stream_samplers_are_the_next_draws() {
+        for kind in [SamplerKind::Independent, SamplerKind::Stratified, SamplerKind::Mt] {
+            let mut s = PixelSampler::new(kind, 4);
+            s.start(2, 3);
+            let mut out = [Vec2::ZERO; 3];
+            s.get_2d_split(0, 3, &mut out);
+            s.skip_dimension();
+            assert_eq!(s.dimension(), 1);
+            assert!(out.iter().all(|p| (0.0..1.0).contains(&p.x) && (0.0..1.0).contains(&p.y)), "{kind}");
+            assert!(out[0] != out[1] && out[1] != out[2], "{kind}: {out:?}");
+        }
+    }
+
+    #[test]
     fn sobol_prefixes_are_stratified() {
         // The first 2^k points of one pixel's dimension pair form a (0,k,2)-net: for k = 4,
         // every elementary interval of area 1/16 holds exactly one point.
