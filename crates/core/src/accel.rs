@@ -3,7 +3,7 @@
 
 use crate::shape::{Shape, SurfaceHit, intersect_plane, intersect_quad, intersect_sphere, intersect_triangle};
 use crate::stats::Stats;
-use glam::Vec3A;
+use glam::{Vec3A, Vec4};
 use obvhs::aabb::Aabb;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::{Ray, RayHit};
@@ -50,7 +50,15 @@ pub struct Hit {
     pub surface: SurfaceHit,
     /// What was hit.
     pub owner: Owner,
+    /// Which primitive (for [`Accel::occluded_from`]): its index, or [`PLANE`] | plane index.
+    pub prim: u32,
 }
+
+/// Flag of plane indices in [`Hit::prim`].
+pub const PLANE: u32 = 1 << 31;
+
+/// No primitive to skip in [`Accel::occluded_from`].
+pub const NO_PRIM: u32 = u32::MAX;
 
 struct Bounded<'a>(&'a Primitive, f32, f32);
 
@@ -90,12 +98,60 @@ fn shape_bounds(shape: &Shape, offset: Vec3A) -> Aabb {
 /// the peers scenes: about a quarter of the render time went to traversal).
 const LINEAR_MAX: usize = 8;
 
+/// Four static spheres tested together (structure of arrays; SSE through glam's `Vec4`).
+/// Unused lanes have r² = -1 and never hit.
+#[derive(Clone, Copy, Debug)]
+struct Spheres4 {
+    cx: Vec4,
+    cy: Vec4,
+    cz: Vec4,
+    r2: Vec4,
+    /// Index in `Accel::prims` of each lane (`u32::MAX` for unused lanes).
+    prim: [u32; 4],
+}
+
+impl Spheres4 {
+    /// Hit distances of the four spheres in (tmin, tmax), infinity where none: the scalar
+    /// [`intersect_sphere`] lane by lane (`a` = |d|²).
+    #[inline]
+    fn hit(&self, o: Vec3A, d: Vec3A, a: f32, tmin: f32, tmax: f32) -> Vec4 {
+        let (dx, dy, dz) = (Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z));
+        let fx = Vec4::splat(o.x) - self.cx;
+        let fy = Vec4::splat(o.y) - self.cy;
+        let fz = Vec4::splat(o.z) - self.cz;
+        let b = -(fx * dx + fy * dy + fz * dz);
+        let k = b / a;
+        let (px, py, pz) = (fx + k * dx, fy + k * dy, fz + k * dz);
+        let disc = a * (self.r2 - (px * px + py * py + pz * pz));
+        let hit = disc.cmpge(Vec4::ZERO);
+        let inf = Vec4::splat(f32::INFINITY);
+        if !hit.any() {
+            return inf;
+        }
+        let sq = disc.max(Vec4::ZERO).sqrt();
+        let q = b + sq.copysign(b);
+        let c = (fx * fx + fy * fy + fz * fz) - self.r2;
+        let (t0, t1) = (c / q, q / a);
+        let (lo, hi) = (t0.min(t1), t0.max(t1));
+        let (lo_in, hi_in) = (
+            lo.cmpgt(Vec4::splat(tmin)) & lo.cmplt(Vec4::splat(tmax)),
+            hi.cmpgt(Vec4::splat(tmin)) & hi.cmplt(Vec4::splat(tmax)),
+        );
+        let t = Vec4::select(lo_in, lo, Vec4::select(hi_in, hi, inf));
+        Vec4::select(hit, t, inf)
+    }
+}
+
 /// Triangles, spheres and quads in one BVH; planes beside it.
 pub struct Accel {
     bvh: Option<CwBvh>,
     prims: Vec<Primitive>,
     planes: Vec<Plane>,
     normals: Vec<Vec3A>,
+    /// Flat scenes: the static spheres, four at a time.
+    spheres4: Vec<Spheres4>,
+    /// Flat scenes: the other primitives (indices in `prims`), tested one by one.
+    others: Vec<u32>,
 }
 
 impl Accel {
@@ -103,19 +159,54 @@ impl Accel {
     #[must_use]
     pub fn build(prims: Vec<Primitive>, planes: Vec<Plane>, normals: Vec<Vec3A>, t0: f32, t1: f32) -> Self {
         if prims.is_empty() {
-            return Self { bvh: None, prims, planes, normals };
+            return Self { bvh: None, prims, planes, normals, spheres4: Vec::new(), others: Vec::new() };
+        }
+        if prims.len() <= LINEAR_MAX {
+            // Few primitives: no BVH; static spheres in lanes of four, the rest one by one.
+            let mut spheres4 = Vec::new();
+            let mut others = Vec::new();
+            let mut lanes: Vec<u32> = Vec::new();
+            for (i, p) in prims.iter().enumerate() {
+                match p.shape {
+                    Shape::Sphere { .. } if p.velocity == Vec3A::ZERO => lanes.push(i as u32),
+                    _ => others.push(i as u32),
+                }
+            }
+            for chunk in lanes.chunks(4) {
+                let mut c = [Vec4::ZERO; 4];
+                let mut r2 = Vec4::splat(-1.0);
+                let mut prim = [u32::MAX; 4];
+                for (lane, &i) in chunk.iter().enumerate() {
+                    if let Shape::Sphere { center, radius } = prims[i as usize].shape {
+                        c[0][lane] = center.x;
+                        c[1][lane] = center.y;
+                        c[2][lane] = center.z;
+                        r2[lane] = radius * radius;
+                        prim[lane] = i;
+                    }
+                }
+                spheres4.push(Spheres4 { cx: c[0], cy: c[1], cz: c[2], r2, prim });
+            }
+            return Self { bvh: None, prims, planes, normals, spheres4, others };
         }
         let bounded: Vec<Bounded<'_>> = prims.iter().map(|p| Bounded(p, t0, t1)).collect();
         let bvh =
             obvhs::cwbvh::builder::build_cwbvh(&bounded, BvhBuildParams::medium_build(), &mut Duration::default());
         let ordered = bvh.primitive_indices.iter().map(|&i| prims[i as usize]).collect();
-        Self { bvh: Some(bvh), prims: ordered, planes, normals }
+        Self { bvh: Some(bvh), prims: ordered, planes, normals, spheres4: Vec::new(), others: Vec::new() }
     }
 
     /// Whether rays test the primitives one after the other (few primitives, no BVH walk).
     #[must_use]
     pub fn is_flat(&self) -> bool {
-        self.prims.len() <= LINEAR_MAX
+        self.bvh.is_none()
+    }
+
+    /// Whether primitive `prim` ([`Hit::prim`]) is flat (a plane, quad or triangle): a ray
+    /// leaving its surface never hits it again.
+    #[must_use]
+    pub fn is_flat_primitive(&self, prim: u32) -> bool {
+        prim & PLANE != 0 || self.prims.get(prim as usize).is_some_and(|p| !matches!(p.shape, Shape::Sphere { .. }))
     }
 
     /// Number of bounded primitives.
@@ -154,12 +245,22 @@ impl Accel {
     pub fn intersect(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> Option<Hit> {
         let mut best_t = tmax;
         let mut best: Option<usize> = None;
-        if self.prims.len() <= LINEAR_MAX {
-            for (i, p) in self.prims.iter().enumerate() {
-                let t = Self::prim_t(p, o, d, tmin, best_t, time, stats);
+        if self.bvh.is_none() {
+            let a = d.length_squared();
+            for c in &self.spheres4 {
+                let t = c.hit(o, d, a, tmin, best_t);
+                let m = t.min_element();
+                if m < best_t {
+                    best_t = m;
+                    let lane = t.cmpeq(Vec4::splat(m)).bitmask().trailing_zeros() as usize;
+                    best = Some(c.prim[lane] as usize);
+                }
+            }
+            for &i in &self.others {
+                let t = Self::prim_t(&self.prims[i as usize], o, d, tmin, best_t, time, stats);
                 if t < best_t {
                     best_t = t;
-                    best = Some(i);
+                    best = Some(i as usize);
                 }
             }
         } else if let Some(bvh) = &self.bvh {
@@ -185,9 +286,11 @@ impl Accel {
             return Some(Hit {
                 surface: SurfaceHit { t: best_t, ng: pl.normal, ns: pl.normal },
                 owner: Owner::Surface(pl.material),
+                prim: PLANE | i as u32,
             });
         }
-        let p = &self.prims[best?];
+        let best = best?;
+        let p = &self.prims[best];
         let o = o - p.velocity * time;
         let (ng, ns) = match p.shape {
             Shape::Sphere { center, radius } => {
@@ -209,7 +312,7 @@ impl Accel {
                 }
             }
         };
-        Some(Hit { surface: SurfaceHit { t: best_t, ng, ns }, owner: p.owner })
+        Some(Hit { surface: SurfaceHit { t: best_t, ng, ns }, owner: p.owner, prim: best as u32 })
     }
 
     /// Whether anything blocks `o + t·d` for `t` in (tmin, tmax).
@@ -233,21 +336,55 @@ impl Accel {
         ignore: Option<Owner>,
         stats: &mut Stats,
     ) -> bool {
-        for pl in &self.planes {
-            if intersect_plane(pl.point + pl.velocity * time, pl.normal, o, d, tmin, tmax) < tmax {
+        self.occluded_from(o, d, tmin, tmax, time, ignore, NO_PRIM, stats)
+    }
+
+    /// Like [`Accel::occluded_except`], and primitive `from` ([`Hit::prim`]) is not tested:
+    /// the ray leaves its surface, which cannot block it when the primitive is flat, or a
+    /// sphere left outwards (the caller passes [`NO_PRIM`] otherwise). This saves a test per
+    /// shadow ray and cannot self-shadow.
+    #[allow(clippy::too_many_arguments)]
+    #[must_use]
+    pub fn occluded_from(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        time: f32,
+        ignore: Option<Owner>,
+        from: u32,
+        stats: &mut Stats,
+    ) -> bool {
+        for (i, pl) in self.planes.iter().enumerate() {
+            if PLANE | i as u32 != from
+                && intersect_plane(pl.point + pl.velocity * time, pl.normal, o, d, tmin, tmax) < tmax
+            {
                 return true;
             }
         }
-        if self.prims.len() <= LINEAR_MAX {
-            return self
-                .prims
-                .iter()
-                .any(|p| Some(p.owner) != ignore && Self::prim_t(p, o, d, tmin, tmax, time, stats) < tmax);
+        if self.bvh.is_none() {
+            let a = d.length_squared();
+            for c in &self.spheres4 {
+                let mut bits = c.hit(o, d, a, tmin, tmax).cmplt(Vec4::splat(tmax)).bitmask();
+                while bits != 0 {
+                    let lane = bits.trailing_zeros() as usize;
+                    let i = c.prim[lane];
+                    if i != from && Some(self.prims[i as usize].owner) != ignore {
+                        return true;
+                    }
+                    bits &= bits - 1;
+                }
+            }
+            return self.others.iter().any(|&i| {
+                let p = &self.prims[i as usize];
+                i != from && Some(p.owner) != ignore && Self::prim_t(p, o, d, tmin, tmax, time, stats) < tmax
+            });
         }
         match &self.bvh {
             Some(bvh) => !bvh.ray_traverse_miss(Ray::new(o, d, tmin, tmax), |r, id| {
                 let p = &self.prims[id];
-                if Some(p.owner) == ignore {
+                if id as u32 == from || Some(p.owner) == ignore {
                     return f32::INFINITY;
                 }
                 Self::prim_t(p, r.origin, r.direction, r.tmin, r.tmax, time, stats)

@@ -15,7 +15,7 @@
 //! the lobe itself), so a sampled direction carries weight `k_r`, and one below the surface
 //! carries nothing: energy is conserved whenever k_d + k_r + k_t <= 1.
 
-use crate::accel::Owner;
+use crate::accel::{Hit, NO_PRIM, Owner};
 use crate::light::LightSample;
 use crate::material::Material;
 use crate::math::{Frame, fresnel_dielectric, offset_scale, reflect, refract};
@@ -89,6 +89,9 @@ struct Local {
     /// Whether the ray arrived on the outside (geometric normal side).
     front: bool,
     eps: f32,
+    /// The primitive hit, when shadow rays leaving the surface cannot hit it again (flat, or a
+    /// sphere from outside); else [`NO_PRIM`].
+    from: u32,
 }
 
 impl<'a> Tracer<'a> {
@@ -127,10 +130,12 @@ impl<'a> Tracer<'a> {
         }
     }
 
-    fn local(d: Vec3A, p: Vec3A, ng: Vec3A, ns: Vec3A) -> Local {
+    fn local(&self, d: Vec3A, p: Vec3A, hit: &Hit) -> Local {
+        let (ng, ns) = (hit.surface.ng, hit.surface.ns);
         let front = d.dot(ng) < 0.0;
         let (n, ng) = if front { (ns, ng) } else { (-ns, -ng) };
-        Local { p, n, ng, front, eps: offset_scale(p) }
+        let from = if front || self.scene.accel.is_flat_primitive(hit.prim) { hit.prim } else { NO_PRIM };
+        Local { p, n, ng, front, eps: offset_scale(p), from }
     }
 
     /// Direct light from the sphere and point lights on a Lambertian surface, divided by k_d:
@@ -185,7 +190,7 @@ impl<'a> Tracer<'a> {
         // The light's own sphere never blocks its shadow ray; stop just short of its surface.
         let tmax = ls.dist * (1.0 - 1e-4);
         let own = Some(Owner::Light(li as u32));
-        if self.scene.accel.occluded_except(origin, ls.wi, 0.0, tmax, self.time, own, self.stats) {
+        if self.scene.accel.occluded_from(origin, ls.wi, 0.0, tmax, self.time, own, s.from, self.stats) {
             Vec3A::ZERO
         } else {
             ls.weight * (cos * FRAC_1_PI)
@@ -386,7 +391,7 @@ impl<'a> Tracer<'a> {
             }
             Owner::Surface(m) => &scene.materials[m as usize],
         };
-        let s = Self::local(d, o + d * hit.surface.t, hit.surface.ng, hit.surface.ns);
+        let s = self.local(d, o + d * hit.surface.t, &hit);
         let mut l = m.emission;
         if depth >= self.max_depth {
             return l;
@@ -460,7 +465,7 @@ impl<'a> Tracer<'a> {
                 }
                 Owner::Surface(m) => &scene.materials[m as usize],
             };
-            let s = Self::local(d, o + d * hit.surface.t, hit.surface.ng, hit.surface.ns);
+            let s = self.local(d, o + d * hit.surface.t, &hit);
             l += beta * m.emission;
             if depth >= self.max_depth {
                 break;

@@ -59,7 +59,7 @@ impl Tracer<'_> {
         if depth >= self.max_depth {
             return l;
         }
-        let s = Self::local(d, o + d * hit.surface.t, hit.surface.ng, hit.surface.ns);
+        let s = self.local(d, o + d * hit.surface.t, &hit);
         if m.is_diffuse() {
             l += m.kd * map.radiance_over_kd(s.p, s.n, self.max_depth - depth, false);
         }
@@ -112,7 +112,7 @@ impl Tracer<'_> {
                 break; // lights absorb, as they end camera paths
             };
             let m = &scene.materials[mi as usize];
-            let s = Self::local(d, o + d * hit.surface.t, hit.surface.ng, hit.surface.ns);
+            let s = self.local(d, o + d * hit.surface.t, &hit);
             if m.is_diffuse() && (indirect || (caustic && segments >= 2)) {
                 let n = Vec3::from(s.n);
                 out.push(Photon { p: Vec3::from(s.p), n, power: Vec3::from(beta), segments: segments as u16, caustic });
