@@ -108,12 +108,13 @@ pub fn render_sample_with(
     stats: &mut Stats,
 ) -> Vec3A {
     let f = scene.features;
-    let u_pix = sampler.get_2d();
-    let u_lens = if f.thin_lens {
+    let (u_pix, u_lens) = if f.thin_lens {
         stats.lens_samples += 1;
-        sampler.get_2d()
+        // Pixel position and lens point stratified together (a 4D net for Sobol'): a blurred
+        // edge depends on both at once.
+        sampler.get_4d()
     } else {
-        glam::Vec2::ZERO
+        (sampler.get_2d(), glam::Vec2::ZERO)
     };
     let cam = &scene.camera;
     let time = if f.motion {

@@ -138,6 +138,68 @@ const fn sobol1_tables() -> [[u32; 256]; 4] {
     t
 }
 
+/// Generator matrix columns of Sobol' dimensions 2 and 3 (Joe and Kuo 2008, new-joe-kuo-6:
+/// primitive polynomials x² + x + 1 with m = 1, 3 and x³ + x + 1 with m = 1, 3, 1).
+const fn sobol_columns(degree: usize, a: u32, m_init: [u32; 3]) -> [u32; 32] {
+    let mut m = [0u32; 32];
+    let mut i = 0;
+    while i < 32 {
+        if i < degree {
+            m[i] = m_init[i];
+        } else {
+            // m_i = 2a₁m_{i-1} ⊕ 4a₂m_{i-2} ⊕ … ⊕ 2^{s-1}a_{s-1}m_{i-s+1} ⊕ 2^s m_{i-s} ⊕ m_{i-s}
+            let mut v = m[i - degree] ^ (m[i - degree] << degree);
+            let mut k = 1;
+            while k < degree {
+                if (a >> (degree - 1 - k)) & 1 == 1 {
+                    v ^= m[i - k] << k;
+                }
+                k += 1;
+            }
+            m[i] = v;
+        }
+        i += 1;
+    }
+    let mut cols = [0u32; 32];
+    let mut j = 0;
+    while j < 32 {
+        cols[j] = m[j] << (31 - j);
+        j += 1;
+    }
+    cols
+}
+
+const fn byte_tables(cols: [u32; 32]) -> [[u32; 256]; 4] {
+    let mut t = [[0u32; 256]; 4];
+    let mut k = 0;
+    while k < 4 {
+        let mut b = 0;
+        while b < 256 {
+            let mut y = 0u32;
+            let mut bit = 0;
+            while bit < 8 {
+                if b & (1 << bit) != 0 {
+                    y ^= cols[8 * k + bit];
+                }
+                bit += 1;
+            }
+            t[k][b] = y.reverse_bits();
+            b += 1;
+        }
+        k += 1;
+    }
+    t
+}
+
+static SOBOL2: [[u32; 256]; 4] = byte_tables(sobol_columns(2, 1, [1, 3, 0]));
+static SOBOL3: [[u32; 256]; 4] = byte_tables(sobol_columns(3, 1, [1, 3, 1]));
+
+#[inline]
+fn table_reversed(t: &[[u32; 256]; 4], index: u32) -> u32 {
+    let b = index.to_le_bytes();
+    t[0][b[0] as usize] ^ t[1][b[1] as usize] ^ t[2][b[2] as usize] ^ t[3][b[3] as usize]
+}
+
 /// Sobol' dimension 1 of the (0,2)-sequence, bit-reversed.
 #[inline]
 fn sobol_1_reversed(index: u32) -> u32 {
@@ -357,6 +419,30 @@ impl PixelSampler {
         self.index_rev = index_rev;
     }
 
+    /// Four numbers stratified together: for the Sobol' sampler, Sobol' dimensions 0-3 of one
+    /// shuffled index, each Owen-scrambled (pixel position and lens together); the others
+    /// draw two 2D points. Consumes two dimensions.
+    #[inline]
+    pub fn get_4d(&mut self) -> (Vec2, Vec2) {
+        if self.kind != SamplerKind::Sobol {
+            let a = self.get_2d();
+            return (a, self.get_2d());
+        }
+        let h = self.pixel_dim_hash();
+        let [hi, hx, hy] = sobol_keys(h);
+        let h2 = mix64(h ^ 0x2545_f491_4f6c_dd1d);
+        let idx = laine_karras(self.index_rev, hi).reverse_bits();
+        let y_rev = sobol_1_reversed(idx);
+        let z_rev = table_reversed(&SOBOL2, idx);
+        let w_rev = table_reversed(&SOBOL3, idx);
+        let unit = |x: u32, seed: u32| u32_to_unit(laine_karras(x, seed).reverse_bits());
+        let a = Vec2::new(unit(idx, hx), unit(y_rev, hy));
+        let b = Vec2::new(unit(z_rev, h2 as u32), unit(w_rev, (h2 >> 32) as u32));
+        self.dim += 2;
+        let m = Vec2::splat(1.0 - f32::EPSILON / 2.0);
+        (a.min(m), b.min(m))
+    }
+
     /// Moves to the next dimension (after [`PixelSampler::get_2d_split`]).
     #[inline]
     pub fn skip_dimension(&mut self) {
@@ -487,6 +573,52 @@ mod tests {
                 assert!(count.iter().all(|&c| c == 1), "k = {k}, {wx}x{wy}: {count:?}");
             }
         }
+    }
+
+    #[test]
+    fn sobol_dimensions_two_and_three_start_as_published() {
+        // Unscrambled points 1..4 (Joe-Kuo direction numbers, index order, not Gray code).
+        let dim2: Vec<u32> = (1..5).map(|i| table_reversed(&SOBOL2, i).reverse_bits()).collect();
+        let dim3: Vec<u32> = (1..5).map(|i| table_reversed(&SOBOL3, i).reverse_bits()).collect();
+        assert_eq!(dim2, [0x8000_0000, 0xc000_0000, 0x4000_0000, 0x6000_0000]);
+        assert_eq!(dim3, [0x8000_0000, 0xc000_0000, 0x4000_0000, 0x2000_0000]);
+    }
+
+    #[test]
+    fn four_dimensional_sobol_points_are_stratified_in_every_pair() {
+        // 64 points: every coordinate is a (0,1)-sequence (one point per 1/64 interval) and
+        // every pair, the pixel pair (Sobol' dimensions 0, 1), the lens pair (2, 3) and the
+        // mixed ones, holds one point per cell of an 8x8 grid.
+        let mut s = PixelSampler::new(SamplerKind::Sobol, 5);
+        let pts: Vec<[f32; 4]> = (0..64)
+            .map(|i| {
+                s.start(17, i);
+                let (a, b) = s.get_4d();
+                assert_eq!(s.dimension(), 2);
+                [a.x, a.y, b.x, b.y]
+            })
+            .collect();
+        for c in 0..4 {
+            let mut seen = [false; 64];
+            for p in &pts {
+                let k = (p[c] * 64.0) as usize;
+                assert!(!seen[k], "coordinate {c} not stratified");
+                seen[k] = true;
+            }
+        }
+        for (i, j) in [(0, 1), (2, 3), (0, 2), (1, 3), (0, 3), (1, 2)] {
+            let mut count = [0u32; 64];
+            for p in &pts {
+                count[(p[j] * 8.0) as usize * 8 + (p[i] * 8.0) as usize] += 1;
+            }
+            assert!(count.iter().all(|&c| c == 1), "pair ({i}, {j}): {count:?}");
+        }
+        // Other samplers: two 2D draws.
+        let mut s = PixelSampler::new(SamplerKind::Independent, 5);
+        s.start(1, 2);
+        let (a, b) = s.get_4d();
+        s.start(1, 2);
+        assert_eq!((a, b), (s.get_2d(), s.get_2d()));
     }
 
     #[test]

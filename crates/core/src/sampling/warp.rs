@@ -14,18 +14,15 @@ use std::f32::consts::{FRAC_PI_4, PI, TAU};
 #[must_use]
 pub fn concentric_disk(u: Vec2) -> Vec2 {
     let o = 2.0 * u - Vec2::ONE;
-    if o.x == 0.0 && o.y == 0.0 {
-        return Vec2::ZERO;
-    }
     // Polar angle π/4·(y/x) in the left and right wedges, π/2 - π/4·(x/y) in the others
-    // (sin and cos swapped there).
-    if o.x.abs() > o.y.abs() {
-        let (s, c) = sin_cos_octant(FRAC_PI_4 * (o.y / o.x));
-        Vec2::new(o.x * c, o.x * s)
-    } else {
-        let (s, c) = sin_cos_octant(FRAC_PI_4 * (o.x / o.y));
-        Vec2::new(o.y * s, o.y * c)
-    }
+    // (sin and cos swapped there). Written with selects: the wedge is a coin flip per sample,
+    // which a branch would mispredict half the time.
+    let x_major = o.x.abs() > o.y.abs();
+    let (r, num) = if x_major { (o.x, o.y) } else { (o.y, o.x) };
+    let ratio = if r == 0.0 { 0.0 } else { num / r };
+    let (s, c) = sin_cos_octant(FRAC_PI_4 * ratio);
+    let (a, b) = if x_major { (c, s) } else { (s, c) };
+    Vec2::new(r * a, r * b)
 }
 
 /// sin and cos of `x` in [-π/4, π/4] by Taylor polynomials (errors below 3·10⁻⁸, under half
