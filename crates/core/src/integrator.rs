@@ -154,13 +154,18 @@ impl<'a> Tracer<'a> {
             }
             self.stats.cone_samples += u64::from(k);
             let mut part = Vec3A::ZERO;
+            // Points, then directions, then shadow rays: the first two loops have no
+            // data-dependent branches, so their iterations overlap in the CPU.
             let mut us = [glam::Vec2::ZERO; 16];
+            let mut samples = [LightSample { wi: Vec3A::Z, dist: 0.0, weight: Vec3A::ZERO }; 16];
             for first in (0..k).step_by(us.len()) {
-                let n = (k - first).min(us.len() as u32);
-                let us = &mut us[..n as usize];
-                self.sampler.get_2d_split(first, k, us);
-                for &u in us.iter() {
-                    part += self.light_contribution(s, origin, li, from.sample(u));
+                let n = (k - first).min(us.len() as u32) as usize;
+                self.sampler.get_2d_split(first, k, &mut us[..n]);
+                for (ls, &u) in samples[..n].iter_mut().zip(&us[..n]) {
+                    *ls = from.sample(u);
+                }
+                for ls in &samples[..n] {
+                    part += self.light_contribution(s, origin, li, *ls);
                 }
             }
             self.sampler.skip_dimension();

@@ -107,6 +107,29 @@ pub fn render_sample_with(
     photons: Option<&PhotonMap>,
     stats: &mut Stats,
 ) -> Vec3A {
+    let ray = camera_sample(scene, s, sampler, x, y, stats);
+    trace_camera_ray(scene, s, sampler, ray, photons, stats)
+}
+
+/// A camera ray: origin, direction, shutter time.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraRay {
+    o: Vec3A,
+    d: Vec3A,
+    time: f32,
+}
+
+/// The camera ray of the sample the sampler is started on (its first dimensions: pixel
+/// position, lens point, time).
+#[inline]
+fn camera_sample(
+    scene: &Scene,
+    s: &RenderSettings,
+    sampler: &mut PixelSampler,
+    x: u32,
+    y: u32,
+    stats: &mut Stats,
+) -> CameraRay {
     let f = scene.features;
     let (u_pix, u_lens) = if f.thin_lens {
         stats.lens_samples += 1;
@@ -126,10 +149,23 @@ pub fn render_sample_with(
     let (o, d) = cam.ray(x as f32 + u_pix.x, y as f32 + u_pix.y, s.width, s.height, u_lens);
     stats.samples += 1;
     stats.camera_rays += 1;
-    let l = Tracer::new(scene, s.max_depth, time, stats, sampler)
+    CameraRay { o, d, time }
+}
+
+/// Radiance along a camera ray (the sampler continues after the camera's dimensions).
+#[inline]
+fn trace_camera_ray(
+    scene: &Scene,
+    s: &RenderSettings,
+    sampler: &mut PixelSampler,
+    ray: CameraRay,
+    photons: Option<&PhotonMap>,
+    stats: &mut Stats,
+) -> Vec3A {
+    let l = Tracer::new(scene, s.max_depth, ray.time, stats, sampler)
         .with_photons(photons)
         .with_light_samples(s.light_samples)
-        .li(s.integrator, o, d);
+        .li(s.integrator, ray.o, ray.d);
     if l.is_finite() {
         l.max(Vec3A::ZERO)
     } else {
@@ -208,6 +244,12 @@ pub fn render_block_with(
         }
         return Some(film);
     }
+    // Counter-based samplers can resume a sample at any dimension: the camera rays of up to
+    // BATCH samples of a pixel are made first, in a loop without data-dependent branches whose
+    // iterations overlap in the CPU, then traced.
+    const BATCH: usize = 8;
+    let batched = sampler.resumable();
+    let mut rays = [CameraRay { o: Vec3A::ZERO, d: Vec3A::Z, time: 0.0 }; BATCH];
     for by in 0..block.h {
         if cancel() {
             return None;
@@ -215,10 +257,30 @@ pub fn render_block_with(
         for bx in 0..block.w {
             let (x, y) = (block.x0 + bx, block.y0 + by);
             let pixel = y * s.width + x;
-            for index in range.clone() {
-                sampler.start(pixel, index);
-                let v = render_sample(scene, s, &mut sampler, x, y, stats);
-                film.add((by * block.w + bx) as usize, v);
+            let i = (by * block.w + bx) as usize;
+            if !batched {
+                for index in range.clone() {
+                    sampler.start(pixel, index);
+                    let v = render_sample(scene, s, &mut sampler, x, y, stats);
+                    film.add(i, v);
+                }
+                continue;
+            }
+            let mut first = range.start;
+            while first < range.end {
+                let n = (range.end - first).min(BATCH as u32);
+                let mut dim = 0;
+                for (k, ray) in rays[..n as usize].iter_mut().enumerate() {
+                    sampler.start(pixel, first + k as u32);
+                    *ray = camera_sample(scene, s, &mut sampler, x, y, stats);
+                    dim = sampler.dimension();
+                }
+                for (k, ray) in rays[..n as usize].iter().enumerate() {
+                    sampler.start_at(pixel, first + k as u32, dim);
+                    let v = trace_camera_ray(scene, s, &mut sampler, *ray, None, stats);
+                    film.add(i, v);
+                }
+                first += n;
             }
         }
     }

@@ -348,6 +348,24 @@ impl PixelSampler {
         }
     }
 
+    /// Whether [`PixelSampler::start_at`] can resume a sample at a later dimension: true for
+    /// the counter-based samplers (Sobol', stratified), whose numbers are pure functions of
+    /// (pixel, index, dimension); false for the stream generators.
+    #[must_use]
+    pub fn resumable(&self) -> bool {
+        matches!(self.state, State::Counter)
+    }
+
+    /// Positions a counter-based sampler at sample `index` of `pixel`, dimension `dim`: the
+    /// numbers it then draws equal those [`PixelSampler::start`] would give after `dim`
+    /// dimensions. Only for [`PixelSampler::resumable`] samplers.
+    #[inline]
+    pub fn start_at(&mut self, pixel: u32, index: u32, dim: u32) {
+        debug_assert!(self.resumable());
+        self.start(pixel, index);
+        self.dim = dim;
+    }
+
     /// The current dimension (how many slots this sample has consumed).
     #[must_use]
     pub fn dimension(&self) -> u32 {
