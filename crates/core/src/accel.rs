@@ -112,15 +112,15 @@ struct Spheres4 {
 
 impl Spheres4 {
     /// Hit distances of the four spheres in (tmin, tmax), infinity where none: the scalar
-    /// [`intersect_sphere`] lane by lane (`a` = |d|²).
+    /// [`intersect_sphere`] lane by lane (`a` = |d|², `inv_a` = 1/a).
     #[inline]
-    fn hit(&self, o: Vec3A, d: Vec3A, a: f32, tmin: f32, tmax: f32) -> Vec4 {
+    fn hit(&self, o: Vec3A, d: Vec3A, a: f32, inv_a: f32, tmin: f32, tmax: f32) -> Vec4 {
         let (dx, dy, dz) = (Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z));
         let fx = Vec4::splat(o.x) - self.cx;
         let fy = Vec4::splat(o.y) - self.cy;
         let fz = Vec4::splat(o.z) - self.cz;
         let b = -(fx * dx + fy * dy + fz * dz);
-        let k = b / a;
+        let k = b * inv_a;
         let (px, py, pz) = (fx + k * dx, fy + k * dy, fz + k * dz);
         let disc = a * (self.r2 - (px * px + py * py + pz * pz));
         let hit = disc.cmpge(Vec4::ZERO);
@@ -131,7 +131,7 @@ impl Spheres4 {
         let sq = disc.max(Vec4::ZERO).sqrt();
         let q = b + sq.copysign(b);
         let c = (fx * fx + fy * fy + fz * fz) - self.r2;
-        let (t0, t1) = (c / q, q / a);
+        let (t0, t1) = (c / q, q * inv_a);
         let (lo, hi) = (t0.min(t1), t0.max(t1));
         let (lo_in, hi_in) = (
             lo.cmpgt(Vec4::splat(tmin)) & lo.cmplt(Vec4::splat(tmax)),
@@ -247,8 +247,9 @@ impl Accel {
         let mut best: Option<usize> = None;
         if self.bvh.is_none() {
             let a = d.length_squared();
+            let inv_a = 1.0 / a;
             for c in &self.spheres4 {
-                let t = c.hit(o, d, a, tmin, best_t);
+                let t = c.hit(o, d, a, inv_a, tmin, best_t);
                 let m = t.min_element();
                 if m < best_t {
                     best_t = m;
@@ -365,8 +366,9 @@ impl Accel {
         }
         if self.bvh.is_none() {
             let a = d.length_squared();
+            let inv_a = 1.0 / a;
             for c in &self.spheres4 {
-                let mut bits = c.hit(o, d, a, tmin, tmax).cmplt(Vec4::splat(tmax)).bitmask();
+                let mut bits = c.hit(o, d, a, inv_a, tmin, tmax).cmplt(Vec4::splat(tmax)).bitmask();
                 while bits != 0 {
                     let lane = bits.trailing_zeros() as usize;
                     let i = c.prim[lane];

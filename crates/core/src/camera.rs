@@ -44,12 +44,28 @@ impl Camera {
         self.forward + sx * self.right + sy * self.up
     }
 
+    /// The affine map from raster coordinates of a `w × h` image to the image plane at unit
+    /// distance, for [`Camera::ray_through`] (computed once per image, not per ray).
+    #[inline]
+    #[must_use]
+    pub fn raster(&self, w: u32, h: u32) -> Raster {
+        let ax = self.tan_half_vfov * (w as f32 / h as f32);
+        Raster { sx: 2.0 * ax / w as f32, ox: -ax, sy: -2.0 * self.tan_half_vfov / h as f32, oy: self.tan_half_vfov }
+    }
+
     /// The ray through image point `(px, py)` and lens sample `u_lens` (ignored for a pinhole):
     /// from lens point `a` towards `position + d·focus/(d·forward)` on the focal plane.
     #[inline]
     #[must_use]
     pub fn ray(&self, px: f32, py: f32, w: u32, h: u32, u_lens: Vec2) -> (Vec3A, Vec3A) {
-        let d = self.pinhole_dir(px, py, w, h);
+        self.ray_through(&self.raster(w, h), px, py, u_lens)
+    }
+
+    /// [`Camera::ray`] with the raster map of the image.
+    #[inline]
+    #[must_use]
+    pub fn ray_through(&self, r: &Raster, px: f32, py: f32, u_lens: Vec2) -> (Vec3A, Vec3A) {
+        let d = self.forward + (px * r.sx + r.ox) * self.right + (py * r.sy + r.oy) * self.up;
         if !self.has_lens() {
             return (self.position, d.normalize());
         }
@@ -66,4 +82,13 @@ impl Camera {
     pub fn depth_of(&self, p: Vec3A) -> f32 {
         (p - self.position).dot(self.forward)
     }
+}
+
+/// Raster to image plane: `sx = px·sx + ox`, `sy = py·sy + oy` (see [`Camera::raster`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Raster {
+    sx: f32,
+    ox: f32,
+    sy: f32,
+    oy: f32,
 }
