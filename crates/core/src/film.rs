@@ -67,6 +67,25 @@ impl Film {
         self.count[i] += 1;
     }
 
+    /// Adds several samples to pixel `i`: the same sums as calling [`Film::add`] for each.
+    #[inline]
+    pub fn add_all(&mut self, i: usize, vs: &[Vec3A]) {
+        let (mut sum, mut sq) = ([0i128; 3], [0i128; 3]);
+        for v in vs {
+            let v = v.clamp(Vec3A::ZERO, Vec3A::splat(MAX_SAMPLE));
+            for c in 0..3 {
+                let x = f64::from(v[c]);
+                sum[c] += to_fixed(x * SCALE);
+                sq[c] += to_fixed(x * x * SCALE);
+            }
+        }
+        for c in 0..3 {
+            self.sum[i][c] += sum[c];
+            self.sum_sq[i][c] += sq[c];
+        }
+        self.count[i] += vs.len() as u32;
+    }
+
     /// Adds every pixel of `other` (same size) into this film.
     ///
     /// # Panics
@@ -176,6 +195,15 @@ mod tests {
             b.merge(&a);
             assert_eq!(b, whole, "split at {split}");
         }
+        // Adding in batches (as the renderer does) gives the same sums, clamping included.
+        let mut batched = Film::new(1, 1);
+        values.chunks(8).for_each(|c| batched.add_all(0, c));
+        assert_eq!(batched, whole);
+        let (mut one, mut all) = (Film::new(1, 1), Film::new(1, 1));
+        let odd = [Vec3A::splat(-1.0), Vec3A::splat(2e12), Vec3A::new(0.5, 0.0, 3.0)];
+        odd.iter().for_each(|v| one.add(0, *v));
+        all.add_all(0, &odd);
+        assert_eq!(one, all);
     }
 
     #[test]

@@ -250,6 +250,7 @@ pub fn render_block_with(
     const BATCH: usize = 8;
     let batched = sampler.resumable();
     let mut rays = [CameraRay { o: Vec3A::ZERO, d: Vec3A::Z, time: 0.0 }; BATCH];
+    let mut values = [Vec3A::ZERO; BATCH];
     for by in 0..block.h {
         if cancel() {
             return None;
@@ -275,11 +276,11 @@ pub fn render_block_with(
                     *ray = camera_sample(scene, s, &mut sampler, x, y, stats);
                     dim = sampler.dimension();
                 }
-                for (k, ray) in rays[..n as usize].iter().enumerate() {
+                for (k, (ray, v)) in rays[..n as usize].iter().zip(&mut values).enumerate() {
                     sampler.start_at(pixel, first + k as u32, dim);
-                    let v = trace_camera_ray(scene, s, &mut sampler, *ray, None, stats);
-                    film.add(i, v);
+                    *v = trace_camera_ray(scene, s, &mut sampler, *ray, None, stats);
                 }
+                film.add_all(i, &values[..n as usize]);
                 first += n;
             }
         }

@@ -53,3 +53,36 @@ fn different_seeds_give_different_noise() {
     let (b, _) = render_range(&sc, &s, 0..2, 2, None);
     assert!(a != b);
 }
+
+/// The renderer makes the camera rays of several samples before tracing them (resuming the
+/// sampler at the traced dimension); each sample must equal the one rendered on its own.
+#[test]
+fn batched_camera_rays_equal_samples_rendered_one_by_one() {
+    use penumbra_core::Stats;
+    use penumbra_core::render::render_sample;
+    use penumbra_core::sampling::PixelSampler;
+    // scene1: thin lens (4D pixel and lens points), scene4: motion blur (time dimension).
+    for scene in ["scene1.toml", "scene4.toml"] {
+        let (sc, mut s) = small(scene);
+        for sampler in SamplerKind::ALL {
+            s.sampler = sampler;
+            let (film, _) = render_range(&sc, &s, 0..11, 1, None);
+            let mut one = Film::new(s.width, s.height);
+            let mut ps = PixelSampler::new(s.sampler, s.seed);
+            let mut stats = Stats::default();
+            for (x, y) in [(0u32, 0u32), (17, 9), (39, 23)] {
+                let pixel = y * s.width + x;
+                for index in 0..11 {
+                    ps.start(pixel, index);
+                    one.add(pixel as usize, render_sample(&sc, &s, &mut ps, x, y, &mut stats));
+                }
+                let i = pixel as usize;
+                assert_eq!(
+                    (film.sum[i], film.sum_sq[i], film.count[i]),
+                    (one.sum[i], one.sum_sq[i], one.count[i]),
+                    "{scene} {sampler} pixel ({x}, {y})"
+                );
+            }
+        }
+    }
+}
