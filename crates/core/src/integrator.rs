@@ -77,6 +77,8 @@ pub struct Tracer<'a> {
     photons: Option<&'a crate::photon::PhotonMap>,
     /// Samples per sphere light at the next diffuse vertex (then 1).
     light_split: u32,
+    /// Whether diffuse bounces of the path tracer also aim at specular spheres.
+    aim_specular: bool,
 }
 
 /// Local geometry at a surface hit, oriented towards the incoming ray.
@@ -103,7 +105,7 @@ impl<'a> Tracer<'a> {
         stats: &'a mut Stats,
         sampler: &'a mut PixelSampler,
     ) -> Self {
-        Self { scene, max_depth, time, stats, sampler, photons: None, light_split: 1 }
+        Self { scene, max_depth, time, stats, sampler, photons: None, light_split: 1, aim_specular: false }
     }
 
     /// Uses `map` for the photon integrator's density estimates (without one, `photon`
@@ -119,6 +121,14 @@ impl<'a> Tracer<'a> {
     #[must_use]
     pub fn with_light_samples(mut self, k: u32) -> Self {
         self.light_split = k.max(1);
+        self
+    }
+
+    /// Lets the path tracer aim diffuse bounces at mirror and glass spheres too (see
+    /// `diffuse_bounce_aimed`; off by default, and never in the photon tracer).
+    #[must_use]
+    pub fn with_specular_sampling(mut self, on: bool) -> Self {
+        self.aim_specular = on;
         self
     }
 
@@ -321,6 +331,9 @@ impl<'a> Tracer<'a> {
         let total = pd + pr + pt;
         let u = self.sampler.get_1d() * total;
         if u < pd {
+            if self.aim_specular && !self.scene.specular_spheres.is_empty() {
+                return self.diffuse_bounce_aimed(m, s, u / pd, total / pd);
+            }
             let wi = Frame::from_z(s.n).to_world(cosine_hemisphere(self.sampler.get_2d()));
             (wi.dot(s.ng) > 0.0).then(|| Bounce {
                 o: s.p + s.ng * s.eps,
@@ -336,6 +349,52 @@ impl<'a> Tracer<'a> {
             let o = s.p + if through { -s.ng } else { s.ng } * s.eps;
             Some(Bounce { o, d: w, weight: wt * (total / pt), lobe: Lobe::Transmitted })
         }
+    }
+
+    /// A diffuse bounce drawn from a mixture: with probability 1/2 the cosine lobe, else
+    /// uniformly in the cone of one of the scene's specular spheres (picked uniformly among
+    /// those `s.p` is outside of). The weight f·cos/p uses the mixture density of the direction
+    /// (one-sample balance heuristic), so the estimate stays unbiased while caustic paths
+    /// (diffuse ← glass/mirror ← light), which cosine sampling rarely finds, get sampled where
+    /// they come from. `v` in [0, 1) picks the strategy and sphere; `lobe` = total / pd.
+    fn diffuse_bounce_aimed(&mut self, m: &Material, s: &Local, v: f32, lobe: f32) -> Option<Bounce> {
+        let mut cones = [(Frame::from_z(Vec3A::Z), Cone { cos_max: 1.0, one_minus_cos_max: 0.0 }); 8];
+        let mut n = 0;
+        for &(c, r) in &self.scene.specular_spheres {
+            let to_c = c - s.p;
+            let d = to_c.length();
+            if d > r * (1.0 + 1e-4) {
+                cones[n] = (Frame::from_z(to_c / d), Cone::subtended_by_sphere(r, d));
+                n += 1;
+            }
+        }
+        let cones = &cones[..n];
+        let u = self.sampler.get_2d();
+        let pc = if n == 0 { 0.0 } else { 0.5 };
+        let wi = if v < pc {
+            let j = ((v / pc * n as f32) as usize).min(n - 1);
+            let (frame, cone) = cones[j];
+            frame.to_world(cone.sample(u))
+        } else {
+            Frame::from_z(s.n).to_world(cosine_hemisphere(u))
+        };
+        let cos = wi.dot(s.n);
+        if cos <= 0.0 || wi.dot(s.ng) <= 0.0 {
+            return None;
+        }
+        let p_cone: f32 = cones
+            .iter()
+            .filter(|(frame, cone)| wi.dot(frame.n) >= cone.cos_max)
+            .map(|(_, cone)| 1.0 / cone.solid_angle())
+            .sum::<f32>()
+            / n.max(1) as f32;
+        let pdf = (1.0 - pc) * cos * FRAC_1_PI + pc * p_cone;
+        Some(Bounce {
+            o: s.p + s.ng * s.eps,
+            d: wi,
+            weight: m.kd * (cos * FRAC_1_PI / pdf * lobe),
+            lobe: Lobe::Diffuse,
+        })
     }
 
     /// Reflected and transmitted weights after Fresnel, and the relative index for refraction.

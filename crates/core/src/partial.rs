@@ -282,6 +282,7 @@ impl PartialHeader {
             ("penumbra.integrator".to_string(), s.integrator.name().to_string()),
             ("penumbra.max_depth".to_string(), s.max_depth.to_string()),
             ("penumbra.light_samples".to_string(), s.light_samples.to_string()),
+            ("penumbra.specular_sampling".to_string(), s.specular_sampling.to_string()),
             ("penumbra.samples".to_string(), self.samples.to_string()),
         ];
         if let Some(sh) = self.shutter {
@@ -344,6 +345,11 @@ impl PartialHeader {
             } else {
                 1
             },
+            // Written before specular sampling existed: none.
+            specular_sampling: match attrs.iter().find(|(k, _)| k == "penumbra.specular_sampling") {
+                Some((_, v)) => v.parse().map_err(|_| bad("penumbra.specular_sampling", v))?,
+                None => false,
+            },
         };
         let samples_text = get("penumbra.samples")?;
         let samples = SampleSet::parse(samples_text).map_err(|_| bad("penumbra.samples", samples_text))?;
@@ -386,6 +392,9 @@ impl PartialHeader {
         }
         if a.max_depth != b.max_depth {
             return Some(format!("max_depth {} vs {}", b.max_depth, a.max_depth));
+        }
+        if a.specular_sampling != b.specular_sampling {
+            return Some(format!("specular_sampling {} vs {}", b.specular_sampling, a.specular_sampling));
         }
         if a.light_samples != b.light_samples {
             return Some(format!("light_samples {} vs {}", b.light_samples, a.light_samples));

@@ -31,6 +31,8 @@ pub struct RenderSettings {
     pub integrator: IntegratorKind,
     /// Samples of each sphere light at the first diffuse vertex of every camera path.
     pub light_samples: u32,
+    /// Path tracer: aim diffuse bounces at mirror and glass spheres too (caustics).
+    pub specular_sampling: bool,
 }
 
 impl RenderSettings {
@@ -45,7 +47,8 @@ impl RenderSettings {
             sampler: r.sampler,
             max_depth: r.max_depth,
             integrator: r.integrator,
-            light_samples: r.light_samples.unwrap_or_else(|| scene.auto_light_samples()),
+            light_samples: r.light_samples.unwrap_or_else(|| scene.auto_light_samples(r.integrator)),
+            specular_sampling: r.specular_sampling,
         }
     }
 }
@@ -165,6 +168,7 @@ fn trace_camera_ray(
     let l = Tracer::new(scene, s.max_depth, ray.time, stats, sampler)
         .with_photons(photons)
         .with_light_samples(s.light_samples)
+        .with_specular_sampling(s.specular_sampling)
         .li(s.integrator, ray.o, ray.d);
     if l.is_finite() {
         l.max(Vec3A::ZERO)

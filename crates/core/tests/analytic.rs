@@ -37,14 +37,14 @@ fn sphere_light_irradiance_on_a_diffuse_plane_matches_the_closed_form() {
     ));
     // One light sample per camera sample, the scene's automatic split (4 here), and a split
     // that is no power of two: each is unbiased.
-    for k in [1, sc.auto_light_samples(), 7] {
+    for k in [1, sc.auto_light_samples(penumbra_core::IntegratorKind::Distributed), 7] {
         let mut s = RenderSettings::from_scene(&sc);
         s.light_samples = k;
         let (film, _) = render_range(&sc, &s, 0..256, 2, None);
         let worst = worst_irradiance_error(&sc, &film, a, l, r);
         assert!(worst < 0.005, "light_samples = {k}: irradiance off by {:.3}% at worst", worst * 100.0);
     }
-    assert_eq!(sc.auto_light_samples(), 4);
+    assert_eq!(sc.auto_light_samples(penumbra_core::IntegratorKind::Distributed), 4);
 }
 
 fn worst_irradiance_error(sc: &penumbra_core::Scene, film: &penumbra_core::Film, a: f64, l: f64, r: f64) -> f64 {

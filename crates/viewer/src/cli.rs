@@ -117,9 +117,14 @@ pub struct RenderArgs {
     pub max_depth: Option<u32>,
     /// Samples of each sphere light at the first diffuse hit of every camera ray (shadow-ray
     /// splitting; default: the scene's `render.light_samples`, else 4 for a few primitives,
-    /// 2 with meshes, halved with three or more sphere lights, 1 without sphere lights).
+    /// 2 with meshes, halved with three or more sphere lights, 1 without sphere lights and
+    /// for the path tracer).
     #[arg(long)]
     pub light_samples: Option<u32>,
+    /// Path tracer: also aim diffuse bounces at mirror and glass spheres (default: the scene's
+    /// `render.specular_sampling`, true).
+    #[arg(long)]
+    pub specular_sampling: Option<bool>,
     /// Exposure of the PNG in stops.
     #[arg(long, default_value_t = 0.0)]
     pub exposure: f32,
@@ -305,12 +310,18 @@ pub fn settings_from(scene: &Scene, a: &RenderArgs) -> Result<RenderSettings> {
     }
     if let Some(n) = &a.integrator {
         s.integrator = parse_integrator(n)?;
+        if scene.desc.render.light_samples.is_none() {
+            s.light_samples = scene.auto_light_samples(s.integrator);
+        }
     }
     if let Some(d) = a.max_depth {
         if d == 0 || d > 64 {
             bail!("--max-depth must be in 1..=64, got {d}");
         }
         s.max_depth = d;
+    }
+    if let Some(on) = a.specular_sampling {
+        s.specular_sampling = on;
     }
     if let Some(k) = a.light_samples {
         let max = penumbra_core::render::MAX_LIGHT_SAMPLES;

@@ -30,6 +30,9 @@ pub struct SceneFeatures {
     pub environment: bool,
 }
 
+/// Most specular spheres the path tracer aims diffuse bounces at (the first ones found).
+pub const MAX_SPECULAR_SPHERES: usize = 8;
+
 /// Meshes loaded from OBJ files, shared between rebuilds (the viewer rebuilds on every edit).
 #[derive(Clone, Default)]
 pub struct MeshCache {
@@ -96,19 +99,24 @@ pub struct Scene {
     pub background: Vec3A,
     /// What the scene uses.
     pub features: SceneFeatures,
+    /// Static mirror, glass and glossy spheres (centre, radius): the path tracer also aims
+    /// diffuse bounces at them (light focused through them makes caustics).
+    pub specular_spheres: Vec<(Vec3A, f32)>,
 }
 
 impl Scene {
     /// Samples per sphere light at the first diffuse vertex of a camera path when the scene
-    /// does not say: splitting pays where a shadow ray costs much less than a camera sample.
-    /// 4 when the geometry is a handful of primitives tested in a flat loop (a shadow ray
-    /// there costs about a sixth of a camera sample), 2 with a BVH (meshes: a shadow ray costs
-    /// nearly as much as the camera ray), halved with three or more sphere lights; 1 without
-    /// sphere lights (point lights are exact with one). Measured in `docs/benchmarks.md` §6.
+    /// does not say, for `integrator`: splitting pays where a shadow ray costs much less than
+    /// a camera sample and direct light makes most of the noise. 4 when the geometry is a
+    /// handful of primitives tested in a flat loop (a shadow ray there costs about a fifth of
+    /// a camera sample), 2 with a BVH (meshes: a shadow ray costs nearly as much as the camera
+    /// ray), halved with three or more sphere lights; 1 without sphere lights (point lights
+    /// are exact with one) and for the path tracer, whose noise is mostly indirect light.
+    /// Measured in `docs/benchmarks.md` §2a.
     #[must_use]
-    pub fn auto_light_samples(&self) -> u32 {
+    pub fn auto_light_samples(&self, integrator: crate::scene::IntegratorKind) -> u32 {
         let spheres = self.lights.iter().filter(|l| !l.is_point()).count();
-        if spheres == 0 {
+        if spheres == 0 || integrator == crate::scene::IntegratorKind::Path {
             return 1;
         }
         let k = if self.accel.is_flat() { 4 } else { 2 };
@@ -326,7 +334,33 @@ impl Scene {
                 .any(|m| (m.reflects() && m.gloss_n.is_some()) || (m.transmits() && m.translucency_n.is_some())),
             environment: background.max_element() > 0.0,
         };
-        Ok(Self { desc, path: path.to_path_buf(), camera, materials, lights, accel, background, features })
+        let specular_spheres = accel
+            .primitives()
+            .iter()
+            .filter_map(|p| match (p.shape, p.owner) {
+                (Shape::Sphere { center, radius }, Owner::Surface(m))
+                    if p.velocity == Vec3A::ZERO && {
+                        let m = &materials[m as usize];
+                        m.reflects() || m.transmits()
+                    } =>
+                {
+                    Some((center, radius))
+                }
+                _ => None,
+            })
+            .take(MAX_SPECULAR_SPHERES)
+            .collect();
+        Ok(Self {
+            desc,
+            path: path.to_path_buf(),
+            camera,
+            materials,
+            lights,
+            accel,
+            background,
+            features,
+            specular_spheres,
+        })
     }
 
     /// Rebuilds after the description was edited (the viewer's sliders).

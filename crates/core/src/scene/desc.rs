@@ -97,6 +97,10 @@ pub struct RenderDesc {
     /// splitting); absent = chosen from the scene (see `Scene::auto_light_samples`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub light_samples: Option<u32>,
+    /// Path tracer: at diffuse bounces, also sample directions towards mirror and glass
+    /// spheres (mixture with the cosine lobe; unbiased), so caustics converge faster.
+    #[serde(skip_serializing_if = "is_true")]
+    pub specular_sampling: bool,
     /// Photons emitted per photon map (one map per sample index) with the `photon` integrator;
     /// absent = half the pixel count, within 16384..=262144.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -128,6 +132,7 @@ impl Default for RenderDesc {
             max_depth: 8,
             integrator: IntegratorKind::default(),
             light_samples: None,
+            specular_sampling: true,
             photons: None,
             photon_radius: None,
             photon_alpha: None,
