@@ -356,6 +356,7 @@ fn aiming_diffuse_bounces_at_specular_spheres_is_unbiased_and_helps_caustics() {
     let off = RenderSettings { specular_sampling: false, seed: 77, ..on };
     let (reference, _) = render_range(&scene, &off, 0..4096, 2, None);
     let (aimed, _) = render_range(&scene, &RenderSettings { seed: 5, ..on }, 0..256, 2, None);
+    let (plain, _) = render_range(&scene, &RenderSettings { seed: 5, ..off }, 0..256, 2, None);
     let (m_ref, m_aimed) = (film_mean(&reference), film_mean(&aimed));
     let (e_aimed, e_plain) = (tile_error(&aimed, &reference, 4), tile_error(&plain, &reference, 4));
     eprintln!(
