@@ -20,6 +20,16 @@ fn to_fixed(x: f64) -> i128 {
     if x < LIMIT { i128::from(x as i64) } else { x as i128 }
 }
 
+/// An i128 fixed-point sum as f64: one instruction when it fits in an i64 (sums below 2²³
+/// in radiance units, nearly always), else the library conversion.
+#[inline]
+fn to_f64(x: i128) -> f64 {
+    match i64::try_from(x) {
+        Ok(v) => v as f64,
+        Err(_) => x as f64,
+    }
+}
+
 /// Accumulated samples of an image.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Film {
@@ -125,23 +135,48 @@ impl Film {
         }
         let k = 1.0 / (SCALE * f64::from(n));
         let s = self.sum[i];
-        Vec3A::new((s[0] as f64 * k) as f32, (s[1] as f64 * k) as f32, (s[2] as f64 * k) as f32)
+        Vec3A::new((to_f64(s[0]) * k) as f32, (to_f64(s[1]) * k) as f32, (to_f64(s[2]) * k) as f32)
     }
 
     /// Estimated variance of pixel `i`'s mean, per channel: s²/n with s² the sample variance.
     #[must_use]
+    #[inline]
     pub fn variance_of_mean(&self, i: usize) -> Vec3A {
         let n = f64::from(self.count[i]);
         if n < 2.0 {
             return Vec3A::ZERO;
         }
+        let k = 1.0 / (SCALE * n);
         let mut out = [0f32; 3];
         for c in 0..3 {
-            let mean = self.sum[i][c] as f64 / SCALE / n;
-            let mean_sq = self.sum_sq[i][c] as f64 / SCALE / n;
-            out[c] = ((mean_sq - mean * mean).max(0.0) * n / (n - 1.0) / n) as f32;
+            let mean = to_f64(self.sum[i][c]) * k;
+            let mean_sq = to_f64(self.sum_sq[i][c]) * k;
+            out[c] = ((mean_sq - mean * mean).max(0.0) / (n - 1.0)) as f32;
         }
         Vec3A::from_array(out)
+    }
+
+    /// [`Film::to_rgb`] and [`Film::relative_error`] in one pass over the pixels (what the
+    /// progressive renderer publishes after each pass, under its lock).
+    #[must_use]
+    pub fn rgb_and_relative_error(&self) -> (Vec<f32>, f64) {
+        let mut out = Vec::with_capacity(self.len() * 3);
+        let (mut var, mut mean) = (0.0f64, 0.0f64);
+        for i in 0..self.len() {
+            let m = self.mean(i);
+            out.extend_from_slice(&m.to_array());
+            var += f64::from(self.variance_of_mean(i).element_sum()) / 3.0;
+            mean += f64::from(m.element_sum()) / 3.0;
+        }
+        (out, Self::relative(var, mean, self.len()))
+    }
+
+    fn relative(var: f64, mean: f64, len: usize) -> f64 {
+        if mean <= 0.0 || len == 0 {
+            return f64::INFINITY;
+        }
+        let n = len as f64;
+        (var / n).sqrt() / (mean / n)
     }
 
     /// Linear RGB means, row-major, 3 floats per pixel.
@@ -170,11 +205,7 @@ impl Film {
             var += f64::from(self.variance_of_mean(i).element_sum()) / 3.0;
             mean += f64::from(self.mean(i).element_sum()) / 3.0;
         }
-        if mean <= 0.0 || self.is_empty() {
-            return f64::INFINITY;
-        }
-        let n = self.len() as f64;
-        (var / n).sqrt() / (mean / n)
+        Self::relative(var, mean, self.len())
     }
 }
 
@@ -196,6 +227,8 @@ mod tests {
             assert_eq!(b, whole, "split at {split}");
         }
         // Adding in batches (as the renderer does) gives the same sums, clamping included.
+        let (rgb, rel) = whole.rgb_and_relative_error();
+        assert_eq!((rgb, rel), (whole.to_rgb(), whole.relative_error()));
         let mut batched = Film::new(1, 1);
         values.chunks(8).for_each(|c| batched.add_all(0, c));
         assert_eq!(batched, whole);

@@ -504,6 +504,8 @@ struct Shared {
     wake: Condvar,
     latest: Mutex<Option<Arc<Frame>>>,
     epoch: AtomicU64,
+    /// The epoch whose accumulation reached its target (0: none), read without the lock.
+    done_epoch: AtomicU64,
     paused: AtomicBool,
     quit: AtomicBool,
     notify: Mutex<Option<Box<dyn Fn() + Send + Sync>>>,
@@ -543,6 +545,7 @@ impl Renderer {
             wake: Condvar::new(),
             latest: Mutex::new(None),
             epoch: AtomicU64::new(1),
+            done_epoch: AtomicU64::new(0),
             paused: AtomicBool::new(false),
             quit: AtomicBool::new(false),
             notify: Mutex::new(None),
@@ -605,7 +608,8 @@ impl Renderer {
         if (job.settings.width, job.settings.height) != (settings.width, settings.height) {
             *self.shared.blocks.lock().expect("blocks lock") = Arc::new(blocks(settings.width, settings.height));
         }
-        *self.shared.accum.lock().expect("accum lock") = Self::fresh_accum(&new);
+        // The accumulation is reset by the first worker that claims work of the new epoch:
+        // the caller (the UI thread) never waits for a worker committing a pass.
         *job = new;
         self.shared.epoch.store(epoch, Ordering::Release);
         drop(job);
@@ -617,6 +621,7 @@ impl Renderer {
     pub fn set_target(&self, target: Target) {
         let mut job = self.shared.job.lock().expect("job lock");
         let j = &**job;
+        let j_epoch = j.epoch;
         *job = Arc::new(Job {
             epoch: j.epoch,
             scene: j.scene.clone(),
@@ -626,10 +631,14 @@ impl Renderer {
             photons: j.photons.clone(),
         });
         let mut a = self.shared.accum.lock().expect("accum lock");
-        a.target = target;
-        // A target at or below what is already accumulated is reached at once.
-        let rel_error = if a.spp > 0 { a.film.relative_error() } else { f64::INFINITY };
-        a.done = a.spp > 0 && a.reached(rel_error);
+        // (An accumulation of an older epoch takes the job's target when it is reset.)
+        if a.epoch == j_epoch {
+            a.target = target;
+            // A target at or below what is already accumulated is reached at once.
+            let rel_error = if a.spp > 0 { a.film.relative_error() } else { f64::INFINITY };
+            a.done = a.spp > 0 && a.reached(rel_error);
+            self.shared.done_epoch.store(if a.done { a.epoch } else { 0 }, Ordering::Release);
+        }
         drop(a);
         drop(job);
         self.shared.wake.notify_all();
@@ -664,7 +673,7 @@ impl Renderer {
     /// Whether the current epoch reached its target.
     #[must_use]
     pub fn finished(&self) -> bool {
-        self.shared.accum.lock().expect("accum lock").done
+        self.shared.done_epoch.load(Ordering::Acquire) == self.epoch()
     }
 
     /// The newest published frame (check its epoch against [`Renderer::epoch`]).
@@ -683,8 +692,14 @@ impl Renderer {
     /// A copy of the accumulation film of the current epoch (whole passes only) and its spp.
     #[must_use]
     pub fn film(&self) -> (u64, u32, Film) {
+        let job = self.shared.job.lock().expect("job lock").clone();
         let a = self.shared.accum.lock().expect("accum lock");
-        (a.epoch, a.spp, a.film.clone())
+        if a.epoch == job.epoch {
+            (a.epoch, a.spp, a.film.clone())
+        } else {
+            // Restarted, and no worker has reset the accumulation yet: nothing accumulated.
+            (job.epoch, 0, Film::new(job.settings.width, job.settings.height))
+        }
     }
 
     /// Blocks until the current epoch has at least `spp` samples per pixel (or `timeout`).
@@ -719,7 +734,13 @@ enum Work {
 
 fn claim(sh: &Shared) -> Option<Work> {
     let job = sh.job.lock().expect("job lock").clone();
+    // Declared before the guard, so the old accumulation (tens of MB) is freed after the
+    // lock is released.
+    let mut _stale = None;
     let mut a = sh.accum.lock().expect("accum lock");
+    if a.epoch < job.epoch {
+        _stale = Some(std::mem::replace(&mut *a, Renderer::fresh_accum(&job)));
+    }
     if a.epoch != job.epoch || a.done || sh.paused.load(Ordering::Acquire) {
         return None;
     }
@@ -819,16 +840,17 @@ fn worker(sh: &Shared) {
                 }
                 if committed {
                     a.preview_done = true;
-                    let rel_error = a.film.relative_error();
+                    let (rgb, rel_error) = a.film.rgb_and_relative_error();
                     if a.reached(rel_error) {
                         a.done = true;
+                        sh.done_epoch.store(epoch, Ordering::Release);
                     }
                     let frame = Frame {
                         epoch,
                         spp: a.spp,
                         width: a.film.width,
                         height: a.film.height,
-                        rgb: a.film.to_rgb(),
+                        rgb,
                         preview: false,
                         rel_error,
                         stats: a.stats,
@@ -846,7 +868,8 @@ fn worker(sh: &Shared) {
 fn render_preview(sh: &Shared, job: &Job) {
     let k = job.preview_scale.max(1);
     let (w, h) = (job.settings.width, job.settings.height);
-    let small = RenderSettings { width: w.div_ceil(k), height: h.div_ceil(k), ..job.settings };
+    // One light sample per hit: the preview is for a first look, as soon as possible.
+    let small = RenderSettings { width: w.div_ceil(k), height: h.div_ceil(k), light_samples: 1, ..job.settings };
     let mut stats = Stats::default();
     let cancel = || sh.epoch.load(Ordering::Relaxed) != job.epoch;
     let whole = Block { x0: 0, y0: 0, w: small.width, h: small.height };
