@@ -166,8 +166,8 @@ impl<'a> Tracer<'a> {
             let mut part = Vec3A::ZERO;
             // Points, then directions, then shadow rays: the first two loops have no
             // data-dependent branches, so their iterations overlap in the CPU.
-            let mut us = [glam::Vec2::ZERO; 16];
-            let mut samples = [LightSample { wi: Vec3A::Z, dist: 0.0, weight: Vec3A::ZERO }; 16];
+            let mut us = [glam::Vec2::ZERO; 4];
+            let mut samples = [LightSample { wi: Vec3A::Z, dist: 0.0, weight: Vec3A::ZERO }; 4];
             for first in (0..k).step_by(us.len()) {
                 let n = (k - first).min(us.len() as u32) as usize;
                 self.sampler.get_2d_split(first, k, &mut us[..n]);
