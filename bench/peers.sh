@@ -5,7 +5,7 @@
 #
 # Environment: PEERS (kit folder, default ../shared/peers beside the repo, else /work/shared/peers),
 # PEERS_PYTHON (default ~/.venvs/peers/bin/python: mitsuba 3.9.1, openexr, numpy, see the kit's
-# README), SCENES (default "P1_shadows P2_focus P3_icosphere"), SPP (Penumbra ladder, default
+# README), SCENES (default "P1_shadows P2_focus P3_icosphere P4_glass"), SPP (Penumbra ladder, default
 # 16,64,256), MI_SPP (Mitsuba ladder, default "64 256"), SAMPLER (Penumbra, default sobol).
 #
 # Writes OUT/penumbra_peers.json (Penumbra rows), OUT/mitsuba.json (Mitsuba rows from the kit's
@@ -19,7 +19,7 @@ if [ -z "${PEERS:-}" ]; then
   if [ -d ../shared/peers ]; then PEERS=../shared/peers; else PEERS=/work/shared/peers; fi
 fi
 PEERS_PYTHON=${PEERS_PYTHON:-$HOME/.venvs/peers/bin/python}
-SCENES=${SCENES:-"P1_shadows P2_focus P3_icosphere"}
+SCENES=${SCENES:-"P1_shadows P2_focus P3_icosphere P4_glass"}
 SPP=${SPP:-16,64,256}
 MI_SPP=${MI_SPP:-"64 256"}
 SAMPLER=${SAMPLER:-sobol}
