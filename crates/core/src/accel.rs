@@ -319,31 +319,15 @@ impl Accel {
     /// Whether anything blocks `o + t·d` for `t` in (tmin, tmax).
     #[must_use]
     pub fn occluded(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> bool {
-        self.occluded_except(o, d, tmin, tmax, time, None, stats)
+        self.occluded_from(o, d, tmin, tmax, time, None, NO_PRIM, stats)
     }
 
-    /// Like [`Accel::occluded`], but primitives of `ignore` never block: a shadow ray towards a
+    /// Like [`Accel::occluded`], but primitives of `ignore` never block (a shadow ray towards a
     /// sphere light must not be stopped by that light's own surface, which a near-tangent ray
-    /// from an offset origin can clip well before the sampled distance.
-    #[allow(clippy::too_many_arguments)]
-    #[must_use]
-    pub fn occluded_except(
-        &self,
-        o: Vec3A,
-        d: Vec3A,
-        tmin: f32,
-        tmax: f32,
-        time: f32,
-        ignore: Option<Owner>,
-        stats: &mut Stats,
-    ) -> bool {
-        self.occluded_from(o, d, tmin, tmax, time, ignore, NO_PRIM, stats)
-    }
-
-    /// Like [`Accel::occluded_except`], and primitive `from` ([`Hit::prim`]) is not tested:
-    /// the ray leaves its surface, which cannot block it when the primitive is flat, or a
-    /// sphere left outwards (the caller passes [`NO_PRIM`] otherwise). This saves a test per
-    /// shadow ray and cannot self-shadow.
+    /// from an offset origin can clip well before the sampled distance), and primitive `from`
+    /// ([`Hit::prim`]) is not tested: the ray leaves its surface, which cannot block it when the
+    /// primitive is flat, or a sphere left outwards (the caller passes [`NO_PRIM`] otherwise).
+    /// This saves a test per shadow ray and cannot self-shadow.
     #[allow(clippy::too_many_arguments)]
     #[must_use]
     pub fn occluded_from(

@@ -306,8 +306,16 @@ impl<'a> Tracer<'a> {
             let pl = Cone::subtended_by_sphere(light.radius, (light.center - s.p).length()).pdf();
             self.stats.shadow_rays += 1;
             let own = Some(Owner::Light(li as u32));
-            if !self.scene.accel.occluded_except(origin, ls.wi, 0.0, ls.dist * (1.0 - 1e-4), self.time, own, self.stats)
-            {
+            if !self.scene.accel.occluded_from(
+                origin,
+                ls.wi,
+                0.0,
+                ls.dist * (1.0 - 1e-4),
+                self.time,
+                own,
+                NO_PRIM,
+                self.stats,
+            ) {
                 // ls.weight = L / p_l.
                 sum += wr * ls.weight * (pg * pl / (pl + c * pg));
             }

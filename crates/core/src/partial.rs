@@ -26,8 +26,10 @@ use crate::scene::{IntegratorKind, ObjectDesc, RenderDesc, Scene};
 use std::fmt;
 use std::ops::Range;
 
-/// Version of the partial file format written by this build.
-pub const FORMAT_VERSION: u32 = 1;
+/// Version of the partial file format written by this build. 2: light splitting, specular
+/// sampling and 4D lens points changed which samples an index means, so version-1 files
+/// (their header lacks `light_samples`, `specular_sampling`) are refused, not mixed in.
+pub const FORMAT_VERSION: u32 = 2;
 
 const CHANNEL_COLOURS: [&str; 3] = ["r", "g", "b"];
 
@@ -339,16 +341,10 @@ impl PartialHeader {
             sampler,
             max_depth: to_u32("penumbra.max_depth")?,
             integrator,
-            // Partials written before light splitting existed took one sample per light.
-            light_samples: if attrs.iter().any(|(k, _)| k == "penumbra.light_samples") {
-                to_u32("penumbra.light_samples")?
-            } else {
-                1
-            },
-            // Written before specular sampling existed: none.
-            specular_sampling: match attrs.iter().find(|(k, _)| k == "penumbra.specular_sampling") {
-                Some((_, v)) => v.parse().map_err(|_| bad("penumbra.specular_sampling", v))?,
-                None => false,
+            light_samples: to_u32("penumbra.light_samples")?,
+            specular_sampling: {
+                let v = get("penumbra.specular_sampling")?;
+                v.parse().map_err(|_| bad("penumbra.specular_sampling", v))?
             },
         };
         let samples_text = get("penumbra.samples")?;

@@ -106,40 +106,12 @@ fn owen_scramble(x: u32, seed: u32) -> u32 {
 /// the generator matrix columns selected by the bits of `b << 8k` (columns v₀ = 2³¹,
 /// vᵢ₊₁ = vᵢ ^ (vᵢ >> 1)), reversed because the Owen scramble works on reversed bits.
 /// Four lookups replace a loop over all 32 bits of a scrambled index.
-static SOBOL1: [[u32; 256]; 4] = sobol1_tables();
+static SOBOL1: [[u32; 256]; 4] = byte_tables(sobol_columns(1, 0, [1, 0, 0]));
 
-const fn sobol1_tables() -> [[u32; 256]; 4] {
-    let mut cols = [0u32; 32];
-    let mut v = 1u32 << 31;
-    let mut i = 0;
-    while i < 32 {
-        cols[i] = v;
-        v ^= v >> 1;
-        i += 1;
-    }
-    let mut t = [[0u32; 256]; 4];
-    let mut k = 0;
-    while k < 4 {
-        let mut b = 0;
-        while b < 256 {
-            let mut y = 0u32;
-            let mut bit = 0;
-            while bit < 8 {
-                if b & (1 << bit) != 0 {
-                    y ^= cols[8 * k + bit];
-                }
-                bit += 1;
-            }
-            t[k][b] = y.reverse_bits();
-            b += 1;
-        }
-        k += 1;
-    }
-    t
-}
-
-/// Generator matrix columns of Sobol' dimensions 2 and 3 (Joe and Kuo 2008, new-joe-kuo-6:
-/// primitive polynomials x² + x + 1 with m = 1, 3 and x³ + x + 1 with m = 1, 3, 1).
+/// Generator matrix columns of a Sobol' dimension from its primitive polynomial (degree,
+/// middle coefficients `a`) and initial direction numbers (Joe and Kuo 2008, new-joe-kuo-6:
+/// dimension 1 is x + 1 with m = 1, dimension 2 x² + x + 1 with m = 1, 3, dimension 3
+/// x³ + x + 1 with m = 1, 3, 1).
 const fn sobol_columns(degree: usize, a: u32, m_init: [u32; 3]) -> [u32; 32] {
     let mut m = [0u32; 32];
     let mut i = 0;
@@ -169,6 +141,8 @@ const fn sobol_columns(degree: usize, a: u32, m_init: [u32; 3]) -> [u32; 32] {
     cols
 }
 
+/// `t[k][b]`: the XOR of the columns selected by the bits of `b << 8k`, bit-reversed (the Owen
+/// scramble works on reversed bits). Four lookups replace a loop over all 32 bits of an index.
 const fn byte_tables(cols: [u32; 32]) -> [[u32; 256]; 4] {
     let mut t = [[0u32; 256]; 4];
     let mut k = 0;
