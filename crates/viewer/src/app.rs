@@ -683,6 +683,10 @@ impl ViewerApp {
                 d.render.photons = n;
                 true
             }),
+            Command::SetLightSamples(k) => self.edit_desc(|d| {
+                d.render.light_samples = k;
+                true
+            }),
             Command::SetPhotonRadius(r) => self.edit_desc(|d| {
                 d.render.photon_radius = r;
                 true

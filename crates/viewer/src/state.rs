@@ -117,6 +117,9 @@ pub enum Command {
     SetIntegrator(penumbra_core::IntegratorKind),
     /// Set the photons per photon map (`[render] photons`; `None` = the default).
     SetPhotons(Option<u32>),
+    /// Set the samples per sphere light at the first diffuse hit (`[render] light_samples`;
+    /// `None` = chosen from the scene).
+    SetLightSamples(Option<u32>),
     /// Set the initial photon radius (`[render] photon_radius`; `None` = the default).
     SetPhotonRadius(Option<f32>),
 }

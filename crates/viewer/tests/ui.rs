@@ -97,9 +97,11 @@ fn every_scene1_slider_restarts_and_changes_the_image() {
         ("Light y", 2.5),
         ("Light z", -6.0),
         ("Light radius", 4.0),
+        ("Light samples per hit", 1.0),
     ] {
         check_slider_restarts(&mut h, label, value);
     }
+    assert_eq!(h.state().settings().light_samples, 1, "the slider sets render.light_samples");
 }
 
 #[test]

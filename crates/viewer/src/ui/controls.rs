@@ -34,6 +34,17 @@ fn integrator(ui: &mut egui::Ui, view: &View<'_>, out: &mut Vec<Command>) {
             }
         }
     });
+    if view.scene.features.area_lights {
+        // Shadow-ray splitting: more shadow rays per camera ray, less noise in penumbrae.
+        let mut k = view.settings.light_samples;
+        let s = egui::Slider::new(&mut k, 1..=16).text("Light samples per hit");
+        if ui.add(s).changed() {
+            out.push(Command::SetLightSamples(Some(k)));
+        }
+        if view.scene.desc.render.light_samples.is_some() && ui.button("Automatic light samples").clicked() {
+            out.push(Command::SetLightSamples(None));
+        }
+    }
     if current != IntegratorKind::Photon {
         return;
     }
