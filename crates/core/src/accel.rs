@@ -3,7 +3,7 @@
 
 use crate::shape::{Shape, SurfaceHit, intersect_plane, intersect_quad, intersect_sphere, intersect_triangle};
 use crate::stats::Stats;
-use glam::{Vec3A, Vec4};
+use glam::{BVec4A, Vec3A, Vec4};
 use obvhs::aabb::Aabb;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::{Ray, RayHit};
@@ -97,6 +97,12 @@ fn shape_bounds(shape: &Shape, offset: Vec3A) -> Aabb {
 /// BVH: for a handful of spheres and quads a flat loop beats decoding 8-wide nodes (P1, P2 of
 /// the peers scenes: about a quarter of the render time went to traversal).
 const LINEAR_MAX: usize = 8;
+
+/// A lane mask from the low four bits of `bits`.
+#[inline]
+fn mask4(bits: u32) -> BVec4A {
+    BVec4A::new(bits & 1 != 0, bits & 2 != 0, bits & 4 != 0, bits & 8 != 0)
+}
 
 /// Four static spheres tested together (structure of arrays; SSE through glam's `Vec4`).
 /// Unused lanes have r² = -1 and never hit.
@@ -377,6 +383,85 @@ impl Accel {
             }),
             None => false,
         }
+    }
+
+    /// [`Accel::occluded_from`] for four rays from one origin `o` at once: directions `d`
+    /// (structure of arrays, unit), each up to its `tmax`; only lanes in `active` are tested.
+    /// Returns the occluded lanes. Flat scenes test the static spheres lane-parallel over the
+    /// rays (the origin's offsets to each centre are shared); the rest, and BVH scenes, ray by
+    /// ray.
+    #[allow(clippy::too_many_arguments)]
+    #[must_use]
+    pub fn occluded4(
+        &self,
+        o: Vec3A,
+        d: [Vec4; 3],
+        tmax: Vec4,
+        active: BVec4A,
+        time: f32,
+        ignore: Option<Owner>,
+        from: u32,
+        stats: &mut Stats,
+    ) -> BVec4A {
+        let lane_dir = |l: usize| Vec3A::new(d[0][l], d[1][l], d[2][l]);
+        let mut bits = active.bitmask();
+        let mut occluded = 0u32;
+        if self.bvh.is_some() || !self.planes.is_empty() {
+            while bits != 0 {
+                let l = bits.trailing_zeros() as usize;
+                if self.occluded_from(o, lane_dir(l), 0.0, tmax[l], time, ignore, from, stats) {
+                    occluded |= 1 << l;
+                }
+                bits &= bits - 1;
+            }
+            return mask4(occluded);
+        }
+        let [dx, dy, dz] = d;
+        let a = dx * dx + dy * dy + dz * dz;
+        let inv_a = Vec4::ONE / a;
+        for c in &self.spheres4 {
+            for lane in 0..4 {
+                let i = c.prim[lane];
+                if i == u32::MAX || i == from || Some(self.prims[i as usize].owner) == ignore {
+                    continue;
+                }
+                let pending = active.bitmask() & !occluded;
+                if pending == 0 {
+                    return mask4(occluded);
+                }
+                let f = o - Vec3A::new(c.cx[lane], c.cy[lane], c.cz[lane]);
+                let r2 = c.r2[lane];
+                let b = -(dx * f.x + dy * f.y + dz * f.z);
+                let k = b * inv_a;
+                let (px, py, pz) = (k * dx + f.x, k * dy + f.y, k * dz + f.z);
+                let disc = a * (Vec4::splat(r2) - (px * px + py * py + pz * pz));
+                let hit = disc.cmpge(Vec4::ZERO).bitmask() & pending;
+                if hit == 0 {
+                    continue;
+                }
+                let sq = disc.max(Vec4::ZERO).sqrt();
+                let q = b + sq.copysign(b);
+                let cc = Vec4::splat(f.length_squared() - r2);
+                let (t0, t1) = (cc / q, q * inv_a);
+                let (lo, hi) = (t0.min(t1), t0.max(t1));
+                let inside = |t: Vec4| (t.cmpgt(Vec4::ZERO) & t.cmplt(tmax)).bitmask();
+                occluded |= hit & (inside(lo) | inside(hi));
+            }
+        }
+        let mut bits = active.bitmask() & !occluded;
+        while bits != 0 {
+            let l = bits.trailing_zeros() as usize;
+            let dir = lane_dir(l);
+            let blocked = self.others.iter().any(|&i| {
+                let p = &self.prims[i as usize];
+                i != from && Some(p.owner) != ignore && Self::prim_t(p, o, dir, 0.0, tmax[l], time, stats) < tmax[l]
+            });
+            if blocked {
+                occluded |= 1 << l;
+            }
+            bits &= bits - 1;
+        }
+        mask4(occluded)
     }
 
     /// Brute-force closest hit over every primitive (for tests against the BVH).

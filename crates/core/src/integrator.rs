@@ -16,7 +16,7 @@
 //! carries nothing: energy is conserved whenever k_d + k_r + k_t <= 1.
 
 use crate::accel::{Hit, NO_PRIM, Owner};
-use crate::light::LightSample;
+use crate::light::{LightFrom, LightSample};
 use crate::material::Material;
 use crate::math::{Frame, fresnel_dielectric, offset_scale, reflect, refract};
 use crate::sampling::PixelSampler;
@@ -164,6 +164,19 @@ impl<'a> Tracer<'a> {
             }
             self.stats.cone_samples += u64::from(k);
             let mut part = Vec3A::ZERO;
+            if k > 2 {
+                // Up to four at a time: points, then directions and shadow rays four lanes wide
+                // (for two, half-empty lanes cost more than they save).
+                let mut us = [glam::Vec2::ZERO; 4];
+                for first in (0..k).step_by(4) {
+                    let n = (k - first).min(4) as usize;
+                    self.sampler.get_2d_split(first, k, &mut us[..n]);
+                    part += self.light_contributions4(s, origin, li, &from, &us, n);
+                }
+                self.sampler.skip_dimension();
+                sum += part / k as f32;
+                continue;
+            }
             // Points, then directions, then shadow rays: the first two loops have no
             // data-dependent branches, so their iterations overlap in the CPU.
             let mut us = [glam::Vec2::ZERO; 4];
@@ -192,6 +205,39 @@ impl<'a> Tracer<'a> {
             }
         }
         sum
+    }
+
+    /// The sum of [`Tracer::light_contribution`] over the first `n` (1..=4) points `us` of
+    /// sphere light `li` (the other lanes are ignored).
+    #[inline]
+    fn light_contributions4(
+        &mut self,
+        s: &Local,
+        origin: Vec3A,
+        li: usize,
+        from: &LightFrom,
+        us: &[glam::Vec2; 4],
+        n: usize,
+    ) -> Vec3A {
+        use glam::Vec4;
+        let ux = Vec4::new(us[0].x, us[1].x, us[2].x, us[3].x);
+        let uy = Vec4::new(us[0].y, us[1].y, us[2].y, us[3].y);
+        let ls = from.sample4(ux, uy);
+        let [wx, wy, wz] = ls.wi;
+        let cos = wx * s.n.x + wy * s.n.y + wz * s.n.z;
+        let cos_g = wx * s.ng.x + wy * s.ng.y + wz * s.ng.z;
+        let lanes = glam::BVec4A::new(n > 0, n > 1, n > 2, n > 3);
+        let active = cos.cmpgt(Vec4::ZERO) & cos_g.cmpgt(Vec4::ZERO) & lanes;
+        let n = active.bitmask().count_ones();
+        if n == 0 {
+            return Vec3A::ZERO;
+        }
+        self.stats.shadow_rays += u64::from(n);
+        let tmax = ls.dist * (1.0 - 1e-4);
+        let own = Some(Owner::Light(li as u32));
+        let blocked = self.scene.accel.occluded4(origin, ls.wi, tmax, active, self.time, own, s.from, self.stats);
+        let lit = Vec4::select(active & !blocked, cos, Vec4::ZERO);
+        ls.weight * (lit.element_sum() * FRAC_1_PI)
     }
 
     /// One sample of light `li` at `s`: L·cos/π / pdf if the shadow ray is clear.

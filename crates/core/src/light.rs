@@ -2,7 +2,7 @@
 
 use crate::math::Frame;
 use crate::sampling::warp::Cone;
-use glam::{Vec2, Vec3A};
+use glam::{Vec2, Vec3A, Vec4};
 
 /// A light.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -105,7 +105,33 @@ pub struct LightFrom {
     weight: Vec3A,
 }
 
+/// Four directions towards a sphere light, structure of arrays (see [`LightFrom::sample4`]).
+#[derive(Clone, Copy, Debug)]
+pub struct LightSamples4 {
+    /// Unit directions, x, y and z components.
+    pub wi: [Vec4; 3],
+    /// Distances to the light's near surface.
+    pub dist: Vec4,
+    /// What each sample carries (the same for all four: radiance / pdf).
+    pub weight: Vec3A,
+}
+
 impl LightFrom {
+    /// [`LightFrom::sample`] of four points of a sphere light at once (`ux`, `uy` their
+    /// coordinates; not for point lights). The same operations lane by lane.
+    #[inline]
+    #[must_use]
+    pub fn sample4(&self, ux: Vec4, uy: Vec4) -> LightSamples4 {
+        debug_assert!(self.radius > 0.0);
+        let [lx, ly, lz] = self.cone.sample4(ux, uy);
+        let Frame { s, t, n } = self.frame;
+        let wi = [s.x * lx + t.x * ly + n.x * lz, s.y * lx + t.y * ly + n.y * lz, s.z * lx + t.z * ly + n.z * lz];
+        let b = self.d * lz;
+        let sin2 = (lx * lx + ly * ly).min(Vec4::ONE);
+        let root = (Vec4::splat(self.radius * self.radius) - (self.d * self.d) * sin2).max(Vec4::ZERO).sqrt();
+        LightSamples4 { wi, dist: (b - root).max(Vec4::ZERO), weight: self.weight }
+    }
+
     /// One direction: uniform in the cone of a sphere light (`u` ignored for a point light).
     #[inline]
     #[must_use]

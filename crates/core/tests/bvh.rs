@@ -104,3 +104,68 @@ fn empty_and_degenerate_inputs() {
     let h = accel.intersect(Vec3A::new(1.0, 2.0, -3.0), Vec3A::Z, 0.0, f32::INFINITY, 0.0, &mut stats).unwrap();
     assert!((h.surface.t - 5.5).abs() < 1e-5);
 }
+
+/// Four shadow rays at once (`Accel::occluded4`, used for split light samples) answer as four
+/// single rays (`Accel::occluded_from`), lane by lane, for flat scenes (spheres four wide) and
+/// BVH scenes, with inactive lanes, an ignored owner and a skipped primitive. Rays whose
+/// distances are within rounding of a surface may legitimately differ; they are counted and
+/// must stay rare.
+#[test]
+fn four_ray_occlusion_matches_single_rays() {
+    use glam::{BVec4A, Vec4};
+    use penumbra_core::accel::NO_PRIM;
+    let mut rng = Rng::new(41);
+    let mut stats = Stats::default();
+    for (n, moving) in [(6usize, false), (8, false), (7, true), (300, false)] {
+        let prims = random_prims(&mut rng, n, false, moving);
+        let targets: Vec<Vec3A> = prims
+            .iter()
+            .map(|p| match p.shape {
+                Shape::Sphere { center, .. } => center,
+                Shape::Quad { corner, edge_u, edge_v, .. } => corner + 0.5 * (edge_u + edge_v),
+                Shape::Triangle { v0, e1, e2, .. } => v0 + (e1 + e2) / 3.0,
+            })
+            .collect();
+        let accel = Accel::build(prims, Vec::new(), Vec::new(), 0.0, 1.0);
+        let (mut tested, mut near_ties, mut blocked) = (0, 0, 0);
+        for r in 0..2000 {
+            let o = rng.v(30.0);
+            // Half the rays aimed near a primitive, so that many are blocked.
+            let dirs: Vec<Vec3A> = (0..4)
+                .map(|_| {
+                    let t = targets[((rng.f() * targets.len() as f32) as usize).min(targets.len() - 1)];
+                    let aim = if rng.f() < 0.5 { t - o + rng.v(1.0) } else { rng.v(2.0) };
+                    (aim + Vec3A::splat(1e-3)).normalize()
+                })
+                .collect();
+            let tmax = Vec4::new(rng.f() * 40.0, rng.f() * 40.0, 1e-3, 60.0);
+            let active = BVec4A::new(true, r % 3 != 0, true, r % 5 != 0);
+            let ignore = (r % 2 == 0).then_some(Owner::Surface(1));
+            let from = if r % 4 == 0 { 2 } else { NO_PRIM };
+            let time = if moving { rng.f() } else { 0.0 };
+            let d = [0, 1, 2].map(|c| Vec4::new(dirs[0][c], dirs[1][c], dirs[2][c], dirs[3][c]));
+            let four = accel.occluded4(o, d, tmax, active, time, ignore, from, &mut stats).bitmask();
+            for l in 0..4 {
+                let one = active.bitmask() & (1 << l) != 0
+                    && accel.occluded_from(o, dirs[l], 0.0, tmax[l], time, ignore, from, &mut stats);
+                tested += 1;
+                blocked += usize::from(one);
+                if (four & (1 << l) != 0) != one {
+                    // Allowed only at a hit within rounding of tmax.
+                    let t = accel
+                        .intersect_brute_force(o, dirs[l], 0.0, f32::INFINITY, time)
+                        .map_or(f32::INFINITY, |h| h.0);
+                    assert!(
+                        (t - tmax[l]).abs() <= 1e-3 * tmax[l].max(1.0),
+                        "lane {l}: {} vs {one}, o={o} d={}",
+                        four & (1 << l) != 0,
+                        dirs[l]
+                    );
+                    near_ties += 1;
+                }
+            }
+        }
+        assert!(near_ties * 1000 < tested, "{near_ties} of {tested} lanes differ");
+        assert!(blocked > tested / 50 && blocked < tested / 2, "{n} prims: {blocked} of {tested} lanes blocked");
+    }
+}

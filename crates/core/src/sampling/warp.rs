@@ -5,7 +5,7 @@
 //! `1 - cos` in a cancellation-free form, so exponents up to 1e9 and lights subtending
 //! 1e-12 sr stay exact.
 
-use glam::{Vec2, Vec3A};
+use glam::{Vec2, Vec3A, Vec4};
 use std::f32::consts::{FRAC_PI_4, PI, TAU};
 
 /// Concentric square-to-disk map (Shirley and Chiu 1997): u in [0,1)^2 to the unit disk,
@@ -23,6 +23,26 @@ pub fn concentric_disk(u: Vec2) -> Vec2 {
     let (s, c) = sin_cos_octant(FRAC_PI_4 * ratio);
     let (a, b) = if x_major { (c, s) } else { (s, c) };
     Vec2::new(r * a, r * b)
+}
+
+/// [`sin_cos_turns`] of four numbers at once (the same operations lane by lane).
+#[inline]
+#[must_use]
+pub fn sin_cos_turns4(t: Vec4) -> (Vec4, Vec4) {
+    let e = (t * 8.0).clamp(Vec4::ZERO, Vec4::splat(7.999_999_5));
+    let o = e.trunc();
+    let f = e - o;
+    let half = (o * 0.5).trunc();
+    let odd = (o - 2.0 * half).cmpgt(Vec4::splat(0.5));
+    let x = FRAC_PI_4 * Vec4::select(odd, Vec4::ONE - f, f);
+    let x2 = x * x;
+    let sn = x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362_880.0)))));
+    let cs = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0 - x2 / 3_628_800.0))));
+    let (sn, cs) = (Vec4::select(odd, cs, sn), Vec4::select(odd, sn, cs));
+    let q1 = (half - 2.0 * (half * 0.5).trunc()).cmpgt(Vec4::splat(0.5));
+    let (sn, cs) = (Vec4::select(q1, cs, sn), Vec4::select(q1, -sn, cs));
+    let q2 = half.cmpgt(Vec4::splat(1.5));
+    (Vec4::select(q2, -sn, sn), Vec4::select(q2, -cs, cs))
 }
 
 /// sin and cos of `x` in [-π/4, π/4] by Taylor polynomials (errors below 3·10⁻⁸, under half
@@ -182,6 +202,17 @@ impl Cone {
         spherical(cos_theta, sin_theta, u.y)
     }
 
+    /// [`Cone::sample`] of four points (`ux`, `uy` their coordinates), as local x, y, z.
+    #[inline]
+    #[must_use]
+    pub fn sample4(&self, ux: Vec4, uy: Vec4) -> [Vec4; 3] {
+        let one_minus_cos = ux * self.one_minus_cos_max;
+        let cos_theta = Vec4::ONE - one_minus_cos;
+        let sin_theta = (one_minus_cos * (Vec4::splat(2.0) - one_minus_cos)).max(Vec4::ZERO).sqrt();
+        let (sp, cp) = sin_cos_turns4(uy);
+        [sin_theta * cp, sin_theta * sp, cos_theta]
+    }
+
     /// Density (per steradian) of [`Cone::sample`]: constant inside the cone.
     #[must_use]
     pub fn pdf(&self) -> f32 {
@@ -192,6 +223,22 @@ impl Cone {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn four_lane_sin_cos_and_cone_equal_the_scalar_ones() {
+        let cone = Cone::subtended_by_sphere(0.8, 3.0);
+        for i in 0..2500 {
+            let t = Vec4::new(i as f32, i as f32 + 0.25, i as f32 + 0.5, i as f32 + 0.75) / 2500.0;
+            let u = Vec4::new(0.3, 0.77, 0.001, 0.999_999) * (i as f32 / 2500.0);
+            let (s4, c4) = sin_cos_turns4(t);
+            let l4 = cone.sample4(u, t);
+            for lane in 0..4 {
+                assert_eq!((s4[lane], c4[lane]), sin_cos_turns(t[lane]), "t = {}", t[lane]);
+                let l = cone.sample(Vec2::new(u[lane], t[lane]));
+                assert_eq!([l4[0][lane], l4[1][lane], l4[2][lane]], l.to_array(), "u = {} {}", u[lane], t[lane]);
+            }
+        }
+    }
 
     #[test]
     fn sin_cos_of_turns_matches_the_library() {
