@@ -394,9 +394,17 @@ impl PixelSampler {
         if self.kind == SamplerKind::Sobol {
             let keys = sobol_keys(self.pixel_dim_hash());
             let base = self.index.wrapping_mul(k);
+            // For k = 2^s (and index < 2^(32-s)), rev(index·k + j) = rev(index) >> s | rev(j):
+            // the sample's reversed index is known, and rev(j) is a table entry.
+            let shift = k.trailing_zeros();
+            let fast = k.is_power_of_two() && k <= 16 && self.index.leading_zeros() >= shift;
             for (j, o) in (first..).zip(out.iter_mut()) {
-                *o = sobol_2d_keyed(base.wrapping_add(j).reverse_bits(), keys)
-                    .min(Vec2::splat(1.0 - f32::EPSILON / 2.0));
+                let rev = if fast {
+                    (self.index_rev >> shift) | REV4[j as usize]
+                } else {
+                    base.wrapping_add(j).reverse_bits()
+                };
+                *o = sobol_2d_keyed(rev, keys).min(Vec2::splat(1.0 - f32::EPSILON / 2.0));
             }
             return;
         }
@@ -489,6 +497,17 @@ fn sobol_keys(h: u64) -> [u32; 3] {
     [h as u32, hh as u32, (hh >> 32) as u32]
 }
 
+/// `j.reverse_bits()` for j < 16.
+const REV4: [u32; 16] = {
+    let mut t = [0u32; 16];
+    let mut j = 0;
+    while j < 16 {
+        t[j] = (j as u32).reverse_bits();
+        j += 1;
+    }
+    t
+};
+
 /// [`sobol_2d`] with the seeds of [`sobol_keys`].
 #[inline]
 fn sobol_2d_keyed(index_rev: u32, [hi, hx, hy]: [u32; 3]) -> Vec2 {
@@ -550,6 +569,13 @@ mod tests {
                 let _ = s.get_1d();
                 let _ = s.get_2d();
                 assert_eq!(after, s.get_2d());
+                // Point j is the plain draw of sample index·k + j in that dimension.
+                let mut plain = PixelSampler::new(SamplerKind::Sobol, 9);
+                for (j, p) in out.iter().enumerate() {
+                    plain.start(21, i * k + j as u32);
+                    let _ = plain.get_1d();
+                    assert_eq!(*p, plain.get_2d(), "k = {k}, sample {i}, point {j}");
+                }
                 pts.extend(out);
             }
             let n = pts.len();
