@@ -555,15 +555,24 @@ impl<'a> Tracer<'a> {
         l
     }
 
-    fn path(&mut self, mut o: Vec3A, mut d: Vec3A) -> Vec3A {
+    fn path(&mut self, o: Vec3A, d: Vec3A) -> Vec3A {
+        self.path_from(o, d, Vec3A::ONE, LightCount::Full, 1)
+    }
+
+    /// The path tracer from ray `o + t·d` with throughput `beta` at segment `depth`.
+    /// `light_weight`: how a light hit by the next ray counts: fully (after the camera, a
+    /// mirror or a translucent lobe), not at all (after a diffuse bounce: next-event estimation
+    /// took it), or MIS-weighted with this lobe density (after a gloss bounce).
+    fn path_from(
+        &mut self,
+        mut o: Vec3A,
+        mut d: Vec3A,
+        mut beta: Vec3A,
+        mut light_weight: LightCount,
+        mut depth: u32,
+    ) -> Vec3A {
         let scene = self.scene;
         let mut l = Vec3A::ZERO;
-        let mut beta = Vec3A::ONE;
-        // How a light hit by the next ray counts: fully (after the camera, a mirror or a
-        // translucent lobe), not at all (after a diffuse bounce: next-event estimation took
-        // it), or MIS-weighted with this lobe density (after a gloss bounce).
-        let mut light_weight = LightCount::Full;
-        let mut depth = 1;
         loop {
             let Some(hit) = scene.accel.intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats) else {
                 // The background is reached only by escaping rays in the path tracer.
@@ -603,6 +612,21 @@ impl<'a> Tracer<'a> {
             let mis = m.gloss_n.is_some() && scene.features.area_lights && pr > 0.0;
             if let (true, Some(n)) = (mis, m.gloss_n) {
                 l += beta * self.gloss_light_sampling(&s, d, n, wr, pr / total);
+            }
+            if depth == 1 && pd <= 0.0 && pr > 0.0 && pt > 0.0 && m.gloss_n.is_none() && m.translucency_n.is_none() {
+                // A camera ray on smooth glass follows both the reflected and the refracted ray,
+                // weighted by Fresnel, instead of choosing one (Cook's tree, and the kit's
+                // reference): the highlight and what shows through lose the coin-flip noise.
+                if let Some((w, _)) = self.reflected_dir(m, &s, d) {
+                    self.stats.secondary_rays += 1;
+                    l += self.path_from(s.p + s.ng * s.eps, w, beta * wr, LightCount::Full, depth + 1);
+                }
+                if let Some((w, through)) = self.transmitted_dir(m, &s, d, eta) {
+                    self.stats.secondary_rays += 1;
+                    let origin = s.p + if through { -s.ng } else { s.ng } * s.eps;
+                    l += self.path_from(origin, w, beta * wt, LightCount::Full, depth + 1);
+                }
+                break;
             }
             let Some(b) = self.sample_bounce(m, &s, d, (wr, wt, eta), (pd, pr, pt)) else { break };
             beta *= b.weight;

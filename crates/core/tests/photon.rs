@@ -366,3 +366,46 @@ fn aiming_diffuse_bounces_at_specular_spheres_is_unbiased_and_helps_caustics() {
     assert!((m_aimed / m_ref - 1.0).abs() < 0.02, "image means differ: {m_ref} vs {m_aimed}");
     assert!(e_aimed < 0.8 * e_plain, "aiming did not help: {e_aimed} vs {e_plain}");
 }
+
+/// Smooth glass in a uniform environment of radiance 1 (a furnace): glass loses nothing, so
+/// every pixel shows exactly 1 whatever the path, as long as paths are not cut short. Camera
+/// rays on glass follow both the Fresnel-weighted reflection and refraction in the path tracer,
+/// deeper vertices choose one at random: both must conserve energy exactly in expectation.
+#[test]
+fn glass_in_a_white_environment_shows_the_environment_with_the_path_tracer() {
+    let text = r#"
+        background = [1, 1, 1]
+        [render]
+        width = 24
+        height = 24
+        max_depth = 64
+        [camera]
+        position = [0, 0, -3]
+        look_at = [0, 0, 0]
+        vfov_deg = 40
+        [materials.glass]
+        k_transmitted = [1, 1, 1]
+        k_reflected = [1, 1, 1]
+        ior = 1.5
+        fresnel = true
+        [[objects]]
+        type = "sphere"
+        center = [0, 0, 0]
+        radius = 1
+        material = "glass"
+        [[objects]]
+        type = "sphere"
+        center = [1.1, 0.7, -0.9]
+        radius = 0.3
+        material = "glass"
+    "#;
+    let scene = Scene::from_toml(text, Path::new("glass-furnace.toml"), &MeshCache::default()).expect("scene");
+    let (film, stats) = render_range(&scene, &settings(&scene, IntegratorKind::Path), 0..64, 2, None);
+    let mean = film_mean(&film);
+    eprintln!("glass furnace: mean {mean:.5}, {} secondary rays", stats.secondary_rays);
+    assert!((mean - 1.0).abs() < 0.01, "mean {mean}");
+    for i in 0..film.len() {
+        let v = f64::from(film.mean(i).x);
+        assert!((v - 1.0).abs() < 0.05, "pixel {i}: {v}");
+    }
+}
