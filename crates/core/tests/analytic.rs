@@ -112,7 +112,7 @@ fn blur_circle_of_an_out_of_focus_point_matches_the_thin_lens_formula() {
     assert!((measured - blur).abs() / blur < 0.02, "blur radius {measured:.2} px, thin-lens formula {blur:.2} px");
 }
 
-fn furnace(material: &str, integrator: &str) -> (f64, f64) {
+fn furnace(material: &str, integrator: &str) -> (f64, f64, f64) {
     // A sphere under a uniform white background (radiance 1) that also lights it: no
     // material with k_d + k_r + k_t <= 1 may return more than 1.
     let sc = scene(&format!(
@@ -136,15 +136,16 @@ fn furnace(material: &str, integrator: &str) -> (f64, f64) {
         "#
     ));
     let (film, _) = render(&sc, 64, SamplerKind::Sobol, 2);
-    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    let (mut lo, mut hi, mut sum) = (f64::INFINITY, 0.0f64, 0.0f64);
     for i in 0..film.len() {
         let v = film.mean(i);
         for c in 0..3 {
             lo = lo.min(f64::from(v[c]));
             hi = hi.max(f64::from(v[c]));
+            sum += f64::from(v[c]);
         }
     }
-    (lo, hi)
+    (lo, hi, sum / (3 * film.len()) as f64)
 }
 
 #[test]
@@ -152,7 +153,7 @@ fn furnace_creates_no_energy() {
     for integrator in ["distributed", "path"] {
         // Convex sphere: diffuse and mirror parts see only the background, so the sum is exact.
         for m in ["diffuse = [1, 1, 1]", "k_reflected = 1", "diffuse = [0.5, 0.5, 0.5]\nk_reflected = 0.5"] {
-            let (lo, hi) = furnace(m, integrator);
+            let (lo, hi, _) = furnace(m, integrator);
             assert!(lo > 0.995 && hi < 1.005, "{integrator} `{m}`: pixels in [{lo}, {hi}], expected 1");
         }
         for m in [
@@ -162,8 +163,12 @@ fn furnace_creates_no_energy() {
             "k_reflected = 1\nk_transmitted = 1\nior = 1.5\nfresnel = true",
             "k_transmitted = 1\nior = 1.33\ntranslucency_n = 2",
         ] {
-            let (_, hi) = furnace(m, integrator);
-            assert!(hi < 1.0 + 0.02, "{integrator} `{m}`: a pixel reached {hi} > 1");
+            let (_, hi, mean) = furnace(m, integrator);
+            // The path tracer's Russian roulette (survivors weighted by 1/0.95 per step) lets
+            // single pixels of long glass paths exceed 1 by noise; the image mean may not.
+            let bound = if integrator == "path" { 1.06 } else { 1.02 };
+            assert!(hi < bound, "{integrator} `{m}`: a pixel reached {hi} > 1");
+            assert!(mean < 1.005, "{integrator} `{m}`: image mean {mean} > 1");
         }
     }
 }
