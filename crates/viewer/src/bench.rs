@@ -75,8 +75,9 @@ pub struct BenchArgs {
     /// Bench the peers kit at this folder (`scenes/`, `refs/`) instead.
     #[arg(long)]
     pub peers: Option<PathBuf>,
-    /// Peers scenes to run (names without `.json`).
-    #[arg(long, value_delimiter = ',', default_value = "P1_shadows,P2_focus,P3_icosphere")]
+    /// Peers scenes to run (names without `.json`; default: every `scenes/*.json` of the kit
+    /// that has a `refs/<name>_ref.exr`).
+    #[arg(long, value_delimiter = ',')]
     pub peers_scenes: Vec<String>,
     /// Sampler for `--peers` and `--interactive`.
     #[arg(long, default_value = "sobol")]
@@ -687,7 +688,25 @@ fn effects(scene: &Scene, s: &RenderSettings, threads: usize, spp: u32, csv_path
     Ok(md)
 }
 
-/// `--peers KIT`: P1-P3 against the kit's references; rows in the kit's ladder JSON format.
+/// The kit's scenes that have a reference, sorted by name.
+fn kit_scenes(kit: &Path) -> Result<Vec<String>> {
+    let dir = kit.join("scenes");
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            e.path()
+                .file_stem()
+                .filter(|_| e.path().extension().is_some_and(|x| x == "json"))
+                .map(|s| s.to_string_lossy().into_owned())
+        })
+        .filter(|n| kit.join("refs").join(format!("{n}_ref.exr")).is_file())
+        .collect();
+    names.sort();
+    Ok(names)
+}
+
+/// `--peers KIT`: the kit's scenes against its references; rows in the kit's ladder JSON format.
 fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
     let sampler = crate::cli::parse_sampler(&a.sampler)?;
     let threads = a.threads.unwrap_or_else(default_threads).max(1);
@@ -696,7 +715,11 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
         "machine: {}\n\n| scene | sampler | spp | render_s | M samples/s | M rays/s | rel_rmse | rel_rmse_c | block bias max | t@1% [s] | t@5% [s] | load |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         machine()
     );
-    for name in &a.peers_scenes {
+    let names = if a.peers_scenes.is_empty() { kit_scenes(kit)? } else { a.peers_scenes.clone() };
+    if names.is_empty() {
+        bail!("{}: no scenes/*.json with a refs/<name>_ref.exr", kit.display());
+    }
+    for name in &names {
         let path = kit.join("scenes").join(format!("{name}.json"));
         let scene = Scene::load_with(&path, &MeshCache::default())?;
         let s = RenderSettings { sampler, ..RenderSettings::from_scene(&scene) };
