@@ -117,35 +117,40 @@ struct Spheres4 {
 }
 
 impl Spheres4 {
-    /// Hit distances of the four spheres in (tmin, tmax), infinity where none: the scalar
-    /// [`intersect_sphere`] lane by lane (`a` = |d|², `inv_a` = 1/a).
+    /// Hit distances of the four spheres along one ray in (tmin, tmax), infinity where none
+    /// (`a` = |d|², `inv_a` = 1/a).
     #[inline]
     fn hit(&self, o: Vec3A, d: Vec3A, a: f32, inv_a: f32, tmin: f32, tmax: f32) -> Vec4 {
-        let (dx, dy, dz) = (Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z));
-        let fx = Vec4::splat(o.x) - self.cx;
-        let fy = Vec4::splat(o.y) - self.cy;
-        let fz = Vec4::splat(o.z) - self.cz;
-        let b = -(fx * dx + fy * dy + fz * dz);
-        let k = b * inv_a;
-        let (px, py, pz) = (fx + k * dx, fy + k * dy, fz + k * dz);
-        let disc = a * (self.r2 - (px * px + py * py + pz * pz));
-        let hit = disc.cmpge(Vec4::ZERO);
-        let inf = Vec4::splat(f32::INFINITY);
-        if !hit.any() {
-            return inf;
-        }
-        let sq = disc.max(Vec4::ZERO).sqrt();
-        let q = b + sq.copysign(b);
-        let c = (fx * fx + fy * fy + fz * fz) - self.r2;
-        let (t0, t1) = (c / q, q * inv_a);
-        let (lo, hi) = (t0.min(t1), t0.max(t1));
-        let (lo_in, hi_in) = (
-            lo.cmpgt(Vec4::splat(tmin)) & lo.cmplt(Vec4::splat(tmax)),
-            hi.cmpgt(Vec4::splat(tmin)) & hi.cmplt(Vec4::splat(tmax)),
-        );
-        let t = Vec4::select(lo_in, lo, Vec4::select(hi_in, hi, inf));
-        Vec4::select(hit, t, inf)
+        let f = [Vec4::splat(o.x) - self.cx, Vec4::splat(o.y) - self.cy, Vec4::splat(o.z) - self.cz];
+        let d = [Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z)];
+        sphere_hits(f, d, Vec4::splat(a), Vec4::splat(inv_a), self.r2, Vec4::splat(tmin), Vec4::splat(tmax))
     }
+}
+
+/// Four sphere–ray pairs lane by lane, in the form of the scalar [`intersect_sphere`]: `f` =
+/// origin − centre, `d` the direction, `a` = |d|², `inv_a` = 1/a, `r2` = radius². Hit distances
+/// in (tmin, tmax), infinity where none.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn sphere_hits(f: [Vec4; 3], d: [Vec4; 3], a: Vec4, inv_a: Vec4, r2: Vec4, tmin: Vec4, tmax: Vec4) -> Vec4 {
+    let ([fx, fy, fz], [dx, dy, dz]) = (f, d);
+    let b = -(fx * dx + fy * dy + fz * dz);
+    let k = b * inv_a;
+    let (px, py, pz) = (fx + k * dx, fy + k * dy, fz + k * dz);
+    let disc = a * (r2 - (px * px + py * py + pz * pz));
+    let hit = disc.cmpge(Vec4::ZERO);
+    let inf = Vec4::splat(f32::INFINITY);
+    if !hit.any() {
+        return inf;
+    }
+    let sq = disc.max(Vec4::ZERO).sqrt();
+    let q = b + sq.copysign(b);
+    let c = (fx * fx + fy * fy + fz * fz) - r2;
+    let (t0, t1) = (c / q, q * inv_a);
+    let (lo, hi) = (t0.min(t1), t0.max(t1));
+    let inside = |t: Vec4| t.cmpgt(tmin) & t.cmplt(tmax);
+    let t = Vec4::select(inside(lo), lo, Vec4::select(inside(hi), hi, inf));
+    Vec4::select(hit, t, inf)
 }
 
 /// Triangles, spheres and quads in one BVH; planes beside it.
@@ -429,23 +434,11 @@ impl Accel {
                 if pending == 0 {
                     return mask4(occluded);
                 }
+                // One sphere against the four rays: the origin's offset to it is shared.
                 let f = o - Vec3A::new(c.cx[lane], c.cy[lane], c.cz[lane]);
-                let r2 = c.r2[lane];
-                let b = -(dx * f.x + dy * f.y + dz * f.z);
-                let k = b * inv_a;
-                let (px, py, pz) = (k * dx + f.x, k * dy + f.y, k * dz + f.z);
-                let disc = a * (Vec4::splat(r2) - (px * px + py * py + pz * pz));
-                let hit = disc.cmpge(Vec4::ZERO).bitmask() & pending;
-                if hit == 0 {
-                    continue;
-                }
-                let sq = disc.max(Vec4::ZERO).sqrt();
-                let q = b + sq.copysign(b);
-                let cc = Vec4::splat(f.length_squared() - r2);
-                let (t0, t1) = (cc / q, q * inv_a);
-                let (lo, hi) = (t0.min(t1), t0.max(t1));
-                let inside = |t: Vec4| (t.cmpgt(Vec4::ZERO) & t.cmplt(tmax)).bitmask();
-                occluded |= hit & (inside(lo) | inside(hi));
+                let f = [Vec4::splat(f.x), Vec4::splat(f.y), Vec4::splat(f.z)];
+                let t = sphere_hits(f, d, a, inv_a, Vec4::splat(c.r2[lane]), Vec4::ZERO, tmax);
+                occluded |= t.cmplt(tmax).bitmask() & pending;
             }
         }
         let mut bits = active.bitmask() & !occluded;

@@ -38,10 +38,13 @@ impl Camera {
     #[inline]
     #[must_use]
     pub fn pinhole_dir(&self, px: f32, py: f32, w: u32, h: u32) -> Vec3A {
-        let aspect = w as f32 / h as f32;
-        let sx = (2.0 * px / w as f32 - 1.0) * self.tan_half_vfov * aspect;
-        let sy = (1.0 - 2.0 * py / h as f32) * self.tan_half_vfov;
-        self.forward + sx * self.right + sy * self.up
+        self.dir_through(&self.raster(w, h), px, py)
+    }
+
+    /// [`Camera::pinhole_dir`] with the raster map of the image.
+    #[inline]
+    fn dir_through(&self, r: &Raster, px: f32, py: f32) -> Vec3A {
+        self.forward + (px * r.sx + r.ox) * self.right + (py * r.sy + r.oy) * self.up
     }
 
     /// The affine map from raster coordinates of a `w × h` image to the image plane at unit
@@ -53,19 +56,13 @@ impl Camera {
         Raster { sx: 2.0 * ax / w as f32, ox: -ax, sy: -2.0 * self.tan_half_vfov / h as f32, oy: self.tan_half_vfov }
     }
 
-    /// The ray through image point `(px, py)` and lens sample `u_lens` (ignored for a pinhole):
-    /// from lens point `a` towards `position + d·focus/(d·forward)` on the focal plane.
-    #[inline]
-    #[must_use]
-    pub fn ray(&self, px: f32, py: f32, w: u32, h: u32, u_lens: Vec2) -> (Vec3A, Vec3A) {
-        self.ray_through(&self.raster(w, h), px, py, u_lens)
-    }
-
-    /// [`Camera::ray`] with the raster map of the image.
+    /// The ray through image point `(px, py)` of the image with raster map `r` and lens sample
+    /// `u_lens` (ignored for a pinhole): from lens point `a` towards
+    /// `position + d·focus/(d·forward)` on the focal plane.
     #[inline]
     #[must_use]
     pub fn ray_through(&self, r: &Raster, px: f32, py: f32, u_lens: Vec2) -> (Vec3A, Vec3A) {
-        let d = self.forward + (px * r.sx + r.ox) * self.right + (py * r.sy + r.oy) * self.up;
+        let d = self.dir_through(r, px, py);
         if !self.has_lens() {
             return (self.position, d.normalize());
         }

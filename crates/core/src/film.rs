@@ -68,16 +68,11 @@ impl Film {
     /// Adds one sample to pixel `i` (finite, non-negative radiance expected).
     #[inline]
     pub fn add(&mut self, i: usize, v: Vec3A) {
-        let v = v.clamp(Vec3A::ZERO, Vec3A::splat(MAX_SAMPLE));
-        for c in 0..3 {
-            let x = f64::from(v[c]);
-            self.sum[i][c] += to_fixed(x * SCALE);
-            self.sum_sq[i][c] += to_fixed(x * x * SCALE);
-        }
-        self.count[i] += 1;
+        self.add_all(i, std::slice::from_ref(&v));
     }
 
-    /// Adds several samples to pixel `i`: the same sums as calling [`Film::add`] for each.
+    /// Adds samples to pixel `i` (finite, non-negative radiance expected; others are clamped
+    /// to [0, 10¹²]): the sums are the same however the samples are grouped.
     #[inline]
     pub fn add_all(&mut self, i: usize, vs: &[Vec3A]) {
         let (mut sum, mut sq) = ([0i128; 3], [0i128; 3]);

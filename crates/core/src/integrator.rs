@@ -163,32 +163,20 @@ impl<'a> Tracer<'a> {
                 continue;
             }
             self.stats.cone_samples += u64::from(k);
+            // Points first, then (from three on, four lanes wide) directions and shadow rays:
+            // loops without data-dependent branches overlap in the CPU. For two, half-empty
+            // lanes would cost more than they save.
             let mut part = Vec3A::ZERO;
-            if k > 2 {
-                // Up to four at a time: points, then directions and shadow rays four lanes wide
-                // (for two, half-empty lanes cost more than they save).
-                let mut us = [glam::Vec2::ZERO; 4];
-                for first in (0..k).step_by(4) {
-                    let n = (k - first).min(4) as usize;
-                    self.sampler.get_2d_split(first, k, &mut us[..n]);
-                    part += self.light_contributions4(s, origin, li, &from, &us, n);
-                }
-                self.sampler.skip_dimension();
-                sum += part / k as f32;
-                continue;
-            }
-            // Points, then directions, then shadow rays: the first two loops have no
-            // data-dependent branches, so their iterations overlap in the CPU.
             let mut us = [glam::Vec2::ZERO; 4];
-            let mut samples = [LightSample { wi: Vec3A::Z, dist: 0.0, weight: Vec3A::ZERO }; 4];
-            for first in (0..k).step_by(us.len()) {
-                let n = (k - first).min(us.len() as u32) as usize;
+            for first in (0..k).step_by(4) {
+                let n = (k - first).min(4) as usize;
                 self.sampler.get_2d_split(first, k, &mut us[..n]);
-                for (ls, &u) in samples[..n].iter_mut().zip(&us[..n]) {
-                    *ls = from.sample(u);
-                }
-                for ls in &samples[..n] {
-                    part += self.light_contribution(s, origin, li, *ls);
+                if k > 2 {
+                    part += self.light_contributions4(s, origin, li, &from, &us, n);
+                } else {
+                    for &u in &us[..n] {
+                        part += self.light_contribution(s, origin, li, from.sample(u));
+                    }
                 }
             }
             self.sampler.skip_dimension();
@@ -412,7 +400,8 @@ impl<'a> Tracer<'a> {
     /// (diffuse ← glass/mirror ← light), which cosine sampling rarely finds, get sampled where
     /// they come from. `v` in [0, 1) picks the strategy and sphere; `lobe` = total / pd.
     fn diffuse_bounce_aimed(&mut self, m: &Material, s: &Local, v: f32, lobe: f32) -> Option<Bounce> {
-        let mut cones = [(Frame::from_z(Vec3A::Z), Cone { cos_max: 1.0, one_minus_cos_max: 0.0 }); 8];
+        let mut cones = [(Frame::from_z(Vec3A::Z), Cone { cos_max: 1.0, one_minus_cos_max: 0.0 });
+            crate::scene::MAX_SPECULAR_SPHERES];
         let mut n = 0;
         for &(c, r) in &self.scene.specular_spheres {
             let to_c = c - s.p;

@@ -1,6 +1,7 @@
 //! Rendering: one camera sample, a block of pixels, a whole sample range on worker threads,
 //! and the progressive [`Renderer`] the viewer drives.
 
+use crate::camera::Raster;
 use crate::film::Film;
 use crate::integrator::Tracer;
 use crate::photon::{PhotonMap, PhotonMaps, PhotonSetup, SharedMaps};
@@ -47,7 +48,7 @@ impl RenderSettings {
             sampler: r.sampler,
             max_depth: r.max_depth,
             integrator: r.integrator,
-            light_samples: r.light_samples.unwrap_or_else(|| scene.auto_light_samples(r.integrator)),
+            light_samples: scene.light_samples(r.integrator),
             specular_sampling: r.specular_sampling,
         }
     }
@@ -110,7 +111,8 @@ pub fn render_sample_with(
     photons: Option<&PhotonMap>,
     stats: &mut Stats,
 ) -> Vec3A {
-    let ray = camera_sample(scene, s, sampler, x, y, stats);
+    let raster = scene.camera.raster(s.width, s.height);
+    let ray = camera_sample(scene, &raster, sampler, x, y, stats);
     trace_camera_ray(scene, s, sampler, ray, photons, stats)
 }
 
@@ -127,7 +129,7 @@ pub struct CameraRay {
 #[inline]
 fn camera_sample(
     scene: &Scene,
-    s: &RenderSettings,
+    raster: &Raster,
     sampler: &mut PixelSampler,
     x: u32,
     y: u32,
@@ -149,7 +151,7 @@ fn camera_sample(
     } else {
         cam.shutter_open
     };
-    let (o, d) = cam.ray(x as f32 + u_pix.x, y as f32 + u_pix.y, s.width, s.height, u_lens);
+    let (o, d) = cam.ray_through(raster, x as f32 + u_pix.x, y as f32 + u_pix.y, u_lens);
     stats.samples += 1;
     stats.camera_rays += 1;
     CameraRay { o, d, time }
@@ -253,6 +255,7 @@ pub fn render_block_with(
     // iterations overlap in the CPU, then traced.
     const BATCH: usize = 8;
     let batched = sampler.resumable();
+    let raster = scene.camera.raster(s.width, s.height);
     let mut rays = [CameraRay { o: Vec3A::ZERO, d: Vec3A::Z, time: 0.0 }; BATCH];
     let mut values = [Vec3A::ZERO; BATCH];
     for by in 0..block.h {
@@ -277,7 +280,7 @@ pub fn render_block_with(
                 let mut dim = 0;
                 for (k, ray) in rays[..n as usize].iter_mut().enumerate() {
                     sampler.start(pixel, first + k as u32);
-                    *ray = camera_sample(scene, s, &mut sampler, x, y, stats);
+                    *ray = camera_sample(scene, &raster, &mut sampler, x, y, stats);
                     dim = sampler.dimension();
                 }
                 for (k, (ray, v)) in rays[..n as usize].iter().zip(&mut values).enumerate() {

@@ -310,9 +310,7 @@ pub fn settings_from(scene: &Scene, a: &RenderArgs) -> Result<RenderSettings> {
     }
     if let Some(n) = &a.integrator {
         s.integrator = parse_integrator(n)?;
-        if scene.desc.render.light_samples.is_none() {
-            s.light_samples = scene.auto_light_samples(s.integrator);
-        }
+        s.light_samples = scene.light_samples(s.integrator);
     }
     if let Some(d) = a.max_depth {
         if d == 0 || d > 64 {

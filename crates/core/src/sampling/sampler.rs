@@ -177,8 +177,7 @@ fn table_reversed(t: &[[u32; 256]; 4], index: u32) -> u32 {
 /// Sobol' dimension 1 of the (0,2)-sequence, bit-reversed.
 #[inline]
 fn sobol_1_reversed(index: u32) -> u32 {
-    let b = index.to_le_bytes();
-    SOBOL1[0][b[0] as usize] ^ SOBOL1[1][b[1] as usize] ^ SOBOL1[2][b[2] as usize] ^ SOBOL1[3][b[3] as usize]
+    table_reversed(&SOBOL1, index)
 }
 
 /// Sobol' dimension 0 (van der Corput) and 1 of the (0,2)-sequence, as 32-bit fractions.
@@ -392,19 +391,11 @@ impl PixelSampler {
     #[inline]
     pub fn get_2d_split(&mut self, first: u32, k: u32, out: &mut [Vec2]) {
         if self.kind == SamplerKind::Sobol {
+            // The (pixel, dimension) seeds once for all k points (24-bit values: below 1).
             let keys = sobol_keys(self.pixel_dim_hash());
             let base = self.index.wrapping_mul(k);
-            // For k = 2^s (and index < 2^(32-s)), rev(index·k + j) = rev(index) >> s | rev(j):
-            // the sample's reversed index is known, and rev(j) is a table entry.
-            let shift = k.trailing_zeros();
-            let fast = k.is_power_of_two() && k <= 16 && self.index.leading_zeros() >= shift;
             for (j, o) in (first..).zip(out.iter_mut()) {
-                let rev = if fast {
-                    (self.index_rev >> shift) | REV4[j as usize]
-                } else {
-                    base.wrapping_add(j).reverse_bits()
-                };
-                *o = sobol_2d_keyed(rev, keys).min(Vec2::splat(1.0 - f32::EPSILON / 2.0));
+                *o = sobol_2d_keyed(base.wrapping_add(j).reverse_bits(), keys);
             }
             return;
         }
@@ -439,8 +430,7 @@ impl PixelSampler {
         let a = Vec2::new(unit(idx, hx), unit(y_rev, hy));
         let b = Vec2::new(unit(z_rev, h2 as u32), unit(w_rev, (h2 >> 32) as u32));
         self.dim += 2;
-        let m = Vec2::splat(1.0 - f32::EPSILON / 2.0);
-        (a.min(m), b.min(m))
+        (a, b)
     }
 
     /// Moves to the next dimension (after [`PixelSampler::get_2d_split`]).
@@ -496,17 +486,6 @@ fn sobol_keys(h: u64) -> [u32; 3] {
     let hh = mix64(h);
     [h as u32, hh as u32, (hh >> 32) as u32]
 }
-
-/// `j.reverse_bits()` for j < 16.
-const REV4: [u32; 16] = {
-    let mut t = [0u32; 16];
-    let mut j = 0;
-    while j < 16 {
-        t[j] = (j as u32).reverse_bits();
-        j += 1;
-    }
-    t
-};
 
 /// [`sobol_2d`] with the seeds of [`sobol_keys`].
 #[inline]

@@ -7,6 +7,7 @@
 
 use glam::{Vec2, Vec3A, Vec4};
 use std::f32::consts::{FRAC_PI_4, PI, TAU};
+use std::ops::{Add, Div, Mul, Sub};
 
 /// Concentric square-to-disk map (Shirley and Chiu 1997): u in [0,1)^2 to the unit disk,
 /// uniform in area, continuous, no rejection.
@@ -34,10 +35,7 @@ pub fn sin_cos_turns4(t: Vec4) -> (Vec4, Vec4) {
     let f = e - o;
     let half = (o * 0.5).trunc();
     let odd = (o - 2.0 * half).cmpgt(Vec4::splat(0.5));
-    let x = FRAC_PI_4 * Vec4::select(odd, Vec4::ONE - f, f);
-    let x2 = x * x;
-    let sn = x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362_880.0)))));
-    let cs = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0 - x2 / 3_628_800.0))));
+    let (sn, cs) = sin_cos_octant(FRAC_PI_4 * Vec4::select(odd, Vec4::ONE - f, f));
     let (sn, cs) = (Vec4::select(odd, cs, sn), Vec4::select(odd, sn, cs));
     let q1 = (half - 2.0 * (half * 0.5).trunc()).cmpgt(Vec4::splat(0.5));
     let (sn, cs) = (Vec4::select(q1, cs, sn), Vec4::select(q1, -sn, cs));
@@ -46,9 +44,14 @@ pub fn sin_cos_turns4(t: Vec4) -> (Vec4, Vec4) {
 }
 
 /// sin and cos of `x` in [-π/4, π/4] by Taylor polynomials (errors below 3·10⁻⁸, under half
-/// an f32 ulp of 1), several times cheaper than `f32::sin_cos`.
+/// an f32 ulp of 1), several times cheaper than `f32::sin_cos`; for `f32` and, lane by lane
+/// with the same operations, `Vec4`.
 #[inline]
-fn sin_cos_octant(x: f32) -> (f32, f32) {
+fn sin_cos_octant<T>(x: T) -> (T, T)
+where
+    T: Copy + Mul<Output = T> + Mul<f32, Output = T> + Div<f32, Output = T>,
+    f32: Add<T, Output = T> + Sub<T, Output = T>,
+{
     let x2 = x * x;
     let s = x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362_880.0)))));
     let c = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0 - x2 / 3_628_800.0))));

@@ -1,6 +1,6 @@
 //! Parsing, validation and building of render-ready scenes.
 
-use super::desc::{LightDesc, MaterialDesc, NormalMode, ObjectDesc, SceneDesc, V3};
+use super::desc::{IntegratorKind, LightDesc, MaterialDesc, NormalMode, ObjectDesc, SceneDesc, V3};
 use super::error::{SceneError, location_of};
 use super::spans::{Step, path_at, path_string, span_of};
 use crate::accel::{Accel, Owner, Plane, Primitive};
@@ -114,13 +114,20 @@ impl Scene {
     /// are exact with one) and for the path tracer, whose noise is mostly indirect light.
     /// Measured in `docs/benchmarks.md` §2a.
     #[must_use]
-    pub fn auto_light_samples(&self, integrator: crate::scene::IntegratorKind) -> u32 {
+    pub fn auto_light_samples(&self, integrator: IntegratorKind) -> u32 {
         let spheres = self.lights.iter().filter(|l| !l.is_point()).count();
-        if spheres == 0 || integrator == crate::scene::IntegratorKind::Path {
+        if spheres == 0 || integrator == IntegratorKind::Path {
             return 1;
         }
         let k = if self.accel.is_flat() { 4 } else { 2 };
         if spheres >= 3 { (k / 2).max(1) } else { k }
+    }
+
+    /// Samples per sphere light for `integrator`: the scene's `[render] light_samples`, else
+    /// [`Scene::auto_light_samples`].
+    #[must_use]
+    pub fn light_samples(&self, integrator: IntegratorKind) -> u32 {
+        self.desc.render.light_samples.unwrap_or_else(|| self.auto_light_samples(integrator))
     }
 }
 
