@@ -251,6 +251,13 @@ impl Accel {
         }
     }
 
+    /// Closest hit along `ray`.
+    #[inline]
+    #[must_use]
+    pub fn intersect_ray(&self, ray: &crate::interaction::Ray, stats: &mut Stats) -> Option<Hit> {
+        self.intersect(ray.o, ray.d, ray.t_min, ray.t_max, ray.time, stats)
+    }
+
     /// Closest hit along `o + t·d`, `t` in (tmin, tmax), at shutter time `time`.
     #[must_use]
     pub fn intersect(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> Option<Hit> {

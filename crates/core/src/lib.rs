@@ -14,10 +14,12 @@
 #![warn(missing_docs)]
 
 pub mod accel;
+pub mod bsdf;
 pub mod camera;
 pub mod film;
 pub mod image_io;
 pub mod integrator;
+pub mod interaction;
 pub mod light;
 pub mod material;
 pub mod math;

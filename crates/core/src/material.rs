@@ -1,6 +1,8 @@
-//! The seed's material model: diffuse + reflected (mirror or gloss lobe) + transmitted
-//! (clear or translucency lobe) + emission, with optional Fresnel weighting.
+//! The seed's material model: diffuse + reflected (mirror or gloss lobe) + transmitted (clear
+//! or translucency lobe) + emission, with optional Fresnel weighting. How it scatters lives in
+//! [`crate::bsdf`]; this is the data, and the questions scene analysis asks of it.
 
+use crate::bsdf::{Reflection, Transmission};
 use glam::Vec3A;
 
 /// A render-ready material.
@@ -10,14 +12,14 @@ pub struct Material {
     pub kd: Vec3A,
     /// Reflected weight k_r.
     pub kr: Vec3A,
-    /// Gloss exponent; `None` = perfect mirror (no lobe sample drawn).
-    pub gloss_n: Option<f32>,
+    /// The reflected lobe.
+    pub reflection: Reflection,
     /// Transmitted weight k_t.
     pub kt: Vec3A,
     /// Index of refraction of the inside.
     pub ior: f32,
-    /// Translucency exponent; `None` = clear refraction.
-    pub translucency_n: Option<f32>,
+    /// The transmitted lobe.
+    pub transmission: Transmission,
     /// Scale k_r by Fresnel R and k_t by 1 - R.
     pub fresnel: bool,
     /// Emitted radiance (two-sided).
@@ -30,19 +32,19 @@ impl Material {
     pub fn is_diffuse(&self) -> bool {
         self.kd.max_element() > 0.0
     }
-    /// Whether the material reflects.
+
+    /// Whether the material reflects or transmits: light leaving it can make caustics, and
+    /// the path tracer aims diffuse bounces at spheres of it.
     #[must_use]
-    pub fn reflects(&self) -> bool {
-        self.kr.max_element() > 0.0
+    pub fn is_specular(&self) -> bool {
+        self.kr.max_element() > 0.0 || self.kt.max_element() > 0.0
     }
-    /// Whether the material transmits.
+
+    /// Whether a reflected or transmitted lobe with weight has a density (gloss or
+    /// translucency): lobe samples are drawn and point lights are seen through it.
     #[must_use]
-    pub fn transmits(&self) -> bool {
-        self.kt.max_element() > 0.0
-    }
-    /// Whether the material emits.
-    #[must_use]
-    pub fn emits(&self) -> bool {
-        self.emission.max_element() > 0.0
+    pub fn has_lobe_density(&self) -> bool {
+        (self.kr.max_element() > 0.0 && !self.reflection.is_delta())
+            || (self.kt.max_element() > 0.0 && !self.transmission.is_delta())
     }
 }

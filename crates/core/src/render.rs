@@ -4,6 +4,7 @@
 use crate::camera::Raster;
 use crate::film::Film;
 use crate::integrator::Tracer;
+use crate::interaction::Ray;
 use crate::photon::{PhotonMap, PhotonMaps, PhotonSetup, SharedMaps};
 use crate::sampling::{PixelSampler, SamplerKind};
 use crate::scene::{IntegratorKind, Scene};
@@ -116,25 +117,10 @@ pub fn render_sample_with(
     trace_camera_ray(scene, s, sampler, ray, photons, stats)
 }
 
-/// A camera ray: origin, direction, shutter time.
-#[derive(Clone, Copy, Debug)]
-pub struct CameraRay {
-    o: Vec3A,
-    d: Vec3A,
-    time: f32,
-}
-
 /// The camera ray of the sample the sampler is started on (its first dimensions: pixel
 /// position, lens point, time).
 #[inline]
-fn camera_sample(
-    scene: &Scene,
-    raster: &Raster,
-    sampler: &mut PixelSampler,
-    x: u32,
-    y: u32,
-    stats: &mut Stats,
-) -> CameraRay {
+fn camera_sample(scene: &Scene, raster: &Raster, sampler: &mut PixelSampler, x: u32, y: u32, stats: &mut Stats) -> Ray {
     let f = scene.features;
     let (u_pix, u_lens) = if f.thin_lens {
         stats.lens_samples += 1;
@@ -154,7 +140,7 @@ fn camera_sample(
     let (o, d) = cam.ray_through(raster, x as f32 + u_pix.x, y as f32 + u_pix.y, u_lens);
     stats.samples += 1;
     stats.camera_rays += 1;
-    CameraRay { o, d, time }
+    Ray::new(o, d, time)
 }
 
 /// Radiance along a camera ray (the sampler continues after the camera's dimensions).
@@ -163,7 +149,7 @@ fn trace_camera_ray(
     scene: &Scene,
     s: &RenderSettings,
     sampler: &mut PixelSampler,
-    ray: CameraRay,
+    ray: Ray,
     photons: Option<&PhotonMap>,
     stats: &mut Stats,
 ) -> Vec3A {
@@ -171,7 +157,7 @@ fn trace_camera_ray(
         .with_photons(photons)
         .with_light_samples(s.light_samples)
         .with_specular_sampling(s.specular_sampling)
-        .li(s.integrator, ray.o, ray.d);
+        .li(s.integrator, &ray);
     if l.is_finite() {
         l.max(Vec3A::ZERO)
     } else {
@@ -256,7 +242,7 @@ pub fn render_block_with(
     const BATCH: usize = 8;
     let batched = sampler.resumable();
     let raster = scene.camera.raster(s.width, s.height);
-    let mut rays = [CameraRay { o: Vec3A::ZERO, d: Vec3A::Z, time: 0.0 }; BATCH];
+    let mut rays = [Ray::new(Vec3A::ZERO, Vec3A::Z, 0.0); BATCH];
     let mut values = [Vec3A::ZERO; BATCH];
     for by in 0..block.h {
         if cancel() {

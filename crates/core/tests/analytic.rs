@@ -179,7 +179,7 @@ fn glossy_reflection_of_a_sphere_light_matches_quadrature() {
     // integral is computed here by a 400x400 midpoint rule over the cone; the renderer combines
     // lobe sampling and light sampling (MIS), and must agree within 1% for both integrators.
     use glam::{Vec2, Vec3A};
-    use penumbra_core::light::Light;
+    use penumbra_core::light::SphereLight;
     use penumbra_core::math::{Frame, reflect};
     use penumbra_core::sampling::warp::{Cone, gloss_lobe_pdf};
     for n in [2.0f32, 20.0, 200.0] {
@@ -215,12 +215,7 @@ fn glossy_reflection_of_a_sphere_light_matches_quadrature() {
             // Quadrature at the image centre.
             let p = Vec3A::ZERO;
             let r = reflect(Vec3A::new(0.0, -1.0, -1.0).normalize(), Vec3A::Y);
-            let light = Light {
-                center: Vec3A::new(0.3, 1.6, -1.8),
-                radius: 0.4,
-                radiance: Vec3A::splat(5.0),
-                intensity: Vec3A::ZERO,
-            };
+            let light = SphereLight { center: Vec3A::new(0.3, 1.6, -1.8), radius: 0.4, radiance: Vec3A::splat(5.0) };
             let cone = Cone::subtended_by_sphere(light.radius, (light.center - p).length());
             let axis = Frame::from_z((light.center - p).normalize());
             let lobe = Frame::from_z(r);

@@ -1,23 +1,33 @@
-//! The photon side of [`IntegratorKind::Photon`](crate::scene::IntegratorKind::Photon): photon
-//! tracing from the lights with the integrator's own scattering choices, and the estimates at
-//! the camera's diffuse hits (caustic density estimate, final gather). A child of `integrator`
-//! so that photons scatter by the very code camera paths use (`split_weights`, `reflected_dir`,
-//! `transmitted_dir`).
+//! The photon integrator: Cook's distributed tracer plus, at each diffuse hit of a camera path,
+//! photon-mapped light (progressive photon mapping, see [`crate::photon`]): caustics by
+//! density estimation, indirect light by one final-gather ray. Also photon tracing from the
+//! lights, which scatters by the same BSDF and lobe choice as camera paths.
 
-use super::{Lobe, Local, Tracer, luminance};
+use super::{Integrator, Tracer};
 use crate::accel::Owner;
+use crate::bsdf::diffuse::cosine_direction;
+use crate::bsdf::{Bsdf, LobeKind};
+use crate::interaction::{Interaction, Ray};
 use crate::light::Light;
-use crate::math::{Frame, offset_scale};
-use crate::photon::Photon;
-use crate::sampling::warp::{cosine_hemisphere, uniform_sphere};
+use crate::photon::Photon as StoredPhoton;
 use glam::{Vec3, Vec3A};
+
+/// Distributed ray tracing with photon-mapped caustics and indirect light (the tracer's photon
+/// map for this sample index; without one it renders as `distributed`).
+pub(super) struct Photon;
+
+impl Integrator for Photon {
+    fn li(&self, t: &mut Tracer<'_>, ray: &Ray) -> Vec3A {
+        t.distributed(ray, 1, None)
+    }
+}
 
 impl Tracer<'_> {
     /// Photon-mapped light at a diffuse hit of the camera path at `depth` (segments so far),
     /// divided by k_d: caustics by density estimation, indirect light by one final-gather ray.
     /// Zero without a photon map.
     #[inline]
-    pub(super) fn photon_estimate(&mut self, s: &Local, depth: u32) -> Vec3A {
+    pub(super) fn photon_estimate(&mut self, s: &Interaction, depth: u32) -> Vec3A {
         let Some(map) = self.photons else {
             return Vec3A::ZERO;
         };
@@ -27,10 +37,10 @@ impl Tracer<'_> {
         // (The distributed tracer stops before max_depth, so the gather vertex still counts.)
         if map.indirect {
             // (1/k_d)·∫ k_d/π L cos dω with a cosine-distributed ω: the estimate is L itself.
-            let wi = Frame::from_z(s.n).to_world(cosine_hemisphere(self.sampler.get_2d()));
+            let wi = cosine_direction(s.n, self.sampler.get_2d());
             if wi.dot(s.ng) > 0.0 {
                 self.stats.secondary_rays += 1;
-                l += self.gather(s.p + s.ng * s.eps, wi, depth + 1, true);
+                l += self.gather(&s.spawn(wi, self.time), depth + 1, true);
             }
         }
         l
@@ -42,12 +52,12 @@ impl Tracer<'_> {
     /// gather's origin hold them), nor does the background seen straight from the origin (the
     /// distributed tracer's environment sample holds it). Specular, glossy and translucent
     /// surfaces are followed by one weighted branch each. `first`: the ray leaves the origin.
-    fn gather(&mut self, o: Vec3A, d: Vec3A, depth: u32, first: bool) -> Vec3A {
+    fn gather(&mut self, ray: &Ray, depth: u32, first: bool) -> Vec3A {
         let scene = self.scene;
         let Some(map) = self.photons else {
             return Vec3A::ZERO;
         };
-        let Some(hit) = scene.accel.intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats) else {
+        let Some(hit) = scene.accel.intersect_ray(ray, self.stats) else {
             return if first { Vec3A::ZERO } else { scene.background };
         };
         let Owner::Surface(mi) = hit.owner else {
@@ -59,25 +69,28 @@ impl Tracer<'_> {
         if depth >= self.max_depth {
             return l;
         }
-        let s = self.local(d, o + d * hit.surface.t, &hit);
-        if m.is_diffuse() {
-            l += m.kd * map.radiance_over_kd(s.p, s.n, self.max_depth - depth, false);
+        let s = Interaction::new(&scene.accel, ray, &hit);
+        let bsdf = Bsdf::new(m, &s, ray.d);
+        if let Some(diffuse) = bsdf.diffuse() {
+            l += diffuse.kd * map.radiance_over_kd(s.p, s.n, self.max_depth - depth, false);
         }
-        let (wr, wt, eta) = Self::split_weights(m, &s, d);
-        let (pr, pt) = (luminance(wr), luminance(wt));
+        let (_, pr, pt) = bsdf.lobe_weights();
         if pr + pt <= 0.0 {
             return l;
         }
         // One branch, chosen in proportion to its weight (unbiased, and keeps gathers cheap).
         if self.sampler.get_1d() * (pr + pt) < pr {
-            if let Some((w, _)) = self.reflected_dir(m, &s, d) {
+            let u = self.lobe_u(bsdf.reflected_needs_u());
+            if let Some(b) = bsdf.sample_reflected(u) {
                 self.stats.secondary_rays += 1;
-                l += wr * ((pr + pt) / pr) * self.gather(s.p + s.ng * s.eps, w, depth + 1, false);
+                l += b.weight * ((pr + pt) / pr) * self.gather(&s.spawn(b.wi, self.time), depth + 1, false);
             }
-        } else if let Some((w, through)) = self.transmitted_dir(m, &s, d, eta) {
-            self.stats.secondary_rays += 1;
-            let origin = s.p + if through { -s.ng } else { s.ng } * s.eps;
-            l += wt * ((pr + pt) / pt) * self.gather(origin, w, depth + 1, false);
+        } else {
+            let u = self.lobe_u(bsdf.transmitted_needs_u());
+            if let Some(b) = bsdf.sample_transmitted(u) {
+                self.stats.secondary_rays += 1;
+                l += b.weight * ((pr + pt) / pt) * self.gather(&s.spawn(b.wi, self.time), depth + 1, false);
+            }
         }
         l
     }
@@ -85,54 +98,49 @@ impl Tracer<'_> {
     /// Emits one photon of flux `power` from `light` and follows it, storing it at every diffuse
     /// surface it reaches (only after specular, glossy or translucent events, and not straight
     /// from the light, when `indirect` is false: then only caustics are mapped).
-    ///
-    /// Sphere lights: a uniform point on the sphere (pdf 1/A) and a cosine-weighted direction
-    /// about its normal (pdf cos/π) give flux L·cos/(pdf_A·pdf_ω) = πAL = Φ per photon before
-    /// the 1/N split. Point lights: a uniform direction, Φ = 4πI.
-    pub(crate) fn trace_photon(&mut self, light: &Light, power: Vec3A, indirect: bool, out: &mut Vec<Photon>) {
+    pub(crate) fn trace_photon(&mut self, light: &Light, power: Vec3A, indirect: bool, out: &mut Vec<StoredPhoton>) {
         let scene = self.scene;
         let u_pos = self.sampler.get_2d();
         let u_dir = self.sampler.get_2d();
-        let (mut o, mut d) = if light.is_point() {
-            (light.center, uniform_sphere(u_pos))
-        } else {
-            let n = uniform_sphere(u_pos);
-            let p = light.center + n * light.radius;
-            (p + n * offset_scale(p), Frame::from_z(n).to_world(cosine_hemisphere(u_dir)).normalize())
-        };
+        let (o, d) = light.sample_emission(u_pos, u_dir);
+        let mut ray = Ray::new(o, d, self.time);
         let mut beta = power;
         let mut segments = 1u32;
         let mut caustic = true;
         loop {
             self.stats.photon_rays += 1;
-            let Some(hit) = scene.accel.intersect(o, d, 0.0, f32::INFINITY, self.time, self.stats) else {
+            let Some(hit) = scene.accel.intersect_ray(&ray, self.stats) else {
                 break;
             };
             let Owner::Surface(mi) = hit.owner else {
                 break; // lights absorb, as they end camera paths
             };
             let m = &scene.materials[mi as usize];
-            let s = self.local(d, o + d * hit.surface.t, &hit);
-            if m.is_diffuse() && (indirect || (caustic && segments >= 2)) {
-                let n = Vec3::from(s.n);
-                out.push(Photon { p: Vec3::from(s.p), n, power: Vec3::from(beta), segments: segments as u16, caustic });
+            let s = Interaction::new(&scene.accel, &ray, &hit);
+            let bsdf = Bsdf::new(m, &s, ray.d);
+            if bsdf.diffuse().is_some() && (indirect || (caustic && segments >= 2)) {
+                out.push(StoredPhoton {
+                    p: Vec3::from(s.p),
+                    n: Vec3::from(s.n),
+                    power: Vec3::from(beta),
+                    segments: segments as u16,
+                    caustic,
+                });
             }
             // A camera path needs at least one segment to reach this photon's next landing.
             if segments + 2 > self.max_depth {
                 break;
             }
-            let (wr, wt, eta) = Self::split_weights(m, &s, d);
             // Without indirect light a diffuse bounce can add nothing: leave it out of the choice.
-            let pd = if indirect { luminance(m.kd) } else { 0.0 };
-            let (pr, pt) = (luminance(wr), luminance(wt));
-            let total = pd + pr + pt;
-            if total <= 0.0 {
+            let (pd, pr, pt) = bsdf.lobe_weights();
+            let pd = if indirect { pd } else { 0.0 };
+            if pd + pr + pt <= 0.0 {
                 break;
             }
-            let Some(b) = self.sample_bounce(m, &s, d, (wr, wt, eta), (pd, pr, pt)) else { break };
+            let Some(b) = self.sample_bounce(&s, &bsdf, (pd, pr, pt)) else { break };
             beta *= b.weight;
-            (o, d) = (b.o, b.d);
-            if matches!(b.lobe, Lobe::Diffuse) {
+            ray = b.ray;
+            if b.kind == LobeKind::Diffuse {
                 caustic = false;
             }
             segments += 1;

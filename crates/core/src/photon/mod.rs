@@ -122,7 +122,8 @@ pub fn scene_extent(scene: &Scene) -> f32 {
         }
     }
     for l in &scene.lights {
-        add(l.center - Vec3A::splat(l.radius), l.center + Vec3A::splat(l.radius));
+        let (a, b) = l.bounds();
+        add(a, b);
     }
     let d = (hi - lo).length();
     if d.is_finite() && d > 0.0 {
@@ -171,7 +172,7 @@ pub fn has_caustic_paths(scene: &Scene) -> bool {
     let used = used_materials(scene);
     scene.lights.iter().any(|l| l.power().max_element() > 0.0)
         && used.iter().any(|m| m.is_diffuse())
-        && used.iter().any(|m| m.reflects() || m.transmits())
+        && used.iter().any(|m| m.is_specular())
 }
 
 /// Whether light can reach a diffuse surface after another diffuse one.

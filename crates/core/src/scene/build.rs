@@ -4,8 +4,9 @@ use super::desc::{IntegratorKind, LightDesc, MaterialDesc, NormalMode, ObjectDes
 use super::error::{SceneError, location_of};
 use super::spans::{Step, path_at, path_string, span_of};
 use crate::accel::{Accel, Owner, Plane, Primitive};
+use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
-use crate::light::Light;
+use crate::light::{Light, PointLight, SphereLight};
 use crate::material::Material;
 use crate::shape::Shape;
 use glam::Vec3A;
@@ -115,7 +116,7 @@ impl Scene {
     /// Measured in `docs/benchmarks.md` §2a.
     #[must_use]
     pub fn auto_light_samples(&self, integrator: IntegratorKind) -> u32 {
-        let spheres = self.lights.iter().filter(|l| !l.is_point()).count();
+        let spheres = self.lights.iter().filter(|l| !l.is_delta()).count();
         if spheres == 0 || integrator == IntegratorKind::Path {
             return 1;
         }
@@ -315,12 +316,8 @@ impl Scene {
         for (i, l) in desc.lights.iter().enumerate() {
             let p = vec![key("lights"), Step::Index(i)];
             let light = build_light(&ctx, &p, l)?;
-            if !light.is_point() {
-                prims.push(Primitive {
-                    shape: Shape::Sphere { center: light.center, radius: light.radius },
-                    velocity: Vec3A::ZERO,
-                    owner: Owner::Light(lights.len() as u32),
-                });
+            if let Some(shape) = light.shape() {
+                prims.push(Primitive { shape, velocity: Vec3A::ZERO, owner: Owner::Light(lights.len() as u32) });
             }
             lights.push(light);
         }
@@ -335,10 +332,8 @@ impl Scene {
             thin_lens: camera.has_lens(),
             motion,
             triangles: accel.has_triangles(),
-            area_lights: lights.iter().any(|l| !l.is_point()),
-            lobes: materials
-                .iter()
-                .any(|m| (m.reflects() && m.gloss_n.is_some()) || (m.transmits() && m.translucency_n.is_some())),
+            area_lights: lights.iter().any(|l| !l.is_delta()),
+            lobes: materials.iter().any(Material::has_lobe_density),
             environment: background.max_element() > 0.0,
         };
         let specular_spheres = accel
@@ -346,10 +341,7 @@ impl Scene {
             .iter()
             .filter_map(|p| match (p.shape, p.owner) {
                 (Shape::Sphere { center, radius }, Owner::Surface(m))
-                    if p.velocity == Vec3A::ZERO && {
-                        let m = &materials[m as usize];
-                        m.reflects() || m.transmits()
-                    } =>
+                    if p.velocity == Vec3A::ZERO && materials[m as usize].is_specular() =>
                 {
                     Some((center, radius))
                 }
@@ -564,7 +556,16 @@ fn build_material(ctx: &Ctx<'_>, p: &[Step], m: &MaterialDesc) -> Result<Materia
         Some(i) => positive(ctx, &at(p, "ior"), i)?,
         None => 1.0,
     };
-    Ok(Material { kd, kr, gloss_n, kt, ior, translucency_n, fresnel: m.fresnel, emission })
+    Ok(Material {
+        kd,
+        kr,
+        reflection: Reflection::from_exponent(gloss_n),
+        kt,
+        ior,
+        transmission: Transmission::from_exponent(translucency_n),
+        fresnel: m.fresnel,
+        emission,
+    })
 }
 
 fn build_light(ctx: &Ctx<'_>, p: &[Step], l: &LightDesc) -> Result<Light, SceneError> {
@@ -583,15 +584,15 @@ fn build_light(ctx: &Ctx<'_>, p: &[Step], l: &LightDesc) -> Result<Light, SceneE
                     ctx.err(&at(p, "radiance"), "a point light (radius 0) has no surface: give `power` instead")
                 );
             }
-            Ok(Light { center, radius, radiance: r, intensity: Vec3A::ZERO })
+            Ok(Light::Sphere(SphereLight { center, radius, radiance: r }))
         }
         (None, Some(w)) => {
             let w = non_negative(ctx, &at(p, "power"), *w)?;
             let phi = col * w;
             if radius == 0.0 {
-                Ok(Light { center, radius, radiance: Vec3A::ZERO, intensity: phi / (4.0 * PI) })
+                Ok(Light::Point(PointLight { position: center, intensity: phi / (4.0 * PI) }))
             } else {
-                Ok(Light { center, radius, radiance: phi / (4.0 * PI * PI * radius * radius), intensity: Vec3A::ZERO })
+                Ok(Light::Sphere(SphereLight { center, radius, radiance: phi / (4.0 * PI * PI * radius * radius) }))
             }
         }
     }

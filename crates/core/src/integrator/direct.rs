@@ -1,0 +1,189 @@
+//! Light sampling at a hit: direct light on the Lambertian lobe (Cook's shadow rays, split
+//! k ways at the first diffuse vertex), point lights seen through gloss and translucency lobes,
+//! area lights through a gloss lobe combined with lobe sampling (MIS), and the MIS weight of an
+//! area light that a lobe-sampled ray hits.
+
+use super::Tracer;
+use crate::accel::{NO_PRIM, Owner};
+use crate::bsdf::Bsdf;
+use crate::bsdf::diffuse::cosine_direction;
+use crate::interaction::{Interaction, SHADOW_EPSILON};
+use crate::light::{LightFrom, LightSample};
+use glam::{BVec4A, Vec2, Vec3A, Vec4};
+use std::f32::consts::FRAC_1_PI;
+
+impl Tracer<'_> {
+    /// Direct light from the lights on a Lambertian surface, divided by k_d:
+    /// Σ_lights L·cos/π / pdf (unbiased cone sampling; Shirley 1996), plus the environment
+    /// through one cosine-distributed shadow ray when `environment`.
+    pub(super) fn direct_diffuse(&mut self, s: &Interaction, environment: bool) -> Vec3A {
+        let mut sum = Vec3A::ZERO;
+        let origin = s.above();
+        // Splitting: the first diffuse vertex of a camera path takes `light_split` samples of
+        // each area light; later vertices take one.
+        let k = std::mem::replace(&mut self.light_split, 1);
+        for (li, light) in self.scene.lights.iter().enumerate() {
+            let Some(from) = light.seen_from(s.p) else { continue };
+            if light.is_delta() {
+                sum += self.light_contribution(s, origin, li, from.sample(Vec2::ZERO));
+                continue;
+            }
+            self.stats.cone_samples += u64::from(k);
+            // Points first, then (from three on, four lanes wide) directions and shadow rays:
+            // loops without data-dependent branches overlap in the CPU. For two, half-empty
+            // lanes would cost more than they save.
+            let mut part = Vec3A::ZERO;
+            let mut us = [Vec2::ZERO; 4];
+            for first in (0..k).step_by(4) {
+                let n = (k - first).min(4) as usize;
+                self.sampler.get_2d_split(first, k, &mut us[..n]);
+                if k > 2 {
+                    part += self.light_contributions4(s, origin, li, &from, &us, n);
+                } else {
+                    for &u in &us[..n] {
+                        part += self.light_contribution(s, origin, li, from.sample(u));
+                    }
+                }
+            }
+            self.sampler.skip_dimension();
+            sum += if k == 1 { part } else { part / k as f32 };
+        }
+        if environment {
+            // Cosine-weighted direction: L·(cos/π)/(cos/π) = L.
+            let wi = cosine_direction(s.n, self.sampler.get_2d());
+            if wi.dot(s.ng) > 0.0 {
+                self.stats.shadow_rays += 1;
+                if !self.scene.accel.occluded(origin, wi, 0.0, f32::INFINITY, self.time, self.stats) {
+                    sum += self.scene.background;
+                }
+            }
+        }
+        sum
+    }
+
+    /// The sum of [`Tracer::light_contribution`] over the first `n` (1..=4) points `us` of
+    /// area light `li` (the other lanes are ignored).
+    #[inline]
+    fn light_contributions4(
+        &mut self,
+        s: &Interaction,
+        origin: Vec3A,
+        li: usize,
+        from: &LightFrom,
+        us: &[Vec2; 4],
+        n: usize,
+    ) -> Vec3A {
+        let ux = Vec4::new(us[0].x, us[1].x, us[2].x, us[3].x);
+        let uy = Vec4::new(us[0].y, us[1].y, us[2].y, us[3].y);
+        let ls = from.sample4(ux, uy);
+        let [wx, wy, wz] = ls.wi;
+        let cos = wx * s.n.x + wy * s.n.y + wz * s.n.z;
+        let cos_g = wx * s.ng.x + wy * s.ng.y + wz * s.ng.z;
+        let lanes = BVec4A::new(n > 0, n > 1, n > 2, n > 3);
+        let active = cos.cmpgt(Vec4::ZERO) & cos_g.cmpgt(Vec4::ZERO) & lanes;
+        let n = active.bitmask().count_ones();
+        if n == 0 {
+            return Vec3A::ZERO;
+        }
+        self.stats.shadow_rays += u64::from(n);
+        let tmax = ls.dist * (1.0 - SHADOW_EPSILON);
+        let own = Some(Owner::Light(li as u32));
+        let blocked = self.scene.accel.occluded4(origin, ls.wi, tmax, active, self.time, own, s.from, self.stats);
+        let lit = Vec4::select(active & !blocked, cos, Vec4::ZERO);
+        ls.weight * (lit.element_sum() * FRAC_1_PI)
+    }
+
+    /// One sample of light `li` at `s`: L·cos/π / pdf if the shadow ray is clear.
+    #[inline]
+    fn light_contribution(&mut self, s: &Interaction, origin: Vec3A, li: usize, ls: LightSample) -> Vec3A {
+        let cos = s.n.dot(ls.wi);
+        if cos <= 0.0 || ls.wi.dot(s.ng) <= 0.0 {
+            return Vec3A::ZERO;
+        }
+        self.stats.shadow_rays += 1;
+        // The light's own sphere never blocks its shadow ray; stop just short of its surface.
+        let tmax = ls.dist * (1.0 - SHADOW_EPSILON);
+        let own = Some(Owner::Light(li as u32));
+        if self.scene.accel.occluded_from(origin, ls.wi, 0.0, tmax, self.time, own, s.from, self.stats) {
+            Vec3A::ZERO
+        } else {
+            ls.weight * (cos * FRAC_1_PI)
+        }
+    }
+
+    /// Delta lights seen through the gloss or translucency lobes: k·p(ω_light)·I/d².
+    /// (Area lights reach lobes by the sampled rays hitting them; delta lights cannot be hit.)
+    pub(super) fn delta_lights_through_lobes(&mut self, s: &Interaction, bsdf: &Bsdf<'_>) -> Vec3A {
+        let mut sum = Vec3A::ZERO;
+        for light in &self.scene.lights {
+            if !light.is_delta() {
+                continue;
+            }
+            let Some(ls) = light.sample_li(s.p, Vec2::ZERO) else {
+                continue;
+            };
+            let lobe = bsdf.eval_lobes(ls.wi);
+            if lobe.max_element() <= 0.0 {
+                continue;
+            }
+            let origin = s.spawn_origin(ls.wi);
+            self.stats.shadow_rays += 1;
+            let tmax = ls.dist * (1.0 - SHADOW_EPSILON) - 2.0 * s.offset();
+            if !self.scene.accel.occluded(origin, ls.wi, 0.0, tmax, self.time, self.stats) {
+                sum += lobe * ls.weight;
+            }
+        }
+        sum
+    }
+
+    /// Radiance of light `i` seen along a ray from `o`, weighted by the balance heuristic when
+    /// the ray was drawn from a lobe with density `lobe_pdf` at a vertex that also sampled the
+    /// lights (see [`Tracer::lobe_light_sampling`]).
+    pub(super) fn light_seen(&self, i: u32, o: Vec3A, lobe_pdf: Option<f32>) -> Vec3A {
+        let light = &self.scene.lights[i as usize];
+        match lobe_pdf {
+            None => light.radiance(),
+            Some(pg) => {
+                let pl = light.pdf_li(o);
+                if pl == 0.0 {
+                    return light.radiance();
+                }
+                light.radiance() * (pg / (pg + pl))
+            }
+        }
+    }
+
+    /// Area lights through the reflected lobe (of weight `wr`) by light sampling, combined
+    /// with lobe sampling by the balance heuristic (Veach 1997): Σ k_r·p_g(ω)·L·w_l/p_l with
+    /// w_l = p_l/(p_l + c·p_g), where `c` is the probability that the lobe technique is used
+    /// at this vertex. Wide lobes (small N) see small bright lights mostly through this term
+    /// instead of as fireflies.
+    pub(super) fn lobe_light_sampling(&mut self, s: &Interaction, bsdf: &Bsdf<'_>, wr: Vec3A, c: f32) -> Vec3A {
+        let mut sum = Vec3A::ZERO;
+        let origin = s.above();
+        for (li, light) in self.scene.lights.iter().enumerate() {
+            if light.is_delta() {
+                continue;
+            }
+            self.stats.cone_samples += 1;
+            let u = self.sampler.get_2d();
+            let Some(ls) = light.sample_li(s.p, u) else { continue };
+            if ls.wi.dot(s.ng) <= 0.0 {
+                continue;
+            }
+            let pg = bsdf.reflected_pdf(ls.wi);
+            if pg <= 0.0 {
+                continue;
+            }
+            let pl = light.pdf_li(s.p);
+            self.stats.shadow_rays += 1;
+            let own = Some(Owner::Light(li as u32));
+            let tmax = ls.dist * (1.0 - SHADOW_EPSILON);
+            if !self.scene.accel.occluded_from(origin, ls.wi, 0.0, tmax, self.time, own, NO_PRIM, self.stats) {
+                // ls.weight = L / p_l.
+                sum += wr * ls.weight * (pg * pl / (pl + c * pg));
+            }
+        }
+        sum
+    }
+}

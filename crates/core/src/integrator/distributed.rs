@@ -1,0 +1,88 @@
+//! Cook, Porter and Carpenter 1984: at every hit, direct light at the diffuse lobe (cone-
+//! sampled shadow rays), one reflected ray (mirror, or drawn from the gloss lobe) and one
+//! transmitted ray (clear, or drawn from the translucency lobe). The effects add no rays:
+//! each sample draws one lens point, one time, one point per light and one lobe direction per
+//! hit. Diffuse surfaces get no indirect light (unless the photon integrator adds it).
+
+use super::{Integrator, Tracer};
+use crate::accel::Owner;
+use crate::bsdf::{Bsdf, luminance};
+use crate::interaction::{Interaction, Ray};
+use glam::Vec3A;
+
+/// Hits deeper than this in the ray tree choose one of reflection and transmission at random
+/// (weighted) instead of tracing both, bounding the tree's size.
+const SPLIT_DEPTH: u32 = 2;
+
+/// Cook's distributed ray tracer.
+pub(super) struct Distributed;
+
+impl Integrator for Distributed {
+    fn li(&self, t: &mut Tracer<'_>, ray: &Ray) -> Vec3A {
+        t.distributed(ray, 1, None)
+    }
+}
+
+impl Tracer<'_> {
+    /// Radiance along `ray` at tree depth `depth`. `lobe_pdf`: density of `ray.d` if it was
+    /// drawn from a lobe whose vertex also sampled the lights (for the MIS weight of a light
+    /// it hits).
+    pub(super) fn distributed(&mut self, ray: &Ray, depth: u32, lobe_pdf: Option<f32>) -> Vec3A {
+        let scene = self.scene;
+        let Some(hit) = scene.accel.intersect_ray(ray, self.stats) else {
+            return scene.background;
+        };
+        let m = match hit.owner {
+            Owner::Light(i) => {
+                return if ray.d.dot(hit.surface.ng) < 0.0 { self.light_seen(i, ray.o, lobe_pdf) } else { Vec3A::ZERO };
+            }
+            Owner::Surface(m) => &scene.materials[m as usize],
+        };
+        let s = Interaction::new(&scene.accel, ray, &hit);
+        let mut l = m.emission;
+        if depth >= self.max_depth {
+            return l;
+        }
+        let bsdf = Bsdf::new(m, &s, ray.d);
+        if let Some(diffuse) = bsdf.diffuse() {
+            l += diffuse.kd * (self.direct_diffuse(&s, scene.features.environment) + self.photon_estimate(&s, depth));
+        }
+        let (mut wr, mut wt) = (bsdf.reflected_weight(), bsdf.transmitted_weight());
+        if wr.max_element() <= 0.0 && wt.max_element() <= 0.0 {
+            return l;
+        }
+        if scene.features.lobes && bsdf.has_lobe_density() {
+            l += self.delta_lights_through_lobes(&s, &bsdf);
+        }
+        if depth > SPLIT_DEPTH && wr.max_element() > 0.0 && wt.max_element() > 0.0 {
+            // Choose one branch with probability proportional to its weight (unbiased).
+            let pr = luminance(wr) / (luminance(wr) + luminance(wt)).max(f32::MIN_POSITIVE);
+            if self.sampler.get_1d() < pr {
+                wr /= pr;
+                wt = Vec3A::ZERO;
+            } else {
+                wt /= 1.0 - pr;
+                wr = Vec3A::ZERO;
+            }
+        }
+        if wr.max_element() > 0.0 {
+            let mis = bsdf.reflection_has_density() && scene.features.area_lights;
+            if mis {
+                l += self.lobe_light_sampling(&s, &bsdf, wr, 1.0);
+            }
+            let u = self.lobe_u(bsdf.reflected_needs_u());
+            if let Some(b) = bsdf.sample_reflected(u) {
+                self.stats.secondary_rays += 1;
+                l += wr * self.distributed(&s.spawn(b.wi, self.time), depth + 1, if mis { b.pdf } else { None });
+            }
+        }
+        if wt.max_element() > 0.0 {
+            let u = self.lobe_u(bsdf.transmitted_needs_u());
+            if let Some(b) = bsdf.sample_transmitted(u) {
+                self.stats.secondary_rays += 1;
+                l += wt * self.distributed(&s.spawn(b.wi, self.time), depth + 1, None);
+            }
+        }
+        l
+    }
+}

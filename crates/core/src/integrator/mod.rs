@@ -1,0 +1,113 @@
+//! Estimators of pixel radiance, one file each behind [`Integrator`]:
+//!
+//! * `distributed`: Cook, Porter and Carpenter 1984 (the default).
+//! * `path`: an unbiased path tracer with next-event estimation, the reference.
+//! * `photon`: the distributed tracer plus a photon density estimate of caustic and indirect
+//!   light at each diffuse hit (progressive photon mapping, see [`crate::photon`]).
+//!
+//! They share a [`Tracer`] (one camera sample's state: scene, sampler, time, counters) and its
+//! building blocks: light sampling (`direct`) and the choice of one lobe per hit (`bounce`).
+//! Scattering is asked of [`crate::bsdf::Bsdf`], lights of [`crate::light::Light`]; the
+//! sampler's numbers are drawn here, in a fixed order per sample, and handed to them.
+//!
+//! The reflected part is the scattering distribution `k_r·p(ω)` (the seed's pdf is the lobe
+//! itself), so a sampled direction carries weight `k_r`, and one below the surface carries
+//! nothing: energy is conserved whenever k_d + k_r + k_t <= 1.
+
+mod bounce;
+mod direct;
+mod distributed;
+mod path;
+mod photon;
+
+use crate::interaction::Ray;
+use crate::photon::PhotonMap;
+use crate::sampling::PixelSampler;
+use crate::scene::{IntegratorKind, Scene};
+use crate::stats::Stats;
+use glam::{Vec2, Vec3A};
+
+/// A radiance estimator.
+pub trait Integrator: Sync {
+    /// Radiance arriving along `-ray.d` at `ray.o`, for one camera sample.
+    fn li(&self, tracer: &mut Tracer<'_>, ray: &Ray) -> Vec3A;
+}
+
+/// The integrator of a kind.
+#[must_use]
+pub fn for_kind(kind: IntegratorKind) -> &'static dyn Integrator {
+    match kind {
+        IntegratorKind::Distributed => &distributed::Distributed,
+        IntegratorKind::Path => &path::Path,
+        IntegratorKind::Photon => &photon::Photon,
+    }
+}
+
+/// The state of one radiance estimate along a camera ray.
+pub struct Tracer<'a> {
+    scene: &'a Scene,
+    max_depth: u32,
+    time: f32,
+    /// Work counters.
+    pub stats: &'a mut Stats,
+    sampler: &'a mut PixelSampler,
+    photons: Option<&'a PhotonMap>,
+    /// Samples per area light at the next diffuse vertex (then 1).
+    light_split: u32,
+    /// Whether diffuse bounces of the path tracer also aim at specular spheres.
+    aim_specular: bool,
+}
+
+impl<'a> Tracer<'a> {
+    /// A tracer for one camera sample at shutter time `time`.
+    pub fn new(
+        scene: &'a Scene,
+        max_depth: u32,
+        time: f32,
+        stats: &'a mut Stats,
+        sampler: &'a mut PixelSampler,
+    ) -> Self {
+        Self { scene, max_depth, time, stats, sampler, photons: None, light_split: 1, aim_specular: false }
+    }
+
+    /// Uses `map` for the photon integrator's density estimates (without one, `photon`
+    /// renders as `distributed`).
+    #[must_use]
+    pub fn with_photons(mut self, map: Option<&'a PhotonMap>) -> Self {
+        self.photons = map;
+        self
+    }
+
+    /// Takes `k` samples of each area light at the first diffuse vertex of the path (Cook's
+    /// shadow-ray splitting; `k` = 1 by default).
+    #[must_use]
+    pub fn with_light_samples(mut self, k: u32) -> Self {
+        self.light_split = k.max(1);
+        self
+    }
+
+    /// Lets the path tracer aim diffuse bounces at mirror and glass spheres too (off by
+    /// default, and never in the photon tracer).
+    #[must_use]
+    pub fn with_specular_sampling(mut self, on: bool) -> Self {
+        self.aim_specular = on;
+        self
+    }
+
+    /// Radiance along `ray` by the estimator `kind`.
+    pub fn li(&mut self, kind: IntegratorKind, ray: &Ray) -> Vec3A {
+        for_kind(kind).li(self, ray)
+    }
+
+    /// Uniform numbers for a lobe sample, drawn only if the lobe has a density (delta lobes
+    /// take none, so that the sample's later dimensions do not move).
+    #[inline]
+    fn lobe_u(&mut self, needed: bool) -> Vec2 {
+        if needed {
+            self.stats.lobe_samples += 1;
+            self.sampler.get_2d()
+        } else {
+            Vec2::ZERO
+        }
+    }
+}

@@ -1,0 +1,112 @@
+//! An unbiased path tracer, the reference: next-event estimation for the diffuse lobe, one lobe
+//! followed per hit (chosen by weight), MIS between gloss-lobe and light sampling, Russian
+//! roulette past four bounces.
+
+use super::{Integrator, Tracer};
+use crate::accel::Owner;
+use crate::bsdf::{Bsdf, LobeKind};
+use crate::interaction::{Interaction, Ray};
+use glam::{Vec2, Vec3A};
+
+/// The path tracer.
+pub(super) struct Path;
+
+impl Integrator for Path {
+    fn li(&self, t: &mut Tracer<'_>, ray: &Ray) -> Vec3A {
+        t.path_from(*ray, Vec3A::ONE, LightCount::Full, 1)
+    }
+}
+
+/// How the path tracer counts a light its next ray hits.
+#[derive(Clone, Copy)]
+enum LightCount {
+    /// Fully (after the camera, a mirror or a translucent lobe).
+    Full,
+    /// Not at all (after a diffuse bounce: next-event estimation took it).
+    None,
+    /// MIS-weighted with this lobe density (after a gloss bounce).
+    Mis(f32),
+}
+
+impl Tracer<'_> {
+    /// The path tracer from `ray` with throughput `beta` at segment `depth`; `light_weight`
+    /// says how a light hit by `ray` counts.
+    fn path_from(&mut self, mut ray: Ray, mut beta: Vec3A, mut light_weight: LightCount, mut depth: u32) -> Vec3A {
+        let scene = self.scene;
+        let mut l = Vec3A::ZERO;
+        loop {
+            let Some(hit) = scene.accel.intersect_ray(&ray, self.stats) else {
+                // The background is reached only by escaping rays in the path tracer.
+                l += beta * scene.background;
+                break;
+            };
+            let m = match hit.owner {
+                Owner::Light(i) => {
+                    if ray.d.dot(hit.surface.ng) < 0.0 {
+                        match light_weight {
+                            LightCount::Full => l += beta * scene.lights[i as usize].radiance(),
+                            LightCount::Mis(pdf) => l += beta * self.light_seen(i, ray.o, Some(pdf)),
+                            LightCount::None => {}
+                        }
+                    }
+                    break;
+                }
+                Owner::Surface(m) => &scene.materials[m as usize],
+            };
+            let s = Interaction::new(&scene.accel, &ray, &hit);
+            l += beta * m.emission;
+            if depth >= self.max_depth {
+                break;
+            }
+            let bsdf = Bsdf::new(m, &s, ray.d);
+            if let Some(diffuse) = bsdf.diffuse() {
+                l += beta * diffuse.kd * self.direct_diffuse(&s, false);
+            }
+            if scene.features.lobes && bsdf.has_lobe_density() {
+                l += beta * self.delta_lights_through_lobes(&s, &bsdf);
+            }
+            let (pd, pr, pt) = bsdf.lobe_weights();
+            let total = pd + pr + pt;
+            if total <= 0.0 {
+                break;
+            }
+            let mis = bsdf.reflection_has_density() && scene.features.area_lights && pr > 0.0;
+            if mis {
+                l += beta * self.lobe_light_sampling(&s, &bsdf, bsdf.reflected_weight(), pr / total);
+            }
+            if depth == 1 && bsdf.is_smooth_dielectric(pd, pr, pt) {
+                // A camera ray on smooth glass follows both the reflected and the refracted ray,
+                // weighted by Fresnel, instead of choosing one (Cook's tree, and the kit's
+                // reference): the highlight and what shows through lose the coin-flip noise.
+                if let Some(b) = bsdf.sample_reflected(Vec2::ZERO) {
+                    self.stats.secondary_rays += 1;
+                    l += self.path_from(s.spawn(b.wi, self.time), beta * b.weight, LightCount::Full, depth + 1);
+                }
+                if let Some(b) = bsdf.sample_transmitted(Vec2::ZERO) {
+                    self.stats.secondary_rays += 1;
+                    l += self.path_from(s.spawn(b.wi, self.time), beta * b.weight, LightCount::Full, depth + 1);
+                }
+                break;
+            }
+            let Some(b) = self.sample_bounce(&s, &bsdf, (pd, pr, pt)) else { break };
+            beta *= b.weight;
+            ray = b.ray;
+            light_weight = match (b.kind, b.pdf) {
+                (LobeKind::Diffuse, _) => LightCount::None,
+                (LobeKind::Reflected, Some(p)) if mis => LightCount::Mis(p * pr / total),
+                _ => LightCount::Full,
+            };
+            self.stats.secondary_rays += 1;
+            depth += 1;
+            // Russian roulette past a few bounces keeps long paths cheap and unbiased.
+            if depth > 4 {
+                let q = beta.max_element().min(0.95);
+                if q <= 0.0 || self.sampler.get_1d() >= q {
+                    break;
+                }
+                beta /= q;
+            }
+        }
+        l
+    }
+}

@@ -1,0 +1,156 @@
+//! Lights behind one interface: what a shading point needs to sample them (`seen_from`,
+//! `sample_li`, `pdf_li`), what photon tracing needs (`sample_emission`, `power`), and whether
+//! they can be hit (`is_delta`, `shape`). One file per kind; a new kind adds a variant here.
+
+mod point;
+mod sphere;
+
+pub use point::PointLight;
+pub use sphere::{LightSamples4, SphereLight};
+
+use crate::math::Frame;
+use crate::sampling::warp::Cone;
+use crate::shape::Shape;
+use glam::{Vec2, Vec3A, Vec4};
+
+/// A light.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Light {
+    /// A point (radius 0): a delta light, reached only by shadow rays.
+    Point(PointLight),
+    /// An emitting sphere, sampled by the cone it subtends.
+    Sphere(SphereLight),
+}
+
+/// A direction towards a light with what arrives along it.
+#[derive(Clone, Copy, Debug)]
+pub struct LightSample {
+    /// Unit direction from the shading point.
+    pub wi: Vec3A,
+    /// Distance to the light's surface (or point).
+    pub dist: f32,
+    /// Radiance divided by the pdf (area lights), or irradiance at normal incidence I/d²
+    /// (delta lights).
+    pub weight: Vec3A,
+}
+
+impl Light {
+    /// Whether the light is a delta light (cannot be hit; one sample is exact).
+    #[inline]
+    #[must_use]
+    pub fn is_delta(&self) -> bool {
+        matches!(self, Self::Point(_))
+    }
+
+    /// Power in watts per channel.
+    #[must_use]
+    pub fn power(&self) -> Vec3A {
+        match self {
+            Self::Point(l) => l.power(),
+            Self::Sphere(l) => l.power(),
+        }
+    }
+
+    /// Radiance leaving the light's surface towards a ray that hits it (zero for delta lights).
+    #[inline]
+    #[must_use]
+    pub fn radiance(&self) -> Vec3A {
+        match self {
+            Self::Point(_) => Vec3A::ZERO,
+            Self::Sphere(l) => l.radiance,
+        }
+    }
+
+    /// The shape rays can hit, if any (it goes into the BVH, owned by the light).
+    #[must_use]
+    pub fn shape(&self) -> Option<Shape> {
+        match self {
+            Self::Point(_) => None,
+            Self::Sphere(l) => Some(Shape::Sphere { center: l.center, radius: l.radius }),
+        }
+    }
+
+    /// Bounds of what the light occupies (a point for point lights).
+    #[must_use]
+    pub fn bounds(&self) -> (Vec3A, Vec3A) {
+        match self {
+            Self::Point(l) => (l.position, l.position),
+            Self::Sphere(l) => (l.center - Vec3A::splat(l.radius), l.center + Vec3A::splat(l.radius)),
+        }
+    }
+
+    /// What sampling this light from `p` needs, computed once for several samples. `None` if
+    /// nothing reaches `p` from it (inside a sphere light, or on a point light).
+    #[inline]
+    #[must_use]
+    pub fn seen_from(&self, p: Vec3A) -> Option<LightFrom> {
+        match self {
+            Self::Point(l) => l.seen_from(p),
+            Self::Sphere(l) => l.seen_from(p),
+        }
+    }
+
+    /// One direction towards the light from `p` (`u` ignored by delta lights).
+    #[inline]
+    #[must_use]
+    pub fn sample_li(&self, p: Vec3A, u: Vec2) -> Option<LightSample> {
+        Some(self.seen_from(p)?.sample(u))
+    }
+
+    /// Solid-angle density with which [`Light::sample_li`] draws directions from `o` towards
+    /// the light (0 for delta lights, and inside a sphere light).
+    #[inline]
+    #[must_use]
+    pub fn pdf_li(&self, o: Vec3A) -> f32 {
+        match self {
+            Self::Point(_) => 0.0,
+            Self::Sphere(l) => l.pdf_li(o),
+        }
+    }
+
+    /// A photon's origin and direction from two pairs of uniform numbers (position, direction),
+    /// distributed as the light emits: its flux is then [`Light::power`] / photon count.
+    #[must_use]
+    pub fn sample_emission(&self, u_pos: Vec2, u_dir: Vec2) -> (Vec3A, Vec3A) {
+        match self {
+            Self::Point(l) => l.sample_emission(u_pos),
+            Self::Sphere(l) => l.sample_emission(u_pos, u_dir),
+        }
+    }
+}
+
+/// A light as seen from one shading point (see [`Light::seen_from`]).
+#[derive(Clone, Copy, Debug)]
+pub struct LightFrom {
+    /// Frame around the direction to the centre.
+    frame: Frame,
+    /// Subtended cone (zero for a point light).
+    cone: Cone,
+    /// Distance to the centre.
+    d: f32,
+    /// Radius (0 for a point light).
+    radius: f32,
+    /// What every sample carries: radiance / pdf, or I/d² for a point light.
+    weight: Vec3A,
+}
+
+impl LightFrom {
+    /// [`LightFrom::sample`] of four points of an area light at once (`ux`, `uy` their
+    /// coordinates; not for delta lights). The same operations lane by lane.
+    #[inline]
+    #[must_use]
+    pub fn sample4(&self, ux: Vec4, uy: Vec4) -> LightSamples4 {
+        debug_assert!(self.radius > 0.0);
+        sphere::sample4(self, ux, uy)
+    }
+
+    /// One direction: uniform in the cone of a sphere light (`u` ignored for a point light).
+    #[inline]
+    #[must_use]
+    pub fn sample(&self, u: Vec2) -> LightSample {
+        if self.radius == 0.0 {
+            return LightSample { wi: self.frame.n, dist: self.d, weight: self.weight };
+        }
+        sphere::sample(self, u)
+    }
+}

@@ -1,0 +1,49 @@
+//! Point lights: a delta light of radiant intensity I, reached only by shadow rays (and, for
+//! glossy and translucent surfaces, through their lobes).
+
+use super::LightFrom;
+use crate::math::Frame;
+use crate::sampling::warp::{Cone, uniform_sphere};
+use glam::{Vec2, Vec3A};
+
+/// A point light.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointLight {
+    /// Position.
+    pub position: Vec3A,
+    /// Radiant intensity (W·sr⁻¹).
+    pub intensity: Vec3A,
+}
+
+impl PointLight {
+    /// Power: 4π·I.
+    #[must_use]
+    pub fn power(&self) -> Vec3A {
+        4.0 * std::f32::consts::PI * self.intensity
+    }
+
+    /// The direction and distance from `p`, carrying I/d²; `None` at the light itself.
+    #[inline]
+    #[must_use]
+    pub fn seen_from(&self, p: Vec3A) -> Option<LightFrom> {
+        let to_c = self.position - p;
+        let d2 = to_c.length_squared();
+        let d = d2.sqrt();
+        if d == 0.0 {
+            return None;
+        }
+        Some(LightFrom {
+            frame: Frame { s: Vec3A::X, t: Vec3A::Y, n: to_c / d },
+            cone: Cone { cos_max: 1.0, one_minus_cos_max: 0.0 },
+            d,
+            radius: 0.0,
+            weight: self.intensity / d2,
+        })
+    }
+
+    /// A photon leaving in a uniform direction (flux Φ = 4πI before the split).
+    #[must_use]
+    pub fn sample_emission(&self, u_pos: Vec2) -> (Vec3A, Vec3A) {
+        (self.position, uniform_sphere(u_pos))
+    }
+}
