@@ -4,8 +4,8 @@
 use crate::camera::Raster;
 use crate::film::Film;
 use crate::integrator::Tracer;
+use crate::integrator::pass::{IndexData, PassData, PassPlan, PassWork};
 use crate::interaction::Ray;
-use crate::photon::{PhotonMap, PhotonMaps, PhotonSetup, SharedMaps};
 use crate::sampling::{PixelSampler, SamplerKind};
 use crate::scene::{IntegratorKind, Scene};
 use crate::stats::Stats;
@@ -88,7 +88,8 @@ pub const MAX_LIGHT_SAMPLES: u32 = 256;
 pub const BLOCK: u32 = 16;
 
 /// Renders one camera sample of pixel (x, y): the sampler must be started on that pixel.
-/// (The photon integrator renders as `distributed` here: it needs [`render_sample_with`].)
+/// (An integrator that needs per-pass data, like `photon`, renders without it here: use
+/// [`render_sample_with`].)
 #[inline]
 pub fn render_sample(
     scene: &Scene,
@@ -98,10 +99,10 @@ pub fn render_sample(
     y: u32,
     stats: &mut Stats,
 ) -> Vec3A {
-    render_sample_with(scene, s, sampler, x, y, None, stats)
+    render_sample_with(scene, s, sampler, x, y, IndexData::default(), stats)
 }
 
-/// [`render_sample`] with the photon map of this sample index (photon integrator).
+/// [`render_sample`] with what the integrator prepared for this sample index.
 #[inline]
 pub fn render_sample_with(
     scene: &Scene,
@@ -109,12 +110,12 @@ pub fn render_sample_with(
     sampler: &mut PixelSampler,
     x: u32,
     y: u32,
-    photons: Option<&PhotonMap>,
+    data: IndexData<'_>,
     stats: &mut Stats,
 ) -> Vec3A {
     let raster = scene.camera.raster(s.width, s.height);
     let ray = camera_sample(scene, &raster, sampler, x, y, stats);
-    trace_camera_ray(scene, s, sampler, ray, photons, stats)
+    trace_camera_ray(scene, s, sampler, &ray, data, stats)
 }
 
 /// The camera ray of the sample the sampler is started on (its first dimensions: pixel
@@ -149,15 +150,15 @@ fn trace_camera_ray(
     scene: &Scene,
     s: &RenderSettings,
     sampler: &mut PixelSampler,
-    ray: Ray,
-    photons: Option<&PhotonMap>,
+    ray: &Ray,
+    data: IndexData<'_>,
     stats: &mut Stats,
 ) -> Vec3A {
     let l = Tracer::new(scene, s.max_depth, ray.time, stats, sampler)
-        .with_photons(photons)
+        .with_index_data(data)
         .with_light_samples(s.light_samples)
         .with_specular_sampling(s.specular_sampling)
-        .li(s.integrator, &ray);
+        .li(s.integrator, ray);
     if l.is_finite() {
         l.max(Vec3A::ZERO)
     } else {
@@ -192,7 +193,7 @@ pub fn blocks(width: u32, height: u32) -> Vec<Block> {
 }
 
 /// Renders samples `range` of every pixel of `block`; stops early (returning `None`) when
-/// `cancel` says so. (Without photon maps; see [`render_block_with`].)
+/// `cancel` says so. (Without per-pass data; see [`render_block_with`].)
 pub fn render_block(
     scene: &Scene,
     s: &RenderSettings,
@@ -201,27 +202,25 @@ pub fn render_block(
     stats: &mut Stats,
     cancel: &dyn Fn() -> bool,
 ) -> Option<Film> {
-    render_block_with(scene, s, block, range, &[], stats, cancel)
+    render_block_with(scene, s, block, range, &PassData::default(), stats, cancel)
 }
 
-/// [`render_block`] with `photons[i]` the photon map of sample index `range.start + i`
-/// (empty: none).
+/// [`render_block`] with `pass`, the data of sample indices `range` (see [`PassWork::resolve`]).
 pub fn render_block_with(
     scene: &Scene,
     s: &RenderSettings,
     block: Block,
     range: Range<u32>,
-    photons: &[&PhotonMap],
+    pass: &PassData<'_>,
     stats: &mut Stats,
     cancel: &dyn Fn() -> bool,
 ) -> Option<Film> {
     let mut film = Film::new(block.w, block.h);
     let mut sampler = PixelSampler::new(s.sampler, s.seed);
-    if !photons.is_empty() {
-        // One photon map at a time over the whole block keeps it in cache (the film's exact
-        // sums make the order of samples irrelevant).
-        for (k, index) in range.clone().enumerate() {
-            let map = photons.get(k).copied();
+    if pass.per_index() {
+        // One sample index at a time over the whole block keeps its data in cache (the film's
+        // exact sums make the order of samples irrelevant).
+        for (k, index) in range.enumerate() {
             for by in 0..block.h {
                 if cancel() {
                     return None;
@@ -229,64 +228,82 @@ pub fn render_block_with(
                 for bx in 0..block.w {
                     let (x, y) = (block.x0 + bx, block.y0 + by);
                     sampler.start(y * s.width + x, index);
-                    let v = render_sample_with(scene, s, &mut sampler, x, y, map, stats);
+                    let v = render_sample_with(scene, s, &mut sampler, x, y, pass.at(k), stats);
                     film.add((by * block.w + bx) as usize, v);
                 }
             }
         }
         return Some(film);
     }
-    // Counter-based samplers can resume a sample at any dimension: the camera rays of up to
-    // BATCH samples of a pixel are made first, in a loop without data-dependent branches whose
-    // iterations overlap in the CPU, then traced.
-    const BATCH: usize = 8;
-    let batched = sampler.resumable();
     let raster = scene.camera.raster(s.width, s.height);
-    let mut rays = [Ray::new(Vec3A::ZERO, Vec3A::Z, 0.0); BATCH];
-    let mut values = [Vec3A::ZERO; BATCH];
     for by in 0..block.h {
         if cancel() {
             return None;
         }
         for bx in 0..block.w {
             let (x, y) = (block.x0 + bx, block.y0 + by);
-            let pixel = y * s.width + x;
             let i = (by * block.w + bx) as usize;
-            if !batched {
+            if sampler.resumable() {
+                render_pixel_batched(scene, s, &raster, &mut sampler, (x, y), range.clone(), &mut film, i, stats);
+            } else {
                 for index in range.clone() {
-                    sampler.start(pixel, index);
-                    let v = render_sample(scene, s, &mut sampler, x, y, stats);
-                    film.add(i, v);
+                    sampler.start(y * s.width + x, index);
+                    film.add(i, render_sample(scene, s, &mut sampler, x, y, stats));
                 }
-                continue;
-            }
-            let mut first = range.start;
-            while first < range.end {
-                let n = (range.end - first).min(BATCH as u32);
-                let mut dim = 0;
-                for (k, ray) in rays[..n as usize].iter_mut().enumerate() {
-                    sampler.start(pixel, first + k as u32);
-                    *ray = camera_sample(scene, &raster, &mut sampler, x, y, stats);
-                    dim = sampler.dimension();
-                }
-                for (k, (ray, v)) in rays[..n as usize].iter().zip(&mut values).enumerate() {
-                    sampler.start_at(pixel, first + k as u32, dim);
-                    *v = trace_camera_ray(scene, s, &mut sampler, *ray, None, stats);
-                }
-                film.add_all(i, &values[..n as usize]);
-                first += n;
             }
         }
     }
     Some(film)
 }
 
+/// Samples `range` of pixel `(x, y)` into film pixel `i`, with a counter-based sampler that
+/// can resume a sample at any dimension: the camera rays of up to [`BATCH`] samples are made
+/// first, in a loop without data-dependent branches whose iterations overlap in the CPU, then
+/// traced.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn render_pixel_batched(
+    scene: &Scene,
+    s: &RenderSettings,
+    raster: &Raster,
+    sampler: &mut PixelSampler,
+    (x, y): (u32, u32),
+    range: Range<u32>,
+    film: &mut Film,
+    i: usize,
+    stats: &mut Stats,
+) {
+    let pixel = y * s.width + x;
+    let mut rays = [Ray::new(Vec3A::ZERO, Vec3A::Z, 0.0); BATCH];
+    let mut values = [Vec3A::ZERO; BATCH];
+    let mut first = range.start;
+    while first < range.end {
+        let n = (range.end - first).min(BATCH as u32);
+        let mut dim = 0;
+        for (k, ray) in rays[..n as usize].iter_mut().enumerate() {
+            sampler.start(pixel, first + k as u32);
+            *ray = camera_sample(scene, raster, sampler, x, y, stats);
+            dim = sampler.dimension();
+        }
+        for (k, (ray, v)) in rays[..n as usize].iter().zip(&mut values).enumerate() {
+            sampler.start_at(pixel, first + k as u32, dim);
+            *v = trace_camera_ray(scene, s, sampler, ray, IndexData::default(), stats);
+        }
+        film.add_all(i, &values[..n as usize]);
+        first += n;
+    }
+}
+
+/// Camera samples of one pixel made before any is traced (see [`render_pixel_batched`]).
+const BATCH: usize = 8;
+
 /// Renders samples `range` of every pixel on `threads` threads. The result does not depend on
 /// the thread count. `progress` counts finished blocks.
 ///
-/// With the photon integrator, the range is rendered in chunks of sample indices: the photon
-/// maps of a chunk are traced (on all threads), then its samples; `progress` then rises in
-/// proportion over the chunks and still ends at the block count.
+/// When the integrator prepares per-pass data (photon maps), the range is rendered in passes
+/// of at most [`PassPlan::max_pass_len`] indices, whose data the same threads build before
+/// rendering its blocks; `progress` then rises in proportion over the passes and still ends at
+/// the block count.
 pub fn render_range(
     scene: &Scene,
     s: &RenderSettings,
@@ -294,32 +311,33 @@ pub fn render_range(
     threads: usize,
     progress: Option<&AtomicUsize>,
 ) -> (Film, Stats) {
-    let Some(setup) = PhotonSetup::new(scene, s) else {
-        return render_range_with(scene, s, range, &[], threads, progress.map(|p| (p, 0, 1)));
-    };
-    // Keep a chunk's maps within about 2^22 photons (~170 MB).
-    let chunk = ((1u32 << 22) / setup.count.max(1)).clamp(1, 64);
-    let chunks = (range.end.saturating_sub(range.start)).div_ceil(chunk).max(1);
+    let plan = PassPlan::new(scene, s);
+    let len = plan.max_pass_len();
+    let passes = (range.end.saturating_sub(range.start)).div_ceil(len).max(1);
     let mut film = Film::new(s.width, s.height);
     let mut stats = Stats::default();
-    for c in 0..chunks {
-        let a = range.start + c * chunk;
-        let sub = a..(a + chunk).min(range.end);
-        let maps = PhotonMaps::build(scene, &setup, sub.clone(), threads, &mut stats);
-        let (f, st) = render_range_with(scene, s, sub, &maps.refs(), threads, progress.map(|p| (p, c, chunks)));
+    for c in 0..passes {
+        let a = range.start.saturating_add(c.saturating_mul(len));
+        let sub = a..a.saturating_add(len).min(range.end);
+        let work = plan.begin(sub.clone());
+        let (f, st) = render_pass(scene, s, sub, &work, threads, progress.map(|p| (p, c, passes)));
+        if passes == 1 {
+            return (f, st);
+        }
         film.merge(&f);
         stats += st;
     }
     (film, stats)
 }
 
-/// Renders samples `range` with `photons` (see [`render_block_with`]); progress is
-/// `(counter, chunk, chunks)`: blocks of this call count `1/chunks` each, after `chunk` chunks.
-fn render_range_with(
+/// Renders samples `range` with the pass's `work` on `threads` threads, which first resolve it
+/// (see [`PassWork::resolve`]); progress is `(counter, pass, passes)`: blocks of this call
+/// count `1/passes` each, after `pass` passes.
+fn render_pass(
     scene: &Scene,
     s: &RenderSettings,
     range: Range<u32>,
-    photons: &[&PhotonMap],
+    work: &PassWork,
     threads: usize,
     progress: Option<(&AtomicUsize, u32, u32)>,
 ) -> (Film, Stats) {
@@ -332,19 +350,20 @@ fn render_range_with(
         for _ in 0..threads.max(1) {
             sc.spawn(|| {
                 let mut stats = Stats::default();
+                let pass = work.resolve(scene, &mut stats);
                 loop {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&b) = all.get(k) else { break };
-                    if let Some(f) = render_block_with(scene, s, b, range.clone(), photons, &mut stats, &|| false) {
+                    if let Some(f) = render_block_with(scene, s, b, range.clone(), &pass, &mut stats, &|| false) {
                         film.lock().expect("film lock").merge_block(b.x0, b.y0, &f);
                     }
                     match progress {
                         Some((p, _, 1)) => {
                             p.fetch_add(1, Ordering::Relaxed);
                         }
-                        Some((p, chunk, chunks)) => {
+                        Some((p, pass, passes)) => {
                             let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-                            p.fetch_max((chunk as usize * all.len() + n) / chunks as usize, Ordering::Relaxed);
+                            p.fetch_max((pass as usize * all.len() + n) / passes as usize, Ordering::Relaxed);
                         }
                         None => {}
                     }
@@ -449,12 +468,8 @@ struct Job {
     settings: RenderSettings,
     target: Target,
     preview_scale: u32,
-    /// Photon maps the job needs (photon integrator), decided once per job.
-    photons: Option<Arc<PhotonSetup>>,
-}
-
-fn photon_setup(scene: &Scene, settings: &RenderSettings) -> Option<Arc<PhotonSetup>> {
-    PhotonSetup::new(scene, settings).map(Arc::new)
+    /// What the integrator prepares per pass, decided once per job.
+    plan: PassPlan,
 }
 
 struct Accum {
@@ -468,8 +483,8 @@ struct Accum {
     next_block: usize,
     /// Passes in flight, in pass order: (pass, sample range, film, blocks still to finish).
     open: Vec<(u32, Range<u32>, Film, usize)>,
-    /// Photon maps of the pass being handed out (photon integrator).
-    pass_photons: Option<Arc<SharedMaps>>,
+    /// The integrator's work of the pass being handed out.
+    pass_work: PassWork,
     preview_done: bool,
     preview_claimed: bool,
     done: bool,
@@ -522,11 +537,18 @@ pub struct Renderer {
 }
 
 impl Renderer {
-    /// Starts `threads` workers rendering `scene`.
+    /// Starts `threads` workers rendering `scene` (no target, not paused).
     #[must_use]
     pub fn new(scene: Arc<Scene>, settings: RenderSettings, threads: usize) -> Self {
-        let photons = photon_setup(&scene, &settings);
-        let job = Arc::new(Job { epoch: 1, scene, settings, target: Target::default(), preview_scale: 8, photons });
+        Self::start(scene, settings, threads, Target::default(), false)
+    }
+
+    /// Starts `threads` workers rendering `scene` towards `target`, `paused` or not: both hold
+    /// before any worker runs, so no pass past the target is ever claimed.
+    #[must_use]
+    pub fn start(scene: Arc<Scene>, settings: RenderSettings, threads: usize, target: Target, paused: bool) -> Self {
+        let plan = PassPlan::new(&scene, &settings);
+        let job = Arc::new(Job { epoch: 1, scene, settings, target, preview_scale: 8, plan });
         let shared = Arc::new(Shared {
             accum: Mutex::new(Self::fresh_accum(&job)),
             blocks: Mutex::new(Arc::new(blocks(settings.width, settings.height))),
@@ -535,7 +557,7 @@ impl Renderer {
             latest: Mutex::new(None),
             epoch: AtomicU64::new(1),
             done_epoch: AtomicU64::new(0),
-            paused: AtomicBool::new(false),
+            paused: AtomicBool::new(paused),
             quit: AtomicBool::new(false),
             notify: Mutex::new(None),
         });
@@ -561,7 +583,7 @@ impl Renderer {
             next_pass: 0,
             next_block: 0,
             open: Vec::new(),
-            pass_photons: None,
+            pass_work: PassWork::default(),
             preview_done: job.preview_scale <= 1,
             preview_claimed: false,
             done: false,
@@ -592,8 +614,8 @@ impl Renderer {
     pub fn restart_with(&self, scene: Arc<Scene>, settings: RenderSettings, target: Target) -> u64 {
         let mut job = self.shared.job.lock().expect("job lock");
         let epoch = job.epoch + 1;
-        let photons = photon_setup(&scene, &settings);
-        let new = Arc::new(Job { epoch, scene, settings, target, preview_scale: job.preview_scale, photons });
+        let plan = PassPlan::new(&scene, &settings);
+        let new = Arc::new(Job { epoch, scene, settings, target, preview_scale: job.preview_scale, plan });
         if (job.settings.width, job.settings.height) != (settings.width, settings.height) {
             *self.shared.blocks.lock().expect("blocks lock") = Arc::new(blocks(settings.width, settings.height));
         }
@@ -617,7 +639,7 @@ impl Renderer {
             settings: j.settings,
             target,
             preview_scale: j.preview_scale,
-            photons: j.photons.clone(),
+            plan: j.plan.clone(),
         });
         let mut a = self.shared.accum.lock().expect("accum lock");
         // (An accumulation of an older epoch takes the job's target when it is reset.)
@@ -643,7 +665,7 @@ impl Renderer {
             settings: j.settings,
             target: j.target,
             preview_scale: scale.max(1),
-            photons: j.photons.clone(),
+            plan: j.plan.clone(),
         });
     }
 
@@ -718,7 +740,7 @@ impl Drop for Renderer {
 
 enum Work {
     Preview(Arc<Job>),
-    Block(Arc<Job>, u32, Range<u32>, Block, Option<Arc<SharedMaps>>),
+    Block(Arc<Job>, u32, Range<u32>, Block, PassWork),
 }
 
 fn claim(sh: &Shared) -> Option<Work> {
@@ -750,20 +772,21 @@ fn claim(sh: &Shared) -> Option<Work> {
         a.open.push((pass, start..end, Film::new(w, h), blocks.len()));
         a.pass_range = start..end;
         a.next_start = end;
-        // The pass's photon maps, traced by the first workers that reach its blocks.
-        a.pass_photons = job.photons.as_ref().map(|_| Arc::new(SharedMaps::new(start..end)));
+        // The pass's integrator work (photon maps), done by the first workers that reach its
+        // blocks.
+        a.pass_work = job.plan.begin(start..end);
     }
     let blocks = sh.blocks.lock().expect("blocks lock").clone();
     let pass = a.next_pass;
     let range = a.pass_range.clone();
     let b = blocks[a.next_block];
-    let photons = a.pass_photons.clone();
+    let work = a.pass_work.clone();
     a.next_block += 1;
     if a.next_block == blocks.len() {
         a.next_block = 0;
         a.next_pass += 1;
     }
-    Some(Work::Block(job, pass, range, b, photons))
+    Some(Work::Block(job, pass, range, b, work))
 }
 
 /// Publishes `frame` unless a newer one of the same epoch is already out (workers commit in
@@ -796,61 +819,62 @@ fn worker(sh: &Shared) {
         };
         match work {
             Work::Preview(job) => render_preview(sh, &job),
-            Work::Block(job, pass, range, b, photons) => {
-                let epoch = job.epoch;
-                let mut stats = Stats::default();
-                let cancel = || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
-                // The first workers to reach a pass trace its photon maps (one map each).
-                let maps = match (&photons, &job.photons) {
-                    (Some(m), Some(setup)) if !cancel() => m.get_all(&job.scene, setup, &mut stats),
-                    _ => Vec::new(),
-                };
-                let Some(film) = render_block_with(&job.scene, &job.settings, b, range, &maps, &mut stats, &cancel)
-                else {
-                    continue;
-                };
-                let mut a = sh.accum.lock().expect("accum lock");
-                if a.epoch != epoch {
-                    continue;
-                }
-                a.stats += stats;
-                let Some(k) = a.open.iter().position(|o| o.0 == pass) else {
-                    continue;
-                };
-                a.open[k].2.merge_block(b.x0, b.y0, &film);
-                a.open[k].3 -= 1;
-                // Commit finished passes in order, so a frame always holds samples [0, spp).
-                let mut committed = false;
-                while a.open.first().is_some_and(|o| o.3 == 0) {
-                    let (_, r, pass_film, _) = a.open.remove(0);
-                    a.film.merge(&pass_film);
-                    a.spp += r.end - r.start;
-                    committed = true;
-                }
-                if committed {
-                    a.preview_done = true;
-                    let (rgb, rel_error) = a.film.rgb_and_relative_error();
-                    if a.reached(rel_error) {
-                        a.done = true;
-                        sh.done_epoch.store(epoch, Ordering::Release);
-                    }
-                    let frame = Frame {
-                        epoch,
-                        spp: a.spp,
-                        width: a.film.width,
-                        height: a.film.height,
-                        rgb,
-                        preview: false,
-                        rel_error,
-                        stats: a.stats,
-                        elapsed: a.started.elapsed(),
-                    };
-                    drop(a);
-                    publish(sh, frame);
-                }
-            }
+            Work::Block(job, pass, range, b, work) => render_claimed_block(sh, &job, pass, range, b, &work),
         }
     }
+}
+
+/// Renders block `b` of pass `pass` (samples `range`) and commits it, unless a restart made
+/// it stale.
+fn render_claimed_block(sh: &Shared, job: &Job, pass: u32, range: Range<u32>, b: Block, work: &PassWork) {
+    let epoch = job.epoch;
+    let mut stats = Stats::default();
+    let cancel = || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
+    // The first workers to reach a pass do its integrator work (one photon map each).
+    let data = if cancel() { PassData::default() } else { work.resolve(&job.scene, &mut stats) };
+    let Some(film) = render_block_with(&job.scene, &job.settings, b, range, &data, &mut stats, &cancel) else {
+        return;
+    };
+    let mut a = sh.accum.lock().expect("accum lock");
+    if a.epoch != epoch {
+        return;
+    }
+    a.stats += stats;
+    let Some(k) = a.open.iter().position(|o| o.0 == pass) else {
+        return;
+    };
+    a.open[k].2.merge_block(b.x0, b.y0, &film);
+    a.open[k].3 -= 1;
+    // Commit finished passes in order, so a frame always holds samples [0, spp).
+    let mut committed = false;
+    while a.open.first().is_some_and(|o| o.3 == 0) {
+        let (_, r, pass_film, _) = a.open.remove(0);
+        a.film.merge(&pass_film);
+        a.spp += r.end - r.start;
+        committed = true;
+    }
+    if !committed {
+        return;
+    }
+    a.preview_done = true;
+    let (rgb, rel_error) = a.film.rgb_and_relative_error();
+    if a.reached(rel_error) {
+        a.done = true;
+        sh.done_epoch.store(epoch, Ordering::Release);
+    }
+    let frame = Frame {
+        epoch,
+        spp: a.spp,
+        width: a.film.width,
+        height: a.film.height,
+        rgb,
+        preview: false,
+        rel_error,
+        stats: a.stats,
+        elapsed: a.started.elapsed(),
+    };
+    drop(a);
+    publish(sh, frame);
 }
 
 /// One sample per pixel of a 1/scale-resolution image, upscaled by pixel replication.

@@ -17,6 +17,7 @@
 mod bounce;
 mod direct;
 mod distributed;
+pub mod pass;
 mod path;
 mod photon;
 
@@ -70,11 +71,11 @@ impl<'a> Tracer<'a> {
         Self { scene, max_depth, time, stats, sampler, photons: None, light_split: 1, aim_specular: false }
     }
 
-    /// Uses `map` for the photon integrator's density estimates (without one, `photon`
-    /// renders as `distributed`).
+    /// Uses what the integrator prepared for this sample index (the photon integrator's map;
+    /// without one, `photon` renders as `distributed`).
     #[must_use]
-    pub fn with_photons(mut self, map: Option<&'a PhotonMap>) -> Self {
-        self.photons = map;
+    pub fn with_index_data(mut self, data: pass::IndexData<'a>) -> Self {
+        self.photons = data.photons;
         self
     }
 

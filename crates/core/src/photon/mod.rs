@@ -423,38 +423,8 @@ fn trace_one(
     power
 }
 
-/// Photon maps for consecutive camera sample indices.
-#[derive(Debug, Default)]
-pub struct PhotonMaps {
-    /// Index of the first map.
-    pub first: u32,
-    /// The maps, one per index from `first`.
-    pub maps: Vec<PhotonMap>,
-}
-
-impl PhotonMaps {
-    /// Builds maps `range` (each on `threads` threads).
-    #[must_use]
-    pub fn build(
-        scene: &Scene,
-        setup: &PhotonSetup,
-        range: std::ops::Range<u32>,
-        threads: usize,
-        stats: &mut Stats,
-    ) -> Self {
-        let maps = range.clone().map(|i| PhotonMap::build(scene, setup, i, threads, stats)).collect();
-        Self { first: range.start, maps }
-    }
-
-    /// The maps as references, in index order.
-    #[must_use]
-    pub fn refs(&self) -> Vec<&PhotonMap> {
-        self.maps.iter().collect()
-    }
-}
-
-/// Photon maps of one pass of the progressive renderer, built by whichever workers need them
-/// first: each worker builds maps nobody has claimed yet, then waits for the others.
+/// Photon maps of one pass, built by whichever render workers need them first: each worker
+/// builds maps nobody has claimed yet, then waits for the others.
 #[derive(Debug)]
 pub struct SharedMaps {
     first: u32,
