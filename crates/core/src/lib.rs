@@ -29,15 +29,15 @@ pub mod photon;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod settings;
 pub mod shape;
 pub mod stats;
 pub mod tonemap;
 
 pub use film::Film;
-pub use render::{
-    Frame, NoiseRender, RenderSettings, Renderer, Target, default_threads, render_range, render_to_noise,
-};
+pub use render::{Frame, NoiseRender, Renderer, Target, default_threads, render_range, render_to_noise};
 pub use sampling::SamplerKind;
 pub use scene::{IntegratorKind, MeshCache, Scene, SceneDesc, SceneError};
+pub use settings::{PhotonSettings, RenderSettings, SettingError};
 pub use stats::Stats;
 pub use tonemap::{Display, ToneMap};

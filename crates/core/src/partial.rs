@@ -8,7 +8,7 @@
 //! dimension) and the film sums are exact integers, partials of disjoint sample sets merge into
 //! exactly the film a single render of their union gives, whatever the split and order.
 //!
-//! ## File format (version 1)
+//! ## File format
 //! An ordinary OpenEXR file, one scan-line layer, ZIP-compressed, with 25 `UINT` channels:
 //! `count` (samples per pixel) and, for each of `sum` and `sq` (sum of squares) and each colour
 //! `r`, `g`, `b`, the signed 128-bit value split into four 32-bit words `w0` (lowest) .. `w3`
@@ -20,9 +20,8 @@
 //! fails the checksum, and is never merged.
 
 use crate::film::Film;
-use crate::render::RenderSettings;
-use crate::sampling::SamplerKind;
-use crate::scene::{IntegratorKind, ObjectDesc, RenderDesc, Scene};
+use crate::scene::{ObjectDesc, RenderDesc, Scene};
+use crate::settings::{PhotonSettings, RenderSettings};
 use std::fmt;
 use std::ops::Range;
 
@@ -70,10 +69,10 @@ pub fn fnv1a64(bytes: &[u8]) -> u64 {
     h.finish()
 }
 
-/// Content hash of a scene: FNV-1a 64 of the scene description serialised as TOML with its
-/// `[render]` table reset to the defaults (the effective render settings are recorded in the
-/// partial's header on their own), followed by the length and bytes of each referenced mesh
-/// file, in order.
+/// Content hash of a scene rendered with photon options `photons`: FNV-1a 64 of the scene
+/// description serialised as TOML with its `[render]` table reset to the defaults but for the
+/// photon options (the other render settings are recorded in the partial's header on their
+/// own), followed by the length and bytes of each referenced mesh file, in order.
 ///
 /// Hashing the parsed description rather than the file bytes makes partials independent of
 /// comments, formatting and where the file lies (a worker may get a copy in another folder),
@@ -81,15 +80,13 @@ pub fn fnv1a64(bytes: &[u8]) -> u64 {
 /// including a command-line shutter override applied to the description — and the mesh
 /// contents) changes the hash.
 #[must_use]
-pub fn scene_hash(scene: &Scene) -> u64 {
+pub fn scene_hash(scene: &Scene, photons: &PhotonSettings) -> u64 {
     let mut desc = scene.desc.clone();
-    let r = &scene.desc.render;
-    // Photon-map options change the image (settings carry the rest of `[render]`).
     desc.render = RenderDesc {
-        photons: r.photons,
-        photon_radius: r.photon_radius,
-        photon_alpha: r.photon_alpha,
-        photon_indirect: r.photon_indirect,
+        photons: photons.count,
+        photon_radius: photons.radius,
+        photon_alpha: photons.alpha,
+        photon_indirect: photons.indirect,
         ..RenderDesc::default()
     };
     let text = toml::to_string(&desc).unwrap_or_else(|_| format!("{desc:?}"));
@@ -254,7 +251,8 @@ pub struct PartialHeader {
     pub scene_name: String,
     /// [`scene_hash`] of the scene rendered.
     pub scene_hash: u64,
-    /// Render settings (resolution, seed, sampler, integrator, max depth).
+    /// Render settings. Photon options are not header fields but part of the scene hash, so
+    /// a decoded header carries their defaults.
     pub settings: RenderSettings,
     /// Shutter interval given on the command line, if any (it is also in the scene hash).
     pub shutter: Option<(f32, f32)>,
@@ -266,27 +264,25 @@ impl PartialHeader {
     /// The header of a render of `samples` of `scene` with `settings`.
     #[must_use]
     pub fn new(scene: &Scene, settings: &RenderSettings, shutter: Option<(f32, f32)>, samples: SampleSet) -> Self {
-        Self { scene_name: scene.name(), scene_hash: scene_hash(scene), settings: *settings, shutter, samples }
+        Self {
+            scene_name: scene.name(),
+            scene_hash: scene_hash(scene, &settings.photons),
+            settings: *settings,
+            shutter,
+            samples,
+        }
     }
 
     /// The header as `penumbra.*` text attributes (without the checksum).
     #[must_use]
     pub fn attributes(&self) -> Vec<(String, String)> {
-        let s = &self.settings;
         let mut v = vec![
             ("penumbra.partial".to_string(), FORMAT_VERSION.to_string()),
             ("penumbra.scene".to_string(), self.scene_name.clone()),
             ("penumbra.scene_hash".to_string(), format!("{:016x}", self.scene_hash)),
-            ("penumbra.width".to_string(), s.width.to_string()),
-            ("penumbra.height".to_string(), s.height.to_string()),
-            ("penumbra.seed".to_string(), s.seed.to_string()),
-            ("penumbra.sampler".to_string(), s.sampler.name().to_string()),
-            ("penumbra.integrator".to_string(), s.integrator.name().to_string()),
-            ("penumbra.max_depth".to_string(), s.max_depth.to_string()),
-            ("penumbra.light_samples".to_string(), s.light_samples.to_string()),
-            ("penumbra.specular_sampling".to_string(), s.specular_sampling.to_string()),
-            ("penumbra.samples".to_string(), self.samples.to_string()),
         ];
+        v.extend(self.settings.header_fields().into_iter().map(|(k, value)| (format!("penumbra.{k}"), value)));
+        v.push(("penumbra.samples".to_string(), self.samples.to_string()));
         if let Some(sh) = self.shutter {
             v.push(("penumbra.shutter".to_string(), format_shutter(sh)));
         }
@@ -315,38 +311,19 @@ impl PartialHeader {
                 .ok_or_else(|| PartialError::Format(format!("missing header attribute `{k}`")))
         };
         let bad = |k: &str, v: &str| PartialError::Format(format!("bad header attribute `{k}` = `{v}`"));
-        let num = |k: &str| -> Result<u64, PartialError> {
-            let v = get(k)?;
-            v.parse().map_err(|_| bad(k, v))
-        };
         let version = get("penumbra.partial")?;
         if version != FORMAT_VERSION.to_string() {
             return Err(PartialError::Version(version.to_string()));
         }
         let hash = get("penumbra.scene_hash")?;
         let scene_hash = u64::from_str_radix(hash, 16).map_err(|_| bad("penumbra.scene_hash", hash))?;
-        let sampler_name = get("penumbra.sampler")?;
-        let sampler = SamplerKind::from_name(sampler_name).ok_or_else(|| bad("penumbra.sampler", sampler_name))?;
-        let integrator_name = get("penumbra.integrator")?;
-        let integrator =
-            IntegratorKind::from_name(integrator_name).ok_or_else(|| bad("penumbra.integrator", integrator_name))?;
-        let to_u32 = |k: &str| -> Result<u32, PartialError> {
-            let v = num(k)?;
-            u32::try_from(v).map_err(|_| bad(k, &v.to_string()))
-        };
-        let settings = RenderSettings {
-            width: to_u32("penumbra.width")?,
-            height: to_u32("penumbra.height")?,
-            seed: num("penumbra.seed")?,
-            sampler,
-            max_depth: to_u32("penumbra.max_depth")?,
-            integrator,
-            light_samples: to_u32("penumbra.light_samples")?,
-            specular_sampling: {
-                let v = get("penumbra.specular_sampling")?;
-                v.parse().map_err(|_| bad("penumbra.specular_sampling", v))?
-            },
-        };
+        let settings = RenderSettings::from_header_fields(|k| {
+            attrs.iter().find(|(key, _)| key.strip_prefix("penumbra.") == Some(k)).map(|(_, v)| v.as_str())
+        })
+        .map_err(|(k, v)| match v {
+            None => PartialError::Format(format!("missing header attribute `penumbra.{k}`")),
+            Some(v) => bad(&format!("penumbra.{k}"), v),
+        })?;
         let samples_text = get("penumbra.samples")?;
         let samples = SampleSet::parse(samples_text).map_err(|_| bad("penumbra.samples", samples_text))?;
         let shutter = match attrs.iter().find(|(k, _)| k == "penumbra.shutter") {
@@ -361,7 +338,7 @@ impl PartialHeader {
     pub fn mismatch(&self, other: &Self) -> Option<String> {
         let (a, b) = (&self.settings, &other.settings);
         if (a.width, a.height) != (b.width, b.height) {
-            return Some(format!("resolution {}x{} vs {}x{}", b.width, b.height, a.width, a.height));
+            return a.mismatch(b);
         }
         if self.scene_hash != other.scene_hash || self.scene_name != other.scene_name {
             let what = match (self.shutter, other.shutter) {
@@ -377,23 +354,8 @@ impl PartialHeader {
             };
             return Some(what);
         }
-        if a.seed != b.seed {
-            return Some(format!("seed {} vs {}", b.seed, a.seed));
-        }
-        if a.sampler != b.sampler {
-            return Some(format!("sampler {} vs {}", b.sampler.name(), a.sampler.name()));
-        }
-        if a.integrator != b.integrator {
-            return Some(format!("integrator {} vs {}", b.integrator.name(), a.integrator.name()));
-        }
-        if a.max_depth != b.max_depth {
-            return Some(format!("max_depth {} vs {}", b.max_depth, a.max_depth));
-        }
-        if a.specular_sampling != b.specular_sampling {
-            return Some(format!("specular_sampling {} vs {}", b.specular_sampling, a.specular_sampling));
-        }
-        if a.light_samples != b.light_samples {
-            return Some(format!("light_samples {} vs {}", b.light_samples, a.light_samples));
+        if let Some(m) = a.mismatch(b) {
+            return Some(m);
         }
         if self.shutter != other.shutter {
             return Some("shutter override differs".into());

@@ -6,8 +6,9 @@ use crate::film::Film;
 use crate::integrator::Tracer;
 use crate::integrator::pass::{IndexData, PassData, PassPlan, PassWork};
 use crate::interaction::Ray;
-use crate::sampling::{PixelSampler, SamplerKind};
-use crate::scene::{IntegratorKind, Scene};
+use crate::sampling::PixelSampler;
+use crate::scene::Scene;
+use crate::settings::RenderSettings;
 use crate::stats::Stats;
 use glam::Vec3A;
 use std::ops::Range;
@@ -15,74 +16,6 @@ use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
-
-/// Everything besides the scene that determines an image.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub struct RenderSettings {
-    /// Width in pixels.
-    pub width: u32,
-    /// Height in pixels.
-    pub height: u32,
-    /// Seed.
-    pub seed: u64,
-    /// Sample generator.
-    pub sampler: SamplerKind,
-    /// Maximum path segments.
-    pub max_depth: u32,
-    /// Estimator.
-    pub integrator: IntegratorKind,
-    /// Samples of each sphere light at the first diffuse vertex of every camera path.
-    pub light_samples: u32,
-    /// Path tracer: aim diffuse bounces at mirror and glass spheres too (caustics).
-    pub specular_sampling: bool,
-}
-
-impl RenderSettings {
-    /// The defaults written in a scene's `[render]` table.
-    #[must_use]
-    pub fn from_scene(scene: &Scene) -> Self {
-        let r = &scene.desc.render;
-        Self {
-            width: r.width,
-            height: r.height,
-            seed: r.seed,
-            sampler: r.sampler,
-            max_depth: r.max_depth,
-            integrator: r.integrator,
-            light_samples: scene.light_samples(r.integrator),
-            specular_sampling: r.specular_sampling,
-        }
-    }
-}
-
-/// Largest image rendered (8K UHD is 33.2 Mpx): the film needs about 100 bytes per pixel.
-pub const MAX_PIXELS: u64 = 1 << 25;
-
-impl RenderSettings {
-    /// Checks the image size and depth; the message names the offending option.
-    pub fn validate(&self) -> Result<(), String> {
-        if !(1..=16384).contains(&self.width) || !(1..=16384).contains(&self.height) {
-            return Err(format!("width and height must be in 1..=16384, got {}x{}", self.width, self.height));
-        }
-        let px = u64::from(self.width) * u64::from(self.height);
-        if px > MAX_PIXELS {
-            return Err(format!(
-                "{}x{} is {px} pixels; at most {MAX_PIXELS} are supported (the film takes ~100 bytes per pixel)",
-                self.width, self.height
-            ));
-        }
-        if !(1..=64).contains(&self.max_depth) {
-            return Err(format!("max_depth must be in 1..=64, got {}", self.max_depth));
-        }
-        if !(1..=MAX_LIGHT_SAMPLES).contains(&self.light_samples) {
-            return Err(format!("light_samples must be in 1..={MAX_LIGHT_SAMPLES}, got {}", self.light_samples));
-        }
-        Ok(())
-    }
-}
-
-/// Most samples per sphere light at a camera path's first diffuse vertex.
-pub const MAX_LIGHT_SAMPLES: u32 = 256;
 
 /// Side of the square pixel blocks handed to threads.
 pub const BLOCK: u32 = 16;
@@ -511,6 +444,8 @@ struct Shared {
     /// The epoch whose accumulation reached its target (0: none), read without the lock.
     done_epoch: AtomicU64,
     paused: AtomicBool,
+    /// Work items claimed and not yet finished.
+    in_flight: AtomicUsize,
     quit: AtomicBool,
     notify: Mutex<Option<Box<dyn Fn() + Send + Sync>>>,
     blocks: Mutex<Arc<Vec<Block>>>,
@@ -558,6 +493,7 @@ impl Renderer {
             epoch: AtomicU64::new(1),
             done_epoch: AtomicU64::new(0),
             paused: AtomicBool::new(paused),
+            in_flight: AtomicUsize::new(0),
             quit: AtomicBool::new(false),
             notify: Mutex::new(None),
         });
@@ -671,6 +607,9 @@ impl Renderer {
 
     /// Pauses or resumes the workers.
     pub fn set_paused(&self, paused: bool) {
+        // Under the lock claims hold: once this returns, every claim either counted itself in
+        // flight before, or sees the pause.
+        let _claims = self.shared.accum.lock().expect("accum lock");
         self.shared.paused.store(paused, Ordering::Release);
         self.shared.wake.notify_all();
     }
@@ -679,6 +618,22 @@ impl Renderer {
     #[must_use]
     pub fn paused(&self) -> bool {
         self.shared.paused.load(Ordering::Acquire)
+    }
+
+    /// Blocks until no worker holds claimed work (or `timeout`); returns whether that
+    /// happened. While paused (or finished) nothing is claimed after that, so the film stays
+    /// as it is.
+    pub fn wait_idle(&self, timeout: Duration) -> bool {
+        let end = Instant::now() + timeout;
+        loop {
+            if self.shared.in_flight.load(Ordering::Acquire) == 0 {
+                return true;
+            }
+            if Instant::now() >= end {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
     }
 
     /// Whether the current epoch reached its target.
@@ -757,6 +712,7 @@ fn claim(sh: &Shared) -> Option<Work> {
     }
     if !a.preview_done && !a.preview_claimed {
         a.preview_claimed = true;
+        sh.in_flight.fetch_add(1, Ordering::AcqRel);
         return Some(Work::Preview(job));
     }
     let blocks = sh.blocks.lock().expect("blocks lock").clone();
@@ -786,6 +742,7 @@ fn claim(sh: &Shared) -> Option<Work> {
         a.next_block = 0;
         a.next_pass += 1;
     }
+    sh.in_flight.fetch_add(1, Ordering::AcqRel);
     Some(Work::Block(job, pass, range, b, work))
 }
 
@@ -821,6 +778,7 @@ fn worker(sh: &Shared) {
             Work::Preview(job) => render_preview(sh, &job),
             Work::Block(job, pass, range, b, work) => render_claimed_block(sh, &job, pass, range, b, &work),
         }
+        sh.in_flight.fetch_sub(1, Ordering::AcqRel);
     }
 }
 

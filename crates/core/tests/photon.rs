@@ -238,8 +238,7 @@ fn same_seed_gives_the_same_image_on_1_and_2_threads_for_each_integrator() {
 fn progressive_renderer_builds_photon_maps_per_pass_and_matches_render_range() {
     let scene = Arc::new(caustic(40, 24, 0.1));
     let s = settings(&scene, IntegratorKind::Photon);
-    let r = Renderer::new(scene.clone(), s, 2);
-    r.set_target(Target { spp: Some(8), rel_error: None });
+    let r = Renderer::start(scene.clone(), s, 2, Target { spp: Some(8), rel_error: None }, false);
     let frame = r.wait_for_spp(8, Duration::from_secs(120)).expect("8 spp within two minutes");
     assert_eq!(frame.spp, 8);
     assert!(frame.stats.photons >= 8 * 16_384, "photons traced: {}", frame.stats.photons);

@@ -17,8 +17,8 @@ fn small(sc: &Scene) -> RenderSettings {
 fn progressive_film_equals_a_direct_render_of_the_same_samples() {
     let sc = scene("scene1.toml");
     let s = small(&sc);
-    let r = Renderer::new(sc.clone(), s, 2);
-    r.set_target(Target { spp: Some(11), rel_error: None });
+    // The target is set before any worker starts, so no pass past it can be claimed.
+    let r = Renderer::start(sc.clone(), s, 2, Target { spp: Some(11), rel_error: None }, false);
     let f = r.wait_for_spp(11, Duration::from_secs(60)).expect("renderer reached 11 spp");
     assert_eq!(f.spp, 11, "the target stops refinement exactly");
     assert!(!f.preview);
@@ -27,8 +27,9 @@ fn progressive_film_equals_a_direct_render_of_the_same_samples() {
     let (direct, _) = render_range(&sc, &s, 0..11, 1, None);
     assert!(film == direct, "progressive passes differ from a direct render of samples 0..11");
     assert_eq!(f.rgb, direct.to_rgb());
-    std::thread::sleep(Duration::from_millis(100));
+    // The frame at the target is published after the epoch is marked finished.
     assert!(r.finished());
+    assert!(r.wait_idle(Duration::from_secs(60)));
     assert_eq!(r.current().unwrap().spp, 11, "nothing renders past the target");
 }
 
@@ -71,17 +72,19 @@ fn restart_bumps_the_epoch_and_never_shows_stale_frames() {
 #[test]
 fn pause_stops_refinement_and_resume_continues() {
     let sc = scene("scene4.toml");
-    let r = Renderer::new(sc.clone(), small(&sc), 2);
+    // Started paused: no worker ever claims work, so nothing is published.
+    let r = Renderer::start(sc.clone(), small(&sc), 2, Target::default(), true);
+    assert!(r.wait_idle(Duration::from_secs(60)));
+    std::thread::sleep(Duration::from_millis(50));
+    assert!(r.current().is_none(), "a paused renderer rendered");
+    r.set_paused(false);
     r.wait_for_spp(1, Duration::from_secs(60)).unwrap();
     r.set_paused(true);
-    std::thread::sleep(Duration::from_millis(300));
-    let a = r.current().unwrap().spp;
-    std::thread::sleep(Duration::from_millis(300));
-    let b = r.current().unwrap().spp;
-    assert!(b <= a + 16, "paused renderer kept going: {a} -> {b}");
-    let c = r.current().unwrap().spp;
-    std::thread::sleep(Duration::from_millis(200));
-    assert_eq!(c, r.current().unwrap().spp, "still refining while paused");
+    // Once the work claimed before the pause is done, the film stays as it is.
+    assert!(r.wait_idle(Duration::from_secs(60)), "workers never went idle");
+    let c = r.film().1;
+    std::thread::sleep(Duration::from_millis(50));
+    assert_eq!(c, r.film().1, "still refining while paused");
     r.set_paused(false);
     assert!(r.wait_for_spp(c + 1, Duration::from_secs(60)).is_some());
 }
@@ -106,10 +109,9 @@ fn noise_target_stops_refinement() {
 fn changing_the_target_mid_render_keeps_frames_a_prefix_of_samples() {
     let sc = scene("scene2.toml");
     let s = small(&sc);
-    let r = Renderer::new(sc.clone(), s, 2);
-    r.set_target(Target { spp: Some(5), rel_error: None });
-    r.wait_for_spp(5, Duration::from_secs(60)).unwrap();
-    std::thread::sleep(Duration::from_millis(50));
+    let r = Renderer::start(sc.clone(), s, 2, Target { spp: Some(5), rel_error: None }, false);
+    let f = r.wait_for_spp(5, Duration::from_secs(60)).unwrap();
+    assert_eq!(f.spp, 5, "the target stops refinement exactly");
     assert!(r.finished());
     // Lowering the target below what is accumulated finishes at once.
     r.set_target(Target { spp: Some(2), rel_error: None });

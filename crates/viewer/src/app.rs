@@ -9,7 +9,7 @@ use crate::ui;
 use egui::{ColorImage, TextureHandle, TextureOptions};
 use glam::Vec3A;
 use penumbra_core::image_io::write_atomic;
-use penumbra_core::scene::CameraDesc;
+use penumbra_core::scene::{CameraDesc, RenderDesc};
 use penumbra_core::{Display, Frame, MeshCache, RenderSettings, Renderer, Scene, SceneDesc, Stats};
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
@@ -191,6 +191,9 @@ pub struct ViewerApp {
     pub state: UiState,
     renderer: Renderer,
     scene: Arc<Scene>,
+    /// The `[render]` table the user edits (integrator, light samples, photons): changing it
+    /// restarts the renderer without rebuilding the scene; saved with the scene.
+    render: RenderDesc,
     settings: RenderSettings,
     cache: MeshCache,
     source: Source,
@@ -218,6 +221,8 @@ pub struct ViewerApp {
 pub struct View<'a> {
     /// The scene being rendered.
     pub scene: &'a Scene,
+    /// The `[render]` table as the user set it.
+    pub render: &'a RenderDesc,
     /// Render settings.
     pub settings: &'a RenderSettings,
     /// Frame on screen (current epoch), if any yet.
@@ -242,10 +247,11 @@ fn load(source: &Source, cache: &MeshCache) -> Result<Scene, String> {
     }
 }
 
-/// Render settings of `scene` at `scale` of its resolution, each side in 1..=[`MAX_SIDE`].
+/// Render settings of `render` for `scene` at `scale` of its resolution, each side in
+/// 1..=[`MAX_SIDE`].
 #[must_use]
-pub fn scaled_settings(scene: &Scene, scale: f32) -> RenderSettings {
-    let mut s = RenderSettings::from_scene(scene);
+pub fn scaled_settings(scene: &Scene, render: &RenderDesc, scale: f32) -> RenderSettings {
+    let mut s = RenderSettings::resolve(render, scene);
     let scale = if scale.is_finite() { scale.clamp(MIN_SCALE, MAX_SCALE) } else { 1.0 };
     let side = |n: u32| ((n as f32 * scale).round() as u32).clamp(1, MAX_SIDE);
     s.width = side(s.width);
@@ -276,9 +282,9 @@ impl ViewerApp {
         if let Source::File(p) = &source {
             state.open_path = p.display().to_string();
         }
-        let settings = scaled_settings(&scene, state.resolution_scale);
-        let renderer = Renderer::new(scene.clone(), settings, opts.threads.max(1));
-        renderer.set_target(state.target());
+        let render = scene.desc.render.clone();
+        let settings = scaled_settings(&scene, &render, state.resolution_scale);
+        let renderer = Renderer::start(scene.clone(), settings, opts.threads.max(1), state.target(), state.paused);
         let watch = match &source {
             Source::File(p) => Some(Watch::new(p.clone())),
             Source::Builtin(_) => None,
@@ -289,6 +295,7 @@ impl ViewerApp {
             state,
             renderer,
             scene,
+            render,
             settings,
             cache,
             source,
@@ -396,6 +403,7 @@ impl ViewerApp {
         self.upload(&ctx);
         let view = View {
             scene: &self.scene,
+            render: &self.render,
             settings: &self.settings,
             frame: self.shown.as_deref(),
             texture: self.texture.as_ref(),
@@ -534,6 +542,8 @@ impl ViewerApp {
                 self.state.scene_error = None;
                 self.state.info(format!("reloaded {}", path.display()));
                 self.home_camera = scene.desc.camera.clone();
+                // The file is the truth after an edit on disk, its `[render]` table too.
+                self.render = scene.desc.render.clone();
                 self.install(scene);
             }
             Err(e) => self.state.scene_error = Some(format!("reload failed, showing the last good scene:\n{e}")),
@@ -559,7 +569,7 @@ impl ViewerApp {
     }
 
     fn restart(&mut self) {
-        self.settings = scaled_settings(&self.scene, self.state.resolution_scale);
+        self.settings = scaled_settings(&self.scene, &self.render, self.state.resolution_scale);
         self.renderer.restart_with(self.scene.clone(), self.settings, self.state.target());
         self.shown = None;
         self.renderer_done = false;
@@ -596,6 +606,7 @@ impl ViewerApp {
                     self.state.open_path = p.display().to_string();
                 }
                 self.state.info(format!("opened {}", scene.name()));
+                self.render = scene.desc.render.clone();
                 self.source = source;
                 self.install(scene);
             }
@@ -667,7 +678,7 @@ impl ViewerApp {
                 self.renderer_done = false;
             }
             Command::UpdateResolution => {
-                if scaled_settings(&self.scene, self.state.resolution_scale) != self.settings {
+                if scaled_settings(&self.scene, &self.render, self.state.resolution_scale) != self.settings {
                     self.restart();
                 }
             }
@@ -675,27 +686,33 @@ impl ViewerApp {
             Command::Open(p) => self.open(Source::File(p)),
             Command::SaveSceneAs(p) => self.save_scene(&p),
             Command::Export => self.export(),
-            Command::SetIntegrator(k) => self.edit_desc(|d| {
-                d.render.integrator = k;
-                true
-            }),
-            Command::SetPhotons(n) => self.edit_desc(|d| {
-                d.render.photons = n;
-                true
-            }),
-            Command::SetLightSamples(k) => self.edit_desc(|d| {
-                d.render.light_samples = k;
-                true
-            }),
-            Command::SetPhotonRadius(r) => self.edit_desc(|d| {
-                d.render.photon_radius = r;
-                true
-            }),
+            Command::SetIntegrator(k) => self.edit_render(|r| r.integrator = k),
+            Command::SetPhotons(n) => self.edit_render(|r| r.photons = n),
+            Command::SetLightSamples(k) => self.edit_render(|r| r.light_samples = k),
+            Command::SetPhotonRadius(x) => self.edit_render(|r| r.photon_radius = x),
+        }
+    }
+
+    /// Applies an edit of the render settings: a restart, never a scene rebuild. Out-of-range
+    /// values are refused with the setting named.
+    fn edit_render(&mut self, f: impl FnOnce(&mut RenderDesc)) {
+        let mut render = self.render.clone();
+        f(&mut render);
+        if render == self.render {
+            return;
+        }
+        match RenderSettings::resolve(&render, &self.scene).validate() {
+            Ok(()) => {
+                self.render = render;
+                self.restart();
+            }
+            Err(e) => self.state.error(format!("render.{e}")),
         }
     }
 
     fn save_scene(&mut self, path: &Path) {
-        let result = toml::to_string(&self.scene.desc)
+        let desc = SceneDesc { render: self.render.clone(), ..self.scene.desc.clone() };
+        let result = toml::to_string(&desc)
             .map_err(|e| e.to_string())
             .and_then(|text| write_atomic(path, text.as_bytes()).map_err(|e| e.to_string()));
         match result {

@@ -16,6 +16,7 @@ use penumbra_core::image_io::{read_exr, write_exr};
 use penumbra_core::metrics::{ErrorMetrics, compare, log_log_slope, time_to_error};
 use penumbra_core::sampling::PixelSampler;
 use penumbra_core::scene::{LightDesc, ObjectDesc};
+use penumbra_core::settings::MAX_SIDE;
 use penumbra_core::{
     Film, MeshCache, RenderSettings, Renderer, SamplerKind, Scene, SceneDesc, Stats, default_threads, render_range,
 };
@@ -170,10 +171,10 @@ fn stem(p: &Path) -> String {
 fn settings(a: &BenchArgs, scene: &Scene) -> RenderSettings {
     let mut s = RenderSettings::from_scene(scene);
     if let Some(w) = a.width {
-        s.width = w.clamp(1, 16384);
+        s.width = w.clamp(1, MAX_SIDE);
     }
     if let Some(h) = a.height {
-        s.height = h.clamp(1, 16384);
+        s.height = h.clamp(1, MAX_SIDE);
     }
     s
 }
@@ -186,9 +187,9 @@ fn fnv1a(h: &mut u64, bytes: &[u8]) {
     }
 }
 
-/// Key of a reference: the scene's content (its description and every mesh file's bytes), the
-/// image size, the estimator and the reference spp. Editing anything that changes the image
-/// changes the key.
+/// Key of a reference: the scene's content (its description and every mesh file's bytes), every
+/// render setting it is rendered with, and the reference spp. Editing anything that changes
+/// the image changes the key.
 fn reference_key(scene: &Scene, s: &RenderSettings, spp: u32) -> Result<String> {
     let mut h = 0xcbf2_9ce4_8422_2325u64;
     fnv1a(&mut h, toml::to_string(&scene.desc).context("serialising the scene")?.as_bytes());
@@ -198,8 +199,7 @@ fn reference_key(scene: &Scene, s: &RenderSettings, spp: u32) -> Result<String> 
             fnv1a(&mut h, &std::fs::read(base.join(file)).with_context(|| format!("reading mesh {file}"))?);
         }
     }
-    let tag =
-        format!("w{} h{} {} d{} spp{} seed{} v1", s.width, s.height, s.integrator.name(), s.max_depth, spp, s.seed);
+    let tag = format!("{s:?} spp{spp} v2");
     fnv1a(&mut h, tag.as_bytes());
     Ok(format!("{h:016x}"))
 }
@@ -232,7 +232,10 @@ fn reference(
         let var = a.ref_var.as_ref().map(|v| read_exr(v).map(|i| i.rgb)).transpose()?;
         return Ok((img.rgb, var, format!("given: {}", r.display())));
     }
-    let key = reference_key(scene, s, a.ref_spp)?;
+    // Independent sampler and another seed than the ladder: its noise is independent of every
+    // rung, and its sample variance estimates its own squared error without bias.
+    let rs = RenderSettings { sampler: SamplerKind::Independent, seed: s.seed ^ 0x5eed_0f_4ef5, ..*s };
+    let key = reference_key(scene, &rs, a.ref_spp)?;
     let dir = cache_dir(a);
     let (ref_path, var_path) = (dir.join(format!("ref-{key}.exr")), dir.join(format!("ref-{key}-var.exr")));
     if let (Ok(r), Ok(v)) = (read_exr(&ref_path), read_exr(&var_path)) {
@@ -241,9 +244,6 @@ fn reference(
         }
     }
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create cache {}", dir.display()))?;
-    // Independent sampler and another seed than the ladder: its noise is independent of every
-    // rung, and its sample variance estimates its own squared error without bias.
-    let rs = RenderSettings { sampler: SamplerKind::Independent, seed: s.seed ^ 0x5eed_0f_4ef5, ..*s };
     let t0 = Instant::now();
     println!("rendering reference {}x{} at {} spp (cached as {})", s.width, s.height, a.ref_spp, ref_path.display());
     let (film, _) = render_range(scene, &rs, 0..a.ref_spp, threads, None);

@@ -243,28 +243,6 @@ pub fn parse_integrator(name: &str) -> Result<IntegratorKind> {
         .with_context(|| format!("unknown integrator `{name}` (expected distributed, photon or path)"))
 }
 
-/// Applies `--photons`, `--photon-radius` and `--photon-indirect` to the scene's `[render]`
-/// table and rebuilds it (validation errors name the scene key).
-pub fn apply_photon_options(scene: Scene, a: &RenderArgs) -> Result<Scene> {
-    if a.photons.is_none() && a.photon_radius.is_none() && a.photon_indirect.is_none() {
-        return Ok(scene);
-    }
-    let mut desc = scene.desc.clone();
-    if let Some(n) = a.photons {
-        desc.render.photons = Some(n);
-    }
-    if let Some(r) = a.photon_radius {
-        if !(r > 0.0 && r.is_finite()) {
-            bail!("--photon-radius must be a finite number > 0, got {r}");
-        }
-        desc.render.photon_radius = Some(r);
-    }
-    if let Some(b) = a.photon_indirect {
-        desc.render.photon_indirect = b;
-    }
-    Ok(scene.rebuild(desc, &MeshCache::default())?)
-}
-
 /// Loads a scene file.
 pub fn load_scene(path: &Path) -> Result<Scene> {
     Ok(Scene::load_with(path, &MeshCache::default())?)
@@ -290,45 +268,27 @@ pub fn parse_tonemap(name: &str) -> Result<ToneMap> {
     })
 }
 
-/// Render settings from the scene's defaults and the command line.
+/// Render settings: the scene's `[render]` table with the command line's options applied,
+/// resolved and validated once (errors name the option).
 pub fn settings_from(scene: &Scene, a: &RenderArgs) -> Result<RenderSettings> {
-    let mut s = RenderSettings::from_scene(scene);
-    if let Some(w) = a.width {
-        s.width = w;
-    }
-    if let Some(h) = a.height {
-        s.height = h;
-    }
-    if !(1..=16384).contains(&s.width) || !(1..=16384).contains(&s.height) {
-        bail!("--width and --height must be in 1..=16384, got {}x{}", s.width, s.height);
-    }
-    if let Some(seed) = a.seed {
-        s.seed = seed;
-    }
+    let mut r = scene.desc.render.clone();
+    r.width = a.width.unwrap_or(r.width);
+    r.height = a.height.unwrap_or(r.height);
+    r.seed = a.seed.unwrap_or(r.seed);
     if let Some(n) = &a.sampler {
-        s.sampler = parse_sampler(n)?;
+        r.sampler = parse_sampler(n)?;
     }
     if let Some(n) = &a.integrator {
-        s.integrator = parse_integrator(n)?;
-        s.light_samples = scene.light_samples(s.integrator);
+        r.integrator = parse_integrator(n)?;
     }
-    if let Some(d) = a.max_depth {
-        if d == 0 || d > 64 {
-            bail!("--max-depth must be in 1..=64, got {d}");
-        }
-        s.max_depth = d;
-    }
-    if let Some(on) = a.specular_sampling {
-        s.specular_sampling = on;
-    }
-    if let Some(k) = a.light_samples {
-        let max = penumbra_core::render::MAX_LIGHT_SAMPLES;
-        if !(1..=max).contains(&k) {
-            bail!("--light-samples must be in 1..={max}, got {k}");
-        }
-        s.light_samples = k;
-    }
-    s.validate().map_err(|e| anyhow::anyhow!("--width/--height/--max-depth/--light-samples: {e}"))?;
+    r.max_depth = a.max_depth.unwrap_or(r.max_depth);
+    r.specular_sampling = a.specular_sampling.unwrap_or(r.specular_sampling);
+    r.light_samples = a.light_samples.or(r.light_samples);
+    r.photons = a.photons.or(r.photons);
+    r.photon_radius = a.photon_radius.or(r.photon_radius);
+    r.photon_indirect = a.photon_indirect.unwrap_or(r.photon_indirect);
+    let s = RenderSettings::resolve(&r, scene);
+    s.validate().map_err(|e| anyhow!("{} {}", e.option(), e.message))?;
     Ok(s)
 }
 
@@ -350,7 +310,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
         bail!("nothing to write: give --out image.png, --exr image.exr and/or --partial part.exr");
     }
     let shutter = a.shutter.as_deref().map(partial::parse_shutter).transpose().map_err(|e| anyhow!("--shutter {e}"))?;
-    let scene = apply_photon_options(load_scene_with_shutter(&a.scene, shutter)?, a)?;
+    let scene = load_scene_with_shutter(&a.scene, shutter)?;
     let s = settings_from(&scene, a)?;
     let range = match &a.samples {
         Some(r) => partial::parse_range(r).map_err(|e| anyhow!("--samples {e}"))?,

@@ -4,8 +4,8 @@
 //! types, and the workers that render a pass's blocks are the ones that trace its maps.
 
 use crate::photon::{PhotonMap, PhotonSetup, SharedMaps};
-use crate::render::RenderSettings;
 use crate::scene::Scene;
+use crate::settings::RenderSettings;
 use crate::stats::Stats;
 use std::ops::Range;
 use std::sync::Arc;

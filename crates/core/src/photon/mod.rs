@@ -36,9 +36,9 @@
 pub mod grid;
 
 use crate::integrator::Tracer;
-use crate::render::RenderSettings;
 use crate::sampling::{PixelSampler, SamplerKind, mix64};
 use crate::scene::{IntegratorKind, Scene};
+use crate::settings::RenderSettings;
 use crate::shape::Shape;
 use crate::stats::Stats;
 use glam::{Vec3, Vec3A};
@@ -201,8 +201,8 @@ impl PhotonSetup {
         if s.integrator != IntegratorKind::Photon {
             return None;
         }
-        let r = &scene.desc.render;
-        let indirect = r.photon_indirect && has_indirect_paths(scene);
+        let r = &s.photons;
+        let indirect = r.indirect && has_indirect_paths(scene);
         if !indirect && !has_caustic_paths(scene) {
             return None;
         }
@@ -210,13 +210,13 @@ impl PhotonSetup {
         if s.max_depth < 3 {
             return None;
         }
-        let count = r.photons.unwrap_or_else(|| default_photon_count(s.width, s.height));
+        let count = r.count.unwrap_or_else(|| default_photon_count(s.width, s.height));
         if count == 0 {
             return None;
         }
         let aspect = s.width as f32 / s.height.max(1) as f32;
-        let radius = r.photon_radius.unwrap_or_else(|| DEFAULT_RADIUS_FRACTION * scene_size(scene, aspect));
-        let alpha = r.photon_alpha.unwrap_or(DEFAULT_ALPHA);
+        let radius = r.radius.unwrap_or_else(|| DEFAULT_RADIUS_FRACTION * scene_size(scene, aspect));
+        let alpha = r.alpha.unwrap_or(DEFAULT_ALPHA);
         // Photons per light in proportion to power (luminance), at least one per lit light;
         // fixed counts instead of a random choice make the emitted power exact.
         let lum: Vec<f64> = scene.lights.iter().map(|l| f64::from(luminance(l.power()).max(0.0))).collect();
@@ -441,12 +441,6 @@ impl SharedMaps {
             maps: range.map(|_| std::sync::OnceLock::new()).collect(),
             next: std::sync::atomic::AtomicUsize::new(0),
         }
-    }
-
-    /// Index of the first map.
-    #[must_use]
-    pub fn first(&self) -> u32 {
-        self.first
     }
 
     /// Every map, building unclaimed ones on this thread and waiting for those being built.

@@ -8,6 +8,7 @@ use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
 use crate::light::{Light, PointLight, SphereLight};
 use crate::material::Material;
+use crate::settings::RenderSettings;
 use crate::shape::Shape;
 use glam::Vec3A;
 use std::collections::HashMap;
@@ -433,50 +434,14 @@ fn color(ctx: &Ctx<'_>, p: &[Step], v: V3) -> Result<Vec3A, SceneError> {
     Ok(c)
 }
 
-/// Largest photon count per map (2^26 photons are about 2.7 GB).
-pub const MAX_PHOTONS: u32 = 1 << 26;
-
+/// Checks the `[render]` table: every render setting through [`RenderSettings::validate`]
+/// (explicit values only: an automatic light sample count is always valid), and `spp`.
 fn validate_render(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<(), SceneError> {
-    let r = &d.render;
     let p = [key("render")];
-    if r.width == 0 || r.width > 16384 {
-        return Err(ctx.err(&at(&p, "width"), format!("must be in 1..=16384, got {}", r.width)));
-    }
-    if r.height == 0 || r.height > 16384 {
-        return Err(ctx.err(&at(&p, "height"), format!("must be in 1..=16384, got {}", r.height)));
-    }
-    if u64::from(r.width) * u64::from(r.height) > crate::render::MAX_PIXELS {
-        return Err(ctx.err(
-            &at(&p, "width"),
-            format!("{}x{} pixels is more than the {} supported", r.width, r.height, crate::render::MAX_PIXELS),
-        ));
-    }
-    if r.spp == 0 {
+    if d.render.spp == 0 {
         return Err(ctx.err(&at(&p, "spp"), "must be >= 1"));
     }
-    if r.max_depth == 0 || r.max_depth > 64 {
-        return Err(ctx.err(&at(&p, "max_depth"), format!("must be in 1..=64, got {}", r.max_depth)));
-    }
-    if let Some(k) = r.light_samples {
-        let max = crate::render::MAX_LIGHT_SAMPLES;
-        if !(1..=max).contains(&k) {
-            return Err(ctx.err(&at(&p, "light_samples"), format!("must be in 1..={max}, got {k}")));
-        }
-    }
-    if let Some(n) = r.photons {
-        if n > MAX_PHOTONS {
-            return Err(ctx.err(&at(&p, "photons"), format!("must be at most {MAX_PHOTONS}, got {n}")));
-        }
-    }
-    if let Some(radius) = r.photon_radius {
-        positive(ctx, &at(&p, "photon_radius"), radius)?;
-    }
-    if let Some(a) = r.photon_alpha {
-        if !(a > 0.0 && a < 1.0) {
-            return Err(ctx.err(&at(&p, "photon_alpha"), format!("must be in (0, 1), got {a}")));
-        }
-    }
-    Ok(())
+    RenderSettings::with_light_samples(&d.render, 1).validate().map_err(|e| ctx.err(&at(&p, e.key), e.message))
 }
 
 fn build_camera(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<Camera, SceneError> {

@@ -7,7 +7,7 @@ mod error;
 pub mod peers;
 mod spans;
 
-pub use build::{MAX_PHOTONS, MAX_SPECULAR_SPHERES, MeshCache, Scene, SceneFeatures};
+pub use build::{MAX_SPECULAR_SPHERES, MeshCache, Scene, SceneFeatures};
 pub use desc::{CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, SceneDesc, Weight};
 pub use error::{Location, SceneError};
 pub use spans::{Step, path_string};

@@ -41,7 +41,7 @@ fn integrator(ui: &mut egui::Ui, view: &View<'_>, out: &mut Vec<Command>) {
         if ui.add(s).changed() {
             out.push(Command::SetLightSamples(Some(k)));
         }
-        if view.scene.desc.render.light_samples.is_some() && ui.button("Automatic light samples").clicked() {
+        if view.render.light_samples.is_some() && ui.button("Automatic light samples").clicked() {
             out.push(Command::SetLightSamples(None));
         }
     }
@@ -63,7 +63,7 @@ fn integrator(ui: &mut egui::Ui, view: &View<'_>, out: &mut Vec<Command>) {
     if ui.add(s).changed() {
         out.push(Command::SetPhotonRadius(Some(radius)));
     }
-    if (view.scene.desc.render.photons.is_some() || view.scene.desc.render.photon_radius.is_some())
+    if (view.render.photons.is_some() || view.render.photon_radius.is_some())
         && ui.button("Default photon settings").clicked()
     {
         out.push(Command::SetPhotons(None));
