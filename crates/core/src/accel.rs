@@ -1,7 +1,7 @@
 //! The scene's acceleration structure: an obvhs compressed wide BVH (CWBVH) over all bounded
 //! primitives, plus a short list of infinite planes tested on their own.
 
-use crate::shape::{Shape, SurfaceHit, intersect_plane, intersect_quad, intersect_sphere, intersect_triangle};
+use crate::shape::{Shape, SurfaceHit, intersect_plane};
 use crate::stats::Stats;
 use glam::{BVec4A, Vec3A, Vec4};
 use obvhs::aabb::Aabb;
@@ -71,23 +71,7 @@ impl Boundable for Bounded<'_> {
 }
 
 fn shape_bounds(shape: &Shape, offset: Vec3A) -> Aabb {
-    let (min, max) = match *shape {
-        Shape::Sphere { center, radius } => (center - Vec3A::splat(radius), center + Vec3A::splat(radius)),
-        Shape::Quad { corner, edge_u, edge_v, .. } => {
-            let pts = [corner, corner + edge_u, corner + edge_v, corner + edge_u + edge_v];
-            (
-                pts.iter().copied().fold(Vec3A::INFINITY, Vec3A::min),
-                pts.iter().copied().fold(Vec3A::NEG_INFINITY, Vec3A::max),
-            )
-        }
-        Shape::Triangle { v0, e1, e2, .. } => {
-            let pts = [v0, v0 + e1, v0 + e2];
-            (
-                pts.iter().copied().fold(Vec3A::INFINITY, Vec3A::min),
-                pts.iter().copied().fold(Vec3A::NEG_INFINITY, Vec3A::max),
-            )
-        }
-    };
+    let (min, max) = shape.bounds();
     // Pad flat boxes so axis-aligned quads and triangles keep a volume.
     let pad = Vec3A::splat(1e-5) * (1.0 + min.abs().max(max.abs()).max_element());
     Aabb::new(min + offset - pad, max + offset + pad)
@@ -127,7 +111,8 @@ impl Spheres4 {
     }
 }
 
-/// Four sphere–ray pairs lane by lane, in the form of the scalar [`intersect_sphere`]: `f` =
+/// Four sphere–ray pairs lane by lane, in the form of the scalar
+/// [`intersect_sphere`](crate::shape::intersect_sphere): `f` =
 /// origin − centre, `d` the direction, `a` = |d|², `inv_a` = 1/a, `r2` = radius². Hit distances
 /// in (tmin, tmax), infinity where none.
 #[inline]
@@ -240,15 +225,10 @@ impl Accel {
 
     #[inline]
     fn prim_t(p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> f32 {
-        let o = o - p.velocity * time;
-        match p.shape {
-            Shape::Sphere { center, radius } => intersect_sphere(center, radius, o, d, tmin, tmax),
-            Shape::Quad { corner, edge_u, edge_v, .. } => intersect_quad(corner, edge_u, edge_v, o, d, tmin, tmax),
-            Shape::Triangle { v0, e1, e2, .. } => {
-                stats.triangle_tests += 1;
-                intersect_triangle(v0, e1, e2, o, d, tmin, tmax).0
-            }
+        if matches!(p.shape, Shape::Triangle { .. }) {
+            stats.triangle_tests += 1;
         }
+        p.shape.intersect(o - p.velocity * time, d, tmin, tmax)
     }
 
     /// Closest hit along `ray`.
@@ -311,26 +291,7 @@ impl Accel {
         let best = best?;
         let p = &self.prims[best];
         let o = o - p.velocity * time;
-        let (ng, ns) = match p.shape {
-            Shape::Sphere { center, radius } => {
-                let n = ((o + d * best_t - center) / radius).normalize();
-                (n, n)
-            }
-            Shape::Quad { normal, .. } => (normal, normal),
-            Shape::Triangle { v0, e1, e2, normals } => {
-                let ng = e1.cross(e2).normalize();
-                if normals == u32::MAX {
-                    (ng, ng)
-                } else {
-                    let (_, b1, b2) = intersect_triangle(v0, e1, e2, o, d, tmin, f32::INFINITY);
-                    let k = normals as usize;
-                    let n = (self.normals[k] * (1.0 - b1 - b2) + self.normals[k + 1] * b1 + self.normals[k + 2] * b2)
-                        .try_normalize()
-                        .unwrap_or(ng);
-                    (ng, if n.dot(ng) < 0.0 { -n } else { n })
-                }
-            }
-        };
+        let (ng, ns) = p.shape.normals_at(o, d, best_t, tmin, &self.normals);
         Some(Hit { surface: SurfaceHit { t: best_t, ng, ns }, owner: p.owner, prim: best as u32 })
     }
 

@@ -136,15 +136,15 @@ impl Tracer<'_> {
         sum
     }
 
-    /// Radiance of light `i` seen along a ray from `o`, weighted by the balance heuristic when
+    /// Radiance of light `i` seen along a ray from `o` in direction `d`, weighted by the balance heuristic when
     /// the ray was drawn from a lobe with density `lobe_pdf` at a vertex that also sampled the
     /// lights (see [`Tracer::lobe_light_sampling`]).
-    pub(super) fn light_seen(&self, i: u32, o: Vec3A, lobe_pdf: Option<f32>) -> Vec3A {
+    pub(super) fn light_seen(&self, i: u32, o: Vec3A, d: Vec3A, lobe_pdf: Option<f32>) -> Vec3A {
         let light = &self.scene.lights[i as usize];
         match lobe_pdf {
             None => light.radiance(),
             Some(pg) => {
-                let pl = light.pdf_li(o);
+                let pl = light.pdf_li(o, d);
                 if pl == 0.0 {
                     return light.radiance();
                 }
@@ -175,7 +175,7 @@ impl Tracer<'_> {
             if pg <= 0.0 {
                 continue;
             }
-            let pl = light.pdf_li(s.p);
+            let pl = light.pdf_li(s.p, ls.wi);
             self.stats.shadow_rays += 1;
             let own = Some(Owner::Light(li as u32));
             let tmax = ls.dist * (1.0 - SHADOW_EPSILON);

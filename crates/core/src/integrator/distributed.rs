@@ -34,7 +34,11 @@ impl Tracer<'_> {
         };
         let m = match hit.owner {
             Owner::Light(i) => {
-                return if ray.d.dot(hit.surface.ng) < 0.0 { self.light_seen(i, ray.o, lobe_pdf) } else { Vec3A::ZERO };
+                return if ray.d.dot(hit.surface.ng) < 0.0 {
+                    self.light_seen(i, ray.o, ray.d, lobe_pdf)
+                } else {
+                    Vec3A::ZERO
+                };
             }
             Owner::Surface(m) => &scene.materials[m as usize],
         };

@@ -45,7 +45,7 @@ impl Tracer<'_> {
                     if ray.d.dot(hit.surface.ng) < 0.0 {
                         match light_weight {
                             LightCount::Full => l += beta * scene.lights[i as usize].radiance(),
-                            LightCount::Mis(pdf) => l += beta * self.light_seen(i, ray.o, Some(pdf)),
+                            LightCount::Mis(pdf) => l += beta * self.light_seen(i, ray.o, ray.d, Some(pdf)),
                             LightCount::None => {}
                         }
                     }

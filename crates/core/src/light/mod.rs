@@ -6,10 +6,8 @@ mod point;
 mod sphere;
 
 pub use point::PointLight;
-pub use sphere::{LightSamples4, SphereLight};
+pub use sphere::{SphereFrom, SphereLight};
 
-use crate::math::Frame;
-use crate::sampling::warp::Cone;
 use crate::shape::Shape;
 use glam::{Vec2, Vec3A, Vec4};
 
@@ -97,14 +95,14 @@ impl Light {
         Some(self.seen_from(p)?.sample(u))
     }
 
-    /// Solid-angle density with which [`Light::sample_li`] draws directions from `o` towards
-    /// the light (0 for delta lights, and inside a sphere light).
+    /// Solid-angle density with which [`Light::sample_li`] draws direction `wi` from `o`
+    /// (0 for delta lights, and inside a sphere light).
     #[inline]
     #[must_use]
-    pub fn pdf_li(&self, o: Vec3A) -> f32 {
+    pub fn pdf_li(&self, o: Vec3A, wi: Vec3A) -> f32 {
         match self {
             Self::Point(_) => 0.0,
-            Self::Sphere(l) => l.pdf_li(o),
+            Self::Sphere(l) => l.pdf_li(o, wi),
         }
     }
 
@@ -119,38 +117,50 @@ impl Light {
     }
 }
 
-/// A light as seen from one shading point (see [`Light::seen_from`]).
+/// A light as seen from one shading point (see [`Light::seen_from`]): what its samples from
+/// there share, computed once for several.
 #[derive(Clone, Copy, Debug)]
-pub struct LightFrom {
-    /// Frame around the direction to the centre.
-    frame: Frame,
-    /// Subtended cone (zero for a point light).
-    cone: Cone,
-    /// Distance to the centre.
-    d: f32,
-    /// Radius (0 for a point light).
-    radius: f32,
-    /// What every sample carries: radiance / pdf, or I/d² for a point light.
-    weight: Vec3A,
+pub enum LightFrom {
+    /// A delta light: its one direction.
+    Delta(LightSample),
+    /// A sphere light: the cone it subtends.
+    Sphere(SphereFrom),
+}
+
+/// Four directions towards a light, structure of arrays (see [`LightFrom::sample4`]).
+#[derive(Clone, Copy, Debug)]
+pub struct LightSamples4 {
+    /// Unit directions, x, y and z components.
+    pub wi: [Vec4; 3],
+    /// Distances to the light's near surface.
+    pub dist: Vec4,
+    /// What each sample carries (the same for all four: radiance / pdf).
+    pub weight: Vec3A,
 }
 
 impl LightFrom {
-    /// [`LightFrom::sample`] of four points of an area light at once (`ux`, `uy` their
-    /// coordinates; not for delta lights). The same operations lane by lane.
-    #[inline]
-    #[must_use]
-    pub fn sample4(&self, ux: Vec4, uy: Vec4) -> LightSamples4 {
-        debug_assert!(self.radius > 0.0);
-        sphere::sample4(self, ux, uy)
-    }
-
-    /// One direction: uniform in the cone of a sphere light (`u` ignored for a point light).
+    /// One direction (`u` ignored by delta lights).
     #[inline]
     #[must_use]
     pub fn sample(&self, u: Vec2) -> LightSample {
-        if self.radius == 0.0 {
-            return LightSample { wi: self.frame.n, dist: self.d, weight: self.weight };
+        match self {
+            Self::Delta(s) => *s,
+            Self::Sphere(f) => f.sample(u),
         }
-        sphere::sample(self, u)
+    }
+
+    /// [`LightFrom::sample`] of four points at once (`ux`, `uy` their coordinates), the same
+    /// operations lane by lane.
+    #[inline]
+    #[must_use]
+    pub fn sample4(&self, ux: Vec4, uy: Vec4) -> LightSamples4 {
+        match self {
+            Self::Delta(s) => LightSamples4 {
+                wi: [Vec4::splat(s.wi.x), Vec4::splat(s.wi.y), Vec4::splat(s.wi.z)],
+                dist: Vec4::splat(s.dist),
+                weight: s.weight,
+            },
+            Self::Sphere(f) => f.sample4(ux, uy),
+        }
     }
 }

@@ -1,9 +1,8 @@
 //! Point lights: a delta light of radiant intensity I, reached only by shadow rays (and, for
 //! glossy and translucent surfaces, through their lobes).
 
-use super::LightFrom;
-use crate::math::Frame;
-use crate::sampling::warp::{Cone, uniform_sphere};
+use super::{LightFrom, LightSample};
+use crate::sampling::warp::uniform_sphere;
 use glam::{Vec2, Vec3A};
 
 /// A point light.
@@ -32,13 +31,7 @@ impl PointLight {
         if d == 0.0 {
             return None;
         }
-        Some(LightFrom {
-            frame: Frame { s: Vec3A::X, t: Vec3A::Y, n: to_c / d },
-            cone: Cone { cos_max: 1.0, one_minus_cos_max: 0.0 },
-            d,
-            radius: 0.0,
-            weight: self.intensity / d2,
-        })
+        Some(LightFrom::Delta(LightSample { wi: to_c / d, dist: d, weight: self.intensity / d2 }))
     }
 
     /// A photon leaving in a uniform direction (flux Φ = 4πI before the split).

@@ -2,7 +2,7 @@
 //! the cone it subtends (Shirley, "Monte Carlo techniques for direct lighting calculations",
 //! 1996).
 
-use super::{LightFrom, LightSample};
+use super::{LightFrom, LightSample, LightSamples4};
 use crate::math::{Frame, offset_scale};
 use crate::sampling::warp::{Cone, cosine_hemisphere, uniform_sphere};
 use glam::{Vec2, Vec3A, Vec4};
@@ -18,15 +18,19 @@ pub struct SphereLight {
     pub radiance: Vec3A,
 }
 
-/// Four directions towards a sphere light, structure of arrays (see [`LightFrom::sample4`]).
+/// A sphere light seen from one point: the cone it subtends.
 #[derive(Clone, Copy, Debug)]
-pub struct LightSamples4 {
-    /// Unit directions, x, y and z components.
-    pub wi: [Vec4; 3],
-    /// Distances to the light's near surface.
-    pub dist: Vec4,
-    /// What each sample carries (the same for all four: radiance / pdf).
-    pub weight: Vec3A,
+pub struct SphereFrom {
+    /// Frame around the direction to the centre.
+    frame: Frame,
+    /// Subtended cone.
+    cone: Cone,
+    /// Distance to the centre.
+    d: f32,
+    /// Radius.
+    radius: f32,
+    /// What every sample carries: radiance / pdf.
+    weight: Vec3A,
 }
 
 impl SphereLight {
@@ -48,19 +52,20 @@ impl SphereLight {
             return None;
         }
         let cone = Cone::subtended_by_sphere(self.radius, d);
-        Some(LightFrom {
+        Some(LightFrom::Sphere(SphereFrom {
             frame: Frame::from_z(to_c / d),
             cone,
             d,
             radius: self.radius,
             weight: self.radiance * cone.solid_angle(),
-        })
+        }))
     }
 
-    /// Density of the cone sample seen from `o` (0 inside the sphere).
+    /// Density of the cone sample seen from `o`, the same for every direction `_wi` in the
+    /// cone (0 inside the sphere).
     #[inline]
     #[must_use]
-    pub fn pdf_li(&self, o: Vec3A) -> f32 {
+    pub fn pdf_li(&self, o: Vec3A, _wi: Vec3A) -> f32 {
         let d = (self.center - o).length();
         if d <= self.radius { 0.0 } else { Cone::subtended_by_sphere(self.radius, d).pdf() }
     }
@@ -75,28 +80,32 @@ impl SphereLight {
     }
 }
 
-/// One direction uniform in the cone of `from`.
-#[inline]
-pub(super) fn sample(from: &LightFrom, u: Vec2) -> LightSample {
-    // Unit within rounding: the cone sample is unit and the frame orthonormal.
-    let local = from.cone.sample(u);
-    let wi = from.frame.to_world(local);
-    // Distance to the near surface along wi: d·cosθ - sqrt(r² - d²sin²θ), clamped at the
-    // grazing edge of the cone where rounding can make the root negative.
-    let b = from.d * local.z;
-    let sin2 = (local.x * local.x + local.y * local.y).min(1.0);
-    let dist = (b - (from.radius * from.radius - from.d * from.d * sin2).max(0.0).sqrt()).max(0.0);
-    LightSample { wi, dist, weight: from.weight }
-}
+impl SphereFrom {
+    /// One direction uniform in the cone.
+    #[inline]
+    #[must_use]
+    pub fn sample(&self, u: Vec2) -> LightSample {
+        // Unit within rounding: the cone sample is unit and the frame orthonormal.
+        let local = self.cone.sample(u);
+        let wi = self.frame.to_world(local);
+        // Distance to the near surface along wi: d·cosθ - sqrt(r² - d²sin²θ), clamped at the
+        // grazing edge of the cone where rounding can make the root negative.
+        let b = self.d * local.z;
+        let sin2 = (local.x * local.x + local.y * local.y).min(1.0);
+        let dist = (b - (self.radius * self.radius - self.d * self.d * sin2).max(0.0).sqrt()).max(0.0);
+        LightSample { wi, dist, weight: self.weight }
+    }
 
-/// [`sample`] of four points at once, lane by lane.
-#[inline]
-pub(super) fn sample4(from: &LightFrom, ux: Vec4, uy: Vec4) -> LightSamples4 {
-    let [lx, ly, lz] = from.cone.sample4(ux, uy);
-    let Frame { s, t, n } = from.frame;
-    let wi = [s.x * lx + t.x * ly + n.x * lz, s.y * lx + t.y * ly + n.y * lz, s.z * lx + t.z * ly + n.z * lz];
-    let b = from.d * lz;
-    let sin2 = (lx * lx + ly * ly).min(Vec4::ONE);
-    let root = (Vec4::splat(from.radius * from.radius) - (from.d * from.d) * sin2).max(Vec4::ZERO).sqrt();
-    LightSamples4 { wi, dist: (b - root).max(Vec4::ZERO), weight: from.weight }
+    /// [`SphereFrom::sample`] of four points at once, lane by lane.
+    #[inline]
+    #[must_use]
+    pub fn sample4(&self, ux: Vec4, uy: Vec4) -> LightSamples4 {
+        let [lx, ly, lz] = self.cone.sample4(ux, uy);
+        let Frame { s, t, n } = self.frame;
+        let wi = [s.x * lx + t.x * ly + n.x * lz, s.y * lx + t.y * ly + n.y * lz, s.z * lx + t.z * ly + n.z * lz];
+        let b = self.d * lz;
+        let sin2 = (lx * lx + ly * ly).min(Vec4::ONE);
+        let root = (Vec4::splat(self.radius * self.radius) - (self.d * self.d) * sin2).max(Vec4::ZERO).sqrt();
+        LightSamples4 { wi, dist: (b - root).max(Vec4::ZERO), weight: self.weight }
+    }
 }

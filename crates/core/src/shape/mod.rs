@@ -1,7 +1,19 @@
-//! Ray-shape intersection for the closed set of shapes: spheres, quads, triangles, planes.
+//! Shapes: spheres, quads, triangles (in the BVH) and infinite planes (beside it). Each file
+//! holds one shape's intersection and normals; this module dispatches over the closed set and
+//! owns their bounds.
 //!
 //! Moving shapes translate linearly over the shutter: a shape with velocity `v` is intersected
 //! at time `t` by moving the ray origin by `-v·t` (a translation-only instance).
+
+mod plane;
+mod quad;
+mod sphere;
+mod triangle;
+
+pub use plane::intersect_plane;
+pub use quad::intersect_quad;
+pub use sphere::intersect_sphere;
+pub use triangle::intersect_triangle;
 
 use glam::Vec3A;
 
@@ -50,103 +62,49 @@ pub struct SurfaceHit {
     pub ns: Vec3A,
 }
 
-/// Sphere intersection in the form that stays accurate for distant spheres
-/// (pbrt-v4 §6.8.1 / Ray Tracing Gems ch. 7): b'² - (|f|² - r²) computed as r² - |f - (f·d)d|².
-#[inline]
-#[must_use]
-pub fn intersect_sphere(center: Vec3A, radius: f32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
-    let f = o - center;
-    let a = d.length_squared();
-    let b = -f.dot(d);
-    let perp = f + (b / a) * d;
-    let disc = a * (radius * radius - perp.length_squared());
-    if disc < 0.0 {
-        return f32::INFINITY;
+impl Shape {
+    /// Axis-aligned bounds (min, max) at time 0.
+    #[must_use]
+    pub fn bounds(&self) -> (Vec3A, Vec3A) {
+        match *self {
+            Shape::Sphere { center, radius } => (center - Vec3A::splat(radius), center + Vec3A::splat(radius)),
+            Shape::Quad { corner, edge_u, edge_v, .. } => {
+                points_bounds(&[corner, corner + edge_u, corner + edge_v, corner + edge_u + edge_v])
+            }
+            Shape::Triangle { v0, e1, e2, .. } => points_bounds(&[v0, v0 + e1, v0 + e2]),
+        }
     }
-    let sq = disc.sqrt();
-    let q = b + sq.copysign(b);
-    let c = f.length_squared() - radius * radius;
-    let (mut t0, mut t1) = (c / q, q / a);
-    if t0 > t1 {
-        std::mem::swap(&mut t0, &mut t1);
+
+    /// Ray parameter of the nearest hit along `o + t·d` in (tmin, tmax), else infinity
+    /// (`o` in the shape's frame at the ray's time).
+    #[inline]
+    #[must_use]
+    pub fn intersect(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
+        match *self {
+            Shape::Sphere { center, radius } => intersect_sphere(center, radius, o, d, tmin, tmax),
+            Shape::Quad { corner, edge_u, edge_v, .. } => intersect_quad(corner, edge_u, edge_v, o, d, tmin, tmax),
+            Shape::Triangle { v0, e1, e2, .. } => intersect_triangle(v0, e1, e2, o, d, tmin, tmax).0,
+        }
     }
-    if t0 > tmin && t0 < tmax {
-        t0
-    } else if t1 > tmin && t1 < tmax {
-        t1
-    } else {
-        f32::INFINITY
+
+    /// Geometric and shading normals at the hit at parameter `t` of `o + t·d` (`o` in the
+    /// shape's frame); `normals` is the scene's table of vertex normals.
+    #[inline]
+    #[must_use]
+    pub fn normals_at(&self, o: Vec3A, d: Vec3A, t: f32, tmin: f32, normals: &[Vec3A]) -> (Vec3A, Vec3A) {
+        match *self {
+            Shape::Sphere { center, radius } => {
+                let n = sphere::normal(center, radius, o + d * t);
+                (n, n)
+            }
+            Shape::Quad { normal, .. } => (normal, normal),
+            Shape::Triangle { v0, e1, e2, normals: k } => triangle::normals(v0, e1, e2, k, o, d, tmin, normals),
+        }
     }
 }
 
-/// Möller-Trumbore triangle test; returns (t, b1, b2).
-#[inline]
-#[must_use]
-pub fn intersect_triangle(
-    v0: Vec3A,
-    e1: Vec3A,
-    e2: Vec3A,
-    o: Vec3A,
-    d: Vec3A,
-    tmin: f32,
-    tmax: f32,
-) -> (f32, f32, f32) {
-    let p = d.cross(e2);
-    let det = e1.dot(p);
-    if det.abs() < f32::MIN_POSITIVE {
-        return (f32::INFINITY, 0.0, 0.0);
-    }
-    let inv = 1.0 / det;
-    let s = o - v0;
-    let b1 = s.dot(p) * inv;
-    if !(0.0..=1.0).contains(&b1) {
-        return (f32::INFINITY, 0.0, 0.0);
-    }
-    let q = s.cross(e1);
-    let b2 = d.dot(q) * inv;
-    if b2 < 0.0 || b1 + b2 > 1.0 {
-        return (f32::INFINITY, 0.0, 0.0);
-    }
-    let t = e2.dot(q) * inv;
-    if t > tmin && t < tmax { (t, b1, b2) } else { (f32::INFINITY, 0.0, 0.0) }
-}
-
-/// Ray-parallelogram test; returns (t, u, v).
-#[inline]
-#[must_use]
-pub fn intersect_quad(corner: Vec3A, edge_u: Vec3A, edge_v: Vec3A, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
-    // A quad is two triangles sharing the diagonal; test it as one parallelogram with the
-    // Möller-Trumbore barycentrics relaxed to the unit square.
-    let p = d.cross(edge_v);
-    let det = edge_u.dot(p);
-    if det.abs() < f32::MIN_POSITIVE {
-        return f32::INFINITY;
-    }
-    let inv = 1.0 / det;
-    let s = o - corner;
-    let u = s.dot(p) * inv;
-    if !(0.0..=1.0).contains(&u) {
-        return f32::INFINITY;
-    }
-    let q = s.cross(edge_u);
-    let v = d.dot(q) * inv;
-    if !(0.0..=1.0).contains(&v) {
-        return f32::INFINITY;
-    }
-    let t = edge_v.dot(q) * inv;
-    if t > tmin && t < tmax { t } else { f32::INFINITY }
-}
-
-/// Ray-plane test (plane through `point` with unit `normal`).
-#[inline]
-#[must_use]
-pub fn intersect_plane(point: Vec3A, normal: Vec3A, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
-    let denom = normal.dot(d);
-    if denom.abs() < 1e-12 {
-        return f32::INFINITY;
-    }
-    let t = (point - o).dot(normal) / denom;
-    if t > tmin && t < tmax { t } else { f32::INFINITY }
+fn points_bounds(pts: &[Vec3A]) -> (Vec3A, Vec3A) {
+    (pts.iter().copied().fold(Vec3A::INFINITY, Vec3A::min), pts.iter().copied().fold(Vec3A::NEG_INFINITY, Vec3A::max))
 }
 
 #[cfg(test)]
