@@ -1,13 +1,11 @@
-//! Penumbra's command-line interface and interactive viewer.
+//! Penumbra's interactive viewer (eframe/egui): the image refining live, scene and render
+//! controls, mouse camera, screenshot export. `penumbra view` (the `penumbra` binary) runs it.
 #![forbid(unsafe_code)]
 
 pub mod app;
-pub mod bench;
-pub mod cli;
 pub mod edit;
 pub mod export;
 pub mod orbit;
-pub mod plot;
 pub mod scenes;
 pub mod state;
 pub mod ui;

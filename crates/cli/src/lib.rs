@@ -1,7 +1,9 @@
-//! The command line: `penumbra render`, `penumbra view`, ...
+//! Penumbra's headless commands, `penumbra render`, `merge`, `verify` and `import-peers`: their
+//! options (clap `Args`) and the helpers they share (scene loading, settings from the command
+//! line, image metadata, partial files). No GUI: the `penumbra` binary dispatches here.
+#![forbid(unsafe_code)]
 
 use anyhow::{Context, Result, anyhow, bail};
-use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use penumbra_core::image_io::{read_exr, write_atomic, write_exr, write_png};
 use penumbra_core::partial::{self, MergeError, Merger, Partial, PartialHeader, SampleSet, format_shutter};
@@ -10,54 +12,8 @@ use penumbra_core::{
     Display, IntegratorKind, MeshCache, RenderSettings, SamplerKind, Scene, ToneMap, default_threads, render_range,
 };
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
-
-/// Penumbra: an interactive distributed ray tracer.
-#[derive(Parser, Debug)]
-#[command(name = "penumbra", version, about)]
-pub struct Cli {
-    #[command(subcommand)]
-    command: Option<Command>,
-}
-
-#[derive(Subcommand, Debug)]
-enum Command {
-    /// Render a scene headless to PNG (tonemapped sRGB) and/or EXR (linear radiance), or a
-    /// range of sample indices to a partial (`--samples A..B --partial part.exr`).
-    Render(RenderArgs),
-    /// Add partial renders of disjoint sample ranges into an image (or a bigger partial).
-    Merge(MergeArgs),
-    /// Check partial files (readable, checksum, header) and print their headers.
-    Verify(VerifyArgs),
-    /// Convergence benchmark: error against a reference per sampler and spp, sampler and
-    /// effect costs (`--peers KIT`: the peers scenes; `--interactive`: the progressive renderer).
-    Bench(crate::bench::BenchArgs),
-    /// Convert a peers-scene/1 JSON file to a Penumbra TOML scene.
-    ImportPeers {
-        /// The JSON scene.
-        input: PathBuf,
-        /// The TOML file to write.
-        #[arg(long, short)]
-        out: PathBuf,
-    },
-    /// Open the interactive viewer (the default when no command is given).
-    View(ViewArgs),
-}
-
-/// Options of `penumbra view`.
-#[derive(clap::Args, Debug, Clone, Default)]
-pub struct ViewArgs {
-    /// Scene file (TOML); default: the built-in scene1. Reloaded when it changes on disk.
-    pub scene: Option<PathBuf>,
-    /// Render worker threads (default: all cores, or `PENUMBRA_THREADS`).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Render resolution as a fraction of the scene's `[render]` size (0.05 to 4).
-    #[arg(long, default_value_t = 1.0)]
-    pub scale: f32,
-}
 
 /// Options of `penumbra render`.
 #[derive(clap::Args, Debug, Clone)]
@@ -181,54 +137,6 @@ pub struct VerifyArgs {
     /// One JSON object per line and file instead of text.
     #[arg(long)]
     pub json: bool,
-}
-
-/// Runs the command line; errors print as one clear message and exit with status 1.
-pub fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
-        Some(Command::Render(args)) => render(&args).map(|_| ()),
-        Some(Command::Merge(args)) => merge(&args),
-        Some(Command::Verify(args)) => verify(&args),
-        Some(Command::Bench(args)) => crate::bench::bench(&args),
-        Some(Command::ImportPeers { input, out }) => import_peers(&input, &out),
-        Some(Command::View(args)) => view(&args),
-        None => view(&ViewArgs { scale: 1.0, ..ViewArgs::default() }),
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
-}
-
-fn env_number<T: std::str::FromStr>(name: &str) -> Option<T> {
-    std::env::var(name).ok().and_then(|v| v.trim().parse().ok())
-}
-
-/// `penumbra view` (and `penumbra` alone).
-///
-/// Environment: `PENUMBRA_THREADS` (worker threads), `PENUMBRA_STATS=1` (log the UI frame rate
-/// and restart latency to stderr), `PENUMBRA_AUTO_EDIT_MS=N` (nudge the aperture every N ms, a
-/// scripted slider change for measurements), `PENUMBRA_CONTINUOUS=1` (repaint every frame, to
-/// measure the highest UI frame rate).
-pub fn view(a: &ViewArgs) -> Result<()> {
-    if !(a.scale.is_finite() && (0.05..=4.0).contains(&a.scale)) {
-        bail!("--scale must be in 0.05..=4, got {}", a.scale);
-    }
-    let threads = a.threads.or_else(|| env_number("PENUMBRA_THREADS")).unwrap_or_else(default_threads).max(1);
-    let opts = crate::app::Options {
-        threads,
-        resolution_scale: a.scale,
-        log_stats: std::env::var("PENUMBRA_STATS").is_ok_and(|v| !v.is_empty() && v != "0"),
-        continuous: std::env::var("PENUMBRA_CONTINUOUS").is_ok_and(|v| !v.is_empty() && v != "0"),
-        auto_edit: env_number::<u64>("PENUMBRA_AUTO_EDIT_MS")
-            .filter(|&ms| ms > 0)
-            .map(std::time::Duration::from_millis),
-    };
-    crate::app::run(a.scene.clone().map(crate::app::Source::File), opts)
 }
 
 /// Parses a sampler name with a helpful error.
@@ -492,11 +400,6 @@ pub fn import_peers(input: &Path, out: &Path) -> Result<()> {
     load_scene(out)?;
     println!("wrote {}", out.display());
     Ok(())
-}
-
-/// Metadata written into exported images.
-pub fn metadata(scene: &Scene, s: &RenderSettings, spp: u32) -> Vec<(String, String)> {
-    metadata_for(&scene.name(), s, spp, None)
 }
 
 /// Metadata written into exported images, from the scene's name; a shutter given on the

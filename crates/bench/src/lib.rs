@@ -1,4 +1,4 @@
-//! `penumbra bench`: the speed/accuracy trade, measured (issues 4 and 7).
+//! Penumbra's benchmark, `penumbra bench`: the speed/accuracy trade, measured (issues 4 and 7).
 //!
 //! * `penumbra bench SCENE --out DIR` (or `--all` for every `assets/*.toml`): a converged
 //!   reference (cached by the scene's content), a ladder of spp per sampler, the error of each
@@ -10,6 +10,9 @@
 //!   puts Mitsuba's rows beside them).
 //! * `penumbra bench --interactive SCENE`: spp/s of the progressive renderer and the latency of
 //!   the first coarse preview after a restart.
+#![forbid(unsafe_code)]
+
+mod plot;
 
 use anyhow::{Context, Result, bail};
 use penumbra_core::image_io::{read_exr, write_exr};
@@ -141,7 +144,7 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let samplers = a.samplers.iter().map(|n| crate::cli::parse_sampler(n)).collect::<Result<Vec<_>>>()?;
+    let samplers = a.samplers.iter().map(|n| penumbra_cli::parse_sampler(n)).collect::<Result<Vec<_>>>()?;
     let mut ladder = a.ladder.clone();
     ladder.retain(|&s| s > 0);
     ladder.sort_unstable();
@@ -708,7 +711,7 @@ fn kit_scenes(kit: &Path) -> Result<Vec<String>> {
 
 /// `--peers KIT`: the kit's scenes against its references; rows in the kit's ladder JSON format.
 fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
-    let sampler = crate::cli::parse_sampler(&a.sampler)?;
+    let sampler = penumbra_cli::parse_sampler(&a.sampler)?;
     let threads = a.threads.unwrap_or_else(default_threads).max(1);
     let mut rows = Vec::new();
     let mut md = format!(
@@ -786,7 +789,7 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
 fn interactive(a: &BenchArgs, path: &Path) -> Result<()> {
     let scene = Arc::new(Scene::load_with(path, &MeshCache::default())?);
     let mut s = settings(a, &scene);
-    s.sampler = crate::cli::parse_sampler(&a.sampler)?;
+    s.sampler = penumbra_cli::parse_sampler(&a.sampler)?;
     let threads = a.threads.unwrap_or_else(default_threads).max(1);
     let load = load1();
     let r = Renderer::new(scene.clone(), s, threads);
