@@ -6,8 +6,9 @@
 use anyhow::{Context, Result, anyhow, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use penumbra_core::image_io::{read_exr, write_atomic, write_exr, write_png};
-use penumbra_core::partial::{self, MergeError, Merger, Partial, PartialHeader, SampleSet, format_shutter};
+use penumbra_core::partial::{self, MergeError, Merger, Partial, PartialHeader, SampleSet};
 use penumbra_core::render::blocks;
+use penumbra_core::settings::{format_shutter, parse_shutter};
 use penumbra_core::{
     Display, IntegratorKind, MeshCache, RenderSettings, SamplerKind, Scene, ToneMap, default_threads, render_range,
 };
@@ -217,7 +218,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     if a.out.is_none() && a.exr.is_none() && a.reference.is_none() && a.partial.is_none() {
         bail!("nothing to write: give --out image.png, --exr image.exr and/or --partial part.exr");
     }
-    let shutter = a.shutter.as_deref().map(partial::parse_shutter).transpose().map_err(|e| anyhow!("--shutter {e}"))?;
+    let shutter = a.shutter.as_deref().map(parse_shutter).transpose().map_err(|e| anyhow!("--shutter {e}"))?;
     let scene = load_scene_with_shutter(&a.scene, shutter)?;
     let s = settings_from(&scene, a)?;
     let range = match &a.samples {
@@ -275,7 +276,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     let secs = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let rgb = film.to_rgb();
-    let meta = metadata_for(&scene.name(), &s, spp, shutter);
+    let meta = s.image_metadata(&scene.name(), spp, shutter);
     write_images(a.out.as_deref(), a.exr.as_deref(), &s, &rgb, &meta, Display { exposure: a.exposure, tonemap })?;
     if let Some(path) = &a.partial {
         let header = PartialHeader::new(&scene, &s, shutter, SampleSet::from_range(range.clone()));
@@ -362,28 +363,6 @@ pub fn import_peers(input: &Path, out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Metadata written into exported images, from the scene's name; a shutter given on the
-/// command line is recorded too.
-pub fn metadata_for(
-    scene_name: &str,
-    s: &RenderSettings,
-    spp: u32,
-    shutter: Option<(f32, f32)>,
-) -> Vec<(String, String)> {
-    let mut m = vec![
-        ("Software".into(), format!("Penumbra {}", env!("CARGO_PKG_VERSION"))),
-        ("penumbra.scene".into(), scene_name.to_string()),
-        ("penumbra.spp".into(), spp.to_string()),
-        ("penumbra.seed".into(), s.seed.to_string()),
-        ("penumbra.sampler".into(), s.sampler.name().into()),
-        ("penumbra.integrator".into(), s.integrator.name().into()),
-    ];
-    if let Some(sh) = shutter {
-        m.push(("penumbra.shutter".into(), format_shutter(sh)));
-    }
-    m
-}
-
 /// Writes the finished PNG and/or EXR of linear `rgb`.
 fn write_images(
     out: Option<&Path>,
@@ -456,7 +435,7 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
             );
         }
         let rgb = merged.film.to_rgb();
-        let meta = metadata_for(&h.scene_name, &s, end, h.shutter);
+        let meta = s.image_metadata(&h.scene_name, end, h.shutter);
         write_images(a.out.as_deref(), a.exr.as_deref(), &s, &rgb, &meta, Display { exposure: a.exposure, tonemap })?;
     }
     if let Some(path) = &a.partial {

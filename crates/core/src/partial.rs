@@ -21,7 +21,7 @@
 
 use crate::film::Film;
 use crate::scene::{ObjectDesc, RenderDesc, Scene};
-use crate::settings::{PhotonSettings, RenderSettings};
+use crate::settings::{PhotonSettings, RenderSettings, format_shutter, parse_shutter};
 use std::fmt;
 use std::ops::Range;
 
@@ -225,23 +225,6 @@ pub fn parse_range(text: &str) -> Result<Range<u32>, String> {
         return Err(format!("`{text}`: the range is empty (need A < B)"));
     }
     Ok(a..b)
-}
-
-/// Parses a shutter interval `OPEN..CLOSE` (finite, OPEN <= CLOSE).
-pub fn parse_shutter(text: &str) -> Result<(f32, f32), String> {
-    let (a, b) = text.split_once("..").ok_or_else(|| format!("`{text}` is not a shutter interval OPEN..CLOSE"))?;
-    let a: f32 = a.trim().parse().map_err(|_| format!("`{text}`: `{a}` is not a number"))?;
-    let b: f32 = b.trim().parse().map_err(|_| format!("`{text}`: `{b}` is not a number"))?;
-    if !a.is_finite() || !b.is_finite() || b < a {
-        return Err(format!("`{text}`: need finite OPEN <= CLOSE"));
-    }
-    Ok((a, b))
-}
-
-/// Formats a shutter interval as `OPEN..CLOSE` (shortest round-trip decimals).
-#[must_use]
-pub fn format_shutter(s: (f32, f32)) -> String {
-    format!("{:?}..{:?}", s.0, s.1)
 }
 
 /// Everything that decides a partial's pixels, besides the sample indices' values.

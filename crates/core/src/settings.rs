@@ -193,6 +193,25 @@ impl RenderSettings {
         })
     }
 
+    /// Metadata of an image rendered with these settings: the software, the scene's name, the
+    /// samples per pixel, seed, sampler and integrator, and a shutter given on the command
+    /// line. Renders, merges and viewer exports all start with these keys.
+    #[must_use]
+    pub fn image_metadata(&self, scene_name: &str, spp: u32, shutter: Option<(f32, f32)>) -> Vec<(String, String)> {
+        let mut m = vec![
+            ("Software".into(), format!("Penumbra {}", env!("CARGO_PKG_VERSION"))),
+            ("penumbra.scene".into(), scene_name.to_string()),
+            ("penumbra.spp".into(), spp.to_string()),
+            ("penumbra.seed".into(), self.seed.to_string()),
+            ("penumbra.sampler".into(), self.sampler.name().into()),
+            ("penumbra.integrator".into(), self.integrator.name().into()),
+        ];
+        if let Some(sh) = shutter {
+            m.push(("penumbra.shutter".into(), format_shutter(sh)));
+        }
+        m
+    }
+
     /// The first header field in which `self` and `other` differ, as "key other vs self".
     #[must_use]
     pub fn mismatch(&self, other: &Self) -> Option<String> {
@@ -205,6 +224,23 @@ impl RenderSettings {
             .find(|(a, b)| a.1 != b.1)
             .map(|((key, a), (_, b))| format!("{key} {b} vs {a}"))
     }
+}
+
+/// Parses a shutter interval `OPEN..CLOSE` (finite, OPEN <= CLOSE).
+pub fn parse_shutter(text: &str) -> Result<(f32, f32), String> {
+    let (a, b) = text.split_once("..").ok_or_else(|| format!("`{text}` is not a shutter interval OPEN..CLOSE"))?;
+    let a: f32 = a.trim().parse().map_err(|_| format!("`{text}`: `{a}` is not a number"))?;
+    let b: f32 = b.trim().parse().map_err(|_| format!("`{text}`: `{b}` is not a number"))?;
+    if !a.is_finite() || !b.is_finite() || b < a {
+        return Err(format!("`{text}`: need finite OPEN <= CLOSE"));
+    }
+    Ok((a, b))
+}
+
+/// Formats a shutter interval as `OPEN..CLOSE` (shortest round-trip decimals).
+#[must_use]
+pub fn format_shutter(s: (f32, f32)) -> String {
+    format!("{:?}..{:?}", s.0, s.1)
 }
 
 impl Default for PhotonSettings {

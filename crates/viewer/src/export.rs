@@ -7,8 +7,8 @@ use penumbra_core::image_io::{write_exr, write_png};
 use penumbra_core::{Display, Frame, RenderSettings, Scene, ToneMap};
 use std::path::{Path, PathBuf};
 
-/// Metadata of an exported frame: the keys `penumbra render` writes (the same, in the same order:
-/// the `penumbra` crate's tests check it) plus every slider and display value.
+/// Metadata of an exported frame: the keys `penumbra render` writes
+/// ([`RenderSettings::image_metadata`]) plus every slider and display value.
 #[must_use]
 pub fn metadata(
     scene: &Scene,
@@ -17,14 +17,7 @@ pub fn metadata(
     display: Display,
     sel: &Selection,
 ) -> Vec<(String, String)> {
-    let mut m: Vec<(String, String)> = vec![
-        ("Software".into(), format!("Penumbra {}", env!("CARGO_PKG_VERSION"))),
-        ("penumbra.scene".into(), scene.name()),
-        ("penumbra.spp".into(), frame.spp.to_string()),
-        ("penumbra.seed".into(), settings.seed.to_string()),
-        ("penumbra.sampler".into(), settings.sampler.name().into()),
-        ("penumbra.integrator".into(), settings.integrator.name().into()),
-    ];
+    let mut m = settings.image_metadata(&scene.name(), frame.spp, None);
     m.push(("penumbra.epoch".into(), frame.epoch.to_string()));
     m.push(("penumbra.resolution".into(), format!("{}x{}", frame.width, frame.height)));
     if frame.spp >= 2 && frame.rel_error.is_finite() {
