@@ -762,16 +762,17 @@ power = 400.0
 
     #[test]
     fn scene_hash_follows_content_not_formatting() {
+        let hash = |s: &Scene| scene_hash(s, &RenderSettings::from_scene(s).photons);
         let a = scene();
         let reformatted = SCENE.replace("radius = 0.6", "radius   =   0.60   # comment");
         let b = Scene::from_toml(&reformatted, Path::new("elsewhere/x.toml"), &MeshCache::default()).expect("b");
-        assert_eq!(scene_hash(&a), scene_hash(&b));
+        assert_eq!(hash(&a), hash(&b));
         let spp = SCENE.replace("height = 13", "height = 13\nspp = 3\nseed = 4");
         let c = Scene::from_toml(&spp, Path::new("c.toml"), &MeshCache::default()).expect("c");
-        assert_eq!(scene_hash(&a), scene_hash(&c), "render defaults are recorded separately");
+        assert_eq!(hash(&a), hash(&c), "render defaults are recorded separately");
         let moved = SCENE.replace("radius = 0.6", "radius = 0.61");
         let d = Scene::from_toml(&moved, Path::new("d.toml"), &MeshCache::default()).expect("d");
-        assert_ne!(scene_hash(&a), scene_hash(&d));
+        assert_ne!(hash(&a), hash(&d));
     }
 
     #[test]
