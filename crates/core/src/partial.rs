@@ -363,7 +363,7 @@ pub enum PartialError {
     #[error("not a valid penumbra partial: {0}")]
     Format(String),
     /// Written by another format version.
-    #[error("partial format version {0} is not supported (this build reads version 1)")]
+    #[error("partial format version {0} is not supported (this build reads version {FORMAT_VERSION})")]
     Version(String),
     /// The payload or header does not match the checksum.
     #[error("checksum mismatch (header says {expected:016x}, contents hash to {actual:016x}): the file is corrupt")]

@@ -41,7 +41,8 @@ fn sampled_directions_report_the_density_of_their_lobe() {
                 assert!(through, "no total internal reflection entering a denser medium");
                 let p = translucent.pdf(d, n, 1.0 / 1.4, w);
                 let local = Frame::from_z(refract(d, n, 1.0 / 1.4).unwrap()).to_local(w);
-                assert!(close(p, penumbra_core::sampling::warp::cosine_power_lobe_pdf(e, local)));
+                let q = penumbra_core::sampling::warp::cosine_power_lobe_pdf(e, local);
+                assert!(close(p, q), "translucency N={e}: {p} vs {q} at {local}");
             }
         }
         let diffuse = Diffuse { kd: Vec3A::new(0.5, 0.25, 0.125) };

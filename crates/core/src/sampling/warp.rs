@@ -144,6 +144,10 @@ pub fn cosine_power_lobe_pdf(n: f32, w: Vec3A) -> f32 {
     }
     let n = f64::from(n);
     let sin2 = (f64::from(w.x).powi(2) + f64::from(w.y).powi(2)).min(1.0);
+    if sin2 >= 1.0 {
+        // At the horizon (by rounding, with z > 0): cos^0 = 1, else 0 (ln 0 · 0 would be NaN).
+        return if n == 0.0 { (1.0 / (2.0 * std::f64::consts::PI)) as f32 } else { 0.0 };
+    }
     ((n + 1.0) / (2.0 * std::f64::consts::PI) * (0.5 * n * (-sin2).ln_1p()).exp()) as f32
 }
 
