@@ -93,6 +93,16 @@ impl Interaction {
         Ray::new(self.spawn_origin(w), w, time)
     }
 
+    /// An unbounded ray leaving towards `w` on the incoming side, which the caller knows it
+    /// does (reflected and diffuse directions, checked against `ng` by the BSDF): the same
+    /// ray as [`Interaction::spawn`] without testing the side.
+    #[inline]
+    #[must_use]
+    pub fn spawn_above(&self, w: Vec3A, time: f32) -> Ray {
+        debug_assert!(w.dot(self.ng) > 0.0);
+        Ray::new(self.above(), w, time)
+    }
+
     /// The offset distance of spawned rays.
     #[inline]
     #[must_use]

@@ -59,11 +59,10 @@ pub struct BsdfSample {
 #[derive(Clone, Copy, Debug)]
 pub struct Bsdf<'a> {
     material: &'a Material,
+    /// The hit (normals on the side of the incoming ray).
+    si: &'a Interaction,
     /// Incoming ray direction (towards the surface).
     d: Vec3A,
-    /// Shading and geometric normals on the side of the incoming ray.
-    n: Vec3A,
-    ng: Vec3A,
     /// Reflected and transmitted weights after Fresnel.
     kr: Vec3A,
     kt: Vec3A,
@@ -75,7 +74,7 @@ impl<'a> Bsdf<'a> {
     /// `material` hit by a ray of direction `d` at `si`.
     #[inline]
     #[must_use]
-    pub fn new(material: &'a Material, si: &Interaction, d: Vec3A) -> Self {
+    pub fn new(material: &'a Material, si: &'a Interaction, d: Vec3A) -> Self {
         let m = material;
         let eta = if si.front { 1.0 / m.ior } else { m.ior };
         let (kr, kt) = if m.fresnel {
@@ -84,7 +83,7 @@ impl<'a> Bsdf<'a> {
         } else {
             (m.kr, m.kt)
         };
-        Self { material, d, n: si.n, ng: si.ng, kr, kt, eta }
+        Self { material, si, d, kr, kt, eta }
     }
 
     /// The Lambertian lobe, if the material has one.
@@ -156,8 +155,8 @@ impl<'a> Bsdf<'a> {
     #[inline]
     #[must_use]
     pub fn sample_reflected(&self, u: Vec2) -> Option<BsdfSample> {
-        let (wi, pdf) = self.material.reflection.sample(self.d, self.n, u);
-        (wi.dot(self.ng) > 0.0).then_some(BsdfSample { wi, weight: self.kr, pdf, kind: LobeKind::Reflected })
+        let (wi, pdf) = self.material.reflection.sample(self.d, self.si.n, u);
+        (wi.dot(self.si.ng) > 0.0).then_some(BsdfSample { wi, weight: self.kr, pdf, kind: LobeKind::Reflected })
     }
 
     /// A transmitted direction (clear, or drawn from the translucency lobe with `u`), weighted
@@ -166,8 +165,8 @@ impl<'a> Bsdf<'a> {
     #[inline]
     #[must_use]
     pub fn sample_transmitted(&self, u: Vec2) -> Option<BsdfSample> {
-        let (wi, through) = self.material.transmission.sample(self.d, self.n, self.eta, u);
-        let side = wi.dot(self.ng);
+        let (wi, through) = self.material.transmission.sample(self.d, self.si.n, self.eta, u);
+        let side = wi.dot(self.si.ng);
         ((through && side < 0.0) || (!through && side > 0.0)).then_some(BsdfSample {
             wi,
             weight: self.kt,
@@ -180,7 +179,7 @@ impl<'a> Bsdf<'a> {
     #[inline]
     #[must_use]
     pub fn reflected_pdf(&self, wi: Vec3A) -> f32 {
-        self.material.reflection.pdf(self.d, self.n, wi)
+        self.material.reflection.pdf(self.d, self.si.n, wi)
     }
 
     /// The reflected and transmitted lobes' scattering towards `wi` (k·p(ω); the diffuse lobe
@@ -188,12 +187,12 @@ impl<'a> Bsdf<'a> {
     #[inline]
     #[must_use]
     pub fn eval_lobes(&self, wi: Vec3A) -> Vec3A {
-        if wi.dot(self.ng) > 0.0 {
+        if wi.dot(self.si.ng) > 0.0 {
             if self.kr.max_element() > 0.0 && !self.material.reflection.is_delta() {
-                return self.kr * self.material.reflection.pdf(self.d, self.n, wi);
+                return self.kr * self.material.reflection.pdf(self.d, self.si.n, wi);
             }
         } else if self.kt.max_element() > 0.0 && !self.material.transmission.is_delta() {
-            return self.kt * self.material.transmission.pdf(self.d, self.n, self.eta, wi);
+            return self.kt * self.material.transmission.pdf(self.d, self.si.n, self.eta, wi);
         }
         Vec3A::ZERO
     }
@@ -204,12 +203,5 @@ impl<'a> Bsdf<'a> {
     #[must_use]
     pub fn lobe_weights(&self) -> (f32, f32, f32) {
         (luminance(self.material.kd), luminance(self.kr), luminance(self.kt))
-    }
-
-    /// Shading normal on the incoming side.
-    #[inline]
-    #[must_use]
-    pub fn normal(&self) -> Vec3A {
-        self.n
     }
 }

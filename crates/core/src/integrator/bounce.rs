@@ -38,11 +38,11 @@ impl Tracer<'_> {
                 return self.diffuse_bounce_aimed(diffuse.kd, s, u / pd, total / pd);
             }
             let b = diffuse.sample(s.n, s.ng, self.sampler.get_2d())?;
-            Some(Bounce { ray: s.spawn(b.wi, time), weight: b.weight * (total / pd), kind: b.kind, pdf: b.pdf })
+            Some(Bounce { ray: s.spawn_above(b.wi, time), weight: b.weight * (total / pd), kind: b.kind, pdf: b.pdf })
         } else if u < pd + pr {
             let u = self.lobe_u(bsdf.reflected_needs_u());
             let b = bsdf.sample_reflected(u)?;
-            Some(Bounce { ray: s.spawn(b.wi, time), weight: b.weight * (total / pr), kind: b.kind, pdf: b.pdf })
+            Some(Bounce { ray: s.spawn_above(b.wi, time), weight: b.weight * (total / pr), kind: b.kind, pdf: b.pdf })
         } else {
             let u = self.lobe_u(bsdf.transmitted_needs_u());
             let b = bsdf.sample_transmitted(u)?;
@@ -90,7 +90,7 @@ impl Tracer<'_> {
             / n.max(1) as f32;
         let pdf = (1.0 - pc) * cos * FRAC_1_PI + pc * p_cone;
         Some(Bounce {
-            ray: s.spawn(wi, self.time),
+            ray: s.spawn_above(wi, self.time),
             weight: kd * (cos * FRAC_1_PI / pdf * lobe),
             kind: LobeKind::Diffuse,
             pdf: Some(pdf),

@@ -77,7 +77,7 @@ impl Tracer<'_> {
             let u = self.lobe_u(bsdf.reflected_needs_u());
             if let Some(b) = bsdf.sample_reflected(u) {
                 self.stats.secondary_rays += 1;
-                l += wr * self.distributed(&s.spawn(b.wi, self.time), depth + 1, if mis { b.pdf } else { None });
+                l += wr * self.distributed(&s.spawn_above(b.wi, self.time), depth + 1, if mis { b.pdf } else { None });
             }
         }
         if wt.max_element() > 0.0 {

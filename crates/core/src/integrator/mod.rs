@@ -34,16 +34,6 @@ pub trait Integrator: Sync {
     fn li(&self, tracer: &mut Tracer<'_>, ray: &Ray) -> Vec3A;
 }
 
-/// The integrator of a kind.
-#[must_use]
-pub fn for_kind(kind: IntegratorKind) -> &'static dyn Integrator {
-    match kind {
-        IntegratorKind::Distributed => &distributed::Distributed,
-        IntegratorKind::Path => &path::Path,
-        IntegratorKind::Photon => &photon::Photon,
-    }
-}
-
 /// The state of one radiance estimate along a camera ray.
 pub struct Tracer<'a> {
     scene: &'a Scene,
@@ -95,9 +85,14 @@ impl<'a> Tracer<'a> {
         self
     }
 
-    /// Radiance along `ray` by the estimator `kind`.
+    /// Radiance along `ray` by the estimator `kind` (dispatched statically: this runs once per
+    /// camera sample).
     pub fn li(&mut self, kind: IntegratorKind, ray: &Ray) -> Vec3A {
-        for_kind(kind).li(self, ray)
+        match kind {
+            IntegratorKind::Distributed => distributed::Distributed.li(self, ray),
+            IntegratorKind::Path => path::Path.li(self, ray),
+            IntegratorKind::Photon => photon::Photon.li(self, ray),
+        }
     }
 
     /// Uniform numbers for a lobe sample, drawn only if the lobe has a density (delta lobes

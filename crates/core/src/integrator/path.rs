@@ -80,7 +80,7 @@ impl Tracer<'_> {
                 // reference): the highlight and what shows through lose the coin-flip noise.
                 if let Some(b) = bsdf.sample_reflected(Vec2::ZERO) {
                     self.stats.secondary_rays += 1;
-                    l += self.path_from(s.spawn(b.wi, self.time), beta * b.weight, LightCount::Full, depth + 1);
+                    l += self.path_from(s.spawn_above(b.wi, self.time), beta * b.weight, LightCount::Full, depth + 1);
                 }
                 if let Some(b) = bsdf.sample_transmitted(Vec2::ZERO) {
                     self.stats.secondary_rays += 1;

@@ -40,7 +40,7 @@ impl Tracer<'_> {
             let wi = cosine_direction(s.n, self.sampler.get_2d());
             if wi.dot(s.ng) > 0.0 {
                 self.stats.secondary_rays += 1;
-                l += self.gather(&s.spawn(wi, self.time), depth + 1, true);
+                l += self.gather(&s.spawn_above(wi, self.time), depth + 1, true);
             }
         }
         l
@@ -83,7 +83,7 @@ impl Tracer<'_> {
             let u = self.lobe_u(bsdf.reflected_needs_u());
             if let Some(b) = bsdf.sample_reflected(u) {
                 self.stats.secondary_rays += 1;
-                l += b.weight * ((pr + pt) / pr) * self.gather(&s.spawn(b.wi, self.time), depth + 1, false);
+                l += b.weight * ((pr + pt) / pr) * self.gather(&s.spawn_above(b.wi, self.time), depth + 1, false);
             }
         } else {
             let u = self.lobe_u(bsdf.transmitted_needs_u());
