@@ -23,6 +23,7 @@ impl Tracer<'_> {
     /// Chooses the diffuse, reflected or transmitted lobe with probability proportional to
     /// `probs` (luminances; their sum > 0) and samples its direction. The throughput factor is
     /// k/P(lobe); `None` if the direction carries nothing.
+    #[inline(always)]
     pub(super) fn sample_bounce(
         &mut self,
         s: &Interaction,
