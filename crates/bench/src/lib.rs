@@ -545,7 +545,7 @@ fn effects_off(d: &SceneDesc) -> SceneDesc {
         }
     }
     for l in &mut d.lights {
-        let LightDesc::Sphere { radius, radiance, color, power, .. } = l;
+        let LightDesc::Sphere { radius, radiance, color, power, .. } = l else { continue };
         if *radius > 0.0 {
             // Same power: Φ = L·π·4πr² per channel.
             let phi = match (*radiance, *power) {
@@ -587,7 +587,7 @@ fn effects(scene: &Scene, s: &RenderSettings, threads: usize, spp: u32, csv_path
         let mut v = off.clone();
         v.lights = d.lights.clone();
         for l in &mut v.lights {
-            let LightDesc::Sphere { radius, .. } = l;
+            let LightDesc::Sphere { radius, .. } = l else { continue };
             if *radius == 0.0 {
                 *radius = 0.5; // the scene's lights are points: give them a size (same power)
             }

@@ -23,7 +23,7 @@ fn caustic(w: u32, h: u32, light_radius: f32) -> Scene {
     let mut desc = Scene::load(&asset("caustic.toml")).expect("caustic.toml loads").desc;
     desc.render.width = w;
     desc.render.height = h;
-    let LightDesc::Sphere { radius, .. } = &mut desc.lights[0];
+    let LightDesc::Sphere { radius, .. } = &mut desc.lights[0] else { panic!("the caustic scene's light is a sphere") };
     *radius = light_radius;
     build(desc)
 }

@@ -42,7 +42,9 @@ fn restart_bumps_the_epoch_and_never_shows_stale_frames() {
     let e0 = r.epoch();
     let moved = {
         let mut d = sc.desc.clone();
-        let penumbra_core::scene::LightDesc::Sphere { center, .. } = &mut d.lights[0];
+        let penumbra_core::scene::LightDesc::Sphere { center, .. } = &mut d.lights[0] else {
+            panic!("scene3's light is a sphere")
+        };
         center[1] = 2.0;
         Arc::new(sc.rebuild(d, &Default::default()).unwrap())
     };

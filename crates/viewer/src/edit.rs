@@ -179,11 +179,11 @@ pub fn get(scene: &Scene, sel: &Selection, p: Param) -> Option<f32> {
             Some(desc.materials[m].translucency_n.unwrap_or(MAX_N).min(MAX_N))
         }
         Param::LightX | Param::LightY | Param::LightZ => {
-            let LightDesc::Sphere { center, .. } = light?;
+            let LightDesc::Sphere { center, .. } = light? else { return None };
             Some(center[axis(p)])
         }
         Param::LightRadius => {
-            let LightDesc::Sphere { radius, .. } = light?;
+            let LightDesc::Sphere { radius, .. } = light? else { return None };
             Some(*radius)
         }
         Param::Shutter => has_motion(desc).then_some(desc.camera.shutter_close - desc.camera.shutter_open),

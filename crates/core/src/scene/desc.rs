@@ -307,9 +307,11 @@ pub enum ObjectDesc {
     },
 }
 
-/// One light.
+/// One light. Light kinds grow (area and environment lights): outside this crate, code that
+/// edits one kind must let the others be.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
+#[non_exhaustive]
 pub enum LightDesc {
     /// A sphere light (radius 0 = point light).
     Sphere {
