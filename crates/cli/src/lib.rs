@@ -5,7 +5,9 @@
 
 use anyhow::{Context, Result, anyhow, bail};
 use indicatif::{ProgressBar, ProgressStyle};
+use penumbra_core::adaptive::{AdaptiveTarget, DEFAULT_MIN_SPP, Stop, render_adaptive};
 use penumbra_core::image_io::{read_exr, write_atomic, write_exr, write_png};
+use penumbra_core::integrator::pass::PassPlan;
 use penumbra_core::partial::{self, MergeError, Merger, Partial, PartialHeader, SampleSet};
 use penumbra_core::render::blocks;
 use penumbra_core::settings::{format_shutter, parse_shutter};
@@ -94,10 +96,15 @@ pub struct RenderArgs {
     /// Per-pixel variance of the reference's mean (EXR): also print the noise-corrected error.
     #[arg(long, requires = "reference")]
     pub ref_var: Option<PathBuf>,
-    /// Render progressive passes until the estimated relative error of the image (from the
-    /// per-pixel sums of squares) is at most this, e.g. 0.01; `--spp` is then the maximum.
+    /// Render until the estimated relative error of the image is at most this, e.g. 0.01, with
+    /// per-pixel adaptive sampling (rounds give samples only to the pixels that need them;
+    /// uniform passes with the photon integrator); `--spp` is then the most any pixel gets.
     #[arg(long)]
     pub noise: Option<f64>,
+    /// Stop adaptive sampling after the round during which this many seconds pass (the image
+    /// holds whole rounds); with or without `--noise`.
+    #[arg(long, value_name = "SECONDS")]
+    pub time_limit: Option<f64>,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -201,6 +208,62 @@ pub fn settings_from(scene: &Scene, a: &RenderArgs) -> Result<RenderSettings> {
     Ok(s)
 }
 
+/// `render --noise` / `--time-limit`: per-pixel adaptive rounds (uniform passes to the noise
+/// target with an integrator that needs per-pass photon maps). Returns the film, the work and
+/// the samples per pixel written into the metadata (the mean, rounded up).
+fn render_adaptively(
+    scene: &Scene,
+    s: &RenderSettings,
+    a: &RenderArgs,
+    threads: usize,
+    t0: Instant,
+) -> Result<(penumbra_core::Film, penumbra_core::Stats, u32)> {
+    // --spp is the cap; without it, effectively unbounded.
+    let max = a.spp.unwrap_or(1 << 20);
+    let target = a.noise.unwrap_or(0.0);
+    if !PassPlan::new(scene, s).is_empty() {
+        if a.time_limit.is_some() {
+            bail!(
+                "--time-limit needs per-pixel sample counts, which the {} integrator's photon maps do not allow here",
+                s.integrator.name()
+            );
+        }
+        let r = penumbra_core::render_to_noise(scene, s, target, 4, max, threads);
+        println!(
+            "noise target {target}: estimated relative error {:.5} after {} uniform passes, {} spp{}",
+            r.rel_error,
+            r.passes,
+            r.spp,
+            if r.rel_error > target { " (stopped at the --spp cap)" } else { "" }
+        );
+        return Ok((r.film, r.stats, r.spp));
+    }
+    let goal = AdaptiveTarget {
+        rel_error: target,
+        min_spp: DEFAULT_MIN_SPP.min(max),
+        max_spp: max,
+        deadline: a.time_limit.map(|t| t0 + std::time::Duration::from_secs_f64(t)),
+    };
+    let r = render_adaptive(scene, s, &goal, threads);
+    let counts = &r.film.count;
+    let total: u64 = counts.iter().map(|&c| u64::from(c)).sum();
+    let mean = total.div_ceil(counts.len().max(1) as u64) as u32;
+    let (lo, hi) = (counts.iter().min().copied().unwrap_or(0), counts.iter().max().copied().unwrap_or(0));
+    let why = match r.stop {
+        Stop::Target => "reached the target",
+        Stop::MaxSpp => "stopped at the --spp cap",
+        Stop::Time => "stopped at the --time-limit",
+    };
+    println!(
+        "adaptive: estimated relative error {:.5} after {} rounds, {} samples ({:.1} spp on average, {lo}..={hi} per pixel); {why}",
+        r.rel_error,
+        r.rounds,
+        total,
+        total as f64 / counts.len().max(1) as f64,
+    );
+    Ok((r.film, r.stats, mean))
+}
+
 /// What a finished render reports.
 pub struct RenderReport {
     /// Wall time of the render itself (scene loaded).
@@ -245,23 +308,19 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
         if !(x.is_finite() && x > 0.0) {
             bail!("--noise must be a positive number, e.g. 0.01");
         }
-        if a.samples.is_some() || a.partial.is_some() {
-            bail!("--noise decides the sample count itself: it cannot be combined with --samples or --partial");
+    }
+    if let Some(t) = a.time_limit {
+        if !(t.is_finite() && t > 0.0) {
+            bail!("--time-limit must be a positive number of seconds, e.g. 10");
         }
     }
+    let adaptive = a.noise.is_some() || a.time_limit.is_some();
+    if adaptive && (a.samples.is_some() || a.partial.is_some()) {
+        bail!("--noise and --time-limit decide the sample counts: they cannot be combined with --samples or --partial");
+    }
     let t0 = Instant::now();
-    let (film, stats, spp) = if let Some(target) = a.noise {
-        // --spp is the cap; without it, effectively unbounded.
-        let max = a.spp.unwrap_or(1 << 20);
-        let r = penumbra_core::render_to_noise(&scene, &s, target, 4, max, threads);
-        println!(
-            "noise target {target}: estimated relative error {:.5} after {} passes, {} spp{}",
-            r.rel_error,
-            r.passes,
-            r.spp,
-            if r.rel_error > target { " (stopped at the --spp cap)" } else { "" }
-        );
-        (r.film, r.stats, r.spp)
+    let (film, stats, spp) = if adaptive {
+        render_adaptively(&scene, &s, a, threads, t0)?
     } else {
         let (film, stats) = std::thread::scope(|sc| {
             let h = sc.spawn(|| render_range(&scene, &s, range.clone(), threads, Some(&progress)));

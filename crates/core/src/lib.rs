@@ -14,6 +14,7 @@
 #![warn(missing_docs)]
 
 pub mod accel;
+pub mod adaptive;
 pub mod bsdf;
 pub mod camera;
 pub mod film;

@@ -177,7 +177,9 @@ pub fn render_block_with(
             let (x, y) = (block.x0 + bx, block.y0 + by);
             let i = (by * block.w + bx) as usize;
             if sampler.resumable() {
-                render_pixel_batched(scene, s, &raster, &mut sampler, (x, y), range.clone(), &mut film, i, stats);
+                render_pixel_batched(scene, s, &raster, &mut sampler, (x, y), range.clone(), stats, |_, vs| {
+                    film.add_all(i, vs);
+                });
             } else {
                 for index in range.clone() {
                     sampler.start(y * s.width + x, index);
@@ -189,22 +191,20 @@ pub fn render_block_with(
     Some(film)
 }
 
-/// Samples `range` of pixel `(x, y)` into film pixel `i`, with a counter-based sampler that
-/// can resume a sample at any dimension: the camera rays of up to [`BATCH`] samples are made
-/// first, in a loop without data-dependent branches whose iterations overlap in the CPU, then
-/// traced.
-#[allow(clippy::too_many_arguments)]
+/// Samples `range` of pixel `(x, y)`, handed to `sink` in runs (first index, values), with a
+/// counter-based sampler that can resume a sample at any dimension: the camera rays of up to
+/// [`BATCH`] samples are made first, in a loop without data-dependent branches whose
+/// iterations overlap in the CPU, then traced.
 #[inline]
-fn render_pixel_batched(
+pub(crate) fn render_pixel_batched(
     scene: &Scene,
     s: &RenderSettings,
     raster: &Raster,
     sampler: &mut PixelSampler,
     (x, y): (u32, u32),
     range: Range<u32>,
-    film: &mut Film,
-    i: usize,
     stats: &mut Stats,
+    mut sink: impl FnMut(u32, &[Vec3A]),
 ) {
     let pixel = y * s.width + x;
     let mut rays = [Ray::new(Vec3A::ZERO, Vec3A::Z, 0.0); BATCH];
@@ -222,7 +222,7 @@ fn render_pixel_batched(
             sampler.start_at(pixel, first + k as u32, dim);
             *v = trace_camera_ray(scene, s, sampler, ray, IndexData::default(), stats);
         }
-        film.add_all(i, &values[..n as usize]);
+        sink(first, &values[..n as usize]);
         first += n;
     }
 }

@@ -24,6 +24,13 @@ impl PassPlan {
         Self { photons: PhotonSetup::new(scene, settings).map(Arc::new) }
     }
 
+    /// Whether the integrator needs per-pass work (then samples of one index are rendered
+    /// together: per-pixel sample counts do not apply).
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.photons.is_none()
+    }
+
     /// Most sample indices one pass should hold: a pass's photon maps stay in memory until its
     /// samples are done, so keep them within about 2^22 photons (~170 MB).
     #[must_use]
