@@ -17,6 +17,7 @@ pub mod accel;
 pub mod bsdf;
 pub mod camera;
 pub mod film;
+pub mod fsio;
 pub mod image_io;
 pub mod integrator;
 pub mod interaction;

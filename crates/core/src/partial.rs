@@ -20,6 +20,7 @@
 //! fails the checksum, and is never merged.
 
 use crate::film::Film;
+use crate::image_io::{check_exr_size, exr_string, exr_text};
 use crate::scene::{ObjectDesc, RenderDesc, Scene};
 use crate::settings::{PhotonSettings, RenderSettings, format_shutter, parse_shutter};
 use std::fmt;
@@ -96,7 +97,8 @@ pub fn scene_hash(scene: &Scene, photons: &PhotonSettings) -> u64 {
     let base = scene.path.parent().unwrap_or(std::path::Path::new("."));
     for o in &desc.objects {
         if let ObjectDesc::Mesh { file, .. } = o {
-            let bytes = std::fs::read(base.join(file)).unwrap_or_default();
+            let bytes =
+                crate::fsio::read_bounded(&base.join(file), crate::fsio::MAX_MESH_BYTES, "a mesh").unwrap_or_default();
             h.write(&(bytes.len() as u64).to_le_bytes());
             h.write(&bytes);
         }
@@ -434,7 +436,7 @@ impl Partial {
         let mut attrs = self.header.attributes();
         attrs.push(("penumbra.checksum".into(), format!("{:016x}", checksum(&self.header, f))));
         for (k, v) in &attrs {
-            la.other.insert(Text::from(k.as_str()), AttributeValue::Text(Text::from(v.as_str())));
+            la.other.insert(exr_text(k), AttributeValue::Text(exr_text(v)));
         }
         let layer = Layer::new(
             (f.width as usize, f.height as usize),
@@ -452,10 +454,12 @@ impl Partial {
         Ok(bytes)
     }
 
-    /// Decodes and verifies an EXR partial.
+    /// Decodes and verifies an EXR partial. The header is checked against the file's size
+    /// ([`check_exr_size`]) before any pixels are allocated.
     pub fn decode(bytes: &[u8]) -> Result<Self, PartialError> {
         use exr::meta::attribute::AttributeValue;
         use exr::prelude::*;
+        check_exr_size(bytes).map_err(PartialError::Format)?;
         let image = read()
             .no_deep_data()
             .largest_resolution_level()
@@ -469,7 +473,7 @@ impl Partial {
         let mut attrs = Vec::new();
         for (k, v) in &layer.attributes.other {
             if let AttributeValue::Text(t) = v {
-                attrs.push((k.to_string(), t.to_string()));
+                attrs.push((exr_string(k), exr_string(t)));
             }
         }
         if !attrs.iter().any(|(k, _)| k == "penumbra.partial") {

@@ -88,6 +88,7 @@ fn every_parameter_at_its_extremes_renders_finite_pixels() {
         ("aperture huge", ("1e3", base.1, base.2, base.3, base.4, base.5, base.6)),
         ("focus tiny", (base.0, "1e-6", base.2, base.3, base.4, base.5, base.6)),
         ("focus huge", (base.0, "1e9", base.2, base.3, base.4, base.5, base.6)),
+        ("focus at its limit", (base.0, "1e12", base.2, base.3, base.4, base.5, base.6)),
         ("N = 0", (base.0, base.1, "0", "0", base.4, base.5, base.6)),
         ("N = 1e9", (base.0, base.1, "1e9", "1e9", base.4, base.5, base.6)),
         ("N = 3e38", (base.0, base.1, "3e38", "3e38", base.4, base.5, base.6)),
@@ -96,6 +97,7 @@ fn every_parameter_at_its_extremes_renders_finite_pixels() {
         ("ior huge", (base.0, base.1, base.2, base.3, "1e6", base.5, base.6)),
         ("point light", (base.0, base.1, base.2, base.3, base.4, base.5, "0")),
         ("tiny light", (base.0, base.1, base.2, base.3, base.4, base.5, "1e-7")),
+        ("light at its smallest radius", (base.0, base.1, base.2, base.3, base.4, base.5, "1e-9")),
         ("large coordinates", (base.0, base.1, base.2, base.3, base.4, 1e5, base.6)),
     ];
     for (label, v) in variants {
@@ -184,4 +186,31 @@ fn a_scene_pays_only_for_what_it_uses() {
     assert_eq!(st2.time_samples, st2.samples);
     assert!(st2.cone_samples > 0 && st2.lobe_samples > 0);
     assert_eq!(st2.camera_rays, st2.samples, "one camera ray per sample whatever the effects");
+}
+
+#[test]
+fn lengths_beyond_single_precision_are_refused_with_the_reason() {
+    // Issue 15: each of these rendered black or lost its object silently.
+    let cases = [
+        ("1e-19 light", template("0.05", "5", "100", "50", "1.5", 0.0, "1e-19"), "lights[0].radius", "point light"),
+        ("1e20 focus", template("0.05", "1e20", "100", "50", "1.5", 0.0, "0.3"), "camera.focus_distance", "at most"),
+        (
+            "1e20 sphere",
+            template("0.05", "5", "100", "50", "1.5", 0.0, "0.3").replacen("radius = 0.5", "radius = 1e20", 1),
+            "objects[1].radius",
+            "at most",
+        ),
+    ];
+    for (label, text, field, words) in cases {
+        let e = match penumbra_core::Scene::from_toml(
+            &text,
+            std::path::Path::new("t.toml"),
+            &penumbra_core::MeshCache::default(),
+        ) {
+            Ok(_) => panic!("{label}: accepted"),
+            Err(e) => e,
+        };
+        assert_eq!(e.field.as_deref(), Some(field), "{label}: {e}");
+        assert!(e.to_string().contains(words), "{label}: {e}");
+    }
 }

@@ -6,6 +6,7 @@ use super::spans::{Step, path_at, path_string, span_of};
 use crate::accel::{Accel, Owner, Plane, Primitive};
 use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
+use crate::fsio::{MAX_MESH_BYTES, MAX_SCENE_BYTES, read_bounded, read_text_bounded};
 use crate::light::{Light, PointLight, SphereLight};
 use crate::material::Material;
 use crate::settings::RenderSettings;
@@ -32,6 +33,20 @@ pub struct SceneFeatures {
     pub environment: bool,
 }
 
+/// Largest sphere and sphere light radius accepted: r² must stay inside `f32` (a sphere of
+/// radius 1e20 vanished), and at 1e5 the intersection of a unit-scale scene is still good to
+/// about 1e-3 (`|o - c|² - r²` loses digits as r grows).
+pub const MAX_RADIUS: f32 = 1e5;
+
+/// Largest focus distance accepted: the focus point's squared distance must stay inside `f32`
+/// (at 1e20 every camera ray was lost); `tests/extremes.rs` renders at this limit.
+pub const MAX_FOCUS_DISTANCE: f32 = 1e12;
+
+/// Smallest non-zero sphere light radius (0 is a point light): the radiance of a light of
+/// given power grows as 1/r², and the square of the cone's angle as r²; at r = 1e-19 both left
+/// `f32` and 76 % of the image was black. `tests/extremes.rs` renders at this limit.
+pub const MIN_LIGHT_RADIUS: f32 = 1e-9;
+
 /// Most specular spheres the path tracer aims diffuse bounces at (the first ones found).
 pub const MAX_SPECULAR_SPHERES: usize = 8;
 
@@ -53,9 +68,24 @@ impl MeshCache {
         if let Some(m) = self.inner.lock().ok().and_then(|c| c.get(path).cloned()) {
             return Ok(m);
         }
+        let bytes = read_bounded(path, MAX_MESH_BYTES, "a mesh")
+            .map_err(|e| format!("cannot load OBJ `{}`: {e}", path.display()))?;
+        let mesh = Self::parse_obj(&bytes).map_err(|e| format!("cannot load OBJ `{}`: {e}", path.display()))?;
+        let mesh = Arc::new(mesh);
+        if let Ok(mut c) = self.inner.lock() {
+            c.insert(path.to_path_buf(), mesh.clone());
+        }
+        Ok(mesh)
+    }
+
+    /// Triangles of OBJ text. Material libraries are not read (materials come from the scene
+    /// file), so an OBJ names no other input. A file without faces is refused: an empty file,
+    /// or text that is not OBJ at all, would otherwise be an invisible mesh.
+    pub fn parse_obj(bytes: &[u8]) -> Result<LoadedMesh, String> {
         let opts = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
+        let no_materials = |_: &Path| Ok((Vec::new(), Default::default()));
         let (models, _) =
-            tobj::load_obj(path, &opts).map_err(|e| format!("cannot load OBJ `{}`: {e}", path.display()))?;
+            tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &opts, no_materials).map_err(|e| e.to_string())?;
         let mut positions = Vec::new();
         let mut normals = Vec::new();
         let mut all_normals = true;
@@ -65,9 +95,12 @@ impl MeshCache {
             all_normals &= has_n;
             for &i in &mesh.indices {
                 let i = i as usize;
-                let p = Vec3A::new(mesh.positions[3 * i], mesh.positions[3 * i + 1], mesh.positions[3 * i + 2]);
+                let Some(p) = mesh.positions.get(3 * i..3 * i + 3) else {
+                    return Err(format!("face index {i} is past the {} vertices", mesh.positions.len() / 3));
+                };
+                let p = Vec3A::new(p[0], p[1], p[2]);
                 if !p.is_finite() {
-                    return Err(format!("OBJ `{}` has a non-finite vertex", path.display()));
+                    return Err("a vertex is not a finite number".into());
                 }
                 positions.push(p);
                 if has_n {
@@ -75,11 +108,18 @@ impl MeshCache {
                 }
             }
         }
-        let mesh = Arc::new(LoadedMesh { positions, normals: (all_normals && !normals.is_empty()).then_some(normals) });
-        if let Ok(mut c) = self.inner.lock() {
-            c.insert(path.to_path_buf(), mesh.clone());
+        if positions.is_empty() {
+            return Err("no faces (an empty file, or not OBJ text)".into());
         }
-        Ok(mesh)
+        Ok(LoadedMesh { positions, normals: (all_normals && !normals.is_empty()).then_some(normals) })
+    }
+}
+
+impl LoadedMesh {
+    /// Number of triangles.
+    #[must_use]
+    pub fn triangles(&self) -> usize {
+        self.positions.len() / 3
     }
 }
 
@@ -172,7 +212,7 @@ impl Scene {
         if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
             return Self::build(super::peers::load_desc(path)?, path, cache);
         }
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+        let text = read_text_bounded(path, MAX_SCENE_BYTES, "a scene").map_err(|e| SceneError {
             file: path.to_path_buf(),
             location: None,
             field: None,
@@ -194,6 +234,13 @@ impl Scene {
 
     fn build_inner(desc: SceneDesc, path: &Path, text: Option<&str>, cache: &MeshCache) -> Result<Self, SceneError> {
         let ctx = Ctx { file: path, text };
+        if let Some(name) = &desc.name
+            && let Some(c) = name.chars().find(|c| c.is_control())
+        {
+            return Err(
+                ctx.err(&[key("name")], format!("must be one line of text without control characters, got {c:?}"))
+            );
+        }
         validate_render(&ctx, &desc)?;
         let camera = build_camera(&ctx, &desc)?;
         let mut names = HashMap::new();
@@ -233,7 +280,8 @@ impl Scene {
             match o {
                 ObjectDesc::Sphere { center, radius, material, velocity } => {
                     let center = vector(&ctx, &at(&p, "center"), *center)?;
-                    let radius = positive(&ctx, &at(&p, "radius"), *radius)?;
+                    let radius =
+                        at_most(&ctx, &at(&p, "radius"), positive(&ctx, &at(&p, "radius"), *radius)?, MAX_RADIUS)?;
                     let velocity = vel(velocity)?;
                     moving |= velocity != Vec3A::ZERO;
                     prims.push(Primitive {
@@ -368,6 +416,18 @@ impl Scene {
         Self::build(desc, &self.path, cache)
     }
 
+    /// Every file the scene was read from: the scene file and the meshes it loads (what no
+    /// output of a command may overwrite).
+    #[must_use]
+    pub fn input_files(&self) -> Vec<PathBuf> {
+        let base = self.path.parent().unwrap_or(Path::new("."));
+        let meshes = self.desc.objects.iter().filter_map(|o| match o {
+            ObjectDesc::Mesh { file, .. } => Some(base.join(file)),
+            _ => None,
+        });
+        std::iter::once(self.path.clone()).chain(meshes).collect()
+    }
+
     /// The scene's display name.
     #[must_use]
     pub fn name(&self) -> String {
@@ -408,6 +468,14 @@ fn finite(ctx: &Ctx<'_>, p: &[Step], v: f32) -> Result<f32, SceneError> {
 fn positive(ctx: &Ctx<'_>, p: &[Step], v: f32) -> Result<f32, SceneError> {
     let v = finite(ctx, p, v)?;
     if v > 0.0 { Ok(v) } else { Err(ctx.err(p, format!("must be > 0, got {v}"))) }
+}
+
+fn at_most(ctx: &Ctx<'_>, p: &[Step], v: f32, max: f32) -> Result<f32, SceneError> {
+    if v <= max {
+        Ok(v)
+    } else {
+        Err(ctx.err(p, format!("must be at most {max:e}, got {v:e} (too large for single-precision ray tracing)")))
+    }
 }
 
 fn non_negative(ctx: &Ctx<'_>, p: &[Step], v: f32) -> Result<f32, SceneError> {
@@ -477,7 +545,9 @@ fn build_camera(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<Camera, SceneError> {
         (None, None) => 0.0,
     };
     let focus_distance = match c.focus_distance {
-        Some(f) => positive(ctx, &at(&p, "focus_distance"), f)?,
+        Some(f) => {
+            at_most(ctx, &at(&p, "focus_distance"), positive(ctx, &at(&p, "focus_distance"), f)?, MAX_FOCUS_DISTANCE)?
+        }
         None => (look_at - position).length(),
     };
     let shutter_open = finite(ctx, &at(&p, "shutter_open"), c.shutter_open)?;
@@ -533,10 +603,27 @@ fn build_material(ctx: &Ctx<'_>, p: &[Step], m: &MaterialDesc) -> Result<Materia
     })
 }
 
+/// A light's radiance, refused if it is not a finite number (a huge power, or colour times
+/// radiance, beyond `f32`): every sample of it would be dropped as non-finite.
+fn finite_radiance(ctx: &Ctx<'_>, p: &[Step], key: &str, radiance: Vec3A) -> Result<Vec3A, SceneError> {
+    if radiance.is_finite() {
+        Ok(radiance)
+    } else {
+        Err(ctx
+            .err(&at(p, key), "gives a surface radiance beyond single precision: make it smaller or the light bigger"))
+    }
+}
+
 fn build_light(ctx: &Ctx<'_>, p: &[Step], l: &LightDesc) -> Result<Light, SceneError> {
     let LightDesc::Sphere { center, radius, radiance, color: col, power } = l;
     let center = vector(ctx, &at(p, "center"), *center)?;
-    let radius = non_negative(ctx, &at(p, "radius"), *radius)?;
+    let radius = at_most(ctx, &at(p, "radius"), non_negative(ctx, &at(p, "radius"), *radius)?, MAX_RADIUS)?;
+    if radius > 0.0 && radius < MIN_LIGHT_RADIUS {
+        return Err(ctx.err(
+            &at(p, "radius"),
+            format!("must be 0 (a point light) or at least {MIN_LIGHT_RADIUS:e}, got {radius:e}"),
+        ));
+    }
     let col = col.map_or(Ok(Vec3A::ONE), |c| color(ctx, &at(p, "color"), c))?;
     use std::f32::consts::PI;
     match (radiance, power) {
@@ -549,7 +636,7 @@ fn build_light(ctx: &Ctx<'_>, p: &[Step], l: &LightDesc) -> Result<Light, SceneE
                     ctx.err(&at(p, "radiance"), "a point light (radius 0) has no surface: give `power` instead")
                 );
             }
-            Ok(Light::Sphere(SphereLight { center, radius, radiance: r }))
+            Ok(Light::Sphere(SphereLight { center, radius, radiance: finite_radiance(ctx, p, "radiance", r)? }))
         }
         (None, Some(w)) => {
             let w = non_negative(ctx, &at(p, "power"), *w)?;
@@ -557,7 +644,8 @@ fn build_light(ctx: &Ctx<'_>, p: &[Step], l: &LightDesc) -> Result<Light, SceneE
             if radius == 0.0 {
                 Ok(Light::Point(PointLight { position: center, intensity: phi / (4.0 * PI) }))
             } else {
-                Ok(Light::Sphere(SphereLight { center, radius, radiance: phi / (4.0 * PI * PI * radius * radius) }))
+                let radiance = finite_radiance(ctx, p, "power", phi / (4.0 * PI * PI * radius * radius))?;
+                Ok(Light::Sphere(SphereLight { center, radius, radiance }))
             }
         }
     }

@@ -7,7 +7,10 @@ mod error;
 pub mod peers;
 mod spans;
 
-pub use build::{MAX_SPECULAR_SPHERES, MeshCache, Scene, SceneFeatures};
+pub use build::{
+    LoadedMesh, MAX_FOCUS_DISTANCE, MAX_RADIUS, MAX_SPECULAR_SPHERES, MIN_LIGHT_RADIUS, MeshCache, Scene,
+    SceneFeatures, parse_toml,
+};
 pub use desc::{CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, SceneDesc, Weight};
 pub use error::{Location, SceneError};
 pub use spans::{Step, path_string};

@@ -315,7 +315,8 @@ fn relative_path(target: &Path, from: &Path) -> Option<std::path::PathBuf> {
 
 /// Reads a peers JSON file and converts it to a scene description.
 pub fn load_desc(path: &Path) -> Result<SceneDesc, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|e| err(path, None, format!("cannot read scene file: {e}")))?;
+    let text = crate::fsio::read_text_bounded(path, crate::fsio::MAX_SCENE_BYTES, "a scene")
+        .map_err(|e| err(path, None, format!("cannot read scene file: {e}")))?;
     parse(&text, path)?.to_desc(path)
 }
 
