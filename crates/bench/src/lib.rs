@@ -120,8 +120,42 @@ pub fn machine() -> String {
     format!("{cpu}, {} cores", default_threads())
 }
 
+/// Writes one result file atomically (the bench's files are outputs like any other: a killed
+/// bench leaves the previous file or the new one, never half of one).
+fn write_file(path: &Path, text: impl AsRef<[u8]>) -> Result<()> {
+    Ok(penumbra_core::image_io::write_atomic(path, text.as_ref())?)
+}
+
+/// Largest spp of the reference and of a ladder rung: beyond it a bench runs for days.
+pub const MAX_BENCH_SPP: u32 = 1 << 24;
+
+/// Checks the numeric options before any work: each error names its option.
+fn validate(a: &BenchArgs) -> Result<()> {
+    penumbra_cli::threads_option(a.threads)?;
+    let spp_ok = |v: u32| (1..=MAX_BENCH_SPP).contains(&v);
+    if !spp_ok(a.ref_spp) {
+        bail!("--ref-spp must be in 1..={MAX_BENCH_SPP}, got {}", a.ref_spp);
+    }
+    if !spp_ok(a.effect_spp) {
+        bail!("--effect-spp must be in 1..={MAX_BENCH_SPP}, got {}", a.effect_spp);
+    }
+    for (option, list) in [("--ladder", &a.ladder), ("--peers-spp", &a.peers_spp)] {
+        if let Some(v) = list.iter().find(|&&v| !spp_ok(v)) {
+            bail!("{option}: every spp must be in 1..={MAX_BENCH_SPP}, got {v}");
+        }
+    }
+    if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 3600.0) {
+        bail!("--seconds must be a number of seconds in (0, 3600], got {}", a.seconds);
+    }
+    if a.out.exists() && !a.out.is_dir() {
+        bail!("--out {}: is not a folder", a.out.display());
+    }
+    Ok(())
+}
+
 /// `penumbra bench`.
 pub fn bench(a: &BenchArgs) -> Result<()> {
+    validate(a)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     if let Some(kit) = &a.peers {
         return peers(a, kit);
@@ -147,7 +181,6 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     }
     let samplers = a.samplers.iter().map(|n| penumbra_cli::parse_sampler(n)).collect::<Result<Vec<_>>>()?;
     let mut ladder = a.ladder.clone();
-    ladder.retain(|&s| s > 0);
     ladder.sort_unstable();
     ladder.dedup();
     if ladder.is_empty() {
@@ -162,7 +195,7 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
         std::fs::create_dir_all(&dir)?;
         summary += &bench_scene(a, path, &dir, &samplers, &ladder)?;
     }
-    std::fs::write(a.out.join("summary.md"), &summary)?;
+    write_file(&a.out.join("summary.md"), &summary)?;
     println!("wrote {}", a.out.join("summary.md").display());
     Ok(())
 }
@@ -284,7 +317,7 @@ impl Rung {
 fn bench_scene(a: &BenchArgs, path: &Path, dir: &Path, samplers: &[SamplerKind], ladder: &[u32]) -> Result<String> {
     let scene = Scene::load_with(path, &MeshCache::default())?;
     let s = settings(a, &scene);
-    let threads = a.threads.unwrap_or_else(default_threads).max(1);
+    let threads = penumbra_cli::threads_option(a.threads)?;
     let (ref_rgb, ref_var, ref_note) = reference(a, &scene, &s, threads)?;
     println!("{}: reference {ref_note}", scene.name());
     // Warm-up (page faults, thread start) outside the timings.
@@ -387,7 +420,7 @@ fn bench_scene(a: &BenchArgs, path: &Path, dir: &Path, samplers: &[SamplerKind],
         let _ = writeln!(md, "| {} | {} | {} | {:.5} | {:.3} |", k.name(), fmt_opt(*bt), fmt_opt(*bs), e, t_eq);
         let _ = writeln!(sampler_csv, "\"{}\",{},{},{},{t_eq},{e}", scene.name(), k.name(), fmt_opt(*bt), fmt_opt(*bs));
     }
-    std::fs::write(dir.join("slopes.csv"), sampler_csv)?;
+    write_file(&dir.join("slopes.csv"), sampler_csv)?;
     // Relative to the combined summary in --out (the scene's own summary fixes it below).
     let rel = dir.strip_prefix(&a.out).ok().filter(|p| !p.as_os_str().is_empty());
     let img = rel.map_or_else(|| "convergence.png".to_string(), |r| format!("{}/convergence.png", r.display()));
@@ -395,7 +428,7 @@ fn bench_scene(a: &BenchArgs, path: &Path, dir: &Path, samplers: &[SamplerKind],
     if !a.no_effects {
         md += &effects(&scene, &s, threads, a.effect_spp, &dir.join("effects.csv"))?;
     }
-    std::fs::write(dir.join("summary.md"), md.replace(&format!("({img})"), "(convergence.png)"))?;
+    write_file(&dir.join("summary.md"), md.replace(&format!("({img})"), "(convergence.png)"))?;
     println!("wrote {}/convergence.csv, convergence.png, slopes.csv, summary.md", dir.display());
     Ok(md)
 }
@@ -472,7 +505,7 @@ fn write_convergence_csv(path: &Path, scene: &str, rungs: &[Rung]) -> Result<()>
             r.load
         );
     }
-    std::fs::write(path, csv).with_context(|| format!("cannot write {}", path.display()))
+    write_file(path, csv)
 }
 
 /// Cost of each generator: nanoseconds per pixel sample started plus 8 two-dimensional draws
@@ -520,7 +553,7 @@ fn sampler_costs(out: &Path) -> Result<String> {
         let _ = writeln!(md, "| {} | {per_sample:.1} | {per_draw:.2} | {per_start:.1} |", kind.name());
         let _ = writeln!(csv, "{},{per_sample:.2},{per_draw:.3},{per_start:.2}", kind.name());
     }
-    std::fs::write(out.join("sampler_cost.csv"), csv)?;
+    write_file(&out.join("sampler_cost.csv"), csv)?;
     md.push('\n');
     Ok(md)
 }
@@ -687,7 +720,7 @@ fn effects(scene: &Scene, s: &RenderSettings, threads: usize, spp: u32, csv_path
         );
     }
     md += "\nµs/sample is CPU time (best-of-3 wall time × threads / samples).\n\n";
-    std::fs::write(csv_path, csv)?;
+    write_file(csv_path, csv)?;
     Ok(md)
 }
 
@@ -712,7 +745,7 @@ fn kit_scenes(kit: &Path) -> Result<Vec<String>> {
 /// `--peers KIT`: the kit's scenes against its references; rows in the kit's ladder JSON format.
 fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
     let sampler = penumbra_cli::parse_sampler(&a.sampler)?;
-    let threads = a.threads.unwrap_or_else(default_threads).max(1);
+    let threads = penumbra_cli::threads_option(a.threads)?;
     let mut rows = Vec::new();
     let mut md = format!(
         "machine: {}\n\n| scene | sampler | spp | render_s | M samples/s | M rays/s | rel_rmse | rel_rmse_c | block bias max | t@1% [s] | t@5% [s] | load |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
@@ -779,8 +812,8 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
         }
     }
     let json = serde_json::json!({ "machine": machine(), "rows": rows });
-    std::fs::write(a.out.join("penumbra_peers.json"), serde_json::to_string_pretty(&json)?)?;
-    std::fs::write(a.out.join("penumbra_peers.md"), md)?;
+    write_file(&a.out.join("penumbra_peers.json"), serde_json::to_string_pretty(&json)?)?;
+    write_file(&a.out.join("penumbra_peers.md"), md)?;
     println!("wrote {}/penumbra_peers.json and penumbra_peers.md", a.out.display());
     Ok(())
 }
@@ -790,7 +823,7 @@ fn interactive(a: &BenchArgs, path: &Path) -> Result<()> {
     let scene = Arc::new(Scene::load_with(path, &MeshCache::default())?);
     let mut s = settings(a, &scene);
     s.sampler = penumbra_cli::parse_sampler(&a.sampler)?;
-    let threads = a.threads.unwrap_or_else(default_threads).max(1);
+    let threads = penumbra_cli::threads_option(a.threads)?;
     let load = load1();
     let r = Renderer::new(scene.clone(), s, threads);
     // Steady refinement: spp reached over `seconds`, after the first full pass.
@@ -849,6 +882,6 @@ fn interactive(a: &BenchArgs, path: &Path) -> Result<()> {
     );
     print!("{text}");
     let out = a.out.join(format!("interactive_{}.txt", stem(path)));
-    std::fs::write(&out, text)?;
+    write_file(&out, text)?;
     Ok(())
 }

@@ -3,8 +3,12 @@
 //! line, image metadata, partial files). No GUI: the `penumbra` binary dispatches here.
 #![forbid(unsafe_code)]
 
+pub mod outputs;
+
 use anyhow::{Context, Result, anyhow, bail};
 use indicatif::{ProgressBar, ProgressStyle};
+use outputs::{Output, check_outputs};
+use penumbra_core::fsio::{MAX_EXR_BYTES, MAX_SCENE_BYTES, read_bounded, read_text_bounded};
 use penumbra_core::image_io::{read_exr, write_atomic, write_exr, write_png};
 use penumbra_core::partial::{self, MergeError, Merger, Partial, PartialHeader, SampleSet};
 use penumbra_core::render::blocks;
@@ -140,6 +144,25 @@ pub struct VerifyArgs {
     pub json: bool,
 }
 
+/// Most worker threads a command starts: far more than any machine has cores, and few enough
+/// that starting them is instant (a million took 31 s for a 0.05 s render).
+pub const MAX_THREADS: usize = 1024;
+
+/// The worker thread count of `--threads` (default: all cores), refused outside
+/// 1..=[`MAX_THREADS`].
+pub fn threads_option(threads: Option<usize>) -> Result<usize> {
+    match threads {
+        None => Ok(default_threads().clamp(1, MAX_THREADS)),
+        Some(t) if (1..=MAX_THREADS).contains(&t) => Ok(t),
+        Some(t) => bail!("--threads must be in 1..={MAX_THREADS}, got {t}"),
+    }
+}
+
+/// The outputs of `--out`, `--exr` and `--partial` that are given.
+fn given<'a>(list: [(&'a str, Option<&'a PathBuf>); 3]) -> Vec<Output<'a>> {
+    list.into_iter().filter_map(|(option, p)| p.map(|p| Output { option, path: p.as_path() })).collect()
+}
+
 /// Parses a sampler name with a helpful error.
 pub fn parse_sampler(name: &str) -> Result<SamplerKind> {
     SamplerKind::from_name(name)
@@ -233,7 +256,41 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     if !a.exposure.is_finite() {
         bail!("--exposure must be a finite number");
     }
-    let threads = a.threads.unwrap_or_else(default_threads).max(1);
+    let threads = threads_option(a.threads)?;
+    let mut inputs = scene.input_files();
+    inputs.extend(a.reference.iter().chain(&a.ref_var).cloned());
+    check_outputs(
+        &given([("--out", a.out.as_ref()), ("--exr", a.exr.as_ref()), ("--partial", a.partial.as_ref())]),
+        &inputs,
+    )?;
+    // The reference is read before the render, so a bad one fails in a second, not after it.
+    let reference = match &a.reference {
+        Some(r) => {
+            let image = read_exr(r)?;
+            if (image.width, image.height) != (s.width, s.height) {
+                bail!(
+                    "comparing with {}: the reference is {}x{}, the render {}x{}",
+                    r.display(),
+                    image.width,
+                    image.height,
+                    s.width,
+                    s.height
+                );
+            }
+            Some((r, image))
+        }
+        None => None,
+    };
+    let ref_var = match &a.ref_var {
+        Some(v) => {
+            let var = read_exr(v)?;
+            if (var.width, var.height) != (s.width, s.height) {
+                bail!("--ref-var is {}x{}, the render {}x{}", var.width, var.height, s.width, s.height);
+            }
+            Some((v, var))
+        }
+        None => None,
+    };
     let n_blocks = blocks(s.width, s.height).len();
     let progress = AtomicUsize::new(0);
     let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(n_blocks as u64) };
@@ -250,7 +307,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
         }
     }
     let t0 = Instant::now();
-    let (film, stats, spp) = if let Some(target) = a.noise {
+    let (film, stats, spp, secs) = if let Some(target) = a.noise {
         // --spp is the cap; without it, effectively unbounded.
         let max = a.spp.unwrap_or(1 << 20);
         let r = penumbra_core::render_to_noise(&scene, &s, target, 4, max, threads);
@@ -261,19 +318,23 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
             r.spp,
             if r.rel_error > target { " (stopped at the --spp cap)" } else { "" }
         );
-        (r.film, r.stats, r.spp)
+        (r.film, r.stats, r.spp, t0.elapsed().as_secs_f64())
     } else {
-        let (film, stats) = std::thread::scope(|sc| {
-            let h = sc.spawn(|| render_range(&scene, &s, range.clone(), threads, Some(&progress)));
+        let (film, stats, secs) = std::thread::scope(|sc| {
+            // Timed inside the thread: the loop below only notices the end at its next poll.
+            let h = sc.spawn(|| {
+                let t = Instant::now();
+                let (film, stats) = render_range(&scene, &s, range.clone(), threads, Some(&progress));
+                (film, stats, t.elapsed().as_secs_f64())
+            });
             while !h.is_finished() {
                 bar.set_position(progress.load(Ordering::Relaxed) as u64);
                 std::thread::sleep(std::time::Duration::from_millis(50));
             }
             h.join().expect("render thread")
         });
-        (film, stats, spp)
+        (film, stats, spp, secs)
     };
-    let secs = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let rgb = film.to_rgb();
     let meta = s.image_metadata(&scene.name(), spp, shutter);
@@ -310,16 +371,11 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     if stats.nonfinite_samples > 0 {
         println!("warning: {} non-finite samples were replaced by zero", stats.nonfinite_samples);
     }
-    if let Some(r) = &a.reference {
-        let reference = read_exr(r)?;
+    if let Some((r, reference)) = &reference {
         let m =
-            compare(&rgb, s.width, s.height, &reference).with_context(|| format!("comparing with {}", r.display()))?;
+            compare(&rgb, s.width, s.height, reference).with_context(|| format!("comparing with {}", r.display()))?;
         println!("vs {}: rmse {:.6e}, rel_rmse {:.5}, relmse {:.6e}", r.display(), m.rmse, m.rel_rmse, m.relmse);
-        if let Some(v) = &a.ref_var {
-            let var = read_exr(v)?;
-            if (var.width, var.height) != (s.width, s.height) {
-                bail!("--ref-var is {}x{}, the render {}x{}", var.width, var.height, s.width, s.height);
-            }
+        if let Some((v, var)) = &ref_var {
             let m = penumbra_core::metrics::compare(&rgb, &reference.rgb, Some(&var.rgb));
             println!(
                 "noise-corrected (reference variance {}): rmse_c {:.6e}, rel_rmse_c {:.5}",
@@ -348,17 +404,26 @@ pub fn compare(
 }
 
 /// `penumbra import-peers`: peers JSON to a TOML scene (mesh paths rewritten for the new folder).
+/// The scene is built (and so validated, errors naming the input) before anything is written;
+/// the TOML is written atomically and never over the input or one of its meshes.
 pub fn import_peers(input: &Path, out: &Path) -> Result<()> {
-    let text = std::fs::read_to_string(input).with_context(|| format!("cannot read {}", input.display()))?;
+    let text = read_text_bounded(input, MAX_SCENE_BYTES, "a scene")
+        .map_err(|e| anyhow!("{}: cannot read scene file: {e}", input.display()))?;
     let peers = penumbra_core::scene::peers::parse(&text, input)?;
+    let scene = Scene::build(peers.to_desc(input)?, input, &MeshCache::default())?;
     let out_dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let desc = peers.to_desc_rebased(input, out_dir)?;
     let toml = toml::to_string(&desc).context("serialising the scene")?;
-    std::fs::create_dir_all(out_dir).with_context(|| format!("cannot create {}", out_dir.display()))?;
     let header = format!("# Imported from {} (peers-scene/1) by `penumbra import-peers`.\n", input.display());
-    std::fs::write(out, header + &toml).with_context(|| format!("cannot write {}", out.display()))?;
-    // Check that the written file loads.
-    load_scene(out)?;
+    let text = header + &toml;
+    // What is written must read back as the same description.
+    let back = penumbra_core::scene::parse_toml(&text, out)?;
+    if back != desc {
+        bail!("{}: the converted scene does not read back as written (an internal error)", input.display());
+    }
+    std::fs::create_dir_all(out_dir).with_context(|| format!("cannot create {}", out_dir.display()))?;
+    check_outputs(&[Output { option: "--out", path: out }], &scene.input_files())?;
+    write_atomic(out, text.as_bytes())?;
     println!("wrote {}", out.display());
     Ok(())
 }
@@ -383,7 +448,8 @@ fn write_images(
 
 /// Reads and verifies one partial file; errors name the file.
 pub fn read_partial(path: &Path) -> Result<Partial> {
-    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let bytes =
+        read_bounded(path, MAX_EXR_BYTES, "a partial").map_err(|e| anyhow!("{}: cannot read: {e}", path.display()))?;
     Partial::decode(&bytes).with_context(|| format!("{}", path.display()))
 }
 
@@ -396,6 +462,10 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
     if !a.exposure.is_finite() {
         bail!("--exposure must be a finite number");
     }
+    check_outputs(
+        &given([("--out", a.out.as_ref()), ("--exr", a.exr.as_ref()), ("--partial", a.partial.as_ref())]),
+        &a.partials,
+    )?;
     let t0 = Instant::now();
     let name = |i: usize| a.partials[i].display().to_string();
     let describe = |e: MergeError| match e {

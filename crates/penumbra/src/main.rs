@@ -94,8 +94,7 @@ fn view(a: &ViewArgs) -> Result<()> {
     if !(a.scale.is_finite() && (0.05..=4.0).contains(&a.scale)) {
         anyhow::bail!("--scale must be in 0.05..=4, got {}", a.scale);
     }
-    let threads =
-        a.threads.or_else(|| env_number("PENUMBRA_THREADS")).unwrap_or_else(penumbra_core::default_threads).max(1);
+    let threads = penumbra_cli::threads_option(a.threads.or_else(|| env_number("PENUMBRA_THREADS")))?;
     let opts = app::Options {
         threads,
         resolution_scale: a.scale,
