@@ -133,3 +133,14 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn bad_integers_name_their_field() {
+    // Issue 15: `spp = -1` was refused as "invalid value: integer `-1`, expected u32" with no field.
+    for (value, words) in [("-1", "-1"), ("99999999999", "99999999999"), ("1.5", "1.5")] {
+        let text = VALID.replacen("spp = ", &format!("spp = {value} #"), 1);
+        let e = Scene::from_toml(&text, Path::new("ints.toml"), &MeshCache::default()).err().expect("refused");
+        assert_eq!(e.field.as_deref(), Some("render.spp"), "{e}");
+        assert!(e.to_string().contains(words), "{e}");
+    }
+}

@@ -77,9 +77,16 @@ fn walk_table(t: &DeTable<'_>, offset: usize, path: &mut Vec<Step>) {
             return;
         }
     }
-    // Array-of-tables and dotted headers: values may not cover the header line itself;
-    // fall back to the table whose children lie around the offset.
+    // Array-of-tables, `[table]` headers and dotted headers: values may not cover the header
+    // line itself; fall back to the table whose children lie around the offset.
     for (k, v) in t.iter() {
+        if let DeValue::Table(inner) = v.get_ref()
+            && table_extent(inner).is_some_and(|r| r.start <= offset && offset < r.end)
+        {
+            path.push(Step::Key(k.get_ref().to_string()));
+            walk_table(inner, offset, path);
+            return;
+        }
         if let DeValue::Array(a) = v.get_ref() {
             for (i, e) in a.iter().enumerate() {
                 if let DeValue::Table(inner) = e.get_ref() {
