@@ -327,6 +327,12 @@ impl ViewerApp {
         &self.settings
     }
 
+    /// The progressive renderer (tests wait on it: `wait_idle`, `wait_for_spp`, `film`).
+    #[must_use]
+    pub fn renderer(&self) -> &Renderer {
+        &self.renderer
+    }
+
     /// The renderer's current epoch.
     #[must_use]
     pub fn epoch(&self) -> u64 {

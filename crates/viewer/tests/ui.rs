@@ -36,6 +36,26 @@ fn step_until(h: &mut Harness<'_, ViewerApp>, what: &str, done: impl Fn(&ViewerA
     }
 }
 
+/// Waits until no render worker holds claimed work (paused, or at the target, nothing is
+/// claimed after that), then steps the UI so the last published frame is on screen, and checks
+/// that everything accumulated is shown.
+fn settle_idle(h: &mut Harness<'_, ViewerApp>, what: &str) -> u32 {
+    assert!(h.state().renderer().wait_idle(TIMEOUT), "{what}: the workers did not go idle");
+    h.run_steps(3);
+    let spp = h.state().shown_spp();
+    assert_eq!(h.state().renderer().film().1, spp, "{what}: accumulated samples are not on screen");
+    spp
+}
+
+/// Writes `text` to `path` with a modification time a second after the file's current one, so
+/// the viewer's mtime watch sees the change however coarse the file system's clock is.
+fn write_newer(path: &Path, text: &str) {
+    let before = std::fs::metadata(path).and_then(|m| m.modified()).unwrap();
+    std::fs::write(path, text).unwrap();
+    let f = std::fs::File::options().write(true).open(path).unwrap();
+    f.set_modified(before + Duration::from_secs(1)).unwrap();
+}
+
 /// Waits for a full-resolution pass of the current epoch on screen; returns its pixels.
 fn settled(h: &mut Harness<'_, ViewerApp>) -> Vec<f32> {
     step_until(h, "a full pass", |a| a.shown_spp() >= 1);
@@ -215,9 +235,8 @@ fn export_writes_png_and_exr_with_metadata() {
     settled(&mut h);
     h.get_by_role_and_label(Role::Button, "Pause").click();
     h.step();
-    // Passes in flight when pausing still land; let them, so the frame stays put.
-    std::thread::sleep(Duration::from_millis(500));
-    h.run_steps(3);
+    // Passes in flight when pausing still land; wait for them, so the frame stays put.
+    settle_idle(&mut h, "pause before export");
     let frame = h.state().shown().unwrap().clone();
     h.get_by_label("Export PNG + EXR (Ctrl+S)").click();
     h.step();
@@ -273,27 +292,31 @@ fn pause_resume_and_target_spp() {
     let mut h = harness(None);
     h.get_by_role_and_label(Role::Slider, "Target spp").set_value_accesskit(2.0);
     h.step();
-    // Passes already handed out when the target drops still land, so it may overshoot by them.
+    // Passes already handed out when the target drops still land, and how many there are is
+    // up to the scheduler; after a restart every pass is claimed under the target, which is
+    // then met exactly.
+    let epoch = h.state().epoch();
+    h.get_by_role_and_label(Role::Slider, "Aperture").set_value_accesskit(0.2);
+    h.step();
+    assert!(h.state().epoch() > epoch, "the aperture did not restart the renderer");
     step_until(&mut h, "the target", |a| a.finished() && a.shown_spp() >= 2);
-    std::thread::sleep(Duration::from_millis(500));
+    let spp = settle_idle(&mut h, "the target");
+    // At the target nothing is claimed: still idle, and the same frame, after more UI frames.
     h.run_steps(3);
-    let spp = h.state().shown_spp();
-    std::thread::sleep(Duration::from_millis(500));
-    h.run_steps(3);
+    assert!(h.state().renderer().wait_idle(Duration::ZERO), "work was claimed after the target");
     assert_eq!(h.state().shown_spp(), spp, "refinement went on after the target");
-    assert!(spp <= 2 + 8, "{spp} spp for a target of 2");
+    assert_eq!(spp, 2, "{spp} spp for a target of 2");
     h.get_by_role_and_label(Role::Slider, "Target spp").set_value_accesskit(0.0);
     h.step();
     h.get_by_role_and_label(Role::Button, "Pause").click();
     h.step();
     assert!(h.state().state.paused);
+    assert!(h.state().renderer().paused(), "the renderer was not paused");
     let spp = h.state().shown_spp();
-    std::thread::sleep(Duration::from_millis(600));
-    h.run_steps(3);
     // At most the passes in flight when pausing complete.
-    let paused_spp = h.state().shown_spp();
-    std::thread::sleep(Duration::from_millis(600));
+    let paused_spp = settle_idle(&mut h, "pause");
     h.run_steps(3);
+    assert!(h.state().renderer().wait_idle(Duration::ZERO), "work was claimed while paused");
     assert_eq!(h.state().shown_spp(), paused_spp, "refinement continued while paused (from {spp})");
     h.get_by_role_and_label(Role::Button, "Resume").click();
     h.step();
@@ -309,15 +332,13 @@ fn reload_on_change_keeps_the_last_good_scene() {
     let mut h = harness(Some(Source::File(path.clone())));
     settled(&mut h);
     let epoch = h.state().epoch();
-    std::thread::sleep(Duration::from_millis(50));
-    std::fs::write(&path, "[camera]\nposition = [0, 0, 0]\nlook_at = [0, 0, -1]\nbogus = 1\n").unwrap();
+    write_newer(&path, "[camera]\nposition = [0, 0, 0]\nlook_at = [0, 0, -1]\nbogus = 1\n");
     step_until(&mut h, "the reload error", |a| a.state.scene_error.is_some());
     let err = h.state().state.scene_error.clone().unwrap();
     assert!(err.contains("bogus"), "{err}");
     assert_eq!(h.state().epoch(), epoch, "an invalid file replaced the scene");
     assert!(h.state().scene().name().starts_with("scene1"));
-    std::thread::sleep(Duration::from_millis(50));
-    std::fs::write(&path, text.replace("aperture_radius = 0.12", "aperture_radius = 0.3")).unwrap();
+    write_newer(&path, &text.replace("aperture_radius = 0.12", "aperture_radius = 0.3"));
     step_until(&mut h, "the reload", |a| a.epoch() > epoch);
     assert!(h.state().state.scene_error.is_none());
     assert_eq!(h.state().scene().camera.aperture_radius, 0.3);
@@ -445,8 +466,7 @@ fn an_invalid_file_at_start_shows_its_error_and_loads_once_fixed() {
     let mut h = harness(Some(Source::File(path.clone())));
     assert!(h.state().state.scene_error.is_some());
     assert!(h.state().scene().name().starts_with("scene1"), "the default scene is shown");
-    std::thread::sleep(Duration::from_millis(50));
-    std::fs::write(&path, penumbra_viewer::scenes::BUILTIN[1].toml).unwrap();
+    write_newer(&path, penumbra_viewer::scenes::BUILTIN[1].toml);
     step_until(&mut h, "the fixed file", |a| a.scene().name().starts_with("scene2"));
     assert!(h.state().state.scene_error.is_none());
     assert!(ViewerApp::new(Some(Source::File(dir.join("missing.toml"))), options()).is_err());
