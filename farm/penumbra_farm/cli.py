@@ -51,6 +51,12 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument("--threads-per-task", type=int, help="penumbra --threads per chunk (default: --cpus-per-task)")
     c.add_argument("--max-retries", type=int, default=3, help="Ray retries of a failed or lost task (default 3)")
     c.add_argument("--max-attempts", type=int, default=4, help="driver resubmissions of a chunk before giving up (default 4)")
+    c.add_argument(
+        "--chunk-timeout",
+        type=float,
+        default=3600.0,
+        help="seconds a chunk's render may run before it is killed and retried (default 3600; 0: no limit)",
+    )
     c.add_argument("--no-spread", dest="spread", action="store_false", help="let Ray pack tasks instead of spreading them over nodes")
     b = p.add_argument_group("binary and scene on the workers")
     b.add_argument("--binary", help="penumbra binary the driver runs (default: $PENUMBRA_BIN, else `penumbra` on PATH)")
@@ -86,6 +92,8 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--fail-once", action="append", default=[], metavar="CHUNK", help="chunk K (or FRAME:K) raises on its first attempt")
     t.add_argument("--kill-once", action="append", default=[], metavar="CHUNK", help="chunk's worker process is SIGKILLed mid-render on its first attempt")
     t.add_argument("--corrupt-once", action="append", default=[], metavar="CHUNK", help="chunk returns a corrupted partial on its first attempt")
+    t.add_argument("--hang-once", action="append", default=[], metavar="CHUNK", help="chunk's render process hangs on its first attempt (until --chunk-timeout)")
+    t.add_argument("--disk-full-once", action="append", default=[], metavar="CHUNK", help="chunk's render finds the disk full on its first attempt")
     t.add_argument("--fault-dir", help="marker folder of the fault hooks, visible to every worker (default: WORKDIR/faults)")
     p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
     return p

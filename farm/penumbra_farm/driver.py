@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -15,6 +16,10 @@ from pathlib import Path
 
 from . import plan
 from .plan import Chunk
+
+
+# The mark a worker puts in a disk-full error (worker.DiskFull), naming its node.
+DISK_FULL = re.compile(r"\[disk full on node ([^\]\s]+)\]")
 
 
 class FarmError(RuntimeError):
@@ -152,7 +157,11 @@ class Farm:
         """Stores and verifies a returned partial; False if it must be recomputed."""
         path = self.workdir / f"f{fr.index:04d}_c{ch.index:04d}_{ch.a}-{ch.b}.exr"
         tmp = path.with_suffix(".tmp")
-        tmp.write_bytes(result["data"])
+        try:
+            tmp.write_bytes(result["data"])
+        except OSError as e:
+            tmp.unlink(missing_ok=True)
+            raise FarmError(f"cannot store the partial of {fr.name} chunk {ch.index} in {self.workdir}: {e}") from None
         info = self.verify(tmp)
         problem = None
         if not info.get("ok"):
@@ -219,11 +228,20 @@ class Farm:
         args = plan.render_args(self.o) + ["--threads", str(threads)]
         if fr.shutter is not None:
             args += ["--shutter", f"{plan.format_float(fr.shutter[0])}..{plan.format_float(fr.shutter[1])}"]
-        return {"key": ch.key, "a": ch.a, "b": ch.b, "args": args, "binary": worker_binary, "scene": scene_path}
+        timeout = self.o.chunk_timeout if self.o.chunk_timeout and self.o.chunk_timeout > 0 else None
+        return {
+            "key": ch.key,
+            "a": ch.a,
+            "b": ch.b,
+            "args": args,
+            "binary": worker_binary,
+            "scene": scene_path,
+            "timeout": timeout,
+        }
 
     def run(self, ray) -> None:
         """Renders every frame on the connected Ray cluster."""
-        from .worker import run_chunk
+        from .worker import ChunkFailed, run_chunk
 
         o = self.o
         scene_ref = ray.put(plan.scene_bundle(o.scene)) if o.ship_scene else None
@@ -231,25 +249,32 @@ class Farm:
         worker_binary = o.worker_binary or self.binary
         scene_path = str(Path(o.scene).resolve())
         faults = None
-        if o.fail_once or o.kill_once or o.corrupt_once:
+        if any(getattr(o, k, None) for k in plan.FAULT_KINDS):
             marker_dir = Path(o.fault_dir or (self.workdir / "faults"))
             marker_dir.mkdir(parents=True, exist_ok=True)
             faults = plan.Faults(
                 str(marker_dir.resolve()),
-                [plan.normalise_chunk_key(k) for k in o.fail_once],
-                [plan.normalise_chunk_key(k) for k in o.kill_once],
-                [plan.normalise_chunk_key(k) for k in o.corrupt_once],
+                **{k: [plan.normalise_chunk_key(c) for c in getattr(o, k, [])] for k in plan.FAULT_KINDS},
             ).to_dict()
-        options = {"num_cpus": o.cpus_per_task, "max_retries": o.max_retries, "retry_exceptions": True}
+        # Ray retries a failed render (ChunkFailed: an error exit, a timeout) and a lost worker
+        # itself; a full disk (worker.DiskFull) is not retried there but resubmitted below to
+        # another node.
+        options = {"num_cpus": o.cpus_per_task, "max_retries": o.max_retries, "retry_exceptions": [ChunkFailed, OSError]}
         if o.spread:
             options["scheduling_strategy"] = "SPREAD"
-        task = ray.remote(run_chunk).options(**options)
+        remote = ray.remote(run_chunk)
+        task = remote.options(**options)
+        full_nodes: set[str] = set()
 
         pending: dict = {}
 
         def submit(fr: FrameState, ch: Chunk) -> None:
             ch.attempts += 1
-            ref = task.remote(self.job(fr, ch, worker_binary, scene_path), scene_ref, binary_ref, faults)
+            t = task
+            elsewhere = self.elsewhere(ray, full_nodes, ch.attempts) if full_nodes else None
+            if elsewhere is not None:
+                t = remote.options(**{**options, "scheduling_strategy": elsewhere})
+            ref = t.remote(self.job(fr, ch, worker_binary, scene_path), scene_ref, binary_ref, faults)
             pending[ref] = (fr, ch)
 
         if o.resume:
@@ -283,7 +308,12 @@ class Farm:
                             f"last error: {why}"
                         ) from None
                     self.retries += 1
-                    self.log(f"{fr.name} chunk {ch.index} failed ({type(e).__name__}: {why}); resubmitting")
+                    full = DISK_FULL.search(str(e))
+                    if full:
+                        full_nodes.add(full.group(1))
+                        self.log(f"{fr.name} chunk {ch.index}: disk full on node {full.group(1)}; resubmitting to another node")
+                    else:
+                        self.log(f"{fr.name} chunk {ch.index} failed ({type(e).__name__}: {why}); resubmitting")
                     submit(fr, ch)
                     continue
                 if not self.accept(fr, ch, result):
@@ -307,6 +337,26 @@ class Farm:
             f"farm finished {len(self.frames)} frame(s), {self.total} chunks in {time.monotonic() - self.t0:.1f} s "
             f"({self.retries} resubmitted after failures, {self.corrupt} corrupt partials recomputed)"
         )
+
+    @staticmethod
+    def elsewhere(ray, avoid: set[str], attempt: int):
+        """A scheduling strategy for an alive node with CPUs that is not in `avoid` (nodes whose
+        disk was full), taking turns by attempt; None if there is no such node. Soft: if that
+        node dies, Ray places the task anywhere."""
+        try:
+            nodes = [
+                n["NodeID"]
+                for n in ray.nodes()
+                if n.get("Alive") and n.get("Resources", {}).get("CPU", 0) > 0 and n["NodeID"] not in avoid
+            ]
+        except Exception:  # noqa: BLE001 - no node list (an old Ray, Ray Client): let Ray choose
+            return None
+        if not nodes:
+            return None
+        strategies = getattr(getattr(ray, "util", None), "scheduling_strategies", None)
+        if strategies is None:
+            import ray.util.scheduling_strategies as strategies
+        return strategies.NodeAffinitySchedulingStrategy(node_id=nodes[attempt % len(nodes)], soft=True)
 
     def cleanup(self, ok: bool) -> None:
         if ok and self.own_workdir and not self.o.keep_partials:

@@ -118,25 +118,27 @@ def normalise_chunk_key(text: str) -> str:
 
 @dataclass
 class Faults:
-    """Test hooks: chunks that fail once (an exception), kill their worker process once, or
-    return a corrupted partial once. "Once" is recorded by a marker file created atomically in
-    `marker_dir`, which must be visible to every worker (a shared or local filesystem)."""
+    """Test hooks: chunks that fail once (an exception), kill their worker process once, return
+    a corrupted partial once, hang once (the render process never ends) or find the disk full
+    once (the render cannot write its partial). "Once" is recorded by a marker file created
+    atomically in `marker_dir`, which must be visible to every worker (a shared or local
+    filesystem)."""
 
     marker_dir: str = ""
     fail_once: list[str] = field(default_factory=list)
     kill_once: list[str] = field(default_factory=list)
     corrupt_once: list[str] = field(default_factory=list)
+    hang_once: list[str] = field(default_factory=list)
+    disk_full_once: list[str] = field(default_factory=list)
 
     def any(self) -> bool:
-        return bool(self.fail_once or self.kill_once or self.corrupt_once)
+        return any(getattr(self, k) for k in FAULT_KINDS)
 
     def to_dict(self) -> dict:
-        return {
-            "marker_dir": self.marker_dir,
-            "fail_once": list(self.fail_once),
-            "kill_once": list(self.kill_once),
-            "corrupt_once": list(self.corrupt_once),
-        }
+        return {"marker_dir": self.marker_dir, **{k: list(getattr(self, k)) for k in FAULT_KINDS}}
+
+
+FAULT_KINDS = ("fail_once", "kill_once", "corrupt_once", "hang_once", "disk_full_once")
 
 
 def take_fault(faults: dict | None, key: str) -> str | None:
@@ -144,7 +146,7 @@ def take_fault(faults: dict | None, key: str) -> str | None:
     listed chunk creates the marker file and gets the fault; later attempts find it."""
     if not faults:
         return None
-    for kind in ("fail_once", "kill_once", "corrupt_once"):
+    for kind in FAULT_KINDS:
         if key in faults.get(kind, ()):
             marker = Path(faults["marker_dir"]) / f"{kind}-{key.replace(':', '_')}"
             try:

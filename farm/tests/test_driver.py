@@ -1,7 +1,11 @@
 """The driver against the real penumbra binary, with an in-process stand-in for Ray (tasks run
 at submission; failures surface at get, as Ray's do after its own retries)."""
 
+import os
+import socket
 import subprocess
+import tempfile
+import threading
 import types
 from pathlib import Path
 
@@ -22,12 +26,23 @@ class Ref:
         self.kind, self.value = kind, value
 
 
+class Affinity:
+    def __init__(self, node_id, soft):
+        self.node_id, self.soft = node_id, soft
+
+
 class FakeRay:
     exceptions = types.SimpleNamespace(RayError=FakeRayError)
+    util = types.SimpleNamespace(scheduling_strategies=types.SimpleNamespace(NodeAffinitySchedulingStrategy=Affinity))
 
-    def __init__(self, fail_first=()):
+    def __init__(self, fail_first=(), nodes=()):
         self.fail_first = set(fail_first)  # chunk keys whose first submission is lost
         self.calls = []
+        self.option_calls = []
+        self.node_ids = list(nodes)
+
+    def nodes(self):
+        return [{"NodeID": n, "Alive": True, "Resources": {"CPU": 1.0}} for n in self.node_ids]
 
     def put(self, x):
         return x
@@ -41,6 +56,7 @@ class FakeRay:
         class Task:
             def options(self, **kw):
                 ray.options = kw
+                ray.option_calls.append(kw)
                 return self
 
             def remote(self, job, *args):
@@ -92,7 +108,7 @@ def test_farm_equals_single_render_with_lost_failed_and_corrupt_chunks(tmp_path,
     assert (tmp_path / "farm.png").read_bytes() == (tmp_path / "single.png").read_bytes()
     assert sorted(ray.calls) == ["0:0", "0:1", "0:1", "0:2", "0:2", "0:3"]
     assert farm.retries == 1 and farm.corrupt == 1
-    assert ray.options["retry_exceptions"] is True and ray.options["max_retries"] == 3
+    assert ray.options["retry_exceptions"] == [worker.ChunkFailed, OSError] and ray.options["max_retries"] == 3
 
 
 def test_frames_render_successive_shutters(tmp_path, scene4, penumbra_bin):
@@ -150,3 +166,70 @@ def test_resume_renders_only_what_an_interrupted_run_left(tmp_path, scene4, penu
     assert ray.calls == ["0:3"]
     single(tmp_path, scene4, penumbra_bin)
     assert (tmp_path / "farm.exr").read_bytes() == (tmp_path / "single.exr").read_bytes()
+
+
+def hung_renders() -> list[str]:
+    """Processes of the --hang-once hook still alive."""
+    found = []
+    for pid in os.listdir("/proc"):
+        try:
+            cmd = Path(f"/proc/{pid}/cmdline").read_bytes()
+        except OSError:
+            continue
+        if b"time.sleep(86400)" in cmd:
+            found.append(pid)
+    return found
+
+
+def test_a_hung_render_is_killed_at_the_chunk_timeout_and_retried(tmp_path, scene4, penumbra_bin):
+    logs = []
+    o = opts(tmp_path, scene4, penumbra_bin, "--hang-once", "1", "--chunk-timeout", "2")
+    farm = Farm(o, log=logs.append)
+    ray = FakeRay()
+    farm.run(ray)
+    single(tmp_path, scene4, penumbra_bin)
+    assert (tmp_path / "farm.exr").read_bytes() == (tmp_path / "single.exr").read_bytes()
+    assert sorted(ray.calls) == ["0:0", "0:1", "0:1", "0:2", "0:3"]
+    assert any("chunk 1" in m and "timed out after 2 s" in m and "resubmitting" in m for m in logs), logs
+    assert hung_renders() == [], "the hung render process was not killed"
+
+
+def test_a_full_disk_fails_cleanly_and_the_chunk_moves_to_another_node(tmp_path, scene4, penumbra_bin, monkeypatch):
+    # The worker's chunk folders go here, to show the failed attempt leaves nothing behind.
+    wtmp = tmp_path / "worker-tmp"
+    wtmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(wtmp))
+    logs = []
+    here = socket.gethostname()  # the node id a worker outside Ray reports
+    o = opts(tmp_path, scene4, penumbra_bin, "--disk-full-once", "2")
+    farm = Farm(o, log=logs.append)
+    ray = FakeRay(nodes=[here, "node-b"])
+    farm.run(ray)
+    single(tmp_path, scene4, penumbra_bin)
+    assert (tmp_path / "farm.exr").read_bytes() == (tmp_path / "single.exr").read_bytes()
+    assert any(f"disk full on node {here}; resubmitting to another node" in m for m in logs), logs
+    moved = [kw["scheduling_strategy"] for kw in ray.option_calls if isinstance(kw.get("scheduling_strategy"), Affinity)]
+    assert [(s.node_id, s.soft) for s in moved] == [("node-b", True)]
+    assert list(wtmp.iterdir()) == [], "the failed attempt left files behind"
+
+
+def test_worker_disk_full_is_not_a_ray_retry(tmp_path, scene4, penumbra_bin):
+    faults = {"marker_dir": str(tmp_path), "disk_full_once": ["0:0"]}
+    job = {"key": "0:0", "a": 0, "b": 2, "args": ["--width", "8", "--height", "4"], "binary": penumbra_bin,
+           "scene": str(scene4), "timeout": 60}
+    with pytest.raises(worker.DiskFull, match=r"\[disk full on node .+\]: .*File too large"):
+        worker.run_chunk(job, None, None, faults)
+    assert not issubclass(worker.DiskFull, worker.ChunkFailed)
+    assert worker.run_chunk(job, None, None, faults)["data"][:4] == b"\x76\x2f\x31\x01"
+
+
+def test_watchdog_fires_after_its_time_and_not_once_done():
+    fired = threading.Event()
+    with worker.Watchdog(0.05, expire=fired.set):
+        assert fired.wait(30), "the watchdog did not fire"
+    quiet = threading.Event()
+    w = worker.Watchdog(60, expire=quiet.set)
+    with w:
+        pass
+    w.timer.join(30)
+    assert not w.timer.is_alive() and not quiet.is_set()

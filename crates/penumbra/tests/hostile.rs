@@ -303,3 +303,23 @@ fn smaller_defects() {
     std::fs::write(d.0.join("neg.toml"), text.replacen("spp = ", "spp = -1 #", 1)).unwrap();
     refused(&render(&d.p("neg.toml"), &["--out", &d.p("y.png")]), &["neg.toml", "field `render.spp`", "-1"]);
 }
+
+#[test]
+fn a_full_disk_fails_the_write_cleanly() {
+    // A file size limit of one block (SIGXFSZ ignored) makes the partial's write fail as on a
+    // full disk: the error names the file and no temporary file is left.
+    let d = Dir::new("disk-full");
+    let before = d.snapshot();
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 1; exec '{}' render '{}' --samples 0..2 --width 64 --height 64 --quiet --partial '{}'",
+        env!("CARGO_BIN_EXE_penumbra"),
+        d.p("s.toml"),
+        d.p("p.exr")
+    );
+    let out = Command::new("bash").args(["-c", &script]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("p.exr") && err.contains("File too large"), "{err}");
+    assert_eq!(d.snapshot(), before);
+    d.no_temp_files();
+}
