@@ -11,9 +11,9 @@ use std::path::Path;
 pub const MAX_SCENE_BYTES: u64 = 16 << 20;
 /// Largest OBJ mesh read.
 pub const MAX_MESH_BYTES: u64 = 1 << 30;
-/// Largest EXR (partial or reference image) read: a partial at the largest resolution
-/// (`settings::MAX_PIXELS`, 25 four-byte channels) stored uncompressed.
-pub const MAX_EXR_BYTES: u64 = (crate::settings::MAX_PIXELS * 25 * 4) + (64 << 20);
+/// Largest EXR (partial or reference image) read: more than a partial at the largest
+/// resolution (`settings::MAX_PIXELS`, 25 four-byte channels: 3.4 GB) stored uncompressed.
+pub const MAX_EXR_BYTES: u64 = 4 << 30;
 
 /// Why an input file was not read; its `Display` does not repeat the file's name.
 #[derive(Debug, thiserror::Error)]
