@@ -18,6 +18,7 @@ pub mod adaptive;
 pub mod bsdf;
 pub mod camera;
 pub mod film;
+pub mod fsio;
 pub mod image_io;
 pub mod integrator;
 pub mod interaction;
