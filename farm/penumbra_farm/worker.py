@@ -94,9 +94,12 @@ def node_id() -> str:
     try:
         import ray
 
-        return ray.get_runtime_context().get_node_id()
+        # Asked outside a Ray worker, the runtime context would start a local Ray instance.
+        if ray.is_initialized():
+            return ray.get_runtime_context().get_node_id()
     except Exception:  # noqa: BLE001 - not in a Ray worker
-        return socket.gethostname()
+        pass
+    return socket.gethostname()
 
 
 def node_name() -> str:
