@@ -154,13 +154,24 @@ pub fn parse_integrator(name: &str) -> Result<IntegratorKind> {
 
 /// Loads a scene file.
 pub fn load_scene(path: &Path) -> Result<Scene> {
-    Ok(Scene::load_with(path, &MeshCache::default())?)
+    let scene = Scene::load_with(path, &MeshCache::default())?;
+    log_notes(&scene);
+    Ok(scene)
+}
+
+/// Prints what the scene's build decided on its own (default camera and light of a model,
+/// fallbacks for what a model file asks and Penumbra cannot do) to standard error.
+pub fn log_notes(scene: &Scene) {
+    for n in &scene.notes {
+        eprintln!("note: {n}");
+    }
 }
 
 /// Loads a scene file, with the camera's shutter interval replaced by `shutter` if given.
 pub fn load_scene_with_shutter(path: &Path, shutter: Option<(f32, f32)>) -> Result<Scene> {
     let cache = MeshCache::default();
     let scene = Scene::load_with(path, &cache)?;
+    log_notes(&scene);
     let Some((open, close)) = shutter else { return Ok(scene) };
     let mut desc = scene.desc.clone();
     desc.camera.shutter_open = open;

@@ -3,7 +3,7 @@
 
 use crate::shape::{Shape, SurfaceHit, intersect_plane};
 use crate::stats::Stats;
-use glam::{BVec4A, Vec3A, Vec4};
+use glam::{BVec4A, Vec2, Vec3A, Vec4};
 use obvhs::aabb::Aabb;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::{Ray, RayHit};
@@ -77,6 +77,14 @@ fn shape_bounds(shape: &Shape, offset: Vec3A) -> Aabb {
     Aabb::new(min + offset - pad, max + offset + pad)
 }
 
+/// The traversal ray of `o + t·d`. A direction component of −0 becomes +0: obvhs takes a
+/// ray's octant from the sign bits but its inverse direction from `safe_inverse`, which
+/// disagree at −0, and such a ray (e.g. exactly along −z) then misses every node.
+#[inline]
+fn bvh_ray(o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Ray {
+    Ray::new(o, d + Vec3A::ZERO, tmin, tmax)
+}
+
 /// Up to this many bounded primitives are tested one after the other instead of through the
 /// BVH: for a handful of spheres and quads a flat loop beats decoding 8-wide nodes (P1, P2 of
 /// the peers scenes: about a quarter of the render time went to traversal).
@@ -144,6 +152,8 @@ pub struct Accel {
     prims: Vec<Primitive>,
     planes: Vec<Plane>,
     normals: Vec<Vec3A>,
+    /// Texture coordinates of triangles, three per textured triangle.
+    uvs: Vec<Vec2>,
     /// Flat scenes: the static spheres, four at a time.
     spheres4: Vec<Spheres4>,
     /// Flat scenes: the other primitives (indices in `prims`), tested one by one.
@@ -155,7 +165,7 @@ impl Accel {
     #[must_use]
     pub fn build(prims: Vec<Primitive>, planes: Vec<Plane>, normals: Vec<Vec3A>, t0: f32, t1: f32) -> Self {
         if prims.is_empty() {
-            return Self { bvh: None, prims, planes, normals, spheres4: Vec::new(), others: Vec::new() };
+            return Self { bvh: None, prims, planes, normals, uvs: Vec::new(), spheres4: Vec::new(), others: Vec::new() };
         }
         if prims.len() <= LINEAR_MAX {
             // Few primitives: no BVH; static spheres in lanes of four, the rest one by one.
@@ -183,13 +193,44 @@ impl Accel {
                 }
                 spheres4.push(Spheres4 { cx: c[0], cy: c[1], cz: c[2], r2, prim });
             }
-            return Self { bvh: None, prims, planes, normals, spheres4, others };
+            return Self { bvh: None, prims, planes, normals, uvs: Vec::new(), spheres4, others };
         }
         let bounded: Vec<Bounded<'_>> = prims.iter().map(|p| Bounded(p, t0, t1)).collect();
         let bvh =
             obvhs::cwbvh::builder::build_cwbvh(&bounded, BvhBuildParams::medium_build(), &mut Duration::default());
         let ordered = bvh.primitive_indices.iter().map(|&i| prims[i as usize]).collect();
-        Self { bvh: Some(bvh), prims: ordered, planes, normals, spheres4: Vec::new(), others: Vec::new() }
+        Self {
+            bvh: Some(bvh),
+            prims: ordered,
+            planes,
+            normals,
+            uvs: Vec::new(),
+            spheres4: Vec::new(),
+            others: Vec::new(),
+        }
+    }
+
+    /// Gives triangles their texture coordinates (the table their `uvs` indices point into).
+    #[must_use]
+    pub fn with_uvs(mut self, uvs: Vec<Vec2>) -> Self {
+        self.uvs = uvs;
+        self
+    }
+
+    /// Texture coordinates where `ray` hit primitive `prim` ([`Hit::prim`]); zero for planes
+    /// and shapes without coordinates.
+    #[must_use]
+    pub fn uv_at(&self, prim: u32, ray: &crate::interaction::Ray) -> Vec2 {
+        match self.prims.get(prim as usize) {
+            Some(p) if prim & PLANE == 0 => p.shape.uv_at(ray.o - p.velocity * ray.time, ray.d, ray.t_min, &self.uvs),
+            _ => Vec2::ZERO,
+        }
+    }
+
+    /// The infinite planes.
+    #[must_use]
+    pub fn planes(&self) -> &[Plane] {
+        &self.planes
     }
 
     /// Whether rays test the primitives one after the other (few primitives, no BVH walk).
@@ -264,7 +305,7 @@ impl Accel {
             }
         } else if let Some(bvh) = &self.bvh {
             let mut hit = RayHit::none();
-            let ray = Ray::new(o, d, tmin, tmax);
+            let ray = bvh_ray(o, d, tmin, tmax);
             if bvh.ray_traverse(ray, &mut hit, |r, id| {
                 Self::prim_t(&self.prims[id], r.origin, r.direction, r.tmin, r.tmax, time, stats)
             }) {
@@ -347,7 +388,7 @@ impl Accel {
             });
         }
         match &self.bvh {
-            Some(bvh) => !bvh.ray_traverse_miss(Ray::new(o, d, tmin, tmax), |r, id| {
+            Some(bvh) => !bvh.ray_traverse_miss(bvh_ray(o, d, tmin, tmax), |r, id| {
                 let p = &self.prims[id];
                 if id as u32 == from || Some(p.owner) == ignore {
                     return f32::INFINITY;

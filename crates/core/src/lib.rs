@@ -32,6 +32,7 @@ pub mod scene;
 pub mod settings;
 pub mod shape;
 pub mod stats;
+pub mod texture;
 pub mod tonemap;
 
 pub use film::Film;

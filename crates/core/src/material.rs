@@ -24,9 +24,21 @@ pub struct Material {
     pub fresnel: bool,
     /// Emitted radiance (two-sided).
     pub emission: Vec3A,
+    /// Index in `Scene::textures` of a texture multiplying `kd` where it is hit.
+    pub diffuse_texture: Option<u32>,
+    /// Index in `Scene::textures` of a texture multiplying `emission` where it is hit.
+    pub emission_texture: Option<u32>,
 }
 
 impl Material {
+    /// Whether some factor varies over the surface (the integrators then ask
+    /// `Scene::material_at` for its value at the hit).
+    #[inline]
+    #[must_use]
+    pub fn is_textured(&self) -> bool {
+        self.diffuse_texture.is_some() || self.emission_texture.is_some()
+    }
+
     /// Whether the material has a diffuse part.
     #[must_use]
     pub fn is_diffuse(&self) -> bool {

@@ -32,7 +32,7 @@ fn random_prims(rng: &mut Rng, n: usize, degenerate: bool, moving: bool) -> Vec<
             let shape = match i % 3 {
                 0 => {
                     let (a, b) = (rng.v(2.0), if degenerate && i % 2 == 0 { Vec3A::ZERO } else { rng.v(2.0) });
-                    Shape::Triangle { v0: c, e1: a, e2: b, normals: u32::MAX }
+                    Shape::Triangle { v0: c, e1: a, e2: b, normals: u32::MAX, uvs: u32::MAX }
                 }
                 1 => Shape::Sphere { center: c, radius: 0.05 + rng.f() },
                 _ => {

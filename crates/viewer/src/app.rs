@@ -243,7 +243,13 @@ fn load(source: &Source, cache: &MeshCache) -> Result<Scene, String> {
             let b = BUILTIN[*i];
             Scene::from_toml(b.toml, Path::new(b.file), cache).map_err(|e| e.to_string())
         }
-        Source::File(p) => Scene::load_with(p, cache).map_err(|e| e.to_string()),
+        Source::File(p) => {
+            let scene = Scene::load_with(p, cache).map_err(|e| e.to_string())?;
+            for n in &scene.notes {
+                eprintln!("note: {n}");
+            }
+            Ok(scene)
+        }
     }
 }
 
@@ -390,10 +396,10 @@ impl ViewerApp {
         ctx.input_mut(|i| {
             for f in std::mem::take(&mut i.raw.dropped_files) {
                 let p = f.path().to_path_buf();
-                if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml")) {
+                if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml")) || penumbra_core::scene::is_model(&p) {
                     commands.push(Command::Open(p));
                 } else {
-                    self.state.error(format!("not a scene file (.toml): {}", p.display()));
+                    self.state.error(format!("not a scene file (.toml) or model (.obj, .gltf, .glb): {}", p.display()));
                 }
             }
             if i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::S)) {
@@ -605,7 +611,8 @@ impl ViewerApp {
                 if let Source::File(p) = &source {
                     self.state.open_path = p.display().to_string();
                 }
-                self.state.info(format!("opened {}", scene.name()));
+                let notes = scene.notes.iter().map(|n| format!("\n{n}")).collect::<String>();
+                self.state.info(format!("opened {}{notes}", scene.name()));
                 self.render = scene.desc.render.clone();
                 self.source = source;
                 self.install(scene);

@@ -40,14 +40,14 @@ impl Tracer<'_> {
                     Vec3A::ZERO
                 };
             }
-            Owner::Surface(m) => &scene.materials[m as usize],
+            Owner::Surface(m) => scene.material_at(m, &hit, ray),
         };
         let s = Interaction::new(&scene.accel, ray, &hit);
         let mut l = m.emission;
         if depth >= self.max_depth {
             return l;
         }
-        let bsdf = Bsdf::new(m, &s, ray.d);
+        let bsdf = Bsdf::new(&m, &s, ray.d);
         if let Some(diffuse) = bsdf.diffuse() {
             l += diffuse.kd * (self.direct_diffuse(&s, scene.features.environment) + self.photon_estimate(&s, depth));
         }

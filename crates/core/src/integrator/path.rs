@@ -51,14 +51,14 @@ impl Tracer<'_> {
                     }
                     break;
                 }
-                Owner::Surface(m) => &scene.materials[m as usize],
+                Owner::Surface(m) => scene.material_at(m, &hit, &ray),
             };
             let s = Interaction::new(&scene.accel, &ray, &hit);
             l += beta * m.emission;
             if depth >= self.max_depth {
                 break;
             }
-            let bsdf = Bsdf::new(m, &s, ray.d);
+            let bsdf = Bsdf::new(&m, &s, ray.d);
             if let Some(diffuse) = bsdf.diffuse() {
                 l += beta * diffuse.kd * self.direct_diffuse(&s, false);
             }

@@ -63,7 +63,7 @@ impl Tracer<'_> {
         let Owner::Surface(mi) = hit.owner else {
             return Vec3A::ZERO;
         };
-        let m = &scene.materials[mi as usize];
+        let m = &*scene.material_at(mi, &hit, ray);
         // As in the path tracer, emission counts at the last vertex too.
         let mut l = m.emission;
         if depth >= self.max_depth {
@@ -115,7 +115,7 @@ impl Tracer<'_> {
             let Owner::Surface(mi) = hit.owner else {
                 break; // lights absorb, as they end camera paths
             };
-            let m = &scene.materials[mi as usize];
+            let m = &*scene.material_at(mi, &hit, &ray);
             let s = Interaction::new(&scene.accel, &ray, &hit);
             let bsdf = Bsdf::new(m, &s, ray.d);
             if bsdf.diffuse().is_some() && (indirect || (caustic && segments >= 2)) {

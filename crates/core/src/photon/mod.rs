@@ -147,19 +147,16 @@ pub fn scene_size(scene: &Scene, aspect: f32) -> f32 {
     if view.is_finite() && view > 0.0 { extent.min(view) } else { extent }
 }
 
-/// The materials some object uses (materials are built in the order of the file's table).
+/// The materials some primitive or plane uses (model files may bring materials of their own).
 fn used_materials(scene: &Scene) -> Vec<&crate::material::Material> {
-    use crate::scene::ObjectDesc;
-    let names: Vec<&String> = scene.desc.materials.keys().collect();
     let mut used = vec![false; scene.materials.len()];
-    for o in &scene.desc.objects {
-        let (ObjectDesc::Sphere { material, .. }
-        | ObjectDesc::Plane { material, .. }
-        | ObjectDesc::Quad { material, .. }
-        | ObjectDesc::Mesh { material, .. }) = o;
-        if let Some(i) = names.iter().position(|n| *n == material) {
-            used[i] = true;
+    for p in scene.accel.primitives() {
+        if let crate::accel::Owner::Surface(m) = p.owner {
+            used[m as usize] = true;
         }
+    }
+    for pl in scene.accel.planes() {
+        used[pl.material as usize] = true;
     }
     scene.materials.iter().zip(used).filter_map(|(m, u)| u.then_some(m)).collect()
 }

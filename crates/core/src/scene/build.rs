@@ -1,9 +1,14 @@
 //! Parsing, validation and building of render-ready scenes.
 
-use super::desc::{IntegratorKind, LightDesc, MaterialDesc, NormalMode, ObjectDesc, SceneDesc, V3};
+use super::desc::{IntegratorKind, LightDesc, MaterialDesc, NormalMode, ObjectDesc, Rotate, Scale, SceneDesc, V3};
+use super::transform::Transform;
 use super::error::{SceneError, location_of};
 use super::spans::{Step, path_at, path_string, span_of};
-use crate::accel::{Accel, Owner, Plane, Primitive};
+use super::asset::{LoadedMesh, MeshCache};
+use crate::accel::{Accel, Hit, Owner, Plane, Primitive};
+use crate::interaction::Ray;
+use crate::texture::Texture;
+use std::borrow::Cow;
 use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
 use crate::light::{Light, PointLight, SphereLight};
@@ -13,7 +18,7 @@ use crate::shape::Shape;
 use glam::Vec3A;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 /// What a scene uses, decided once at build time; the integrator skips everything else.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -34,54 +39,6 @@ pub struct SceneFeatures {
 
 /// Most specular spheres the path tracer aims diffuse bounces at (the first ones found).
 pub const MAX_SPECULAR_SPHERES: usize = 8;
-
-/// Meshes loaded from OBJ files, shared between rebuilds (the viewer rebuilds on every edit).
-#[derive(Clone, Default)]
-pub struct MeshCache {
-    inner: Arc<Mutex<HashMap<PathBuf, Arc<LoadedMesh>>>>,
-}
-
-/// Triangles of one OBJ file: positions (3 per triangle) and optional vertex normals.
-#[derive(Debug)]
-pub struct LoadedMesh {
-    positions: Vec<Vec3A>,
-    normals: Option<Vec<Vec3A>>,
-}
-
-impl MeshCache {
-    fn load(&self, path: &Path) -> Result<Arc<LoadedMesh>, String> {
-        if let Some(m) = self.inner.lock().ok().and_then(|c| c.get(path).cloned()) {
-            return Ok(m);
-        }
-        let opts = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
-        let (models, _) =
-            tobj::load_obj(path, &opts).map_err(|e| format!("cannot load OBJ `{}`: {e}", path.display()))?;
-        let mut positions = Vec::new();
-        let mut normals = Vec::new();
-        let mut all_normals = true;
-        for m in &models {
-            let mesh = &m.mesh;
-            let has_n = mesh.normals.len() == mesh.positions.len();
-            all_normals &= has_n;
-            for &i in &mesh.indices {
-                let i = i as usize;
-                let p = Vec3A::new(mesh.positions[3 * i], mesh.positions[3 * i + 1], mesh.positions[3 * i + 2]);
-                if !p.is_finite() {
-                    return Err(format!("OBJ `{}` has a non-finite vertex", path.display()));
-                }
-                positions.push(p);
-                if has_n {
-                    normals.push(Vec3A::new(mesh.normals[3 * i], mesh.normals[3 * i + 1], mesh.normals[3 * i + 2]));
-                }
-            }
-        }
-        let mesh = Arc::new(LoadedMesh { positions, normals: (all_normals && !normals.is_empty()).then_some(normals) });
-        if let Ok(mut c) = self.inner.lock() {
-            c.insert(path.to_path_buf(), mesh.clone());
-        }
-        Ok(mesh)
-    }
-}
 
 /// A render-ready scene.
 pub struct Scene {
@@ -104,6 +61,10 @@ pub struct Scene {
     /// Static mirror, glass and glossy spheres (centre, radius): the path tracer also aims
     /// diffuse bounces at them (light focused through them makes caustics).
     pub specular_spheres: Vec<(Vec3A, f32)>,
+    /// Textures of the materials, shared with the cache (empty without textured models).
+    pub textures: Vec<Arc<Texture>>,
+    /// What building decided on its own (defaults, fallbacks of model files), for the log.
+    pub notes: Vec<String>,
 }
 
 impl Scene {
@@ -123,6 +84,26 @@ impl Scene {
         }
         let k = if self.accel.is_flat() { 4 } else { 2 };
         if spheres >= 3 { (k / 2).max(1) } else { k }
+    }
+
+    /// Material `m` where `ray` hit `hit`: the material itself, or for textured materials a
+    /// copy with its textures looked up at the hit's texture coordinates.
+    #[inline]
+    #[must_use]
+    pub fn material_at(&self, m: u32, hit: &Hit, ray: &Ray) -> Cow<'_, Material> {
+        let mat = &self.materials[m as usize];
+        if !mat.is_textured() {
+            return Cow::Borrowed(mat);
+        }
+        let uv = self.accel.uv_at(hit.prim, ray);
+        let mut out = *mat;
+        if let Some(t) = mat.diffuse_texture {
+            out.kd *= self.textures[t as usize].sample(uv);
+        }
+        if let Some(t) = mat.emission_texture {
+            out.emission *= self.textures[t as usize].sample(uv);
+        }
+        Cow::Owned(out)
     }
 
     /// Samples per sphere light for `integrator`: the scene's `[render] light_samples`, else
@@ -166,11 +147,21 @@ impl Scene {
         Self::load_with(path, &MeshCache::default())
     }
 
-    /// Loads a scene file, reusing meshes from `cache`: TOML, or `peers-scene/1` JSON when the
-    /// name ends in `.json` (see [`super::peers`]).
+    /// Loads a scene file, reusing meshes from `cache`: TOML, `peers-scene/1` JSON when the
+    /// name ends in `.json` (see [`super::peers`]), or a model (`.obj`, `.gltf`, `.glb`) as a
+    /// scene of its own with default camera and light where it has none ([`Scene::notes`]).
     pub fn load_with(path: &Path, cache: &MeshCache) -> Result<Self, SceneError> {
         if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
             return Self::build(super::peers::load_desc(path)?, path, cache);
+        }
+        if super::asset::is_model(path) {
+            let err = |message| SceneError { file: path.to_path_buf(), location: None, field: None, message };
+            let mesh = cache.load(path).map_err(err)?;
+            let (desc, mut notes) = super::asset::model_scene_desc(path, &mesh);
+            let mut scene = Self::build(desc, path, cache)?;
+            notes.append(&mut scene.notes);
+            scene.notes = notes;
+            return Ok(scene);
         }
         let text = std::fs::read_to_string(path).map_err(|e| SceneError {
             file: path.to_path_buf(),
@@ -210,6 +201,10 @@ impl Scene {
         let mut prims = Vec::new();
         let mut planes = Vec::new();
         let mut normals = Vec::new();
+        let mut uvs = Vec::new();
+        let mut textures = Vec::new();
+        let mut notes = Vec::new();
+        let mut file_point_lights = Vec::new();
         let base_dir = path.parent().unwrap_or(Path::new("."));
         let moving_possible = camera.shutter_close > camera.shutter_open;
         let mut moving = false;
@@ -231,9 +226,13 @@ impl Scene {
                 v.map_or(Ok(Vec3A::ZERO), |v| vector(&ctx, &at(&p, "velocity"), v))
             };
             match o {
-                ObjectDesc::Sphere { center, radius, material, velocity } => {
-                    let center = vector(&ctx, &at(&p, "center"), *center)?;
-                    let radius = positive(&ctx, &at(&p, "radius"), *radius)?;
+                ObjectDesc::Sphere { center, radius, material, velocity, translate, rotate, scale } => {
+                    let xf = transform_of(&ctx, &p, *translate, rotate.as_ref(), *scale)?;
+                    let center = xf.point(vector(&ctx, &at(&p, "center"), *center)?);
+                    let k = xf
+                        .uniform_scale()
+                        .ok_or_else(|| ctx.err(&at(&p, "scale"), "a sphere takes a uniform scale"))?;
+                    let radius = positive(&ctx, &at(&p, "radius"), *radius)? * k;
                     let velocity = vel(velocity)?;
                     moving |= velocity != Vec3A::ZERO;
                     prims.push(Primitive {
@@ -242,19 +241,26 @@ impl Scene {
                         owner: Owner::Surface(mat_of(material)?),
                     });
                 }
-                ObjectDesc::Plane { point, normal, material, velocity } => {
-                    let point = vector(&ctx, &at(&p, "point"), *point)?;
-                    let normal = vector(&ctx, &at(&p, "normal"), *normal)?
+                ObjectDesc::Plane { point, normal, material, velocity, translate, rotate, scale } => {
+                    let xf = transform_of(&ctx, &p, *translate, rotate.as_ref(), *scale)?;
+                    let point = xf.point(vector(&ctx, &at(&p, "point"), *point)?);
+                    let normal = xf
+                        .normal(vector(&ctx, &at(&p, "normal"), *normal)?)
                         .try_normalize()
                         .ok_or_else(|| ctx.err(&at(&p, "normal"), "normal must not be zero"))?;
                     let velocity = vel(velocity)?;
                     moving |= velocity != Vec3A::ZERO;
                     planes.push(Plane { point, normal, velocity, material: mat_of(material)? });
                 }
-                ObjectDesc::Quad { corner, edge_u, edge_v, material, velocity } => {
-                    let corner = vector(&ctx, &at(&p, "corner"), *corner)?;
-                    let edge_u = vector(&ctx, &at(&p, "edge_u"), *edge_u)?;
-                    let edge_v = vector(&ctx, &at(&p, "edge_v"), *edge_v)?;
+                ObjectDesc::Quad { corner, edge_u, edge_v, material, velocity, translate, rotate, scale } => {
+                    let xf = transform_of(&ctx, &p, *translate, rotate.as_ref(), *scale)?;
+                    let corner = xf.point(vector(&ctx, &at(&p, "corner"), *corner)?);
+                    let mut edge_u = xf.vector(vector(&ctx, &at(&p, "edge_u"), *edge_u)?);
+                    let mut edge_v = xf.vector(vector(&ctx, &at(&p, "edge_v"), *edge_v)?);
+                    if xf.mirrors() {
+                        // Same parallelogram, winding (so the outside) kept.
+                        std::mem::swap(&mut edge_u, &mut edge_v);
+                    }
                     let normal = edge_u.cross(edge_v).try_normalize().ok_or_else(|| {
                         ctx.err(&at(&p, "edge_v"), "edges are parallel or zero: the quad has no area")
                     })?;
@@ -266,17 +272,13 @@ impl Scene {
                         owner: Owner::Surface(mat_of(material)?),
                     });
                 }
-                ObjectDesc::Mesh { file, material, normals: mode, scale, translate, velocity } => {
-                    let owner = Owner::Surface(mat_of(material)?);
-                    let scale = match scale {
-                        Some(s) => positive(&ctx, &at(&p, "scale"), *s)?,
-                        None => 1.0,
-                    };
-                    let translate = translate.map_or(Ok(Vec3A::ZERO), |t| vector(&ctx, &at(&p, "translate"), t))?;
+                ObjectDesc::Mesh { file, material, normals: mode, scale, rotate, translate, velocity, file_lights } => {
+                    let xf = transform_of(&ctx, &p, *translate, rotate.as_ref(), *scale)?;
+                    let fixed = material.as_ref().map(mat_of).transpose()?;
                     let velocity = vel(velocity)?;
                     moving |= velocity != Vec3A::ZERO;
-                    let full = base_dir.join(file);
-                    let mesh = cache.load(&full).map_err(|m| ctx.err(&at(&p, "file"), m))?;
+                    let mesh = cache.load(&base_dir.join(file)).map_err(|m| ctx.err(&at(&p, "file"), m))?;
+                    notes.extend(mesh.warnings.iter().cloned());
                     let smooth = match mode {
                         NormalMode::Flat => false,
                         NormalMode::Auto => mesh.normals.is_some(),
@@ -290,25 +292,18 @@ impl Scene {
                             true
                         }
                     };
-                    for (k, tri) in mesh.positions.chunks_exact(3).enumerate() {
-                        let v = [tri[0], tri[1], tri[2]].map(|v| v * scale + translate);
-                        let (e1, e2) = (v[1] - v[0], v[2] - v[0]);
-                        if e1.cross(e2).length_squared() == 0.0 {
-                            continue; // degenerate triangles have no surface
-                        }
-                        let idx = if smooth {
-                            let ns = mesh.normals.as_ref().map(|n| &n[3 * k..3 * k + 3]).unwrap_or_default();
-                            let start = normals.len() as u32;
-                            normals.extend(ns.iter().map(|n| n.normalize_or_zero()));
-                            start
-                        } else {
-                            u32::MAX
-                        };
-                        prims.push(Primitive {
-                            shape: Shape::Triangle { v0: v[0], e1, e2, normals: idx },
-                            velocity,
-                            owner,
-                        });
+                    let slots = match fixed {
+                        Some(m) => vec![m; mesh.materials.len() + 1],
+                        None => file_material_slots(&ctx, &at(&p, "file"), &mesh, &names, &mut materials, &mut textures)?,
+                    };
+                    let file_materials = fixed.is_none();
+                    MeshGeometry { mesh: &mesh, xf: &xf, smooth, velocity, slots: &slots, file_materials }
+                        .add(&mut prims, &mut normals, &mut uvs);
+                    if *file_lights {
+                        file_point_lights.extend(mesh.lights.iter().map(|l| PointLight {
+                            position: xf.point(l.position),
+                            intensity: l.intensity,
+                        }));
                     }
                 }
             }
@@ -322,13 +317,14 @@ impl Scene {
             }
             lights.push(light);
         }
+        lights.extend(file_point_lights.into_iter().map(Light::Point));
         let motion = moving && moving_possible;
         let (t0, t1) = if motion {
             (camera.shutter_open, camera.shutter_close)
         } else {
             (camera.shutter_open, camera.shutter_open)
         };
-        let accel = Accel::build(prims, planes, normals, t0, t1);
+        let accel = Accel::build(prims, planes, normals, t0, t1).with_uvs(uvs);
         let features = SceneFeatures {
             thin_lens: camera.has_lens(),
             motion,
@@ -360,6 +356,8 @@ impl Scene {
             background,
             features,
             specular_spheres,
+            textures,
+            notes,
         })
     }
 
@@ -399,6 +397,112 @@ pub fn parse_toml(text: &str, path: &Path) -> Result<SceneDesc, SceneError> {
             message: e.message().trim().to_string(),
         }
     })
+}
+
+/// Scene material indices of a model's materials, in its order, and one more for triangles
+/// without one (the default grey diffuse): a scene material of the same name replaces a file
+/// material; the others are built from the file, textures included.
+fn file_material_slots(
+    ctx: &Ctx<'_>,
+    p: &[Step],
+    mesh: &LoadedMesh,
+    names: &HashMap<String, u32>,
+    materials: &mut Vec<Material>,
+    textures: &mut Vec<Arc<Texture>>,
+) -> Result<Vec<u32>, SceneError> {
+    let mut slots = Vec::with_capacity(mesh.materials.len() + 1);
+    let mut texture_index = |t: Option<usize>| -> Option<u32> {
+        let t = &mesh.textures[t?];
+        Some(match textures.iter().position(|u| Arc::ptr_eq(u, t)) {
+            Some(i) => i as u32,
+            None => {
+                textures.push(t.clone());
+                textures.len() as u32 - 1
+            }
+        })
+    };
+    for fm in &mesh.materials {
+        if let Some(&i) = names.get(&fm.name) {
+            slots.push(i);
+            continue;
+        }
+        let mut m = build_material(ctx, p, &fm.desc)
+            .map_err(|e| ctx.err(p, format!("material `{}`: {}", fm.name, e.message)))?;
+        m.diffuse_texture = texture_index(fm.diffuse_texture);
+        m.emission_texture = texture_index(fm.emission_texture);
+        slots.push(materials.len() as u32);
+        materials.push(m);
+    }
+    slots.push(materials.len() as u32);
+    let grey = MaterialDesc { diffuse: Some([0.8; 3]), ..MaterialDesc::default() };
+    materials.push(build_material(ctx, p, &grey)?);
+    Ok(slots)
+}
+
+/// One placed model's triangles on their way into the BVH.
+struct MeshGeometry<'a> {
+    mesh: &'a LoadedMesh,
+    xf: &'a Transform,
+    smooth: bool,
+    velocity: Vec3A,
+    /// Scene material of each file material, then of triangles without one.
+    slots: &'a [u32],
+    /// Whether the file's materials are used (else one scene material replaces them all).
+    file_materials: bool,
+}
+
+impl MeshGeometry<'_> {
+    /// Appends the triangles (degenerate ones dropped), their normals and coordinates.
+    fn add(&self, prims: &mut Vec<Primitive>, normals: &mut Vec<Vec3A>, uvs: &mut Vec<glam::Vec2>) {
+        let mesh = self.mesh;
+        // A mirroring placement flips the winding: swap two corners to keep the outside out.
+        let order = if self.xf.mirrors() { [0, 2, 1] } else { [0, 1, 2] };
+        let default_slot = self.slots[self.slots.len() - 1];
+        for (k, tri) in mesh.positions.chunks_exact(3).enumerate() {
+            let v = order.map(|c| self.xf.point(tri[c]));
+            let (e1, e2) = (v[1] - v[0], v[2] - v[0]);
+            if e1.cross(e2).length_squared() == 0.0 {
+                continue; // degenerate triangles have no surface
+            }
+            let n_idx = match (&mesh.normals, self.smooth) {
+                (Some(ns), true) => {
+                    normals.extend(order.map(|c| self.xf.normal(ns[3 * k + c]).normalize_or_zero()));
+                    normals.len() as u32 - 3
+                }
+                _ => u32::MAX,
+            };
+            let m = mesh.material_of[k];
+            let slot = if m == u32::MAX { default_slot } else { self.slots[m as usize] };
+            let uv_idx = match &mesh.uvs {
+                Some(t) if self.file_materials && self.material_is_textured(m) => {
+                    uvs.extend(order.map(|c| t[3 * k + c]));
+                    uvs.len() as u32 - 3
+                }
+                _ => u32::MAX,
+            };
+            prims.push(Primitive {
+                shape: Shape::Triangle { v0: v[0], e1, e2, normals: n_idx, uvs: uv_idx },
+                velocity: self.velocity,
+                owner: Owner::Surface(slot),
+            });
+        }
+    }
+
+    /// Whether file material `m` has a texture (only such triangles keep coordinates).
+    fn material_is_textured(&self, m: u32) -> bool {
+        self.mesh.materials.get(m as usize).is_some_and(|fm| fm.diffuse_texture.is_some() || fm.emission_texture.is_some())
+    }
+}
+
+/// The placement of object `p` from its `translate`, `rotate` and `scale` keys.
+fn transform_of(
+    ctx: &Ctx<'_>,
+    p: &[Step],
+    translate: Option<V3>,
+    rotate: Option<&Rotate>,
+    scale: Option<Scale>,
+) -> Result<Transform, SceneError> {
+    Transform::from_parts(translate, rotate, scale).map_err(|(k, m)| ctx.err(&at(p, k), m))
 }
 
 fn finite(ctx: &Ctx<'_>, p: &[Step], v: f32) -> Result<f32, SceneError> {
@@ -530,6 +634,8 @@ fn build_material(ctx: &Ctx<'_>, p: &[Step], m: &MaterialDesc) -> Result<Materia
         transmission: Transmission::from_exponent(translucency_n),
         fresnel: m.fresnel,
         emission,
+        diffuse_texture: None,
+        emission_texture: None,
     })
 }
 

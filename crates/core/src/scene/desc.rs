@@ -231,6 +231,33 @@ impl Weight {
     }
 }
 
+/// A scale: one factor, or one per axis (negative factors mirror).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum Scale {
+    /// The same factor on every axis.
+    Uniform(f32),
+    /// Factors along x, y and z.
+    Axes(V3),
+}
+
+/// A rotation.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(untagged, deny_unknown_fields)]
+pub enum Rotate {
+    /// Degrees about x, then y, then z (fixed axes).
+    Degrees(V3),
+    /// A quaternion `[x, y, z, w]` (normalised when built).
+    Quaternion([f32; 4]),
+    /// Degrees about an axis.
+    AxisAngle {
+        /// The axis (need not be unit).
+        axis: V3,
+        /// Degrees, counter-clockwise looking down the axis.
+        angle: f32,
+    },
+}
+
 /// How mesh normals are shaded.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -259,6 +286,15 @@ pub enum ObjectDesc {
         /// Velocity in world units per unit of shutter time.
         #[serde(default)]
         velocity: Option<V3>,
+        /// Translation, applied last.
+        #[serde(default)]
+        translate: Option<V3>,
+        /// Rotation, applied after scaling.
+        #[serde(default)]
+        rotate: Option<Rotate>,
+        /// Scale, applied first (a sphere takes a uniform one).
+        #[serde(default)]
+        scale: Option<Scale>,
     },
     /// An infinite plane.
     Plane {
@@ -271,6 +307,15 @@ pub enum ObjectDesc {
         /// Velocity.
         #[serde(default)]
         velocity: Option<V3>,
+        /// Translation, applied last.
+        #[serde(default)]
+        translate: Option<V3>,
+        /// Rotation, applied after scaling.
+        #[serde(default)]
+        rotate: Option<Rotate>,
+        /// Scale, applied first (a sphere takes a uniform one).
+        #[serde(default)]
+        scale: Option<Scale>,
     },
     /// A parallelogram `corner + u·edge_u + v·edge_v`, u, v in [0,1].
     Quad {
@@ -285,26 +330,47 @@ pub enum ObjectDesc {
         /// Velocity.
         #[serde(default)]
         velocity: Option<V3>,
+        /// Translation, applied last.
+        #[serde(default)]
+        translate: Option<V3>,
+        /// Rotation, applied after scaling.
+        #[serde(default)]
+        rotate: Option<Rotate>,
+        /// Scale, applied first (a sphere takes a uniform one).
+        #[serde(default)]
+        scale: Option<Scale>,
     },
     /// A triangle mesh from a Wavefront OBJ file.
     Mesh {
         /// Path, relative to the scene file's folder.
         file: String,
-        /// Material name.
-        material: String,
+        /// Material name for every triangle; absent = the file's own materials (MTL), each
+        /// replaced by a scene material of the same name if there is one.
+        #[serde(default)]
+        material: Option<String>,
         /// Normal shading.
         #[serde(default)]
         normals: NormalMode,
-        /// Uniform scale applied first.
+        /// Scale, applied first.
         #[serde(default)]
-        scale: Option<f32>,
-        /// Translation applied after scaling.
+        scale: Option<Scale>,
+        /// Rotation, applied after scaling.
+        #[serde(default)]
+        rotate: Option<Rotate>,
+        /// Translation, applied last.
         #[serde(default)]
         translate: Option<V3>,
         /// Velocity.
         #[serde(default)]
         velocity: Option<V3>,
+        /// Whether the file's own lights (glTF point lights) are added to the scene.
+        #[serde(default = "yes", skip_serializing_if = "is_true")]
+        file_lights: bool,
     },
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// One light.

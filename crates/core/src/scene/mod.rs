@@ -1,13 +1,18 @@
 //! Scenes: the file description ([`SceneDesc`]), and the render-ready [`Scene`] built from it
 //! by one fallible step that validates physics and builds the BVH (STYLE.md habit 1).
 
+mod asset;
 mod build;
+mod gltf;
 pub mod desc;
 mod error;
 pub mod peers;
 mod spans;
+pub mod transform;
 
-pub use build::{MAX_SPECULAR_SPHERES, MeshCache, Scene, SceneFeatures};
-pub use desc::{CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, SceneDesc, Weight};
+pub use asset::{FileCamera, FileLight, FileMaterial, LoadedMesh, MeshCache, is_gltf, is_model};
+pub use build::{MAX_SPECULAR_SPHERES, Scene, SceneFeatures};
+pub use gltf::gloss_n_of_roughness;
+pub use desc::{CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, Rotate, Scale, SceneDesc, Weight};
 pub use error::{Location, SceneError};
 pub use spans::{Step, path_string};

@@ -236,7 +236,15 @@ impl PeersScene {
         for (i, o) in self.objects.iter().enumerate() {
             objects.push(match o {
                 PeersObject::Sphere { center, radius, material } => {
-                    ObjectDesc::Sphere { center: *center, radius: *radius, material: material.clone(), velocity: None }
+                    ObjectDesc::Sphere {
+                    center: *center,
+                    radius: *radius,
+                    material: material.clone(),
+                    velocity: None,
+                    translate: None,
+                    rotate: None,
+                    scale: None,
+                }
                 }
                 PeersObject::Quad { corner, edge_u, edge_v, material } => ObjectDesc::Quad {
                     corner: *corner,
@@ -244,6 +252,9 @@ impl PeersScene {
                     edge_v: *edge_v,
                     material: material.clone(),
                     velocity: None,
+                    translate: None,
+                    rotate: None,
+                    scale: None,
                 },
                 PeersObject::Mesh { file, normals, material } => {
                     if let Some(n) = normals.as_deref().filter(|n| *n != "flat") {
@@ -255,11 +266,13 @@ impl PeersScene {
                     }
                     ObjectDesc::Mesh {
                         file: file.clone(),
-                        material: material.clone(),
+                        material: Some(material.clone()),
                         normals: NormalMode::Flat,
                         scale: None,
+                        rotate: None,
                         translate: None,
                         velocity: None,
+                        file_lights: true,
                     }
                 }
             });

@@ -48,6 +48,8 @@ pub enum Shape {
         e2: Vec3A,
         /// Index of the first of three vertex normals, or `u32::MAX` for flat shading.
         normals: u32,
+        /// Index of the first of three texture coordinates, or `u32::MAX` for none.
+        uvs: u32,
     },
 }
 
@@ -98,7 +100,23 @@ impl Shape {
                 (n, n)
             }
             Shape::Quad { normal, .. } => (normal, normal),
-            Shape::Triangle { v0, e1, e2, normals: k } => triangle::normals(v0, e1, e2, k, o, d, tmin, normals),
+            Shape::Triangle { v0, e1, e2, normals: k, .. } => triangle::normals(v0, e1, e2, k, o, d, tmin, normals),
+        }
+    }
+}
+
+impl Shape {
+    /// Texture coordinates at the hit of `o + t·d` (`o` in the shape's frame), interpolated
+    /// from `uvs`; zero for shapes without them.
+    #[must_use]
+    pub fn uv_at(&self, o: Vec3A, d: Vec3A, tmin: f32, uvs: &[glam::Vec2]) -> glam::Vec2 {
+        match *self {
+            Shape::Triangle { v0, e1, e2, uvs: k, .. } if k != u32::MAX => {
+                let (_, b1, b2) = intersect_triangle(v0, e1, e2, o, d, tmin, f32::INFINITY);
+                let k = k as usize;
+                uvs[k] * (1.0 - b1 - b2) + uvs[k + 1] * b1 + uvs[k + 2] * b2
+            }
+            _ => glam::Vec2::ZERO,
         }
     }
 }

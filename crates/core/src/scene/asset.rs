@@ -1,0 +1,374 @@
+//! Models from other tools, loaded once per file and shared between rebuilds: triangles with
+//! optional vertex normals and texture coordinates, a material slot per triangle, the file's
+//! materials mapped onto Penumbra's model (see `docs/scene-format.md`), their textures, and
+//! (glTF) cameras and lights. Wavefront OBJ + MTL here; glTF in [`super::gltf`].
+
+use super::desc::{CameraDesc, LightDesc, MaterialDesc, NormalMode, ObjectDesc, RenderDesc, SceneDesc, Weight};
+use crate::texture::{Texture, Wrap};
+use glam::{Vec2, Vec3A};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+/// Models and textures loaded from files, shared between rebuilds (the viewer rebuilds on
+/// every edit).
+#[derive(Clone, Default)]
+pub struct MeshCache {
+    meshes: Arc<Mutex<HashMap<PathBuf, Arc<LoadedMesh>>>>,
+    textures: Arc<Mutex<HashMap<(PathBuf, bool, [Wrap; 2]), Arc<Texture>>>>,
+}
+
+/// A material of a model file: its Penumbra form and the textures it multiplies.
+#[derive(Clone, Debug)]
+pub struct FileMaterial {
+    /// The name in the file (what a scene material of the same name replaces).
+    pub name: String,
+    /// Factors, in scene-file form.
+    pub desc: MaterialDesc,
+    /// Index in [`LoadedMesh::textures`] of the texture multiplying the diffuse colour.
+    pub diffuse_texture: Option<usize>,
+    /// Index in [`LoadedMesh::textures`] of the texture multiplying the emission.
+    pub emission_texture: Option<usize>,
+}
+
+/// A camera found in a model file, in the file's world space.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FileCamera {
+    /// Name in the file (may be empty).
+    pub name: String,
+    /// Centre of the lens.
+    pub position: Vec3A,
+    /// Unit view direction.
+    pub forward: Vec3A,
+    /// Unit up direction.
+    pub up: Vec3A,
+    /// Full vertical field of view, degrees.
+    pub vfov_deg: f32,
+}
+
+/// A punctual light found in a model file, in the file's world space.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FileLight {
+    /// Name in the file (may be empty).
+    pub name: String,
+    /// Position.
+    pub position: Vec3A,
+    /// Radiant intensity per channel, W/sr.
+    pub intensity: Vec3A,
+}
+
+/// The triangles of one model file, in the file's world space (glTF node transforms applied).
+#[derive(Debug, Default)]
+pub struct LoadedMesh {
+    /// Three positions per triangle.
+    pub positions: Vec<Vec3A>,
+    /// Three vertex normals per triangle, if the file has them.
+    pub normals: Option<Vec<Vec3A>>,
+    /// Three texture coordinates per triangle (glTF convention: v down), if the file has them.
+    pub uvs: Option<Vec<Vec2>>,
+    /// Per triangle, an index into `materials`, or `u32::MAX` for none.
+    pub material_of: Vec<u32>,
+    /// The file's materials.
+    pub materials: Vec<FileMaterial>,
+    /// The textures its materials use (shared with other files through the cache).
+    pub textures: Vec<Arc<Texture>>,
+    /// Cameras (glTF).
+    pub cameras: Vec<FileCamera>,
+    /// Point lights (glTF `KHR_lights_punctual`).
+    pub lights: Vec<FileLight>,
+    /// Things the loader could not take and what it did instead, for the log.
+    pub warnings: Vec<String>,
+}
+
+impl LoadedMesh {
+    /// Bounds (min, max) of the triangles.
+    #[must_use]
+    pub fn bounds(&self) -> (Vec3A, Vec3A) {
+        self.positions.iter().fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), p| (lo.min(*p), hi.max(*p)))
+    }
+}
+
+impl MeshCache {
+    /// The model in `path` (OBJ, or glTF `.gltf`/`.glb`), loaded on first use.
+    pub fn load(&self, path: &Path) -> Result<Arc<LoadedMesh>, String> {
+        if let Some(m) = self.meshes.lock().ok().and_then(|c| c.get(path).cloned()) {
+            return Ok(m);
+        }
+        let mesh = Arc::new(if is_gltf(path) { super::gltf::load(path, self)? } else { load_obj(path, self)? });
+        if let Ok(mut c) = self.meshes.lock() {
+            c.insert(path.to_path_buf(), mesh.clone());
+        }
+        Ok(mesh)
+    }
+
+    /// The texture in image file `path`, decoded once per (file, colour space, wrap).
+    pub fn texture(&self, path: &Path, srgb: bool, wrap: [Wrap; 2]) -> Result<Arc<Texture>, String> {
+        let key = (path.to_path_buf(), srgb, wrap);
+        if let Some(t) = self.textures.lock().ok().and_then(|c| c.get(&key).cloned()) {
+            return Ok(t);
+        }
+        let t = Arc::new(Texture::load(path, srgb, wrap)?);
+        if let Ok(mut c) = self.textures.lock() {
+            c.insert(key, t.clone());
+        }
+        Ok(t)
+    }
+}
+
+/// Whether `path` names a glTF file.
+#[must_use]
+pub fn is_gltf(path: &Path) -> bool {
+    path.extension().is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
+}
+
+/// Whether `path` names a model file that can be opened as a scene of its own.
+#[must_use]
+pub fn is_model(path: &Path) -> bool {
+    is_gltf(path) || path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"))
+}
+
+/// The 1-based line of `text` whose first word is `keyword` and that contains `value`.
+fn line_of(text: &str, keyword: &str, value: &str) -> Option<usize> {
+    text.lines().position(|l| {
+        let l = l.trim_start();
+        l.split_whitespace().next() == Some(keyword) && l.contains(value)
+    })
+    .map(|i| i + 1)
+}
+
+/// An OBJ file with its MTL materials and their textures.
+fn load_obj(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String> {
+    let opts = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
+    let (models, materials) =
+        tobj::load_obj(path, &opts).map_err(|e| format!("cannot load OBJ `{}`: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mtl_name = text
+        .lines()
+        .find_map(|l| l.trim_start().strip_prefix("mtllib ").map(|n| n.trim().to_string()));
+    let materials = match (materials, &mtl_name) {
+        (Ok(m), _) => m,
+        (Err(e), Some(name)) => {
+            let line = line_of(&text, "mtllib", name).unwrap_or(0);
+            return Err(format!("{}:{line}: mtllib `{name}`: cannot load `{}`: {e}", path.display(), dir.join(name).display()));
+        }
+        (Err(_), None) => Vec::new(),
+    };
+    let mut mesh = LoadedMesh::default();
+    let mtl_path = mtl_name.as_ref().map(|n| dir.join(n));
+    let mtl_text = mtl_path.as_ref().and_then(|p| std::fs::read_to_string(p).ok()).unwrap_or_default();
+    for m in &materials {
+        let file_mat = mtl_material(m, mtl_path.as_deref().unwrap_or(path), &mtl_text, cache, &mut mesh.textures)?;
+        mesh.materials.push(file_mat);
+    }
+    for (i, l) in text.lines().enumerate() {
+        if let Some(name) = l.trim_start().strip_prefix("usemtl ") {
+            let name = name.trim();
+            if !materials.iter().any(|m| m.name == name) {
+                mesh.warnings.push(format!(
+                    "{}:{}: usemtl `{name}`: no such material in {}; its faces get the default grey diffuse",
+                    path.display(),
+                    i + 1,
+                    mtl_name.as_deref().unwrap_or("the file (no mtllib)")
+                ));
+            }
+        }
+    }
+    let mut normals = Vec::new();
+    let mut uvs = Vec::new();
+    let (mut all_normals, mut any_uvs) = (true, false);
+    for m in &models {
+        let mesh_in = &m.mesh;
+        let has_n = mesh_in.normals.len() == mesh_in.positions.len();
+        let has_uv = 2 * mesh_in.positions.len() == 3 * mesh_in.texcoords.len();
+        all_normals &= has_n;
+        any_uvs |= has_uv;
+        let mat = mesh_in.material_id.map_or(u32::MAX, |i| i as u32);
+        for &i in &mesh_in.indices {
+            let i = i as usize;
+            let p = Vec3A::new(mesh_in.positions[3 * i], mesh_in.positions[3 * i + 1], mesh_in.positions[3 * i + 2]);
+            if !p.is_finite() {
+                return Err(format!("OBJ `{}` has a non-finite vertex", path.display()));
+            }
+            mesh.positions.push(p);
+            if has_n {
+                normals.push(Vec3A::new(mesh_in.normals[3 * i], mesh_in.normals[3 * i + 1], mesh_in.normals[3 * i + 2]));
+            }
+            // OBJ's v grows upwards; the textures' grows down (glTF).
+            uvs.push(if has_uv {
+                Vec2::new(mesh_in.texcoords[2 * i], 1.0 - mesh_in.texcoords[2 * i + 1])
+            } else {
+                Vec2::ZERO
+            });
+        }
+        mesh.material_of.extend(std::iter::repeat_n(mat, mesh_in.indices.len() / 3));
+    }
+    mesh.normals = (all_normals && !normals.is_empty()).then_some(normals);
+    mesh.uvs = any_uvs.then_some(uvs);
+    Ok(mesh)
+}
+
+/// An MTL material in Penumbra's terms (the mapping is documented in `docs/scene-format.md`).
+fn mtl_material(
+    m: &tobj::Material,
+    mtl: &Path,
+    mtl_text: &str,
+    cache: &MeshCache,
+    textures: &mut Vec<Arc<Texture>>,
+) -> Result<FileMaterial, String> {
+    let clean = |c: [f32; 3]| c.map(|x| if x.is_finite() { x.max(0.0) } else { 0.0 });
+    let max3 = |c: [f32; 3]| c[0].max(c[1]).max(c[2]);
+    let illum = m.illumination_model.unwrap_or(2);
+    let mut kd = clean(m.diffuse.unwrap_or([0.8; 3]));
+    let ks = if illum <= 1 { [0.0; 3] } else { clean(m.specular.unwrap_or([0.0; 3])) };
+    let tr = m.unknown_param.get("Tr").and_then(|t| t.trim().parse::<f32>().ok());
+    let transparency = m.dissolve.map(|d| 1.0 - d).or(tr).unwrap_or(0.0).clamp(0.0, 1.0);
+    let mut desc = MaterialDesc::default();
+    // Phong exponent Ns -> gloss N = 4·Ns: the gloss lobe at N is about as wide as Phong N/4.
+    let gloss_n = Some(4.0 * m.shininess.unwrap_or(32.0).clamp(1.0, 1e6));
+    if transparency > 0.0 {
+        // A dielectric: Fresnel splits reflection and refraction; illum 3..=7 ask for
+        // ray-traced reflection, else the specular colour weights it.
+        desc.k_transmitted = Some(Weight::Scalar(transparency));
+        desc.k_reflected = Some(if (3..=7).contains(&illum) { Weight::Scalar(1.0) } else { Weight::Rgb(ks) });
+        desc.ior = Some(m.optical_density.filter(|n| n.is_finite() && *n > 0.0).unwrap_or(1.5));
+        desc.fresnel = true;
+        kd = kd.map(|x| x * (1.0 - transparency));
+    } else if max3(ks) > 0.0 {
+        desc.k_reflected = Some(Weight::Rgb(ks));
+        desc.gloss_n = if illum == 3 { None } else { gloss_n };
+        // Keep k_d + k_r <= 1: exporters write Kd and Ks that sum past one.
+        let room = (1.0 - max3(ks)).max(0.0);
+        if max3(kd) > room {
+            kd = kd.map(|x| x * room / max3(kd).max(1e-6));
+        }
+    }
+    let texture = |key: &str, file: &str, textures: &mut Vec<Arc<Texture>>| -> Result<usize, String> {
+        // Options (`-s 1 1 1 name.png`) come first; the file name is the last word then.
+        let name = if file.starts_with('-') { file.split_whitespace().last().unwrap_or(file) } else { file.trim() };
+        let full = mtl.parent().unwrap_or(Path::new(".")).join(name);
+        let t = cache.texture(&full, true, [Wrap::Repeat; 2]).map_err(|e| {
+            let line = line_of(mtl_text, key, name).unwrap_or(0);
+            format!("{}:{line}: {key} `{name}`: {e}", mtl.display())
+        })?;
+        textures.push(t);
+        Ok(textures.len() - 1)
+    };
+    let diffuse_texture = match &m.diffuse_texture {
+        Some(f) => {
+            if m.diffuse.is_none() {
+                kd = [1.0; 3];
+            }
+            Some(texture("map_Kd", f, textures)?)
+        }
+        None => None,
+    };
+    let ke = m.emissive.map(clean).unwrap_or([0.0; 3]);
+    let emission_texture = match m.unknown_param.get("map_Ke") {
+        Some(f) => Some(texture("map_Ke", f, textures)?),
+        None => None,
+    };
+    let ke = if emission_texture.is_some() && m.emissive.is_none() { [1.0; 3] } else { ke };
+    desc.diffuse = Some(kd);
+    desc.emission = (max3(ke) > 0.0).then_some(ke);
+    Ok(FileMaterial { name: m.name.clone(), desc, diffuse_texture, emission_texture })
+}
+
+/// The scene of a model file opened on its own: the model, its first camera (else one framing
+/// its bounds) and its lights (else one sphere light above the camera's shoulder), with notes
+/// for the log saying which defaults were taken.
+#[must_use]
+pub fn model_scene_desc(path: &Path, mesh: &LoadedMesh) -> (SceneDesc, Vec<String>) {
+    let mut notes = Vec::new();
+    let file = path.file_name().map_or_else(|| path.to_string_lossy().into_owned(), |f| f.to_string_lossy().into_owned());
+    let (lo, hi) = mesh.bounds();
+    let (center, radius) = if lo.is_finite() && hi.is_finite() {
+        ((lo + hi) * 0.5, ((hi - lo).length() * 0.5).max(1e-3))
+    } else {
+        (Vec3A::ZERO, 1.0)
+    };
+    let camera = match mesh.cameras.first() {
+        Some(c) => {
+            notes.push(format!("{file}: camera `{}` of the file", c.name));
+            // Focus on the plane through the model's centre.
+            let depth = (center - c.position).dot(c.forward).max(1e-3 * radius);
+            CameraDesc {
+                position: c.position.to_array(),
+                look_at: (c.position + c.forward * depth).to_array(),
+                up: c.up.to_array(),
+                vfov_deg: c.vfov_deg.clamp(1.0, 170.0),
+                ..default_camera(center, radius)
+            }
+        }
+        None => {
+            let c = default_camera(center, radius);
+            notes.push(format!(
+                "{file}: no camera in the file; default camera at {:?} looking at the centre of the bounds {:?}",
+                c.position, c.look_at
+            ));
+            c
+        }
+    };
+    let emissive = mesh.materials.iter().any(|m| m.desc.emission.is_some());
+    let mut lights = Vec::new();
+    if mesh.lights.is_empty() && !emissive {
+        let eye = Vec3A::from_array(camera.position);
+        let back = (eye - center).normalize_or(Vec3A::Z);
+        let right = back.cross(Vec3A::Y).normalize_or(Vec3A::X);
+        let position = center + (back + Vec3A::Y * 1.2 - right * 0.6).normalize() * (3.0 * radius);
+        // Irradiance π at the centre: a white diffuse surface facing the light has radiance 1.
+        let d2 = (position - center).length_squared();
+        let power = 4.0 * std::f32::consts::PI * std::f32::consts::PI * d2;
+        notes.push(format!(
+            "{file}: no lights in the file; default sphere light at {:?}, radius {:.3}, {power:.1} W",
+            position.to_array(),
+            0.25 * radius
+        ));
+        lights.push(LightDesc::Sphere {
+            center: position.to_array(),
+            radius: 0.25 * radius,
+            radiance: None,
+            color: None,
+            power: Some(power),
+        });
+    }
+    let object = ObjectDesc::Mesh {
+        file,
+        material: None,
+        normals: NormalMode::Auto,
+        scale: None,
+        rotate: None,
+        translate: None,
+        velocity: None,
+        file_lights: true,
+    };
+    let desc = SceneDesc {
+        name: path.file_stem().map(|s| s.to_string_lossy().into_owned()),
+        render: RenderDesc::default(),
+        camera,
+        background: None,
+        materials: std::collections::BTreeMap::new(),
+        objects: vec![object],
+        lights,
+    };
+    (desc, notes)
+}
+
+/// A camera in front of (+z), a little right of and above the bounds' centre, seeing the
+/// whole bounding sphere in its 40° field of view.
+fn default_camera(center: Vec3A, radius: f32) -> CameraDesc {
+    let vfov: f32 = 40.0;
+    let dist = 1.1 * radius / (0.5 * vfov).to_radians().sin();
+    let dir = Vec3A::new(0.45, 0.35, 1.0).normalize();
+    CameraDesc {
+        position: (center + dir * dist).to_array(),
+        look_at: center.to_array(),
+        up: [0.0, 1.0, 0.0],
+        vfov_deg: vfov,
+        aperture_radius: None,
+        f_number: None,
+        focus_distance: None,
+        shutter_open: 0.0,
+        shutter_close: 0.0,
+    }
+}

@@ -1,0 +1,258 @@
+//! glTF 2.0 (`.gltf` with `.bin`, and `.glb`) through the `gltf` crate: the default scene's
+//! node tree with TRS and matrix transforms flattened into world-space triangles, perspective
+//! cameras, `KHR_lights_punctual` point lights, and materials mapped onto Penumbra's model
+//! (the mapping and its reasons are in `docs/scene-format.md`).
+
+use super::asset::{FileCamera, FileLight, FileMaterial, LoadedMesh, MeshCache};
+use super::desc::{MaterialDesc, Weight};
+use super::transform::Transform;
+use crate::texture::{Texture, Wrap};
+use glam::{Affine3A, Mat4, Vec2, Vec3A};
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Arc;
+
+/// Luminous efficacy used to turn photometric glTF intensities (candela) into W/sr.
+const LUMENS_PER_WATT: f32 = 683.0;
+
+/// Loads a glTF file.
+pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String> {
+    let name = path.display();
+    let g = gltf::Gltf::open(path).map_err(|e| format!("cannot load glTF `{name}`: {e}"))?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let buffers = gltf::import_buffers(&g.document, Some(dir), g.blob.clone())
+        .map_err(|e| format!("glTF `{name}`: cannot load its buffers: {e}"))?;
+    let mut mesh = LoadedMesh::default();
+    let mut images = Images { path, dir, cache, buffers: &buffers, loaded: HashMap::new() };
+    for m in g.document.materials() {
+        let fm = material(&m, &mut images, &mut mesh.textures)
+            .map_err(|e| format!("glTF `{name}`: material `{}`: {e}", m.name().unwrap_or("")))?;
+        mesh.materials.push(fm);
+    }
+    let scene = g
+        .document
+        .default_scene()
+        .or_else(|| g.document.scenes().next())
+        .ok_or_else(|| format!("glTF `{name}` has no scene"))?;
+    let mut normals = Vec::new();
+    let mut uvs = Vec::new();
+    let mut flags = (false, false);
+    let mut stack: Vec<(gltf::Node<'_>, Transform)> = scene.nodes().map(|n| (n, Transform::default())).collect();
+    while let Some((node, parent)) = stack.pop() {
+        let local = Mat4::from_cols_array_2d(&node.transform().matrix());
+        let world = parent.after(&Transform::from_affine(Affine3A::from_mat4(local)));
+        if world.m.matrix3.determinant() == 0.0 || !world.m.is_finite() {
+            mesh.warnings.push(format!("glTF `{name}`: node `{}` has a singular transform; skipped", node_name(&node)));
+            continue;
+        }
+        if let Some(m) = node.mesh() {
+            for prim in m.primitives() {
+                let ok = primitive(&prim, &world, &buffers, &mut mesh, &mut normals, &mut uvs, &mut flags);
+                if let Err(e) = ok {
+                    mesh.warnings.push(format!("glTF `{name}`: mesh `{}`: {e}; skipped", m.name().unwrap_or("")));
+                }
+            }
+        }
+        if let Some(c) = node.camera() {
+            match c.projection() {
+                gltf::camera::Projection::Perspective(p) => mesh.cameras.push(FileCamera {
+                    name: c.name().or(node.name()).unwrap_or("").to_string(),
+                    position: world.point(Vec3A::ZERO),
+                    forward: world.vector(-Vec3A::Z).normalize(),
+                    up: world.vector(Vec3A::Y).normalize(),
+                    vfov_deg: p.yfov().to_degrees(),
+                }),
+                gltf::camera::Projection::Orthographic(_) => mesh
+                    .warnings
+                    .push(format!("glTF `{name}`: camera `{}` is orthographic; ignored", node_name(&node))),
+            }
+        }
+        if let Some(l) = node.light() {
+            light(&l, &node, &world, name.to_string(), &mut mesh);
+        }
+        stack.extend(node.children().map(|c| (c, world)));
+    }
+    let (has_normals, has_uvs) = flags;
+    mesh.normals = has_normals.then_some(normals);
+    mesh.uvs = has_uvs.then_some(uvs);
+    Ok(mesh)
+}
+
+fn node_name(n: &gltf::Node<'_>) -> String {
+    n.name().map_or_else(|| format!("#{}", n.index()), str::to_string)
+}
+
+/// A `KHR_lights_punctual` light: points as point lights (W/sr = cd / 683), spots as points
+/// without their cone, directional lights left out; each simplification is a warning.
+fn light(l: &gltf::khr_lights_punctual::Light<'_>, node: &gltf::Node<'_>, world: &Transform, file: String, mesh: &mut LoadedMesh) {
+    use gltf::khr_lights_punctual::Kind;
+    let label = l.name().map_or_else(|| node_name(node), str::to_string);
+    let intensity = Vec3A::from_array(l.color()) * (l.intensity().max(0.0) / LUMENS_PER_WATT);
+    match l.kind() {
+        Kind::Directional => {
+            mesh.warnings.push(format!("glTF `{file}`: directional light `{label}` is not supported yet; left out"));
+            return;
+        }
+        Kind::Spot { .. } => mesh
+            .warnings
+            .push(format!("glTF `{file}`: spot light `{label}` is lit as a point light (its cone is ignored)")),
+        Kind::Point => {}
+    }
+    mesh.lights.push(FileLight { name: label, position: world.point(Vec3A::ZERO), intensity });
+}
+
+/// Appends the triangles of one primitive in world space.
+fn primitive(
+    prim: &gltf::Primitive<'_>,
+    world: &Transform,
+    buffers: &[gltf::buffer::Data],
+    mesh: &mut LoadedMesh,
+    normals: &mut Vec<Vec3A>,
+    uvs: &mut Vec<Vec2>,
+    (has_normals, has_uvs): &mut (bool, bool),
+) -> Result<(), String> {
+    if prim.mode() != gltf::mesh::Mode::Triangles {
+        return Err(format!("primitive mode {:?} is not triangles", prim.mode()));
+    }
+    let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+    let pos: Vec<Vec3A> = reader.read_positions().ok_or("a primitive has no positions")?.map(Vec3A::from_array).collect();
+    let nrm: Option<Vec<Vec3A>> = reader.read_normals().map(|n| n.map(Vec3A::from_array).collect());
+    let tex: Option<Vec<Vec2>> = reader.read_tex_coords(0).map(|t| t.into_f32().map(Vec2::from_array).collect());
+    let idx: Vec<u32> = match reader.read_indices() {
+        Some(i) => i.into_u32().collect(),
+        None => (0..pos.len() as u32).collect(),
+    };
+    if let Some(bad) = idx.iter().find(|&&i| i as usize >= pos.len()) {
+        return Err(format!("index {bad} is past the {} vertices", pos.len()));
+    }
+    let mat = prim.material().index().map_or(u32::MAX, |i| i as u32);
+    // Mirroring transforms flip the winding: swap two corners to keep the outside out.
+    let order = if world.mirrors() { [0, 2, 1] } else { [0, 1, 2] };
+    let start_tris = mesh.material_of.len();
+    for tri in idx.chunks_exact(3) {
+        let corners = order.map(|k| tri[k] as usize);
+        let p = corners.map(|i| world.point(pos[i]));
+        if !p.iter().all(|v| v.is_finite()) {
+            return Err("a vertex is not finite".into());
+        }
+        mesh.positions.extend(p);
+        let face = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+        match &nrm {
+            Some(n) => normals.extend(corners.map(|i| world.normal(n[i]).normalize_or_zero())),
+            None => normals.extend([face; 3]),
+        }
+        match &tex {
+            Some(t) => uvs.extend(corners.map(|i| t[i])),
+            None => uvs.extend([Vec2::ZERO; 3]),
+        }
+        mesh.material_of.push(mat);
+    }
+    *has_normals |= nrm.is_some() && mesh.material_of.len() > start_tris;
+    *has_uvs |= tex.is_some();
+    Ok(())
+}
+
+/// Decodes the images a file's materials use, once per (image, colour space, sampler).
+struct Images<'a> {
+    path: &'a Path,
+    dir: &'a Path,
+    cache: &'a MeshCache,
+    buffers: &'a [gltf::buffer::Data],
+    loaded: HashMap<(usize, bool, [Wrap; 2]), Arc<Texture>>,
+}
+
+impl Images<'_> {
+    fn texture(&mut self, info: &gltf::texture::Info<'_>, srgb: bool) -> Result<Arc<Texture>, String> {
+        if info.tex_coord() != 0 {
+            return Err("texture coordinates other than TEXCOORD_0 are not supported".into());
+        }
+        let t = info.texture();
+        let wrap = [t.sampler().wrap_s(), t.sampler().wrap_t()].map(|w| match w {
+            gltf::texture::WrappingMode::ClampToEdge => Wrap::Clamp,
+            gltf::texture::WrappingMode::MirroredRepeat => Wrap::Mirror,
+            gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
+        });
+        let image = t.source();
+        let key = (image.index(), srgb, wrap);
+        if let Some(t) = self.loaded.get(&key) {
+            return Ok(t.clone());
+        }
+        let tex = match image.source() {
+            gltf::image::Source::View { view, .. } => {
+                let data = &self.buffers[view.buffer().index()].0;
+                let bytes = data.get(view.offset()..view.offset() + view.length()).ok_or("image view out of range")?;
+                let img = image::load_from_memory(bytes)
+                    .map_err(|e| format!("image {} in `{}`: {e}", image.index(), self.path.display()))?;
+                Arc::new(Texture::from_image(&img, srgb, wrap))
+            }
+            gltf::image::Source::Uri { uri, .. } if uri.starts_with("data:") => {
+                return Err(format!("image {} is a data URI (not supported; use a .glb or a file)", image.index()));
+            }
+            gltf::image::Source::Uri { uri, .. } => self.cache.texture(&self.dir.join(uri), srgb, wrap)?,
+        };
+        self.loaded.insert(key, tex.clone());
+        Ok(tex)
+    }
+}
+
+/// Roughness -> gloss N: matching the Gaussian cores of a microfacet lobe of width α =
+/// roughness² (reflected directions lie at twice the microfacet angle: exp(−θ²/(4α²))) and of
+/// the gloss lobe (exp(−Nθ²/8)) gives N = 2/α². Below this roughness the lobe is a mirror.
+const MIRROR_ROUGHNESS: f32 = 0.02;
+
+/// The gloss exponent of a glTF roughness (`None` = mirror).
+#[must_use]
+pub fn gloss_n_of_roughness(roughness: f32) -> Option<f32> {
+    let r = roughness.clamp(0.0, 1.0);
+    (r >= MIRROR_ROUGHNESS).then(|| 2.0 / (r * r * r * r))
+}
+
+/// A glTF material in Penumbra's terms.
+fn material(
+    m: &gltf::Material<'_>,
+    images: &mut Images<'_>,
+    textures: &mut Vec<Arc<Texture>>,
+) -> Result<FileMaterial, String> {
+    let pbr = m.pbr_metallic_roughness();
+    let [r, g, b, _alpha] = pbr.base_color_factor();
+    let base = Vec3A::new(r, g, b).max(Vec3A::ZERO);
+    let metallic = pbr.metallic_factor().clamp(0.0, 1.0);
+    let gloss_n = gloss_n_of_roughness(pbr.roughness_factor());
+    // KHR_materials_specular: the dielectric reflectance F0 = 0.04 (ior 1.5) scaled by the
+    // factor and colour; factor 0 means no specular layer at all.
+    let (spec_factor, spec_color) =
+        m.specular().map_or((1.0, Vec3A::ONE), |s| (s.specular_factor(), Vec3A::from_array(s.specular_color_factor())));
+    let ior = m.ior().unwrap_or(1.5);
+    let f0 = ((ior - 1.0) / (ior + 1.0)).powi(2);
+    let transmission = m.transmission().map_or(0.0, |t| t.transmission_factor()).clamp(0.0, 1.0) * (1.0 - metallic);
+    let dielectric_spec = spec_color * (f0 * spec_factor.clamp(0.0, 1.0));
+    let mut desc = MaterialDesc::default();
+    let kr = dielectric_spec * (1.0 - metallic) + base * metallic;
+    let kd = base * (1.0 - metallic) * (1.0 - transmission) * (1.0 - dielectric_spec.max_element()).max(0.0);
+    desc.diffuse = Some(kd.to_array());
+    if transmission > 0.0 {
+        // A rough or clear dielectric: Fresnel weighs reflection against refraction.
+        desc.k_transmitted = Some(Weight::Rgb((base * transmission).to_array()));
+        desc.k_reflected = Some(Weight::Scalar(spec_factor.clamp(0.0, 1.0)));
+        desc.fresnel = true;
+        desc.ior = Some(ior.max(1e-3));
+        desc.gloss_n = gloss_n;
+        // The translucency lobe cos^N θ ≈ exp(−Nθ²/2) is as wide as the gloss lobe at N/4.
+        desc.translucency_n = gloss_n.map(|n| n / 4.0);
+    } else if kr.max_element() > 0.0 {
+        desc.k_reflected = Some(Weight::Rgb(kr.to_array()));
+        desc.gloss_n = gloss_n;
+    }
+    let strength = m.emissive_strength().unwrap_or(1.0).max(0.0);
+    let emission = Vec3A::from_array(m.emissive_factor()).max(Vec3A::ZERO) * strength;
+    desc.emission = (emission.max_element() > 0.0).then(|| emission.to_array());
+    let mut slot = |info: Option<gltf::texture::Info<'_>>| -> Result<Option<usize>, String> {
+        let Some(info) = info else { return Ok(None) };
+        textures.push(images.texture(&info, true)?);
+        Ok(Some(textures.len() - 1))
+    };
+    let diffuse_texture = slot(pbr.base_color_texture())?;
+    let emission_texture = if desc.emission.is_some() { slot(m.emissive_texture())? } else { None };
+    let name = m.name().map_or_else(|| format!("material#{}", m.index().unwrap_or(0)), str::to_string);
+    Ok(FileMaterial { name, desc, diffuse_texture, emission_texture })
+}

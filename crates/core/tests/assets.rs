@@ -1,0 +1,212 @@
+//! Scenes from other tools: transforms of objects, OBJ + MTL materials and textures, glTF
+//! node trees, cameras, lights and materials, models opened on their own, and the errors of
+//! broken ones. The models are written by `tests/data/models/make_models.py`.
+
+use glam::{Vec2, Vec3A};
+use penumbra_core::accel::Owner;
+use penumbra_core::interaction::Ray;
+use penumbra_core::light::Light;
+use penumbra_core::scene::gloss_n_of_roughness;
+use penumbra_core::shape::Shape;
+use penumbra_core::{MeshCache, Scene, Stats};
+use std::path::{Path, PathBuf};
+
+fn model(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/models").join(name)
+}
+
+fn toml_scene(text: &str) -> Result<Scene, penumbra_core::SceneError> {
+    Scene::from_toml(text, &model("inline.toml"), &MeshCache::default())
+}
+
+const HEAD: &str = "[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n[materials.w]\ndiffuse = [0.5, 0.5, 0.5]\n";
+
+/// Bounds of the triangles whose material is `m`.
+fn bounds_of(scene: &Scene, m: u32) -> (Vec3A, Vec3A) {
+    let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+    for p in scene.accel.primitives() {
+        if let (Shape::Triangle { v0, e1, e2, .. }, Owner::Surface(k)) = (p.shape, p.owner) {
+            if k == m {
+                for v in [v0, v0 + e1, v0 + e2] {
+                    lo = lo.min(v);
+                    hi = hi.max(v);
+                }
+            }
+        }
+    }
+    (lo, hi)
+}
+
+fn close(a: Vec3A, b: Vec3A, tol: f32) -> bool {
+    (a - b).abs().max_element() <= tol
+}
+
+#[test]
+fn objects_take_translate_rotate_and_scale() {
+    let s = toml_scene(&format!(
+        "{HEAD}[[objects]]\ntype = \"sphere\"\ncenter = [1, 0, 0]\nradius = 0.5\nmaterial = \"w\"\n\
+         scale = 2\nrotate = [0, 0, 90]\ntranslate = [0, 0, -1]\n\
+         [[objects]]\ntype = \"quad\"\ncorner = [0, 0, 0]\nedge_u = [1, 0, 0]\nedge_v = [0, 1, 0]\nmaterial = \"w\"\n\
+         rotate = {{ axis = [0, 1, 0], angle = 90 }}\n\
+         [[objects]]\ntype = \"plane\"\npoint = [0, 0, 0]\nnormal = [1, -1, 0]\nmaterial = \"w\"\nscale = [2, 1, 1]\n"
+    ))
+    .expect("scene");
+    let prims = scene_prims(&s);
+    // Scaled (1, 0, 0) -> (2, 0, 0), turned 90° about z -> (0, 2, 0), moved to (0, 2, -1).
+    let Shape::Sphere { center, radius } = prims[0] else { panic!() };
+    assert!(close(center, Vec3A::new(0.0, 2.0, -1.0), 1e-5) && (radius - 1.0).abs() < 1e-6, "{center} {radius}");
+    // The quad turned about y: edge_u (1, 0, 0) -> (0, 0, -1), its normal +z -> +x.
+    let Shape::Quad { edge_u, normal, .. } = prims[1] else { panic!() };
+    assert!(close(edge_u, Vec3A::new(0.0, 0.0, -1.0), 1e-6) && close(normal, Vec3A::X, 1e-6), "{edge_u} {normal}");
+    // Normals take the inverse transpose: the plane x = y stretched along x is x = 2y.
+    let n = s.accel.planes()[0].normal;
+    assert!(n.dot(Vec3A::new(2.0, 1.0, 0.0)).abs() < 1e-6, "{n}");
+    let e = toml_scene(&format!(
+        "{HEAD}[[objects]]\ntype = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\nmaterial = \"w\"\nscale = [1, 2, 1]\n"
+    ))
+    .err()
+    .expect("an ellipsoid is an error");
+    assert!(e.to_string().contains("objects[0].scale") && e.to_string().contains("uniform"), "{e}");
+}
+
+fn scene_prims(s: &Scene) -> Vec<Shape> {
+    // Flat scenes keep the file's order.
+    s.accel.primitives().iter().map(|p| p.shape).collect()
+}
+
+#[test]
+fn meshes_turn_and_mirror_with_the_outside_kept_out() {
+    let text = |extra: &str| {
+        format!("{HEAD}[[objects]]\ntype = \"mesh\"\nfile = \"crate.obj\"\nmaterial = \"w\"\n{extra}")
+    };
+    let plain = toml_scene(&text("")).unwrap();
+    let turned = toml_scene(&text("rotate = [0, 90, 0]\ntranslate = [5, 0, 0]\nscale = [-1, 1, 1]")).unwrap();
+    assert_eq!(plain.accel.primitive_count(), turned.accel.primitive_count());
+    let (lo, hi) = bounds_of(&turned, 0);
+    // The crate spans y in [0, 2.2] (panel included) and x, z in [-2, 2] (plinth); turned and
+    // moved 5 along x.
+    assert!(close(lo, Vec3A::new(3.0, 0.0, -2.0), 1e-5) && close(hi, Vec3A::new(7.0, 2.2, 2.0), 1e-5), "{lo} {hi}");
+    // Winding: the top face of the cube still has its geometric normal up.
+    let mut stats = Stats::default();
+    // (Below the emissive panel, which hangs at y = 2.2.)
+    let ray = Ray::new(Vec3A::new(5.2, 2.0, 0.1), -Vec3A::Y, 0.0);
+    let hit = turned.accel.intersect_ray(&ray, &mut stats).expect("hits the crate's top");
+    assert!((hit.surface.t - 1.0).abs() < 1e-5 && hit.surface.ng.y > 0.99, "{:?}", hit.surface);
+}
+
+#[test]
+fn obj_materials_map_onto_penumbra_and_textures_are_looked_up_bilinearly() {
+    let s = Scene::load(&model("crate.obj")).expect("crate.obj");
+    assert_eq!(s.textures.len(), 2, "checker and glow, each loaded once");
+    let notes = s.notes.join("\n");
+    assert!(notes.contains("no camera") && !notes.contains("no lights"), "{notes}");
+    assert!(s.lights.is_empty(), "the emissive panel lights the scene; no default light");
+    let crate_m = s.materials.iter().find(|m| m.diffuse_texture.is_some()).expect("textured crate");
+    assert_eq!(crate_m.kd, Vec3A::ONE);
+    let plinth = s.materials.iter().find(|m| m.kr.x > 0.0).expect("glossy plinth");
+    // Ns 200 -> N = 800; Kd 0.55 + Ks 0.3 <= 1 needs no scaling.
+    assert_eq!(plinth.reflection, penumbra_core::bsdf::Reflection::from_exponent(Some(800.0)));
+    assert_eq!(plinth.kd, Vec3A::new(0.5, 0.5, 0.55));
+    let panel = s.materials.iter().find(|m| m.emission_texture.is_some()).expect("panel");
+    assert_eq!(panel.emission, Vec3A::splat(6.0));
+    // The crate's front face (z = 0.5) at its centre: uv (0.5, 0.5), the middle of a 4x4
+    // checker, where bilinear filtering averages two red and two white texels. (The ray runs
+    // exactly along −z: its −0 components once made the BVH miss everything.)
+    let mut stats = Stats::default();
+    let ray = Ray::new(Vec3A::new(0.0, 0.5, 3.0), -Vec3A::Z, 0.0);
+    let hit = s.accel.intersect_ray(&ray, &mut stats).expect("hit");
+    let Owner::Surface(m) = hit.owner else { panic!() };
+    let kd = s.material_at(m, &hit, &ray).kd;
+    let red = Vec3A::new(200.0, 30.0, 30.0) / 255.0;
+    let lin = |c: Vec3A| Vec3A::new(srgb(c.x), srgb(c.y), srgb(c.z));
+    let expect = (lin(red) + Vec3A::ONE) * 0.5;
+    assert!(close(kd, expect, 1e-4), "{kd} vs {expect}");
+    // A quarter of the way in: the centre of a texel, no filtering.
+    let ray = Ray::new(Vec3A::new(-0.375, 0.875, 3.0), -Vec3A::Z, 0.0);
+    let hit = s.accel.intersect_ray(&ray, &mut stats).expect("hit");
+    assert!(close(s.material_at(m, &hit, &ray).kd, lin(red), 1e-4));
+}
+
+fn srgb(c: f32) -> f32 {
+    penumbra_core::texture::srgb_to_linear(c)
+}
+
+#[test]
+fn broken_obj_files_name_the_file_and_line() {
+    let e = Scene::load(&model("missing_mtl.obj")).err().expect("missing MTL").to_string();
+    assert!(e.contains("missing_mtl.obj:1: mtllib `nowhere.mtl`"), "{e}");
+    let e = Scene::load(&model("missing_tex.obj")).err().expect("missing texture").to_string();
+    assert!(e.contains("missing_tex.mtl:4: map_Kd `no_such_image.png`"), "{e}");
+    let e = toml_scene(&format!("{HEAD}[[objects]]\ntype = \"mesh\"\nfile = \"missing_tex.obj\"\n"))
+        .err()
+        .expect("through a scene too")
+        .to_string();
+    assert!(e.contains("inline.toml") && e.contains("objects[0].file") && e.contains("missing_tex.mtl:4"), "{e}");
+}
+
+#[test]
+fn gltf_nodes_cameras_lights_and_materials() {
+    let glb = Scene::load(&model("lamp.glb")).expect("lamp.glb");
+    let gltf = Scene::load(&model("lamp.gltf")).expect("lamp.gltf");
+    assert_eq!(glb.accel.primitive_count(), gltf.accel.primitive_count());
+    assert_eq!(glb.desc.camera, gltf.desc.camera);
+    // The file's camera: at (0, 1.6, 5.5), tilted 15° down, 35° field of view.
+    let c = &glb.camera;
+    assert!(close(c.position, Vec3A::new(0.0, 1.6, 5.5), 1e-5));
+    assert!((c.forward.y + 15f32.to_radians().sin()).abs() < 1e-5, "{}", c.forward);
+    assert!((c.tan_half_vfov - 17.5f32.to_radians().tan()).abs() < 1e-5);
+    // One point light of 683·40/(4π) cd = 40/(4π) W/sr.
+    let [Light::Point(l)] = glb.lights[..] else { panic!("{:?}", glb.lights) };
+    assert!(close(l.intensity, Vec3A::splat(40.0 / (4.0 * std::f32::consts::PI)), 1e-4));
+    assert!(close(l.position, Vec3A::new(2.0, 3.0, 2.0), 1e-6));
+    // The gold cube: in `group` (translation (0, 0.5, 0), 30° about y) by a matrix
+    // (translation (1.2, -0.2, 0), scale 0.6): centre (1.2 cos 30°, 0.3, -1.2 sin 30°).
+    let gold = glb.materials.iter().position(|m| m.kr == Vec3A::new(1.0, 0.78, 0.34)).expect("gold") as u32;
+    let (lo, hi) = bounds_of(&glb, gold);
+    let centre = (lo + hi) * 0.5;
+    let want = Vec3A::new(1.2 * 30f32.to_radians().cos(), 0.3, -1.2 * 30f32.to_radians().sin());
+    assert!(close(centre, want, 1e-5), "{centre} vs {want}");
+    let m = &glb.materials[gold as usize];
+    assert_eq!(m.reflection, penumbra_core::bsdf::Reflection::from_exponent(gloss_n_of_roughness(0.3)));
+    // Glass: transmission with Fresnel at ior 1.5; the floor has no specular layer.
+    assert!(glb.materials.iter().any(|m| m.kt == Vec3A::ONE && m.fresnel && m.ior == 1.5));
+    assert!(glb.materials.iter().any(|m| m.kd == Vec3A::new(0.6, 0.6, 0.65) && m.kr == Vec3A::ZERO));
+    assert!(glb.materials.iter().any(|m| close(m.emission, Vec3A::new(4.0, 3.6, 3.2), 1e-6)));
+    assert_eq!(glb.textures.len(), 1);
+    // The sampler clamps t and repeats s.
+    let t = &glb.textures[0];
+    assert_eq!(t.sample(Vec2::new(0.125, -5.0)), t.sample(Vec2::new(1.125, 0.125)));
+}
+
+#[test]
+fn roughness_maps_to_gloss_n_by_matching_lobe_widths() {
+    assert_eq!(gloss_n_of_roughness(0.0), None);
+    assert_eq!(gloss_n_of_roughness(1.0), Some(2.0));
+    assert!((gloss_n_of_roughness(0.5).unwrap() - 32.0).abs() < 1e-4);
+}
+
+#[test]
+fn a_scene_includes_a_gltf_file_and_overrides_materials_and_lights_by_name() {
+    let text = "[camera]\nposition = [0, 2, 8]\nlook_at = [0, 0.5, 0]\nf_number = 2.8\n\
+        [materials.crate]\ndiffuse = [0.1, 0.2, 0.9]\n\
+        [[objects]]\ntype = \"mesh\"\nfile = \"lamp.glb\"\nfile_lights = false\nrotate = [0, 45, 0]\n\
+        [[lights]]\ntype = \"sphere\"\ncenter = [0, 5, 0]\nradius = 0.5\npower = 100\n";
+    let s = toml_scene(text).expect("scene");
+    assert!(s.camera.aperture_radius > 0.0);
+    assert_eq!(s.lights.len(), 1, "the file's lamp is left out; the scene's sphere light is in");
+    assert!(matches!(s.lights[0], Light::Sphere(_)));
+    let crate_m = s.materials.iter().filter(|m| m.kd == Vec3A::new(0.1, 0.2, 0.9)).count();
+    assert_eq!(crate_m, 1, "the scene's `crate` replaces the file's");
+    assert!(s.materials.iter().all(|m| m.diffuse_texture.is_none()), "so the checker is not used");
+    assert!(s.textures.is_empty());
+}
+
+#[test]
+fn a_scene_without_textures_does_no_texture_work() {
+    let s = toml_scene(&format!(
+        "{HEAD}[[objects]]\ntype = \"mesh\"\nfile = \"../tetra.obj\"\nmaterial = \"w\"\n"
+    ))
+    .unwrap();
+    assert!(s.textures.is_empty() && s.materials.iter().all(|m| !m.is_textured()));
+    assert!(s.accel.primitives().iter().all(|p| !matches!(p.shape, Shape::Triangle { uvs, .. } if uvs != u32::MAX)));
+}
