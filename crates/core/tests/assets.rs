@@ -100,7 +100,7 @@ fn obj_materials_map_onto_penumbra_and_textures_are_looked_up_bilinearly() {
     assert_eq!(s.textures.len(), 2, "checker and glow, each loaded once");
     let notes = s.notes.join("\n");
     assert!(notes.contains("no camera") && !notes.contains("no lights"), "{notes}");
-    assert!(s.lights.is_empty(), "the emissive panel lights the scene; no default light");
+    assert!(matches!(s.lights[..], [Light::Mesh(_)]), "the emissive panel lights the scene; no default light");
     let crate_m = s.materials.iter().find(|m| m.diffuse_texture.is_some()).expect("textured crate");
     assert_eq!(crate_m.kd, Vec3A::ONE);
     let plinth = s.materials.iter().find(|m| m.kr.x > 0.0).expect("glossy plinth");
@@ -155,8 +155,8 @@ fn gltf_nodes_cameras_lights_and_materials() {
     assert!(close(c.position, Vec3A::new(0.0, 1.6, 5.5), 1e-5));
     assert!((c.forward.y + 15f32.to_radians().sin()).abs() < 1e-5, "{}", c.forward);
     assert!((c.tan_half_vfov - 17.5f32.to_radians().tan()).abs() < 1e-5);
-    // One point light of 683·40/(4π) cd = 40/(4π) W/sr.
-    let [Light::Point(l)] = glb.lights[..] else { panic!("{:?}", glb.lights) };
+    // One point light of 683·40/(4π) cd = 40/(4π) W/sr, and the emissive panel.
+    let [Light::Point(l), Light::Mesh(_)] = &glb.lights[..] else { panic!("{:?}", glb.lights) };
     assert!(close(l.intensity, Vec3A::splat(40.0 / (4.0 * std::f32::consts::PI)), 1e-4));
     assert!(close(l.position, Vec3A::new(2.0, 3.0, 2.0), 1e-6));
     // The gold cube: in `group` (translation (0, 0.5, 0), 30° about y) by a matrix
@@ -193,8 +193,8 @@ fn a_scene_includes_a_gltf_file_and_overrides_materials_and_lights_by_name() {
         [[lights]]\ntype = \"sphere\"\ncenter = [0, 5, 0]\nradius = 0.5\npower = 100\n";
     let s = toml_scene(text).expect("scene");
     assert!(s.camera.aperture_radius > 0.0);
-    assert_eq!(s.lights.len(), 1, "the file's lamp is left out; the scene's sphere light is in");
-    assert!(matches!(s.lights[0], Light::Sphere(_)));
+    // The file's lamp is left out; the scene's sphere light and the file's emissive panel are in.
+    assert!(matches!(s.lights[..], [Light::Sphere(_), Light::Mesh(_)]), "{:?}", s.lights);
     let crate_m = s.materials.iter().filter(|m| m.kd == Vec3A::new(0.1, 0.2, 0.9)).count();
     assert_eq!(crate_m, 1, "the scene's `crate` replaces the file's");
     assert!(s.materials.iter().all(|m| m.diffuse_texture.is_none()), "so the checker is not used");

@@ -4,6 +4,7 @@
 * checker.png        4x4 sRGB checker (red / white), a diffuse texture
 * glow.png           2x2 emission texture
 * crate.obj/.mtl     a textured cube, a glossy plinth and an emissive panel (OBJ + MTL)
+* panel.obj          a bare 1x1 quad facing down (an emitter for integrator tests)
 * missing_mtl.obj    names an MTL file that does not exist (an error test)
 * missing_tex.obj/.mtl  an MTL whose map_Kd names a missing image (an error test)
 * lamp.gltf/.bin and lamp.glb: a node tree (TRS parent, matrix child) of a cube mesh with
@@ -102,6 +103,8 @@ def obj_files():
             ]
         ),
     )
+    # A 1x1 panel facing down at y = 1 (a light in the integrator tests).
+    write("panel.obj", "v -0.5 1 -0.5\nv 0.5 1 -0.5\nv 0.5 1 0.5\nv -0.5 1 0.5\nf 1 2 3\nf 1 3 4\n")
     write("missing_mtl.obj", "mtllib nowhere.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n")
     write("missing_tex.obj", "mtllib missing_tex.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n")
     write("missing_tex.mtl", "newmtl a\nKd 1 1 1\n\nmap_Kd no_such_image.png\n")

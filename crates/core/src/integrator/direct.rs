@@ -8,11 +8,46 @@ use crate::accel::{NO_PRIM, Owner};
 use crate::bsdf::Bsdf;
 use crate::bsdf::diffuse::cosine_direction;
 use crate::interaction::{Interaction, SHADOW_EPSILON};
-use crate::light::{LightFrom, LightSample};
+use crate::accel::Hit;
+use crate::interaction::Ray;
+use crate::light::{Light, LightFrom, LightSample};
+use crate::material::Material;
 use glam::{BVec4A, Vec2, Vec3A, Vec4};
 use std::f32::consts::FRAC_1_PI;
 
+/// How a light (or an emissive mesh that is one) seen by the next ray counts.
+#[derive(Clone, Copy)]
+pub(super) enum LightCount {
+    /// Fully (after the camera, a mirror or a translucent lobe).
+    Full,
+    /// Not at all (after a diffuse bounce: next-event estimation took it).
+    None,
+    /// MIS-weighted with this lobe density (after a gloss bounce).
+    Mis(f32),
+}
+
 impl Tracer<'_> {
+    /// Emission of material `m` at `hit` seen along `ray`: all of it, unless the surface is an
+    /// emissive mesh that is also a light (`Scene::emitter_of`), which counts as `count` says,
+    /// its light-sampling density taken at the hit.
+    #[inline]
+    pub(super) fn surface_emission(&self, m: &Material, ray: &Ray, hit: &Hit, count: LightCount) -> Vec3A {
+        let Owner::Surface(mi) = hit.owner else { return Vec3A::ZERO };
+        let li = self.scene.emitter_of.get(mi as usize).copied().unwrap_or(u32::MAX);
+        if li == u32::MAX {
+            return m.emission;
+        }
+        let Light::Mesh(light) = &self.scene.lights[li as usize] else { return m.emission };
+        match count {
+            LightCount::Full => m.emission,
+            LightCount::None => Vec3A::ZERO,
+            LightCount::Mis(pg) => {
+                let pl = light.pdf_at(ray.o, ray.at(hit.surface.t), hit.surface.ng);
+                if pl > 0.0 { m.emission * (pg / (pg + pl)) } else { m.emission }
+            }
+        }
+    }
+
     /// Direct light from the lights on a Lambertian surface, divided by k_d:
     /// Σ_lights L·cos/π / pdf (unbiased cone sampling; Shirley 1996), plus the environment
     /// through one cosine-distributed shadow ray when `environment`.
@@ -23,7 +58,7 @@ impl Tracer<'_> {
         // each area light; later vertices take one.
         let k = std::mem::replace(&mut self.light_split, 1);
         for (li, light) in self.scene.lights.iter().enumerate() {
-            let Some(from) = light.seen_from(s.p) else { continue };
+            let Some(from) = light.seen_from(light.sample_origin(s.p, origin)) else { continue };
             if light.is_delta() {
                 sum += self.light_contribution(s, origin, li, from.sample(Vec2::ZERO));
                 continue;
@@ -37,11 +72,12 @@ impl Tracer<'_> {
             for first in (0..k).step_by(4) {
                 let n = (k - first).min(4) as usize;
                 self.sampler.get_2d_split(first, k, &mut us[..n]);
-                if k > 2 {
-                    part += self.light_contributions4(s, origin, li, &from, &us, n);
-                } else {
-                    for &u in &us[..n] {
-                        part += self.light_contribution(s, origin, li, from.sample(u));
+                match if k > 2 { self.light_contributions4(s, origin, li, &from, &us, n) } else { None } {
+                    Some(c) => part += c,
+                    None => {
+                        for &u in &us[..n] {
+                            part += self.light_contribution(s, origin, li, from.sample(u));
+                        }
                     }
                 }
             }
@@ -62,20 +98,21 @@ impl Tracer<'_> {
     }
 
     /// The sum of [`Tracer::light_contribution`] over the first `n` (1..=4) points `us` of
-    /// area light `li` (the other lanes are ignored).
+    /// area light `li` (the other lanes are ignored); `None` if the light cannot take four at
+    /// once.
     #[inline]
     fn light_contributions4(
         &mut self,
         s: &Interaction,
         origin: Vec3A,
         li: usize,
-        from: &LightFrom,
+        from: &LightFrom<'_>,
         us: &[Vec2; 4],
         n: usize,
-    ) -> Vec3A {
+    ) -> Option<Vec3A> {
         let ux = Vec4::new(us[0].x, us[1].x, us[2].x, us[3].x);
         let uy = Vec4::new(us[0].y, us[1].y, us[2].y, us[3].y);
-        let ls = from.sample4(ux, uy);
+        let ls = from.sample4(ux, uy)?;
         let [wx, wy, wz] = ls.wi;
         let cos = wx * s.n.x + wy * s.n.y + wz * s.n.z;
         let cos_g = wx * s.ng.x + wy * s.ng.y + wz * s.ng.z;
@@ -83,14 +120,14 @@ impl Tracer<'_> {
         let active = cos.cmpgt(Vec4::ZERO) & cos_g.cmpgt(Vec4::ZERO) & lanes;
         let n = active.bitmask().count_ones();
         if n == 0 {
-            return Vec3A::ZERO;
+            return Some(Vec3A::ZERO);
         }
         self.stats.shadow_rays += u64::from(n);
         let tmax = ls.dist * (1.0 - SHADOW_EPSILON);
         let own = Some(Owner::Light(li as u32));
         let blocked = self.scene.accel.occluded4(origin, ls.wi, tmax, active, self.time, own, s.from, self.stats);
         let lit = Vec4::select(active & !blocked, cos, Vec4::ZERO);
-        ls.weight * (lit.element_sum() * FRAC_1_PI)
+        Some(ls.weight * (lit.element_sum() * FRAC_1_PI))
     }
 
     /// One sample of light `li` at `s`: L·cos/π / pdf if the shadow ray is clear.
@@ -167,7 +204,7 @@ impl Tracer<'_> {
             }
             self.stats.cone_samples += 1;
             let u = self.sampler.get_2d();
-            let Some(ls) = light.sample_li(s.p, u) else { continue };
+            let Some(ls) = light.sample_li(light.sample_origin(s.p, origin), u) else { continue };
             if ls.wi.dot(s.ng) <= 0.0 {
                 continue;
             }
@@ -175,7 +212,7 @@ impl Tracer<'_> {
             if pg <= 0.0 {
                 continue;
             }
-            let pl = light.pdf_li(s.p, ls.wi);
+            let pl = ls.pdf.unwrap_or_else(|| light.pdf_li(s.p, ls.wi));
             self.stats.shadow_rays += 1;
             let own = Some(Owner::Light(li as u32));
             let tmax = ls.dist * (1.0 - SHADOW_EPSILON);

@@ -4,6 +4,7 @@
 //! each sample draws one lens point, one time, one point per light and one lobe direction per
 //! hit. Diffuse surfaces get no indirect light (unless the photon integrator adds it).
 
+use super::direct::LightCount;
 use super::{Integrator, Tracer};
 use crate::accel::Owner;
 use crate::bsdf::{Bsdf, luminance};
@@ -43,7 +44,10 @@ impl Tracer<'_> {
             Owner::Surface(m) => scene.material_at(m, &hit, ray),
         };
         let s = Interaction::new(&scene.accel, ray, &hit);
-        let mut l = m.emission;
+        let mut l = match lobe_pdf {
+            None => m.emission,
+            Some(pg) => self.surface_emission(&m, ray, &hit, LightCount::Mis(pg)),
+        };
         if depth >= self.max_depth {
             return l;
         }

@@ -2,6 +2,7 @@
 //! followed per hit (chosen by weight), MIS between gloss-lobe and light sampling, Russian
 //! roulette past four bounces.
 
+use super::direct::LightCount;
 use super::{Integrator, Tracer};
 use crate::accel::Owner;
 use crate::bsdf::{Bsdf, LobeKind};
@@ -15,17 +16,6 @@ impl Integrator for Path {
     fn li(&self, t: &mut Tracer<'_>, ray: &Ray) -> Vec3A {
         t.path_from(*ray, Vec3A::ONE, LightCount::Full, 1)
     }
-}
-
-/// How the path tracer counts a light its next ray hits.
-#[derive(Clone, Copy)]
-enum LightCount {
-    /// Fully (after the camera, a mirror or a translucent lobe).
-    Full,
-    /// Not at all (after a diffuse bounce: next-event estimation took it).
-    None,
-    /// MIS-weighted with this lobe density (after a gloss bounce).
-    Mis(f32),
 }
 
 impl Tracer<'_> {
@@ -54,7 +44,7 @@ impl Tracer<'_> {
                 Owner::Surface(m) => scene.material_at(m, &hit, &ray),
             };
             let s = Interaction::new(&scene.accel, &ray, &hit);
-            l += beta * m.emission;
+            l += beta * self.surface_emission(&m, &ray, &hit, light_weight);
             if depth >= self.max_depth {
                 break;
             }

@@ -3,6 +3,7 @@
 //! density estimation, indirect light by one final-gather ray. Also photon tracing from the
 //! lights, which scatters by the same BSDF and lobe choice as camera paths.
 
+use super::direct::LightCount;
 use super::{Integrator, Tracer};
 use crate::accel::Owner;
 use crate::bsdf::diffuse::cosine_direction;
@@ -46,8 +47,8 @@ impl Tracer<'_> {
         l
     }
 
-    /// Radiance along a final-gather ray: photons at diffuse hits, plus emissive surfaces (which
-    /// emit no photons) and, after a specular, glossy or translucent event, the background.
+    /// Radiance along a final-gather ray: photons at diffuse hits, plus emissive surfaces that
+    /// emit no photons (not emissive meshes, which are lights) and, after a specular, glossy or translucent event, the background.
     /// Lights seen along it count nothing (the shadow rays and the caustic estimate at the
     /// gather's origin hold them), nor does the background seen straight from the origin (the
     /// distributed tracer's environment sample holds it). Specular, glossy and translucent
@@ -64,8 +65,9 @@ impl Tracer<'_> {
             return Vec3A::ZERO;
         };
         let m = &*scene.material_at(mi, &hit, ray);
-        // As in the path tracer, emission counts at the last vertex too.
-        let mut l = m.emission;
+        // As in the path tracer, emission counts at the last vertex too; emissive meshes that
+        // are lights count nothing, like lights (they emit photons).
+        let mut l = self.surface_emission(m, ray, &hit, LightCount::None);
         if depth >= self.max_depth {
             return l;
         }

@@ -2,9 +2,11 @@
 //! `sample_li`, `pdf_li`), what photon tracing needs (`sample_emission`, `power`), and whether
 //! they can be hit (`is_delta`, `shape`). One file per kind; a new kind adds a variant here.
 
+mod mesh;
 mod point;
 mod sphere;
 
+pub use mesh::{EmitTriangle, MeshFrom, MeshLight};
 pub use point::PointLight;
 pub use sphere::{SphereFrom, SphereLight};
 
@@ -12,12 +14,14 @@ use crate::shape::Shape;
 use glam::{Vec2, Vec3A, Vec4};
 
 /// A light.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Light {
     /// A point (radius 0): a delta light, reached only by shadow rays.
     Point(PointLight),
     /// An emitting sphere, sampled by the cone it subtends.
     Sphere(SphereLight),
+    /// The emitting triangles of one material, sampled by area.
+    Mesh(MeshLight),
 }
 
 /// A direction towards a light with what arrives along it.
@@ -30,6 +34,9 @@ pub struct LightSample {
     /// Radiance divided by the pdf (area lights), or irradiance at normal incidence I/d²
     /// (delta lights).
     pub weight: Vec3A,
+    /// Solid-angle density of `wi`, for lights whose density varies with the sampled point
+    /// (mesh lights); `None` where [`Light::pdf_li`] gives it.
+    pub pdf: Option<f32>,
 }
 
 impl Light {
@@ -46,15 +53,17 @@ impl Light {
         match self {
             Self::Point(l) => l.power(),
             Self::Sphere(l) => l.power(),
+            Self::Mesh(l) => l.power(),
         }
     }
 
-    /// Radiance leaving the light's surface towards a ray that hits it (zero for delta lights).
+    /// Radiance leaving the light's surface towards a ray that hits it as the light (zero for
+    /// delta lights, and for mesh lights, whose triangles rays hit as surfaces).
     #[inline]
     #[must_use]
     pub fn radiance(&self) -> Vec3A {
         match self {
-            Self::Point(_) => Vec3A::ZERO,
+            Self::Point(_) | Self::Mesh(_) => Vec3A::ZERO,
             Self::Sphere(l) => l.radiance,
         }
     }
@@ -63,7 +72,7 @@ impl Light {
     #[must_use]
     pub fn shape(&self) -> Option<Shape> {
         match self {
-            Self::Point(_) => None,
+            Self::Point(_) | Self::Mesh(_) => None,
             Self::Sphere(l) => Some(Shape::Sphere { center: l.center, radius: l.radius }),
         }
     }
@@ -74,6 +83,7 @@ impl Light {
         match self {
             Self::Point(l) => (l.position, l.position),
             Self::Sphere(l) => (l.center - Vec3A::splat(l.radius), l.center + Vec3A::splat(l.radius)),
+            Self::Mesh(l) => l.bounds(),
         }
     }
 
@@ -81,11 +91,22 @@ impl Light {
     /// nothing reaches `p` from it (inside a sphere light, or on a point light).
     #[inline]
     #[must_use]
-    pub fn seen_from(&self, p: Vec3A) -> Option<LightFrom> {
+    pub fn seen_from(&self, p: Vec3A) -> Option<LightFrom<'_>> {
         match self {
             Self::Point(l) => l.seen_from(p),
             Self::Sphere(l) => l.seen_from(p),
+            Self::Mesh(l) => l.seen_from(p),
         }
+    }
+
+    /// The point a shading point at `p`, whose shadow rays leave from `origin` (offset off its
+    /// surface), samples this light from: `p`, except for mesh lights, whose triangles can
+    /// block their own shadow rays (a sphere light's surface is skipped): a ray from `origin`
+    /// aimed at a point drawn from `p` would meet the triangle's plane short of that point.
+    #[inline]
+    #[must_use]
+    pub fn sample_origin(&self, p: Vec3A, origin: Vec3A) -> Vec3A {
+        if matches!(self, Self::Mesh(_)) { origin } else { p }
     }
 
     /// One direction towards the light from `p` (`u` ignored by delta lights).
@@ -103,6 +124,7 @@ impl Light {
         match self {
             Self::Point(_) => 0.0,
             Self::Sphere(l) => l.pdf_li(o, wi),
+            Self::Mesh(l) => l.pdf_li(o, wi),
         }
     }
 
@@ -113,6 +135,7 @@ impl Light {
         match self {
             Self::Point(l) => l.sample_emission(u_pos),
             Self::Sphere(l) => l.sample_emission(u_pos, u_dir),
+            Self::Mesh(l) => l.sample_emission(u_pos, u_dir),
         }
     }
 }
@@ -120,11 +143,13 @@ impl Light {
 /// A light as seen from one shading point (see [`Light::seen_from`]): what its samples from
 /// there share, computed once for several.
 #[derive(Clone, Copy, Debug)]
-pub enum LightFrom {
+pub enum LightFrom<'a> {
     /// A delta light: its one direction.
     Delta(LightSample),
     /// A sphere light: the cone it subtends.
     Sphere(SphereFrom),
+    /// A mesh light: its triangles, and the point.
+    Mesh(MeshFrom<'a>),
 }
 
 /// Four directions towards a light, structure of arrays (see [`LightFrom::sample4`]).
@@ -138,7 +163,7 @@ pub struct LightSamples4 {
     pub weight: Vec3A,
 }
 
-impl LightFrom {
+impl LightFrom<'_> {
     /// One direction (`u` ignored by delta lights).
     #[inline]
     #[must_use]
@@ -146,21 +171,24 @@ impl LightFrom {
         match self {
             Self::Delta(s) => *s,
             Self::Sphere(f) => f.sample(u),
+            Self::Mesh(f) => f.sample(u),
         }
     }
 
     /// [`LightFrom::sample`] of four points at once (`ux`, `uy` their coordinates), the same
-    /// operations lane by lane.
+    /// operations lane by lane; `None` for mesh lights, whose samples differ in weight (the
+    /// caller takes them one by one).
     #[inline]
     #[must_use]
-    pub fn sample4(&self, ux: Vec4, uy: Vec4) -> LightSamples4 {
+    pub fn sample4(&self, ux: Vec4, uy: Vec4) -> Option<LightSamples4> {
         match self {
-            Self::Delta(s) => LightSamples4 {
+            Self::Delta(s) => Some(LightSamples4 {
                 wi: [Vec4::splat(s.wi.x), Vec4::splat(s.wi.y), Vec4::splat(s.wi.z)],
                 dist: Vec4::splat(s.dist),
                 weight: s.weight,
-            },
-            Self::Sphere(f) => f.sample4(ux, uy),
+            }),
+            Self::Sphere(f) => Some(f.sample4(ux, uy)),
+            Self::Mesh(_) => None,
         }
     }
 }

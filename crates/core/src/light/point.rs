@@ -24,14 +24,14 @@ impl PointLight {
     /// The direction and distance from `p`, carrying I/d²; `None` at the light itself.
     #[inline]
     #[must_use]
-    pub fn seen_from(&self, p: Vec3A) -> Option<LightFrom> {
+    pub fn seen_from(&self, p: Vec3A) -> Option<LightFrom<'static>> {
         let to_c = self.position - p;
         let d2 = to_c.length_squared();
         let d = d2.sqrt();
         if d == 0.0 {
             return None;
         }
-        Some(LightFrom::Delta(LightSample { wi: to_c / d, dist: d, weight: self.intensity / d2 }))
+        Some(LightFrom::Delta(LightSample { wi: to_c / d, dist: d, weight: self.intensity / d2, pdf: None }))
     }
 
     /// A photon leaving in a uniform direction (flux Φ = 4πI before the split).

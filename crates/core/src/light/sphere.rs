@@ -45,7 +45,7 @@ impl SphereLight {
     /// nothing reaches an interior point.
     #[inline]
     #[must_use]
-    pub fn seen_from(&self, p: Vec3A) -> Option<LightFrom> {
+    pub fn seen_from(&self, p: Vec3A) -> Option<LightFrom<'static>> {
         let to_c = self.center - p;
         let d = to_c.length_squared().sqrt();
         if d <= self.radius * (1.0 + 1e-6) {
@@ -93,7 +93,7 @@ impl SphereFrom {
         let b = self.d * local.z;
         let sin2 = (local.x * local.x + local.y * local.y).min(1.0);
         let dist = (b - (self.radius * self.radius - self.d * self.d * sin2).max(0.0).sqrt()).max(0.0);
-        LightSample { wi, dist, weight: self.weight }
+        LightSample { wi, dist, weight: self.weight, pdf: None }
     }
 
     /// [`SphereFrom::sample`] of four points at once, lane by lane.

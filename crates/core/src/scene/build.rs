@@ -11,7 +11,7 @@ use crate::texture::Texture;
 use std::borrow::Cow;
 use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
-use crate::light::{Light, PointLight, SphereLight};
+use crate::light::{EmitTriangle, Light, MeshLight, PointLight, SphereLight};
 use crate::material::Material;
 use crate::settings::RenderSettings;
 use crate::shape::Shape;
@@ -65,6 +65,9 @@ pub struct Scene {
     pub textures: Vec<Arc<Texture>>,
     /// What building decided on its own (defaults, fallbacks of model files), for the log.
     pub notes: Vec<String>,
+    /// Per material, the index of the mesh light made of its emitting triangles, or
+    /// `u32::MAX`: rays that hit such a triangle weigh its emission against light sampling.
+    pub emitter_of: Vec<u32>,
 }
 
 impl Scene {
@@ -318,6 +321,11 @@ impl Scene {
             lights.push(light);
         }
         lights.extend(file_point_lights.into_iter().map(Light::Point));
+        let mut emitter_of = vec![u32::MAX; materials.len()];
+        for (m, light) in emitting_meshes(&prims, &materials, &textures, &uvs, &mut notes) {
+            emitter_of[m as usize] = lights.len() as u32;
+            lights.push(Light::Mesh(light));
+        }
         let motion = moving && moving_possible;
         let (t0, t1) = if motion {
             (camera.shutter_open, camera.shutter_close)
@@ -358,6 +366,7 @@ impl Scene {
             specular_spheres,
             textures,
             notes,
+            emitter_of,
         })
     }
 
@@ -437,6 +446,44 @@ fn file_material_slots(
     let grey = MaterialDesc { diffuse: Some([0.8; 3]), ..MaterialDesc::default() };
     materials.push(build_material(ctx, p, &grey)?);
     Ok(slots)
+}
+
+/// The emitting triangles of each emissive material as one mesh light (materials in index
+/// order). Spheres, quads and planes with emission stay lit only by what sees them, as do
+/// moving triangles (a light is sampled where it is at time 0), with a note.
+fn emitting_meshes(
+    prims: &[Primitive],
+    materials: &[Material],
+    textures: &[Arc<Texture>],
+    uvs: &[glam::Vec2],
+    notes: &mut Vec<String>,
+) -> Vec<(u32, MeshLight)> {
+    let mut tris: Vec<Vec<EmitTriangle>> = vec![Vec::new(); materials.len()];
+    let mut moving = false;
+    for p in prims {
+        let (Shape::Triangle { v0, e1, e2, uvs: k, .. }, Owner::Surface(m)) = (p.shape, p.owner) else { continue };
+        if materials[m as usize].emission.max_element() <= 0.0 {
+            continue;
+        }
+        if p.velocity != Vec3A::ZERO {
+            moving = true;
+            continue;
+        }
+        let uv = if k == u32::MAX { [glam::Vec2::ZERO; 3] } else { [0, 1, 2].map(|c| uvs[k as usize + c]) };
+        tris[m as usize].push(EmitTriangle { v0, e1, e2, uv });
+    }
+    if moving {
+        notes.push("moving emissive triangles light nothing (they are seen, not sampled)".into());
+    }
+    tris.into_iter()
+        .enumerate()
+        .filter(|(_, t)| !t.is_empty())
+        .filter_map(|(m, t)| {
+            let mat = &materials[m];
+            let texture = mat.emission_texture.map(|i| textures[i as usize].clone());
+            MeshLight::new(t, mat.emission, texture).map(|l| (m as u32, l))
+        })
+        .collect()
 }
 
 /// One placed model's triangles on their way into the BVH.
