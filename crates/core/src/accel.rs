@@ -3,7 +3,7 @@
 
 use crate::shape::{Shape, SurfaceHit, intersect_plane};
 use crate::stats::Stats;
-use glam::{BVec4A, Vec2, Vec3A, Vec4};
+use glam::{Affine3A, BVec4A, Mat3A, Vec2, Vec3A, Vec4};
 use obvhs::aabb::Aabb;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::{Ray, RayHit};
@@ -52,6 +52,91 @@ pub struct Hit {
     pub owner: Owner,
     /// Which primitive (for [`Accel::occluded_from`]): its index, or [`PLANE`] | plane index.
     pub prim: u32,
+    /// For an instance, the primitive of its mesh that was hit; else `u32::MAX`.
+    pub sub: u32,
+}
+
+/// A mesh stored once in object space with its own BVH, placed by [`Instance`]s.
+pub struct Blas {
+    bvh: Option<CwBvh>,
+    prims: Vec<Primitive>,
+    normals: Vec<Vec3A>,
+    uvs: Vec<Vec2>,
+}
+
+/// One placement of a [`Blas`].
+#[derive(Clone, Copy, Debug)]
+pub struct Instance {
+    /// Index in the accel's mesh table.
+    pub blas: u32,
+    /// World to object space.
+    pub to_object: Affine3A,
+    /// Object-space normals to world space (inverse transpose of the placement).
+    pub normal_to_world: Mat3A,
+}
+
+impl Blas {
+    /// A mesh of object-space triangles (normal and coordinate indices into `normals` and
+    /// `uvs`), with a BVH unless it is a handful.
+    #[must_use]
+    pub fn new(prims: Vec<Primitive>, normals: Vec<Vec3A>, uvs: Vec<Vec2>) -> Self {
+        if prims.len() <= LINEAR_MAX {
+            return Self { bvh: None, prims, normals, uvs };
+        }
+        let bounded: Vec<Bounded<'_>> = prims.iter().map(|p| Bounded(p, 0.0, 0.0)).collect();
+        let bvh =
+            obvhs::cwbvh::builder::build_cwbvh(&bounded, BvhBuildParams::medium_build(), &mut Duration::default());
+        let ordered = bvh.primitive_indices.iter().map(|&i| prims[i as usize]).collect();
+        Self { bvh: Some(bvh), prims: ordered, normals, uvs }
+    }
+
+    /// Object-space bounds.
+    #[must_use]
+    pub fn bounds(&self) -> (Vec3A, Vec3A) {
+        self.prims.iter().fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), p| {
+            let (a, b) = p.shape.bounds();
+            (lo.min(a), hi.max(b))
+        })
+    }
+
+    /// The triangles, in object space.
+    #[must_use]
+    pub fn primitives(&self) -> &[Primitive] {
+        &self.prims
+    }
+
+    /// The texture coordinates its triangles' `uvs` indices point into.
+    #[must_use]
+    pub fn uvs(&self) -> &[Vec2] {
+        &self.uvs
+    }
+
+    /// Nearest hit of the object-space ray `o + t·d` in (tmin, tmax): (t, primitive), or
+    /// infinity. The same parameter t as the world ray's, since `d` is not renormalised.
+    fn closest(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, stats: &mut Stats) -> (f32, u32) {
+        let mut best = (tmax, u32::MAX);
+        match &self.bvh {
+            None => {
+                for (i, p) in self.prims.iter().enumerate() {
+                    stats.triangle_tests += 1;
+                    let t = p.shape.intersect(o, d, tmin, best.0);
+                    if t < best.0 {
+                        best = (t, i as u32);
+                    }
+                }
+            }
+            Some(bvh) => {
+                let mut hit = RayHit::none();
+                if bvh.ray_traverse(bvh_ray(o, d, tmin, tmax), &mut hit, |r, id| {
+                    stats.triangle_tests += 1;
+                    self.prims[id].shape.intersect(r.origin, r.direction, r.tmin, r.tmax)
+                }) {
+                    best = (hit.t, hit.primitive_id);
+                }
+            }
+        }
+        if best.1 == u32::MAX { (f32::INFINITY, u32::MAX) } else { best }
+    }
 }
 
 /// Flag of plane indices in [`Hit::prim`].
@@ -154,6 +239,9 @@ pub struct Accel {
     normals: Vec<Vec3A>,
     /// Texture coordinates of triangles, three per textured triangle.
     uvs: Vec<Vec2>,
+    /// Meshes stored once, and their placements ([`Shape::Instance`] primitives).
+    blases: Vec<Blas>,
+    instances: Vec<Instance>,
     /// Flat scenes: the static spheres, four at a time.
     spheres4: Vec<Spheres4>,
     /// Flat scenes: the other primitives (indices in `prims`), tested one by one.
@@ -165,7 +253,9 @@ impl Accel {
     #[must_use]
     pub fn build(prims: Vec<Primitive>, planes: Vec<Plane>, normals: Vec<Vec3A>, t0: f32, t1: f32) -> Self {
         if prims.is_empty() {
-            return Self { bvh: None, prims, planes, normals, uvs: Vec::new(), spheres4: Vec::new(), others: Vec::new() };
+            return Self { bvh: None, prims, planes, normals, uvs: Vec::new(),
+            blases: Vec::new(),
+            instances: Vec::new(), spheres4: Vec::new(), others: Vec::new() };
         }
         if prims.len() <= LINEAR_MAX {
             // Few primitives: no BVH; static spheres in lanes of four, the rest one by one.
@@ -193,7 +283,9 @@ impl Accel {
                 }
                 spheres4.push(Spheres4 { cx: c[0], cy: c[1], cz: c[2], r2, prim });
             }
-            return Self { bvh: None, prims, planes, normals, uvs: Vec::new(), spheres4, others };
+            return Self { bvh: None, prims, planes, normals, uvs: Vec::new(),
+            blases: Vec::new(),
+            instances: Vec::new(), spheres4, others };
         }
         let bounded: Vec<Bounded<'_>> = prims.iter().map(|p| Bounded(p, t0, t1)).collect();
         let bvh =
@@ -205,9 +297,25 @@ impl Accel {
             planes,
             normals,
             uvs: Vec::new(),
+            blases: Vec::new(),
+            instances: Vec::new(),
             spheres4: Vec::new(),
             others: Vec::new(),
         }
+    }
+
+    /// Gives [`Shape::Instance`] primitives their meshes and placements.
+    #[must_use]
+    pub fn with_instances(mut self, blases: Vec<Blas>, instances: Vec<Instance>) -> Self {
+        self.blases = blases;
+        self.instances = instances;
+        self
+    }
+
+    /// The placements of meshes stored once, and the meshes.
+    #[must_use]
+    pub fn instances(&self) -> (&[Instance], &[Blas]) {
+        (&self.instances, &self.blases)
     }
 
     /// Gives triangles their texture coordinates (the table their `uvs` indices point into).
@@ -222,7 +330,18 @@ impl Accel {
     #[must_use]
     pub fn uv_at(&self, prim: u32, ray: &crate::interaction::Ray) -> Vec2 {
         match self.prims.get(prim as usize) {
-            Some(p) if prim & PLANE == 0 => p.shape.uv_at(ray.o - p.velocity * ray.time, ray.d, ray.t_min, &self.uvs),
+            Some(p) if prim & PLANE == 0 => {
+                let o = ray.o - p.velocity * ray.time;
+                match self.instance_ray(p, o, ray.d) {
+                    Some((inst, o, d)) => {
+                        let b = &self.blases[inst.blas as usize];
+                        // The sub-primitive is found again: the same nearest hit.
+                        let (_, sub) = b.closest(o, d, ray.t_min, f32::INFINITY, &mut Stats::default());
+                        b.prims.get(sub as usize).map_or(Vec2::ZERO, |q| q.shape.uv_at(o, d, ray.t_min, &b.uvs))
+                    }
+                    None => p.shape.uv_at(o, ray.d, ray.t_min, &self.uvs),
+                }
+            }
             _ => Vec2::ZERO,
         }
     }
@@ -258,18 +377,43 @@ impl Accel {
         &self.prims
     }
 
-    /// Whether any primitive is a triangle.
+    /// Whether any primitive is a triangle (or a placed mesh).
     #[must_use]
     pub fn has_triangles(&self) -> bool {
-        self.prims.iter().any(|p| matches!(p.shape, Shape::Triangle { .. }))
+        self.prims.iter().any(|p| matches!(p.shape, Shape::Triangle { .. } | Shape::Instance { .. }))
+    }
+
+    /// For an instance primitive, its placement and the ray `o + t·d` (`o` at the ray's time)
+    /// in its object space.
+    #[inline]
+    fn instance_ray(&self, p: &Primitive, o: Vec3A, d: Vec3A) -> Option<(&Instance, Vec3A, Vec3A)> {
+        let Shape::Instance { index, .. } = p.shape else { return None };
+        let inst = &self.instances[index as usize];
+        Some((inst, inst.to_object.transform_point3a(o), inst.to_object.transform_vector3a(d)))
+    }
+
+    /// Nearest hit of primitive `p` along `o + t·d` at `time`: (t, the mesh's primitive for
+    /// instances, else `u32::MAX`).
+    #[inline]
+    fn prim_hit(&self, p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> (f32, u32) {
+        match p.shape {
+            Shape::Triangle { .. } => {
+                stats.triangle_tests += 1;
+                (p.shape.intersect(o - p.velocity * time, d, tmin, tmax), u32::MAX)
+            }
+            Shape::Instance { index, .. } => {
+                let inst = &self.instances[index as usize];
+                let o = inst.to_object.transform_point3a(o - p.velocity * time);
+                let d = inst.to_object.transform_vector3a(d);
+                self.blases[inst.blas as usize].closest(o, d, tmin, tmax, stats)
+            }
+            _ => (p.shape.intersect(o - p.velocity * time, d, tmin, tmax), u32::MAX),
+        }
     }
 
     #[inline]
-    fn prim_t(p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> f32 {
-        if matches!(p.shape, Shape::Triangle { .. }) {
-            stats.triangle_tests += 1;
-        }
-        p.shape.intersect(o - p.velocity * time, d, tmin, tmax)
+    fn prim_t(&self, p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> f32 {
+        self.prim_hit(p, o, d, tmin, tmax, time, stats).0
     }
 
     /// Closest hit along `ray`.
@@ -284,6 +428,7 @@ impl Accel {
     pub fn intersect(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> Option<Hit> {
         let mut best_t = tmax;
         let mut best: Option<usize> = None;
+        let mut sub = u32::MAX;
         if self.bvh.is_none() {
             let a = d.length_squared();
             let inv_a = 1.0 / a;
@@ -297,20 +442,30 @@ impl Accel {
                 }
             }
             for &i in &self.others {
-                let t = Self::prim_t(&self.prims[i as usize], o, d, tmin, best_t, time, stats);
+                let (t, s) = self.prim_hit(&self.prims[i as usize], o, d, tmin, best_t, time, stats);
                 if t < best_t {
                     best_t = t;
                     best = Some(i as usize);
+                    sub = s;
                 }
             }
         } else if let Some(bvh) = &self.bvh {
             let mut hit = RayHit::none();
             let ray = bvh_ray(o, d, tmin, tmax);
+            // The mesh primitive of the nearest instance hit so far (the traversal keeps t).
+            let mut nearest_sub = (f32::INFINITY, u32::MAX);
             if bvh.ray_traverse(ray, &mut hit, |r, id| {
-                Self::prim_t(&self.prims[id], r.origin, r.direction, r.tmin, r.tmax, time, stats)
+                let (t, s) = self.prim_hit(&self.prims[id], r.origin, r.direction, r.tmin, r.tmax, time, stats);
+                if s != u32::MAX && t < nearest_sub.0 {
+                    nearest_sub = (t, s);
+                }
+                t
             }) {
                 best_t = hit.t;
                 best = Some(hit.primitive_id as usize);
+                if nearest_sub.0 == best_t {
+                    sub = nearest_sub.1;
+                }
             }
         }
         let mut best_plane = None;
@@ -327,13 +482,22 @@ impl Accel {
                 surface: SurfaceHit { t: best_t, ng: pl.normal, ns: pl.normal },
                 owner: Owner::Surface(pl.material),
                 prim: PLANE | i as u32,
+                sub: u32::MAX,
             });
         }
         let best = best?;
         let p = &self.prims[best];
         let o = o - p.velocity * time;
+        if let Some((inst, o, d)) = self.instance_ray(p, o, d).filter(|_| sub != u32::MAX) {
+            let b = &self.blases[inst.blas as usize];
+            let q = &b.prims[sub as usize];
+            let (ng, ns) = q.shape.normals_at(o, d, best_t, tmin, &b.normals);
+            let to_world = |n: Vec3A| (inst.normal_to_world * n).normalize();
+            let surface = SurfaceHit { t: best_t, ng: to_world(ng), ns: to_world(ns) };
+            return Some(Hit { surface, owner: q.owner, prim: best as u32, sub });
+        }
         let (ng, ns) = p.shape.normals_at(o, d, best_t, tmin, &self.normals);
-        Some(Hit { surface: SurfaceHit { t: best_t, ng, ns }, owner: p.owner, prim: best as u32 })
+        Some(Hit { surface: SurfaceHit { t: best_t, ng, ns }, owner: p.owner, prim: best as u32, sub: u32::MAX })
     }
 
     /// Whether anything blocks `o + t·d` for `t` in (tmin, tmax).
@@ -384,7 +548,7 @@ impl Accel {
             }
             return self.others.iter().any(|&i| {
                 let p = &self.prims[i as usize];
-                i != from && Some(p.owner) != ignore && Self::prim_t(p, o, d, tmin, tmax, time, stats) < tmax
+                i != from && Some(p.owner) != ignore && self.prim_t(p, o, d, tmin, tmax, time, stats) < tmax
             });
         }
         match &self.bvh {
@@ -393,7 +557,7 @@ impl Accel {
                 if id as u32 == from || Some(p.owner) == ignore {
                     return f32::INFINITY;
                 }
-                Self::prim_t(p, r.origin, r.direction, r.tmin, r.tmax, time, stats)
+                self.prim_t(p, r.origin, r.direction, r.tmin, r.tmax, time, stats)
             }),
             None => false,
         }
@@ -456,7 +620,7 @@ impl Accel {
             let dir = lane_dir(l);
             let blocked = self.others.iter().any(|&i| {
                 let p = &self.prims[i as usize];
-                i != from && Some(p.owner) != ignore && Self::prim_t(p, o, dir, 0.0, tmax[l], time, stats) < tmax[l]
+                i != from && Some(p.owner) != ignore && self.prim_t(p, o, dir, 0.0, tmax[l], time, stats) < tmax[l]
             });
             if blocked {
                 occluded |= 1 << l;
@@ -473,7 +637,7 @@ impl Accel {
         let mut best = None;
         let mut best_t = tmax;
         for (i, p) in self.prims.iter().enumerate() {
-            let t = Self::prim_t(p, o, d, tmin, best_t, time, &mut stats);
+            let t = self.prim_t(p, o, d, tmin, best_t, time, &mut stats);
             if t < best_t {
                 best_t = t;
                 best = Some((t, i));

@@ -67,7 +67,8 @@ impl Interaction {
         let (ng, ns) = (hit.surface.ng, hit.surface.ns);
         let front = ray.d.dot(ng) < 0.0;
         let (n, ng) = if front { (ns, ng) } else { (-ns, -ng) };
-        let from = if front || accel.is_flat_primitive(hit.prim) { hit.prim } else { NO_PRIM };
+        // A placed mesh can block rays leaving one of its triangles: never skipped.
+        let from = if hit.sub == u32::MAX && (front || accel.is_flat_primitive(hit.prim)) { hit.prim } else { NO_PRIM };
         Self { p, n, ng, front, eps: offset_scale(p), from }
     }
 

@@ -210,3 +210,72 @@ fn a_scene_without_textures_does_no_texture_work() {
     assert!(s.textures.is_empty() && s.materials.iter().all(|m| !m.is_textured()));
     assert!(s.accel.primitives().iter().all(|p| !matches!(p.shape, Shape::Triangle { uvs, .. } if uvs != u32::MAX)));
 }
+
+/// A scene placing `crate.obj` (emissive panel included) three times, turned, mirrored and
+/// scaled, under the names `files` (the same name thrice: instanced, stored once; three
+/// names of the same file: three copies in world space).
+fn three_crates(files: [&str; 3]) -> Scene {
+    toml_scene(&format!(
+        "{HEAD}[[objects]]\ntype = \"mesh\"\nfile = \"{}\"\nrotate = [10, 30, 0]\n\
+         [[objects]]\ntype = \"mesh\"\nfile = \"{}\"\n\
+         scale = [1.5, -0.7, 1.2]\nrotate = {{ axis = [1, 1, 0], angle = 40 }}\ntranslate = [3, 1, -2]\n\
+         [[objects]]\ntype = \"mesh\"\nfile = \"{}\"\nscale = 0.5\ntranslate = [-3, 0, 0]\n",
+        files[0], files[1], files[2]
+    ))
+    .unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn a_mesh_placed_many_times_is_stored_once_and_hit_as_if_copied() {
+    let copies = three_crates(["crate.obj", "./crate.obj", "../models/crate.obj"]);
+    let inst = three_crates(["crate.obj"; 3]);
+    let (placements, meshes) = inst.accel.instances();
+    assert_eq!((placements.len(), meshes.len()), (3, 1));
+    assert_eq!(inst.accel.primitive_count(), 3);
+    assert!(copies.accel.instances().1.is_empty());
+    let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let mut stats = Stats::default();
+    let (mut hits, mut same, mut same_material) = (0, 0, 0);
+    let look = |s: &Scene, h: &penumbra_core::accel::Hit, ray: &Ray| match h.owner {
+        Owner::Surface(m) => {
+            let m = s.material_at(m, h, ray);
+            (m.kd, m.emission)
+        }
+        Owner::Light(_) => (Vec3A::ZERO, Vec3A::ZERO),
+    };
+    for _ in 0..20_000 {
+        let o = Vec3A::new(next() * 12.0 - 6.0, next() * 6.0 - 1.0, 8.0);
+        let target = Vec3A::new(next() * 10.0 - 5.0, next() * 3.0, next() * 4.0 - 2.0);
+        let ray = Ray::new(o, (target - o).normalize(), 0.0);
+        match (copies.accel.intersect_ray(&ray, &mut stats), inst.accel.intersect_ray(&ray, &mut stats)) {
+            (None, None) => {}
+            (Some(a), Some(b)) => {
+                hits += 1;
+                let close_t = (a.surface.t - b.surface.t).abs() < 1e-4 * a.surface.t;
+                if close_t && a.surface.ng.dot(b.surface.ng).abs() > 0.9999 {
+                    same += 1;
+                }
+                let (ka, ea) = look(&copies, &a, &ray);
+                let (kb, eb) = look(&inst, &b, &ray);
+                if a.surface.ng.dot(b.surface.ng) > 0.9999 && (ka - kb).length() < 1e-3 && ea == eb {
+                    same_material += 1;
+                }
+            }
+            (a, b) => panic!("one hits, one misses: {:?} vs {:?}", a.map(|h| h.surface), b.map(|h| h.surface)),
+        }
+    }
+    // Same places and planes (rays through shared edges may pick either neighbour); the same
+    // surface and texture value but where the crate's bottom lies in the plinth's plane and
+    // either may be hit.
+    assert!(hits > 5_000 && same as f64 >= 0.999 * hits as f64, "{same} of {hits}");
+    assert!(same_material as f64 >= 0.95 * hits as f64, "{same_material} of {hits}");
+    // The emissive panels of all three placements light the scene.
+    let area = |s: &Scene| s.lights.iter().map(|l| if let Light::Mesh(m) = l { m.area() } else { 0.0 }).sum::<f32>();
+    assert!((area(&inst) - area(&copies)).abs() < 1e-4 * area(&copies), "{} vs {}", area(&inst), area(&copies));
+}

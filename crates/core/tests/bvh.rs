@@ -124,6 +124,7 @@ fn four_ray_occlusion_matches_single_rays() {
                 Shape::Sphere { center, .. } => center,
                 Shape::Quad { corner, edge_u, edge_v, .. } => corner + 0.5 * (edge_u + edge_v),
                 Shape::Triangle { v0, e1, e2, .. } => v0 + (e1 + e2) / 3.0,
+                Shape::Instance { lo, hi, .. } => (lo + hi) * 0.5,
             })
             .collect();
         let accel = Accel::build(prims, Vec::new(), Vec::new(), 0.0, 1.0);

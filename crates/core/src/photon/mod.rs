@@ -119,6 +119,7 @@ pub fn scene_extent(scene: &Scene) -> f32 {
                     add(q, q);
                 }
             }
+            Shape::Instance { lo, hi, .. } => add(lo, hi),
         }
     }
     for l in &scene.lights {
@@ -150,7 +151,9 @@ pub fn scene_size(scene: &Scene, aspect: f32) -> f32 {
 /// The materials some primitive or plane uses (model files may bring materials of their own).
 fn used_materials(scene: &Scene) -> Vec<&crate::material::Material> {
     let mut used = vec![false; scene.materials.len()];
-    for p in scene.accel.primitives() {
+    let (_, blases) = scene.accel.instances();
+    let placed = blases.iter().flat_map(|b| b.primitives());
+    for p in scene.accel.primitives().iter().chain(placed) {
         if let crate::accel::Owner::Surface(m) = p.owner {
             used[m as usize] = true;
         }

@@ -5,7 +5,8 @@ use super::transform::Transform;
 use super::error::{SceneError, location_of};
 use super::spans::{Step, path_at, path_string, span_of};
 use super::asset::{LoadedMesh, MeshCache};
-use crate::accel::{Accel, Hit, Owner, Plane, Primitive};
+use crate::accel::{Accel, Blas, Hit, Instance, Owner, Plane, Primitive};
+use glam::Affine3A;
 use crate::interaction::Ray;
 use crate::texture::Texture;
 use std::borrow::Cow;
@@ -208,6 +209,15 @@ impl Scene {
         let mut textures = Vec::new();
         let mut notes = Vec::new();
         let mut file_point_lights = Vec::new();
+        // Meshes placed more than once (same file, material and normals) become instances.
+        let mut placements: HashMap<(String, Option<String>, NormalMode), usize> = HashMap::new();
+        for o in &desc.objects {
+            if let ObjectDesc::Mesh { file, material, normals, .. } = o {
+                *placements.entry((file.clone(), material.clone(), *normals)).or_default() += 1;
+            }
+        }
+        let mut blas_of = HashMap::new();
+        let (mut blases, mut instances) = (Vec::new(), Vec::new());
         let base_dir = path.parent().unwrap_or(Path::new("."));
         let moving_possible = camera.shutter_close > camera.shutter_open;
         let mut moving = false;
@@ -295,13 +305,35 @@ impl Scene {
                             true
                         }
                     };
-                    let slots = match fixed {
-                        Some(m) => vec![m; mesh.materials.len() + 1],
-                        None => file_material_slots(&ctx, &at(&p, "file"), &mesh, &names, &mut materials, &mut textures)?,
+                    let key = (file.clone(), material.clone(), *mode);
+                    let placed_once = placements.get(&key).is_none_or(|&n| n < 2);
+                    let known = blas_of.get(&key).copied();
+                    let slots = match (fixed, known) {
+                        (_, Some(_)) => Vec::new(),
+                        (Some(m), None) => vec![m; mesh.materials.len() + 1],
+                        (None, None) => {
+                            file_material_slots(&ctx, &at(&p, "file"), &mesh, &names, &mut materials, &mut textures)?
+                        }
                     };
                     let file_materials = fixed.is_none();
-                    MeshGeometry { mesh: &mesh, xf: &xf, smooth, velocity, slots: &slots, file_materials }
-                        .add(&mut prims, &mut normals, &mut uvs);
+                    if placed_once {
+                        MeshGeometry { mesh: &mesh, xf: &xf, smooth, velocity, slots: &slots, file_materials }
+                            .add(&mut prims, &mut normals, &mut uvs);
+                    } else {
+                        // Placed more than once: stored once in object space, placed by instances.
+                        let b = known.unwrap_or_else(|| {
+                            let (mut bp, mut bn, mut bu) = (Vec::new(), Vec::new(), Vec::new());
+                            let identity = Transform::default();
+                            MeshGeometry { mesh: &mesh, xf: &identity, smooth, velocity: Vec3A::ZERO, slots: &slots, file_materials }
+                                .add(&mut bp, &mut bn, &mut bu);
+                            blases.push(Blas::new(bp, bn, bu));
+                            blas_of.insert(key, blases.len() as u32 - 1);
+                            blases.len() as u32 - 1
+                        });
+                        if let Some(prim) = place(&blases[b as usize], b, &xf, velocity, &mut instances) {
+                            prims.push(prim);
+                        }
+                    }
                     if *file_lights {
                         file_point_lights.extend(mesh.lights.iter().map(|l| PointLight {
                             position: xf.point(l.position),
@@ -322,7 +354,7 @@ impl Scene {
         }
         lights.extend(file_point_lights.into_iter().map(Light::Point));
         let mut emitter_of = vec![u32::MAX; materials.len()];
-        for (m, light) in emitting_meshes(&prims, &materials, &textures, &uvs, &mut notes) {
+        for (m, light) in emitting_meshes(&prims, &materials, &textures, &uvs, (&blases, &instances), &mut notes) {
             emitter_of[m as usize] = lights.len() as u32;
             lights.push(Light::Mesh(light));
         }
@@ -332,7 +364,7 @@ impl Scene {
         } else {
             (camera.shutter_open, camera.shutter_open)
         };
-        let accel = Accel::build(prims, planes, normals, t0, t1).with_uvs(uvs);
+        let accel = Accel::build(prims, planes, normals, t0, t1).with_uvs(uvs).with_instances(blases, instances);
         let features = SceneFeatures {
             thin_lens: camera.has_lens(),
             motion,
@@ -456,21 +488,46 @@ fn emitting_meshes(
     materials: &[Material],
     textures: &[Arc<Texture>],
     uvs: &[glam::Vec2],
+    (blases, instances): (&[Blas], &[Instance]),
     notes: &mut Vec<String>,
 ) -> Vec<(u32, MeshLight)> {
     let mut tris: Vec<Vec<EmitTriangle>> = vec![Vec::new(); materials.len()];
     let mut moving = false;
-    for p in prims {
-        let (Shape::Triangle { v0, e1, e2, uvs: k, .. }, Owner::Surface(m)) = (p.shape, p.owner) else { continue };
+    let mut add = |p: &Primitive, uvs: &[glam::Vec2], to_world: Option<&Affine3A>| {
+        let (Shape::Triangle { v0, e1, e2, uvs: k, .. }, Owner::Surface(m)) = (p.shape, p.owner) else { return };
         if materials[m as usize].emission.max_element() <= 0.0 {
-            continue;
+            return;
         }
         if p.velocity != Vec3A::ZERO {
             moving = true;
-            continue;
+            return;
         }
         let uv = if k == u32::MAX { [glam::Vec2::ZERO; 3] } else { [0, 1, 2].map(|c| uvs[k as usize + c]) };
-        tris[m as usize].push(EmitTriangle { v0, e1, e2, uv });
+        let t = match to_world {
+            None => EmitTriangle { v0, e1, e2, uv },
+            Some(w) => EmitTriangle {
+                v0: w.transform_point3a(v0),
+                e1: w.transform_vector3a(e1),
+                e2: w.transform_vector3a(e2),
+                uv,
+            },
+        };
+        tris[m as usize].push(t);
+    };
+    for p in prims {
+        if let Shape::Instance { index, .. } = p.shape {
+            if p.velocity != Vec3A::ZERO {
+                continue;
+            }
+            let inst = &instances[index as usize];
+            let b = &blases[inst.blas as usize];
+            let to_world = inst.to_object.inverse();
+            for q in b.primitives() {
+                add(q, b.uvs(), Some(&to_world));
+            }
+        } else {
+            add(p, uvs, None);
+        }
     }
     if moving {
         notes.push("moving emissive triangles light nothing (they are seen, not sampled)".into());
@@ -484,6 +541,24 @@ fn emitting_meshes(
             MeshLight::new(t, mat.emission, texture).map(|l| (m as u32, l))
         })
         .collect()
+}
+
+/// The instance primitive placing mesh `b` (index `index`) by `xf`, its placement recorded in
+/// `instances`; `None` for an empty mesh.
+fn place(b: &Blas, index: u32, xf: &Transform, velocity: Vec3A, instances: &mut Vec<Instance>) -> Option<Primitive> {
+    let (lo, hi) = b.bounds();
+    let owner = b.primitives().first()?.owner;
+    let corners = (0..8).map(|k| {
+        Vec3A::new(
+            if k & 1 == 0 { lo.x } else { hi.x },
+            if k & 2 == 0 { lo.y } else { hi.y },
+            if k & 4 == 0 { lo.z } else { hi.z },
+        )
+    });
+    let (wlo, whi) = corners.map(|c| xf.point(c)).fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(a, b), c| (a.min(c), b.max(c)));
+    instances.push(Instance { blas: index, to_object: xf.m.inverse(), normal_to_world: xf.normal_matrix() });
+    let shape = Shape::Instance { index: instances.len() as u32 - 1, lo: wlo, hi: whi };
+    Some(Primitive { shape, velocity, owner })
 }
 
 /// One placed model's triangles on their way into the BVH.

@@ -259,7 +259,7 @@ pub enum Rotate {
 }
 
 /// How mesh normals are shaded.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum NormalMode {
     /// Smooth if the OBJ has vertex normals, flat otherwise.

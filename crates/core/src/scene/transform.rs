@@ -94,6 +94,13 @@ impl Transform {
         self.normal.map_or(n, |m| m * n)
     }
 
+    /// The matrix taking normals to the placed space (up to length: the identity for a
+    /// uniform scale).
+    #[must_use]
+    pub fn normal_matrix(&self) -> Mat3A {
+        self.normal.unwrap_or(Mat3A::IDENTITY)
+    }
+
     /// Whether the map mirrors (negative determinant): triangle winding flips, so builders
     /// swap two vertices to keep the geometric normal pointing out.
     #[must_use]

@@ -51,6 +51,16 @@ pub enum Shape {
         /// Index of the first of three texture coordinates, or `u32::MAX` for none.
         uvs: u32,
     },
+    /// A placement of a mesh stored once (the accel's instance `index`), with its world
+    /// bounds; the accel intersects it, through the mesh's own BVH in object space.
+    Instance {
+        /// Index in the accel's instance table.
+        index: u32,
+        /// World bounds, minimum corner.
+        lo: Vec3A,
+        /// World bounds, maximum corner.
+        hi: Vec3A,
+    },
 }
 
 /// Surface data at a hit.
@@ -74,11 +84,13 @@ impl Shape {
                 points_bounds(&[corner, corner + edge_u, corner + edge_v, corner + edge_u + edge_v])
             }
             Shape::Triangle { v0, e1, e2, .. } => points_bounds(&[v0, v0 + e1, v0 + e2]),
+            Shape::Instance { lo, hi, .. } => (lo, hi),
         }
     }
 
     /// Ray parameter of the nearest hit along `o + t·d` in (tmin, tmax), else infinity
-    /// (`o` in the shape's frame at the ray's time).
+    /// (`o` in the shape's frame at the ray's time). Instances are the accel's to test: they
+    /// are never hit here.
     #[inline]
     #[must_use]
     pub fn intersect(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
@@ -86,6 +98,7 @@ impl Shape {
             Shape::Sphere { center, radius } => intersect_sphere(center, radius, o, d, tmin, tmax),
             Shape::Quad { corner, edge_u, edge_v, .. } => intersect_quad(corner, edge_u, edge_v, o, d, tmin, tmax),
             Shape::Triangle { v0, e1, e2, .. } => intersect_triangle(v0, e1, e2, o, d, tmin, tmax).0,
+            Shape::Instance { .. } => f32::INFINITY,
         }
     }
 
@@ -101,6 +114,8 @@ impl Shape {
             }
             Shape::Quad { normal, .. } => (normal, normal),
             Shape::Triangle { v0, e1, e2, normals: k, .. } => triangle::normals(v0, e1, e2, k, o, d, tmin, normals),
+            // The accel answers for instances (`Accel::intersect`).
+            Shape::Instance { .. } => (Vec3A::Y, Vec3A::Y),
         }
     }
 }
