@@ -253,9 +253,17 @@ impl Accel {
     #[must_use]
     pub fn build(prims: Vec<Primitive>, planes: Vec<Plane>, normals: Vec<Vec3A>, t0: f32, t1: f32) -> Self {
         if prims.is_empty() {
-            return Self { bvh: None, prims, planes, normals, uvs: Vec::new(),
-            blases: Vec::new(),
-            instances: Vec::new(), spheres4: Vec::new(), others: Vec::new() };
+            return Self {
+                bvh: None,
+                prims,
+                planes,
+                normals,
+                uvs: Vec::new(),
+                blases: Vec::new(),
+                instances: Vec::new(),
+                spheres4: Vec::new(),
+                others: Vec::new(),
+            };
         }
         if prims.len() <= LINEAR_MAX {
             // Few primitives: no BVH; static spheres in lanes of four, the rest one by one.
@@ -283,9 +291,17 @@ impl Accel {
                 }
                 spheres4.push(Spheres4 { cx: c[0], cy: c[1], cz: c[2], r2, prim });
             }
-            return Self { bvh: None, prims, planes, normals, uvs: Vec::new(),
-            blases: Vec::new(),
-            instances: Vec::new(), spheres4, others };
+            return Self {
+                bvh: None,
+                prims,
+                planes,
+                normals,
+                uvs: Vec::new(),
+                blases: Vec::new(),
+                instances: Vec::new(),
+                spheres4,
+                others,
+            };
         }
         let bounded: Vec<Bounded<'_>> = prims.iter().map(|p| Bounded(p, t0, t1)).collect();
         let bvh =
@@ -395,7 +411,16 @@ impl Accel {
     /// Nearest hit of primitive `p` along `o + t·d` at `time`: (t, the mesh's primitive for
     /// instances, else `u32::MAX`).
     #[inline]
-    fn prim_hit(&self, p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> (f32, u32) {
+    fn prim_hit(
+        &self,
+        p: &Primitive,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        time: f32,
+        stats: &mut Stats,
+    ) -> (f32, u32) {
         match p.shape {
             Shape::Triangle { .. } => {
                 stats.triangle_tests += 1;

@@ -76,9 +76,8 @@ fn scene_prims(s: &Scene) -> Vec<Shape> {
 
 #[test]
 fn meshes_turn_and_mirror_with_the_outside_kept_out() {
-    let text = |extra: &str| {
-        format!("{HEAD}[[objects]]\ntype = \"mesh\"\nfile = \"crate.obj\"\nmaterial = \"w\"\n{extra}")
-    };
+    let text =
+        |extra: &str| format!("{HEAD}[[objects]]\ntype = \"mesh\"\nfile = \"crate.obj\"\nmaterial = \"w\"\n{extra}");
     let plain = toml_scene(&text("")).unwrap();
     let turned = toml_scene(&text("rotate = [0, 90, 0]\ntranslate = [5, 0, 0]\nscale = [-1, 1, 1]")).unwrap();
     assert_eq!(plain.accel.primitive_count(), turned.accel.primitive_count());
@@ -203,10 +202,8 @@ fn a_scene_includes_a_gltf_file_and_overrides_materials_and_lights_by_name() {
 
 #[test]
 fn a_scene_without_textures_does_no_texture_work() {
-    let s = toml_scene(&format!(
-        "{HEAD}[[objects]]\ntype = \"mesh\"\nfile = \"../tetra.obj\"\nmaterial = \"w\"\n"
-    ))
-    .unwrap();
+    let s = toml_scene(&format!("{HEAD}[[objects]]\ntype = \"mesh\"\nfile = \"../tetra.obj\"\nmaterial = \"w\"\n"))
+        .unwrap();
     assert!(s.textures.is_empty() && s.materials.iter().all(|m| !m.is_textured()));
     assert!(s.accel.primitives().iter().all(|p| !matches!(p.shape, Shape::Triangle { uvs, .. } if uvs != u32::MAX)));
 }

@@ -17,10 +17,8 @@ fn tri(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> EmitTriangle {
 
 /// A square of side 2 at height `h`, facing down, as two triangles.
 fn square(h: f32) -> MeshLight {
-    let t = vec![
-        tri([-1.0, -1.0, h], [1.0, 1.0, h], [1.0, -1.0, h]),
-        tri([-1.0, -1.0, h], [-1.0, 1.0, h], [1.0, 1.0, h]),
-    ];
+    let t =
+        vec![tri([-1.0, -1.0, h], [1.0, 1.0, h], [1.0, -1.0, h]), tri([-1.0, -1.0, h], [-1.0, 1.0, h], [1.0, 1.0, h])];
     MeshLight::new(t, Vec3A::ONE, None).expect("light")
 }
 
@@ -29,7 +27,10 @@ fn sampled_directions_follow_the_solid_angle_pdf() {
     // Two triangles of different sizes, tilted against each other, above and beside the point:
     // the triangle choice by area and the conversion to solid angle both show in the counts.
     let light = MeshLight::new(
-        vec![tri([-1.0, -0.5, 1.0], [1.0, -0.5, 1.5], [0.0, 1.0, 1.2]), tri([0.5, 0.5, 0.4], [1.2, 0.5, 0.6], [0.8, 1.2, 0.5])],
+        vec![
+            tri([-1.0, -0.5, 1.0], [1.0, -0.5, 1.5], [0.0, 1.0, 1.2]),
+            tri([0.5, 0.5, 0.4], [1.2, 0.5, 0.6], [0.8, 1.2, 0.5]),
+        ],
         Vec3A::ONE,
         None,
     )

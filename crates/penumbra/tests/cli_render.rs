@@ -110,3 +110,31 @@ fn photon_integrator_and_photon_options_from_the_command_line() {
         assert!(!out.status.success() && stderr.contains(needle), "{flag} {value}: {stderr}");
     }
 }
+
+#[test]
+fn render_opens_models_directly_and_notes_its_defaults() {
+    for (model, note) in
+        [("lamp.glb", "camera `Camera` of the file"), ("crate.obj", "no camera in the file; default camera")]
+    {
+        let png = tmp(&format!("{model}.png"));
+        let path = repo(&format!("tests/data/models/{model}"));
+        let out = bin()
+            .args(["render", path.to_str().unwrap(), "--spp", "2", "--width", "32", "--height", "18"])
+            .args(["--out", png.to_str().unwrap(), "--quiet", "--threads", "2"])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{stderr}");
+        assert!(stderr.contains(note), "{model}: {stderr}");
+        assert!(png.is_file());
+    }
+    // A broken model is an error naming the file and line, not a panic.
+    let bad = repo("tests/data/models/missing_tex.obj");
+    let png = tmp("bad.png");
+    let out = bin()
+        .args(["render", bad.to_str().unwrap(), "--spp", "1", "-q", "--out", png.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("missing_tex.mtl:4: map_Kd"), "{stderr}");
+}

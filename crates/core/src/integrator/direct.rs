@@ -4,12 +4,12 @@
 //! area light that a lobe-sampled ray hits.
 
 use super::Tracer;
+use crate::accel::Hit;
 use crate::accel::{NO_PRIM, Owner};
 use crate::bsdf::Bsdf;
 use crate::bsdf::diffuse::cosine_direction;
-use crate::interaction::{Interaction, SHADOW_EPSILON};
-use crate::accel::Hit;
 use crate::interaction::Ray;
+use crate::interaction::{Interaction, SHADOW_EPSILON};
 use crate::light::{Light, LightFrom, LightSample};
 use crate::material::Material;
 use glam::{BVec4A, Vec2, Vec3A, Vec4};

@@ -129,11 +129,12 @@ pub fn is_model(path: &Path) -> bool {
 
 /// The 1-based line of `text` whose first word is `keyword` and that contains `value`.
 fn line_of(text: &str, keyword: &str, value: &str) -> Option<usize> {
-    text.lines().position(|l| {
-        let l = l.trim_start();
-        l.split_whitespace().next() == Some(keyword) && l.contains(value)
-    })
-    .map(|i| i + 1)
+    text.lines()
+        .position(|l| {
+            let l = l.trim_start();
+            l.split_whitespace().next() == Some(keyword) && l.contains(value)
+        })
+        .map(|i| i + 1)
 }
 
 /// An OBJ file with its MTL materials and their textures.
@@ -143,14 +144,16 @@ fn load_obj(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String> {
         tobj::load_obj(path, &opts).map_err(|e| format!("cannot load OBJ `{}`: {e}", path.display()))?;
     let text = std::fs::read_to_string(path).unwrap_or_default();
     let dir = path.parent().unwrap_or(Path::new("."));
-    let mtl_name = text
-        .lines()
-        .find_map(|l| l.trim_start().strip_prefix("mtllib ").map(|n| n.trim().to_string()));
+    let mtl_name = text.lines().find_map(|l| l.trim_start().strip_prefix("mtllib ").map(|n| n.trim().to_string()));
     let materials = match (materials, &mtl_name) {
         (Ok(m), _) => m,
         (Err(e), Some(name)) => {
             let line = line_of(&text, "mtllib", name).unwrap_or(0);
-            return Err(format!("{}:{line}: mtllib `{name}`: cannot load `{}`: {e}", path.display(), dir.join(name).display()));
+            return Err(format!(
+                "{}:{line}: mtllib `{name}`: cannot load `{}`: {e}",
+                path.display(),
+                dir.join(name).display()
+            ));
         }
         (Err(_), None) => Vec::new(),
     };
@@ -192,7 +195,11 @@ fn load_obj(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String> {
             }
             mesh.positions.push(p);
             if has_n {
-                normals.push(Vec3A::new(mesh_in.normals[3 * i], mesh_in.normals[3 * i + 1], mesh_in.normals[3 * i + 2]));
+                normals.push(Vec3A::new(
+                    mesh_in.normals[3 * i],
+                    mesh_in.normals[3 * i + 1],
+                    mesh_in.normals[3 * i + 2],
+                ));
             }
             // OBJ's v grows upwards; the textures' grows down (glTF).
             uvs.push(if has_uv {
@@ -280,7 +287,8 @@ fn mtl_material(
 #[must_use]
 pub fn model_scene_desc(path: &Path, mesh: &LoadedMesh) -> (SceneDesc, Vec<String>) {
     let mut notes = Vec::new();
-    let file = path.file_name().map_or_else(|| path.to_string_lossy().into_owned(), |f| f.to_string_lossy().into_owned());
+    let file =
+        path.file_name().map_or_else(|| path.to_string_lossy().into_owned(), |f| f.to_string_lossy().into_owned());
     let (lo, hi) = mesh.bounds();
     let (center, radius) = if lo.is_finite() && hi.is_finite() {
         ((lo + hi) * 0.5, ((hi - lo).length() * 0.5).max(1e-3))

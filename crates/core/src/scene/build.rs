@@ -1,22 +1,22 @@
 //! Parsing, validation and building of render-ready scenes.
 
+use super::asset::{LoadedMesh, MeshCache};
 use super::desc::{IntegratorKind, LightDesc, MaterialDesc, NormalMode, ObjectDesc, Rotate, Scale, SceneDesc, V3};
-use super::transform::Transform;
 use super::error::{SceneError, location_of};
 use super::spans::{Step, path_at, path_string, span_of};
-use super::asset::{LoadedMesh, MeshCache};
+use super::transform::Transform;
 use crate::accel::{Accel, Blas, Hit, Instance, Owner, Plane, Primitive};
-use glam::Affine3A;
-use crate::interaction::Ray;
-use crate::texture::Texture;
-use std::borrow::Cow;
 use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
+use crate::interaction::Ray;
 use crate::light::{EmitTriangle, Light, MeshLight, PointLight, SphereLight};
 use crate::material::Material;
 use crate::settings::RenderSettings;
 use crate::shape::Shape;
+use crate::texture::Texture;
+use glam::Affine3A;
 use glam::Vec3A;
+use std::borrow::Cow;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -317,15 +317,25 @@ impl Scene {
                     };
                     let file_materials = fixed.is_none();
                     if placed_once {
-                        MeshGeometry { mesh: &mesh, xf: &xf, smooth, velocity, slots: &slots, file_materials }
-                            .add(&mut prims, &mut normals, &mut uvs);
+                        MeshGeometry { mesh: &mesh, xf: &xf, smooth, velocity, slots: &slots, file_materials }.add(
+                            &mut prims,
+                            &mut normals,
+                            &mut uvs,
+                        );
                     } else {
                         // Placed more than once: stored once in object space, placed by instances.
                         let b = known.unwrap_or_else(|| {
                             let (mut bp, mut bn, mut bu) = (Vec::new(), Vec::new(), Vec::new());
                             let identity = Transform::default();
-                            MeshGeometry { mesh: &mesh, xf: &identity, smooth, velocity: Vec3A::ZERO, slots: &slots, file_materials }
-                                .add(&mut bp, &mut bn, &mut bu);
+                            MeshGeometry {
+                                mesh: &mesh,
+                                xf: &identity,
+                                smooth,
+                                velocity: Vec3A::ZERO,
+                                slots: &slots,
+                                file_materials,
+                            }
+                            .add(&mut bp, &mut bn, &mut bu);
                             blases.push(Blas::new(bp, bn, bu));
                             blas_of.insert(key, blases.len() as u32 - 1);
                             blases.len() as u32 - 1
@@ -335,10 +345,11 @@ impl Scene {
                         }
                     }
                     if *file_lights {
-                        file_point_lights.extend(mesh.lights.iter().map(|l| PointLight {
-                            position: xf.point(l.position),
-                            intensity: l.intensity,
-                        }));
+                        file_point_lights.extend(
+                            mesh.lights
+                                .iter()
+                                .map(|l| PointLight { position: xf.point(l.position), intensity: l.intensity }),
+                        );
                     }
                 }
             }
@@ -555,7 +566,8 @@ fn place(b: &Blas, index: u32, xf: &Transform, velocity: Vec3A, instances: &mut 
             if k & 4 == 0 { lo.z } else { hi.z },
         )
     });
-    let (wlo, whi) = corners.map(|c| xf.point(c)).fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(a, b), c| (a.min(c), b.max(c)));
+    let (wlo, whi) =
+        corners.map(|c| xf.point(c)).fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(a, b), c| (a.min(c), b.max(c)));
     instances.push(Instance { blas: index, to_object: xf.m.inverse(), normal_to_world: xf.normal_matrix() });
     let shape = Shape::Instance { index: instances.len() as u32 - 1, lo: wlo, hi: whi };
     Some(Primitive { shape, velocity, owner })
@@ -612,7 +624,10 @@ impl MeshGeometry<'_> {
 
     /// Whether file material `m` has a texture (only such triangles keep coordinates).
     fn material_is_textured(&self, m: u32) -> bool {
-        self.mesh.materials.get(m as usize).is_some_and(|fm| fm.diffuse_texture.is_some() || fm.emission_texture.is_some())
+        self.mesh
+            .materials
+            .get(m as usize)
+            .is_some_and(|fm| fm.diffuse_texture.is_some() || fm.emission_texture.is_some())
     }
 }
 

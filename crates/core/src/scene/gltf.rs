@@ -62,9 +62,9 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
                     up: world.vector(Vec3A::Y).normalize(),
                     vfov_deg: p.yfov().to_degrees(),
                 }),
-                gltf::camera::Projection::Orthographic(_) => mesh
-                    .warnings
-                    .push(format!("glTF `{name}`: camera `{}` is orthographic; ignored", node_name(&node))),
+                gltf::camera::Projection::Orthographic(_) => {
+                    mesh.warnings.push(format!("glTF `{name}`: camera `{}` is orthographic; ignored", node_name(&node)))
+                }
             }
         }
         if let Some(l) = node.light() {
@@ -84,7 +84,13 @@ fn node_name(n: &gltf::Node<'_>) -> String {
 
 /// A `KHR_lights_punctual` light: points as point lights (W/sr = cd / 683), spots as points
 /// without their cone, directional lights left out; each simplification is a warning.
-fn light(l: &gltf::khr_lights_punctual::Light<'_>, node: &gltf::Node<'_>, world: &Transform, file: String, mesh: &mut LoadedMesh) {
+fn light(
+    l: &gltf::khr_lights_punctual::Light<'_>,
+    node: &gltf::Node<'_>,
+    world: &Transform,
+    file: String,
+    mesh: &mut LoadedMesh,
+) {
     use gltf::khr_lights_punctual::Kind;
     let label = l.name().map_or_else(|| node_name(node), str::to_string);
     let intensity = Vec3A::from_array(l.color()) * (l.intensity().max(0.0) / LUMENS_PER_WATT);
@@ -115,7 +121,8 @@ fn primitive(
         return Err(format!("primitive mode {:?} is not triangles", prim.mode()));
     }
     let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
-    let pos: Vec<Vec3A> = reader.read_positions().ok_or("a primitive has no positions")?.map(Vec3A::from_array).collect();
+    let pos: Vec<Vec3A> =
+        reader.read_positions().ok_or("a primitive has no positions")?.map(Vec3A::from_array).collect();
     let nrm: Option<Vec<Vec3A>> = reader.read_normals().map(|n| n.map(Vec3A::from_array).collect());
     let tex: Option<Vec<Vec2>> = reader.read_tex_coords(0).map(|t| t.into_f32().map(Vec2::from_array).collect());
     let idx: Vec<u32> = match reader.read_indices() {

@@ -3,16 +3,18 @@
 
 mod asset;
 mod build;
-mod gltf;
 pub mod desc;
 mod error;
+mod gltf;
 pub mod peers;
 mod spans;
 pub mod transform;
 
 pub use asset::{FileCamera, FileLight, FileMaterial, LoadedMesh, MeshCache, is_gltf, is_model};
 pub use build::{MAX_SPECULAR_SPHERES, Scene, SceneFeatures};
-pub use gltf::gloss_n_of_roughness;
-pub use desc::{CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, Rotate, Scale, SceneDesc, Weight};
+pub use desc::{
+    CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, Rotate, Scale, SceneDesc, Weight,
+};
 pub use error::{Location, SceneError};
+pub use gltf::gloss_n_of_roughness;
 pub use spans::{Step, path_string};

@@ -235,8 +235,7 @@ impl PeersScene {
         let mut objects = Vec::new();
         for (i, o) in self.objects.iter().enumerate() {
             objects.push(match o {
-                PeersObject::Sphere { center, radius, material } => {
-                    ObjectDesc::Sphere {
+                PeersObject::Sphere { center, radius, material } => ObjectDesc::Sphere {
                     center: *center,
                     radius: *radius,
                     material: material.clone(),
@@ -244,8 +243,7 @@ impl PeersScene {
                     translate: None,
                     rotate: None,
                     scale: None,
-                }
-                }
+                },
                 PeersObject::Quad { corner, edge_u, edge_v, material } => ObjectDesc::Quad {
                     corner: *corner,
                     edge_u: *edge_u,

@@ -46,7 +46,9 @@ impl Transform {
             Some(Scale::Uniform(s)) if s.is_finite() && s > 0.0 => Vec3A::splat(s),
             Some(Scale::Uniform(s)) => return Err(("scale", format!("must be a number > 0, got {s}"))),
             Some(Scale::Axes(a)) if a.iter().all(|x| x.is_finite() && *x != 0.0) => Vec3A::from_array(a),
-            Some(Scale::Axes(a)) => return Err(("scale", format!("components must be finite and non-zero, got {a:?}"))),
+            Some(Scale::Axes(a)) => {
+                return Err(("scale", format!("components must be finite and non-zero, got {a:?}")));
+            }
         };
         let q = match rotate {
             None => None,
