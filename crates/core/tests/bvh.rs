@@ -32,7 +32,7 @@ fn random_prims(rng: &mut Rng, n: usize, degenerate: bool, moving: bool) -> Vec<
             let shape = match i % 3 {
                 0 => {
                     let (a, b) = (rng.v(2.0), if degenerate && i % 2 == 0 { Vec3A::ZERO } else { rng.v(2.0) });
-                    Shape::Triangle { v0: c, e1: a, e2: b, normals: u32::MAX }
+                    Shape::Triangle { v0: c, e1: a, e2: b, normals: u32::MAX, uvs: u32::MAX }
                 }
                 1 => Shape::Sphere { center: c, radius: 0.05 + rng.f() },
                 _ => {
@@ -124,6 +124,7 @@ fn four_ray_occlusion_matches_single_rays() {
                 Shape::Sphere { center, .. } => center,
                 Shape::Quad { corner, edge_u, edge_v, .. } => corner + 0.5 * (edge_u + edge_v),
                 Shape::Triangle { v0, e1, e2, .. } => v0 + (e1 + e2) / 3.0,
+                Shape::Instance { lo, hi, .. } => (lo + hi) * 0.5,
             })
             .collect();
         let accel = Accel::build(prims, Vec::new(), Vec::new(), 0.0, 1.0);

@@ -235,15 +235,24 @@ impl PeersScene {
         let mut objects = Vec::new();
         for (i, o) in self.objects.iter().enumerate() {
             objects.push(match o {
-                PeersObject::Sphere { center, radius, material } => {
-                    ObjectDesc::Sphere { center: *center, radius: *radius, material: material.clone(), velocity: None }
-                }
+                PeersObject::Sphere { center, radius, material } => ObjectDesc::Sphere {
+                    center: *center,
+                    radius: *radius,
+                    material: material.clone(),
+                    velocity: None,
+                    translate: None,
+                    rotate: None,
+                    scale: None,
+                },
                 PeersObject::Quad { corner, edge_u, edge_v, material } => ObjectDesc::Quad {
                     corner: *corner,
                     edge_u: *edge_u,
                     edge_v: *edge_v,
                     material: material.clone(),
                     velocity: None,
+                    translate: None,
+                    rotate: None,
+                    scale: None,
                 },
                 PeersObject::Mesh { file, normals, material } => {
                     if let Some(n) = normals.as_deref().filter(|n| *n != "flat") {
@@ -255,11 +264,13 @@ impl PeersScene {
                     }
                     ObjectDesc::Mesh {
                         file: file.clone(),
-                        material: material.clone(),
+                        material: Some(material.clone()),
                         normals: NormalMode::Flat,
                         scale: None,
+                        rotate: None,
                         translate: None,
                         velocity: None,
+                        file_lights: true,
                     }
                 }
             });
