@@ -4,6 +4,7 @@
 //! each sample draws one lens point, one time, one point per light and one lobe direction per
 //! hit. Diffuse surfaces get no indirect light (unless the photon integrator adds it).
 
+use super::direct::LightCount;
 use super::{Integrator, Tracer};
 use crate::accel::Owner;
 use crate::bsdf::{Bsdf, luminance};
@@ -40,14 +41,17 @@ impl Tracer<'_> {
                     Vec3A::ZERO
                 };
             }
-            Owner::Surface(m) => &scene.materials[m as usize],
+            Owner::Surface(m) => scene.material_at(m, &hit, ray),
         };
         let s = Interaction::new(&scene.accel, ray, &hit);
-        let mut l = m.emission;
+        let mut l = match lobe_pdf {
+            None => m.emission,
+            Some(pg) => self.surface_emission(&m, ray, &hit, LightCount::Mis(pg)),
+        };
         if depth >= self.max_depth {
             return l;
         }
-        let bsdf = Bsdf::new(m, &s, ray.d);
+        let bsdf = Bsdf::new(&m, &s, ray.d);
         if let Some(diffuse) = bsdf.diffuse() {
             l += diffuse.kd * (self.direct_diffuse(&s, scene.features.environment) + self.photon_estimate(&s, depth));
         }

@@ -1,20 +1,26 @@
 //! Parsing, validation and building of render-ready scenes.
 
-use super::desc::{IntegratorKind, LightDesc, MaterialDesc, NormalMode, ObjectDesc, SceneDesc, V3};
+use super::asset::{LoadedMesh, MeshCache};
+use super::desc::{IntegratorKind, LightDesc, MaterialDesc, NormalMode, ObjectDesc, Rotate, Scale, SceneDesc, V3};
 use super::error::{SceneError, location_of};
 use super::spans::{Step, path_at, path_string, span_of};
-use crate::accel::{Accel, Owner, Plane, Primitive};
+use super::transform::Transform;
+use crate::accel::{Accel, Blas, Hit, Instance, Owner, Plane, Primitive};
 use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
-use crate::fsio::{MAX_MESH_BYTES, MAX_SCENE_BYTES, read_bounded, read_text_bounded};
-use crate::light::{Light, PointLight, SphereLight};
+use crate::fsio::{MAX_SCENE_BYTES, read_text_bounded};
+use crate::interaction::Ray;
+use crate::light::{EmitTriangle, Light, MeshLight, PointLight, SphereLight};
 use crate::material::Material;
 use crate::settings::RenderSettings;
 use crate::shape::Shape;
+use crate::texture::Texture;
+use glam::Affine3A;
 use glam::Vec3A;
+use std::borrow::Cow;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 /// What a scene uses, decided once at build time; the integrator skips everything else.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -50,79 +56,6 @@ pub const MIN_LIGHT_RADIUS: f32 = 1e-9;
 /// Most specular spheres the path tracer aims diffuse bounces at (the first ones found).
 pub const MAX_SPECULAR_SPHERES: usize = 8;
 
-/// Meshes loaded from OBJ files, shared between rebuilds (the viewer rebuilds on every edit).
-#[derive(Clone, Default)]
-pub struct MeshCache {
-    inner: Arc<Mutex<HashMap<PathBuf, Arc<LoadedMesh>>>>,
-}
-
-/// Triangles of one OBJ file: positions (3 per triangle) and optional vertex normals.
-#[derive(Debug)]
-pub struct LoadedMesh {
-    positions: Vec<Vec3A>,
-    normals: Option<Vec<Vec3A>>,
-}
-
-impl MeshCache {
-    fn load(&self, path: &Path) -> Result<Arc<LoadedMesh>, String> {
-        if let Some(m) = self.inner.lock().ok().and_then(|c| c.get(path).cloned()) {
-            return Ok(m);
-        }
-        let bytes = read_bounded(path, MAX_MESH_BYTES, "a mesh")
-            .map_err(|e| format!("cannot load OBJ `{}`: {e}", path.display()))?;
-        let mesh = Self::parse_obj(&bytes).map_err(|e| format!("cannot load OBJ `{}`: {e}", path.display()))?;
-        let mesh = Arc::new(mesh);
-        if let Ok(mut c) = self.inner.lock() {
-            c.insert(path.to_path_buf(), mesh.clone());
-        }
-        Ok(mesh)
-    }
-
-    /// Triangles of OBJ text. Material libraries are not read (materials come from the scene
-    /// file), so an OBJ names no other input. A file without faces is refused: an empty file,
-    /// or text that is not OBJ at all, would otherwise be an invisible mesh.
-    pub fn parse_obj(bytes: &[u8]) -> Result<LoadedMesh, String> {
-        let opts = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
-        let no_materials = |_: &Path| Ok((Vec::new(), Default::default()));
-        let (models, _) =
-            tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &opts, no_materials).map_err(|e| e.to_string())?;
-        let mut positions = Vec::new();
-        let mut normals = Vec::new();
-        let mut all_normals = true;
-        for m in &models {
-            let mesh = &m.mesh;
-            let has_n = mesh.normals.len() == mesh.positions.len();
-            all_normals &= has_n;
-            for &i in &mesh.indices {
-                let i = i as usize;
-                let Some(p) = mesh.positions.get(3 * i..3 * i + 3) else {
-                    return Err(format!("face index {i} is past the {} vertices", mesh.positions.len() / 3));
-                };
-                let p = Vec3A::new(p[0], p[1], p[2]);
-                if !p.is_finite() {
-                    return Err("a vertex is not a finite number".into());
-                }
-                positions.push(p);
-                if has_n {
-                    normals.push(Vec3A::new(mesh.normals[3 * i], mesh.normals[3 * i + 1], mesh.normals[3 * i + 2]));
-                }
-            }
-        }
-        if positions.is_empty() {
-            return Err("no faces (an empty file, or not OBJ text)".into());
-        }
-        Ok(LoadedMesh { positions, normals: (all_normals && !normals.is_empty()).then_some(normals) })
-    }
-}
-
-impl LoadedMesh {
-    /// Number of triangles.
-    #[must_use]
-    pub fn triangles(&self) -> usize {
-        self.positions.len() / 3
-    }
-}
-
 /// A render-ready scene.
 pub struct Scene {
     /// The description it was built from (edited by the viewer, saved back to files).
@@ -144,6 +77,13 @@ pub struct Scene {
     /// Static mirror, glass and glossy spheres (centre, radius): the path tracer also aims
     /// diffuse bounces at them (light focused through them makes caustics).
     pub specular_spheres: Vec<(Vec3A, f32)>,
+    /// Textures of the materials, shared with the cache (empty without textured models).
+    pub textures: Vec<Arc<Texture>>,
+    /// What building decided on its own (defaults, fallbacks of model files), for the log.
+    pub notes: Vec<String>,
+    /// Per material, the index of the mesh light made of its emitting triangles, or
+    /// `u32::MAX`: rays that hit such a triangle weigh its emission against light sampling.
+    pub emitter_of: Vec<u32>,
 }
 
 impl Scene {
@@ -163,6 +103,26 @@ impl Scene {
         }
         let k = if self.accel.is_flat() { 4 } else { 2 };
         if spheres >= 3 { (k / 2).max(1) } else { k }
+    }
+
+    /// Material `m` where `ray` hit `hit`: the material itself, or for textured materials a
+    /// copy with its textures looked up at the hit's texture coordinates.
+    #[inline]
+    #[must_use]
+    pub fn material_at(&self, m: u32, hit: &Hit, ray: &Ray) -> Cow<'_, Material> {
+        let mat = &self.materials[m as usize];
+        if !mat.is_textured() {
+            return Cow::Borrowed(mat);
+        }
+        let uv = self.accel.uv_at(hit.prim, ray);
+        let mut out = *mat;
+        if let Some(t) = mat.diffuse_texture {
+            out.kd *= self.textures[t as usize].sample(uv);
+        }
+        if let Some(t) = mat.emission_texture {
+            out.emission *= self.textures[t as usize].sample(uv);
+        }
+        Cow::Owned(out)
     }
 
     /// Samples per sphere light for `integrator`: the scene's `[render] light_samples`, else
@@ -206,11 +166,21 @@ impl Scene {
         Self::load_with(path, &MeshCache::default())
     }
 
-    /// Loads a scene file, reusing meshes from `cache`: TOML, or `peers-scene/1` JSON when the
-    /// name ends in `.json` (see [`super::peers`]).
+    /// Loads a scene file, reusing meshes from `cache`: TOML, `peers-scene/1` JSON when the
+    /// name ends in `.json` (see [`super::peers`]), or a model (`.obj`, `.gltf`, `.glb`) as a
+    /// scene of its own with default camera and light where it has none ([`Scene::notes`]).
     pub fn load_with(path: &Path, cache: &MeshCache) -> Result<Self, SceneError> {
         if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
             return Self::build(super::peers::load_desc(path)?, path, cache);
+        }
+        if super::asset::is_model(path) {
+            let err = |message| SceneError { file: path.to_path_buf(), location: None, field: None, message };
+            let mesh = cache.load(path).map_err(err)?;
+            let (desc, mut notes) = super::asset::model_scene_desc(path, &mesh);
+            let mut scene = Self::build(desc, path, cache)?;
+            notes.append(&mut scene.notes);
+            scene.notes = notes;
+            return Ok(scene);
         }
         let text = read_text_bounded(path, MAX_SCENE_BYTES, "a scene").map_err(|e| SceneError {
             file: path.to_path_buf(),
@@ -257,6 +227,19 @@ impl Scene {
         let mut prims = Vec::new();
         let mut planes = Vec::new();
         let mut normals = Vec::new();
+        let mut uvs = Vec::new();
+        let mut textures = Vec::new();
+        let mut notes = Vec::new();
+        let mut file_point_lights = Vec::new();
+        // Meshes placed more than once (same file, material and normals) become instances.
+        let mut placements: HashMap<(String, Option<String>, NormalMode), usize> = HashMap::new();
+        for o in &desc.objects {
+            if let ObjectDesc::Mesh { file, material, normals, .. } = o {
+                *placements.entry((file.clone(), material.clone(), *normals)).or_default() += 1;
+            }
+        }
+        let mut blas_of = HashMap::new();
+        let (mut blases, mut instances) = (Vec::new(), Vec::new());
         let base_dir = path.parent().unwrap_or(Path::new("."));
         let moving_possible = camera.shutter_close > camera.shutter_open;
         let mut moving = false;
@@ -278,10 +261,14 @@ impl Scene {
                 v.map_or(Ok(Vec3A::ZERO), |v| vector(&ctx, &at(&p, "velocity"), v))
             };
             match o {
-                ObjectDesc::Sphere { center, radius, material, velocity } => {
-                    let center = vector(&ctx, &at(&p, "center"), *center)?;
+                ObjectDesc::Sphere { center, radius, material, velocity, translate, rotate, scale } => {
+                    let xf = transform_of(&ctx, &p, *translate, rotate.as_ref(), *scale)?;
+                    let center = xf.point(vector(&ctx, &at(&p, "center"), *center)?);
+                    let k = xf
+                        .uniform_scale()
+                        .ok_or_else(|| ctx.err(&at(&p, "scale"), "a sphere takes a uniform scale"))?;
                     let radius =
-                        at_most(&ctx, &at(&p, "radius"), positive(&ctx, &at(&p, "radius"), *radius)?, MAX_RADIUS)?;
+                        at_most(&ctx, &at(&p, "radius"), positive(&ctx, &at(&p, "radius"), *radius)? * k, MAX_RADIUS)?;
                     let velocity = vel(velocity)?;
                     moving |= velocity != Vec3A::ZERO;
                     prims.push(Primitive {
@@ -290,19 +277,26 @@ impl Scene {
                         owner: Owner::Surface(mat_of(material)?),
                     });
                 }
-                ObjectDesc::Plane { point, normal, material, velocity } => {
-                    let point = vector(&ctx, &at(&p, "point"), *point)?;
-                    let normal = vector(&ctx, &at(&p, "normal"), *normal)?
+                ObjectDesc::Plane { point, normal, material, velocity, translate, rotate, scale } => {
+                    let xf = transform_of(&ctx, &p, *translate, rotate.as_ref(), *scale)?;
+                    let point = xf.point(vector(&ctx, &at(&p, "point"), *point)?);
+                    let normal = xf
+                        .normal(vector(&ctx, &at(&p, "normal"), *normal)?)
                         .try_normalize()
                         .ok_or_else(|| ctx.err(&at(&p, "normal"), "normal must not be zero"))?;
                     let velocity = vel(velocity)?;
                     moving |= velocity != Vec3A::ZERO;
                     planes.push(Plane { point, normal, velocity, material: mat_of(material)? });
                 }
-                ObjectDesc::Quad { corner, edge_u, edge_v, material, velocity } => {
-                    let corner = vector(&ctx, &at(&p, "corner"), *corner)?;
-                    let edge_u = vector(&ctx, &at(&p, "edge_u"), *edge_u)?;
-                    let edge_v = vector(&ctx, &at(&p, "edge_v"), *edge_v)?;
+                ObjectDesc::Quad { corner, edge_u, edge_v, material, velocity, translate, rotate, scale } => {
+                    let xf = transform_of(&ctx, &p, *translate, rotate.as_ref(), *scale)?;
+                    let corner = xf.point(vector(&ctx, &at(&p, "corner"), *corner)?);
+                    let mut edge_u = xf.vector(vector(&ctx, &at(&p, "edge_u"), *edge_u)?);
+                    let mut edge_v = xf.vector(vector(&ctx, &at(&p, "edge_v"), *edge_v)?);
+                    if xf.mirrors() {
+                        // Same parallelogram, winding (so the outside) kept.
+                        std::mem::swap(&mut edge_u, &mut edge_v);
+                    }
                     let normal = edge_u.cross(edge_v).try_normalize().ok_or_else(|| {
                         ctx.err(&at(&p, "edge_v"), "edges are parallel or zero: the quad has no area")
                     })?;
@@ -314,17 +308,13 @@ impl Scene {
                         owner: Owner::Surface(mat_of(material)?),
                     });
                 }
-                ObjectDesc::Mesh { file, material, normals: mode, scale, translate, velocity } => {
-                    let owner = Owner::Surface(mat_of(material)?);
-                    let scale = match scale {
-                        Some(s) => positive(&ctx, &at(&p, "scale"), *s)?,
-                        None => 1.0,
-                    };
-                    let translate = translate.map_or(Ok(Vec3A::ZERO), |t| vector(&ctx, &at(&p, "translate"), t))?;
+                ObjectDesc::Mesh { file, material, normals: mode, scale, rotate, translate, velocity, file_lights } => {
+                    let xf = transform_of(&ctx, &p, *translate, rotate.as_ref(), *scale)?;
+                    let fixed = material.as_ref().map(mat_of).transpose()?;
                     let velocity = vel(velocity)?;
                     moving |= velocity != Vec3A::ZERO;
-                    let full = base_dir.join(file);
-                    let mesh = cache.load(&full).map_err(|m| ctx.err(&at(&p, "file"), m))?;
+                    let mesh = cache.load(&base_dir.join(file)).map_err(|m| ctx.err(&at(&p, "file"), m))?;
+                    notes.extend(mesh.warnings.iter().cloned());
                     let smooth = match mode {
                         NormalMode::Flat => false,
                         NormalMode::Auto => mesh.normals.is_some(),
@@ -338,25 +328,51 @@ impl Scene {
                             true
                         }
                     };
-                    for (k, tri) in mesh.positions.chunks_exact(3).enumerate() {
-                        let v = [tri[0], tri[1], tri[2]].map(|v| v * scale + translate);
-                        let (e1, e2) = (v[1] - v[0], v[2] - v[0]);
-                        if e1.cross(e2).length_squared() == 0.0 {
-                            continue; // degenerate triangles have no surface
+                    let key = (file.clone(), material.clone(), *mode);
+                    let placed_once = placements.get(&key).is_none_or(|&n| n < 2);
+                    let known = blas_of.get(&key).copied();
+                    let slots = match (fixed, known) {
+                        (_, Some(_)) => Vec::new(),
+                        (Some(m), None) => vec![m; mesh.materials.len() + 1],
+                        (None, None) => {
+                            file_material_slots(&ctx, &at(&p, "file"), &mesh, &names, &mut materials, &mut textures)?
                         }
-                        let idx = if smooth {
-                            let ns = mesh.normals.as_ref().map(|n| &n[3 * k..3 * k + 3]).unwrap_or_default();
-                            let start = normals.len() as u32;
-                            normals.extend(ns.iter().map(|n| n.normalize_or_zero()));
-                            start
-                        } else {
-                            u32::MAX
-                        };
-                        prims.push(Primitive {
-                            shape: Shape::Triangle { v0: v[0], e1, e2, normals: idx },
-                            velocity,
-                            owner,
+                    };
+                    let file_materials = fixed.is_none();
+                    if placed_once {
+                        MeshGeometry { mesh: &mesh, xf: &xf, smooth, velocity, slots: &slots, file_materials }.add(
+                            &mut prims,
+                            &mut normals,
+                            &mut uvs,
+                        );
+                    } else {
+                        // Placed more than once: stored once in object space, placed by instances.
+                        let b = known.unwrap_or_else(|| {
+                            let (mut bp, mut bn, mut bu) = (Vec::new(), Vec::new(), Vec::new());
+                            let identity = Transform::default();
+                            MeshGeometry {
+                                mesh: &mesh,
+                                xf: &identity,
+                                smooth,
+                                velocity: Vec3A::ZERO,
+                                slots: &slots,
+                                file_materials,
+                            }
+                            .add(&mut bp, &mut bn, &mut bu);
+                            blases.push(Blas::new(bp, bn, bu));
+                            blas_of.insert(key, blases.len() as u32 - 1);
+                            blases.len() as u32 - 1
                         });
+                        if let Some(prim) = place(&blases[b as usize], b, &xf, velocity, &mut instances) {
+                            prims.push(prim);
+                        }
+                    }
+                    if *file_lights {
+                        file_point_lights.extend(
+                            mesh.lights
+                                .iter()
+                                .map(|l| PointLight { position: xf.point(l.position), intensity: l.intensity }),
+                        );
                     }
                 }
             }
@@ -370,13 +386,19 @@ impl Scene {
             }
             lights.push(light);
         }
+        lights.extend(file_point_lights.into_iter().map(Light::Point));
+        let mut emitter_of = vec![u32::MAX; materials.len()];
+        for (m, light) in emitting_meshes(&prims, &materials, &textures, &uvs, (&blases, &instances), &mut notes) {
+            emitter_of[m as usize] = lights.len() as u32;
+            lights.push(Light::Mesh(light));
+        }
         let motion = moving && moving_possible;
         let (t0, t1) = if motion {
             (camera.shutter_open, camera.shutter_close)
         } else {
             (camera.shutter_open, camera.shutter_open)
         };
-        let accel = Accel::build(prims, planes, normals, t0, t1);
+        let accel = Accel::build(prims, planes, normals, t0, t1).with_uvs(uvs).with_instances(blases, instances);
         let features = SceneFeatures {
             thin_lens: camera.has_lens(),
             motion,
@@ -408,6 +430,9 @@ impl Scene {
             background,
             features,
             specular_spheres,
+            textures,
+            notes,
+            emitter_of,
         })
     }
 
@@ -459,6 +484,197 @@ pub fn parse_toml(text: &str, path: &Path) -> Result<SceneDesc, SceneError> {
             message: e.message().trim().to_string(),
         }
     })
+}
+
+/// Scene material indices of a model's materials, in its order, and one more for triangles
+/// without one (the default grey diffuse): a scene material of the same name replaces a file
+/// material; the others are built from the file, textures included.
+fn file_material_slots(
+    ctx: &Ctx<'_>,
+    p: &[Step],
+    mesh: &LoadedMesh,
+    names: &HashMap<String, u32>,
+    materials: &mut Vec<Material>,
+    textures: &mut Vec<Arc<Texture>>,
+) -> Result<Vec<u32>, SceneError> {
+    let mut slots = Vec::with_capacity(mesh.materials.len() + 1);
+    let mut texture_index = |t: Option<usize>| -> Option<u32> {
+        let t = &mesh.textures[t?];
+        Some(match textures.iter().position(|u| Arc::ptr_eq(u, t)) {
+            Some(i) => i as u32,
+            None => {
+                textures.push(t.clone());
+                textures.len() as u32 - 1
+            }
+        })
+    };
+    for fm in &mesh.materials {
+        if let Some(&i) = names.get(&fm.name) {
+            slots.push(i);
+            continue;
+        }
+        let mut m = build_material(ctx, p, &fm.desc)
+            .map_err(|e| ctx.err(p, format!("material `{}`: {}", fm.name, e.message)))?;
+        m.diffuse_texture = texture_index(fm.diffuse_texture);
+        m.emission_texture = texture_index(fm.emission_texture);
+        slots.push(materials.len() as u32);
+        materials.push(m);
+    }
+    slots.push(materials.len() as u32);
+    let grey = MaterialDesc { diffuse: Some([0.8; 3]), ..MaterialDesc::default() };
+    materials.push(build_material(ctx, p, &grey)?);
+    Ok(slots)
+}
+
+/// The emitting triangles of each emissive material as one mesh light (materials in index
+/// order). Spheres, quads and planes with emission stay lit only by what sees them, as do
+/// moving triangles (a light is sampled where it is at time 0), with a note.
+fn emitting_meshes(
+    prims: &[Primitive],
+    materials: &[Material],
+    textures: &[Arc<Texture>],
+    uvs: &[glam::Vec2],
+    (blases, instances): (&[Blas], &[Instance]),
+    notes: &mut Vec<String>,
+) -> Vec<(u32, MeshLight)> {
+    let mut tris: Vec<Vec<EmitTriangle>> = vec![Vec::new(); materials.len()];
+    let mut moving = false;
+    let mut add = |p: &Primitive, uvs: &[glam::Vec2], to_world: Option<&Affine3A>| {
+        let (Shape::Triangle { v0, e1, e2, uvs: k, .. }, Owner::Surface(m)) = (p.shape, p.owner) else { return };
+        if materials[m as usize].emission.max_element() <= 0.0 {
+            return;
+        }
+        if p.velocity != Vec3A::ZERO {
+            moving = true;
+            return;
+        }
+        let uv = if k == u32::MAX { [glam::Vec2::ZERO; 3] } else { [0, 1, 2].map(|c| uvs[k as usize + c]) };
+        let t = match to_world {
+            None => EmitTriangle { v0, e1, e2, uv },
+            Some(w) => EmitTriangle {
+                v0: w.transform_point3a(v0),
+                e1: w.transform_vector3a(e1),
+                e2: w.transform_vector3a(e2),
+                uv,
+            },
+        };
+        tris[m as usize].push(t);
+    };
+    for p in prims {
+        if let Shape::Instance { index, .. } = p.shape {
+            if p.velocity != Vec3A::ZERO {
+                continue;
+            }
+            let inst = &instances[index as usize];
+            let b = &blases[inst.blas as usize];
+            let to_world = inst.to_object.inverse();
+            for q in b.primitives() {
+                add(q, b.uvs(), Some(&to_world));
+            }
+        } else {
+            add(p, uvs, None);
+        }
+    }
+    if moving {
+        notes.push("moving emissive triangles light nothing (they are seen, not sampled)".into());
+    }
+    tris.into_iter()
+        .enumerate()
+        .filter(|(_, t)| !t.is_empty())
+        .filter_map(|(m, t)| {
+            let mat = &materials[m];
+            let texture = mat.emission_texture.map(|i| textures[i as usize].clone());
+            MeshLight::new(t, mat.emission, texture).map(|l| (m as u32, l))
+        })
+        .collect()
+}
+
+/// The instance primitive placing mesh `b` (index `index`) by `xf`, its placement recorded in
+/// `instances`; `None` for an empty mesh.
+fn place(b: &Blas, index: u32, xf: &Transform, velocity: Vec3A, instances: &mut Vec<Instance>) -> Option<Primitive> {
+    let (lo, hi) = b.bounds();
+    let owner = b.primitives().first()?.owner;
+    let corners = (0..8).map(|k| {
+        Vec3A::new(
+            if k & 1 == 0 { lo.x } else { hi.x },
+            if k & 2 == 0 { lo.y } else { hi.y },
+            if k & 4 == 0 { lo.z } else { hi.z },
+        )
+    });
+    let (wlo, whi) =
+        corners.map(|c| xf.point(c)).fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(a, b), c| (a.min(c), b.max(c)));
+    instances.push(Instance { blas: index, to_object: xf.m.inverse(), normal_to_world: xf.normal_matrix() });
+    let shape = Shape::Instance { index: instances.len() as u32 - 1, lo: wlo, hi: whi };
+    Some(Primitive { shape, velocity, owner })
+}
+
+/// One placed model's triangles on their way into the BVH.
+struct MeshGeometry<'a> {
+    mesh: &'a LoadedMesh,
+    xf: &'a Transform,
+    smooth: bool,
+    velocity: Vec3A,
+    /// Scene material of each file material, then of triangles without one.
+    slots: &'a [u32],
+    /// Whether the file's materials are used (else one scene material replaces them all).
+    file_materials: bool,
+}
+
+impl MeshGeometry<'_> {
+    /// Appends the triangles (degenerate ones dropped), their normals and coordinates.
+    fn add(&self, prims: &mut Vec<Primitive>, normals: &mut Vec<Vec3A>, uvs: &mut Vec<glam::Vec2>) {
+        let mesh = self.mesh;
+        // A mirroring placement flips the winding: swap two corners to keep the outside out.
+        let order = if self.xf.mirrors() { [0, 2, 1] } else { [0, 1, 2] };
+        let default_slot = self.slots[self.slots.len() - 1];
+        for (k, tri) in mesh.positions.chunks_exact(3).enumerate() {
+            let v = order.map(|c| self.xf.point(tri[c]));
+            let (e1, e2) = (v[1] - v[0], v[2] - v[0]);
+            if e1.cross(e2).length_squared() == 0.0 {
+                continue; // degenerate triangles have no surface
+            }
+            let n_idx = match (&mesh.normals, self.smooth) {
+                (Some(ns), true) => {
+                    normals.extend(order.map(|c| self.xf.normal(ns[3 * k + c]).normalize_or_zero()));
+                    normals.len() as u32 - 3
+                }
+                _ => u32::MAX,
+            };
+            let m = mesh.material_of[k];
+            let slot = if m == u32::MAX { default_slot } else { self.slots[m as usize] };
+            let uv_idx = match &mesh.uvs {
+                Some(t) if self.file_materials && self.material_is_textured(m) => {
+                    uvs.extend(order.map(|c| t[3 * k + c]));
+                    uvs.len() as u32 - 3
+                }
+                _ => u32::MAX,
+            };
+            prims.push(Primitive {
+                shape: Shape::Triangle { v0: v[0], e1, e2, normals: n_idx, uvs: uv_idx },
+                velocity: self.velocity,
+                owner: Owner::Surface(slot),
+            });
+        }
+    }
+
+    /// Whether file material `m` has a texture (only such triangles keep coordinates).
+    fn material_is_textured(&self, m: u32) -> bool {
+        self.mesh
+            .materials
+            .get(m as usize)
+            .is_some_and(|fm| fm.diffuse_texture.is_some() || fm.emission_texture.is_some())
+    }
+}
+
+/// The placement of object `p` from its `translate`, `rotate` and `scale` keys.
+fn transform_of(
+    ctx: &Ctx<'_>,
+    p: &[Step],
+    translate: Option<V3>,
+    rotate: Option<&Rotate>,
+    scale: Option<Scale>,
+) -> Result<Transform, SceneError> {
+    Transform::from_parts(translate, rotate, scale).map_err(|(k, m)| ctx.err(&at(p, k), m))
 }
 
 fn finite(ctx: &Ctx<'_>, p: &[Step], v: f32) -> Result<f32, SceneError> {
@@ -600,6 +816,8 @@ fn build_material(ctx: &Ctx<'_>, p: &[Step], m: &MaterialDesc) -> Result<Materia
         transmission: Transmission::from_exponent(translucency_n),
         fresnel: m.fresnel,
         emission,
+        diffuse_texture: None,
+        emission_texture: None,
     })
 }
 

@@ -1,16 +1,22 @@
 //! Scenes: the file description ([`SceneDesc`]), and the render-ready [`Scene`] built from it
 //! by one fallible step that validates physics and builds the BVH (STYLE.md habit 1).
 
+mod asset;
 mod build;
 pub mod desc;
 mod error;
+mod gltf;
 pub mod peers;
 mod spans;
+pub mod transform;
 
+pub use asset::{FileCamera, FileLight, FileMaterial, LoadedMesh, MeshCache, is_gltf, is_model};
 pub use build::{
-    LoadedMesh, MAX_FOCUS_DISTANCE, MAX_RADIUS, MAX_SPECULAR_SPHERES, MIN_LIGHT_RADIUS, MeshCache, Scene,
-    SceneFeatures, parse_toml,
+    MAX_FOCUS_DISTANCE, MAX_RADIUS, MAX_SPECULAR_SPHERES, MIN_LIGHT_RADIUS, Scene, SceneFeatures, parse_toml,
 };
-pub use desc::{CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, SceneDesc, Weight};
+pub use desc::{
+    CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, Rotate, Scale, SceneDesc, Weight,
+};
 pub use error::{Location, SceneError};
+pub use gltf::gloss_n_of_roughness;
 pub use spans::{Step, path_string};

@@ -48,6 +48,18 @@ pub enum Shape {
         e2: Vec3A,
         /// Index of the first of three vertex normals, or `u32::MAX` for flat shading.
         normals: u32,
+        /// Index of the first of three texture coordinates, or `u32::MAX` for none.
+        uvs: u32,
+    },
+    /// A placement of a mesh stored once (the accel's instance `index`), with its world
+    /// bounds; the accel intersects it, through the mesh's own BVH in object space.
+    Instance {
+        /// Index in the accel's instance table.
+        index: u32,
+        /// World bounds, minimum corner.
+        lo: Vec3A,
+        /// World bounds, maximum corner.
+        hi: Vec3A,
     },
 }
 
@@ -72,11 +84,13 @@ impl Shape {
                 points_bounds(&[corner, corner + edge_u, corner + edge_v, corner + edge_u + edge_v])
             }
             Shape::Triangle { v0, e1, e2, .. } => points_bounds(&[v0, v0 + e1, v0 + e2]),
+            Shape::Instance { lo, hi, .. } => (lo, hi),
         }
     }
 
     /// Ray parameter of the nearest hit along `o + t·d` in (tmin, tmax), else infinity
-    /// (`o` in the shape's frame at the ray's time).
+    /// (`o` in the shape's frame at the ray's time). Instances are the accel's to test: they
+    /// are never hit here.
     #[inline]
     #[must_use]
     pub fn intersect(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
@@ -84,6 +98,7 @@ impl Shape {
             Shape::Sphere { center, radius } => intersect_sphere(center, radius, o, d, tmin, tmax),
             Shape::Quad { corner, edge_u, edge_v, .. } => intersect_quad(corner, edge_u, edge_v, o, d, tmin, tmax),
             Shape::Triangle { v0, e1, e2, .. } => intersect_triangle(v0, e1, e2, o, d, tmin, tmax).0,
+            Shape::Instance { .. } => f32::INFINITY,
         }
     }
 
@@ -98,7 +113,25 @@ impl Shape {
                 (n, n)
             }
             Shape::Quad { normal, .. } => (normal, normal),
-            Shape::Triangle { v0, e1, e2, normals: k } => triangle::normals(v0, e1, e2, k, o, d, tmin, normals),
+            Shape::Triangle { v0, e1, e2, normals: k, .. } => triangle::normals(v0, e1, e2, k, o, d, tmin, normals),
+            // The accel answers for instances (`Accel::intersect`).
+            Shape::Instance { .. } => (Vec3A::Y, Vec3A::Y),
+        }
+    }
+}
+
+impl Shape {
+    /// Texture coordinates at the hit of `o + t·d` (`o` in the shape's frame), interpolated
+    /// from `uvs`; zero for shapes without them.
+    #[must_use]
+    pub fn uv_at(&self, o: Vec3A, d: Vec3A, tmin: f32, uvs: &[glam::Vec2]) -> glam::Vec2 {
+        match *self {
+            Shape::Triangle { v0, e1, e2, uvs: k, .. } if k != u32::MAX => {
+                let (_, b1, b2) = intersect_triangle(v0, e1, e2, o, d, tmin, f32::INFINITY);
+                let k = k as usize;
+                uvs[k] * (1.0 - b1 - b2) + uvs[k + 1] * b1 + uvs[k + 2] * b2
+            }
+            _ => glam::Vec2::ZERO,
         }
     }
 }
