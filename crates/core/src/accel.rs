@@ -436,6 +436,15 @@ impl Accel {
         }
     }
 
+    /// Nearest hit of a primitive that is not an instance (see [`Accel::prim_hit`]).
+    #[inline]
+    fn flat_t(p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> f32 {
+        if matches!(p.shape, Shape::Triangle { .. }) {
+            stats.triangle_tests += 1;
+        }
+        p.shape.intersect(o - p.velocity * time, d, tmin, tmax)
+    }
+
     #[inline]
     fn prim_t(&self, p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> f32 {
         self.prim_hit(p, o, d, tmin, tmax, time, stats).0
@@ -451,6 +460,26 @@ impl Accel {
     /// Closest hit along `o + t·d`, `t` in (tmin, tmax), at shutter time `time`.
     #[must_use]
     pub fn intersect(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> Option<Hit> {
+        // Scenes without instances do not pay for following a hit into a mesh's own BVH.
+        if self.instances.is_empty() {
+            self.intersect_in::<false>(o, d, tmin, tmax, time, stats)
+        } else {
+            self.intersect_in::<true>(o, d, tmin, tmax, time, stats)
+        }
+    }
+
+    /// [`Accel::intersect`], with or without instances among the primitives.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn intersect_in<const INSTANCES: bool>(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        time: f32,
+        stats: &mut Stats,
+    ) -> Option<Hit> {
         let mut best_t = tmax;
         let mut best: Option<usize> = None;
         let mut sub = u32::MAX;
@@ -467,7 +496,12 @@ impl Accel {
                 }
             }
             for &i in &self.others {
-                let (t, s) = self.prim_hit(&self.prims[i as usize], o, d, tmin, best_t, time, stats);
+                let p = &self.prims[i as usize];
+                let (t, s) = if INSTANCES {
+                    self.prim_hit(p, o, d, tmin, best_t, time, stats)
+                } else {
+                    (Self::flat_t(p, o, d, tmin, best_t, time, stats), u32::MAX)
+                };
                 if t < best_t {
                     best_t = t;
                     best = Some(i as usize);
@@ -480,7 +514,11 @@ impl Accel {
             // The mesh primitive of the nearest instance hit so far (the traversal keeps t).
             let mut nearest_sub = (f32::INFINITY, u32::MAX);
             if bvh.ray_traverse(ray, &mut hit, |r, id| {
-                let (t, s) = self.prim_hit(&self.prims[id], r.origin, r.direction, r.tmin, r.tmax, time, stats);
+                let p = &self.prims[id];
+                if !INSTANCES {
+                    return Self::flat_t(p, r.origin, r.direction, r.tmin, r.tmax, time, stats);
+                }
+                let (t, s) = self.prim_hit(p, r.origin, r.direction, r.tmin, r.tmax, time, stats);
                 if s != u32::MAX && t < nearest_sub.0 {
                     nearest_sub = (t, s);
                 }
@@ -513,7 +551,7 @@ impl Accel {
         let best = best?;
         let p = &self.prims[best];
         let o = o - p.velocity * time;
-        if let Some((inst, o, d)) = self.instance_ray(p, o, d).filter(|_| sub != u32::MAX) {
+        if let Some((inst, o, d)) = self.instance_ray(p, o, d).filter(|_| INSTANCES && sub != u32::MAX) {
             let b = &self.blases[inst.blas as usize];
             let q = &b.prims[sub as usize];
             let (ng, ns) = q.shape.normals_at(o, d, best_t, tmin, &b.normals);
