@@ -2,6 +2,7 @@
 """Writes the tiny model files the asset tests and examples use (standard library only):
 
 * checker.png        4x4 sRGB checker (red / white), a diffuse texture
+* sky.png            16x8 equirectangular sky with a bright patch, an environment map
 * glow.png           2x2 emission texture
 * crate.obj/.mtl     a textured cube, a glossy plinth and an emissive panel (OBJ + MTL)
 * panel.obj          a bare 1x1 quad facing down (an emitter for integrator tests)
@@ -217,6 +218,9 @@ def gltf_files():
     write("lamp.bin", bytes(buf))
 
 
+# A 16x8 latitude-longitude sky: blue above, a bright patch (the "sun"), grey ground below.
+SKY = png(16, 8, [[(255, 250, 230) if (x, y) in ((5, 2), (6, 2)) else ((90, 140, 220) if y < 4 else (60, 55, 50)) for x in range(16)] for y in range(8)])
+write("sky.png", SKY)
 write("checker.png", CHECKER)
 write("glow.png", GLOW)
 obj_files()

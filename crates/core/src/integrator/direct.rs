@@ -27,6 +27,22 @@ pub(super) enum LightCount {
 }
 
 impl Tracer<'_> {
+    /// Radiance of `ray` escaping the scene: the background, or the environment map counted
+    /// as `count` says (it is also sampled as a light).
+    #[inline]
+    pub(super) fn escaped(&self, ray: &Ray, count: LightCount) -> Vec3A {
+        let Some(li) = self.scene.environment else { return self.scene.background };
+        let Light::Environment(env) = &self.scene.lights[li as usize] else { return self.scene.background };
+        match count {
+            LightCount::Full => env.radiance(ray.d),
+            LightCount::None => Vec3A::ZERO,
+            LightCount::Mis(pg) => {
+                let pl = env.pdf(ray.d);
+                env.radiance(ray.d) * (pg / (pg + pl))
+            }
+        }
+    }
+
     /// Emission of material `m` at `hit` seen along `ray`: all of it, unless the surface is an
     /// emissive mesh that is also a light (`Scene::emitter_of`), which counts as `count` says,
     /// its light-sampling density taken at the hit.

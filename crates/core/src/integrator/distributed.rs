@@ -31,7 +31,7 @@ impl Tracer<'_> {
     pub(super) fn distributed(&mut self, ray: &Ray, depth: u32, lobe_pdf: Option<f32>) -> Vec3A {
         let scene = self.scene;
         let Some(hit) = scene.accel.intersect_ray(ray, self.stats) else {
-            return scene.background;
+            return self.escaped(ray, lobe_pdf.map_or(LightCount::Full, LightCount::Mis));
         };
         let m = match hit.owner {
             Owner::Light(i) => {

@@ -26,8 +26,9 @@ impl Tracer<'_> {
         let mut l = Vec3A::ZERO;
         loop {
             let Some(hit) = scene.accel.intersect_ray(&ray, self.stats) else {
-                // The background is reached only by escaping rays in the path tracer.
-                l += beta * scene.background;
+                // A uniform background is reached only by escaping rays in the path tracer; an
+                // environment map is also sampled as a light.
+                l += beta * self.escaped(&ray, light_weight);
                 break;
             };
             let m = match hit.owner {

@@ -59,7 +59,7 @@ impl Tracer<'_> {
             return Vec3A::ZERO;
         };
         let Some(hit) = scene.accel.intersect_ray(ray, self.stats) else {
-            return if first { Vec3A::ZERO } else { scene.background };
+            return if first { Vec3A::ZERO } else { self.escaped(ray, LightCount::Full) };
         };
         let Owner::Surface(mi) = hit.owner else {
             return Vec3A::ZERO;

@@ -2,10 +2,12 @@
 //! `sample_li`, `pdf_li`), what photon tracing needs (`sample_emission`, `power`), and whether
 //! they can be hit (`is_delta`, `shape`). One file per kind; a new kind adds a variant here.
 
+mod environment;
 mod mesh;
 mod point;
 mod sphere;
 
+pub use environment::{EnvironmentFrom, EnvironmentLight};
 pub use mesh::{EmitTriangle, MeshFrom, MeshLight};
 pub use point::PointLight;
 pub use sphere::{SphereFrom, SphereLight};
@@ -22,6 +24,8 @@ pub enum Light {
     Sphere(SphereLight),
     /// The emitting triangles of one material, sampled by area.
     Mesh(MeshLight),
+    /// An environment map at infinity, sampled by importance.
+    Environment(EnvironmentLight),
 }
 
 /// A direction towards a light with what arrives along it.
@@ -54,6 +58,7 @@ impl Light {
             Self::Point(l) => l.power(),
             Self::Sphere(l) => l.power(),
             Self::Mesh(l) => l.power(),
+            Self::Environment(l) => l.power(),
         }
     }
 
@@ -63,7 +68,7 @@ impl Light {
     #[must_use]
     pub fn radiance(&self) -> Vec3A {
         match self {
-            Self::Point(_) | Self::Mesh(_) => Vec3A::ZERO,
+            Self::Point(_) | Self::Mesh(_) | Self::Environment(_) => Vec3A::ZERO,
             Self::Sphere(l) => l.radiance,
         }
     }
@@ -72,7 +77,7 @@ impl Light {
     #[must_use]
     pub fn shape(&self) -> Option<Shape> {
         match self {
-            Self::Point(_) | Self::Mesh(_) => None,
+            Self::Point(_) | Self::Mesh(_) | Self::Environment(_) => None,
             Self::Sphere(l) => Some(Shape::Sphere { center: l.center, radius: l.radius }),
         }
     }
@@ -84,6 +89,8 @@ impl Light {
             Self::Point(l) => (l.position, l.position),
             Self::Sphere(l) => (l.center - Vec3A::splat(l.radius), l.center + Vec3A::splat(l.radius)),
             Self::Mesh(l) => l.bounds(),
+            // At infinity: an empty box (adds nothing to the scene's extent).
+            Self::Environment(_) => (Vec3A::INFINITY, Vec3A::NEG_INFINITY),
         }
     }
 
@@ -96,6 +103,7 @@ impl Light {
             Self::Point(l) => l.seen_from(p),
             Self::Sphere(l) => l.seen_from(p),
             Self::Mesh(l) => l.seen_from(p),
+            Self::Environment(l) => l.seen_from(),
         }
     }
 
@@ -125,6 +133,7 @@ impl Light {
             Self::Point(_) => 0.0,
             Self::Sphere(l) => l.pdf_li(o, wi),
             Self::Mesh(l) => l.pdf_li(o, wi),
+            Self::Environment(l) => l.pdf(wi),
         }
     }
 
@@ -136,6 +145,8 @@ impl Light {
             Self::Point(l) => l.sample_emission(u_pos),
             Self::Sphere(l) => l.sample_emission(u_pos, u_dir),
             Self::Mesh(l) => l.sample_emission(u_pos, u_dir),
+            // Never chosen: photon tracing picks lights by power, and this one has none.
+            Self::Environment(_) => (Vec3A::ZERO, Vec3A::Y),
         }
     }
 }
@@ -150,6 +161,8 @@ pub enum LightFrom<'a> {
     Sphere(SphereFrom),
     /// A mesh light: its triangles, and the point.
     Mesh(MeshFrom<'a>),
+    /// An environment map.
+    Environment(EnvironmentFrom<'a>),
 }
 
 /// Four directions towards a light, structure of arrays (see [`LightFrom::sample4`]).
@@ -172,6 +185,7 @@ impl LightFrom<'_> {
             Self::Delta(s) => *s,
             Self::Sphere(f) => f.sample(u),
             Self::Mesh(f) => f.sample(u),
+            Self::Environment(f) => f.sample(u),
         }
     }
 
@@ -188,7 +202,7 @@ impl LightFrom<'_> {
                 weight: s.weight,
             }),
             Self::Sphere(f) => Some(f.sample4(ux, uy)),
-            Self::Mesh(_) => None,
+            Self::Mesh(_) | Self::Environment(_) => None,
         }
     }
 }

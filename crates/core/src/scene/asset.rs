@@ -4,6 +4,7 @@
 //! (glTF) cameras and lights. Wavefront OBJ + MTL here; glTF in [`super::gltf`].
 
 use super::desc::{CameraDesc, LightDesc, MaterialDesc, NormalMode, ObjectDesc, RenderDesc, SceneDesc, Weight};
+use crate::image_io::RgbImage;
 use crate::texture::{Texture, Wrap};
 use glam::{Vec2, Vec3A};
 use std::collections::HashMap;
@@ -16,6 +17,7 @@ use std::sync::{Arc, Mutex};
 pub struct MeshCache {
     meshes: Arc<Mutex<HashMap<PathBuf, Arc<LoadedMesh>>>>,
     textures: Arc<Mutex<HashMap<(PathBuf, bool, [Wrap; 2]), Arc<Texture>>>>,
+    images: Arc<Mutex<HashMap<PathBuf, Arc<RgbImage>>>>,
 }
 
 /// A material of a model file: its Penumbra form and the textures it multiplies.
@@ -99,6 +101,26 @@ impl MeshCache {
             c.insert(path.to_path_buf(), mesh.clone());
         }
         Ok(mesh)
+    }
+
+    /// The linear RGB image in `path` (EXR as stored; PNG and JPEG decoded from sRGB), once.
+    pub fn linear_image(&self, path: &Path) -> Result<Arc<RgbImage>, String> {
+        if let Some(i) = self.images.lock().ok().and_then(|c| c.get(path).cloned()) {
+            return Ok(i);
+        }
+        let img = if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")) {
+            crate::image_io::read_exr(path).map_err(|e| e.to_string())?
+        } else {
+            let img =
+                image::open(path).map_err(|e| format!("cannot load image `{}`: {e}", path.display()))?.to_rgb32f();
+            let rgb = img.as_raw().iter().map(|&c| crate::texture::srgb_to_linear(c)).collect();
+            RgbImage { width: img.width(), height: img.height(), rgb }
+        };
+        let img = Arc::new(img);
+        if let Ok(mut c) = self.images.lock() {
+            c.insert(path.to_path_buf(), img.clone());
+        }
+        Ok(img)
     }
 
     /// The texture in image file `path`, decoded once per (file, colour space, wrap).
@@ -355,6 +377,7 @@ pub fn model_scene_desc(path: &Path, mesh: &LoadedMesh) -> (SceneDesc, Vec<Strin
         render: RenderDesc::default(),
         camera,
         background: None,
+        environment: None,
         materials: std::collections::BTreeMap::new(),
         objects: vec![object],
         lights,

@@ -9,7 +9,7 @@ use crate::accel::{Accel, Blas, Hit, Instance, Owner, Plane, Primitive};
 use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
 use crate::interaction::Ray;
-use crate::light::{EmitTriangle, Light, MeshLight, PointLight, SphereLight};
+use crate::light::{EmitTriangle, EnvironmentLight, Light, MeshLight, PointLight, SphereLight};
 use crate::material::Material;
 use crate::settings::RenderSettings;
 use crate::shape::Shape;
@@ -69,6 +69,9 @@ pub struct Scene {
     /// Per material, the index of the mesh light made of its emitting triangles, or
     /// `u32::MAX`: rays that hit such a triangle weigh its emission against light sampling.
     pub emitter_of: Vec<u32>,
+    /// The index of the environment map's light, if the scene has one (it replaces the
+    /// background for rays that escape).
+    pub environment: Option<u32>,
 }
 
 impl Scene {
@@ -364,6 +367,29 @@ impl Scene {
             lights.push(light);
         }
         lights.extend(file_point_lights.into_iter().map(Light::Point));
+        let environment = match &desc.environment {
+            None => None,
+            Some(e) => {
+                let p = [key("environment")];
+                if desc.background.is_some() {
+                    return Err(ctx.err(&p, "give `background` or `[environment]`, not both"));
+                }
+                let img = cache.linear_image(&base_dir.join(&e.file)).map_err(|m| ctx.err(&at(&p, "file"), m))?;
+                let scale = e.scale.map_or(Ok(1.0), |s| non_negative(&ctx, &at(&p, "scale"), s))?;
+                let rotate = e.rotate.map_or(Ok(0.0), |r| finite(&ctx, &at(&p, "rotate"), r))?;
+                let env = EnvironmentLight::new(img.width as usize, img.height as usize, &img.rgb, scale, rotate);
+                match env {
+                    Some(env) => {
+                        lights.push(Light::Environment(env));
+                        Some(lights.len() as u32 - 1)
+                    }
+                    None => {
+                        notes.push(format!("environment `{}` is black: it lights nothing", e.file));
+                        None
+                    }
+                }
+            }
+        };
         let mut emitter_of = vec![u32::MAX; materials.len()];
         for (m, light) in emitting_meshes(&prims, &materials, &textures, &uvs, (&blases, &instances), &mut notes) {
             emitter_of[m as usize] = lights.len() as u32;
@@ -410,6 +436,7 @@ impl Scene {
             textures,
             notes,
             emitter_of,
+            environment,
         })
     }
 

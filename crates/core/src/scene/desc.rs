@@ -23,6 +23,9 @@ pub struct SceneDesc {
     /// Radiance of rays that hit nothing; non-black backgrounds also light the scene.
     #[serde(default)]
     pub background: Option<V3>,
+    /// An environment map (instead of `background`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub environment: Option<EnvironmentDesc>,
     /// Named materials.
     #[serde(default)]
     pub materials: std::collections::BTreeMap<String, MaterialDesc>,
@@ -32,6 +35,20 @@ pub struct SceneDesc {
     /// Sphere and point lights.
     #[serde(default)]
     pub lights: Vec<LightDesc>,
+}
+
+/// `[environment]`: an equirectangular map of the radiance from far away.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentDesc {
+    /// EXR (linear) or PNG/JPEG (sRGB) file, relative to the scene file's folder.
+    pub file: String,
+    /// Multiplies the map's radiance.
+    #[serde(default)]
+    pub scale: Option<f32>,
+    /// Degrees the map is turned about +y.
+    #[serde(default)]
+    pub rotate: Option<f32>,
 }
 
 /// Which estimator computes pixel values.

@@ -286,7 +286,16 @@ impl PeersScene {
                 power: None,
             })
             .collect();
-        Ok(SceneDesc { name: Some(self.name.clone()), render, camera, background: None, materials, objects, lights })
+        Ok(SceneDesc {
+            name: Some(self.name.clone()),
+            render,
+            camera,
+            background: None,
+            environment: None,
+            materials,
+            objects,
+            lights,
+        })
     }
 
     /// Like [`PeersScene::to_desc`], with mesh paths rewritten to be valid from `out_dir`

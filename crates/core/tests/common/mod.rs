@@ -113,7 +113,7 @@ pub fn chi2_p_value(observed: &[u64], expected_prob: &[f64], n: u64) -> (f64, f6
 }
 
 /// Number of chi-square tests in the suite, for the Bonferroni-corrected significance.
-pub const CHI2_TESTS: f64 = 17.0;
+pub const CHI2_TESTS: f64 = 18.0;
 /// Family-wise significance level.
 pub const ALPHA: f64 = 0.01;
 
