@@ -40,6 +40,9 @@ pub struct RenderArgs {
     /// Override the camera's shutter interval (e.g. one frame of an animation).
     #[arg(long, value_name = "OPEN..CLOSE", allow_hyphen_values = true)]
     pub shutter: Option<String>,
+    /// A model file's camera by name or index (default: its first); model files only.
+    #[arg(long, value_name = "NAME|INDEX")]
+    pub camera: Option<String>,
     /// Image width (default: the scene's).
     #[arg(long)]
     pub width: Option<u32>,
@@ -167,10 +170,17 @@ pub fn log_notes(scene: &Scene) {
     }
 }
 
-/// Loads a scene file, with the camera's shutter interval replaced by `shutter` if given.
-pub fn load_scene_with_shutter(path: &Path, shutter: Option<(f32, f32)>) -> Result<Scene> {
+/// Loads a scene file, with the camera's shutter interval replaced by `shutter` if given and,
+/// for a model file, the camera `camera` (a name or index) of the file.
+pub fn load_scene_with(path: &Path, shutter: Option<(f32, f32)>, camera: Option<&str>) -> Result<Scene> {
     let cache = MeshCache::default();
-    let scene = Scene::load_with(path, &cache)?;
+    let scene = match camera {
+        None => Scene::load_with(path, &cache)?,
+        Some(_) if !penumbra_core::scene::is_model(path) => {
+            bail!("--camera chooses a camera of a model file (.gltf, .glb); a scene file has its own [camera]")
+        }
+        Some(c) => Scene::load_model(path, &cache, Some(c))?,
+    };
     log_notes(&scene);
     let Some((open, close)) = shutter else { return Ok(scene) };
     let mut desc = scene.desc.clone();
@@ -230,7 +240,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
         bail!("nothing to write: give --out image.png, --exr image.exr and/or --partial part.exr");
     }
     let shutter = a.shutter.as_deref().map(parse_shutter).transpose().map_err(|e| anyhow!("--shutter {e}"))?;
-    let scene = load_scene_with_shutter(&a.scene, shutter)?;
+    let scene = load_scene_with(&a.scene, shutter, a.camera.as_deref())?;
     let s = settings_from(&scene, a)?;
     let range = match &a.samples {
         Some(r) => partial::parse_range(r).map_err(|e| anyhow!("--samples {e}"))?,

@@ -178,6 +178,17 @@ fn gltf_nodes_cameras_lights_and_materials() {
 }
 
 #[test]
+fn a_model_is_seen_through_the_camera_chosen_by_name_or_index() {
+    let cache = MeshCache::default();
+    let top = Scene::load_model(&model("lamp.glb"), &cache, Some("Top")).unwrap();
+    assert!(top.camera.forward.y < -0.999 && (top.camera.position.y - 8.0).abs() < 1e-5, "{:?}", top.camera);
+    let by_index = Scene::load_model(&model("lamp.glb"), &cache, Some("1")).unwrap();
+    assert_eq!(by_index.desc.camera, top.desc.camera);
+    let e = Scene::load_model(&model("lamp.glb"), &cache, Some("Side")).err().unwrap().to_string();
+    assert!(e.contains("lamp.glb") && e.contains("no camera `Side`") && e.contains("1: `Top`"), "{e}");
+}
+
+#[test]
 fn roughness_maps_to_gloss_n_by_matching_lobe_widths() {
     assert_eq!(gloss_n_of_roughness(0.0), None);
     assert_eq!(gloss_n_of_roughness(1.0), Some(2.0));

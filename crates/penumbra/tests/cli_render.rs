@@ -128,6 +128,21 @@ fn render_opens_models_directly_and_notes_its_defaults() {
         assert!(stderr.contains(note), "{model}: {stderr}");
         assert!(png.is_file());
     }
+    // Another camera of the file, by name; a scene file has no cameras to choose from.
+    let glb = repo("tests/data/models/lamp.glb");
+    let png = tmp("top.png");
+    let out = bin()
+        .args(["render", glb.to_str().unwrap(), "--camera", "Top", "--spp", "1", "--width", "16", "--height", "9"])
+        .args(["--out", png.to_str().unwrap(), "-q"])
+        .output()
+        .unwrap();
+    assert!(out.status.success() && String::from_utf8_lossy(&out.stderr).contains("camera `Top`"));
+    let toml = repo("assets/scene1.toml");
+    let out = bin()
+        .args(["render", toml.to_str().unwrap(), "--camera", "0", "--out", png.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--camera chooses"));
     // A broken model is an error naming the file and line, not a panic.
     let bad = repo("tests/data/models/missing_tex.obj");
     let png = tmp("bad.png");

@@ -188,17 +188,22 @@ def gltf_files():
         {"name": "panel", "mesh": 4, "translation": [0, 2.5, 0], "rotation": [1, 0, 0, 0]},
         {"name": "Camera", "camera": 0, "translation": [0, 1.6, 5.5], "rotation": [math.sin(tilt), 0, 0, math.cos(tilt)]},
         {"name": "Lamp", "extensions": {"KHR_lights_punctual": {"light": 0}}, "translation": [2, 3, 2]},
+        # A second camera straight above, looking down (-90° about x).
+        {"name": "Top", "camera": 1, "translation": [0, 8, 0], "rotation": [-math.sqrt(0.5), 0, 0, math.sqrt(0.5)]},
     ]
     doc = {
         "asset": {"version": "2.0", "generator": "penumbra tests/data/models/make_models.py"},
         "extensionsUsed": ["KHR_lights_punctual", "KHR_materials_specular", "KHR_materials_transmission", "KHR_materials_ior", "KHR_materials_emissive_strength"],
         "extensions": {"KHR_lights_punctual": {"lights": [{"name": "Lamp", "type": "point", "color": [1, 1, 1], "intensity": 683 * 40 / (4 * math.pi)}]}},
         "scene": 0,
-        "scenes": [{"nodes": [0, 3, 4, 5, 6, 7]}],
+        "scenes": [{"nodes": [0, 3, 4, 5, 6, 7, 8]}],
         "nodes": nodes,
         "meshes": meshes,
         "materials": materials,
-        "cameras": [{"name": "Camera", "type": "perspective", "perspective": {"yfov": math.radians(35), "znear": 0.1, "aspectRatio": 16 / 9}}],
+        "cameras": [
+            {"name": "Camera", "type": "perspective", "perspective": {"yfov": math.radians(35), "znear": 0.1, "aspectRatio": 16 / 9}},
+            {"name": "Top", "type": "perspective", "perspective": {"yfov": math.radians(50), "znear": 0.1}},
+        ],
         "samplers": [{"magFilter": 9728, "wrapS": 10497, "wrapT": 33071}],
         "textures": [{"sampler": 0, "source": 0}],
         "accessors": accessors,

@@ -38,6 +38,8 @@ pub struct FileMaterial {
 pub struct FileCamera {
     /// Name in the file (may be empty).
     pub name: String,
+    /// Index in the file's camera list (the order `--camera INDEX` counts in).
+    pub index: usize,
     /// Centre of the lens.
     pub position: Vec3A,
     /// Unit view direction.
@@ -303,11 +305,15 @@ fn mtl_material(
     Ok(FileMaterial { name: m.name.clone(), desc, diffuse_texture, emission_texture })
 }
 
-/// The scene of a model file opened on its own: the model, its first camera (else one framing
-/// its bounds) and its lights (else one sphere light above the camera's shoulder), with notes
-/// for the log saying which defaults were taken.
-#[must_use]
-pub fn model_scene_desc(path: &Path, mesh: &LoadedMesh) -> (SceneDesc, Vec<String>) {
+/// The scene of a model file opened on its own: the model, its camera `camera` (a name or an
+/// index; `None`: the first, else one framing its bounds) and its lights (else one sphere
+/// light above the camera's shoulder), with notes for the log saying which defaults were
+/// taken. An unknown camera is an error listing the file's.
+pub fn model_scene_desc(
+    path: &Path,
+    mesh: &LoadedMesh,
+    camera: Option<&str>,
+) -> Result<(SceneDesc, Vec<String>), String> {
     let mut notes = Vec::new();
     let file =
         path.file_name().map_or_else(|| path.to_string_lossy().into_owned(), |f| f.to_string_lossy().into_owned());
@@ -317,7 +323,21 @@ pub fn model_scene_desc(path: &Path, mesh: &LoadedMesh) -> (SceneDesc, Vec<Strin
     } else {
         (Vec3A::ZERO, 1.0)
     };
-    let camera = match mesh.cameras.first() {
+    let chosen = match camera {
+        None => mesh.cameras.first(),
+        Some(sel) => {
+            let by_index = sel.parse::<usize>().ok().and_then(|i| mesh.cameras.iter().find(|c| c.index == i));
+            let found = by_index.or_else(|| mesh.cameras.iter().find(|c| c.name == sel));
+            let names: Vec<String> = mesh.cameras.iter().map(|c| format!("{}: `{}`", c.index, c.name)).collect();
+            Some(found.ok_or_else(|| {
+                format!(
+                    "no camera `{sel}` in the file (its cameras: {})",
+                    if names.is_empty() { "none".into() } else { names.join(", ") }
+                )
+            })?)
+        }
+    };
+    let camera = match chosen {
         Some(c) => {
             notes.push(format!("{file}: camera `{}` of the file", c.name));
             // Focus on the plane through the model's centre.
@@ -382,7 +402,7 @@ pub fn model_scene_desc(path: &Path, mesh: &LoadedMesh) -> (SceneDesc, Vec<Strin
         objects: vec![object],
         lights,
     };
-    (desc, notes)
+    Ok((desc, notes))
 }
 
 /// A camera in front of (+z), a little right of and above the bounds' centre, seeing the

@@ -162,13 +162,7 @@ impl Scene {
             return Self::build(super::peers::load_desc(path)?, path, cache);
         }
         if super::asset::is_model(path) {
-            let err = |message| SceneError { file: path.to_path_buf(), location: None, field: None, message };
-            let mesh = cache.load(path).map_err(err)?;
-            let (desc, mut notes) = super::asset::model_scene_desc(path, &mesh);
-            let mut scene = Self::build(desc, path, cache)?;
-            notes.append(&mut scene.notes);
-            scene.notes = notes;
-            return Ok(scene);
+            return Self::load_model(path, cache, None);
         }
         let text = std::fs::read_to_string(path).map_err(|e| SceneError {
             file: path.to_path_buf(),
@@ -177,6 +171,19 @@ impl Scene {
             message: format!("cannot read scene file: {e}"),
         })?;
         Self::from_toml(&text, path, cache)
+    }
+
+    /// A model file (`.obj`, `.gltf`, `.glb`) as a scene of its own, seen through its camera
+    /// `camera` (a name, or an index among its cameras; `None`: the first), with defaults
+    /// where the file has no camera or lights (see [`Scene::notes`]).
+    pub fn load_model(path: &Path, cache: &MeshCache, camera: Option<&str>) -> Result<Self, SceneError> {
+        let err = |message| SceneError { file: path.to_path_buf(), location: None, field: None, message };
+        let mesh = cache.load(path).map_err(err)?;
+        let (desc, mut notes) = super::asset::model_scene_desc(path, &mesh, camera).map_err(err)?;
+        let mut scene = Self::build(desc, path, cache)?;
+        notes.append(&mut scene.notes);
+        scene.notes = notes;
+        Ok(scene)
     }
 
     /// Parses TOML text; `path` names it in errors and anchors relative mesh paths.

@@ -57,6 +57,7 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
             match c.projection() {
                 gltf::camera::Projection::Perspective(p) => mesh.cameras.push(FileCamera {
                     name: c.name().or(node.name()).unwrap_or("").to_string(),
+                    index: c.index(),
                     position: world.point(Vec3A::ZERO),
                     forward: world.vector(-Vec3A::Z).normalize(),
                     up: world.vector(Vec3A::Y).normalize(),
@@ -72,6 +73,8 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
         }
         stack.extend(node.children().map(|c| (c, world)));
     }
+    // In the file's order, not the tree's.
+    mesh.cameras.sort_by_key(|c| c.index);
     let (has_normals, has_uvs) = flags;
     mesh.normals = has_normals.then_some(normals);
     mesh.uvs = has_uvs.then_some(uvs);
