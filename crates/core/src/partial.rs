@@ -72,7 +72,9 @@ pub fn fnv1a64(bytes: &[u8]) -> u64 {
 /// Content hash of a scene rendered with photon options `photons`: FNV-1a 64 of the scene
 /// description serialised as TOML with its `[render]` table reset to the defaults but for the
 /// photon options (the other render settings are recorded in the partial's header on their
-/// own), followed by the length and bytes of each referenced mesh file, in order.
+/// own), followed by the length and bytes of each referenced mesh file, in order, and of
+/// each other file the scene read ([`Scene::dependencies`]: MTL, textures, glTF buffers,
+/// environment maps).
 ///
 /// Hashing the parsed description rather than the file bytes makes partials independent of
 /// comments, formatting and where the file lies (a worker may get a copy in another folder),
@@ -100,6 +102,13 @@ pub fn scene_hash(scene: &Scene, photons: &PhotonSettings) -> u64 {
             h.write(&(bytes.len() as u64).to_le_bytes());
             h.write(&bytes);
         }
+    }
+    // Then what models and the environment read besides (none for scenes of plain shapes
+    // and bare OBJ meshes, whose hashes stay what they were).
+    for f in &scene.dependencies {
+        let bytes = std::fs::read(f).unwrap_or_default();
+        h.write(&(bytes.len() as u64).to_le_bytes());
+        h.write(&bytes);
     }
     h.finish()
 }

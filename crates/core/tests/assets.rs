@@ -287,3 +287,25 @@ fn a_mesh_placed_many_times_is_stored_once_and_hit_as_if_copied() {
     let area = |s: &Scene| s.lights.iter().map(|l| if let Light::Mesh(m) = l { m.area() } else { 0.0 }).sum::<f32>();
     assert!((area(&inst) - area(&copies)).abs() < 1e-4 * area(&copies), "{} vs {}", area(&inst), area(&copies));
 }
+
+#[test]
+fn a_changed_texture_changes_the_scene_hash() {
+    let dir = std::env::temp_dir().join(format!("penumbra-assets-hash-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for f in ["crate.obj", "crate.mtl", "checker.png", "glow.png"] {
+        std::fs::copy(model(f), dir.join(f)).unwrap();
+    }
+    let hash = || {
+        let s = Scene::load(&dir.join("crate.obj")).unwrap();
+        assert!(
+            s.dependencies.iter().any(|d| d.ends_with("checker.png"))
+                && s.dependencies.iter().any(|d| d.ends_with("crate.mtl"))
+        );
+        penumbra_core::partial::scene_hash(&s, &penumbra_core::RenderSettings::from_scene(&s).photons)
+    };
+    let before = hash();
+    assert_eq!(before, hash(), "the hash is a function of the files");
+    std::fs::copy(model("glow.png"), dir.join("checker.png")).unwrap();
+    assert_ne!(before, hash(), "partials of the old texture must not merge with the new");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -82,6 +82,8 @@ pub struct LoadedMesh {
     pub lights: Vec<FileLight>,
     /// Things the loader could not take and what it did instead, for the log.
     pub warnings: Vec<String>,
+    /// Other files it read (MTL, textures, glTF buffers and images), in order.
+    pub dependencies: Vec<PathBuf>,
 }
 
 impl LoadedMesh {
@@ -184,8 +186,10 @@ fn load_obj(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String> {
     let mut mesh = LoadedMesh::default();
     let mtl_path = mtl_name.as_ref().map(|n| dir.join(n));
     let mtl_text = mtl_path.as_ref().and_then(|p| std::fs::read_to_string(p).ok()).unwrap_or_default();
+    mesh.dependencies.extend(mtl_path.clone().filter(|_| !materials.is_empty()));
     for m in &materials {
-        let file_mat = mtl_material(m, mtl_path.as_deref().unwrap_or(path), &mtl_text, cache, &mut mesh.textures)?;
+        let mtl = mtl_path.as_deref().unwrap_or(path);
+        let file_mat = mtl_material(m, mtl, &mtl_text, cache, &mut mesh.textures, &mut mesh.dependencies)?;
         mesh.materials.push(file_mat);
     }
     for (i, l) in text.lines().enumerate() {
@@ -246,6 +250,7 @@ fn mtl_material(
     mtl_text: &str,
     cache: &MeshCache,
     textures: &mut Vec<Arc<Texture>>,
+    dependencies: &mut Vec<PathBuf>,
 ) -> Result<FileMaterial, String> {
     let clean = |c: [f32; 3]| c.map(|x| if x.is_finite() { x.max(0.0) } else { 0.0 });
     let max3 = |c: [f32; 3]| c[0].max(c[1]).max(c[2]);
@@ -274,7 +279,7 @@ fn mtl_material(
             kd = kd.map(|x| x * room / max3(kd).max(1e-6));
         }
     }
-    let texture = |key: &str, file: &str, textures: &mut Vec<Arc<Texture>>| -> Result<usize, String> {
+    let mut texture = |key: &str, file: &str, textures: &mut Vec<Arc<Texture>>| -> Result<usize, String> {
         // Options (`-s 1 1 1 name.png`) come first; the file name is the last word then.
         let name = if file.starts_with('-') { file.split_whitespace().last().unwrap_or(file) } else { file.trim() };
         let full = mtl.parent().unwrap_or(Path::new(".")).join(name);
@@ -283,6 +288,7 @@ fn mtl_material(
             format!("{}:{line}: {key} `{name}`: {e}", mtl.display())
         })?;
         textures.push(t);
+        dependencies.push(full);
         Ok(textures.len() - 1)
     };
     let diffuse_texture = match &m.diffuse_texture {

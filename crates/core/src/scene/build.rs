@@ -72,6 +72,9 @@ pub struct Scene {
     /// The index of the environment map's light, if the scene has one (it replaces the
     /// background for rays that escape).
     pub environment: Option<u32>,
+    /// Files read besides the scene and its mesh files (MTL, textures, glTF buffers,
+    /// environment maps): their contents are part of the scene's hash too.
+    pub dependencies: Vec<PathBuf>,
 }
 
 impl Scene {
@@ -219,6 +222,7 @@ impl Scene {
         let mut textures = Vec::new();
         let mut notes = Vec::new();
         let mut file_point_lights = Vec::new();
+        let mut dependencies = Vec::new();
         // Meshes placed more than once (same file, material and normals) become instances.
         let mut placements: HashMap<(String, Option<String>, NormalMode), usize> = HashMap::new();
         for o in &desc.objects {
@@ -302,6 +306,7 @@ impl Scene {
                     moving |= velocity != Vec3A::ZERO;
                     let mesh = cache.load(&base_dir.join(file)).map_err(|m| ctx.err(&at(&p, "file"), m))?;
                     notes.extend(mesh.warnings.iter().cloned());
+                    dependencies.extend(mesh.dependencies.iter().cloned());
                     let smooth = match mode {
                         NormalMode::Flat => false,
                         NormalMode::Auto => mesh.normals.is_some(),
@@ -382,6 +387,7 @@ impl Scene {
                     return Err(ctx.err(&p, "give `background` or `[environment]`, not both"));
                 }
                 let img = cache.linear_image(&base_dir.join(&e.file)).map_err(|m| ctx.err(&at(&p, "file"), m))?;
+                dependencies.push(base_dir.join(&e.file));
                 let scale = e.scale.map_or(Ok(1.0), |s| non_negative(&ctx, &at(&p, "scale"), s))?;
                 let rotate = e.rotate.map_or(Ok(0.0), |r| finite(&ctx, &at(&p, "rotate"), r))?;
                 let env = EnvironmentLight::new(img.width as usize, img.height as usize, &img.rgb, scale, rotate);
@@ -444,6 +450,7 @@ impl Scene {
             notes,
             emitter_of,
             environment,
+            dependencies,
         })
     }
 

@@ -23,6 +23,20 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
     let buffers = gltf::import_buffers(&g.document, Some(dir), g.blob.clone())
         .map_err(|e| format!("glTF `{name}`: cannot load its buffers: {e}"))?;
     let mut mesh = LoadedMesh::default();
+    for b in g.document.buffers() {
+        if let gltf::buffer::Source::Uri(uri) = b.source() {
+            if !uri.starts_with("data:") {
+                mesh.dependencies.push(dir.join(uri));
+            }
+        }
+    }
+    for i in g.document.images() {
+        if let gltf::image::Source::Uri { uri, .. } = i.source() {
+            if !uri.starts_with("data:") {
+                mesh.dependencies.push(dir.join(uri));
+            }
+        }
+    }
     let mut images = Images { path, dir, cache, buffers: &buffers, loaded: HashMap::new() };
     for m in g.document.materials() {
         let fm = material(&m, &mut images, &mut mesh.textures)
