@@ -409,8 +409,10 @@ impl Accel {
     }
 
     /// Nearest hit of primitive `p` along `o + t·d` at `time`: (t, the mesh's primitive for
-    /// instances, else `u32::MAX`).
-    #[inline]
+    /// instances, else `u32::MAX`). The shapes' path stays as small as it was before instances
+    /// (they are tested out of line), so that scenes without them keep their speed.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn prim_hit(
         &self,
         p: &Primitive,
@@ -421,19 +423,21 @@ impl Accel {
         time: f32,
         stats: &mut Stats,
     ) -> (f32, u32) {
-        match p.shape {
-            Shape::Triangle { .. } => {
-                stats.triangle_tests += 1;
-                (p.shape.intersect(o - p.velocity * time, d, tmin, tmax), u32::MAX)
-            }
-            Shape::Instance { index, .. } => {
-                let inst = &self.instances[index as usize];
-                let o = inst.to_object.transform_point3a(o - p.velocity * time);
-                let d = inst.to_object.transform_vector3a(d);
-                self.blases[inst.blas as usize].closest(o, d, tmin, tmax, stats)
-            }
-            _ => (p.shape.intersect(o - p.velocity * time, d, tmin, tmax), u32::MAX),
+        if let Shape::Instance { index, .. } = p.shape {
+            return self.instance_hit(index, o - p.velocity * time, d, tmin, tmax, stats);
         }
+        if matches!(p.shape, Shape::Triangle { .. }) {
+            stats.triangle_tests += 1;
+        }
+        (p.shape.intersect(o - p.velocity * time, d, tmin, tmax), u32::MAX)
+    }
+
+    /// Nearest hit of instance `index` along the world ray `o + t·d` (`o` at the ray's time).
+    #[inline(never)]
+    fn instance_hit(&self, index: u32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, stats: &mut Stats) -> (f32, u32) {
+        let inst = &self.instances[index as usize];
+        let (o, d) = (inst.to_object.transform_point3a(o), inst.to_object.transform_vector3a(d));
+        self.blases[inst.blas as usize].closest(o, d, tmin, tmax, stats)
     }
 
     #[inline]
