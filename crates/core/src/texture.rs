@@ -70,6 +70,8 @@ impl Texture {
 
     /// Loads an image file; the error says which file and why.
     pub fn load(path: &Path, srgb: bool, wrap: [Wrap; 2]) -> Result<Self, String> {
+        crate::fsio::check_input(path, crate::fsio::MAX_MESH_BYTES, "an image")
+            .map_err(|e| format!("cannot load texture `{}`: {e}", path.display()))?;
         let img = image::open(path).map_err(|e| format!("cannot load texture `{}`: {e}", path.display()))?;
         if img.width() == 0 || img.height() == 0 {
             return Err(format!("texture `{}` is empty", path.display()));

@@ -178,6 +178,17 @@ fn gltf_nodes_cameras_lights_and_materials() {
 }
 
 #[test]
+fn a_model_is_seen_through_the_camera_chosen_by_name_or_index() {
+    let cache = MeshCache::default();
+    let top = Scene::load_model(&model("lamp.glb"), &cache, Some("Top")).unwrap();
+    assert!(top.camera.forward.y < -0.999 && (top.camera.position.y - 8.0).abs() < 1e-5, "{:?}", top.camera);
+    let by_index = Scene::load_model(&model("lamp.glb"), &cache, Some("1")).unwrap();
+    assert_eq!(by_index.desc.camera, top.desc.camera);
+    let e = Scene::load_model(&model("lamp.glb"), &cache, Some("Side")).err().unwrap().to_string();
+    assert!(e.contains("lamp.glb") && e.contains("no camera `Side`") && e.contains("1: `Top`"), "{e}");
+}
+
+#[test]
 fn roughness_maps_to_gloss_n_by_matching_lobe_widths() {
     assert_eq!(gloss_n_of_roughness(0.0), None);
     assert_eq!(gloss_n_of_roughness(1.0), Some(2.0));
@@ -275,4 +286,26 @@ fn a_mesh_placed_many_times_is_stored_once_and_hit_as_if_copied() {
     // The emissive panels of all three placements light the scene.
     let area = |s: &Scene| s.lights.iter().map(|l| if let Light::Mesh(m) = l { m.area() } else { 0.0 }).sum::<f32>();
     assert!((area(&inst) - area(&copies)).abs() < 1e-4 * area(&copies), "{} vs {}", area(&inst), area(&copies));
+}
+
+#[test]
+fn a_changed_texture_changes_the_scene_hash() {
+    let dir = std::env::temp_dir().join(format!("penumbra-assets-hash-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for f in ["crate.obj", "crate.mtl", "checker.png", "glow.png"] {
+        std::fs::copy(model(f), dir.join(f)).unwrap();
+    }
+    let hash = || {
+        let s = Scene::load(&dir.join("crate.obj")).unwrap();
+        assert!(
+            s.dependencies.iter().any(|d| d.ends_with("checker.png"))
+                && s.dependencies.iter().any(|d| d.ends_with("crate.mtl"))
+        );
+        penumbra_core::partial::scene_hash(&s, &penumbra_core::RenderSettings::from_scene(&s).photons)
+    };
+    let before = hash();
+    assert_eq!(before, hash(), "the hash is a function of the files");
+    std::fs::copy(model("glow.png"), dir.join("checker.png")).unwrap();
+    assert_ne!(before, hash(), "partials of the old texture must not merge with the new");
+    std::fs::remove_dir_all(&dir).ok();
 }

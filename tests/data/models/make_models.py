@@ -2,6 +2,7 @@
 """Writes the tiny model files the asset tests and examples use (standard library only):
 
 * checker.png        4x4 sRGB checker (red / white), a diffuse texture
+* sky.png            16x8 equirectangular sky with a bright patch, an environment map
 * glow.png           2x2 emission texture
 * crate.obj/.mtl     a textured cube, a glossy plinth and an emissive panel (OBJ + MTL)
 * panel.obj          a bare 1x1 quad facing down (an emitter for integrator tests)
@@ -187,17 +188,22 @@ def gltf_files():
         {"name": "panel", "mesh": 4, "translation": [0, 2.5, 0], "rotation": [1, 0, 0, 0]},
         {"name": "Camera", "camera": 0, "translation": [0, 1.6, 5.5], "rotation": [math.sin(tilt), 0, 0, math.cos(tilt)]},
         {"name": "Lamp", "extensions": {"KHR_lights_punctual": {"light": 0}}, "translation": [2, 3, 2]},
+        # A second camera straight above, looking down (-90° about x).
+        {"name": "Top", "camera": 1, "translation": [0, 8, 0], "rotation": [-math.sqrt(0.5), 0, 0, math.sqrt(0.5)]},
     ]
     doc = {
         "asset": {"version": "2.0", "generator": "penumbra tests/data/models/make_models.py"},
         "extensionsUsed": ["KHR_lights_punctual", "KHR_materials_specular", "KHR_materials_transmission", "KHR_materials_ior", "KHR_materials_emissive_strength"],
         "extensions": {"KHR_lights_punctual": {"lights": [{"name": "Lamp", "type": "point", "color": [1, 1, 1], "intensity": 683 * 40 / (4 * math.pi)}]}},
         "scene": 0,
-        "scenes": [{"nodes": [0, 3, 4, 5, 6, 7]}],
+        "scenes": [{"nodes": [0, 3, 4, 5, 6, 7, 8]}],
         "nodes": nodes,
         "meshes": meshes,
         "materials": materials,
-        "cameras": [{"name": "Camera", "type": "perspective", "perspective": {"yfov": math.radians(35), "znear": 0.1, "aspectRatio": 16 / 9}}],
+        "cameras": [
+            {"name": "Camera", "type": "perspective", "perspective": {"yfov": math.radians(35), "znear": 0.1, "aspectRatio": 16 / 9}},
+            {"name": "Top", "type": "perspective", "perspective": {"yfov": math.radians(50), "znear": 0.1}},
+        ],
         "samplers": [{"magFilter": 9728, "wrapS": 10497, "wrapT": 33071}],
         "textures": [{"sampler": 0, "source": 0}],
         "accessors": accessors,
@@ -217,6 +223,9 @@ def gltf_files():
     write("lamp.bin", bytes(buf))
 
 
+# A 16x8 latitude-longitude sky: blue above, a bright patch (the "sun"), grey ground below.
+SKY = png(16, 8, [[(255, 250, 230) if (x, y) in ((5, 2), (6, 2)) else ((90, 140, 220) if y < 4 else (60, 55, 50)) for x in range(16)] for y in range(8)])
+write("sky.png", SKY)
 write("checker.png", CHECKER)
 write("glow.png", GLOW)
 obj_files()

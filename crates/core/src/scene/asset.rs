@@ -4,7 +4,8 @@
 //! (glTF) cameras and lights. Wavefront OBJ + MTL here; glTF in [`super::gltf`].
 
 use super::desc::{CameraDesc, LightDesc, MaterialDesc, NormalMode, ObjectDesc, RenderDesc, SceneDesc, Weight};
-use crate::fsio::{MAX_MESH_BYTES, MAX_SCENE_BYTES, read_bounded, read_text_bounded};
+use crate::fsio::{MAX_MESH_BYTES, MAX_SCENE_BYTES, check_input, read_bounded, read_text_bounded};
+use crate::image_io::RgbImage;
 use crate::texture::{Texture, Wrap};
 use glam::{Vec2, Vec3A};
 use std::collections::HashMap;
@@ -17,6 +18,7 @@ use std::sync::{Arc, Mutex};
 pub struct MeshCache {
     meshes: Arc<Mutex<HashMap<PathBuf, Arc<LoadedMesh>>>>,
     textures: Arc<Mutex<HashMap<(PathBuf, bool, [Wrap; 2]), Arc<Texture>>>>,
+    images: Arc<Mutex<HashMap<PathBuf, Arc<RgbImage>>>>,
 }
 
 /// A material of a model file: its Penumbra form and the textures it multiplies.
@@ -37,6 +39,8 @@ pub struct FileMaterial {
 pub struct FileCamera {
     /// Name in the file (may be empty).
     pub name: String,
+    /// Index in the file's camera list (the order `--camera INDEX` counts in).
+    pub index: usize,
     /// Centre of the lens.
     pub position: Vec3A,
     /// Unit view direction.
@@ -79,6 +83,8 @@ pub struct LoadedMesh {
     pub lights: Vec<FileLight>,
     /// Things the loader could not take and what it did instead, for the log.
     pub warnings: Vec<String>,
+    /// Other files it read (MTL, textures, glTF buffers and images), in order.
+    pub dependencies: Vec<PathBuf>,
 }
 
 impl LoadedMesh {
@@ -106,6 +112,28 @@ impl MeshCache {
             c.insert(path.to_path_buf(), mesh.clone());
         }
         Ok(mesh)
+    }
+
+    /// The linear RGB image in `path` (EXR as stored; PNG and JPEG decoded from sRGB), once.
+    pub fn linear_image(&self, path: &Path) -> Result<Arc<RgbImage>, String> {
+        if let Some(i) = self.images.lock().ok().and_then(|c| c.get(path).cloned()) {
+            return Ok(i);
+        }
+        let img = if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")) {
+            crate::image_io::read_exr(path).map_err(|e| e.to_string())?
+        } else {
+            check_input(path, MAX_MESH_BYTES, "an image")
+                .map_err(|e| format!("cannot load image `{}`: {e}", path.display()))?;
+            let img =
+                image::open(path).map_err(|e| format!("cannot load image `{}`: {e}", path.display()))?.to_rgb32f();
+            let rgb = img.as_raw().iter().map(|&c| crate::texture::srgb_to_linear(c)).collect();
+            RgbImage { width: img.width(), height: img.height(), rgb }
+        };
+        let img = Arc::new(img);
+        if let Ok(mut c) = self.images.lock() {
+            c.insert(path.to_path_buf(), img.clone());
+        }
+        Ok(img)
     }
 
     /// The texture in image file `path`, decoded once per (file, colour space, wrap).
@@ -177,8 +205,10 @@ fn load_obj(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String> {
         .as_ref()
         .and_then(|p| read_text_bounded(p, MAX_SCENE_BYTES, "a material library").ok())
         .unwrap_or_default();
+    mesh.dependencies.extend(mtl_path.clone().filter(|_| !materials.is_empty()));
     for m in &materials {
-        let file_mat = mtl_material(m, mtl_path.as_deref().unwrap_or(path), &mtl_text, cache, &mut mesh.textures)?;
+        let mtl = mtl_path.as_deref().unwrap_or(path);
+        let file_mat = mtl_material(m, mtl, &mtl_text, cache, &mut mesh.textures, &mut mesh.dependencies)?;
         mesh.materials.push(file_mat);
     }
     for (i, l) in text.lines().enumerate() {
@@ -265,6 +295,7 @@ fn mtl_material(
     mtl_text: &str,
     cache: &MeshCache,
     textures: &mut Vec<Arc<Texture>>,
+    dependencies: &mut Vec<PathBuf>,
 ) -> Result<FileMaterial, String> {
     let clean = |c: [f32; 3]| c.map(|x| if x.is_finite() { x.max(0.0) } else { 0.0 });
     let max3 = |c: [f32; 3]| c[0].max(c[1]).max(c[2]);
@@ -293,7 +324,7 @@ fn mtl_material(
             kd = kd.map(|x| x * room / max3(kd).max(1e-6));
         }
     }
-    let texture = |key: &str, file: &str, textures: &mut Vec<Arc<Texture>>| -> Result<usize, String> {
+    let mut texture = |key: &str, file: &str, textures: &mut Vec<Arc<Texture>>| -> Result<usize, String> {
         // Options (`-s 1 1 1 name.png`) come first; the file name is the last word then.
         let name = if file.starts_with('-') { file.split_whitespace().last().unwrap_or(file) } else { file.trim() };
         let full = mtl.parent().unwrap_or(Path::new(".")).join(name);
@@ -302,6 +333,7 @@ fn mtl_material(
             format!("{}:{line}: {key} `{name}`: {e}", mtl.display())
         })?;
         textures.push(t);
+        dependencies.push(full);
         Ok(textures.len() - 1)
     };
     let diffuse_texture = match &m.diffuse_texture {
@@ -324,11 +356,15 @@ fn mtl_material(
     Ok(FileMaterial { name: m.name.clone(), desc, diffuse_texture, emission_texture })
 }
 
-/// The scene of a model file opened on its own: the model, its first camera (else one framing
-/// its bounds) and its lights (else one sphere light above the camera's shoulder), with notes
-/// for the log saying which defaults were taken.
-#[must_use]
-pub fn model_scene_desc(path: &Path, mesh: &LoadedMesh) -> (SceneDesc, Vec<String>) {
+/// The scene of a model file opened on its own: the model, its camera `camera` (a name or an
+/// index; `None`: the first, else one framing its bounds) and its lights (else one sphere
+/// light above the camera's shoulder), with notes for the log saying which defaults were
+/// taken. An unknown camera is an error listing the file's.
+pub fn model_scene_desc(
+    path: &Path,
+    mesh: &LoadedMesh,
+    camera: Option<&str>,
+) -> Result<(SceneDesc, Vec<String>), String> {
     let mut notes = Vec::new();
     let file =
         path.file_name().map_or_else(|| path.to_string_lossy().into_owned(), |f| f.to_string_lossy().into_owned());
@@ -338,7 +374,21 @@ pub fn model_scene_desc(path: &Path, mesh: &LoadedMesh) -> (SceneDesc, Vec<Strin
     } else {
         (Vec3A::ZERO, 1.0)
     };
-    let camera = match mesh.cameras.first() {
+    let chosen = match camera {
+        None => mesh.cameras.first(),
+        Some(sel) => {
+            let by_index = sel.parse::<usize>().ok().and_then(|i| mesh.cameras.iter().find(|c| c.index == i));
+            let found = by_index.or_else(|| mesh.cameras.iter().find(|c| c.name == sel));
+            let names: Vec<String> = mesh.cameras.iter().map(|c| format!("{}: `{}`", c.index, c.name)).collect();
+            Some(found.ok_or_else(|| {
+                format!(
+                    "no camera `{sel}` in the file (its cameras: {})",
+                    if names.is_empty() { "none".into() } else { names.join(", ") }
+                )
+            })?)
+        }
+    };
+    let camera = match chosen {
         Some(c) => {
             notes.push(format!("{file}: camera `{}` of the file", c.name));
             // Focus on the plane through the model's centre.
@@ -398,11 +448,12 @@ pub fn model_scene_desc(path: &Path, mesh: &LoadedMesh) -> (SceneDesc, Vec<Strin
         render: RenderDesc::default(),
         camera,
         background: None,
+        environment: None,
         materials: std::collections::BTreeMap::new(),
         objects: vec![object],
         lights,
     };
-    (desc, notes)
+    Ok((desc, notes))
 }
 
 /// A camera in front of (+z), a little right of and above the bounds' centre, seeing the

@@ -10,7 +10,7 @@ use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
 use crate::fsio::{MAX_SCENE_BYTES, read_text_bounded};
 use crate::interaction::Ray;
-use crate::light::{EmitTriangle, Light, MeshLight, PointLight, SphereLight};
+use crate::light::{EmitTriangle, EnvironmentLight, Light, MeshLight, PointLight, SphereLight};
 use crate::material::Material;
 use crate::settings::RenderSettings;
 use crate::shape::Shape;
@@ -84,6 +84,12 @@ pub struct Scene {
     /// Per material, the index of the mesh light made of its emitting triangles, or
     /// `u32::MAX`: rays that hit such a triangle weigh its emission against light sampling.
     pub emitter_of: Vec<u32>,
+    /// The index of the environment map's light, if the scene has one (it replaces the
+    /// background for rays that escape).
+    pub environment: Option<u32>,
+    /// Files read besides the scene and its mesh files (MTL, textures, glTF buffers,
+    /// environment maps): their contents are part of the scene's hash too.
+    pub dependencies: Vec<PathBuf>,
 }
 
 impl Scene {
@@ -174,13 +180,7 @@ impl Scene {
             return Self::build(super::peers::load_desc(path)?, path, cache);
         }
         if super::asset::is_model(path) {
-            let err = |message| SceneError { file: path.to_path_buf(), location: None, field: None, message };
-            let mesh = cache.load(path).map_err(err)?;
-            let (desc, mut notes) = super::asset::model_scene_desc(path, &mesh);
-            let mut scene = Self::build(desc, path, cache)?;
-            notes.append(&mut scene.notes);
-            scene.notes = notes;
-            return Ok(scene);
+            return Self::load_model(path, cache, None);
         }
         let text = read_text_bounded(path, MAX_SCENE_BYTES, "a scene").map_err(|e| SceneError {
             file: path.to_path_buf(),
@@ -189,6 +189,19 @@ impl Scene {
             message: format!("cannot read scene file: {e}"),
         })?;
         Self::from_toml(&text, path, cache)
+    }
+
+    /// A model file (`.obj`, `.gltf`, `.glb`) as a scene of its own, seen through its camera
+    /// `camera` (a name, or an index among its cameras; `None`: the first), with defaults
+    /// where the file has no camera or lights (see [`Scene::notes`]).
+    pub fn load_model(path: &Path, cache: &MeshCache, camera: Option<&str>) -> Result<Self, SceneError> {
+        let err = |message| SceneError { file: path.to_path_buf(), location: None, field: None, message };
+        let mesh = cache.load(path).map_err(err)?;
+        let (desc, mut notes) = super::asset::model_scene_desc(path, &mesh, camera).map_err(err)?;
+        let mut scene = Self::build(desc, path, cache)?;
+        notes.append(&mut scene.notes);
+        scene.notes = notes;
+        Ok(scene)
     }
 
     /// Parses TOML text; `path` names it in errors and anchors relative mesh paths.
@@ -231,6 +244,7 @@ impl Scene {
         let mut textures = Vec::new();
         let mut notes = Vec::new();
         let mut file_point_lights = Vec::new();
+        let mut dependencies = Vec::new();
         // Meshes placed more than once (same file, material and normals) become instances.
         let mut placements: HashMap<(String, Option<String>, NormalMode), usize> = HashMap::new();
         for o in &desc.objects {
@@ -315,6 +329,7 @@ impl Scene {
                     moving |= velocity != Vec3A::ZERO;
                     let mesh = cache.load(&base_dir.join(file)).map_err(|m| ctx.err(&at(&p, "file"), m))?;
                     notes.extend(mesh.warnings.iter().cloned());
+                    dependencies.extend(mesh.dependencies.iter().cloned());
                     let smooth = match mode {
                         NormalMode::Flat => false,
                         NormalMode::Auto => mesh.normals.is_some(),
@@ -387,6 +402,30 @@ impl Scene {
             lights.push(light);
         }
         lights.extend(file_point_lights.into_iter().map(Light::Point));
+        let environment = match &desc.environment {
+            None => None,
+            Some(e) => {
+                let p = [key("environment")];
+                if desc.background.is_some() {
+                    return Err(ctx.err(&p, "give `background` or `[environment]`, not both"));
+                }
+                let img = cache.linear_image(&base_dir.join(&e.file)).map_err(|m| ctx.err(&at(&p, "file"), m))?;
+                dependencies.push(base_dir.join(&e.file));
+                let scale = e.scale.map_or(Ok(1.0), |s| non_negative(&ctx, &at(&p, "scale"), s))?;
+                let rotate = e.rotate.map_or(Ok(0.0), |r| finite(&ctx, &at(&p, "rotate"), r))?;
+                let env = EnvironmentLight::new(img.width as usize, img.height as usize, &img.rgb, scale, rotate);
+                match env {
+                    Some(env) => {
+                        lights.push(Light::Environment(env));
+                        Some(lights.len() as u32 - 1)
+                    }
+                    None => {
+                        notes.push(format!("environment `{}` is black: it lights nothing", e.file));
+                        None
+                    }
+                }
+            }
+        };
         let mut emitter_of = vec![u32::MAX; materials.len()];
         for (m, light) in emitting_meshes(&prims, &materials, &textures, &uvs, (&blases, &instances), &mut notes) {
             emitter_of[m as usize] = lights.len() as u32;
@@ -433,6 +472,8 @@ impl Scene {
             textures,
             notes,
             emitter_of,
+            environment,
+            dependencies,
         })
     }
 

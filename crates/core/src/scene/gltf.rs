@@ -18,11 +18,27 @@ const LUMENS_PER_WATT: f32 = 683.0;
 /// Loads a glTF file.
 pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String> {
     let name = path.display();
-    let g = gltf::Gltf::open(path).map_err(|e| format!("cannot load glTF `{name}`: {e}"))?;
+    let bytes = crate::fsio::read_bounded(path, crate::fsio::MAX_MESH_BYTES, "a model")
+        .map_err(|e| format!("cannot load glTF `{name}`: {e}"))?;
+    let g = gltf::Gltf::from_slice(&bytes).map_err(|e| format!("cannot load glTF `{name}`: {e}"))?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let buffers = gltf::import_buffers(&g.document, Some(dir), g.blob.clone())
         .map_err(|e| format!("glTF `{name}`: cannot load its buffers: {e}"))?;
     let mut mesh = LoadedMesh::default();
+    for b in g.document.buffers() {
+        if let gltf::buffer::Source::Uri(uri) = b.source() {
+            if !uri.starts_with("data:") {
+                mesh.dependencies.push(dir.join(uri));
+            }
+        }
+    }
+    for i in g.document.images() {
+        if let gltf::image::Source::Uri { uri, .. } = i.source() {
+            if !uri.starts_with("data:") {
+                mesh.dependencies.push(dir.join(uri));
+            }
+        }
+    }
     let mut images = Images { path, dir, cache, buffers: &buffers, loaded: HashMap::new() };
     for m in g.document.materials() {
         let fm = material(&m, &mut images, &mut mesh.textures)
@@ -57,6 +73,7 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
             match c.projection() {
                 gltf::camera::Projection::Perspective(p) => mesh.cameras.push(FileCamera {
                     name: c.name().or(node.name()).unwrap_or("").to_string(),
+                    index: c.index(),
                     position: world.point(Vec3A::ZERO),
                     forward: world.vector(-Vec3A::Z).normalize(),
                     up: world.vector(Vec3A::Y).normalize(),
@@ -72,6 +89,8 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
         }
         stack.extend(node.children().map(|c| (c, world)));
     }
+    // In the file's order, not the tree's.
+    mesh.cameras.sort_by_key(|c| c.index);
     let (has_normals, has_uvs) = flags;
     mesh.normals = has_normals.then_some(normals);
     mesh.uvs = has_uvs.then_some(uvs);
