@@ -24,13 +24,11 @@
 //! per-pixel ranges.
 
 use crate::film::Film;
-use crate::render::{Block, blocks, render_pixel_batched, render_sample};
+use crate::render::{Block, render_blocks, render_pixel_batched, render_sample};
 use crate::sampling::PixelSampler;
 use crate::scene::Scene;
 use crate::settings::RenderSettings;
 use crate::stats::Stats;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Samples of the first, uniform round when not told otherwise: enough for the half-buffer
@@ -181,23 +179,7 @@ impl Estimate {
 
 /// Renders samples `have[p]..want[p]` of every pixel `p`.
 fn render_round(scene: &Scene, s: &RenderSettings, have: &[u32], want: &[u32], threads: usize) -> (Film, Stats) {
-    let all = blocks(s.width, s.height);
-    let next = AtomicUsize::new(0);
-    let film = Mutex::new(Film::new(s.width, s.height));
-    let total = Mutex::new(Stats::default());
-    std::thread::scope(|sc| {
-        for _ in 0..threads.max(1) {
-            sc.spawn(|| {
-                let mut stats = Stats::default();
-                while let Some(&b) = all.get(next.fetch_add(1, Ordering::Relaxed)) {
-                    let f = render_block_round(scene, s, b, have, want, &mut stats);
-                    film.lock().expect("film lock").merge_block(b.x0, b.y0, &f);
-                }
-                *total.lock().expect("stats lock") += stats;
-            });
-        }
-    });
-    (film.into_inner().expect("film"), total.into_inner().expect("stats"))
+    render_blocks(s, threads, |_| (), |(), b, stats| Some(render_block_round(scene, s, b, have, want, stats)))
 }
 
 /// One block of [`render_round`].

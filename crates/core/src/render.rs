@@ -274,8 +274,40 @@ fn render_pass(
     threads: usize,
     progress: Option<(&AtomicUsize, u32, u32)>,
 ) -> (Film, Stats) {
-    let all = blocks(s.width, s.height);
+    let n_blocks = blocks(s.width, s.height).len();
     let done = AtomicUsize::new(0);
+    render_blocks(
+        s,
+        threads,
+        |stats| work.resolve(scene, stats),
+        |pass, b, stats| {
+            let film = render_block_with(scene, s, b, range.clone(), pass, stats, &|| false);
+            match progress {
+                Some((p, _, 1)) => {
+                    p.fetch_add(1, Ordering::Relaxed);
+                }
+                Some((p, pass, passes)) => {
+                    let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+                    p.fetch_max((pass as usize * n_blocks + n) / passes as usize, Ordering::Relaxed);
+                }
+                None => {}
+            }
+            film
+        },
+    )
+}
+
+/// The worker pool of a whole-image render: `threads` threads take the image's blocks in turn;
+/// each first makes its state with `setup` (e.g. a pass's photon maps), then renders blocks with
+/// `block`, whose films are assembled into the image's. The result does not depend on the
+/// thread count (the film's sums are exact).
+pub(crate) fn render_blocks<T>(
+    s: &RenderSettings,
+    threads: usize,
+    setup: impl Fn(&mut Stats) -> T + Sync,
+    block: impl Fn(&T, Block, &mut Stats) -> Option<Film> + Sync,
+) -> (Film, Stats) {
+    let all = blocks(s.width, s.height);
     let next = AtomicUsize::new(0);
     let film = Mutex::new(Film::new(s.width, s.height));
     let total = Mutex::new(Stats::default());
@@ -283,22 +315,10 @@ fn render_pass(
         for _ in 0..threads.max(1) {
             sc.spawn(|| {
                 let mut stats = Stats::default();
-                let pass = work.resolve(scene, &mut stats);
-                loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&b) = all.get(k) else { break };
-                    if let Some(f) = render_block_with(scene, s, b, range.clone(), &pass, &mut stats, &|| false) {
+                let state = setup(&mut stats);
+                while let Some(&b) = all.get(next.fetch_add(1, Ordering::Relaxed)) {
+                    if let Some(f) = block(&state, b, &mut stats) {
                         film.lock().expect("film lock").merge_block(b.x0, b.y0, &f);
-                    }
-                    match progress {
-                        Some((p, _, 1)) => {
-                            p.fetch_add(1, Ordering::Relaxed);
-                        }
-                        Some((p, pass, passes)) => {
-                            let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-                            p.fetch_max((pass as usize * all.len() + n) / passes as usize, Ordering::Relaxed);
-                        }
-                        None => {}
                     }
                 }
                 *total.lock().expect("stats lock") += stats;
