@@ -19,6 +19,8 @@ trap 'rm -rf "$OUT"' EXIT
 scenes=(assets/*.toml bench/variants/*.json tests/identity/scenes/*.toml)
 kit=../shared/peers/scenes
 if [ -d "$kit" ]; then scenes+=("$kit"/*.json); fi
+# Kit scenes are labelled kit/NAME; without the kit beside the repo their lines are not compared.
+expected() { if [ -d "$kit" ]; then cat "$HASHES"; else grep -v '^kit/' "$HASHES"; fi; }
 
 run() { # label, spp, then render options
   local label=$1 spp=$2; shift 2
@@ -32,6 +34,7 @@ run() { # label, spp, then render options
 {
   for s in "${scenes[@]}"; do
     name=$(basename "$s"); name=${name%.*}
+    case "$s" in "$kit"/*) name="kit/$name" ;; esac
     for integ in distributed photon path; do
       for samp in independent stratified sobol mt; do
         run "$name/$integ/$samp" 9 "$s" --width 24 --height 16 --integrator "$integ" --sampler "$samp"
@@ -57,8 +60,8 @@ if [ "${1:-}" = "--record" ]; then
   echo "identity: recorded $(wc -l < "$HASHES") hashes in $HASHES"
   exit 0
 fi
-if ! diff -u "$HASHES" "$OUT/now.txt"; then
+if ! diff -u <(expected) "$OUT/now.txt"; then
   echo "identity: images differ from $HASHES (see the diff above)"
   exit 1
 fi
-echo "identity: $(wc -l < "$HASHES") renders bit-identical"
+echo "identity: $(wc -l < "$OUT/now.txt") renders bit-identical"
