@@ -177,8 +177,9 @@ pub struct LightSamples4 {
 }
 
 impl LightFrom<'_> {
-    /// One direction (`u` ignored by delta lights).
-    #[inline]
+    /// One direction (`u` ignored by delta lights). Always inlined: it is the inner loop of
+    /// direct lighting, and a call per shadow ray costs more than its body.
+    #[inline(always)]
     #[must_use]
     pub fn sample(&self, u: Vec2) -> LightSample {
         match self {
@@ -192,7 +193,7 @@ impl LightFrom<'_> {
     /// [`LightFrom::sample`] of four points at once (`ux`, `uy` their coordinates), the same
     /// operations lane by lane; `None` for mesh lights, whose samples differ in weight (the
     /// caller takes them one by one).
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn sample4(&self, ux: Vec4, uy: Vec4) -> Option<LightSamples4> {
         match self {

@@ -82,7 +82,7 @@ impl SphereLight {
 
 impl SphereFrom {
     /// One direction uniform in the cone.
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn sample(&self, u: Vec2) -> LightSample {
         // Unit within rounding: the cone sample is unit and the frame orthonormal.
@@ -97,7 +97,7 @@ impl SphereFrom {
     }
 
     /// [`SphereFrom::sample`] of four points at once, lane by lane.
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn sample4(&self, ux: Vec4, uy: Vec4) -> LightSamples4 {
         let [lx, ly, lz] = self.cone.sample4(ux, uy);

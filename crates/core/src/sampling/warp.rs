@@ -200,7 +200,7 @@ impl Cone {
     }
 
     /// Uniform direction in the cone: 1 - cos θ = u₁·(1 - cos θmax).
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn sample(&self, u: Vec2) -> Vec3A {
         let one_minus_cos = u.x * self.one_minus_cos_max;
@@ -210,7 +210,7 @@ impl Cone {
     }
 
     /// [`Cone::sample`] of four points (`ux`, `uy` their coordinates), as local x, y, z.
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn sample4(&self, ux: Vec4, uy: Vec4) -> [Vec4; 3] {
         let one_minus_cos = ux * self.one_minus_cos_max;
