@@ -83,11 +83,8 @@ impl Blas {
         if prims.len() <= LINEAR_MAX {
             return Self { bvh: None, prims, normals, uvs };
         }
-        let bounded: Vec<Bounded<'_>> = prims.iter().map(|p| Bounded(p, 0.0, 0.0)).collect();
-        let bvh =
-            obvhs::cwbvh::builder::build_cwbvh(&bounded, BvhBuildParams::medium_build(), &mut Duration::default());
-        let ordered = bvh.primitive_indices.iter().map(|&i| prims[i as usize]).collect();
-        Self { bvh: Some(bvh), prims: ordered, normals, uvs }
+        let (bvh, prims) = build_bvh(&prims, 0.0, 0.0);
+        Self { bvh: Some(bvh), prims, normals, uvs }
     }
 
     /// Object-space bounds.
@@ -181,6 +178,45 @@ fn mask4(bits: u32) -> BVec4A {
     BVec4A::new(bits & 1 != 0, bits & 2 != 0, bits & 4 != 0, bits & 8 != 0)
 }
 
+/// A CWBVH over `prims` (bounds covering their motion over `[t0, t1]`) and the primitives in
+/// its leaf order.
+fn build_bvh(prims: &[Primitive], t0: f32, t1: f32) -> (CwBvh, Vec<Primitive>) {
+    let bounded: Vec<Bounded<'_>> = prims.iter().map(|p| Bounded(p, t0, t1)).collect();
+    let bvh = obvhs::cwbvh::builder::build_cwbvh(&bounded, BvhBuildParams::medium_build(), &mut Duration::default());
+    let ordered = bvh.primitive_indices.iter().map(|&i| prims[i as usize]).collect();
+    (bvh, ordered)
+}
+
+/// The flat loop's lists of a handful of primitives: static spheres in lanes of four, and the
+/// indices of the rest.
+fn flat_lists(prims: &[Primitive]) -> (Vec<Spheres4>, Vec<u32>) {
+    let mut spheres4 = Vec::new();
+    let mut others = Vec::new();
+    let mut lanes: Vec<u32> = Vec::new();
+    for (i, p) in prims.iter().enumerate() {
+        match p.shape {
+            Shape::Sphere { .. } if p.velocity == Vec3A::ZERO => lanes.push(i as u32),
+            _ => others.push(i as u32),
+        }
+    }
+    for chunk in lanes.chunks(4) {
+        let mut c = [Vec4::ZERO; 4];
+        let mut r2 = Vec4::splat(-1.0);
+        let mut prim = [u32::MAX; 4];
+        for (lane, &i) in chunk.iter().enumerate() {
+            if let Shape::Sphere { center, radius } = prims[i as usize].shape {
+                c[0][lane] = center.x;
+                c[1][lane] = center.y;
+                c[2][lane] = center.z;
+                r2[lane] = radius * radius;
+                prim[lane] = i;
+            }
+        }
+        spheres4.push(Spheres4 { cx: c[0], cy: c[1], cz: c[2], r2, prim });
+    }
+    (spheres4, others)
+}
+
 /// Four static spheres tested together (structure of arrays; SSE through glam's `Vec4`).
 /// Unused lanes have r² = -1 and never hit.
 #[derive(Clone, Copy, Debug)]
@@ -252,71 +288,24 @@ impl Accel {
     /// Builds the BVH; bounds cover each primitive's motion over `[t0, t1]`.
     #[must_use]
     pub fn build(prims: Vec<Primitive>, planes: Vec<Plane>, normals: Vec<Vec3A>, t0: f32, t1: f32) -> Self {
-        if prims.is_empty() {
-            return Self {
-                bvh: None,
-                prims,
-                planes,
-                normals,
-                uvs: Vec::new(),
-                blases: Vec::new(),
-                instances: Vec::new(),
-                spheres4: Vec::new(),
-                others: Vec::new(),
-            };
-        }
-        if prims.len() <= LINEAR_MAX {
+        let (bvh, prims, spheres4, others) = if prims.len() <= LINEAR_MAX {
             // Few primitives: no BVH; static spheres in lanes of four, the rest one by one.
-            let mut spheres4 = Vec::new();
-            let mut others = Vec::new();
-            let mut lanes: Vec<u32> = Vec::new();
-            for (i, p) in prims.iter().enumerate() {
-                match p.shape {
-                    Shape::Sphere { .. } if p.velocity == Vec3A::ZERO => lanes.push(i as u32),
-                    _ => others.push(i as u32),
-                }
-            }
-            for chunk in lanes.chunks(4) {
-                let mut c = [Vec4::ZERO; 4];
-                let mut r2 = Vec4::splat(-1.0);
-                let mut prim = [u32::MAX; 4];
-                for (lane, &i) in chunk.iter().enumerate() {
-                    if let Shape::Sphere { center, radius } = prims[i as usize].shape {
-                        c[0][lane] = center.x;
-                        c[1][lane] = center.y;
-                        c[2][lane] = center.z;
-                        r2[lane] = radius * radius;
-                        prim[lane] = i;
-                    }
-                }
-                spheres4.push(Spheres4 { cx: c[0], cy: c[1], cz: c[2], r2, prim });
-            }
-            return Self {
-                bvh: None,
-                prims,
-                planes,
-                normals,
-                uvs: Vec::new(),
-                blases: Vec::new(),
-                instances: Vec::new(),
-                spheres4,
-                others,
-            };
-        }
-        let bounded: Vec<Bounded<'_>> = prims.iter().map(|p| Bounded(p, t0, t1)).collect();
-        let bvh =
-            obvhs::cwbvh::builder::build_cwbvh(&bounded, BvhBuildParams::medium_build(), &mut Duration::default());
-        let ordered = bvh.primitive_indices.iter().map(|&i| prims[i as usize]).collect();
+            let (spheres4, others) = flat_lists(&prims);
+            (None, prims, spheres4, others)
+        } else {
+            let (bvh, ordered) = build_bvh(&prims, t0, t1);
+            (Some(bvh), ordered, Vec::new(), Vec::new())
+        };
         Self {
-            bvh: Some(bvh),
-            prims: ordered,
+            bvh,
+            prims,
             planes,
             normals,
             uvs: Vec::new(),
             blases: Vec::new(),
             instances: Vec::new(),
-            spheres4: Vec::new(),
-            others: Vec::new(),
+            spheres4,
+            others,
         }
     }
 
