@@ -444,7 +444,7 @@ impl Accel {
     }
 
     /// Closest hit along `ray`.
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn intersect_ray(&self, ray: &crate::interaction::Ray, stats: &mut Stats) -> Option<Hit> {
         self.intersect(ray.o, ray.d, ray.t_min, ray.t_max, ray.time, stats)
@@ -544,13 +544,15 @@ impl Accel {
         let best = best?;
         let p = &self.prims[best];
         let o = o - p.velocity * time;
-        if let Some((inst, o, d)) = self.instance_ray(p, o, d).filter(|_| INSTANCES && sub != u32::MAX) {
-            let b = &self.blases[inst.blas as usize];
-            let q = &b.prims[sub as usize];
-            let (ng, ns) = q.shape.normals_at(o, d, best_t, tmin, &b.normals);
-            let to_world = |n: Vec3A| (inst.normal_to_world * n).normalize();
-            let surface = SurfaceHit { t: best_t, ng: to_world(ng), ns: to_world(ns) };
-            return Some(Hit { surface, owner: q.owner, prim: best as u32, sub });
+        if INSTANCES && sub != u32::MAX {
+            if let Some((inst, o, d)) = self.instance_ray(p, o, d) {
+                let b = &self.blases[inst.blas as usize];
+                let q = &b.prims[sub as usize];
+                let (ng, ns) = q.shape.normals_at(o, d, best_t, tmin, &b.normals);
+                let to_world = |n: Vec3A| (inst.normal_to_world * n).normalize();
+                let surface = SurfaceHit { t: best_t, ng: to_world(ng), ns: to_world(ns) };
+                return Some(Hit { surface, owner: q.owner, prim: best as u32, sub });
+            }
         }
         let (ng, ns) = p.shape.normals_at(o, d, best_t, tmin, &self.normals);
         Some(Hit { surface: SurfaceHit { t: best_t, ng, ns }, owner: p.owner, prim: best as u32, sub: u32::MAX })

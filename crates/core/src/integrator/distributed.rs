@@ -10,6 +10,7 @@ use crate::accel::Owner;
 use crate::bsdf::{Bsdf, luminance};
 use crate::interaction::{Interaction, Ray};
 use glam::Vec3A;
+use std::borrow::Cow;
 
 /// Hits deeper than this in the ray tree choose one of reflection and transmission at random
 /// (weighted) instead of tracing both, bounding the tree's size.
@@ -20,17 +21,30 @@ pub(super) struct Distributed;
 
 impl Integrator for Distributed {
     fn li(&self, t: &mut Tracer<'_>, ray: &Ray) -> Vec3A {
-        t.distributed(ray, 1, None)
+        t.distributed_tree(ray)
     }
 }
 
 impl Tracer<'_> {
+    /// Cook's ray tree from a camera ray, specialised on the scene's `hit_lookups`.
+    pub(super) fn distributed_tree(&mut self, ray: &Ray) -> Vec3A {
+        if self.scene.features.hit_lookups {
+            self.distributed::<true>(ray, 1, None)
+        } else {
+            self.distributed::<false>(ray, 1, None)
+        }
+    }
+
     /// Radiance along `ray` at tree depth `depth`. `lobe_pdf`: density of `ray.d` if it was
     /// drawn from a lobe whose vertex also sampled the lights (for the MIS weight of a light
-    /// it hits).
-    pub(super) fn distributed(&mut self, ray: &Ray, depth: u32, lobe_pdf: Option<f32>) -> Vec3A {
+    /// it hits). `LOOKUPS`: the scene's `hit_lookups` (without them, a hit's material is the
+    /// table's, its emission the material's and an escaped ray sees the background).
+    fn distributed<const LOOKUPS: bool>(&mut self, ray: &Ray, depth: u32, lobe_pdf: Option<f32>) -> Vec3A {
         let scene = self.scene;
         let Some(hit) = scene.accel.intersect_ray(ray, self.stats) else {
+            if !LOOKUPS {
+                return scene.background;
+            }
             return self.escaped(ray, lobe_pdf.map_or(LightCount::Full, LightCount::Mis));
         };
         let m = match hit.owner {
@@ -41,12 +55,13 @@ impl Tracer<'_> {
                     Vec3A::ZERO
                 };
             }
+            Owner::Surface(m) if !LOOKUPS => Cow::Borrowed(&scene.materials[m as usize]),
             Owner::Surface(m) => scene.material_at(m, &hit, ray),
         };
         let s = Interaction::new(&scene.accel, ray, &hit);
         let mut l = match lobe_pdf {
-            None => m.emission,
-            Some(pg) => self.surface_emission(&m, ray, &hit, LightCount::Mis(pg)),
+            Some(pg) if LOOKUPS => self.surface_emission(&m, ray, &hit, LightCount::Mis(pg)),
+            _ => m.emission,
         };
         if depth >= self.max_depth {
             return l;
@@ -81,14 +96,19 @@ impl Tracer<'_> {
             let u = self.lobe_u(bsdf.reflected_needs_u());
             if let Some(b) = bsdf.sample_reflected(u) {
                 self.stats.secondary_rays += 1;
-                l += wr * self.distributed(&s.spawn_above(b.wi, self.time), depth + 1, if mis { b.pdf } else { None });
+                l += wr
+                    * self.distributed::<LOOKUPS>(
+                        &s.spawn_above(b.wi, self.time),
+                        depth + 1,
+                        if mis { b.pdf } else { None },
+                    );
             }
         }
         if wt.max_element() > 0.0 {
             let u = self.lobe_u(bsdf.transmitted_needs_u());
             if let Some(b) = bsdf.sample_transmitted(u) {
                 self.stats.secondary_rays += 1;
-                l += wt * self.distributed(&s.spawn(b.wi, self.time), depth + 1, None);
+                l += wt * self.distributed::<LOOKUPS>(&s.spawn(b.wi, self.time), depth + 1, None);
             }
         }
         l

@@ -8,27 +8,38 @@ use crate::accel::Owner;
 use crate::bsdf::{Bsdf, LobeKind};
 use crate::interaction::{Interaction, Ray};
 use glam::{Vec2, Vec3A};
+use std::borrow::Cow;
 
 /// The path tracer.
 pub(super) struct Path;
 
 impl Integrator for Path {
     fn li(&self, t: &mut Tracer<'_>, ray: &Ray) -> Vec3A {
-        t.path_from(*ray, Vec3A::ONE, LightCount::Full, 1)
+        if t.scene.features.hit_lookups {
+            t.path_from::<true>(*ray, Vec3A::ONE, LightCount::Full, 1)
+        } else {
+            t.path_from::<false>(*ray, Vec3A::ONE, LightCount::Full, 1)
+        }
     }
 }
 
 impl Tracer<'_> {
     /// The path tracer from `ray` with throughput `beta` at segment `depth`; `light_weight`
-    /// says how a light hit by `ray` counts.
-    fn path_from(&mut self, mut ray: Ray, mut beta: Vec3A, mut light_weight: LightCount, mut depth: u32) -> Vec3A {
+    /// says how a light hit by `ray` counts; `LOOKUPS`: the scene's `hit_lookups`.
+    fn path_from<const LOOKUPS: bool>(
+        &mut self,
+        mut ray: Ray,
+        mut beta: Vec3A,
+        mut light_weight: LightCount,
+        mut depth: u32,
+    ) -> Vec3A {
         let scene = self.scene;
         let mut l = Vec3A::ZERO;
         loop {
             let Some(hit) = scene.accel.intersect_ray(&ray, self.stats) else {
                 // A uniform background is reached only by escaping rays in the path tracer; an
                 // environment map is also sampled as a light.
-                l += beta * self.escaped(&ray, light_weight);
+                l += beta * if LOOKUPS { self.escaped(&ray, light_weight) } else { scene.background };
                 break;
             };
             let m = match hit.owner {
@@ -42,10 +53,11 @@ impl Tracer<'_> {
                     }
                     break;
                 }
+                Owner::Surface(m) if !LOOKUPS => Cow::Borrowed(&scene.materials[m as usize]),
                 Owner::Surface(m) => scene.material_at(m, &hit, &ray),
             };
             let s = Interaction::new(&scene.accel, &ray, &hit);
-            l += beta * self.surface_emission(&m, &ray, &hit, light_weight);
+            l += beta * if LOOKUPS { self.surface_emission(&m, &ray, &hit, light_weight) } else { m.emission };
             if depth >= self.max_depth {
                 break;
             }
@@ -71,11 +83,21 @@ impl Tracer<'_> {
                 // reference): the highlight and what shows through lose the coin-flip noise.
                 if let Some(b) = bsdf.sample_reflected(Vec2::ZERO) {
                     self.stats.secondary_rays += 1;
-                    l += self.path_from(s.spawn_above(b.wi, self.time), beta * b.weight, LightCount::Full, depth + 1);
+                    l += self.path_from::<LOOKUPS>(
+                        s.spawn_above(b.wi, self.time),
+                        beta * b.weight,
+                        LightCount::Full,
+                        depth + 1,
+                    );
                 }
                 if let Some(b) = bsdf.sample_transmitted(Vec2::ZERO) {
                     self.stats.secondary_rays += 1;
-                    l += self.path_from(s.spawn(b.wi, self.time), beta * b.weight, LightCount::Full, depth + 1);
+                    l += self.path_from::<LOOKUPS>(
+                        s.spawn(b.wi, self.time),
+                        beta * b.weight,
+                        LightCount::Full,
+                        depth + 1,
+                    );
                 }
                 break;
             }

@@ -10,7 +10,7 @@ use crate::bsdf::diffuse::cosine_direction;
 use crate::bsdf::{Bsdf, LobeKind};
 use crate::interaction::{Interaction, Ray};
 use crate::light::Light;
-use crate::photon::Photon as StoredPhoton;
+use crate::photon::{Photon as StoredPhoton, PhotonMap};
 use glam::{Vec3, Vec3A};
 
 /// Distributed ray tracing with photon-mapped caustics and indirect light (the tracer's photon
@@ -19,19 +19,25 @@ pub(super) struct Photon;
 
 impl Integrator for Photon {
     fn li(&self, t: &mut Tracer<'_>, ray: &Ray) -> Vec3A {
-        t.distributed(ray, 1, None)
+        t.distributed_tree(ray)
     }
 }
 
 impl Tracer<'_> {
     /// Photon-mapped light at a diffuse hit of the camera path at `depth` (segments so far),
     /// divided by k_d: caustics by density estimation, indirect light by one final-gather ray.
-    /// Zero without a photon map.
-    #[inline]
+    /// Zero without a photon map (checked in line: the distributed integrator calls this at
+    /// every diffuse hit).
+    #[inline(always)]
     pub(super) fn photon_estimate(&mut self, s: &Interaction, depth: u32) -> Vec3A {
-        let Some(map) = self.photons else {
-            return Vec3A::ZERO;
-        };
+        match self.photons {
+            Some(map) => self.photon_estimate_from(map, s, depth),
+            None => Vec3A::ZERO,
+        }
+    }
+
+    /// [`Tracer::photon_estimate`] with the map `map`.
+    fn photon_estimate_from(&mut self, map: &PhotonMap, s: &Interaction, depth: u32) -> Vec3A {
         // The photon's segments plus the camera's stay within max_depth, as in the path
         // tracer, so that both estimate the same truncated sum.
         let mut l = map.radiance_over_kd(s.p, s.n, self.max_depth.saturating_sub(depth), true);

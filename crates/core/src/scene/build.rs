@@ -37,6 +37,10 @@ pub struct SceneFeatures {
     pub lobes: bool,
     /// The background is not black and lights diffuse surfaces.
     pub environment: bool,
+    /// Some material has a texture, some emissive surface is also a light, or an environment
+    /// map surrounds the scene: hits and escaping rays look these up (integrators are
+    /// specialised on it, so that scenes without them pay nothing).
+    pub hit_lookups: bool,
 }
 
 /// Largest sphere and sphere light radius accepted: r² must stay inside `f32` (a sphere of
@@ -445,6 +449,9 @@ impl Scene {
             area_lights: lights.iter().any(|l| !l.is_delta()),
             lobes: materials.iter().any(Material::has_lobe_density),
             environment: background.max_element() > 0.0,
+            hit_lookups: materials.iter().any(Material::is_textured)
+                || emitter_of.iter().any(|&l| l != u32::MAX)
+                || environment.is_some(),
         };
         let specular_spheres = accel
             .primitives()
