@@ -826,13 +826,15 @@ fn interactive(a: &BenchArgs, path: &Path) -> Result<()> {
     let threads = penumbra_cli::threads_option(a.threads)?;
     let load = load1();
     let r = Renderer::new(scene.clone(), s, threads);
-    // Steady refinement: spp reached over `seconds`, after the first full pass.
+    // Steady refinement: samples between the first full pass and the last frame after
+    // `seconds`, over the render time between them (frames carry their epoch's time, so the
+    // rate is not rounded to whole passes of the waiting time).
     let first = r.wait_for_spp(1, Duration::from_secs(60)).context("no first pass within 60 s")?;
-    let (t0, spp0) = (Instant::now(), first.spp);
+    let spp0 = first.spp;
     std::thread::sleep(Duration::from_secs_f64(a.seconds));
     let f = r.current().context("no frame")?;
-    let dt = t0.elapsed().as_secs_f64();
-    let spp_per_s = f64::from(f.spp - spp0) / dt;
+    let dt = (f.elapsed - first.elapsed).as_secs_f64();
+    let spp_per_s = if dt > 0.0 { f64::from(f.spp - spp0) / dt } else { f64::NAN };
     // Restart latency: bump the scene (a slider change), time until a frame of the new epoch.
     let mut preview = Vec::new();
     let mut first_full = Vec::new();

@@ -267,6 +267,16 @@ fn sphere_hits(f: [Vec4; 3], d: [Vec4; 3], a: Vec4, inv_a: Vec4, r2: Vec4, tmin:
     Vec4::select(hit, t, inf)
 }
 
+/// The lanes of four rays from `o` (directions `d`, structure of arrays) that the plane
+/// through `point` with unit `normal` meets in (0, tmax): lane by lane the scalar
+/// [`intersect_plane`] with `tmin` = 0, whose numerator the rays share.
+#[inline]
+fn plane_blocks(point: Vec3A, normal: Vec3A, o: Vec3A, d: [Vec4; 3], tmax: Vec4) -> BVec4A {
+    let denom = Vec4::splat(normal.x) * d[0] + Vec4::splat(normal.y) * d[1] + Vec4::splat(normal.z) * d[2];
+    let t = Vec4::splat((point - o).dot(normal)) / denom;
+    denom.abs().cmpge(Vec4::splat(1e-12)) & t.cmpgt(Vec4::ZERO) & t.cmplt(tmax)
+}
+
 /// Triangles, spheres and quads in one BVH; planes beside it.
 pub struct Accel {
     bvh: Option<CwBvh>,
@@ -623,9 +633,9 @@ impl Accel {
 
     /// [`Accel::occluded_from`] for four rays from one origin `o` at once: directions `d`
     /// (structure of arrays, unit), each up to its `tmax`; only lanes in `active` are tested.
-    /// Returns the occluded lanes. Flat scenes test the static spheres lane-parallel over the
-    /// rays (the origin's offsets to each centre are shared); the rest, and BVH scenes, ray by
-    /// ray.
+    /// Returns the occluded lanes. Flat scenes test the planes and static spheres lane-parallel
+    /// over the rays (the origin's offsets to each are shared); the rest, and BVH scenes, ray
+    /// by ray.
     #[allow(clippy::too_many_arguments)]
     #[must_use]
     pub fn occluded4(
@@ -642,7 +652,7 @@ impl Accel {
         let lane_dir = |l: usize| Vec3A::new(d[0][l], d[1][l], d[2][l]);
         let mut bits = active.bitmask();
         let mut occluded = 0u32;
-        if self.bvh.is_some() || !self.planes.is_empty() {
+        if self.bvh.is_some() {
             while bits != 0 {
                 let l = bits.trailing_zeros() as usize;
                 if self.occluded_from(o, lane_dir(l), 0.0, tmax[l], time, ignore, from, stats) {
@@ -653,6 +663,12 @@ impl Accel {
             return mask4(occluded);
         }
         let [dx, dy, dz] = d;
+        for (i, pl) in self.planes.iter().enumerate() {
+            if PLANE | i as u32 == from {
+                continue;
+            }
+            occluded |= plane_blocks(pl.point + pl.velocity * time, pl.normal, o, d, tmax).bitmask() & bits;
+        }
         let a = dx * dx + dy * dy + dz * dz;
         let inv_a = Vec4::ONE / a;
         for c in &self.spheres4 {

@@ -121,6 +121,47 @@ impl Film {
         }
     }
 
+    /// Takes out a block film added by [`Film::merge_block`] at the same offset (exact: the
+    /// sums are integers).
+    pub fn unmerge_block(&mut self, x0: u32, y0: u32, block: &Film) {
+        for y in 0..block.height {
+            for x in 0..block.width {
+                let src = (y * block.width + x) as usize;
+                let dst = ((y0 + y) * self.width + x0 + x) as usize;
+                for c in 0..3 {
+                    self.sum[dst][c] -= block.sum[src][c];
+                    self.sum_sq[dst][c] -= block.sum_sq[src][c];
+                }
+                self.count[dst] -= block.count[src];
+            }
+        }
+    }
+
+    /// Writes the means of the `w × h` region at (x0, y0) into `rgb` (3 floats per pixel of
+    /// the whole film) and returns the region's sums of per-pixel variance of the mean and of
+    /// mean radiance (channel averages): the terms of [`Film::relative_error`], so that a
+    /// progressive renderer can update one block at a time.
+    pub fn region_rgb_and_error(&self, x0: u32, y0: u32, w: u32, h: u32, rgb: &mut [f32]) -> (f64, f64) {
+        let (mut var, mut mean) = (0.0f64, 0.0f64);
+        for y in y0..y0 + h {
+            for x in x0..x0 + w {
+                let i = (y * self.width + x) as usize;
+                let m = self.mean(i);
+                rgb[3 * i..3 * i + 3].copy_from_slice(&m.to_array());
+                var += f64::from(self.variance_of_mean(i).element_sum()) / 3.0;
+                mean += f64::from(m.element_sum()) / 3.0;
+            }
+        }
+        (var, mean)
+    }
+
+    /// The relative error of a film of `len` pixels from the sums over its pixels of the
+    /// variance of the mean and of the mean (see [`Film::region_rgb_and_error`]).
+    #[must_use]
+    pub fn relative_from_sums(var: f64, mean: f64, len: usize) -> f64 {
+        Self::relative(var, mean, len)
+    }
+
     /// Mean radiance of pixel `i` (zero with no samples).
     #[must_use]
     pub fn mean(&self, i: usize) -> Vec3A {
@@ -149,21 +190,6 @@ impl Film {
             out[c] = ((mean_sq - mean * mean).max(0.0) / (n - 1.0)) as f32;
         }
         Vec3A::from_array(out)
-    }
-
-    /// [`Film::to_rgb`] and [`Film::relative_error`] in one pass over the pixels (what the
-    /// progressive renderer publishes after each pass, under its lock).
-    #[must_use]
-    pub fn rgb_and_relative_error(&self) -> (Vec<f32>, f64) {
-        let mut out = Vec::with_capacity(self.len() * 3);
-        let (mut var, mut mean) = (0.0f64, 0.0f64);
-        for i in 0..self.len() {
-            let m = self.mean(i);
-            out.extend_from_slice(&m.to_array());
-            var += f64::from(self.variance_of_mean(i).element_sum()) / 3.0;
-            mean += f64::from(m.element_sum()) / 3.0;
-        }
-        (out, Self::relative(var, mean, self.len()))
     }
 
     fn relative(var: f64, mean: f64, len: usize) -> f64 {

@@ -425,17 +425,44 @@ struct Job {
     plan: PassPlan,
 }
 
+/// A pass in flight: its sample range, how many of its blocks are still out, and its finished
+/// blocks that wait for the earlier passes to be in the accumulation.
+struct OpenPass {
+    pass: u32,
+    range: Range<u32>,
+    left: usize,
+    waiting: Vec<DoneBlock>,
+}
+
+/// A finished block of a pass: its index in the block list, where it lies, its samples.
+struct DoneBlock {
+    index: usize,
+    block: Block,
+    film: Film,
+}
+
 struct Accum {
     epoch: u64,
+    /// Whole passes [0, spp), plus the blocks in `merged`: each block goes in when it finishes
+    /// (if every earlier pass is in), so that committing a pass costs no pass over the image.
     film: Film,
+    /// The finished blocks of the first open pass, already in `film` (taken out again by
+    /// [`Renderer::film`], which answers whole passes only).
+    merged: Vec<DoneBlock>,
+    /// Linear RGB means of `film`, updated block by block: what a committed frame shows.
+    rgb: Vec<f32>,
+    /// Per block, its sums of variance of the mean and of mean radiance in `film`.
+    block_error: Vec<(f64, f64)>,
+    /// Estimated relative error of the last committed frame.
+    rel_error: f64,
     spp: u32,
     stats: Stats,
     started: Instant,
     /// Next pass to hand out, and the blocks of it handed out so far.
     next_pass: u32,
     next_block: usize,
-    /// Passes in flight, in pass order: (pass, sample range, film, blocks still to finish).
-    open: Vec<(u32, Range<u32>, Film, usize)>,
+    /// Passes in flight, in pass order.
+    open: Vec<OpenPass>,
     /// The integrator's work of the pass being handed out.
     pass_work: PassWork,
     preview_done: bool,
@@ -449,6 +476,14 @@ struct Accum {
 }
 
 impl Accum {
+    /// Adds a finished block of the first open pass to the film and the frame's buffers.
+    fn absorb(&mut self, done: DoneBlock) {
+        let b = done.block;
+        self.film.merge_block(b.x0, b.y0, &done.film);
+        self.block_error[done.index] = self.film.region_rgb_and_error(b.x0, b.y0, b.w, b.h, &mut self.rgb);
+        self.merged.push(done);
+    }
+
     fn reached(&self, rel_error: f64) -> bool {
         self.target.spp.is_some_and(|t| self.spp >= t)
             || self.target.rel_error.is_some_and(|t| self.spp >= 4 && rel_error <= t)
@@ -530,9 +565,14 @@ impl Renderer {
     }
 
     fn fresh_accum(job: &Job) -> Accum {
+        let (w, h) = (job.settings.width, job.settings.height);
         Accum {
             epoch: job.epoch,
-            film: Film::new(job.settings.width, job.settings.height),
+            film: Film::new(w, h),
+            merged: Vec::new(),
+            rgb: vec![0.0; 3 * (w * h) as usize],
+            block_error: vec![(0.0, 0.0); blocks(w, h).len()],
+            rel_error: f64::INFINITY,
             spp: 0,
             stats: Stats::default(),
             started: Instant::now(),
@@ -602,8 +642,7 @@ impl Renderer {
         if a.epoch == j_epoch {
             a.target = target;
             // A target at or below what is already accumulated is reached at once.
-            let rel_error = if a.spp > 0 { a.film.relative_error() } else { f64::INFINITY };
-            a.done = a.spp > 0 && a.reached(rel_error);
+            a.done = a.spp > 0 && a.reached(a.rel_error);
             self.shared.done_epoch.store(if a.done { a.epoch } else { 0 }, Ordering::Release);
         }
         drop(a);
@@ -681,7 +720,11 @@ impl Renderer {
         let job = self.shared.job.lock().expect("job lock").clone();
         let a = self.shared.accum.lock().expect("accum lock");
         if a.epoch == job.epoch {
-            (a.epoch, a.spp, a.film.clone())
+            let mut film = a.film.clone();
+            for d in &a.merged {
+                film.unmerge_block(d.block.x0, d.block.y0, &d.film);
+            }
+            (a.epoch, a.spp, film)
         } else {
             // Restarted, and no worker has reset the accumulation yet: nothing accumulated.
             (job.epoch, 0, Film::new(job.settings.width, job.settings.height))
@@ -715,7 +758,8 @@ impl Drop for Renderer {
 
 enum Work {
     Preview(Arc<Job>),
-    Block(Arc<Job>, u32, Range<u32>, Block, PassWork),
+    /// A block (its index in the block list, and where it lies) of a pass and sample range.
+    Block(Arc<Job>, u32, Range<u32>, (usize, Block), PassWork),
 }
 
 fn claim(sh: &Shared) -> Option<Work> {
@@ -743,19 +787,18 @@ fn claim(sh: &Shared) -> Option<Work> {
             return None;
         }
         let end = a.target.spp.map_or(start + pass_spp(a.next_pass), |t| (start + pass_spp(a.next_pass)).min(t));
-        let (w, h) = (job.settings.width, job.settings.height);
         let pass = a.next_pass;
-        a.open.push((pass, start..end, Film::new(w, h), blocks.len()));
+        a.open.push(OpenPass { pass, range: start..end, left: blocks.len(), waiting: Vec::new() });
         a.pass_range = start..end;
         a.next_start = end;
         // The pass's integrator work (photon maps), done by the first workers that reach its
         // blocks.
         a.pass_work = job.plan.begin(start..end);
     }
-    let blocks = sh.blocks.lock().expect("blocks lock").clone();
     let pass = a.next_pass;
     let range = a.pass_range.clone();
-    let b = blocks[a.next_block];
+    let index = a.next_block;
+    let b = blocks[index];
     let work = a.pass_work.clone();
     a.next_block += 1;
     if a.next_block == blocks.len() {
@@ -763,7 +806,7 @@ fn claim(sh: &Shared) -> Option<Work> {
         a.next_pass += 1;
     }
     sh.in_flight.fetch_add(1, Ordering::AcqRel);
-    Some(Work::Block(job, pass, range, b, work))
+    Some(Work::Block(job, pass, range, (index, b), work))
 }
 
 /// Publishes `frame` unless a newer one of the same epoch is already out (workers commit in
@@ -804,7 +847,14 @@ fn worker(sh: &Shared) {
 
 /// Renders block `b` of pass `pass` (samples `range`) and commits it, unless a restart made
 /// it stale.
-fn render_claimed_block(sh: &Shared, job: &Job, pass: u32, range: Range<u32>, b: Block, work: &PassWork) {
+fn render_claimed_block(
+    sh: &Shared,
+    job: &Job,
+    pass: u32,
+    range: Range<u32>,
+    (index, b): (usize, Block),
+    work: &PassWork,
+) {
     let epoch = job.epoch;
     let mut stats = Stats::default();
     let cancel = || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
@@ -818,24 +868,37 @@ fn render_claimed_block(sh: &Shared, job: &Job, pass: u32, range: Range<u32>, b:
         return;
     }
     a.stats += stats;
-    let Some(k) = a.open.iter().position(|o| o.0 == pass) else {
+    let Some(k) = a.open.iter().position(|o| o.pass == pass) else {
         return;
     };
-    a.open[k].2.merge_block(b.x0, b.y0, &film);
-    a.open[k].3 -= 1;
-    // Commit finished passes in order, so a frame always holds samples [0, spp).
-    let mut committed = false;
-    while a.open.first().is_some_and(|o| o.3 == 0) {
-        let (_, r, pass_film, _) = a.open.remove(0);
-        a.film.merge(&pass_film);
-        a.spp += r.end - r.start;
-        committed = true;
+    let done = DoneBlock { index, block: b, film };
+    if k == 0 {
+        a.absorb(done);
+    } else {
+        a.open[k].waiting.push(done);
     }
-    if !committed {
+    a.open[k].left -= 1;
+    // Commit finished passes in order, so a frame always holds samples [0, spp): its image is
+    // taken before the next pass's waiting blocks go in.
+    let mut rgb = None;
+    while a.open.first().is_some_and(|o| o.left == 0) {
+        let o = a.open.remove(0);
+        a.merged.clear();
+        a.spp += o.range.end - o.range.start;
+        let (var, mean) = a.block_error.iter().fold((0.0, 0.0), |(v, m), &(bv, bm)| (v + bv, m + bm));
+        a.rel_error = Film::relative_from_sums(var, mean, a.film.len());
+        rgb = Some(a.rgb.clone());
+        if let Some(next) = a.open.first_mut() {
+            for done in std::mem::take(&mut next.waiting) {
+                a.absorb(done);
+            }
+        }
+    }
+    let Some(rgb) = rgb else {
         return;
-    }
+    };
     a.preview_done = true;
-    let (rgb, rel_error) = a.film.rgb_and_relative_error();
+    let rel_error = a.rel_error;
     if a.reached(rel_error) {
         a.done = true;
         sh.done_epoch.store(epoch, Ordering::Release);

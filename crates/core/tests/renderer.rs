@@ -125,3 +125,30 @@ fn changing_the_target_mid_render_keeps_frames_a_prefix_of_samples() {
     let (direct, _) = render_range(&sc, &s, 0..13, 2, None);
     assert_eq!(f.rgb, direct.to_rgb());
 }
+
+#[test]
+fn films_and_frames_taken_mid_pass_hold_whole_passes_only() {
+    // Blocks go into the accumulation as they finish; a film or frame taken at any moment must
+    // still be exactly samples [0, spp) (whenever the snapshots fall, which does not matter).
+    let sc = scene("scene1.toml");
+    let s = RenderSettings { width: 96, height: 54, ..RenderSettings::from_scene(&sc) };
+    let r = Renderer::start(sc.clone(), s, 2, Target { spp: Some(40), rel_error: None }, false);
+    let mut checked = 0;
+    while !r.finished() && checked < 12 {
+        let (epoch, spp, film) = r.film();
+        assert_eq!(epoch, r.epoch());
+        if spp > 0 {
+            let (direct, _) = render_range(&sc, &s, 0..spp, 1, None);
+            assert!(film == direct, "the film at {spp} spp differs from a render of samples 0..{spp}");
+            checked += 1;
+        }
+        if let Some(f) = r.current().filter(|f| !f.preview) {
+            let (direct, _) = render_range(&sc, &s, 0..f.spp, 1, None);
+            assert_eq!(f.rgb, direct.to_rgb(), "the frame at {} spp is not samples 0..{}", f.spp, f.spp);
+        }
+    }
+    let f = r.wait_for_spp(40, Duration::from_secs(120)).expect("renderer reached 40 spp");
+    let (direct, _) = render_range(&sc, &s, 0..40, 1, None);
+    assert_eq!(f.rgb, direct.to_rgb());
+    assert!((f.rel_error - direct.relative_error()).abs() <= 1e-9 * direct.relative_error());
+}
