@@ -449,6 +449,7 @@ impl Accel {
     }
 
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     fn prim_t(&self, p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32, stats: &mut Stats) -> f32 {
         self.prim_hit(p, o, d, tmin, tmax, time, stats).0
     }
@@ -554,15 +555,16 @@ impl Accel {
         let best = best?;
         let p = &self.prims[best];
         let o = o - p.velocity * time;
-        if INSTANCES && sub != u32::MAX {
-            if let Some((inst, o, d)) = self.instance_ray(p, o, d) {
-                let b = &self.blases[inst.blas as usize];
-                let q = &b.prims[sub as usize];
-                let (ng, ns) = q.shape.normals_at(o, d, best_t, tmin, &b.normals);
-                let to_world = |n: Vec3A| (inst.normal_to_world * n).normalize();
-                let surface = SurfaceHit { t: best_t, ng: to_world(ng), ns: to_world(ns) };
-                return Some(Hit { surface, owner: q.owner, prim: best as u32, sub });
-            }
+        if INSTANCES
+            && sub != u32::MAX
+            && let Some((inst, o, d)) = self.instance_ray(p, o, d)
+        {
+            let b = &self.blases[inst.blas as usize];
+            let q = &b.prims[sub as usize];
+            let (ng, ns) = q.shape.normals_at(o, d, best_t, tmin, &b.normals);
+            let to_world = |n: Vec3A| (inst.normal_to_world * n).normalize();
+            let surface = SurfaceHit { t: best_t, ng: to_world(ng), ns: to_world(ns) };
+            return Some(Hit { surface, owner: q.owner, prim: best as u32, sub });
         }
         let (ng, ns) = p.shape.normals_at(o, d, best_t, tmin, &self.normals);
         Some(Hit { surface: SurfaceHit { t: best_t, ng, ns }, owner: p.owner, prim: best as u32, sub: u32::MAX })
