@@ -1,12 +1,21 @@
 #!/usr/bin/env bash
-# Variants of the public peer scenes (bench/variants/*.json, written by hand from P1/P2), rendered
-# by Penumbra and Mitsuba 3 side by side, to see whether the peers ratios carry over to scenes
-# the kit does not have. There is no Mitsuba reference for them: the reference is Penumbra's own
-# 8192-spp render with another seed (cached in OUT/refs; unbiased, and it agrees with the kit's
-# references on P1-P3), so both sides are measured against the same image, without noise
-# correction.
+# Variants of the public peer scenes (bench/variants/*.json, written by hand from P1, P2 and P4),
+# rendered by Penumbra (uniform and adaptive) and Mitsuba 3 side by side in one run, to see whether
+# the peers ratios carry over to scenes the kit does not have: wide aperture (V1), a small light
+# (V2), two lights (V3), a sphere light cut by the frame (V4), a bright emitter behind a
+# silhouette (V5), a glass caustic with the path tracer (V6).
+#
+# There is no Mitsuba reference for them: the reference is Penumbra's own render at REF_SPP in
+# two halves with other seeds (cached in OUT/refs; unbiased, and it agrees with the kit's
+# references on P1-P4). Their mean is the reference, and (A - B)^2 / 4 per pixel estimates the
+# variance of its mean, so every error below is noise-corrected as the kit's are.
+#
+# t@1% = time * (rel_rmse_c / 0.01)^2, the kit's extrapolation (MSE ~ 1/time). "adaptive" is
+# `penumbra render --noise ADAPTIVE_NOISE` (ADAPTIVE_NOISE_PATH for path-traced variants).
 #
 #   bench/variants.sh [OUT_DIR]        (default target/variants; PEERS, PEERS_PYTHON as bench/peers.sh)
+#   environment: SPP (default 256), REF_SPP (default 8192), VARIANTS (default: all),
+#                ADAPTIVE_NOISE (default 0.004), ADAPTIVE_NOISE_PATH (default 0.04)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-target/variants}
@@ -15,29 +24,56 @@ if [ -z "${PEERS:-}" ]; then
 fi
 PEERS_PYTHON=${PEERS_PYTHON:-$HOME/.venvs/peers/bin/python}
 SPP=${SPP:-256}
+REF_SPP=${REF_SPP:-8192}
+ADAPTIVE_NOISE=${ADAPTIVE_NOISE:-0.004}
+ADAPTIVE_NOISE_PATH=${ADAPTIVE_NOISE_PATH:-0.04}
+VARIANTS=${VARIANTS:-$(ls bench/variants/*.json | xargs -n1 basename | sed 's/\.json$//' | tr '\n' ' ')}
 mkdir -p "$OUT/refs"
 cargo build --release -q
+pen=./target/release/penumbra
+secs() { grep rendered | sed -E 's/.* in ([0-9.]+) s.*/\1/'; }
 echo "== load before: $(cut -d' ' -f1-3 /proc/loadavg)"
-printf '| scene | Penumbra t@1%% [s] | Mitsuba ldsampler t@1%% [s] | ratio | rel_rmse at %s spp P / M |\n|---|---|---|---|---|\n' "$SPP" > "$OUT/variants.md"
-for f in bench/variants/*.json; do
-  v=$(basename "$f" .json)
+{
+  printf '| scene | Penumbra t@1%% [s] | adaptive t@1%% [s] | Mitsuba ldsampler t@1%% [s] | ratio P/M | ratio adaptive/M |'
+  printf ' rel_rmse_c P / adaptive / M | adaptive mean spp |\n|---|---|---|---|---|---|---|---|\n'
+} > "$OUT/variants.md"
+for v in $VARIANTS; do
+  f=bench/variants/$v.json
   ref="$OUT/refs/${v}_ref.exr"
-  [ -f "$ref" ] || ./target/release/penumbra render "$f" --spp 8192 --seed 12345 --exr "$ref" --quiet
-  tp=$(./target/release/penumbra render "$f" --spp "$SPP" --exr "$OUT/pen_$v.exr" 2>&1 | grep rendered | sed -E 's/.* in ([0-9.]+) s.*/\1/')
+  if [ ! -f "$ref" ]; then
+    $pen render "$f" --spp $((REF_SPP / 2)) --seed 12345 --exr "$OUT/refs/${v}_a.exr" --quiet
+    $pen render "$f" --spp $((REF_SPP / 2)) --seed 54321 --exr "$OUT/refs/${v}_b.exr" --quiet
+    "$PEERS_PYTHON" - "$OUT/refs" "$v" "$PEERS/tools" <<'PY'
+import sys
+d, v, tools = sys.argv[1:]
+sys.path.insert(0, tools)
+import metrics
+a, b = metrics.read_exr(f"{d}/{v}_a.exr"), metrics.read_exr(f"{d}/{v}_b.exr")
+metrics.write_exr(f"{d}/{v}_ref_var.exr", ((a - b) ** 2 / 4).astype("float32"))
+metrics.write_exr(f"{d}/{v}_ref.exr", ((a + b) / 2).astype("float32"))
+PY
+  fi
+  noise=$ADAPTIVE_NOISE
+  grep -q '"path"' "$f" && noise=$ADAPTIVE_NOISE_PATH
+  tp=$($pen render "$f" --spp "$SPP" --exr "$OUT/pen_$v.exr" 2>&1 | secs)
+  adaptive_log=$($pen render "$f" --noise "$noise" --exr "$OUT/ada_$v.exr" 2>&1)
+  ta=$(echo "$adaptive_log" | secs)
+  sa=$(echo "$adaptive_log" | grep -oE '[0-9.]+ spp on average' | grep -oE '^[0-9.]+' || echo "?")
   "$PEERS_PYTHON" "$PEERS/tools/render_mitsuba.py" "$f" --spp "$SPP" --warm --sampler ldsampler \
     --out "$OUT/mi_$v.exr" --json "$OUT/mi_$v.json" > /dev/null
   tm=$("$PEERS_PYTHON" -c "import json,sys; print(json.load(open(sys.argv[1]))['render_s'])" "$OUT/mi_$v.json")
-  "$PEERS_PYTHON" - "$OUT" "$v" "$ref" "$tp" "$tm" "$PEERS/tools" "$SPP" >> "$OUT/variants.md" <<'PY'
+  "$PEERS_PYTHON" - "$OUT" "$v" "$ref" "$tp" "$ta" "$tm" "$PEERS/tools" "$sa" >> "$OUT/variants.md" <<'PY'
 import sys
-out, v, ref, tp, tm, tools, spp = sys.argv[1:]
+out, v, ref, tp, ta, tm, tools, sa = sys.argv[1:]
 sys.path.insert(0, tools)
 import metrics
 r = metrics.read_exr(ref)
-p = metrics.compare(metrics.read_exr(f"{out}/pen_{v}.exr"), r, with_flip=False)
-m = metrics.compare(metrics.read_exr(f"{out}/mi_{v}.exr"), r, with_flip=False)
-t = lambda e, s: float(s) * (e["rmse"] / (0.01 * e["mean_ref"])) ** 2
-tp, tm = t(p, tp), t(m, tm)
-print(f"| {v} | {tp:.3g} | {tm:.3g} | {tp / tm:.2f} | {p['rel_rmse']:.5f} / {m['rel_rmse']:.5f} |")
+rv = metrics.read_exr(ref.replace("_ref.exr", "_ref_var.exr"))
+e = {k: metrics.compare(metrics.read_exr(f"{out}/{k}_{v}.exr"), r, ref_var=rv, with_flip=False) for k in ("pen", "ada", "mi")}
+t = lambda k, s: float(s) * (e[k]["rel_rmse_c"] / 0.01) ** 2
+tp, ta, tm = t("pen", tp), t("ada", ta), t("mi", tm)
+errs = " / ".join(f"{e[k]['rel_rmse_c']:.5f}" for k in ("pen", "ada", "mi"))
+print(f"| {v} | {tp:.3g} | {ta:.3g} | {tm:.3g} | {tp / tm:.2f} | {ta / tm:.2f} | {errs} | {sa} |")
 PY
 done
 echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"

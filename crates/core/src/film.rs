@@ -248,8 +248,9 @@ mod tests {
             assert_eq!(b, whole, "split at {split}");
         }
         // Adding in batches (as the renderer does) gives the same sums, clamping included.
-        let (rgb, rel) = whole.rgb_and_relative_error();
-        assert_eq!((rgb, rel), (whole.to_rgb(), whole.relative_error()));
+        let mut rgb = vec![0.0; 3];
+        let (var, mean) = whole.region_rgb_and_error(0, 0, 1, 1, &mut rgb);
+        assert_eq!((rgb, Film::relative_from_sums(var, mean, 1)), (whole.to_rgb(), whole.relative_error()));
         let mut batched = Film::new(1, 1);
         values.chunks(8).for_each(|c| batched.add_all(0, c));
         assert_eq!(batched, whole);

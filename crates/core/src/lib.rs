@@ -10,7 +10,9 @@
 //! let (film, stats) = render_range(&scene, &settings, 0..16, 2, None);
 //! println!("{} rays, mean of pixel 0: {}", stats.rays(), film.mean(0));
 //! ```
-#![forbid(unsafe_code)]
+// Unsafe code is allowed in one module only, `sampling::lanes` (SIMD behind run-time CPU
+// feature detection).
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod accel;

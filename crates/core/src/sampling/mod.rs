@@ -4,6 +4,8 @@
 //! chi-square tests in `tests/` can drive them directly and any [`Sampler`] can feed them.
 
 mod hash;
+#[allow(unsafe_code)]
+mod lanes;
 mod sampler;
 pub mod warp;
 

@@ -5,6 +5,7 @@
 //! split between passes or machines (STYLE.md habit 4).
 
 use super::hash::{mix64, sample_key, u32_to_unit};
+use super::lanes::Lanes;
 use glam::Vec2;
 use rand_mt::Mt;
 use serde::{Deserialize, Serialize};
@@ -169,7 +170,7 @@ static SOBOL2: [[u32; 256]; 4] = byte_tables(sobol_columns(2, 1, [1, 3, 0]));
 static SOBOL3: [[u32; 256]; 4] = byte_tables(sobol_columns(3, 1, [1, 3, 1]));
 
 #[inline]
-fn table_reversed(t: &[[u32; 256]; 4], index: u32) -> u32 {
+pub(super) fn table_reversed(t: &[[u32; 256]; 4], index: u32) -> u32 {
     let b = index.to_le_bytes();
     t[0][b[0] as usize] ^ t[1][b[1] as usize] ^ t[2][b[2] as usize] ^ t[3][b[3] as usize]
 }
@@ -259,6 +260,8 @@ pub struct PixelSampler {
     state: State,
     /// `seed_dim_key(seed, d)` for the first dimensions, computed once per sampler.
     dim_keys: Box<[u64; DIM_KEYS]>,
+    /// The four-lane scrambles, where the CPU runs them (asked once per sampler).
+    lanes: Option<Lanes>,
 }
 
 /// Dimensions whose (seed, dimension) key is tabulated.
@@ -289,6 +292,7 @@ impl PixelSampler {
             dim: 0,
             state,
             dim_keys: Box::new(std::array::from_fn(|d| seed_dim_key(seed, d as u32))),
+            lanes: if kind == SamplerKind::Sobol { Lanes::detect() } else { None },
         }
     }
 
@@ -394,6 +398,10 @@ impl PixelSampler {
             // The (pixel, dimension) seeds once for all k points (24-bit values: below 1).
             let keys = sobol_keys(self.pixel_dim_hash());
             let base = self.index.wrapping_mul(k);
+            if let Some(lanes) = self.lanes.filter(|_| out.len() > 1) {
+                lanes.split_points(base, first, keys, &SOBOL1, out);
+                return;
+            }
             for (j, o) in (first..).zip(out.iter_mut()) {
                 *o = sobol_2d_keyed(base.wrapping_add(j).reverse_bits(), keys);
             }
@@ -426,11 +434,13 @@ impl PixelSampler {
         let y_rev = sobol_1_reversed(idx);
         let z_rev = table_reversed(&SOBOL2, idx);
         let w_rev = table_reversed(&SOBOL3, idx);
-        let unit = |x: u32, seed: u32| u32_to_unit(laine_karras(x, seed).reverse_bits());
-        let a = Vec2::new(unit(idx, hx), unit(y_rev, hy));
-        let b = Vec2::new(unit(z_rev, h2 as u32), unit(w_rev, (h2 >> 32) as u32));
+        let (x, seeds) = ([idx, y_rev, z_rev, w_rev], [hx, hy, h2 as u32, (h2 >> 32) as u32]);
+        let v = match self.lanes {
+            Some(lanes) => lanes.units(x, seeds),
+            None => std::array::from_fn(|l| u32_to_unit(laine_karras(x[l], seeds[l]).reverse_bits())),
+        };
         self.dim += 2;
-        (a, b)
+        (Vec2::new(v[0], v[1]), Vec2::new(v[2], v[3]))
     }
 
     /// Moves to the next dimension (after [`PixelSampler::get_2d_split`]).
@@ -503,6 +513,57 @@ fn pcg_hash_index(i: u32) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn four_lane_scrambles_equal_the_scalar_ones_bit_for_bit() {
+        let Some(lanes) = Lanes::detect() else {
+            eprintln!("this CPU has no SSE4.1/SSSE3: the scalar code is the only code");
+            return;
+        };
+        let mut h = 0x1234_5678_9abc_def0u64;
+        for _ in 0..200_000 {
+            h = mix64(h);
+            let (keys, base, first) = (sobol_keys(h), (h >> 32) as u32, h as u32 & 0xffff);
+            let n = (h >> 20) as usize % 4 + 1;
+            let mut four = [Vec2::splat(-1.0); 4];
+            lanes.split_points(base, first, keys, &SOBOL1, &mut four[..n]);
+            for (j, p) in four.iter().enumerate() {
+                let want = if j < n {
+                    sobol_2d_keyed(base.wrapping_add(first + j as u32).reverse_bits(), keys)
+                } else {
+                    Vec2::splat(-1.0)
+                };
+                assert_eq!(p.to_array().map(f32::to_bits), want.to_array().map(f32::to_bits), "point {j} of {n}");
+            }
+            let g = mix64(h ^ 1);
+            let (x, seeds) =
+                ([h as u32, (h >> 32) as u32, g as u32, (g >> 32) as u32], [g as u32, h as u32, 7, u32::MAX]);
+            let want: [f32; 4] = std::array::from_fn(|l| u32_to_unit(laine_karras(x[l], seeds[l]).reverse_bits()));
+            assert_eq!(lanes.units(x, seeds).map(f32::to_bits), want.map(f32::to_bits));
+        }
+    }
+
+    #[test]
+    fn samplers_with_and_without_lanes_draw_the_same_numbers() {
+        let mut with = PixelSampler::new(SamplerKind::Sobol, 11);
+        let mut without = PixelSampler::new(SamplerKind::Sobol, 11);
+        without.lanes = None;
+        for pixel in [0, 1, 77, 1 << 20] {
+            for index in [0, 1, 5, 63, 1000] {
+                let mut draw = |s: &mut PixelSampler| {
+                    s.start(pixel, index);
+                    let (a, b) = s.get_4d();
+                    let mut split = [Vec2::ZERO; 4];
+                    s.get_2d_split(1, 4, &mut split[..3]);
+                    s.skip_dimension();
+                    let mut v = vec![a, b, s.get_2d()];
+                    v.extend(split);
+                    v.into_iter().flat_map(|p| p.to_array().map(f32::to_bits)).collect::<Vec<_>>()
+                };
+                assert_eq!(draw(&mut with), draw(&mut without), "pixel {pixel}, index {index}");
+            }
+        }
+    }
 
     fn draw(kind: SamplerKind, pixel: u32, index: u32) -> Vec<f32> {
         let mut s = PixelSampler::new(kind, 7);
