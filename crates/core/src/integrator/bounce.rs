@@ -58,14 +58,14 @@ impl Tracer<'_> {
     /// (diffuse ← glass/mirror ← light), which cosine sampling rarely finds, get sampled where
     /// they come from. `v` in [0, 1) picks the strategy and sphere; `lobe` = total / pd.
     fn diffuse_bounce_aimed(&mut self, kd: Vec3A, s: &Interaction, v: f32, lobe: f32) -> Option<Bounce> {
-        let mut cones = [(Frame::from_z(Vec3A::Z), Cone { cos_max: 1.0, one_minus_cos_max: 0.0 });
-            crate::scene::MAX_SPECULAR_SPHERES];
+        // (Axis towards each sphere's centre, its cone); only the chosen cone needs a frame.
+        let mut cones = [(Vec3A::Z, Cone { cos_max: 1.0, one_minus_cos_max: 0.0 }); crate::scene::MAX_SPECULAR_SPHERES];
         let mut n = 0;
         for &(c, r) in &self.scene.specular_spheres {
             let to_c = c - s.p;
             let d = to_c.length();
             if d > r * (1.0 + 1e-4) {
-                cones[n] = (Frame::from_z(to_c / d), Cone::subtended_by_sphere(r, d));
+                cones[n] = (to_c / d, Cone::subtended_by_sphere(r, d));
                 n += 1;
             }
         }
@@ -74,8 +74,8 @@ impl Tracer<'_> {
         let pc = if n == 0 { 0.0 } else { 0.5 };
         let wi = if v < pc {
             let j = ((v / pc * n as f32) as usize).min(n - 1);
-            let (frame, cone) = cones[j];
-            frame.to_world(cone.sample(u))
+            let (axis, cone) = cones[j];
+            Frame::from_z(axis).to_world(cone.sample(u))
         } else {
             Frame::from_z(s.n).to_world(cosine_hemisphere(u))
         };
@@ -85,7 +85,7 @@ impl Tracer<'_> {
         }
         let p_cone: f32 = cones
             .iter()
-            .filter(|(frame, cone)| wi.dot(frame.n) >= cone.cos_max)
+            .filter(|(axis, cone)| wi.dot(*axis) >= cone.cos_max)
             .map(|(_, cone)| 1.0 / cone.solid_angle())
             .sum::<f32>()
             / n.max(1) as f32;
