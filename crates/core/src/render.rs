@@ -455,6 +455,10 @@ struct Accum {
     block_error: Vec<(f64, f64)>,
     /// Estimated relative error of the last committed frame.
     rel_error: f64,
+    /// The film at the last power-of-two spp (the first half of the next one's samples), and
+    /// the half-difference estimate made at the last power of two: (spp, relative error).
+    half: Option<Film>,
+    half_estimate: Option<(u32, f64)>,
     spp: u32,
     stats: Stats,
     started: Instant,
@@ -476,6 +480,27 @@ struct Accum {
 }
 
 impl Accum {
+    /// The relative error of the film just committed (whole passes). The sample variance
+    /// overstates the error of low-discrepancy samples (2.5-4x on the kit's direct-lighting
+    /// scenes with Sobol'), so from 2 spp on the estimate is the half-difference of the last
+    /// power-of-two count (its halves are each a net), scaled by sqrt(n/spp) up to the next.
+    fn estimate_error(&mut self) -> f64 {
+        let spp = self.spp;
+        if spp.is_power_of_two() {
+            if let Some(first) = self.half.as_ref().filter(|h| 2 * h.count.first().copied().unwrap_or(0) == spp) {
+                self.half_estimate = Some((spp, self.film.half_difference_error(first)));
+            }
+            self.half = Some(self.film.clone());
+        }
+        match self.half_estimate {
+            Some((n, e)) => e * (f64::from(n) / f64::from(spp)).sqrt(),
+            None => {
+                let (var, mean) = self.block_error.iter().fold((0.0, 0.0), |(v, m), &(bv, bm)| (v + bv, m + bm));
+                Film::relative_from_sums(var, mean, self.film.len())
+            }
+        }
+    }
+
     /// Adds a finished block of the first open pass to the film and the frame's buffers.
     fn absorb(&mut self, done: DoneBlock) {
         let b = done.block;
@@ -506,15 +531,12 @@ struct Shared {
     blocks: Mutex<Arc<Vec<Block>>>,
 }
 
-/// Samples per pixel in pass `p`: 1, 1, 2, 4, ... up to 8, so the first images come fast
-/// and later passes amortise per-pass work.
-fn pass_spp(p: u32) -> u32 {
-    match p {
-        0 | 1 => 1,
-        2 => 2,
-        3 => 4,
-        _ => 8,
-    }
+/// Where a pass starting at sample `start` ends: at the next power of two below 8 (1, 2, 4, 8:
+/// the first images come fast), then at the next multiple of 8 (later passes amortise per-pass
+/// work). Every power of two is a pass boundary, whatever targets clipped earlier passes (the
+/// noise estimate compares the halves of power-of-two counts).
+fn pass_end(start: u32) -> u32 {
+    if start < 8 { (start + 1).next_power_of_two() } else { (start / 8 + 1) * 8 }
 }
 
 /// A progressive renderer: refines an accumulation film on worker threads, pass by pass.
@@ -573,6 +595,8 @@ impl Renderer {
             rgb: vec![0.0; 3 * (w * h) as usize],
             block_error: vec![(0.0, 0.0); blocks(w, h).len()],
             rel_error: f64::INFINITY,
+            half: None,
+            half_estimate: None,
             spp: 0,
             stats: Stats::default(),
             started: Instant::now(),
@@ -786,7 +810,7 @@ fn claim(sh: &Shared) -> Option<Work> {
         if a.target.spp.is_some_and(|t| start >= t) {
             return None;
         }
-        let end = a.target.spp.map_or(start + pass_spp(a.next_pass), |t| (start + pass_spp(a.next_pass)).min(t));
+        let end = a.target.spp.map_or(pass_end(start), |t| pass_end(start).min(t));
         let pass = a.next_pass;
         a.open.push(OpenPass { pass, range: start..end, left: blocks.len(), waiting: Vec::new() });
         a.pass_range = start..end;
@@ -885,8 +909,7 @@ fn render_claimed_block(
         let o = a.open.remove(0);
         a.merged.clear();
         a.spp += o.range.end - o.range.start;
-        let (var, mean) = a.block_error.iter().fold((0.0, 0.0), |(v, m), &(bv, bm)| (v + bv, m + bm));
-        a.rel_error = Film::relative_from_sums(var, mean, a.film.len());
+        a.rel_error = a.estimate_error();
         rgb = Some(a.rgb.clone());
         if let Some(next) = a.open.first_mut() {
             for done in std::mem::take(&mut next.waiting) {
