@@ -8,11 +8,13 @@ pub mod outputs;
 use anyhow::{Context, Result, anyhow, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use outputs::{Output, check_outputs};
-use penumbra_core::adaptive::{AdaptiveTarget, DEFAULT_MIN_SPP, Stop, render_adaptive};
+use penumbra_core::adaptive::{
+    AdaptiveState, AdaptiveTarget, DEFAULT_MIN_SPP, Next, Stop, TileSpec, render_adaptive_from, render_round,
+};
 use penumbra_core::fsio::{MAX_EXR_BYTES, MAX_SCENE_BYTES, read_bounded, read_text_bounded};
 use penumbra_core::image_io::{read_exr, write_atomic, write_exr, write_png};
 use penumbra_core::integrator::pass::PassPlan;
-use penumbra_core::partial::{self, MergeError, Merger, Partial, PartialHeader, SampleSet};
+use penumbra_core::partial::{self, AdaptiveHeader, MergeError, Merger, Partial, PartialHeader, SampleSet};
 use penumbra_core::render::blocks;
 use penumbra_core::settings::{format_shutter, parse_shutter};
 use penumbra_core::{
@@ -40,7 +42,8 @@ pub struct RenderArgs {
     #[arg(long, value_name = "A..B")]
     pub samples: Option<String>,
     /// Write the raw accumulation (sums, sums of squares, counts and header) as a partial EXR
-    /// for `penumbra merge`.
+    /// for `penumbra merge`; with `--noise`, the adaptive state after the last round (or, with
+    /// `--tiles`, the round's part), for `--resume` and `penumbra merge`.
     #[arg(long, value_name = "PART.exr")]
     pub partial: Option<PathBuf>,
     /// Override the camera's shutter interval (e.g. one frame of an animation).
@@ -112,6 +115,18 @@ pub struct RenderArgs {
     /// holds whole rounds); with or without `--noise`.
     #[arg(long, value_name = "SECONDS")]
     pub time_limit: Option<f64>,
+    /// Continue an adaptive render from this partial: the state after some rounds (the
+    /// `--partial` of an adaptive render, or `penumbra merge` of a round's tiles with the state
+    /// before it), of the same scene, settings and `--noise`/`--spp`. Without `--tiles`, the
+    /// rounds left are rendered, and the image is the one an uninterrupted render gives.
+    #[arg(long, value_name = "STATE.exr")]
+    pub resume: Option<PathBuf>,
+    /// Adaptive: render only the next round, and only these tiles of it (16x16 pixel blocks,
+    /// row by row): `A..B`, or `K/N`, the K-th (from 0) of N runs of tiles with nearly equal
+    /// planned samples. Writes the round's part with --partial, to merge with the state it
+    /// continues (`penumbra merge STATE.exr PART.exr...`); fails if the render is finished.
+    #[arg(long, value_name = "A..B|K/N", requires = "partial")]
+    pub tiles: Option<String>,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -120,7 +135,8 @@ pub struct RenderArgs {
 /// Options of `penumbra merge`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct MergeArgs {
-    /// Partial files (from `penumbra render --partial`), in any order.
+    /// Partial files (from `penumbra render --partial`), in any order: disjoint sample ranges,
+    /// or an adaptive render's state with the parts (`--tiles`) of the round after it.
     #[arg(required = true)]
     pub partials: Vec<PathBuf>,
     /// Output PNG (tonemapped sRGB); the partials must cover samples 0..B exactly.
@@ -252,23 +268,49 @@ pub fn settings_from(scene: &Scene, a: &RenderArgs) -> Result<RenderSettings> {
     Ok(s)
 }
 
+/// What an adaptive render made.
+struct Adaptive {
+    film: penumbra_core::Film,
+    stats: penumbra_core::Stats,
+    /// The samples per pixel written into the metadata (the mean, rounded up).
+    spp: u32,
+    /// The state (or the round's part, with `--tiles`) for `--partial`.
+    partial: Option<Partial>,
+}
+
+/// The mean samples per pixel of `film`, rounded up (an adaptive image's `spp` metadata).
+fn mean_spp(film: &penumbra_core::Film) -> u32 {
+    let total: u64 = film.count.iter().map(|&c| u64::from(c)).sum();
+    total.div_ceil(film.len().max(1) as u64) as u32
+}
+
+/// Why an adaptive render stopped, in words.
+fn stop_words(stop: Stop) -> &'static str {
+    match stop {
+        Stop::Target => "reached the target",
+        Stop::MaxSpp => "stopped at the --spp cap",
+        Stop::Time => "stopped at the --time-limit",
+    }
+}
+
 /// `render --noise` / `--time-limit`: per-pixel adaptive rounds (uniform passes to the noise
-/// target with an integrator that needs per-pass photon maps). Returns the film, the work and
-/// the samples per pixel written into the metadata (the mean, rounded up).
+/// target with an integrator that needs per-pass photon maps); `--resume` continues from a
+/// state, `--tiles` renders one round's tiles.
 fn render_adaptively(
     scene: &Scene,
     s: &RenderSettings,
     a: &RenderArgs,
+    shutter: Option<(f32, f32)>,
     threads: usize,
     t0: Instant,
-) -> Result<(penumbra_core::Film, penumbra_core::Stats, u32)> {
+) -> Result<Adaptive> {
     // --spp is the cap; without it, effectively unbounded.
     let max = a.spp.unwrap_or(1 << 20);
     let target = a.noise.unwrap_or(0.0);
     if !PassPlan::new(scene, s).is_empty() {
-        if a.time_limit.is_some() {
+        if a.time_limit.is_some() || a.resume.is_some() || a.tiles.is_some() || a.partial.is_some() {
             bail!(
-                "--time-limit needs per-pixel sample counts, which the {} integrator's photon maps do not allow here",
+                "--time-limit, --resume, --tiles and --partial need per-pixel sample counts, which the {} integrator's photon maps do not allow here",
                 s.integrator.name()
             );
         }
@@ -280,7 +322,7 @@ fn render_adaptively(
             r.spp,
             if r.rel_error > target { " (stopped at the --spp cap)" } else { "" }
         );
-        return Ok((r.film, r.stats, r.spp));
+        return Ok(Adaptive { film: r.film, stats: r.stats, spp: r.spp, partial: None });
     }
     let goal = AdaptiveTarget {
         rel_error: target,
@@ -288,24 +330,73 @@ fn render_adaptively(
         max_spp: max,
         deadline: a.time_limit.map(|t| t0 + std::time::Duration::from_secs_f64(t)),
     };
-    let r = render_adaptive(scene, s, &goal, threads);
-    let counts = &r.film.count;
-    let total: u64 = counts.iter().map(|&c| u64::from(c)).sum();
-    let mean = total.div_ceil(counts.len().max(1) as u64) as u32;
-    let (lo, hi) = (counts.iter().min().copied().unwrap_or(0), counts.iter().max().copied().unwrap_or(0));
-    let why = match r.stop {
-        Stop::Target => "reached the target",
-        Stop::MaxSpp => "stopped at the --spp cap",
-        Stop::Time => "stopped at the --time-limit",
+    let base = PartialHeader::new(scene, s, shutter, SampleSet::default());
+    let state = match &a.resume {
+        None => AdaptiveState::new(s.width, s.height),
+        Some(path) => {
+            let p = read_partial(path)?;
+            let expected = PartialHeader {
+                adaptive: Some(AdaptiveHeader {
+                    noise: goal.rel_error,
+                    min_spp: goal.min_spp,
+                    max_spp: goal.max_spp,
+                    round: 0,
+                    tiles: SampleSet::default(),
+                }),
+                ..base.clone()
+            };
+            if let Some(what) = expected.mismatch(&p.header) {
+                bail!(
+                    "--resume {}: rendered otherwise than this render ({what}: the partial's vs this one's)",
+                    path.display()
+                );
+            }
+            AdaptiveState::from_partial(&p).map_err(|e| anyhow!("--resume {}: {e}", path.display()))?
+        }
     };
+    if let Some(spec) = &a.tiles {
+        let spec = TileSpec::parse(spec).map_err(|e| anyhow!("--tiles {e}"))?;
+        let (next, rel_error) = state.next(&goal);
+        let want = match next {
+            Next::Round(want) => want,
+            Next::Stop(stop) => bail!(
+                "nothing to render: the adaptive render is finished after round {} ({}, estimated relative error {rel_error:.5})",
+                state.round,
+                stop_words(stop)
+            ),
+        };
+        let tiles = spec.resolve(s.width, s.height, &state.film.count, &want).map_err(|e| anyhow!("--tiles {e}"))?;
+        let (part, stats) = render_round(scene, s, &state, &want, &tiles, threads);
+        let total: u64 = part.film.count.iter().map(|&c| u64::from(c)).sum();
+        println!(
+            "adaptive: round {} of tiles {} (of 0..{}): {total} samples{}",
+            part.round,
+            if tiles.is_empty() { "(none)".to_string() } else { tiles.to_string() },
+            penumbra_core::adaptive::tile_count(s.width, s.height),
+            if state.round >= 2 {
+                format!("; estimated relative error before it {rel_error:.5}")
+            } else {
+                String::new()
+            }
+        );
+        let partial = Some(part.to_partial(&base, &goal));
+        return Ok(Adaptive { spp: mean_spp(&part.film), film: part.film, stats, partial });
+    }
+    let r = render_adaptive_from(scene, s, &goal, state, threads);
+    let film = &r.state.film;
+    let counts = &film.count;
+    let total: u64 = counts.iter().map(|&c| u64::from(c)).sum();
+    let (lo, hi) = (counts.iter().min().copied().unwrap_or(0), counts.iter().max().copied().unwrap_or(0));
     println!(
-        "adaptive: estimated relative error {:.5} after {} rounds, {} samples ({:.1} spp on average, {lo}..={hi} per pixel); {why}",
+        "adaptive: estimated relative error {:.5} after {} rounds, {} samples ({:.1} spp on average, {lo}..={hi} per pixel); {}",
         r.rel_error,
-        r.rounds,
+        r.state.round,
         total,
         total as f64 / counts.len().max(1) as f64,
+        stop_words(r.stop)
     );
-    Ok((r.film, r.stats, mean))
+    let partial = a.partial.as_ref().map(|_| r.state.to_partial(&base, &goal));
+    Ok(Adaptive { spp: mean_spp(film), film: r.state.film, stats: r.stats, partial })
 }
 
 /// What a finished render reports.
@@ -342,7 +433,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     }
     let threads = threads_option(a.threads)?;
     let mut inputs = scene.input_files();
-    inputs.extend(a.reference.iter().chain(&a.ref_var).cloned());
+    inputs.extend(a.reference.iter().chain(&a.ref_var).chain(&a.resume).cloned());
     check_outputs(
         &given([("--out", a.out.as_ref()), ("--exr", a.exr.as_ref()), ("--partial", a.partial.as_ref())]),
         &inputs,
@@ -393,13 +484,23 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
         }
     }
     let adaptive = a.noise.is_some() || a.time_limit.is_some();
-    if adaptive && (a.samples.is_some() || a.partial.is_some()) {
-        bail!("--noise and --time-limit decide the sample counts: they cannot be combined with --samples or --partial");
+    if adaptive && a.samples.is_some() {
+        bail!("--noise and --time-limit decide the sample counts: they cannot be combined with --samples");
+    }
+    if !adaptive && (a.resume.is_some() || a.tiles.is_some()) {
+        bail!("--resume and --tiles continue an adaptive render: give its --noise (and --spp)");
+    }
+    if a.tiles.is_some() && (a.out.is_some() || a.exr.is_some() || a.reference.is_some() || a.time_limit.is_some()) {
+        bail!(
+            "--tiles renders one round of some tiles, not an image: write it with --partial only and merge it with the state it continues"
+        );
     }
     let t0 = Instant::now();
+    let mut adaptive_partial = None;
     let (film, stats, spp, secs) = if adaptive {
-        let (film, stats, spp) = render_adaptively(&scene, &s, a, threads, t0)?;
-        (film, stats, spp, t0.elapsed().as_secs_f64())
+        let r = render_adaptively(&scene, &s, a, shutter, threads, t0)?;
+        adaptive_partial = r.partial;
+        (r.film, r.stats, r.spp, t0.elapsed().as_secs_f64())
     } else {
         let (film, stats, secs) = std::thread::scope(|sc| {
             // Timed inside the thread: the loop below only notices the end at its next poll.
@@ -421,8 +522,11 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     let meta = s.image_metadata(&scene.name(), spp, shutter);
     write_images(a.out.as_deref(), a.exr.as_deref(), &s, &rgb, &meta, Display { exposure: a.exposure, tonemap })?;
     if let Some(path) = &a.partial {
-        let header = PartialHeader::new(&scene, &s, shutter, SampleSet::from_range(range.clone()));
-        let bytes = Partial::new(header, film).encode().with_context(|| format!("{}", path.display()))?;
+        let p = match adaptive_partial {
+            Some(p) => p,
+            None => Partial::new(PartialHeader::new(&scene, &s, shutter, SampleSet::from_range(range.clone())), film),
+        };
+        let bytes = p.encode().with_context(|| format!("{}", path.display()))?;
         write_atomic(path, &bytes)?;
     }
     let samples = stats.samples as f64;
@@ -565,6 +669,29 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
             range.start,
             range.end
         ),
+        MergeError::TileOverlap { file, other, round, tiles } => anyhow!(
+            "{} and {} both hold tiles {}..{} of adaptive round {round}; a round's parts must hold disjoint tiles",
+            name(file),
+            name(other),
+            tiles.start,
+            tiles.end
+        ),
+        MergeError::Round { file, round, held, why } => {
+            anyhow!("{} holds adaptive round {round}, the partials before it round {held}: {why}", name(file))
+        }
+        MergeError::Pixel { file, pixel: (x, y), range, held } => anyhow!(
+            "{} holds samples {}..{} of pixel ({x}, {y}), the partials before it {}..{}: {}",
+            name(file),
+            range.start,
+            range.end,
+            held.start,
+            held.end,
+            if range.start < held.end && held.start < range.end {
+                "they overlap (the same part or state twice?)"
+            } else {
+                "they leave a gap (a round is missing between them)"
+            }
+        ),
     };
     // One partial in memory at a time besides the sum.
     let mut merger = Merger::new();
@@ -575,6 +702,36 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
     let h = &merged.header;
     let s = h.settings;
     let end = h.samples.ranges().last().map_or(0, |r| r.end);
+    if let Some(ad) = &h.adaptive {
+        let status = AdaptiveStatus::of(&merged);
+        if a.out.is_some() || a.exr.is_some() {
+            let state = status
+                .state
+                .as_ref()
+                .map_err(|e| anyhow!("the merged partials are not a whole adaptive state: {e}"))?;
+            let meta = s.image_metadata(&h.scene_name, mean_spp(&state.film), h.shutter);
+            let rgb = state.film.to_rgb();
+            let display = Display { exposure: a.exposure, tonemap };
+            write_images(a.out.as_deref(), a.exr.as_deref(), &s, &rgb, &meta, display)?;
+        }
+        if let Some(path) = &a.partial {
+            write_atomic(path, &merged.encode().with_context(|| format!("{}", path.display()))?)?;
+        }
+        if !a.quiet {
+            println!(
+                "merged {} partials of {} at {}x{}: adaptive round {}, tiles {}; {} ({:.3} s)",
+                a.partials.len(),
+                h.scene_name,
+                s.width,
+                s.height,
+                ad.round,
+                ad.tiles,
+                status.describe(),
+                t0.elapsed().as_secs_f64()
+            );
+        }
+        return Ok(());
+    }
     if a.out.is_some() || a.exr.is_some() {
         if h.samples.as_prefix().is_none() {
             let gaps: Vec<String> =
@@ -607,6 +764,54 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
     Ok(())
 }
 
+/// What an adaptive partial is: a whole state (and then its estimate and whether the render
+/// is finished) or a part of one.
+struct AdaptiveStatus {
+    /// The state, or why the partial is not one.
+    state: Result<AdaptiveState, String>,
+    /// Estimated relative error of a state (infinite before round 2).
+    rel_error: Option<f64>,
+    /// Why a state's render is finished, if it is.
+    stop: Option<Stop>,
+}
+
+impl AdaptiveStatus {
+    fn of(p: &Partial) -> Self {
+        let state = AdaptiveState::from_partial(p);
+        let (mut rel_error, mut stop) = (None, None);
+        if let (Ok(st), Some(h)) = (&state, &p.header.adaptive) {
+            let (next, err) = st.next(&AdaptiveTarget::from_header(h));
+            rel_error = Some(err);
+            if let Next::Stop(s) = next {
+                stop = Some(s);
+            }
+        }
+        Self { state, rel_error, stop }
+    }
+
+    fn describe(&self) -> String {
+        match (&self.state, self.stop, self.rel_error) {
+            (Err(e), ..) => format!("a part of a round, not a whole state ({e})"),
+            (Ok(st), Some(stop), Some(e)) => {
+                format!("finished after round {} ({}, estimated relative error {e:.5})", st.round, stop_words(stop))
+            }
+            (Ok(st), _, Some(e)) if e.is_finite() => {
+                format!("estimated relative error {e:.5}; next: round {}", st.round + 1)
+            }
+            (Ok(st), ..) => format!("next: round {}", st.round + 1),
+        }
+    }
+}
+
+/// The `finished` value of `verify --json`.
+fn stop_key(stop: Stop) -> &'static str {
+    match stop {
+        Stop::Target => "target",
+        Stop::MaxSpp => "max_spp",
+        Stop::Time => "time",
+    }
+}
+
 fn json_string(s: &str) -> String {
     let mut out = String::from("\"");
     for c in s.chars() {
@@ -630,9 +835,26 @@ pub fn verify(a: &VerifyArgs) -> Result<()> {
             Ok(p) => {
                 let h = &p.header;
                 let s = &h.settings;
+                let status = h.adaptive.as_ref().map(|ad| (ad, AdaptiveStatus::of(&p)));
                 if a.json {
+                    let adaptive = match &status {
+                        None => String::new(),
+                        Some((ad, st)) => format!(
+                            ",\"noise\":{:?},\"min_spp\":{},\"max_spp\":{},\"round\":{},\"tiles\":\"{}\",\"tile_count\":{},\"state\":{},\"rel_error\":{},\"finished\":{},\"spp\":{}",
+                            ad.noise,
+                            ad.min_spp,
+                            ad.max_spp,
+                            ad.round,
+                            ad.tiles,
+                            penumbra_core::adaptive::tile_count(s.width, s.height),
+                            st.state.is_ok(),
+                            st.rel_error.filter(|e| e.is_finite()).map_or("null".into(), |e| format!("{e:?}")),
+                            st.stop.map_or("null".into(), |stop| json_string(stop_key(stop))),
+                            mean_spp(&p.film)
+                        ),
+                    };
                     println!(
-                        "{{\"file\":{},\"ok\":true,\"scene\":{},\"scene_hash\":\"{:016x}\",\"width\":{},\"height\":{},\"seed\":{},\"sampler\":\"{}\",\"integrator\":\"{}\",\"max_depth\":{},\"light_samples\":{},\"shutter\":{},\"samples\":\"{}\",\"checksum\":\"{:016x}\"}}",
+                        "{{\"file\":{},\"ok\":true,\"scene\":{},\"scene_hash\":\"{:016x}\",\"width\":{},\"height\":{},\"seed\":{},\"sampler\":\"{}\",\"integrator\":\"{}\",\"max_depth\":{},\"light_samples\":{},\"shutter\":{},\"samples\":\"{}\",\"checksum\":\"{:016x}\"{adaptive}}}",
                         json_string(&file),
                         json_string(&h.scene_name),
                         h.scene_hash,
@@ -644,8 +866,8 @@ pub fn verify(a: &VerifyArgs) -> Result<()> {
                         s.max_depth,
                         s.light_samples,
                         h.shutter.map_or("null".into(), |sh| json_string(&format_shutter(sh))),
-                        h.samples,
-                        partial::checksum(h, &p.film)
+                        if h.adaptive.is_some() { "per-pixel".to_string() } else { h.samples.to_string() },
+                        partial::partial_checksum(&p)
                     );
                 } else {
                     println!(
@@ -660,7 +882,19 @@ pub fn verify(a: &VerifyArgs) -> Result<()> {
                         s.max_depth,
                         s.light_samples,
                         h.shutter.map_or(String::new(), |sh| format!(", shutter {}", format_shutter(sh))),
-                        h.samples
+                        match &status {
+                            None => h.samples.to_string(),
+                            Some((ad, st)) => format!(
+                                "per pixel: adaptive (noise {:?}, min_spp {}, max_spp {}) round {}, tiles {} of 0..{}; {}",
+                                ad.noise,
+                                ad.min_spp,
+                                ad.max_spp,
+                                ad.round,
+                                ad.tiles,
+                                penumbra_core::adaptive::tile_count(s.width, s.height),
+                                st.describe()
+                            ),
+                        }
                     );
                 }
             }

@@ -18,6 +18,20 @@
 //! (per pixel: sum r, g, b then sq r, g, b as 16-byte little-endian two's complement, then the
 //! count as 4-byte little-endian). A truncated, corrupted or edited file fails to decode or
 //! fails the checksum, and is never merged.
+//!
+//! ## Adaptive partials
+//! A partial of an adaptive render ([`crate::adaptive`]) holds per pixel one contiguous range
+//! of sample indices, not one set for all: `penumbra.samples` is `per-pixel`, and its header
+//! adds the target (`penumbra.adaptive.noise`, `.min_spp`, `.max_spp`), the round its newest
+//! samples belong to (`.round`) and the tiles of that round it holds (`.tiles`, indices of
+//! [`crate::render::blocks`]). Three more `UINT` channels give each pixel's first index
+//! (`first`) and its last half-difference d² as the two words of an f64 (`d2.w0`, `d2.w1`);
+//! the checksum covers them after the uniform payload (per pixel: first, then d²'s bits, as
+//! little-endian). Uniform partials have none of this, so their bytes are as before.
+//!
+//! Adaptive partials merge when they are of the same round and hold disjoint tiles, or when
+//! one is a whole round (every tile) and the other of the round after it; per pixel, their
+//! ranges must be adjacent (or one empty), and the merged d² is that of the later range.
 
 use crate::film::Film;
 use crate::image_io::{check_exr_size, exr_string, exr_text};
@@ -32,6 +46,9 @@ use std::ops::Range;
 pub const FORMAT_VERSION: u32 = 2;
 
 const CHANNEL_COLOURS: [&str; 3] = ["r", "g", "b"];
+
+/// `penumbra.samples` of an adaptive partial: its pixels hold their own ranges.
+const PER_PIXEL: &str = "per-pixel";
 
 /// FNV-1a, 64-bit (Fowler, Noll, Vo): the hash of partial checksums and scene hashes.
 #[derive(Clone, Copy, Debug)]
@@ -144,6 +161,12 @@ impl SampleSet {
         self.0.is_empty()
     }
 
+    /// Whether `i` is in the set.
+    #[must_use]
+    pub fn contains(&self, i: u32) -> bool {
+        self.0.iter().any(|r| r.contains(&i))
+    }
+
     /// The single range `0..n` this set is, if it is one.
     #[must_use]
     pub fn as_prefix(&self) -> Option<u32> {
@@ -238,6 +261,30 @@ pub fn parse_range(text: &str) -> Result<Range<u32>, String> {
     Ok(a..b)
 }
 
+/// The header of an adaptive partial beyond a uniform one's (see the module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AdaptiveHeader {
+    /// Target relative error (`render --noise`).
+    pub noise: f64,
+    /// Samples of the first two rounds together.
+    pub min_spp: u32,
+    /// Most samples of a pixel.
+    pub max_spp: u32,
+    /// The round of the newest samples held (from 1).
+    pub round: u32,
+    /// Tiles of that round held.
+    pub tiles: SampleSet,
+}
+
+/// The per-pixel data of an adaptive partial besides its film.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AdaptivePixels {
+    /// First sample index of each pixel's range (0 where it holds none).
+    pub first: Vec<u32>,
+    /// Each pixel's last half-difference d² (see [`crate::adaptive`]).
+    pub d2: Vec<f64>,
+}
+
 /// Everything that decides a partial's pixels, besides the sample indices' values.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PartialHeader {
@@ -250,8 +297,11 @@ pub struct PartialHeader {
     pub settings: RenderSettings,
     /// Shutter interval given on the command line, if any (it is also in the scene hash).
     pub shutter: Option<(f32, f32)>,
-    /// Sample indices accumulated.
+    /// Sample indices accumulated (empty in an adaptive partial, whose pixels hold their own
+    /// ranges).
     pub samples: SampleSet,
+    /// What an adaptive partial holds (`None`: a uniform partial).
+    pub adaptive: Option<AdaptiveHeader>,
 }
 
 impl PartialHeader {
@@ -264,6 +314,7 @@ impl PartialHeader {
             settings: *settings,
             shutter,
             samples,
+            adaptive: None,
         }
     }
 
@@ -276,7 +327,17 @@ impl PartialHeader {
             ("penumbra.scene_hash".to_string(), format!("{:016x}", self.scene_hash)),
         ];
         v.extend(self.settings.header_fields().into_iter().map(|(k, value)| (format!("penumbra.{k}"), value)));
-        v.push(("penumbra.samples".to_string(), self.samples.to_string()));
+        match &self.adaptive {
+            None => v.push(("penumbra.samples".to_string(), self.samples.to_string())),
+            Some(a) => v.extend([
+                ("penumbra.samples".to_string(), PER_PIXEL.to_string()),
+                ("penumbra.adaptive.noise".to_string(), format!("{:?}", a.noise)),
+                ("penumbra.adaptive.min_spp".to_string(), a.min_spp.to_string()),
+                ("penumbra.adaptive.max_spp".to_string(), a.max_spp.to_string()),
+                ("penumbra.adaptive.round".to_string(), a.round.to_string()),
+                ("penumbra.adaptive.tiles".to_string(), a.tiles.to_string()),
+            ]),
+        }
         if let Some(sh) = self.shutter {
             v.push(("penumbra.shutter".to_string(), format_shutter(sh)));
         }
@@ -319,12 +380,45 @@ impl PartialHeader {
             Some(v) => bad(&format!("penumbra.{k}"), v),
         })?;
         let samples_text = get("penumbra.samples")?;
-        let samples = SampleSet::parse(samples_text).map_err(|_| bad("penumbra.samples", samples_text))?;
+        let (samples, adaptive) = if samples_text == PER_PIXEL {
+            let number = |k: &str| -> Result<u32, PartialError> {
+                let v = get(k)?;
+                v.parse().map_err(|_| bad(k, v))
+            };
+            let noise_text = get("penumbra.adaptive.noise")?;
+            let noise: f64 = noise_text.parse().map_err(|_| bad("penumbra.adaptive.noise", noise_text))?;
+            if !(noise.is_finite() && noise >= 0.0) {
+                return Err(bad("penumbra.adaptive.noise", noise_text));
+            }
+            let round = number("penumbra.adaptive.round")?;
+            if round == 0 {
+                return Err(bad("penumbra.adaptive.round", "0"));
+            }
+            let tiles_text = get("penumbra.adaptive.tiles")?;
+            let tiles = SampleSet::parse(tiles_text).map_err(|_| bad("penumbra.adaptive.tiles", tiles_text))?;
+            let (w, h) = (settings.width, settings.height);
+            let all = u64::from(w.div_ceil(crate::render::BLOCK)) * u64::from(h.div_ceil(crate::render::BLOCK));
+            if tiles.ranges().last().is_some_and(|r| u64::from(r.end) > all) {
+                return Err(PartialError::Format(format!(
+                    "header attribute `penumbra.adaptive.tiles` = `{tiles_text}` goes beyond the {w}x{h} image's tiles 0..{all}"
+                )));
+            }
+            let a = AdaptiveHeader {
+                noise,
+                min_spp: number("penumbra.adaptive.min_spp")?,
+                max_spp: number("penumbra.adaptive.max_spp")?,
+                round,
+                tiles,
+            };
+            (SampleSet::default(), Some(a))
+        } else {
+            (SampleSet::parse(samples_text).map_err(|_| bad("penumbra.samples", samples_text))?, None)
+        };
         let shutter = match attrs.iter().find(|(k, _)| k == "penumbra.shutter") {
             Some((_, v)) => Some(parse_shutter(v).map_err(|_| bad("penumbra.shutter", v))?),
             None => None,
         };
-        Ok(Self { scene_name: get("penumbra.scene")?.to_string(), scene_hash, settings, shutter, samples })
+        Ok(Self { scene_name: get("penumbra.scene")?.to_string(), scene_hash, settings, shutter, samples, adaptive })
     }
 
     /// Why partials with these headers cannot be added, if they cannot (samples aside).
@@ -354,7 +448,19 @@ impl PartialHeader {
         if self.shutter != other.shutter {
             return Some("shutter override differs".into());
         }
-        None
+        match (&self.adaptive, &other.adaptive) {
+            (None, None) => None,
+            (Some(_), None) => Some("a uniform partial (sample range) vs an adaptive one".into()),
+            (None, Some(_)) => Some("an adaptive partial vs a uniform one (sample range)".into()),
+            (Some(a), Some(b)) => [
+                ("adaptive target noise", format!("{:?}", a.noise), format!("{:?}", b.noise)),
+                ("adaptive min_spp", a.min_spp.to_string(), b.min_spp.to_string()),
+                ("adaptive max_spp", a.max_spp.to_string(), b.max_spp.to_string()),
+            ]
+            .into_iter()
+            .find(|(_, x, y)| x != y)
+            .map(|(key, x, y)| format!("{key} {y} vs {x}")),
+        }
     }
 }
 
@@ -365,6 +471,8 @@ pub struct Partial {
     pub header: PartialHeader,
     /// The sums.
     pub film: Film,
+    /// An adaptive partial's ranges and d² (`Some` exactly when `header.adaptive` is).
+    pub pixels: Option<AdaptivePixels>,
 }
 
 /// A partial file that cannot be used.
@@ -386,7 +494,26 @@ pub enum PartialError {
     },
 }
 
-/// The checksum of a header and film (see the module docs).
+/// The checksum of a partial (see the module docs).
+#[must_use]
+pub fn partial_checksum(p: &Partial) -> u64 {
+    let mut h = Fnv64(checksum(&p.header, &p.film));
+    if let Some(px) = &p.pixels {
+        let mut buf = Vec::with_capacity(12 * 2048);
+        for (first, d2) in px.first.iter().zip(&px.d2) {
+            buf.extend_from_slice(&first.to_le_bytes());
+            buf.extend_from_slice(&d2.to_bits().to_le_bytes());
+            if buf.len() >= 12 * 2047 {
+                h.write(&buf);
+                buf.clear();
+            }
+        }
+        h.write(&buf);
+    }
+    h.finish()
+}
+
+/// The checksum of a header and film (a uniform partial's; see the module docs).
 #[must_use]
 pub fn checksum(header: &PartialHeader, film: &Film) -> u64 {
     let mut h = Fnv64::default();
@@ -422,7 +549,20 @@ impl Partial {
     #[must_use]
     pub fn new(header: PartialHeader, film: Film) -> Self {
         assert_eq!((film.width, film.height), (header.settings.width, header.settings.height), "film size");
-        Self { header, film }
+        assert!(header.adaptive.is_none(), "an adaptive header needs its pixels: Partial::adaptive");
+        Self { header, film, pixels: None }
+    }
+
+    /// An adaptive partial of `film` and `pixels` with `header`.
+    ///
+    /// # Panics
+    /// If the sizes differ from the header's resolution or the header is not adaptive.
+    #[must_use]
+    pub fn adaptive(header: PartialHeader, film: Film, pixels: AdaptivePixels) -> Self {
+        assert_eq!((film.width, film.height), (header.settings.width, header.settings.height), "film size");
+        assert!(header.adaptive.is_some(), "a uniform header: Partial::new");
+        assert_eq!((pixels.first.len(), pixels.d2.len()), (film.len(), film.len()), "pixel data size");
+        Self { header, film, pixels: Some(pixels) }
     }
 
     /// Encodes as an EXR file (see the module docs).
@@ -440,10 +580,17 @@ impl Partial {
                 }
             }
         }
+        if let Some(px) = &self.pixels {
+            channels.push(AnyChannel::new("first", FlatSamples::U32(px.first.clone())));
+            for w in 0..2 {
+                let words: Vec<u32> = px.d2.iter().map(|d| (d.to_bits() >> (32 * w)) as u32).collect();
+                channels.push(AnyChannel::new(format!("d2.w{w}").as_str(), FlatSamples::U32(words)));
+            }
+        }
         let mut la = LayerAttributes::default();
         la.software_name = Some(Text::from("Penumbra"));
         let mut attrs = self.header.attributes();
-        attrs.push(("penumbra.checksum".into(), format!("{:016x}", checksum(&self.header, f))));
+        attrs.push(("penumbra.checksum".into(), format!("{:016x}", partial_checksum(self))));
         for (k, v) in &attrs {
             la.other.insert(exr_text(k), AttributeValue::Text(exr_text(v)));
         }
@@ -526,18 +673,45 @@ impl Partial {
                 }
             }
         }
-        let actual = checksum(&header, &film);
+        let pixels = match &header.adaptive {
+            None => None,
+            Some(_) => {
+                let first = channel("first")?.clone();
+                let (lo, hi) = (channel("d2.w0")?, channel("d2.w1")?);
+                let d2 =
+                    lo.iter().zip(hi).map(|(&l, &h)| f64::from_bits(u64::from(l) | (u64::from(h) << 32))).collect();
+                Some(AdaptivePixels { first, d2 })
+            }
+        };
+        let p = Self { header, film, pixels };
+        let actual = partial_checksum(&p);
         if actual != expected {
             return Err(PartialError::Checksum { expected, actual });
         }
-        let n = header.samples.len();
-        if let Some(i) = film.count.iter().position(|&c| u64::from(c) != n) {
-            return Err(PartialError::Format(format!(
-                "pixel {i} holds {} samples but the header lists {n} ({})",
-                film.count[i], header.samples
-            )));
+        match &p.pixels {
+            None => {
+                let n = p.header.samples.len();
+                if let Some(i) = p.film.count.iter().position(|&c| u64::from(c) != n) {
+                    return Err(PartialError::Format(format!(
+                        "pixel {i} holds {} samples but the header lists {n} ({})",
+                        p.film.count[i], p.header.samples
+                    )));
+                }
+            }
+            Some(px) => {
+                for (i, ((&first, &count), &d2)) in px.first.iter().zip(&p.film.count).zip(&px.d2).enumerate() {
+                    if first.checked_add(count).is_none() {
+                        return Err(PartialError::Format(format!(
+                            "pixel {i} holds {count} samples from index {first}, beyond the last index"
+                        )));
+                    }
+                    if !(d2.is_finite() && d2 >= 0.0) {
+                        return Err(PartialError::Format(format!("pixel {i} has d2 {d2}, not a finite number >= 0")));
+                    }
+                }
+            }
         }
-        Ok(Self { header, film })
+        Ok(p)
     }
 }
 
@@ -564,6 +738,41 @@ pub enum MergeError {
         /// Samples in both.
         range: Range<u32>,
     },
+    /// Adaptive inputs `file` and `other` both hold tiles `tiles` of round `round`.
+    TileOverlap {
+        /// The offending input.
+        file: usize,
+        /// An earlier input.
+        other: usize,
+        /// The round.
+        round: u32,
+        /// Tiles in both.
+        tiles: Range<u32>,
+    },
+    /// Adaptive input `file` is of round `round`, which does not continue (or is not continued
+    /// by) what the inputs before it hold: round `held`, `why`.
+    Round {
+        /// The offending input.
+        file: usize,
+        /// Its round.
+        round: u32,
+        /// The round of the inputs before it.
+        held: u32,
+        /// What is wrong.
+        why: String,
+    },
+    /// Adaptive input `file`'s samples of pixel `pixel` overlap (or leave a gap after) those the
+    /// inputs before it hold.
+    Pixel {
+        /// The offending input.
+        file: usize,
+        /// (x, y).
+        pixel: (u32, u32),
+        /// Its samples of the pixel.
+        range: Range<u32>,
+        /// Those held before.
+        held: Range<u32>,
+    },
 }
 
 /// Adds partials one at a time (so only the sum and the partial being added are in memory),
@@ -571,7 +780,8 @@ pub enum MergeError {
 #[derive(Debug, Default)]
 pub struct Merger {
     sum: Option<Partial>,
-    inputs: Vec<SampleSet>,
+    /// Per input: its sample set (uniform) or its round and tiles (adaptive).
+    inputs: Vec<(Option<u32>, SampleSet)>,
 }
 
 impl Merger {
@@ -584,25 +794,30 @@ impl Merger {
     /// Adds the next input (numbered in the errors by the order of the calls, from 0).
     pub fn add(&mut self, p: Partial) -> Result<(), MergeError> {
         let k = self.inputs.len();
+        let key = match &p.header.adaptive {
+            None => (None, p.header.samples.clone()),
+            Some(a) => (Some(a.round), a.tiles.clone()),
+        };
         match &mut self.sum {
-            None => {
-                self.inputs.push(p.header.samples.clone());
-                self.sum = Some(p);
-            }
+            None => self.sum = Some(p),
             Some(sum) => {
                 if let Some(what) = sum.header.mismatch(&p.header) {
                     return Err(MergeError::Mismatch { file: k, first: 0, what });
                 }
-                for (j, q) in self.inputs.iter().enumerate() {
-                    if let Some(range) = q.overlap(&p.header.samples) {
-                        return Err(MergeError::Overlap { file: k, other: j, range });
+                if p.pixels.is_some() {
+                    add_adaptive(sum, &self.inputs, k, &p)?;
+                } else {
+                    for (j, (_, q)) in self.inputs.iter().enumerate() {
+                        if let Some(range) = q.overlap(&p.header.samples) {
+                            return Err(MergeError::Overlap { file: k, other: j, range });
+                        }
                     }
+                    sum.film.merge(&p.film);
+                    sum.header.samples = sum.header.samples.union(&p.header.samples);
                 }
-                sum.film.merge(&p.film);
-                sum.header.samples = sum.header.samples.union(&p.header.samples);
-                self.inputs.push(p.header.samples);
             }
         }
+        self.inputs.push(key);
         Ok(())
     }
 
@@ -610,6 +825,82 @@ impl Merger {
     pub fn finish(self) -> Result<Partial, MergeError> {
         self.sum.ok_or(MergeError::Empty)
     }
+}
+
+/// Adds adaptive input `k`, `p`, to `sum` (of the same scene, settings and target; `inputs`
+/// the earlier inputs' rounds and tiles): checks everything before changing the sum.
+fn add_adaptive(
+    sum: &mut Partial,
+    inputs: &[(Option<u32>, SampleSet)],
+    k: usize,
+    p: &Partial,
+) -> Result<(), MergeError> {
+    let (Some(a), Some(b)) = (&sum.header.adaptive, &p.header.adaptive) else {
+        unreachable!("the headers matched, so both are adaptive")
+    };
+    let (w, h) = (sum.film.width, sum.film.height);
+    let all = SampleSet::from_range(0..w.div_ceil(crate::render::BLOCK) * h.div_ceil(crate::render::BLOCK));
+    let whole = |t: &SampleSet| *t == all;
+    let missing = |t: &SampleSet| {
+        let gaps: Vec<String> =
+            t.gaps_below(all.len() as u32).iter().map(|r| format!("{}..{}", r.start, r.end)).collect();
+        gaps.join(",")
+    };
+    let round_error = |why: String| MergeError::Round { file: k, round: b.round, held: a.round, why };
+    let (round, tiles) = if b.round == a.round {
+        for (j, (r, t)) in inputs.iter().enumerate() {
+            if let (Some(r), Some(o)) = (r, t.overlap(&b.tiles))
+                && *r == b.round
+            {
+                return Err(MergeError::TileOverlap { file: k, other: j, round: b.round, tiles: o });
+            }
+        }
+        (a.round, a.tiles.union(&b.tiles))
+    } else if b.round == a.round + 1 {
+        if !whole(&a.tiles) {
+            return Err(round_error(format!(
+                "round {} is not whole before it: tiles {} are missing",
+                a.round,
+                missing(&a.tiles)
+            )));
+        }
+        (b.round, b.tiles.clone())
+    } else if a.round == b.round + 1 {
+        if !whole(&b.tiles) {
+            return Err(round_error(format!(
+                "it holds only tiles {} of its round (tiles {} are missing)",
+                b.tiles,
+                missing(&b.tiles)
+            )));
+        }
+        (a.round, a.tiles.clone())
+    } else {
+        return Err(round_error("only a whole round and (tiles of) the round after it merge".into()));
+    };
+    let (sa, sb) = (sum.pixels.as_ref().expect("adaptive"), p.pixels.as_ref().expect("adaptive"));
+    for i in 0..sum.film.len() {
+        let (fa, ca, fb, cb) = (sa.first[i], sum.film.count[i], sb.first[i], p.film.count[i]);
+        if ca > 0 && cb > 0 && fa + ca != fb && fb + cb != fa {
+            let pixel = (i as u32 % w, i as u32 / w);
+            return Err(MergeError::Pixel { file: k, pixel, range: fb..fb + cb, held: fa..fa + ca });
+        }
+    }
+    let sa = sum.pixels.as_mut().expect("adaptive");
+    for i in 0..sum.film.len() {
+        let (fa, ca, fb, cb) = (sa.first[i], sum.film.count[i], sb.first[i], p.film.count[i]);
+        if cb > 0 && (ca == 0 || fb > fa) {
+            sa.d2[i] = sb.d2[i];
+        }
+        sa.first[i] = match (ca, cb) {
+            (0, 0) => 0,
+            (0, _) => fb,
+            (_, 0) => fa,
+            _ => fa.min(fb),
+        };
+    }
+    sum.film.merge(&p.film);
+    sum.header.adaptive = Some(AdaptiveHeader { round, tiles, ..a.clone() });
+    Ok(())
 }
 
 /// Adds partials of disjoint sample sets of one scene and settings. The result is exactly the

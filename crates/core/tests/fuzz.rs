@@ -9,6 +9,7 @@
 //! any thread of this test binary makes. Before the partial decoder checked lengths against
 //! the file size, one flipped byte asked for 26 GB.
 
+use penumbra_core::adaptive::{AdaptiveTarget, render_adaptive};
 use penumbra_core::partial::{Partial, PartialHeader, SampleSet};
 use penumbra_core::scene::peers;
 use penumbra_core::{MeshCache, RenderSettings, Scene, render_range};
@@ -140,6 +141,17 @@ static PARTIAL: LazyLock<Vec<u8>> = LazyLock::new(|| {
     Partial::new(PartialHeader::new(&scene, &s, None, SampleSet::from_range(0..2)), film).encode().expect("encode")
 });
 
+/// A valid adaptive partial (the state after two rounds), the decoder's second seed.
+static ADAPTIVE_PARTIAL: LazyLock<Vec<u8>> = LazyLock::new(|| {
+    let scene = Scene::load(&repo("assets/scene3.toml")).expect("scene3");
+    let mut s = RenderSettings::from_scene(&scene);
+    s.width = 12;
+    s.height = 8;
+    let t = AdaptiveTarget { rel_error: 0.01, min_spp: 4, max_spp: 4, deadline: None };
+    let r = render_adaptive(&scene, &s, &t, 1);
+    r.state.to_partial(&PartialHeader::new(&scene, &s, None, SampleSet::default()), &t).encode().expect("encode")
+});
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: CASES, rng_seed: RngSeed::Fixed(15), ..ProptestConfig::default() })]
 
@@ -197,8 +209,10 @@ proptest! {
         flips in proptest::collection::vec((0usize..1 << 20, 0u8..=255), 1..6),
         words in proptest::collection::vec((0usize..1 << 20, any::<u32>()), 0..3),
         cut in proptest::option::of(0usize..1 << 20),
+        adaptive in proptest::bool::ANY,
     ) {
-        let mut bytes = PARTIAL.clone();
+        let seed = if adaptive { &*ADAPTIVE_PARTIAL } else { &*PARTIAL };
+        let mut bytes = seed.clone();
         for (at, x) in flips {
             let n = bytes.len();
             bytes[at % n] ^= x.max(1);
@@ -214,8 +228,9 @@ proptest! {
         // A corrupted partial must be refused (the checksum covers header and pixels); a flip
         // the format cannot see (padding) may still decode, and then to the same samples.
         if let Ok(p) = Partial::decode(&bytes) {
-            let original = Partial::decode(&PARTIAL).expect("the seed decodes");
+            let original = Partial::decode(seed).expect("the seed decodes");
             prop_assert_eq!(p.header.canonical(), original.header.canonical());
+            prop_assert!(p == original, "a corrupted partial decoded to other samples");
         }
         assert_allocations_bounded()?;
     }
@@ -225,5 +240,7 @@ proptest! {
 fn the_seed_partial_decodes() {
     let p = Partial::decode(&PARTIAL).expect("decode");
     assert_eq!(p.header.samples, SampleSet::from_range(0..2));
+    let a = Partial::decode(&ADAPTIVE_PARTIAL).expect("decode the adaptive seed");
+    assert_eq!(a.header.adaptive.as_ref().map(|h| h.round), Some(2));
     assert!(LARGEST.load(Ordering::Relaxed) <= MAX_ALLOCATION);
 }

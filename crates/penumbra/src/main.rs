@@ -22,7 +22,8 @@ enum Command {
     /// Render a scene headless to PNG (tonemapped sRGB) and/or EXR (linear radiance), or a
     /// range of sample indices to a partial (`--samples A..B --partial part.exr`).
     Render(RenderArgs),
-    /// Add partial renders of disjoint sample ranges into an image (or a bigger partial).
+    /// Add partial renders of disjoint sample ranges (or an adaptive state and the tiles of its
+    /// next round) into an image (or a bigger partial).
     Merge(MergeArgs),
     /// Check partial files (readable, checksum, header) and print their headers.
     Verify(VerifyArgs),

@@ -18,17 +18,17 @@ fn scratch(test: &str) -> PathBuf {
     d
 }
 
-fn run(args: &[&str]) -> Output {
+fn run<A: AsRef<std::ffi::OsStr>>(args: &[A]) -> Output {
     Command::new(BIN).args(args).output().expect("run penumbra")
 }
 
-fn ok(args: &[&str]) {
+fn ok<A: AsRef<std::ffi::OsStr> + std::fmt::Debug>(args: &[A]) {
     let o = run(args);
     assert!(o.status.success(), "penumbra {args:?} failed: {}", String::from_utf8_lossy(&o.stderr));
 }
 
 /// Runs a command that must fail; returns its stderr.
-fn fails(args: &[&str]) -> String {
+fn fails<A: AsRef<std::ffi::OsStr> + std::fmt::Debug>(args: &[A]) -> String {
     let o = run(args);
     let err = String::from_utf8_lossy(&o.stderr).into_owned();
     assert!(
@@ -234,5 +234,107 @@ fn render_rejects_bad_sample_ranges() {
     assert!(!o.status.success(), "--samples with --spp is ambiguous");
     let err = fails(&["render", s(&scene), "--samples", "0..2", "--shutter", "1..0", "--partial", s(&p)]);
     assert!(err.contains("--shutter"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `penumbra verify --json`'s value of `key` (a number, bool, null or string, unquoted).
+fn json_field(file: &Path, key: &str) -> String {
+    let o = run(&["verify", "--json", s(file)]);
+    assert!(o.status.success(), "verify {}: {}", file.display(), String::from_utf8_lossy(&o.stdout));
+    let line = String::from_utf8_lossy(&o.stdout).into_owned();
+    let at = line.find(&format!("\"{key}\":")).unwrap_or_else(|| panic!("no `{key}` in {line}")) + key.len() + 3;
+    line[at..].split([',', '}']).next().unwrap().trim_matches('"').to_string()
+}
+
+#[test]
+fn adaptive_rounds_split_by_tiles_merge_into_the_one_process_render_bit_for_bit() {
+    let d = scratch("adaptive");
+    let scene = assets("scene3.toml"); // a soft shadow: its edge needs more samples than the floor
+    let opts = ["--noise", "0.02", "--spp", "256", "--width", "40", "--height", "24", "--quiet", "--threads", "2"];
+    let base: Vec<String> = ["render", s(&scene)].iter().chain(&opts).map(|a| a.to_string()).collect();
+    let with =
+        |extra: &[&str]| -> Vec<String> { base.iter().cloned().chain(extra.iter().map(|a| a.to_string())).collect() };
+    let (png, exr, state) = (d.join("one.png"), d.join("one.exr"), d.join("one-state.exr"));
+    ok(&with(&["--out", s(&png), "--exr", s(&exr), "--partial", s(&state)]));
+    // Round by round, three workers per round (tiles by share, or by range), merged with the
+    // state each continues; the coordinator stops when `verify` says the render is finished.
+    let mut prev: Option<PathBuf> = None;
+    for round in 1.. {
+        assert!(round < 20, "the split render does not finish");
+        let mut merge = vec!["merge".to_string()];
+        if let Some(p) = &prev {
+            if json_field(p, "finished") != "null" {
+                break;
+            }
+            merge.push(s(p).into());
+        }
+        for k in 0..3 {
+            let part = d.join(format!("r{round}-{k}.exr"));
+            let spec = if round == 1 { ["0..2", "2..3", "3..6"][k].to_string() } else { format!("{k}/3") };
+            let mut args = with(&["--tiles", &spec, "--partial", s(&part)]);
+            if let Some(p) = &prev {
+                args.extend(["--resume".to_string(), s(p).to_string()]);
+            }
+            ok(&args);
+            assert_eq!(json_field(&part, "state"), "false", "a round's part is not a state");
+            merge.push(s(&part).into());
+        }
+        let next = d.join(format!("state-{round}.exr"));
+        merge.extend(["--partial".into(), s(&next).into(), "--quiet".into()]);
+        ok(&merge);
+        assert_eq!(json_field(&next, "round"), round.to_string());
+        prev = Some(next);
+    }
+    let last = prev.unwrap();
+    assert_eq!(json_field(&last, "finished"), "target");
+    assert_eq!(std::fs::read(&last).unwrap(), std::fs::read(&state).unwrap(), "state files differ");
+    let (mpng, mexr) = (d.join("merged.png"), d.join("merged.exr"));
+    ok(&["merge", s(&last), "--out", s(&mpng), "--exr", s(&mexr), "--quiet"]);
+    assert_eq!(std::fs::read(&png).unwrap(), std::fs::read(&mpng).unwrap(), "PNG bytes differ");
+    assert_eq!(std::fs::read(&exr).unwrap(), std::fs::read(&mexr).unwrap(), "EXR bytes differ");
+    // Resuming a finished render without --tiles renders nothing more: the same image.
+    let again = d.join("again.exr");
+    ok(&with(&["--resume", s(&last), "--exr", s(&again)]));
+    assert_eq!(std::fs::read(&exr).unwrap(), std::fs::read(&again).unwrap());
+
+    // Refusals name the file and what is wrong.
+    let err = fails(&with(&["--resume", s(&last), "--tiles", "0/2", "--partial", s(&d.join("x.exr"))]));
+    assert!(err.contains("finished after round") && err.contains("reached the target"), "{err}");
+    let s1 = d.join("state-1.exr");
+    let mut other = with(&["--resume", s(&s1), "--tiles", "0/2", "--partial", s(&d.join("x.exr"))]);
+    other[3] = "0.03".into();
+    let err = fails(&other);
+    assert!(err.contains("state-1.exr") && err.contains("noise 0.02 vs 0.03"), "{err}");
+    let err = fails(&with(&["--resume", s(&d.join("r2-0.exr")), "--tiles", "0/2", "--partial", s(&d.join("x.exr"))]));
+    assert!(err.contains("r2-0.exr") && err.contains("tiles"), "{err}");
+    for (spec, what) in [("2/2", "K < N"), ("0..99", "tiles 0..6"), ("x", "tiles A..B")] {
+        let err = fails(&with(&["--resume", s(&s1), "--tiles", spec, "--partial", s(&d.join("x.exr"))]));
+        assert!(err.contains("--tiles") && err.contains(what), "{spec}: {err}");
+    }
+    let err = fails(&with(&["--tiles", "0/2", "--partial", s(&d.join("x.exr")), "--exr", s(&d.join("y.exr"))]));
+    assert!(err.contains("--tiles renders one round"), "{err}");
+    let (p2, p3) = (s(&d.join("state-2.exr")).to_string(), s(&d.join("r3-0.exr")).to_string());
+    let err = fails(&["merge", &p2, &p3, &p3, "--partial", s(&d.join("x.exr"))]);
+    assert!(err.contains("r3-0.exr") && err.contains("both hold tiles"), "{err}");
+    let err = fails(&["merge", s(&s1), &p3, "--partial", s(&d.join("x.exr"))]);
+    assert!(err.contains("r3-0.exr") && err.contains("round 3"), "{err}");
+    let err = fails(&["merge", &p2, &p3, "--exr", s(&d.join("x.exr"))]);
+    assert!(err.contains("not a whole adaptive state") && err.contains("missing"), "{err}");
+    let uniform = d.join("uniform.exr");
+    ok(&[
+        "render",
+        s(&scene),
+        "--width",
+        "40",
+        "--height",
+        "24",
+        "--samples",
+        "0..2",
+        "--partial",
+        s(&uniform),
+        "--quiet",
+    ]);
+    let err = fails(&["merge", &p2, s(&uniform), "--partial", s(&d.join("x.exr"))]);
+    assert!(err.contains("uniform.exr") && err.contains("uniform"), "{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
