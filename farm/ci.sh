@@ -6,6 +6,9 @@
 # is bit-identical to a single-process `penumbra render`. Exits non-zero on any failure; the
 # cluster is always stopped (by the ids of the processes this script started).
 #
+# An adaptive render (--noise) is split by tiles round after round (with a failing task and a
+# killed worker) and compared with a single `penumbra render --noise`.
+#
 # Usage: bash farm/ci.sh            (from anywhere; builds target/release/penumbra if needed)
 # Env:   PENUMBRA_FARM_VENV  venv to use/create (default ~/.venvs/penumbra-farm)
 #        RAY_SPEC            pip requirement for Ray (default ray[client]==2.61.0)
@@ -143,6 +146,27 @@ if "${FARM[@]}" "$SCENE" "${SIZE[@]}" --spp 24 --chunks 6 --out "$OUT/farm.png" 
   fi
 else
   fail "penumbra-farm with faults exited non-zero"
+fi
+
+echo "== farm: adaptive (--noise): rounds split by tiles, a task that fails once and a worker killed mid-render"
+"$BIN" render "$SCENE" "${SIZE[@]}" --noise 0.03 --spp 256 --out "$OUT/single_noise.png" --exr "$OUT/single_noise.exr" --quiet
+if "${FARM[@]}" "$SCENE" "${SIZE[@]}" --noise 0.03 --spp 256 --chunks 3 --out "$OUT/farm_noise.png" \
+  --exr "$OUT/farm_noise.exr" --fail-once 2:1 --kill-once 3:0 --fault-dir "$WORK/faults" 2>&1 | tee "$WORK/farm_noise.log"; then
+  if same "$OUT/single_noise.exr" "$OUT/farm_noise.exr" && same "$OUT/single_noise.png" "$OUT/farm_noise.png"; then
+    pass "adaptive farm render is bit-identical to penumbra render --noise (EXR and PNG bytes)"
+  else
+    fail "adaptive farm render differs from penumbra render --noise"
+  fi
+  for m in fail_once-2_1 kill_once-3_0; do
+    if [ -e "$WORK/faults/$m" ]; then pass "fault hook $m fired"; else fail "fault hook $m did not fire"; fi
+  done
+  if grep -q "adaptive render finished after round" "$WORK/farm_noise.log"; then
+    pass "the adaptive farm stopped at the target"
+  else
+    fail "the adaptive farm did not report its end"
+  fi
+else
+  fail "penumbra-farm --noise exited non-zero"
 fi
 
 echo "== farm: an animation of 2 frames (successive shutter intervals), binary shipped through Ray"

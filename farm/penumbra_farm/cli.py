@@ -16,12 +16,19 @@ def parser() -> argparse.ArgumentParser:
         description=(
             "Render a Penumbra scene on a Ray cluster: samples [0, SPP) are split into chunks, each "
             "rendered by `penumbra render --samples A..B --partial` in a Ray task, verified and merged. "
-            "The image is bit-identical to a single `penumbra render --spp SPP`."
+            "The image is bit-identical to a single `penumbra render --spp SPP`. With --noise X, adaptive "
+            "rounds are split by tiles instead (bit-identical to `penumbra render --noise X`)."
         ),
     )
     p.add_argument("scene", help="scene file (TOML)")
-    p.add_argument("--spp", type=int, required=True, help="samples per pixel of the finished image")
-    p.add_argument("--chunks", type=int, default=16, help="number of tasks per frame (default 16)")
+    p.add_argument("--spp", type=int, help="samples per pixel of the finished image (with --noise: the most a pixel gets)")
+    p.add_argument(
+        "--noise",
+        type=float,
+        help="adaptive: render rounds until the estimated relative error is at most X (e.g. 0.01); each round's "
+        "tiles are split into --chunks tasks and merged before the next round",
+    )
+    p.add_argument("--chunks", type=int, default=16, help="number of tasks per frame, or per round with --noise (default 16)")
     p.add_argument("--out", "-o", help="output PNG (per frame: NAME_0000.png, or use {frame:04d} in the name)")
     p.add_argument("--exr", help="output linear EXR (named per frame like --out)")
     g = p.add_argument_group("render settings (passed to penumbra render)")

@@ -72,7 +72,18 @@ class Farm:
             )
         else:
             shutters = [plan.parse_shutter(opts.shutter) if opts.shutter else None]
-        ranges = plan.split_samples(opts.spp, opts.chunks)
+        if opts.noise is not None:
+            if len(shutters) > 1:
+                raise FarmError("--noise renders one frame: it cannot be combined with --frames")
+            if not (opts.noise > 0 and opts.noise < float("inf")):
+                raise FarmError("--noise must be a positive number, e.g. 0.01")
+            if opts.chunks < 1:
+                raise FarmError("--chunks must be >= 1")
+            ranges = []
+        elif opts.spp is None:
+            raise FarmError("give --spp N (samples per pixel) or --noise X (adaptive, to a target error)")
+        else:
+            ranges = plan.split_samples(opts.spp, opts.chunks)
         self.frames = [
             FrameState(
                 index=f,
@@ -239,15 +250,14 @@ class Farm:
             "timeout": timeout,
         }
 
-    def run(self, ray) -> None:
-        """Renders every frame on the connected Ray cluster."""
+    def cluster(self, ray) -> "Cluster":
+        """What every task of the run shares: the shipped scene and binary, the fault hooks and
+        the Ray options."""
         from .worker import ChunkFailed, run_chunk
 
         o = self.o
         scene_ref = ray.put(plan.scene_bundle(o.scene)) if o.ship_scene else None
         binary_ref = ray.put(plan.binary_bundle(self.binary)) if o.ship_binary else None
-        worker_binary = o.worker_binary or self.binary
-        scene_path = str(Path(o.scene).resolve())
         faults = None
         if any(getattr(o, k, None) for k in plan.FAULT_KINDS):
             marker_dir = Path(o.fault_dir or (self.workdir / "faults"))
@@ -263,19 +273,21 @@ class Farm:
         if o.spread:
             options["scheduling_strategy"] = "SPREAD"
         remote = ray.remote(run_chunk)
-        task = remote.options(**options)
-        full_nodes: set[str] = set()
+        return Cluster(
+            ray, remote, options, scene_ref, binary_ref, faults, o.worker_binary or self.binary, str(Path(o.scene).resolve())
+        )
 
+    def run(self, ray) -> None:
+        """Renders every frame on the connected Ray cluster."""
+        if self.o.noise is not None:
+            return self.run_adaptive(ray)
+        o = self.o
+        c = self.cluster(ray)
         pending: dict = {}
 
         def submit(fr: FrameState, ch: Chunk) -> None:
             ch.attempts += 1
-            t = task
-            elsewhere = self.elsewhere(ray, full_nodes, ch.attempts) if full_nodes else None
-            if elsewhere is not None:
-                t = remote.options(**{**options, "scheduling_strategy": elsewhere})
-            ref = t.remote(self.job(fr, ch, worker_binary, scene_path), scene_ref, binary_ref, faults)
-            pending[ref] = (fr, ch)
+            pending[c.submit(self.job(fr, ch, c.worker_binary, c.scene_path), ch.attempts)] = (fr, ch)
 
         if o.resume:
             self.resume()
@@ -308,12 +320,7 @@ class Farm:
                             f"last error: {why}"
                         ) from None
                     self.retries += 1
-                    full = DISK_FULL.search(str(e))
-                    if full:
-                        full_nodes.add(full.group(1))
-                        self.log(f"{fr.name} chunk {ch.index}: disk full on node {full.group(1)}; resubmitting to another node")
-                    else:
-                        self.log(f"{fr.name} chunk {ch.index} failed ({type(e).__name__}: {why}); resubmitting")
+                    self.log(f"{fr.name} chunk {ch.index} {c.failed(e, why)}")
                     submit(fr, ch)
                     continue
                 if not self.accept(fr, ch, result):
@@ -337,6 +344,138 @@ class Farm:
             f"farm finished {len(self.frames)} frame(s), {self.total} chunks in {time.monotonic() - self.t0:.1f} s "
             f"({self.retries} resubmitted after failures, {self.corrupt} corrupt partials recomputed)"
         )
+
+    # ---- adaptive mode ---------------------------------------------------------------------
+
+    def state_info(self, path: Path) -> dict:
+        """`penumbra verify --json` of a state partial, which must be a whole adaptive state."""
+        info = self.verify(path)
+        if not info.get("ok") or not info.get("state"):
+            raise FarmError(f"{path} is not the state of an adaptive render: {info.get('error', 'not a whole state')}")
+        return info
+
+    def adaptive_job(self, rnd: int, k: int, n: int, c: "Cluster") -> dict:
+        threads = self.o.threads_per_task or max(1, int(self.o.cpus_per_task))
+        args = plan.render_args(self.o) + ["--noise", plan.format_float(self.o.noise), "--threads", str(threads)]
+        if self.o.spp is not None:
+            args += ["--spp", str(self.o.spp)]
+        timeout = self.o.chunk_timeout if self.o.chunk_timeout and self.o.chunk_timeout > 0 else None
+        return {"key": f"{rnd}:{k}", "tiles": f"{k}/{n}", "args": args, "binary": c.worker_binary,
+                "scene": c.scene_path, "timeout": timeout}
+
+    def run_adaptive(self, ray) -> None:
+        """Adaptive mode (`--noise`): round after round, the round's tiles are split into
+        --chunks shares (`penumbra render --tiles K/N --resume STATE`), each a Ray task; the
+        verified parts are merged with the state they continue into the next state, until
+        `penumbra verify` says the render is finished. The image is bit-identical to
+        `penumbra render --noise X` in one process."""
+        o = self.o
+        c = self.cluster(ray)
+        state_path = self.workdir / "adaptive_state.exr"
+        state: Path | None = None
+        if o.resume and state_path.exists():
+            info = self.state_info(state_path)
+            state = state_path
+            self.log(f"resuming from {state_path}: round {info['round']} rendered")
+        n = o.chunks
+        while True:
+            rnd = 1
+            if state is not None:
+                info = self.state_info(state)
+                if info.get("finished"):
+                    break
+                rnd = info["round"] + 1
+            state_ref = ray.put(state.read_bytes()) if state is not None else None
+            t_round = time.monotonic()
+            attempts = [0] * n
+            pending: dict = {}
+            parts: dict[int, Path] = {}
+
+            def submit(k: int) -> None:
+                attempts[k] += 1
+                ref = c.submit(self.adaptive_job(rnd, k, n, c), attempts[k], state_ref)
+                pending[ref] = k
+
+            for k in range(n):
+                submit(k)
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+                for ref in ready:
+                    k = pending.pop(ref)
+                    try:
+                        result = ray.get(ref)
+                    except ray.exceptions.RayError as e:
+                        first = str(e).strip().splitlines()
+                        why = first[-1] if first else type(e).__name__
+                        if attempts[k] >= o.max_attempts:
+                            raise FarmError(f"round {rnd} chunk {k} failed {attempts[k]} times; last error: {why}") from None
+                        self.retries += 1
+                        self.log(f"round {rnd} chunk {k} {c.failed(e, why)}")
+                        submit(k)
+                        continue
+                    path = self.accept_part(rnd, k, result)
+                    if path is None:
+                        if attempts[k] >= o.max_attempts:
+                            raise FarmError(f"round {rnd} chunk {k} returned a corrupt partial {attempts[k]} times")
+                        submit(k)
+                        continue
+                    parts[k] = path
+            inputs = ([state] if state is not None else []) + [parts[k] for k in range(n)]
+            tmp = self.workdir / "adaptive_state.tmp.exr"
+            self.merge(inputs, partial=tmp)
+            os.replace(tmp, state_path)
+            state = state_path
+            if not o.keep_partials:
+                for p in parts.values():
+                    p.unlink(missing_ok=True)
+            info = self.state_info(state)
+            if info["round"] != rnd:
+                raise FarmError(f"the merged state is of round {info['round']}, expected {rnd}")
+            err = info.get("rel_error")
+            self.log(
+                f"round {rnd}: {n} chunks in {time.monotonic() - t_round:.2f} s, {info['spp']} spp on average"
+                + (f", estimated relative error {err:.5f}" if err is not None else "")
+                + f" | elapsed {time.monotonic() - self.t0:.1f} s, retries {self.retries}, corrupt {self.corrupt}"
+            )
+        fr = self.frames[0]
+        for x in (fr.out, fr.exr):
+            if x:
+                Path(x).parent.mkdir(parents=True, exist_ok=True)
+        self.merge([state], out=fr.out, exr=fr.exr)
+        if not o.keep_partials:
+            state.unlink(missing_ok=True)
+        outs = ", ".join(x for x in (fr.out, fr.exr) if x)
+        why = {"target": "reached the target", "max_spp": "every pixel that needs more has --spp"}.get(info["finished"])
+        err = info.get("rel_error")
+        self.log(
+            f"adaptive render finished after round {info['round']} ({why or info['finished']}; estimated relative error "
+            f"{'unknown' if err is None else f'{err:.5f}'}, {info['spp']} spp on average): {outs} in "
+            f"{time.monotonic() - self.t0:.1f} s "
+            f"({self.retries} resubmitted after failures, {self.corrupt} corrupt partials recomputed)"
+        )
+
+    def accept_part(self, rnd: int, k: int, result: dict) -> Path | None:
+        """Stores and verifies chunk `k` of adaptive round `rnd`; None if it must be recomputed."""
+        path = self.workdir / f"round{rnd:04d}_c{k:04d}.exr"
+        tmp = path.with_suffix(".tmp")
+        try:
+            tmp.write_bytes(result["data"])
+        except OSError as e:
+            tmp.unlink(missing_ok=True)
+            raise FarmError(f"cannot store the partial of round {rnd} chunk {k} in {self.workdir}: {e}") from None
+        info = self.verify(tmp)
+        problem = None
+        if not info.get("ok"):
+            problem = info.get("error", "invalid partial")
+        elif info.get("round") != rnd:
+            problem = f"holds round {info.get('round')}, expected {rnd}"
+        if problem:
+            tmp.unlink(missing_ok=True)
+            self.corrupt += 1
+            self.log(f"corrupt partial: round {rnd} chunk {k} from {result.get('node')}: {problem}; recomputing")
+            return None
+        os.replace(tmp, path)
+        return path
 
     @staticmethod
     def elsewhere(ray, avoid: set[str], attempt: int):
@@ -363,6 +502,33 @@ class Farm:
             shutil.rmtree(self.workdir, ignore_errors=True)
         elif not ok:
             self.log(f"partials kept in {self.workdir}")
+
+
+class Cluster:
+    """Submits tasks with what a run shares, and moves a task off nodes whose disk was full."""
+
+    def __init__(self, ray, remote, options, scene_ref, binary_ref, faults, worker_binary, scene_path):
+        self.ray, self.remote, self.options = ray, remote, options
+        self.task = remote.options(**options)
+        self.scene_ref, self.binary_ref, self.faults = scene_ref, binary_ref, faults
+        self.worker_binary, self.scene_path = worker_binary, scene_path
+        self.full_nodes: set[str] = set()
+
+    def submit(self, job: dict, attempt: int, *extra):
+        """A task for `job` (its `attempt`-th), placed away from full disks; returns its ref."""
+        t = self.task
+        elsewhere = Farm.elsewhere(self.ray, self.full_nodes, attempt) if self.full_nodes else None
+        if elsewhere is not None:
+            t = self.remote.options(**{**self.options, "scheduling_strategy": elsewhere})
+        return t.remote(job, self.scene_ref, self.binary_ref, self.faults, *extra)
+
+    def failed(self, e: Exception, why: str) -> str:
+        """What to log of a failed task (and the node to avoid, on a full disk)."""
+        full = DISK_FULL.search(str(e))
+        if full:
+            self.full_nodes.add(full.group(1))
+            return f"disk full on node {full.group(1)}; resubmitting to another node"
+        return f"failed ({type(e).__name__}: {why}); resubmitting"
 
 
 def resolve_binary(binary: str | None) -> str:

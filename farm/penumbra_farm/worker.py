@@ -1,4 +1,6 @@
-"""What a Ray task runs on a worker: one `penumbra render --samples A..B --partial` call.
+"""What a Ray task runs on a worker: one `penumbra render --samples A..B --partial` call, or in
+adaptive mode one round's share of tiles, `penumbra render --noise X --tiles K/N [--resume
+STATE] --partial`.
 
 Kept free of Ray imports at module level so it can be tested (and run) without a cluster.
 """
@@ -111,8 +113,12 @@ def node_name() -> str:
         return socket.gethostname()
 
 
-def run_chunk(job: dict, scene: dict | None, binary: dict | None, faults: dict | None) -> dict:
-    """Renders samples job["a"]..job["b"] and returns {"data": partial bytes, ...}.
+def run_chunk(
+    job: dict, scene: dict | None, binary: dict | None, faults: dict | None, state: bytes | None = None
+) -> dict:
+    """Renders samples job["a"]..job["b"] (adaptive: share job["tiles"] of the round after
+    `state`, the bytes of the state partial, or of round 1 without it) and returns
+    {"data": partial bytes, ...}.
 
     `scene` / `binary` are shipped bundles (or None: use job["scene"] / job["binary"] as paths
     valid on this worker). `faults` are the test hooks (see `plan.Faults`).
@@ -120,7 +126,7 @@ def run_chunk(job: dict, scene: dict | None, binary: dict | None, faults: dict |
     t0 = time.monotonic()
     timeout = job.get("timeout")
     with Watchdog(None if timeout is None else timeout + WATCHDOG_GRACE):
-        data = _render(job, scene, binary, faults, timeout)
+        data = _render(job, scene, binary, faults, timeout, state)
     fault = data.pop("fault")
     if fault == "corrupt_once":
         data["data"] = corrupt_bytes(data["data"])
@@ -133,17 +139,27 @@ def run_chunk(job: dict, scene: dict | None, binary: dict | None, faults: dict |
     }
 
 
-def _render(job: dict, scene: dict | None, binary: dict | None, faults: dict | None, timeout: float | None) -> dict:
+def _render(
+    job: dict, scene: dict | None, binary: dict | None, faults: dict | None, timeout: float | None, state: bytes | None
+) -> dict:
     """Runs the penumbra process of one chunk attempt; returns {"data": partial bytes, "fault"}."""
     exe = str(materialize_binary(binary, cache_dir())) if binary else job["binary"]
     scene_path = str(materialize_scene(scene, cache_dir())) if scene else job["scene"]
     fault = take_fault(faults, job["key"])
-    what = f"chunk {job['key']} (samples {job['a']}..{job['b']})"
+    adaptive = "tiles" in job
+    what = f"chunk {job['key']} " + (f"(tiles {job['tiles']})" if adaptive else f"(samples {job['a']}..{job['b']})")
     if fault == "fail_once":
         raise ChunkFailed(f"test hook --fail-once: chunk {job['key']} fails on its first attempt")
     with tempfile.TemporaryDirectory(prefix="penumbra-chunk-") as d:
         out = Path(d) / "part.exr"
-        cmd = [exe, "render", scene_path, "--samples", f"{job['a']}..{job['b']}", "--partial", str(out), "--quiet"]
+        if adaptive:
+            cmd = [exe, "render", scene_path, "--tiles", job["tiles"], "--partial", str(out), "--quiet"]
+            if state is not None:
+                resume = Path(d) / "state.exr"
+                resume.write_bytes(state)
+                cmd += ["--resume", str(resume)]
+        else:
+            cmd = [exe, "render", scene_path, "--samples", f"{job['a']}..{job['b']}", "--partial", str(out), "--quiet"]
         cmd += list(job.get("args", []))
         run = cmd
         if fault == "hang_once":

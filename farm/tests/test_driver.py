@@ -233,3 +233,57 @@ def test_watchdog_fires_after_its_time_and_not_once_done():
         pass
     w.timer.join(30)
     assert not w.timer.is_alive() and not quiet.is_set()
+
+
+def adaptive_opts(tmp_path, scene, binary, *extra):
+    return cli.parser().parse_args(
+        [str(scene), "--noise", "0.03", "--spp", "256", "--chunks", "3", "--width", "40", "--height", "24",
+         "--binary", binary, "--exr", str(tmp_path / "farm.exr"), "--out", str(tmp_path / "farm.png"),
+         "--workdir", str(tmp_path / "work"), *extra]
+    )
+
+
+def single_adaptive(tmp_path, scene, binary):
+    subprocess.run(
+        [binary, "render", str(scene), "--noise", "0.03", "--spp", "256", "--width", "40", "--height", "24",
+         "--quiet", "--exr", str(tmp_path / "single.exr"), "--out", str(tmp_path / "single.png")],
+        check=True, stdout=subprocess.DEVNULL,
+    )
+
+
+def test_adaptive_farm_equals_render_noise_with_lost_failed_and_corrupt_chunks(tmp_path, scene4, penumbra_bin):
+    logs = []
+    o = adaptive_opts(tmp_path, scene4, penumbra_bin, "--fail-once", "2:1", "--corrupt-once", "3:0")
+    farm = Farm(o, log=logs.append)
+    ray = FakeRay(fail_first={"1:2"})
+    farm.run(ray)
+    single_adaptive(tmp_path, scene4, penumbra_bin)
+    assert (tmp_path / "farm.exr").read_bytes() == (tmp_path / "single.exr").read_bytes()
+    assert (tmp_path / "farm.png").read_bytes() == (tmp_path / "single.png").read_bytes()
+    rounds = sorted({int(k.split(":")[0]) for k in ray.calls})
+    assert rounds == list(range(1, rounds[-1] + 1)) and rounds[-1] >= 3, ray.calls
+    assert ray.calls.count("1:2") == 2 and ray.calls.count("2:1") == 2 and ray.calls.count("3:0") == 2, ray.calls
+    assert farm.retries == 2 and farm.corrupt == 1
+    assert any("adaptive render finished after round" in m and "reached the target" in m for m in logs), logs
+
+
+def test_adaptive_farm_resumes_from_the_last_state(tmp_path, scene4, penumbra_bin):
+    # A first run whose round 3 keeps failing stops with the state of round 2 in the workdir.
+    o = adaptive_opts(tmp_path, scene4, penumbra_bin, "--max-attempts", "1")
+    with pytest.raises(FarmError, match="round 3 chunk 0 failed"):
+        Farm(o, log=lambda m: None).run(FakeRay(fail_first={"3:0"}))
+    assert (tmp_path / "work" / "adaptive_state.exr").exists()
+    ray = FakeRay()
+    Farm(adaptive_opts(tmp_path, scene4, penumbra_bin, "--resume"), log=lambda m: None).run(ray)
+    assert min(int(k.split(":")[0]) for k in ray.calls) == 3, ray.calls
+    single_adaptive(tmp_path, scene4, penumbra_bin)
+    assert (tmp_path / "farm.exr").read_bytes() == (tmp_path / "single.exr").read_bytes()
+
+
+def test_adaptive_options_are_checked():
+    for argv, what in [(["--frames", "2", "--frame-shutter", "0.5"], "--frames"), (["--noise", "0"], "positive")]:
+        args = ["s.toml", "--exr", "x.exr", *argv] + ([] if "--noise" in argv else ["--noise", "0.01"])
+        with pytest.raises(FarmError, match=what):
+            Farm(cli.parser().parse_args(args + ["--binary", "/bin/true"]), log=lambda m: None)
+    with pytest.raises(FarmError, match="--spp N"):
+        Farm(cli.parser().parse_args(["s.toml", "--exr", "x.exr", "--binary", "/bin/true"]), log=lambda m: None)
