@@ -301,6 +301,7 @@ fn render_adaptively(
     s: &RenderSettings,
     a: &RenderArgs,
     shutter: Option<(f32, f32)>,
+    tiles: Option<&TileSpec>,
     threads: usize,
     t0: Instant,
 ) -> Result<Adaptive> {
@@ -354,8 +355,7 @@ fn render_adaptively(
             AdaptiveState::from_partial(&p).map_err(|e| anyhow!("--resume {}: {e}", path.display()))?
         }
     };
-    if let Some(spec) = &a.tiles {
-        let spec = TileSpec::parse(spec).map_err(|e| anyhow!("--tiles {e}"))?;
+    if let Some(spec) = tiles {
         let (next, rel_error) = state.next(&goal);
         let want = match next {
             Next::Round(want) => want,
@@ -490,6 +490,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     if !adaptive && (a.resume.is_some() || a.tiles.is_some()) {
         bail!("--resume and --tiles continue an adaptive render: give its --noise (and --spp)");
     }
+    let tiles = a.tiles.as_deref().map(TileSpec::parse).transpose().map_err(|e| anyhow!("--tiles {e}"))?;
     if a.tiles.is_some() && (a.out.is_some() || a.exr.is_some() || a.reference.is_some() || a.time_limit.is_some()) {
         bail!(
             "--tiles renders one round of some tiles, not an image: write it with --partial only and merge it with the state it continues"
@@ -498,7 +499,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     let t0 = Instant::now();
     let mut adaptive_partial = None;
     let (film, stats, spp, secs) = if adaptive {
-        let r = render_adaptively(&scene, &s, a, shutter, threads, t0)?;
+        let r = render_adaptively(&scene, &s, a, shutter, tiles.as_ref(), threads, t0)?;
         adaptive_partial = r.partial;
         (r.film, r.stats, r.spp, t0.elapsed().as_secs_f64())
     } else {

@@ -323,3 +323,44 @@ fn a_full_disk_fails_the_write_cleanly() {
     assert_eq!(d.snapshot(), before);
     d.no_temp_files();
 }
+
+#[test]
+fn adaptive_states_and_tile_specs_are_checked_before_work() {
+    let d = Dir::new("adaptive");
+    let s = d.p("s.toml");
+    fn with<'a>(extra: &[&'a str]) -> Vec<&'a str> {
+        [&["--noise", "0.05"][..], extra].concat()
+    }
+    ok(&render(&s, &with(&["--tiles", "0/2", "--partial", &d.p("r1a.exr")])));
+    ok(&render(&s, &with(&["--tiles", "1/2", "--partial", &d.p("r1b.exr")])));
+    ok(&run(&["merge", &d.p("r1a.exr"), &d.p("r1b.exr"), "--partial", &d.p("state.exr"), "--quiet"]));
+    ok(&render(&s, &with(&["--resume", &d.p("state.exr"), "--tiles", "0/1", "--partial", &d.p("r2.exr")])));
+    let mut bad = std::fs::read(d.0.join("state.exr")).unwrap();
+    let at = bad.len() - 40;
+    bad[at] ^= 0x5a;
+    std::fs::write(d.0.join("bad.exr"), &bad).unwrap();
+    let before = d.snapshot();
+    let part = d.p("part.exr");
+    refused(&render(&s, &with(&["--resume", &d.p("bad.exr"), "--tiles", "0/2", "--partial", &part])), &["bad.exr"]);
+    refused(&render(&s, &with(&["--resume", "/dev/zero", "--tiles", "0/2", "--partial", &part])), &["/dev/zero"]);
+    refused(
+        &render(&s, &with(&["--resume", &d.p("state.exr"), "--partial", &d.p("state.exr")])),
+        &["--partial", "state.exr"],
+    );
+    refused(
+        &render(&s, &with(&["--resume", &d.p("r2.exr"), "--tiles", "0/2", "--partial", &part])),
+        &["r2.exr", "merge them"],
+    );
+    refused(&render(&s, &["--resume", &d.p("state.exr"), "--partial", &part]), &["--resume", "--noise"]);
+    for spec in ["2/2", "0/0", "1..1", "a/2", "9..99999"] {
+        refused(
+            &render(&s, &with(&["--resume", &d.p("state.exr"), "--tiles", spec, "--partial", &part])),
+            &["--tiles"],
+        );
+    }
+    // (The 8x6 image is one tile, which share 1 of 2 holds: its work's midpoint is at 1/2.)
+    refused(&run(&["merge", &d.p("r1b.exr"), &d.p("r1b.exr"), "--partial", &part]), &["r1b.exr", "both hold tiles"]);
+    refused(&run(&["merge", &d.p("r2.exr"), "--out", &d.p("x.png")]), &["not a whole adaptive state", "merge them"]);
+    assert_eq!(d.snapshot(), before);
+    d.no_temp_files();
+}
