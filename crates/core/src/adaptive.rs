@@ -30,6 +30,8 @@
 //! every tile's [`RoundPart`] is exactly the next state, which partial files carry between
 //! machines ([`crate::partial`]).
 
+pub use crate::film::tile_count;
+
 use crate::film::Film;
 use crate::partial::{AdaptiveHeader, AdaptivePixels, Partial, PartialHeader, SampleSet};
 use crate::render::{BLOCK, Block, blocks, render_blocks, render_pixel_batched, render_sample};
@@ -269,12 +271,6 @@ pub fn render_adaptive_from(
             return AdaptiveRender { state, stats, rel_error, stop };
         }
     }
-}
-
-/// Number of tiles (16×16 blocks, [`blocks`]) of a `width × height` image.
-#[must_use]
-pub fn tile_count(width: u32, height: u32) -> u32 {
-    width.div_ceil(BLOCK) * height.div_ceil(BLOCK)
 }
 
 /// Index of a block among [`blocks`] (row by row).

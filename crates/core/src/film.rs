@@ -7,6 +7,17 @@
 use glam::Vec3A;
 
 const SCALE: f64 = (1u64 << 40) as f64;
+
+/// Side of the square tiles of an image: the blocks handed to render threads, and the unit by
+/// which an adaptive round is split across workers (tile t is the t-th, row by row).
+pub const TILE: u32 = 16;
+
+/// Number of [`TILE`]s of a `width × height` image (saturating: a partial's header is read
+/// before its resolution is checked).
+#[must_use]
+pub fn tile_count(width: u32, height: u32) -> u32 {
+    width.div_ceil(TILE).saturating_mul(height.div_ceil(TILE))
+}
 /// Largest sample value kept; larger ones (never physical here) are clamped so sums cannot overflow.
 const MAX_SAMPLE: f32 = 1e12;
 

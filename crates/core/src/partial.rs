@@ -24,7 +24,7 @@
 //! of sample indices, not one set for all: `penumbra.samples` is `per-pixel`, and its header
 //! adds the target (`penumbra.adaptive.noise`, `.min_spp`, `.max_spp`), the round its newest
 //! samples belong to (`.round`) and the tiles of that round it holds (`.tiles`, indices of
-//! [`crate::render::blocks`]). Three more `UINT` channels give each pixel's first index
+//! [`crate::film::TILE`]). Three more `UINT` channels give each pixel's first index
 //! (`first`) and its last half-difference d² as the two words of an f64 (`d2.w0`, `d2.w1`);
 //! the checksum covers them after the uniform payload (per pixel: first, then d²'s bits, as
 //! little-endian). Uniform partials have none of this, so their bytes are as before.
@@ -397,8 +397,8 @@ impl PartialHeader {
             let tiles_text = get("penumbra.adaptive.tiles")?;
             let tiles = SampleSet::parse(tiles_text).map_err(|_| bad("penumbra.adaptive.tiles", tiles_text))?;
             let (w, h) = (settings.width, settings.height);
-            let all = u64::from(w.div_ceil(crate::render::BLOCK)) * u64::from(h.div_ceil(crate::render::BLOCK));
-            if tiles.ranges().last().is_some_and(|r| u64::from(r.end) > all) {
+            let all = crate::film::tile_count(w, h);
+            if tiles.ranges().last().is_some_and(|r| r.end > all) {
                 return Err(PartialError::Format(format!(
                     "header attribute `penumbra.adaptive.tiles` = `{tiles_text}` goes beyond the {w}x{h} image's tiles 0..{all}"
                 )));
@@ -839,7 +839,7 @@ fn add_adaptive(
         unreachable!("the headers matched, so both are adaptive")
     };
     let (w, h) = (sum.film.width, sum.film.height);
-    let all = SampleSet::from_range(0..w.div_ceil(crate::render::BLOCK) * h.div_ceil(crate::render::BLOCK));
+    let all = SampleSet::from_range(0..crate::film::tile_count(w, h));
     let whole = |t: &SampleSet| *t == all;
     let missing = |t: &SampleSet| {
         let gaps: Vec<String> =

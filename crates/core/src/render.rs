@@ -17,8 +17,8 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-/// Side of the square pixel blocks handed to threads.
-pub const BLOCK: u32 = 16;
+/// Side of the square pixel blocks handed to threads (the film's tiles).
+pub const BLOCK: u32 = crate::film::TILE;
 
 /// Renders one camera sample of pixel (x, y): the sampler must be started on that pixel.
 /// (An integrator that needs per-pass data, like `photon`, renders without it here: use
