@@ -326,16 +326,23 @@ impl TileSpec {
                     for y in b.y0..b.y0 + b.h {
                         for x in b.x0..b.x0 + b.w {
                             let p = (y * width + x) as usize;
-                            work[t] += 1 + u64::from(want[p] - have[p]);
+                            work[t] += u64::from(want[p] - have[p]);
                         }
                     }
+                }
+                // Pixels given nothing cost next to nothing; only a round without samples (no
+                // round is) would split by tile count.
+                if work.iter().all(|&w| w == 0) {
+                    work.fill(1);
                 }
                 // Tile t goes to the share its work's midpoint falls in (integers, so every
                 // worker splits alike); midpoints rise with t, so shares are contiguous.
                 let total: u128 = work.iter().map(|&w| u128::from(w)).sum();
                 let (mut before, mut first, mut end) = (0u128, None, 0);
                 for (t, &w) in work.iter().enumerate() {
-                    let share = ((2 * before + u128::from(w)) * u128::from(n) / (2 * total)) as u32;
+                    // (Tiles without work after the last with some have their midpoint at the
+                    // end: they go to the last share.)
+                    let share = (((2 * before + u128::from(w)) * u128::from(n) / (2 * total)) as u32).min(n - 1);
                     if share == k {
                         first.get_or_insert(t as u32);
                         end = t as u32 + 1;

@@ -218,11 +218,23 @@ fn shares_of_tiles_cover_the_image_once_and_ranges_are_checked() {
     let r2 = render_adaptive(&sc, &s, &AdaptiveTarget { max_spp: 8, ..t }, 1).state;
     let Next::Round(want) = AdaptiveState { round: 2, ..r2.clone() }.next(&t).0 else { panic!("a round") };
     let all = tile_count(s.width, s.height);
-    for n in [1, 2, 3, 5, 6, 9] {
+    // Work everywhere, or only in the first pixel (the tiles after it have none).
+    let mut first_only = r2.film.count.clone();
+    first_only[0] *= 2;
+    for (want, n) in [&want, &first_only].into_iter().flat_map(|w| [1, 2, 3, 5, 6, 9].map(|n| (w, n))) {
+        // Planned samples per tile; a share holds at most its part of them and one tile more.
+        let mut work = vec![0u32; all as usize];
+        for (p, (&w, &h)) in want.iter().zip(&r2.film.count).enumerate() {
+            let (x, y) = (p as u32 % s.width, p as u32 / s.width);
+            work[((y / 16) * s.width.div_ceil(16) + x / 16) as usize] += w - h;
+        }
+        let (total, most) = (work.iter().sum::<u32>(), *work.iter().max().unwrap());
         let mut union = SampleSet::default();
         for k in 0..n {
-            let share = TileSpec::Share { k, n }.resolve(s.width, s.height, &r2.film.count, &want).unwrap();
+            let share = TileSpec::Share { k, n }.resolve(s.width, s.height, &r2.film.count, want).unwrap();
             assert!(share.ranges().len() <= 1, "share {k}/{n} is contiguous: {share}");
+            let got: u32 = share.ranges().iter().flat_map(Clone::clone).map(|t| work[t as usize]).sum();
+            assert!(got <= total / n + most, "share {k}/{n} holds {got} of {total} planned samples");
             assert!(union.overlap(&share).is_none(), "share {k}/{n} overlaps");
             union = union.union(&share);
         }
