@@ -5,17 +5,20 @@
 # (V2), two lights (V3), a sphere light cut by the frame (V4), a bright emitter behind a
 # silhouette (V5), a glass caustic with the path tracer (V6).
 #
-# There is no Mitsuba reference for them: the reference is Penumbra's own render at REF_SPP in
-# two halves with other seeds (cached in OUT/refs; unbiased, and it agrees with the kit's
-# references on P1-P4). Their mean is the reference, and (A - B)^2 / 4 per pixel estimates the
-# variance of its mean, so every error below is noise-corrected as the kit's are.
+# There is no Mitsuba reference for them: the reference is Penumbra's own render in two halves
+# with other seeds (cached in OUT/refs), each adaptive to REF_NOISE (REF_NOISE_PATH for
+# path-traced variants; at most REF_SPP per pixel): a uniform reference of a scene with a light
+# in the frame keeps more error at its edges than the adaptive renders it must judge. Their mean
+# is the reference, and (A - B)^2 / 4 per pixel estimates the variance of its mean, so every
+# error below is noise-corrected as the kit's are.
 #
 # t@1% = time * (rel_rmse_c / 0.01)^2, the kit's extrapolation (MSE ~ 1/time). "adaptive" is
 # `penumbra render --noise ADAPTIVE_NOISE` (ADAPTIVE_NOISE_PATH for path-traced variants).
 #
 #   bench/variants.sh [OUT_DIR]        (default target/variants; PEERS, PEERS_PYTHON as bench/peers.sh)
-#   environment: SPP (default 256), REF_SPP (default 8192), VARIANTS (default: all),
-#                ADAPTIVE_NOISE (default 0.004), ADAPTIVE_NOISE_PATH (default 0.04)
+#   environment: SPP (default 256), VARIANTS (default: all), ADAPTIVE_NOISE (default 0.004),
+#                ADAPTIVE_NOISE_PATH (default 0.04), REF_NOISE (default 0.0006),
+#                REF_NOISE_PATH (default 0.02), REF_SPP (default 65536)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-target/variants}
@@ -24,7 +27,9 @@ if [ -z "${PEERS:-}" ]; then
 fi
 PEERS_PYTHON=${PEERS_PYTHON:-$HOME/.venvs/peers/bin/python}
 SPP=${SPP:-256}
-REF_SPP=${REF_SPP:-8192}
+REF_SPP=${REF_SPP:-65536}
+REF_NOISE=${REF_NOISE:-0.0006}
+REF_NOISE_PATH=${REF_NOISE_PATH:-0.02}
 ADAPTIVE_NOISE=${ADAPTIVE_NOISE:-0.004}
 ADAPTIVE_NOISE_PATH=${ADAPTIVE_NOISE_PATH:-0.04}
 VARIANTS=${VARIANTS:-$(ls bench/variants/*.json | xargs -n1 basename | sed 's/\.json$//' | tr '\n' ' ')}
@@ -40,9 +45,11 @@ echo "== load before: $(cut -d' ' -f1-3 /proc/loadavg)"
 for v in $VARIANTS; do
   f=bench/variants/$v.json
   ref="$OUT/refs/${v}_ref.exr"
+  noise=$ADAPTIVE_NOISE ref_noise=$REF_NOISE
+  if grep -q '"path"' "$f"; then noise=$ADAPTIVE_NOISE_PATH ref_noise=$REF_NOISE_PATH; fi
   if [ ! -f "$ref" ]; then
-    $pen render "$f" --spp $((REF_SPP / 2)) --seed 12345 --exr "$OUT/refs/${v}_a.exr" --quiet
-    $pen render "$f" --spp $((REF_SPP / 2)) --seed 54321 --exr "$OUT/refs/${v}_b.exr" --quiet
+    $pen render "$f" --noise "$ref_noise" --spp "$REF_SPP" --seed 12345 --exr "$OUT/refs/${v}_a.exr" --quiet
+    $pen render "$f" --noise "$ref_noise" --spp "$REF_SPP" --seed 54321 --exr "$OUT/refs/${v}_b.exr" --quiet
     "$PEERS_PYTHON" - "$OUT/refs" "$v" "$PEERS/tools" <<'PY'
 import sys
 d, v, tools = sys.argv[1:]
@@ -53,8 +60,6 @@ metrics.write_exr(f"{d}/{v}_ref_var.exr", ((a - b) ** 2 / 4).astype("float32"))
 metrics.write_exr(f"{d}/{v}_ref.exr", ((a + b) / 2).astype("float32"))
 PY
   fi
-  noise=$ADAPTIVE_NOISE
-  grep -q '"path"' "$f" && noise=$ADAPTIVE_NOISE_PATH
   tp=$($pen render "$f" --spp "$SPP" --exr "$OUT/pen_$v.exr" 2>&1 | secs)
   adaptive_log=$($pen render "$f" --noise "$noise" --exr "$OUT/ada_$v.exr" 2>&1)
   ta=$(echo "$adaptive_log" | secs)

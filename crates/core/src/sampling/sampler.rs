@@ -550,7 +550,7 @@ mod tests {
         without.lanes = None;
         for pixel in [0, 1, 77, 1 << 20] {
             for index in [0, 1, 5, 63, 1000] {
-                let mut draw = |s: &mut PixelSampler| {
+                let draw = |s: &mut PixelSampler| {
                     s.start(pixel, index);
                     let (a, b) = s.get_4d();
                     let mut split = [Vec2::ZERO; 4];
