@@ -2,15 +2,19 @@
 //! `sample_li`, `pdf_li`), what photon tracing needs (`sample_emission`, `power`), and whether
 //! they can be hit (`is_delta`, `shape`). One file per kind; a new kind adds a variant here.
 
+mod directional;
 mod environment;
 mod mesh;
 mod point;
 mod sphere;
+mod spot;
 
+pub use directional::DirectionalLight;
 pub use environment::{EnvironmentFrom, EnvironmentLight};
 pub use mesh::{EmitTriangle, MeshFrom, MeshLight};
 pub use point::PointLight;
 pub use sphere::{SphereFrom, SphereLight};
+pub use spot::SpotLight;
 
 use crate::shape::Shape;
 use glam::{Vec2, Vec3A, Vec4};
@@ -26,6 +30,10 @@ pub enum Light {
     Mesh(MeshLight),
     /// An environment map at infinity, sampled by importance.
     Environment(EnvironmentLight),
+    /// A point whose intensity falls off over a cone: a delta light.
+    Spot(SpotLight),
+    /// Parallel light from infinitely far away: a delta light.
+    Directional(DirectionalLight),
 }
 
 /// A direction towards a light with what arrives along it.
@@ -48,7 +56,7 @@ impl Light {
     #[inline]
     #[must_use]
     pub fn is_delta(&self) -> bool {
-        matches!(self, Self::Point(_))
+        matches!(self, Self::Point(_) | Self::Spot(_) | Self::Directional(_))
     }
 
     /// Power in watts per channel.
@@ -59,6 +67,8 @@ impl Light {
             Self::Sphere(l) => l.power(),
             Self::Mesh(l) => l.power(),
             Self::Environment(l) => l.power(),
+            Self::Spot(l) => l.power(),
+            Self::Directional(l) => l.power(),
         }
     }
 
@@ -68,7 +78,7 @@ impl Light {
     #[must_use]
     pub fn radiance(&self) -> Vec3A {
         match self {
-            Self::Point(_) | Self::Mesh(_) | Self::Environment(_) => Vec3A::ZERO,
+            Self::Point(_) | Self::Mesh(_) | Self::Environment(_) | Self::Spot(_) | Self::Directional(_) => Vec3A::ZERO,
             Self::Sphere(l) => l.radiance,
         }
     }
@@ -77,7 +87,7 @@ impl Light {
     #[must_use]
     pub fn shape(&self) -> Option<Shape> {
         match self {
-            Self::Point(_) | Self::Mesh(_) | Self::Environment(_) => None,
+            Self::Point(_) | Self::Mesh(_) | Self::Environment(_) | Self::Spot(_) | Self::Directional(_) => None,
             Self::Sphere(l) => Some(Shape::Sphere { center: l.center, radius: l.radius }),
         }
     }
@@ -87,10 +97,11 @@ impl Light {
     pub fn bounds(&self) -> (Vec3A, Vec3A) {
         match self {
             Self::Point(l) => (l.position, l.position),
+            Self::Spot(l) => (l.position, l.position),
             Self::Sphere(l) => (l.center - Vec3A::splat(l.radius), l.center + Vec3A::splat(l.radius)),
             Self::Mesh(l) => l.bounds(),
             // At infinity: an empty box (adds nothing to the scene's extent).
-            Self::Environment(_) => (Vec3A::INFINITY, Vec3A::NEG_INFINITY),
+            Self::Environment(_) | Self::Directional(_) => (Vec3A::INFINITY, Vec3A::NEG_INFINITY),
         }
     }
 
@@ -104,6 +115,8 @@ impl Light {
             Self::Sphere(l) => l.seen_from(p),
             Self::Mesh(l) => l.seen_from(p),
             Self::Environment(l) => l.seen_from(),
+            Self::Spot(l) => l.seen_from(p),
+            Self::Directional(l) => l.seen_from(),
         }
     }
 
@@ -130,7 +143,7 @@ impl Light {
     #[must_use]
     pub fn pdf_li(&self, o: Vec3A, wi: Vec3A) -> f32 {
         match self {
-            Self::Point(_) => 0.0,
+            Self::Point(_) | Self::Spot(_) | Self::Directional(_) => 0.0,
             Self::Sphere(l) => l.pdf_li(o, wi),
             Self::Mesh(l) => l.pdf_li(o, wi),
             Self::Environment(l) => l.pdf(wi),
@@ -145,6 +158,8 @@ impl Light {
             Self::Point(l) => l.sample_emission(u_pos),
             Self::Sphere(l) => l.sample_emission(u_pos, u_dir),
             Self::Mesh(l) => l.sample_emission(u_pos, u_dir),
+            Self::Spot(l) => l.sample_emission(u_dir),
+            Self::Directional(l) => l.sample_emission(u_pos),
             // Never chosen: photon tracing picks lights by power, and this one has none.
             Self::Environment(_) => (Vec3A::ZERO, Vec3A::Y),
         }

@@ -14,7 +14,8 @@
 //! `n` iterations.
 //!
 //! Photons leave the lights (sphere lights from a uniform point with a cosine-distributed
-//! direction, point lights in a uniform direction); each light gets a share of the photons
+//! direction, point lights in a uniform direction, spot lights in proportion to their falloff,
+//! directional lights from a disk covering the scene's bounding sphere); each light gets a share of the photons
 //! proportional to its power's luminance, and each of its photons carries `Φ_light / N_light`,
 //! so the emitted photons sum exactly to the lights' power. They scatter with the same choice
 //! and lobes as the path tracer ([`crate::integrator`]), and are stored at every diffuse surface

@@ -56,10 +56,34 @@ pub struct FileCamera {
 pub struct FileLight {
     /// Name in the file (may be empty).
     pub name: String,
-    /// Position.
+    /// Position (unused by directional lights).
     pub position: Vec3A,
-    /// Radiant intensity per channel, W/sr.
+    /// Radiant intensity per channel, W/sr (point and spot lights), or irradiance, W/m²
+    /// (directional lights).
     pub intensity: Vec3A,
+    /// What kind of light.
+    pub kind: FileLightKind,
+}
+
+/// The kinds of [`FileLight`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FileLightKind {
+    /// Emits equally in every direction.
+    Point,
+    /// Emits along unit `direction`, falling off from cos θ_i to cos θ_o.
+    Spot {
+        /// Unit axis of the cone.
+        direction: Vec3A,
+        /// cos θ of the inner cone.
+        cos_inner: f32,
+        /// cos θ of the outer cone.
+        cos_outer: f32,
+    },
+    /// Parallel light travelling along unit `direction`.
+    Directional {
+        /// Unit direction of travel.
+        direction: Vec3A,
+    },
 }
 
 /// The triangles of one model file, in the file's world space (glTF node transforms applied).
@@ -79,7 +103,7 @@ pub struct LoadedMesh {
     pub textures: Vec<Arc<Texture>>,
     /// Cameras (glTF).
     pub cameras: Vec<FileCamera>,
-    /// Point lights (glTF `KHR_lights_punctual`).
+    /// Punctual lights (glTF `KHR_lights_punctual`).
     pub lights: Vec<FileLight>,
     /// Things the loader could not take and what it did instead, for the log.
     pub warnings: Vec<String>,

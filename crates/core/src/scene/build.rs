@@ -1,6 +1,6 @@
 //! Parsing, validation and building of render-ready scenes.
 
-use super::asset::{LoadedMesh, MeshCache};
+use super::asset::{FileLight, FileLightKind, LoadedMesh, MeshCache};
 use super::desc::{IntegratorKind, LightDesc, MaterialDesc, NormalMode, ObjectDesc, Rotate, Scale, SceneDesc, V3};
 use super::error::{SceneError, location_of};
 use super::spans::{Step, path_at, path_string, span_of};
@@ -10,7 +10,9 @@ use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
 use crate::fsio::{MAX_SCENE_BYTES, read_text_bounded};
 use crate::interaction::Ray;
-use crate::light::{EmitTriangle, EnvironmentLight, Light, MeshLight, PointLight, SphereLight};
+use crate::light::{
+    DirectionalLight, EmitTriangle, EnvironmentLight, Light, MeshLight, PointLight, SphereLight, SpotLight,
+};
 use crate::material::Material;
 use crate::settings::RenderSettings;
 use crate::shape::Shape;
@@ -247,7 +249,7 @@ impl Scene {
         let mut uvs = Vec::new();
         let mut textures = Vec::new();
         let mut notes = Vec::new();
-        let mut file_point_lights = Vec::new();
+        let mut file_lights_placed = Vec::new();
         let mut dependencies = Vec::new();
         // Meshes placed more than once (same file, material and normals) become instances.
         let mut placements: HashMap<(String, Option<String>, NormalMode), usize> = HashMap::new();
@@ -387,11 +389,7 @@ impl Scene {
                         }
                     }
                     if *file_lights {
-                        file_point_lights.extend(
-                            mesh.lights
-                                .iter()
-                                .map(|l| PointLight { position: xf.point(l.position), intensity: l.intensity }),
-                        );
+                        file_lights_placed.extend(mesh.lights.iter().map(|l| place_light(l, &xf)));
                     }
                 }
             }
@@ -405,7 +403,8 @@ impl Scene {
             }
             lights.push(light);
         }
-        lights.extend(file_point_lights.into_iter().map(Light::Point));
+        let sphere = bounding_sphere(&prims, &camera);
+        lights.extend(file_lights_placed.into_iter().map(|l| l.light(sphere)));
         let environment = match &desc.environment {
             None => None,
             Some(e) => {
@@ -635,6 +634,52 @@ fn emitting_meshes(
             MeshLight::new(t, mat.emission, texture).map(|l| (m as u32, l))
         })
         .collect()
+}
+
+/// A model file's light placed in the scene by `xf` (still in file form: a directional light
+/// needs the scene's bounds, known once every object is placed).
+fn place_light(l: &FileLight, xf: &Transform) -> FileLight {
+    let axis = |d: Vec3A| xf.vector(d).normalize_or_zero();
+    let kind = match l.kind {
+        FileLightKind::Point => FileLightKind::Point,
+        FileLightKind::Spot { direction, cos_inner, cos_outer } => {
+            FileLightKind::Spot { direction: axis(direction), cos_inner, cos_outer }
+        }
+        FileLightKind::Directional { direction } => FileLightKind::Directional { direction: axis(direction) },
+    };
+    FileLight { name: l.name.clone(), position: xf.point(l.position), intensity: l.intensity, kind }
+}
+
+impl FileLight {
+    /// The render-ready light; `sphere` (centre, radius) bounds the scene, which a directional
+    /// light's photons cover.
+    fn light(self, (scene_center, scene_radius): (Vec3A, f32)) -> Light {
+        let (position, intensity) = (self.position, self.intensity);
+        match self.kind {
+            FileLightKind::Point => Light::Point(PointLight { position, intensity }),
+            FileLightKind::Spot { direction, cos_inner, cos_outer } => {
+                Light::Spot(SpotLight { position, direction, intensity, cos_inner, cos_outer })
+            }
+            FileLightKind::Directional { direction } => {
+                Light::Directional(DirectionalLight { direction, irradiance: intensity, scene_center, scene_radius })
+            }
+        }
+    }
+}
+
+/// The sphere (centre, radius) around the bounded primitives at time 0, or around the camera
+/// and its look-at point when there are none (a scene of planes).
+fn bounding_sphere(prims: &[Primitive], camera: &Camera) -> (Vec3A, f32) {
+    let (lo, hi) = prims.iter().fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), p| {
+        let (a, b) = p.shape.bounds();
+        (lo.min(a), hi.max(b))
+    });
+    if lo.is_finite() && hi.is_finite() {
+        let radius = (0.5 * (hi - lo).length()).max(1e-3);
+        return ((lo + hi) * 0.5, radius);
+    }
+    let target = camera.position + camera.forward * camera.focus_distance;
+    ((camera.position + target) * 0.5, (0.5 * camera.focus_distance).max(1e-3))
 }
 
 /// The instance primitive placing mesh `b` (index `index`) by `xf`, its placement recorded in

@@ -1,9 +1,9 @@
 //! glTF 2.0 (`.gltf` with `.bin`, and `.glb`) through the `gltf` crate: the default scene's
 //! node tree with TRS and matrix transforms flattened into world-space triangles, perspective
-//! cameras, `KHR_lights_punctual` point lights, and materials mapped onto Penumbra's model
+//! cameras, `KHR_lights_punctual` point, spot and directional lights, and materials mapped onto Penumbra's model
 //! (the mapping and its reasons are in `docs/scene-format.md`).
 
-use super::asset::{FileCamera, FileLight, FileMaterial, LoadedMesh, MeshCache};
+use super::asset::{FileCamera, FileLight, FileLightKind, FileMaterial, LoadedMesh, MeshCache};
 use super::desc::{MaterialDesc, Weight};
 use super::transform::Transform;
 use crate::texture::{Texture, Wrap};
@@ -101,8 +101,9 @@ fn node_name(n: &gltf::Node<'_>) -> String {
     n.name().map_or_else(|| format!("#{}", n.index()), str::to_string)
 }
 
-/// A `KHR_lights_punctual` light: points as point lights (W/sr = cd / 683), spots as points
-/// without their cone, directional lights left out; each simplification is a warning.
+/// A `KHR_lights_punctual` light: intensities in candela (point, spot) or lux (directional)
+/// become W/sr or W/m² through 683 lm/W; spots and suns shine along the node's −z. `range` is
+/// ignored (lights fall off as 1/d² to infinity, as glTF allows), with a warning.
 fn light(
     l: &gltf::khr_lights_punctual::Light<'_>,
     node: &gltf::Node<'_>,
@@ -112,18 +113,22 @@ fn light(
 ) {
     use gltf::khr_lights_punctual::Kind;
     let label = l.name().map_or_else(|| node_name(node), str::to_string);
-    let intensity = Vec3A::from_array(l.color()) * (l.intensity().max(0.0) / LUMENS_PER_WATT);
-    match l.kind() {
-        Kind::Directional => {
-            mesh.warnings.push(format!("glTF `{file}`: directional light `{label}` is not supported yet; left out"));
-            return;
-        }
-        Kind::Spot { .. } => mesh
-            .warnings
-            .push(format!("glTF `{file}`: spot light `{label}` is lit as a point light (its cone is ignored)")),
-        Kind::Point => {}
+    let intensity = Vec3A::from_array(l.color()).max(Vec3A::ZERO) * (l.intensity().max(0.0) / LUMENS_PER_WATT);
+    let axis = world.vector(-Vec3A::Z).normalize_or_zero();
+    if l.range().is_some() {
+        mesh.warnings.push(format!("glTF `{file}`: light `{label}`: `range` is ignored (no cut-off)"));
     }
-    mesh.lights.push(FileLight { name: label, position: world.point(Vec3A::ZERO), intensity });
+    let kind = match l.kind() {
+        Kind::Point => FileLightKind::Point,
+        Kind::Directional => FileLightKind::Directional { direction: axis },
+        Kind::Spot { inner_cone_angle, outer_cone_angle } => {
+            // glTF: 0 <= inner < outer <= π/2; clamp what a file gets wrong instead of failing.
+            let outer = outer_cone_angle.clamp(0.0, std::f32::consts::FRAC_PI_2);
+            let inner = inner_cone_angle.clamp(0.0, outer);
+            FileLightKind::Spot { direction: axis, cos_inner: inner.cos(), cos_outer: outer.cos() }
+        }
+    };
+    mesh.lights.push(FileLight { name: label, position: world.point(Vec3A::ZERO), intensity, kind });
 }
 
 /// Appends the triangles of one primitive in world space.

@@ -10,7 +10,7 @@ pub mod peers;
 mod spans;
 pub mod transform;
 
-pub use asset::{FileCamera, FileLight, FileMaterial, LoadedMesh, MeshCache, is_gltf, is_model};
+pub use asset::{FileCamera, FileLight, FileLightKind, FileMaterial, LoadedMesh, MeshCache, is_gltf, is_model};
 pub use build::{
     MAX_FOCUS_DISTANCE, MAX_RADIUS, MAX_SPECULAR_SPHERES, MIN_LIGHT_RADIUS, Scene, SceneFeatures, parse_toml,
 };
