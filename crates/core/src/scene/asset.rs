@@ -32,6 +32,17 @@ pub struct FileMaterial {
     pub diffuse_texture: Option<usize>,
     /// Index in [`LoadedMesh::textures`] of the texture multiplying the emission.
     pub emission_texture: Option<usize>,
+    /// glTF parameters mapped per hit (texture indices into [`LoadedMesh::textures`]), for a
+    /// material whose metallic, roughness or transmission comes from a texture.
+    pub pbr: Option<crate::material::Pbr>,
+}
+
+impl FileMaterial {
+    /// Whether some factor comes from a texture (the triangles then keep coordinates).
+    #[must_use]
+    pub fn is_textured(&self) -> bool {
+        self.diffuse_texture.is_some() || self.emission_texture.is_some() || self.pbr.is_some()
+    }
 }
 
 /// A camera found in a model file, in the file's world space.
@@ -377,7 +388,7 @@ fn mtl_material(
     let ke = if emission_texture.is_some() && m.emissive.is_none() { [1.0; 3] } else { ke };
     desc.diffuse = Some(kd);
     desc.emission = (max3(ke) > 0.0).then_some(ke);
-    Ok(FileMaterial { name: m.name.clone(), desc, diffuse_texture, emission_texture })
+    Ok(FileMaterial { name: m.name.clone(), desc, diffuse_texture, emission_texture, pbr: None })
 }
 
 /// The scene of a model file opened on its own: the model, its camera `camera` (a name or an

@@ -13,7 +13,7 @@ use crate::interaction::Ray;
 use crate::light::{
     DirectionalLight, EmitTriangle, EnvironmentLight, Light, MeshLight, PointLight, SphereLight, SpotLight,
 };
-use crate::material::Material;
+use crate::material::{Material, Pbr};
 use crate::settings::RenderSettings;
 use crate::shape::Shape;
 use crate::texture::Texture;
@@ -85,6 +85,9 @@ pub struct Scene {
     pub specular_spheres: Vec<(Vec3A, f32)>,
     /// Textures of the materials, shared with the cache (empty without textured models).
     pub textures: Vec<Arc<Texture>>,
+    /// glTF parameters of the materials mapped per hit (`Material::pbr`), empty without
+    /// metallic-roughness or transmission textures.
+    pub pbr: Vec<Pbr>,
     /// What building decided on its own (defaults, fallbacks of model files), for the log.
     pub notes: Vec<String>,
     /// Per material, the index of the mesh light made of its emitting triangles, or
@@ -133,6 +136,17 @@ impl Scene {
         }
         if let Some(t) = mat.emission_texture {
             out.emission *= self.textures[t as usize].sample(uv);
+        }
+        if let Some(p) = mat.pbr {
+            let p = &self.pbr[p as usize];
+            let tex = |t: Option<u32>| t.map_or(Vec3A::ONE, |t| self.textures[t as usize].sample(uv));
+            let mr = tex(p.metallic_roughness_texture);
+            let l = p.lobes(tex(p.base_texture), mr.z, mr.y, tex(p.transmission_texture).x);
+            out.kd = l.kd;
+            out.kr = l.kr;
+            out.reflection = Reflection::from_exponent(l.gloss_n);
+            out.kt = l.kt;
+            out.transmission = Transmission::from_exponent(l.translucency_n);
         }
         Cow::Owned(out)
     }
@@ -248,6 +262,7 @@ impl Scene {
         let mut normals = Vec::new();
         let mut uvs = Vec::new();
         let mut textures = Vec::new();
+        let mut pbr = Vec::new();
         let mut notes = Vec::new();
         let mut file_lights_placed = Vec::new();
         let mut dependencies = Vec::new();
@@ -355,9 +370,13 @@ impl Scene {
                     let slots = match (fixed, known) {
                         (_, Some(_)) => Vec::new(),
                         (Some(m), None) => vec![m; mesh.materials.len() + 1],
-                        (None, None) => {
-                            file_material_slots(&ctx, &at(&p, "file"), &mesh, &names, &mut materials, &mut textures)?
-                        }
+                        (None, None) => file_material_slots(
+                            &ctx,
+                            &at(&p, "file"),
+                            &mesh,
+                            &names,
+                            (&mut materials, &mut textures, &mut pbr),
+                        )?,
                     };
                     let file_materials = fixed.is_none();
                     if placed_once {
@@ -476,6 +495,7 @@ impl Scene {
             features,
             specular_spheres,
             textures,
+            pbr,
             notes,
             emitter_of,
             environment,
@@ -541,8 +561,7 @@ fn file_material_slots(
     p: &[Step],
     mesh: &LoadedMesh,
     names: &HashMap<String, u32>,
-    materials: &mut Vec<Material>,
-    textures: &mut Vec<Arc<Texture>>,
+    (materials, textures, pbr): (&mut Vec<Material>, &mut Vec<Arc<Texture>>, &mut Vec<Pbr>),
 ) -> Result<Vec<u32>, SceneError> {
     let mut slots = Vec::with_capacity(mesh.materials.len() + 1);
     let mut texture_index = |t: Option<usize>| -> Option<u32> {
@@ -564,6 +583,16 @@ fn file_material_slots(
             .map_err(|e| ctx.err(p, format!("material `{}`: {}", fm.name, e.message)))?;
         m.diffuse_texture = texture_index(fm.diffuse_texture);
         m.emission_texture = texture_index(fm.emission_texture);
+        if let Some(p) = &fm.pbr {
+            let mut remap = |t: Option<u32>| texture_index(t.map(|t| t as usize));
+            pbr.push(Pbr {
+                base_texture: remap(p.base_texture),
+                metallic_roughness_texture: remap(p.metallic_roughness_texture),
+                transmission_texture: remap(p.transmission_texture),
+                ..*p
+            });
+            m.pbr = Some(pbr.len() as u32 - 1);
+        }
         slots.push(materials.len() as u32);
         materials.push(m);
     }
@@ -752,10 +781,7 @@ impl MeshGeometry<'_> {
 
     /// Whether file material `m` has a texture (only such triangles keep coordinates).
     fn material_is_textured(&self, m: u32) -> bool {
-        self.mesh
-            .materials
-            .get(m as usize)
-            .is_some_and(|fm| fm.diffuse_texture.is_some() || fm.emission_texture.is_some())
+        self.mesh.materials.get(m as usize).is_some_and(super::asset::FileMaterial::is_textured)
     }
 }
 
@@ -911,6 +937,7 @@ fn build_material(ctx: &Ctx<'_>, p: &[Step], m: &MaterialDesc) -> Result<Materia
         emission,
         diffuse_texture: None,
         emission_texture: None,
+        pbr: None,
     })
 }
 

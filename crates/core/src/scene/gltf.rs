@@ -6,6 +6,7 @@
 use super::asset::{FileCamera, FileLight, FileLightKind, FileMaterial, LoadedMesh, MeshCache};
 use super::desc::{MaterialDesc, Weight};
 use super::transform::Transform;
+use crate::material::Pbr;
 use crate::texture::{Texture, Wrap};
 use glam::{Affine3A, Mat4, Vec2, Vec3A};
 use std::collections::HashMap;
@@ -226,19 +227,9 @@ impl Images<'_> {
     }
 }
 
-/// Roughness -> gloss N: matching the Gaussian cores of a microfacet lobe of width α =
-/// roughness² (reflected directions lie at twice the microfacet angle: exp(−θ²/(4α²))) and of
-/// the gloss lobe (exp(−Nθ²/8)) gives N = 2/α². Below this roughness the lobe is a mirror.
-const MIRROR_ROUGHNESS: f32 = 0.02;
-
-/// The gloss exponent of a glTF roughness (`None` = mirror).
-#[must_use]
-pub fn gloss_n_of_roughness(roughness: f32) -> Option<f32> {
-    let r = roughness.clamp(0.0, 1.0);
-    (r >= MIRROR_ROUGHNESS).then(|| 2.0 / (r * r * r * r))
-}
-
-/// A glTF material in Penumbra's terms.
+/// A glTF material in Penumbra's terms: its factors mapped by [`Pbr::lobes`]; with a
+/// metallic-roughness or transmission texture, also the [`Pbr`] parameters that map them per
+/// hit (the base colour texture then goes with them).
 fn material(
     m: &gltf::Material<'_>,
     images: &mut Images<'_>,
@@ -246,44 +237,68 @@ fn material(
 ) -> Result<FileMaterial, String> {
     let pbr = m.pbr_metallic_roughness();
     let [r, g, b, _alpha] = pbr.base_color_factor();
-    let base = Vec3A::new(r, g, b).max(Vec3A::ZERO);
-    let metallic = pbr.metallic_factor().clamp(0.0, 1.0);
-    let gloss_n = gloss_n_of_roughness(pbr.roughness_factor());
     // KHR_materials_specular: the dielectric reflectance F0 = 0.04 (ior 1.5) scaled by the
     // factor and colour; factor 0 means no specular layer at all.
     let (spec_factor, spec_color) =
         m.specular().map_or((1.0, Vec3A::ONE), |s| (s.specular_factor(), Vec3A::from_array(s.specular_color_factor())));
     let ior = m.ior().unwrap_or(1.5);
     let f0 = ((ior - 1.0) / (ior + 1.0)).powi(2);
-    let transmission = m.transmission().map_or(0.0, |t| t.transmission_factor()).clamp(0.0, 1.0) * (1.0 - metallic);
-    let dielectric_spec = spec_color * (f0 * spec_factor.clamp(0.0, 1.0));
-    let mut desc = MaterialDesc::default();
-    let kr = dielectric_spec * (1.0 - metallic) + base * metallic;
-    let kd = base * (1.0 - metallic) * (1.0 - transmission) * (1.0 - dielectric_spec.max_element()).max(0.0);
-    desc.diffuse = Some(kd.to_array());
-    if transmission > 0.0 {
-        // A rough or clear dielectric: Fresnel weighs reflection against refraction.
-        desc.k_transmitted = Some(Weight::Rgb((base * transmission).to_array()));
-        desc.k_reflected = Some(Weight::Scalar(spec_factor.clamp(0.0, 1.0)));
+    let spec_factor = spec_factor.clamp(0.0, 1.0);
+    let factors = Pbr {
+        base: Vec3A::new(r, g, b).max(Vec3A::ZERO),
+        metallic: pbr.metallic_factor().clamp(0.0, 1.0),
+        roughness: pbr.roughness_factor(),
+        transmission: m.transmission().map_or(0.0, |t| t.transmission_factor()).clamp(0.0, 1.0),
+        dielectric_spec: spec_color * (f0 * spec_factor),
+        spec_factor,
+        base_texture: None,
+        metallic_roughness_texture: None,
+        transmission_texture: None,
+    };
+    let lobes = factors.lobes(Vec3A::ONE, 1.0, 1.0, 1.0);
+    let mut desc = MaterialDesc { diffuse: Some(lobes.kd.to_array()), ..MaterialDesc::default() };
+    if factors.transmits() {
+        desc.k_transmitted = Some(Weight::Rgb(lobes.kt.to_array()));
+        desc.k_reflected = Some(Weight::Scalar(spec_factor));
         desc.fresnel = true;
         desc.ior = Some(ior.max(1e-3));
-        desc.gloss_n = gloss_n;
-        // The translucency lobe cos^N θ ≈ exp(−Nθ²/2) is as wide as the gloss lobe at N/4.
-        desc.translucency_n = gloss_n.map(|n| n / 4.0);
-    } else if kr.max_element() > 0.0 {
-        desc.k_reflected = Some(Weight::Rgb(kr.to_array()));
-        desc.gloss_n = gloss_n;
+        desc.gloss_n = lobes.gloss_n;
+        desc.translucency_n = lobes.translucency_n;
+    } else if lobes.kr.max_element() > 0.0 {
+        desc.k_reflected = Some(Weight::Rgb(lobes.kr.to_array()));
+        desc.gloss_n = lobes.gloss_n;
     }
     let strength = m.emissive_strength().unwrap_or(1.0).max(0.0);
     let emission = Vec3A::from_array(m.emissive_factor()).max(Vec3A::ZERO) * strength;
     desc.emission = (emission.max_element() > 0.0).then(|| emission.to_array());
-    let mut slot = |info: Option<gltf::texture::Info<'_>>| -> Result<Option<usize>, String> {
+    let mut slot = |info: Option<gltf::texture::Info<'_>>, srgb: bool| -> Result<Option<usize>, String> {
         let Some(info) = info else { return Ok(None) };
-        textures.push(images.texture(&info, true)?);
+        textures.push(images.texture(&info, srgb)?);
         Ok(Some(textures.len() - 1))
     };
-    let diffuse_texture = slot(pbr.base_color_texture())?;
-    let emission_texture = if desc.emission.is_some() { slot(m.emissive_texture())? } else { None };
+    let base_texture = slot(pbr.base_color_texture(), true)?;
+    let emission_texture = if desc.emission.is_some() { slot(m.emissive_texture(), true)? } else { None };
+    // Metallic and roughness only matter where there is a metal or a lobe to shape; a
+    // transmission texture only where the factor transmits.
+    let mr = if lobes.kr.max_element() > 0.0 || factors.metallic > 0.0 {
+        slot(pbr.metallic_roughness_texture(), false)?
+    } else {
+        None
+    };
+    let tr =
+        if factors.transmits() { slot(m.transmission().and_then(|t| t.transmission_texture()), false)? } else { None };
+    let (diffuse_texture, pbr) = if mr.is_some() || tr.is_some() {
+        let idx = |t: Option<usize>| t.map(|t| t as u32);
+        let p = Pbr {
+            base_texture: idx(base_texture),
+            metallic_roughness_texture: idx(mr),
+            transmission_texture: idx(tr),
+            ..factors
+        };
+        (None, Some(p))
+    } else {
+        (base_texture, None)
+    };
     let name = m.name().map_or_else(|| format!("material#{}", m.index().unwrap_or(0)), str::to_string);
-    Ok(FileMaterial { name, desc, diffuse_texture, emission_texture })
+    Ok(FileMaterial { name, desc, diffuse_texture, emission_texture, pbr })
 }

@@ -10,6 +10,7 @@ pub mod peers;
 mod spans;
 pub mod transform;
 
+pub use crate::material::gloss_n_of_roughness;
 pub use asset::{FileCamera, FileLight, FileLightKind, FileMaterial, LoadedMesh, MeshCache, is_gltf, is_model};
 pub use build::{
     MAX_FOCUS_DISTANCE, MAX_RADIUS, MAX_SPECULAR_SPHERES, MIN_LIGHT_RADIUS, Scene, SceneFeatures, parse_toml,
@@ -18,5 +19,4 @@ pub use desc::{
     CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, Rotate, Scale, SceneDesc, Weight,
 };
 pub use error::{Location, SceneError};
-pub use gltf::gloss_n_of_roughness;
 pub use spans::{Step, path_string};

@@ -1,0 +1,135 @@
+//! glTF metallic-roughness and transmission textures: the lobes a hit gets where the texture
+//! reads metal or dielectric, rough or smooth, transmitting or not, against the mapping of
+//! the same factors without textures; and that materials without them stay borrowed (no work
+//! per hit).
+
+use glam::Vec3A;
+use penumbra_core::accel::Owner;
+use penumbra_core::bsdf::{Reflection, Transmission};
+use penumbra_core::interaction::Ray;
+use penumbra_core::material::Material;
+use penumbra_core::scene::gloss_n_of_roughness;
+use penumbra_core::{Scene, Stats};
+use std::borrow::Cow;
+use std::path::PathBuf;
+
+/// A 2 × 1 linear PNG: the left texel `left`, the right one `right`.
+fn png(path: &std::path::Path, left: [u8; 3], right: [u8; 3]) {
+    let mut img = image::RgbImage::new(2, 1);
+    img.put_pixel(0, 0, image::Rgb(left));
+    img.put_pixel(1, 0, image::Rgb(right));
+    img.save(path).expect("png");
+}
+
+/// A glTF file of a 2 × 2 floor (y = 0, u along x from 0 at x = −1 to 1 at x = 1) with the
+/// material JSON `material`, beside `mr.png` and `tr.png`.
+fn floor(name: &str, material: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("penumbra-pbr-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    // Left texel: metal (B = 1) of roughness 0.5 (G); right: dielectric of roughness 1.
+    png(&dir.join("mr.png"), [0, 128, 255], [0, 255, 0]);
+    // Left texel transmits, the right one does not.
+    png(&dir.join("tr.png"), [255, 0, 0], [0, 0, 0]);
+    let mut bin = Vec::new();
+    for p in [[-1.0f32, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [-1.0, 0.0, 1.0]] {
+        p.iter().for_each(|c| bin.extend(c.to_le_bytes()));
+    }
+    for uv in [[0.0f32, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]] {
+        uv.iter().for_each(|c| bin.extend(c.to_le_bytes()));
+    }
+    for i in [0u16, 2, 1, 0, 3, 2] {
+        bin.extend(i.to_le_bytes());
+    }
+    std::fs::write(dir.join("floor.bin"), &bin).expect("bin");
+    let json = format!(
+        r#"{{
+  "asset": {{"version": "2.0"}},
+  "extensionsUsed": ["KHR_materials_transmission"],
+  "scene": 0, "scenes": [{{"nodes": [0]}}], "nodes": [{{"mesh": 0}}],
+  "meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0, "TEXCOORD_0": 1}}, "indices": 2, "material": 0}}]}}],
+  "materials": [{material}],
+  "images": [{{"uri": "mr.png"}}, {{"uri": "tr.png"}}],
+  "samplers": [{{"wrapS": 33071, "wrapT": 33071}}],
+  "textures": [{{"source": 0, "sampler": 0}}, {{"source": 1, "sampler": 0}}],
+  "buffers": [{{"uri": "floor.bin", "byteLength": {len}}}],
+  "bufferViews": [{{"buffer": 0, "byteOffset": 0, "byteLength": 48}}, {{"buffer": 0, "byteOffset": 48, "byteLength": 32}},
+                  {{"buffer": 0, "byteOffset": 80, "byteLength": 12}}],
+  "accessors": [
+    {{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1, 0, -1], "max": [1, 0, 1]}},
+    {{"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC2"}},
+    {{"bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR"}}
+  ]
+}}"#,
+        len = bin.len()
+    );
+    let path = dir.join(format!("{name}.gltf"));
+    std::fs::write(&path, json).expect("gltf");
+    path
+}
+
+/// The material a ray straight down onto the floor at x gets.
+fn material_at(scene: &Scene, x: f32) -> Cow<'_, Material> {
+    let ray = Ray::new(Vec3A::new(x, 1.0, 0.1), Vec3A::NEG_Y, 0.0);
+    let hit = scene.accel.intersect_ray(&ray, &mut Stats::default()).expect("the floor");
+    let Owner::Surface(m) = hit.owner else { panic!("not a surface") };
+    scene.material_at(m, &hit, &ray)
+}
+
+fn close(a: Vec3A, b: Vec3A) -> bool {
+    (a - b).abs().max_element() < 1e-5
+}
+
+#[test]
+fn metallic_roughness_textures_shape_the_lobes_per_hit() {
+    let file = floor(
+        "mr",
+        r#"{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.6, 0.4, 1], "metallicFactor": 1, "roughnessFactor": 1,
+            "metallicRoughnessTexture": {"index": 0}}}"#,
+    );
+    let scene = Scene::load(&file).expect("floor");
+    assert_eq!(scene.pbr.len(), 1);
+    assert!(scene.features.hit_lookups);
+    let base = Vec3A::new(0.8, 0.6, 0.4);
+    // Left: metal, k_r = base colour, roughness 128/255.
+    let metal = material_at(&scene, -0.9);
+    assert!(close(metal.kd, Vec3A::ZERO) && close(metal.kr, base), "{metal:?}");
+    assert_eq!(metal.reflection, Reflection::from_exponent(gloss_n_of_roughness(128.0 / 255.0)));
+    // Right: a dielectric of roughness 1 (the F0 = 0.04 specular layer).
+    let plastic = material_at(&scene, 0.9);
+    assert!(close(plastic.kd, base * 0.96) && close(plastic.kr, Vec3A::splat(0.04)), "{plastic:?}");
+    assert_eq!(plastic.reflection, Reflection::Gloss(2.0));
+    // Halfway, the bilinear blend: metallic ½, roughness between.
+    let mid = material_at(&scene, 0.0);
+    assert!(close(mid.kr, Vec3A::splat(0.04) * 0.5 + base * 0.5), "{mid:?}");
+}
+
+#[test]
+fn a_transmission_texture_makes_glass_where_it_reads_one() {
+    let file = floor(
+        "tr",
+        r#"{"pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 0, "roughnessFactor": 0},
+            "extensions": {"KHR_materials_transmission": {"transmissionFactor": 1, "transmissionTexture": {"index": 1}}}}"#,
+    );
+    let scene = Scene::load(&file).expect("floor");
+    let glass = material_at(&scene, -0.9);
+    assert!(close(glass.kt, Vec3A::ONE) && close(glass.kd, Vec3A::ZERO) && glass.fresnel, "{glass:?}");
+    assert_eq!((glass.reflection, glass.transmission), (Reflection::Mirror, Transmission::Clear));
+    // Where the texture reads 0, the same dielectric's diffuse base shows under its Fresnel coat.
+    let opaque = material_at(&scene, 0.9);
+    assert!(close(opaque.kt, Vec3A::ZERO) && close(opaque.kd, Vec3A::splat(0.96)), "{opaque:?}");
+}
+
+#[test]
+fn factors_without_textures_map_as_before_and_cost_nothing_per_hit() {
+    // The same material without its texture: lobes from the factors at load, nothing per hit.
+    let file = floor(
+        "plain",
+        r#"{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.6, 0.4, 1], "metallicFactor": 1, "roughnessFactor": 0.5}}"#,
+    );
+    let scene = Scene::load(&file).expect("floor");
+    assert!(scene.pbr.is_empty() && scene.textures.is_empty() && !scene.features.hit_lookups);
+    let m = material_at(&scene, 0.3);
+    assert!(matches!(m, Cow::Borrowed(_)), "a material without textures is not copied per hit");
+    assert!(close(m.kr, Vec3A::new(0.8, 0.6, 0.4)) && close(m.kd, Vec3A::ZERO));
+    assert_eq!(m.reflection, Reflection::from_exponent(gloss_n_of_roughness(0.5)));
+}
