@@ -3,11 +3,13 @@
 
 use crate::shape::{Shape, SurfaceHit, intersect_plane};
 use crate::stats::Stats;
+use crate::texture::Texture;
 use glam::{Affine3A, BVec4A, Mat3A, Vec2, Vec3A, Vec4};
 use obvhs::aabb::Aabb;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::{Ray, RayHit};
 use obvhs::{Boundable, BvhBuildParams};
+use std::sync::Arc;
 use std::time::Duration;
 
 /// What a primitive is part of.
@@ -62,6 +64,20 @@ pub struct Blas {
     prims: Vec<Primitive>,
     normals: Vec<Vec3A>,
     uvs: Vec<Vec2>,
+    /// Per scene material, its cut-out, if any (empty: the mesh has none, and pays nothing).
+    alpha: Vec<Option<AlphaCut>>,
+}
+
+/// A material's cut-out (glTF `alphaMode` `MASK`): where `factor` × the coverage texture is
+/// below `cutoff`, its triangles are not there, for every ray.
+#[derive(Clone, Debug)]
+pub struct AlphaCut {
+    /// Coverage (alpha) in every channel, looked up at the hit's texture coordinates.
+    pub texture: Arc<Texture>,
+    /// Multiplies the texture (glTF's base colour factor's alpha).
+    pub factor: f32,
+    /// Coverage below which there is no surface.
+    pub cutoff: f32,
 }
 
 /// One placement of a [`Blas`].
@@ -81,10 +97,25 @@ impl Blas {
     #[must_use]
     pub fn new(prims: Vec<Primitive>, normals: Vec<Vec3A>, uvs: Vec<Vec2>) -> Self {
         if prims.len() <= LINEAR_MAX {
-            return Self { bvh: None, prims, normals, uvs };
+            return Self { bvh: None, prims, normals, uvs, alpha: Vec::new() };
         }
         let (bvh, prims) = build_bvh(&prims, 0.0, 0.0);
-        Self { bvh: Some(bvh), prims, normals, uvs }
+        Self { bvh: Some(bvh), prims, normals, uvs, alpha: Vec::new() }
+    }
+
+    /// Gives the mesh cut-outs, per scene material (see [`AlphaCut`]).
+    #[must_use]
+    pub fn with_alpha(mut self, alpha: Vec<Option<AlphaCut>>) -> Self {
+        self.alpha = alpha;
+        self
+    }
+
+    /// Whether the hit of `o + t·d` (t > `tmin`) on primitive `p` falls in a cut-out.
+    #[inline(never)]
+    fn cut(&self, p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32) -> bool {
+        let Owner::Surface(m) = p.owner else { return false };
+        let Some(Some(a)) = self.alpha.get(m as usize) else { return false };
+        a.factor * a.texture.sample(p.shape.uv_at(o, d, tmin, &self.uvs)).x < a.cutoff
     }
 
     /// Object-space bounds.
@@ -111,12 +142,27 @@ impl Blas {
     /// Nearest hit of the object-space ray `o + t·d` in (tmin, tmax): (t, primitive), or
     /// infinity. The same parameter t as the world ray's, since `d` is not renormalised.
     fn closest(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, stats: &mut Stats) -> (f32, u32) {
+        // Meshes without cut-outs keep a loop without their test.
+        if self.alpha.is_empty() {
+            self.closest_in::<false>(o, d, tmin, tmax, stats)
+        } else {
+            self.closest_in::<true>(o, d, tmin, tmax, stats)
+        }
+    }
+
+    /// [`Blas::closest`], with or without cut-outs among the materials.
+    #[inline(always)]
+    fn closest_in<const CUTS: bool>(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, stats: &mut Stats) -> (f32, u32) {
+        let prim_t = |p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32| {
+            let t = p.shape.intersect(o, d, tmin, tmax);
+            if CUTS && t < tmax && self.cut(p, o, d, tmin) { f32::INFINITY } else { t }
+        };
         let mut best = (tmax, u32::MAX);
         match &self.bvh {
             None => {
                 for (i, p) in self.prims.iter().enumerate() {
                     stats.triangle_tests += 1;
-                    let t = p.shape.intersect(o, d, tmin, best.0);
+                    let t = prim_t(p, o, d, tmin, best.0);
                     if t < best.0 {
                         best = (t, i as u32);
                     }
@@ -126,7 +172,7 @@ impl Blas {
                 let mut hit = RayHit::none();
                 if bvh.ray_traverse(bvh_ray(o, d, tmin, tmax), &mut hit, |r, id| {
                     stats.triangle_tests += 1;
-                    self.prims[id].shape.intersect(r.origin, r.direction, r.tmin, r.tmax)
+                    prim_t(&self.prims[id], r.origin, r.direction, r.tmin, r.tmax)
                 }) {
                     best = (hit.t, hit.primitive_id);
                 }

@@ -33,6 +33,17 @@ impl Wrap {
     }
 }
 
+/// What an image's texels mean, and so how they are decoded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Decode {
+    /// Colours, stored sRGB-encoded: decoded through the sRGB curve.
+    Srgb,
+    /// Data (metallic-roughness, transmission): taken as stored.
+    Linear,
+    /// The alpha channel (coverage), in all three channels; 1 where the image has none.
+    Alpha,
+}
+
 /// A decoded RGB texture in linear values.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Texture {
@@ -59,24 +70,29 @@ impl Texture {
         Self { width, height, texels, wrap }
     }
 
-    /// Decodes an image (PNG or JPEG, 8 or 16 bits; alpha is ignored); `srgb` for colours.
+    /// Decodes an image (PNG or JPEG, 8 or 16 bits) as `decode` says.
     #[must_use]
-    pub fn from_image(img: &image::DynamicImage, srgb: bool, wrap: [Wrap; 2]) -> Self {
-        let rgb = img.to_rgb32f();
-        let decode = |c: f32| if srgb { srgb_to_linear(c) } else { c };
-        let texels = rgb.pixels().map(|p| [decode(p.0[0]), decode(p.0[1]), decode(p.0[2])]).collect();
-        Self::from_texels(rgb.width().max(1), rgb.height().max(1), texels, wrap)
+    pub fn from_image(img: &image::DynamicImage, decode: Decode, wrap: [Wrap; 2]) -> Self {
+        let (w, h) = (img.width().max(1), img.height().max(1));
+        let texels = if decode == Decode::Alpha {
+            img.to_rgba32f().pixels().map(|p| [p.0[3]; 3]).collect()
+        } else {
+            let srgb = decode == Decode::Srgb;
+            let f = |c: f32| if srgb { srgb_to_linear(c) } else { c };
+            img.to_rgb32f().pixels().map(|p| [f(p.0[0]), f(p.0[1]), f(p.0[2])]).collect()
+        };
+        Self::from_texels(w, h, texels, wrap)
     }
 
     /// Loads an image file; the error says which file and why.
-    pub fn load(path: &Path, srgb: bool, wrap: [Wrap; 2]) -> Result<Self, String> {
+    pub fn load(path: &Path, decode: Decode, wrap: [Wrap; 2]) -> Result<Self, String> {
         crate::fsio::check_input(path, crate::fsio::MAX_MESH_BYTES, "an image")
             .map_err(|e| format!("cannot load texture `{}`: {e}", path.display()))?;
         let img = image::open(path).map_err(|e| format!("cannot load texture `{}`: {e}", path.display()))?;
         if img.width() == 0 || img.height() == 0 {
             return Err(format!("texture `{}` is empty", path.display()));
         }
-        Ok(Self::from_image(&img, srgb, wrap))
+        Ok(Self::from_image(&img, decode, wrap))
     }
 
     /// Size in texels.

@@ -6,7 +6,7 @@
 use super::desc::{CameraDesc, LightDesc, MaterialDesc, NormalMode, ObjectDesc, RenderDesc, SceneDesc, Weight};
 use crate::fsio::{MAX_MESH_BYTES, MAX_SCENE_BYTES, check_input, read_bounded, read_text_bounded};
 use crate::image_io::RgbImage;
-use crate::texture::{Texture, Wrap};
+use crate::texture::{Decode, Texture, Wrap};
 use glam::{Vec2, Vec3A};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -17,7 +17,7 @@ use std::sync::{Arc, Mutex};
 #[derive(Clone, Default)]
 pub struct MeshCache {
     meshes: Arc<Mutex<HashMap<PathBuf, Arc<LoadedMesh>>>>,
-    textures: Arc<Mutex<HashMap<(PathBuf, bool, [Wrap; 2]), Arc<Texture>>>>,
+    textures: Arc<Mutex<HashMap<(PathBuf, Decode, [Wrap; 2]), Arc<Texture>>>>,
     images: Arc<Mutex<HashMap<PathBuf, Arc<RgbImage>>>>,
 }
 
@@ -35,13 +35,38 @@ pub struct FileMaterial {
     /// glTF parameters mapped per hit (texture indices into [`LoadedMesh::textures`]), for a
     /// material whose metallic, roughness or transmission comes from a texture.
     pub pbr: Option<crate::material::Pbr>,
+    /// Its cut-out (glTF `alphaMode` `MASK`, and `BLEND` taken as one), if any.
+    pub alpha: Option<FileAlpha>,
+}
+
+/// A model material's cut-out: coverage = `factor` × the alpha of texture `texture`; below
+/// `cutoff` there is no surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FileAlpha {
+    /// Coverage factor.
+    pub factor: f32,
+    /// Index in [`LoadedMesh::textures`] of the coverage texture (`None`: the factor alone).
+    pub texture: Option<usize>,
+    /// Coverage below which the surface is not there.
+    pub cutoff: f32,
+}
+
+impl FileAlpha {
+    /// Whether the whole material is cut away (its triangles are dropped at load).
+    #[must_use]
+    pub fn cuts_everything(&self) -> bool {
+        self.texture.is_none() && self.factor < self.cutoff
+    }
 }
 
 impl FileMaterial {
     /// Whether some factor comes from a texture (the triangles then keep coordinates).
     #[must_use]
     pub fn is_textured(&self) -> bool {
-        self.diffuse_texture.is_some() || self.emission_texture.is_some() || self.pbr.is_some()
+        self.diffuse_texture.is_some()
+            || self.emission_texture.is_some()
+            || self.pbr.is_some()
+            || self.alpha.is_some_and(|a| a.texture.is_some())
     }
 }
 
@@ -171,13 +196,13 @@ impl MeshCache {
         Ok(img)
     }
 
-    /// The texture in image file `path`, decoded once per (file, colour space, wrap).
-    pub fn texture(&self, path: &Path, srgb: bool, wrap: [Wrap; 2]) -> Result<Arc<Texture>, String> {
-        let key = (path.to_path_buf(), srgb, wrap);
+    /// The texture in image file `path`, decoded once per (file, decoding, wrap).
+    pub fn texture(&self, path: &Path, decode: Decode, wrap: [Wrap; 2]) -> Result<Arc<Texture>, String> {
+        let key = (path.to_path_buf(), decode, wrap);
         if let Some(t) = self.textures.lock().ok().and_then(|c| c.get(&key).cloned()) {
             return Ok(t);
         }
-        let t = Arc::new(Texture::load(path, srgb, wrap)?);
+        let t = Arc::new(Texture::load(path, decode, wrap)?);
         if let Ok(mut c) = self.textures.lock() {
             c.insert(key, t.clone());
         }
@@ -363,7 +388,7 @@ fn mtl_material(
         // Options (`-s 1 1 1 name.png`) come first; the file name is the last word then.
         let name = if file.starts_with('-') { file.split_whitespace().last().unwrap_or(file) } else { file.trim() };
         let full = mtl.parent().unwrap_or(Path::new(".")).join(name);
-        let t = cache.texture(&full, true, [Wrap::Repeat; 2]).map_err(|e| {
+        let t = cache.texture(&full, Decode::Srgb, [Wrap::Repeat; 2]).map_err(|e| {
             let line = line_of(mtl_text, key, name).unwrap_or(0);
             format!("{}:{line}: {key} `{name}`: {e}", mtl.display())
         })?;
@@ -388,7 +413,7 @@ fn mtl_material(
     let ke = if emission_texture.is_some() && m.emissive.is_none() { [1.0; 3] } else { ke };
     desc.diffuse = Some(kd);
     desc.emission = (max3(ke) > 0.0).then_some(ke);
-    Ok(FileMaterial { name: m.name.clone(), desc, diffuse_texture, emission_texture, pbr: None })
+    Ok(FileMaterial { name: m.name.clone(), desc, diffuse_texture, emission_texture, pbr: None, alpha: None })
 }
 
 /// The scene of a model file opened on its own: the model, its camera `camera` (a name or an

@@ -1,11 +1,11 @@
 //! Parsing, validation and building of render-ready scenes.
 
-use super::asset::{FileLight, FileLightKind, LoadedMesh, MeshCache};
+use super::asset::{FileAlpha, FileLight, FileLightKind, LoadedMesh, MeshCache};
 use super::desc::{IntegratorKind, LightDesc, MaterialDesc, NormalMode, ObjectDesc, Rotate, Scale, SceneDesc, V3};
 use super::error::{SceneError, location_of};
 use super::spans::{Step, path_at, path_string, span_of};
 use super::transform::Transform;
-use crate::accel::{Accel, Blas, Hit, Instance, Owner, Plane, Primitive};
+use crate::accel::{Accel, AlphaCut, Blas, Hit, Instance, Owner, Plane, Primitive};
 use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
 use crate::fsio::{MAX_SCENE_BYTES, read_text_bounded};
@@ -365,7 +365,10 @@ impl Scene {
                         }
                     };
                     let key = (file.clone(), material.clone(), *mode);
-                    let placed_once = placements.get(&key).is_none_or(|&n| n < 2);
+                    // Cut-outs are tested in a mesh's own BVH: a model with some is an instance
+                    // even when placed once, so that other scenes' rays pay nothing for them.
+                    let cut_out = fixed.is_none() && has_cut_outs(&mesh);
+                    let placed_once = placements.get(&key).is_none_or(|&n| n < 2) && !cut_out;
                     let known = blas_of.get(&key).copied();
                     let slots = match (fixed, known) {
                         (_, Some(_)) => Vec::new(),
@@ -399,7 +402,8 @@ impl Scene {
                                 file_materials,
                             }
                             .add(&mut bp, &mut bn, &mut bu);
-                            blases.push(Blas::new(bp, bn, bu));
+                            let alpha = if cut_out { alpha_cuts(&mesh, &slots) } else { Vec::new() };
+                            blases.push(Blas::new(bp, bn, bu).with_alpha(alpha));
                             blas_of.insert(key, blases.len() as u32 - 1);
                             blases.len() as u32 - 1
                         });
@@ -711,6 +715,24 @@ fn bounding_sphere(prims: &[Primitive], camera: &Camera) -> (Vec3A, f32) {
     ((camera.position + target) * 0.5, (0.5 * camera.focus_distance).max(1e-3))
 }
 
+/// Whether some material of `mesh` has a coverage texture (a cut-out that varies over the
+/// surface). Cut-outs are geometry: a scene material replacing a file's by name keeps them.
+fn has_cut_outs(mesh: &LoadedMesh) -> bool {
+    mesh.materials.iter().any(|fm| fm.alpha.is_some_and(|a| a.texture.is_some()))
+}
+
+/// Per scene material, the cut-out of the file material it stands for (`slots` maps file
+/// materials to scene materials).
+fn alpha_cuts(mesh: &LoadedMesh, slots: &[u32]) -> Vec<Option<AlphaCut>> {
+    let mut cuts = vec![None; slots.iter().max().map_or(0, |&m| m as usize + 1)];
+    for (fm, &slot) in mesh.materials.iter().zip(slots) {
+        if let Some(FileAlpha { factor, texture: Some(t), cutoff }) = fm.alpha {
+            cuts[slot as usize] = Some(AlphaCut { texture: mesh.textures[t].clone(), factor, cutoff });
+        }
+    }
+    cuts
+}
+
 /// The instance primitive placing mesh `b` (index `index`) by `xf`, its placement recorded in
 /// `instances`; `None` for an empty mesh.
 fn place(b: &Blas, index: u32, xf: &Transform, velocity: Vec3A, instances: &mut Vec<Instance>) -> Option<Primitive> {
@@ -763,6 +785,9 @@ impl MeshGeometry<'_> {
                 _ => u32::MAX,
             };
             let m = mesh.material_of[k];
+            if self.file_materials && self.material_is_cut_away(m) {
+                continue;
+            }
             let slot = if m == u32::MAX { default_slot } else { self.slots[m as usize] };
             let uv_idx = match &mesh.uvs {
                 Some(t) if self.file_materials && self.material_is_textured(m) => {
@@ -777,6 +802,11 @@ impl MeshGeometry<'_> {
                 owner: Owner::Surface(slot),
             });
         }
+    }
+
+    /// Whether file material `m` is cut away everywhere (a coverage factor below its cutoff).
+    fn material_is_cut_away(&self, m: u32) -> bool {
+        self.mesh.materials.get(m as usize).and_then(|fm| fm.alpha).is_some_and(|a| a.cuts_everything())
     }
 
     /// Whether file material `m` has a texture (only such triangles keep coordinates).

@@ -3,11 +3,11 @@
 //! cameras, `KHR_lights_punctual` point, spot and directional lights, and materials mapped onto Penumbra's model
 //! (the mapping and its reasons are in `docs/scene-format.md`).
 
-use super::asset::{FileCamera, FileLight, FileLightKind, FileMaterial, LoadedMesh, MeshCache};
+use super::asset::{FileAlpha, FileCamera, FileLight, FileLightKind, FileMaterial, LoadedMesh, MeshCache};
 use super::desc::{MaterialDesc, Weight};
 use super::transform::Transform;
 use crate::material::Pbr;
-use crate::texture::{Texture, Wrap};
+use crate::texture::{Decode, Texture, Wrap};
 use glam::{Affine3A, Mat4, Vec2, Vec3A};
 use std::collections::HashMap;
 use std::path::Path;
@@ -42,7 +42,7 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
     }
     let mut images = Images { path, dir, cache, buffers: &buffers, loaded: HashMap::new() };
     for m in g.document.materials() {
-        let fm = material(&m, &mut images, &mut mesh.textures)
+        let fm = material(&m, &mut images, &mut mesh.textures, &mut mesh.warnings)
             .map_err(|e| format!("glTF `{name}`: material `{}`: {e}", m.name().unwrap_or("")))?;
         mesh.materials.push(fm);
     }
@@ -190,11 +190,11 @@ struct Images<'a> {
     dir: &'a Path,
     cache: &'a MeshCache,
     buffers: &'a [gltf::buffer::Data],
-    loaded: HashMap<(usize, bool, [Wrap; 2]), Arc<Texture>>,
+    loaded: HashMap<(usize, Decode, [Wrap; 2]), Arc<Texture>>,
 }
 
 impl Images<'_> {
-    fn texture(&mut self, info: &gltf::texture::Info<'_>, srgb: bool) -> Result<Arc<Texture>, String> {
+    fn texture(&mut self, info: &gltf::texture::Info<'_>, decode: Decode) -> Result<Arc<Texture>, String> {
         if info.tex_coord() != 0 {
             return Err("texture coordinates other than TEXCOORD_0 are not supported".into());
         }
@@ -205,7 +205,7 @@ impl Images<'_> {
             gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
         });
         let image = t.source();
-        let key = (image.index(), srgb, wrap);
+        let key = (image.index(), decode, wrap);
         if let Some(t) = self.loaded.get(&key) {
             return Ok(t.clone());
         }
@@ -215,12 +215,12 @@ impl Images<'_> {
                 let bytes = data.get(view.offset()..view.offset() + view.length()).ok_or("image view out of range")?;
                 let img = image::load_from_memory(bytes)
                     .map_err(|e| format!("image {} in `{}`: {e}", image.index(), self.path.display()))?;
-                Arc::new(Texture::from_image(&img, srgb, wrap))
+                Arc::new(Texture::from_image(&img, decode, wrap))
             }
             gltf::image::Source::Uri { uri, .. } if uri.starts_with("data:") => {
                 return Err(format!("image {} is a data URI (not supported; use a .glb or a file)", image.index()));
             }
-            gltf::image::Source::Uri { uri, .. } => self.cache.texture(&self.dir.join(uri), srgb, wrap)?,
+            gltf::image::Source::Uri { uri, .. } => self.cache.texture(&self.dir.join(uri), decode, wrap)?,
         };
         self.loaded.insert(key, tex.clone());
         Ok(tex)
@@ -234,9 +234,10 @@ fn material(
     m: &gltf::Material<'_>,
     images: &mut Images<'_>,
     textures: &mut Vec<Arc<Texture>>,
+    warnings: &mut Vec<String>,
 ) -> Result<FileMaterial, String> {
     let pbr = m.pbr_metallic_roughness();
-    let [r, g, b, _alpha] = pbr.base_color_factor();
+    let [r, g, b, alpha] = pbr.base_color_factor();
     // KHR_materials_specular: the dielectric reflectance F0 = 0.04 (ior 1.5) scaled by the
     // factor and colour; factor 0 means no specular layer at all.
     let (spec_factor, spec_color) =
@@ -271,23 +272,26 @@ fn material(
     let strength = m.emissive_strength().unwrap_or(1.0).max(0.0);
     let emission = Vec3A::from_array(m.emissive_factor()).max(Vec3A::ZERO) * strength;
     desc.emission = (emission.max_element() > 0.0).then(|| emission.to_array());
-    let mut slot = |info: Option<gltf::texture::Info<'_>>, srgb: bool| -> Result<Option<usize>, String> {
+    let mut slot = |info: Option<gltf::texture::Info<'_>>, decode: Decode| -> Result<Option<usize>, String> {
         let Some(info) = info else { return Ok(None) };
-        textures.push(images.texture(&info, srgb)?);
+        textures.push(images.texture(&info, decode)?);
         Ok(Some(textures.len() - 1))
     };
-    let base_texture = slot(pbr.base_color_texture(), true)?;
-    let emission_texture = if desc.emission.is_some() { slot(m.emissive_texture(), true)? } else { None };
+    let base_texture = slot(pbr.base_color_texture(), Decode::Srgb)?;
+    let emission_texture = if desc.emission.is_some() { slot(m.emissive_texture(), Decode::Srgb)? } else { None };
     // Metallic and roughness only matter where there is a metal or a lobe to shape; a
     // transmission texture only where the factor transmits.
     let mr = if lobes.kr.max_element() > 0.0 || factors.metallic > 0.0 {
-        slot(pbr.metallic_roughness_texture(), false)?
+        slot(pbr.metallic_roughness_texture(), Decode::Linear)?
     } else {
         None
     };
-    let tr =
-        if factors.transmits() { slot(m.transmission().and_then(|t| t.transmission_texture()), false)? } else { None };
-    let (diffuse_texture, pbr) = if mr.is_some() || tr.is_some() {
+    let tr = if factors.transmits() {
+        slot(m.transmission().and_then(|t| t.transmission_texture()), Decode::Linear)?
+    } else {
+        None
+    };
+    let (diffuse_texture, per_hit) = if mr.is_some() || tr.is_some() {
         let idx = |t: Option<usize>| t.map(|t| t as u32);
         let p = Pbr {
             base_texture: idx(base_texture),
@@ -300,5 +304,26 @@ fn material(
         (base_texture, None)
     };
     let name = m.name().map_or_else(|| format!("material#{}", m.index().unwrap_or(0)), str::to_string);
-    Ok(FileMaterial { name, desc, diffuse_texture, emission_texture, pbr })
+    let cutoff = match m.alpha_mode() {
+        gltf::material::AlphaMode::Opaque => None,
+        gltf::material::AlphaMode::Mask => Some(m.alpha_cutoff().unwrap_or(0.5)),
+        gltf::material::AlphaMode::Blend => {
+            warnings.push(format!("material `{name}`: alphaMode BLEND is drawn as MASK with cutoff 0.5"));
+            Some(0.5)
+        }
+    };
+    let alpha = match cutoff {
+        None => None,
+        Some(cutoff) => {
+            let texture = match pbr.base_color_texture() {
+                Some(info) => {
+                    textures.push(images.texture(&info, Decode::Alpha)?);
+                    Some(textures.len() - 1)
+                }
+                None => None,
+            };
+            Some(FileAlpha { factor: alpha.clamp(0.0, 1.0), texture, cutoff })
+        }
+    };
+    Ok(FileMaterial { name, desc, diffuse_texture, emission_texture, pbr: per_hit, alpha })
 }

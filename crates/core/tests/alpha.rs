@@ -1,0 +1,112 @@
+//! glTF cut-outs (`alphaMode` `MASK`, and `BLEND` drawn as one): closest-hit and shadow rays
+//! pass where the coverage is below the cutoff and stop where it is not; a material cut away
+//! everywhere loses its triangles; scenes without cut-outs keep their meshes in world space.
+
+use glam::Vec3A;
+use penumbra_core::accel::Owner;
+use penumbra_core::interaction::Ray;
+use penumbra_core::shape::Shape;
+use penumbra_core::{Scene, Stats};
+use std::path::PathBuf;
+
+/// A glTF file of a floor (y = 0) under a leaf (y = 1), both 2 × 2 with u along x, the leaf of
+/// material `leaf` (JSON), beside `leaf.png`: RGBA, alpha 0 in the left texel, 1 in the right.
+fn leaf_over_floor(name: &str, leaf: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("penumbra-alpha-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let mut img = image::RgbaImage::new(2, 1);
+    img.put_pixel(0, 0, image::Rgba([40, 200, 40, 0]));
+    img.put_pixel(1, 0, image::Rgba([40, 200, 40, 255]));
+    img.save(dir.join("leaf.png")).expect("png");
+    let mut bin = Vec::new();
+    for y in [0.0f32, 1.0] {
+        for p in [[-1.0f32, y, -1.0], [1.0, y, -1.0], [1.0, y, 1.0], [-1.0, y, 1.0]] {
+            p.iter().for_each(|c| bin.extend(c.to_le_bytes()));
+        }
+    }
+    for uv in [[0.0f32, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]] {
+        uv.iter().for_each(|c| bin.extend(c.to_le_bytes()));
+    }
+    for i in [0u16, 2, 1, 0, 3, 2] {
+        bin.extend(i.to_le_bytes());
+    }
+    std::fs::write(dir.join("quads.bin"), &bin).expect("bin");
+    let json = format!(
+        r#"{{
+  "asset": {{"version": "2.0"}},
+  "scene": 0, "scenes": [{{"nodes": [0, 1]}}], "nodes": [{{"mesh": 0}}, {{"mesh": 1}}],
+  "meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0}}, "indices": 3, "material": 0}}]}},
+             {{"primitives": [{{"attributes": {{"POSITION": 1, "TEXCOORD_0": 2}}, "indices": 3, "material": 1}}]}}],
+  "materials": [{{"name": "floor"}}, {leaf}],
+  "images": [{{"uri": "leaf.png"}}],
+  "samplers": [{{"magFilter": 9728, "wrapS": 33071, "wrapT": 33071}}],
+  "textures": [{{"source": 0, "sampler": 0}}],
+  "buffers": [{{"uri": "quads.bin", "byteLength": {len}}}],
+  "bufferViews": [{{"buffer": 0, "byteOffset": 0, "byteLength": 48}}, {{"buffer": 0, "byteOffset": 48, "byteLength": 48}},
+                  {{"buffer": 0, "byteOffset": 96, "byteLength": 32}}, {{"buffer": 0, "byteOffset": 128, "byteLength": 12}}],
+  "accessors": [
+    {{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1, 0, -1], "max": [1, 0, 1]}},
+    {{"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1, 1, -1], "max": [1, 1, 1]}},
+    {{"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC2"}},
+    {{"bufferView": 3, "componentType": 5123, "count": 6, "type": "SCALAR"}}
+  ]
+}}"#,
+        len = bin.len()
+    );
+    let path = dir.join(format!("{name}.gltf"));
+    std::fs::write(&path, json).expect("gltf");
+    path
+}
+
+/// Height of the first surface a ray straight down at x meets, if any.
+fn first_hit_height(scene: &Scene, x: f32) -> Option<f32> {
+    let ray = Ray::new(Vec3A::new(x, 2.0, 0.1), Vec3A::NEG_Y, 0.0);
+    let hit = scene.accel.intersect_ray(&ray, &mut Stats::default())?;
+    assert!(matches!(hit.owner, Owner::Surface(_)));
+    Some(ray.at(hit.surface.t).y)
+}
+
+/// Whether a shadow ray from the floor at x straight up is blocked below y = 2.
+fn shadowed(scene: &Scene, x: f32) -> bool {
+    scene.accel.occluded(Vec3A::new(x, 1e-3, 0.1), Vec3A::Y, 0.0, 2.0, 0.0, &mut Stats::default())
+}
+
+const TEXTURED: &str = r#"{"name": "leaf", "alphaMode": "MASK", "alphaCutoff": 0.5,
+    "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}"#;
+
+#[test]
+fn rays_pass_through_a_cut_out_and_stop_where_it_is_covered() {
+    let scene = Scene::load(&leaf_over_floor("mask", TEXTURED)).expect("scene");
+    // Left of the middle, the leaf's coverage is below ½: the floor is seen and lit.
+    assert_eq!(first_hit_height(&scene, -0.9), Some(0.0));
+    assert!(!shadowed(&scene, -0.9));
+    // Right of it the leaf is there, for camera and shadow rays alike.
+    assert_eq!(first_hit_height(&scene, 0.9), Some(1.0));
+    assert!(shadowed(&scene, 0.9));
+    // The coverage is bilinear: the edge lies where it crosses the cutoff, at u = ½.
+    assert_eq!(first_hit_height(&scene, -0.05), Some(0.0));
+    assert_eq!(first_hit_height(&scene, 0.05), Some(1.0));
+}
+
+#[test]
+fn blend_is_drawn_as_a_mask_with_a_note() {
+    let blend = TEXTURED.replace(r#""alphaMode": "MASK", "alphaCutoff": 0.5"#, r#""alphaMode": "BLEND""#);
+    let scene = Scene::load(&leaf_over_floor("blend", &blend)).expect("scene");
+    assert_eq!(first_hit_height(&scene, -0.9), Some(0.0));
+    assert_eq!(first_hit_height(&scene, 0.9), Some(1.0));
+    assert!(scene.notes.iter().any(|n| n.contains("BLEND") && n.contains("MASK")), "{:?}", scene.notes);
+}
+
+#[test]
+fn a_material_cut_away_everywhere_has_no_triangles_and_opaque_ones_cost_nothing() {
+    let gone = r#"{"name": "leaf", "alphaMode": "MASK", "pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 0.2]}}"#;
+    let scene = Scene::load(&leaf_over_floor("gone", gone)).expect("scene");
+    let triangles = scene.accel.primitives().iter().filter(|p| matches!(p.shape, Shape::Triangle { .. })).count();
+    assert_eq!(triangles, 2, "the floor's two triangles only");
+    assert_eq!(first_hit_height(&scene, 0.9), Some(0.0));
+    // Opaque (the default mode): the leaf's texture is a colour, the mesh stays in world space.
+    let opaque = r#"{"name": "leaf", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}"#;
+    let scene = Scene::load(&leaf_over_floor("opaque", opaque)).expect("scene");
+    assert!(scene.accel.instances().0.is_empty());
+    assert_eq!(first_hit_height(&scene, -0.9), Some(1.0));
+}
