@@ -66,6 +66,20 @@ pub struct Blas {
     uvs: Vec<Vec2>,
     /// Per scene material, its cut-out, if any (empty: the mesh has none, and pays nothing).
     alpha: Vec<Option<AlphaCut>>,
+    /// Per scene material, its normal map, if any (empty: none, and nothing to pay).
+    normal_maps: Vec<Option<NormalMap>>,
+}
+
+/// A material's tangent-space normal map (glTF `normalTexture`): the shading normal becomes
+/// T·x + B·y + N·z for the texel's (x, y, z) = 2·c − 1, x and y times `scale`. T is the
+/// direction of growing u on the triangle, B that of shrinking v (the image's up, glTF's +y),
+/// both taken from the triangle's texture coordinates and made orthogonal to N.
+#[derive(Clone, Debug)]
+pub struct NormalMap {
+    /// Linear texels.
+    pub texture: Arc<Texture>,
+    /// Scales the tangent-plane components.
+    pub scale: f32,
 }
 
 /// A material's cut-out (glTF `alphaMode` `MASK`): where `factor` × the coverage texture is
@@ -97,10 +111,10 @@ impl Blas {
     #[must_use]
     pub fn new(prims: Vec<Primitive>, normals: Vec<Vec3A>, uvs: Vec<Vec2>) -> Self {
         if prims.len() <= LINEAR_MAX {
-            return Self { bvh: None, prims, normals, uvs, alpha: Vec::new() };
+            return Self { bvh: None, prims, normals, uvs, alpha: Vec::new(), normal_maps: Vec::new() };
         }
         let (bvh, prims) = build_bvh(&prims, 0.0, 0.0);
-        Self { bvh: Some(bvh), prims, normals, uvs, alpha: Vec::new() }
+        Self { bvh: Some(bvh), prims, normals, uvs, alpha: Vec::new(), normal_maps: Vec::new() }
     }
 
     /// Gives the mesh cut-outs, per scene material (see [`AlphaCut`]).
@@ -108,6 +122,44 @@ impl Blas {
     pub fn with_alpha(mut self, alpha: Vec<Option<AlphaCut>>) -> Self {
         self.alpha = alpha;
         self
+    }
+
+    /// Gives the mesh normal maps, per scene material (see [`NormalMap`]).
+    #[must_use]
+    pub fn with_normal_maps(mut self, maps: Vec<Option<NormalMap>>) -> Self {
+        self.normal_maps = maps;
+        self
+    }
+
+    /// The shading normal `ns` at the hit of `o + t·d` (t > `tmin`) on primitive `p`, through
+    /// its material's normal map if it has one (object space).
+    #[inline]
+    fn shading_normal(&self, p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, ns: Vec3A) -> Vec3A {
+        if self.normal_maps.is_empty() { ns } else { self.mapped_normal(p, o, d, tmin, ns) }
+    }
+
+    #[inline(never)]
+    fn mapped_normal(&self, p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, ns: Vec3A) -> Vec3A {
+        let (Owner::Surface(m), Shape::Triangle { e1, e2, uvs: k, .. }) = (p.owner, p.shape) else { return ns };
+        let Some(Some(map)) = self.normal_maps.get(m as usize) else { return ns };
+        if k == u32::MAX {
+            return ns;
+        }
+        let uv = &self.uvs[k as usize..k as usize + 3];
+        let (duv1, duv2) = (uv[1] - uv[0], uv[2] - uv[0]);
+        let det = duv1.x * duv2.y - duv1.y * duv2.x;
+        if det == 0.0 {
+            return ns;
+        }
+        // ∂p/∂u and ∂p/∂v from the edges and their coordinate differences.
+        let dpdu = (e1 * duv2.y - e2 * duv1.y) / det;
+        let dpdv = (e2 * duv1.x - e1 * duv2.x) / det;
+        let Some(t) = (dpdu - ns * ns.dot(dpdu)).try_normalize() else { return ns };
+        let b = ns.cross(t);
+        // The image's up is v shrinking: B points along −∂p/∂v (a mirrored layout flips it).
+        let b = if b.dot(dpdv) > 0.0 { -b } else { b };
+        let c = map.texture.sample(p.shape.uv_at(o, d, tmin, &self.uvs)) * 2.0 - Vec3A::ONE;
+        (t * (c.x * map.scale) + b * (c.y * map.scale) + ns * c.z).try_normalize().unwrap_or(ns)
     }
 
     /// Whether the hit of `o + t·d` (t > `tmin`) on primitive `p` falls in a cut-out.
@@ -608,6 +660,7 @@ impl Accel {
             let b = &self.blases[inst.blas as usize];
             let q = &b.prims[sub as usize];
             let (ng, ns) = q.shape.normals_at(o, d, best_t, tmin, &b.normals);
+            let ns = b.shading_normal(q, o, d, tmin, ns);
             let to_world = |n: Vec3A| (inst.normal_to_world * n).normalize();
             let surface = SurfaceHit { t: best_t, ng: to_world(ng), ns: to_world(ns) };
             return Some(Hit { surface, owner: q.owner, prim: best as u32, sub });

@@ -1,7 +1,7 @@
 //! glTF metallic-roughness and transmission textures: the lobes a hit gets where the texture
 //! reads metal or dielectric, rough or smooth, transmitting or not, against the mapping of
 //! the same factors without textures; and that materials without them stay borrowed (no work
-//! per hit).
+//! per hit); normal maps in the tangent frame of the texture coordinates.
 
 use glam::Vec3A;
 use penumbra_core::accel::Owner;
@@ -30,6 +30,8 @@ fn floor(name: &str, material: &str) -> PathBuf {
     png(&dir.join("mr.png"), [0, 128, 255], [0, 255, 0]);
     // Left texel transmits, the right one does not.
     png(&dir.join("tr.png"), [255, 0, 0], [0, 0, 0]);
+    // Normals turned 30° towards +u (left texel) and towards the image's up (right texel).
+    png(&dir.join("nm.png"), [191, 128, 238], [128, 191, 238]);
     let mut bin = Vec::new();
     for p in [[-1.0f32, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [-1.0, 0.0, 1.0]] {
         p.iter().for_each(|c| bin.extend(c.to_le_bytes()));
@@ -48,9 +50,9 @@ fn floor(name: &str, material: &str) -> PathBuf {
   "scene": 0, "scenes": [{{"nodes": [0]}}], "nodes": [{{"mesh": 0}}],
   "meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0, "TEXCOORD_0": 1}}, "indices": 2, "material": 0}}]}}],
   "materials": [{material}],
-  "images": [{{"uri": "mr.png"}}, {{"uri": "tr.png"}}],
-  "samplers": [{{"wrapS": 33071, "wrapT": 33071}}],
-  "textures": [{{"source": 0, "sampler": 0}}, {{"source": 1, "sampler": 0}}],
+  "images": [{{"uri": "mr.png"}}, {{"uri": "tr.png"}}, {{"uri": "nm.png"}}],
+  "samplers": [{{"wrapS": 33071, "wrapT": 33071}}, {{"magFilter": 9728, "wrapS": 33071, "wrapT": 33071}}],
+  "textures": [{{"source": 0, "sampler": 0}}, {{"source": 1, "sampler": 0}}, {{"source": 2, "sampler": 1}}],
   "buffers": [{{"uri": "floor.bin", "byteLength": {len}}}],
   "bufferViews": [{{"buffer": 0, "byteOffset": 0, "byteLength": 48}}, {{"buffer": 0, "byteOffset": 48, "byteLength": 32}},
                   {{"buffer": 0, "byteOffset": 80, "byteLength": 12}}],
@@ -132,4 +134,38 @@ fn factors_without_textures_map_as_before_and_cost_nothing_per_hit() {
     assert!(matches!(m, Cow::Borrowed(_)), "a material without textures is not copied per hit");
     assert!(close(m.kr, Vec3A::new(0.8, 0.6, 0.4)) && close(m.kd, Vec3A::ZERO));
     assert_eq!(m.reflection, Reflection::from_exponent(gloss_n_of_roughness(0.5)));
+}
+
+/// The shading normal a ray straight down onto the floor at x sees.
+fn shading_normal_at(scene: &Scene, x: f32) -> Vec3A {
+    let ray = Ray::new(Vec3A::new(x, 1.0, 0.1), Vec3A::NEG_Y, 0.0);
+    scene.accel.intersect_ray(&ray, &mut Stats::default()).expect("the floor").surface.ns
+}
+
+#[test]
+fn a_normal_map_turns_the_shading_normal_in_the_tangent_frame() {
+    let file = floor(
+        "nm",
+        r#"{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1]}, "normalTexture": {"index": 2}}"#,
+    );
+    let scene = Scene::load(&file).expect("floor");
+    let (s30, c30) = (0.5f32, 0.75f32.sqrt());
+    // Red: towards +u, which grows along +x.
+    let n = shading_normal_at(&scene, -0.9);
+    assert!((n - Vec3A::new(s30, c30, 0.0)).length() < 0.01, "{n}");
+    // Green: towards the image's up, v shrinking, which is −z here.
+    let n = shading_normal_at(&scene, 0.9);
+    assert!((n - Vec3A::new(0.0, c30, -s30)).length() < 0.01, "{n}");
+    // The geometric normal stays; the model is an instance (its own BVH applies the map).
+    let ray = Ray::new(Vec3A::new(0.9, 1.0, 0.1), Vec3A::NEG_Y, 0.0);
+    let hit = scene.accel.intersect_ray(&ray, &mut Stats::default()).unwrap();
+    assert!((hit.surface.ng - Vec3A::Y).length() < 1e-6);
+    assert_eq!(scene.accel.instances().0.len(), 1);
+    // Its scale shrinks the tilt: scale 0 is the unmapped normal.
+    let flat = floor(
+        "nm0",
+        r#"{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1]}, "normalTexture": {"index": 2, "scale": 0}}"#,
+    );
+    let n = shading_normal_at(&Scene::load(&flat).expect("floor"), -0.9);
+    assert!((n - Vec3A::Y).length() < 1e-6, "{n}");
 }

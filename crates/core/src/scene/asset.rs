@@ -37,6 +37,9 @@ pub struct FileMaterial {
     pub pbr: Option<crate::material::Pbr>,
     /// Its cut-out (glTF `alphaMode` `MASK`, and `BLEND` taken as one), if any.
     pub alpha: Option<FileAlpha>,
+    /// Its tangent-space normal map (glTF `normalTexture`): an index in
+    /// [`LoadedMesh::textures`] and the scale of the tangent-plane components.
+    pub normal_map: Option<(usize, f32)>,
 }
 
 /// A model material's cut-out: coverage = `factor` × the alpha of texture `texture`; below
@@ -67,6 +70,14 @@ impl FileMaterial {
             || self.emission_texture.is_some()
             || self.pbr.is_some()
             || self.alpha.is_some_and(|a| a.texture.is_some())
+            || self.normal_map.is_some()
+    }
+
+    /// Whether it has detail that a model's own BVH handles (a coverage texture, a normal
+    /// map): a model with such materials is always an instance.
+    #[must_use]
+    pub fn has_mesh_detail(&self) -> bool {
+        self.alpha.is_some_and(|a| a.texture.is_some()) || self.normal_map.is_some()
     }
 }
 
@@ -413,7 +424,15 @@ fn mtl_material(
     let ke = if emission_texture.is_some() && m.emissive.is_none() { [1.0; 3] } else { ke };
     desc.diffuse = Some(kd);
     desc.emission = (max3(ke) > 0.0).then_some(ke);
-    Ok(FileMaterial { name: m.name.clone(), desc, diffuse_texture, emission_texture, pbr: None, alpha: None })
+    Ok(FileMaterial {
+        name: m.name.clone(),
+        desc,
+        diffuse_texture,
+        emission_texture,
+        pbr: None,
+        alpha: None,
+        normal_map: None,
+    })
 }
 
 /// The scene of a model file opened on its own: the model, its camera `camera` (a name or an

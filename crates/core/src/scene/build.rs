@@ -1,11 +1,11 @@
 //! Parsing, validation and building of render-ready scenes.
 
-use super::asset::{FileAlpha, FileLight, FileLightKind, LoadedMesh, MeshCache};
+use super::asset::{FileAlpha, FileLight, FileLightKind, FileMaterial, LoadedMesh, MeshCache};
 use super::desc::{IntegratorKind, LightDesc, MaterialDesc, NormalMode, ObjectDesc, Rotate, Scale, SceneDesc, V3};
 use super::error::{SceneError, location_of};
 use super::spans::{Step, path_at, path_string, span_of};
 use super::transform::Transform;
-use crate::accel::{Accel, AlphaCut, Blas, Hit, Instance, Owner, Plane, Primitive};
+use crate::accel::{Accel, AlphaCut, Blas, Hit, Instance, NormalMap, Owner, Plane, Primitive};
 use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
 use crate::fsio::{MAX_SCENE_BYTES, read_text_bounded};
@@ -365,9 +365,9 @@ impl Scene {
                         }
                     };
                     let key = (file.clone(), material.clone(), *mode);
-                    // Cut-outs are tested in a mesh's own BVH: a model with some is an instance
-                    // even when placed once, so that other scenes' rays pay nothing for them.
-                    let cut_out = fixed.is_none() && has_cut_outs(&mesh);
+                    // Cut-outs and normal maps are applied in a mesh's own BVH: a model with some
+                    // is an instance even when placed once, so other scenes pay nothing for them.
+                    let cut_out = fixed.is_none() && mesh.materials.iter().any(FileMaterial::has_mesh_detail);
                     let placed_once = placements.get(&key).is_none_or(|&n| n < 2) && !cut_out;
                     let known = blas_of.get(&key).copied();
                     let slots = match (fixed, known) {
@@ -402,8 +402,9 @@ impl Scene {
                                 file_materials,
                             }
                             .add(&mut bp, &mut bn, &mut bu);
-                            let alpha = if cut_out { alpha_cuts(&mesh, &slots) } else { Vec::new() };
-                            blases.push(Blas::new(bp, bn, bu).with_alpha(alpha));
+                            let (alpha, maps) =
+                                if cut_out { mesh_detail(&mesh, &slots) } else { (Vec::new(), Vec::new()) };
+                            blases.push(Blas::new(bp, bn, bu).with_alpha(alpha).with_normal_maps(maps));
                             blas_of.insert(key, blases.len() as u32 - 1);
                             blases.len() as u32 - 1
                         });
@@ -715,22 +716,21 @@ fn bounding_sphere(prims: &[Primitive], camera: &Camera) -> (Vec3A, f32) {
     ((camera.position + target) * 0.5, (0.5 * camera.focus_distance).max(1e-3))
 }
 
-/// Whether some material of `mesh` has a coverage texture (a cut-out that varies over the
-/// surface). Cut-outs are geometry: a scene material replacing a file's by name keeps them.
-fn has_cut_outs(mesh: &LoadedMesh) -> bool {
-    mesh.materials.iter().any(|fm| fm.alpha.is_some_and(|a| a.texture.is_some()))
-}
-
-/// Per scene material, the cut-out of the file material it stands for (`slots` maps file
-/// materials to scene materials).
-fn alpha_cuts(mesh: &LoadedMesh, slots: &[u32]) -> Vec<Option<AlphaCut>> {
-    let mut cuts = vec![None; slots.iter().max().map_or(0, |&m| m as usize + 1)];
+/// Per scene material, the cut-out and the normal map of the file material it stands for
+/// (`slots` maps file materials to scene materials). They are the mesh's detail: a scene
+/// material replacing the file's by name keeps them.
+fn mesh_detail(mesh: &LoadedMesh, slots: &[u32]) -> (Vec<Option<AlphaCut>>, Vec<Option<NormalMap>>) {
+    let n = slots.iter().max().map_or(0, |&m| m as usize + 1);
+    let (mut cuts, mut maps) = (vec![None; n], vec![None; n]);
     for (fm, &slot) in mesh.materials.iter().zip(slots) {
         if let Some(FileAlpha { factor, texture: Some(t), cutoff }) = fm.alpha {
             cuts[slot as usize] = Some(AlphaCut { texture: mesh.textures[t].clone(), factor, cutoff });
         }
+        if let Some((t, scale)) = fm.normal_map {
+            maps[slot as usize] = Some(NormalMap { texture: mesh.textures[t].clone(), scale });
+        }
     }
-    cuts
+    (cuts, maps)
 }
 
 /// The instance primitive placing mesh `b` (index `index`) by `xf`, its placement recorded in

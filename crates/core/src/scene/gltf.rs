@@ -198,7 +198,11 @@ impl Images<'_> {
         if info.tex_coord() != 0 {
             return Err("texture coordinates other than TEXCOORD_0 are not supported".into());
         }
-        let t = info.texture();
+        self.view(info.texture(), decode)
+    }
+
+    /// The image of texture `t` with its sampler's wrap modes.
+    fn view(&mut self, t: gltf::texture::Texture<'_>, decode: Decode) -> Result<Arc<Texture>, String> {
         let wrap = [t.sampler().wrap_s(), t.sampler().wrap_t()].map(|w| match w {
             gltf::texture::WrappingMode::ClampToEdge => Wrap::Clamp,
             gltf::texture::WrappingMode::MirroredRepeat => Wrap::Mirror,
@@ -325,5 +329,16 @@ fn material(
             Some(FileAlpha { factor: alpha.clamp(0.0, 1.0), texture, cutoff })
         }
     };
-    Ok(FileMaterial { name, desc, diffuse_texture, emission_texture, pbr: per_hit, alpha })
+    let normal_map = match m.normal_texture() {
+        Some(n) => {
+            if n.tex_coord() != 0 {
+                return Err("texture coordinates other than TEXCOORD_0 are not supported".into());
+            }
+            let tex = images.view(n.texture(), Decode::Linear)?;
+            textures.push(tex);
+            Some((textures.len() - 1, n.scale()))
+        }
+        None => None,
+    };
+    Ok(FileMaterial { name, desc, diffuse_texture, emission_texture, pbr: per_hit, alpha, normal_map })
 }
