@@ -111,3 +111,107 @@ fn distributed_and_path_tracers_agree_under_an_environment_map() {
         assert!((d - p).abs() < 0.01 * d, "{floor}: distributed {d} vs path {p}");
     }
 }
+
+/// A 16×8 map of coloured texels (a reddish sun, a bluish sky, a brown ground).
+fn coloured() -> (usize, usize, Vec<f32>) {
+    let (w, h) = (16, 8);
+    let mut rgb = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            rgb.extend(if y == 2 && (x == 5 || x == 6) {
+                [40.0, 20.0, 8.0]
+            } else if y < 4 {
+                [0.2, 0.3 + 0.02 * x as f32, 0.6]
+            } else {
+                [0.15, 0.1, 0.05]
+            });
+        }
+    }
+    (w, h, rgb)
+}
+
+#[test]
+fn environment_photons_carry_its_power_in_expectation() {
+    let (w, h, rgb) = coloured();
+    let (center, r) = (Vec3A::new(0.5, 0.0, -1.0), 2.0f32);
+    let env = EnvironmentLight::new(w, h, &rgb, 1.0, 40.0).unwrap().around(center, r);
+    // Φ = πR²·∫L dω, the integral with each texel's exact solid angle (2π/W)(cos θ₀ − cos θ₁).
+    let mut exact = [0.0f64; 3];
+    for y in 0..h {
+        let (t0, t1) = (y as f64 / h as f64 * std::f64::consts::PI, (y + 1) as f64 / h as f64 * std::f64::consts::PI);
+        let d_omega = std::f64::consts::TAU / w as f64 * (t0.cos() - t1.cos());
+        for x in 0..w {
+            for c in 0..3 {
+                exact[c] += f64::from(rgb[3 * (y * w + x) + c]) * d_omega * std::f64::consts::PI * f64::from(r * r);
+            }
+        }
+    }
+    let power = env.power();
+    for c in 0..3 {
+        // The sampler's sin θ per row is the midpoint rule of the exact solid angle.
+        assert!((f64::from(power[c]) - exact[c]).abs() < 0.01 * exact[c], "channel {c}: {} vs {}", power[c], exact[c]);
+    }
+    // n photons of flux Φ/n × tint sum to Φ within noise, from the disk facing their direction.
+    let n = 200_000;
+    let mut sum = [0.0f64; 3];
+    let us: Vec<_> = uniforms(21, 2 * n).collect();
+    for k in 0..n {
+        let (o, d, tint) = env.sample_emission(us[2 * k], us[2 * k + 1]);
+        assert!((d.length() - 1.0).abs() < 1e-5);
+        let along = (o - center).dot(-d);
+        let across = (o - center + d * along).length();
+        assert!((along - r).abs() < 1e-4 * r && across <= r * (1.0 + 1e-5), "origin {o}, direction {d}");
+        for c in 0..3 {
+            sum[c] += f64::from(power[c] * tint[c]) / n as f64;
+        }
+    }
+    for c in 0..3 {
+        let p = f64::from(power[c]);
+        assert!((sum[c] - p).abs() < 0.01 * p, "channel {c}: photons carry {} W, the map {p} W", sum[c]);
+    }
+    // Before it knows the scene's bounds, a map has no power (and no photons).
+    assert_eq!(EnvironmentLight::new(w, h, &rgb, 1.0, 0.0).unwrap().power(), Vec3A::ZERO);
+}
+
+/// A scene of a floor and a wall under the coloured map, written as an EXR beside it.
+fn room_under_exr_map(integrator: &str) -> Scene {
+    let dir = std::env::temp_dir().join(format!("penumbra-env-exr-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (w, h, rgb) = coloured();
+    penumbra_core::image_io::write_exr(&dir.join("sky.exr"), w as u32, h as u32, &rgb, &[]).unwrap();
+    let text = format!(
+        "[render]\nwidth = 16\nheight = 12\nintegrator = \"{integrator}\"\nmax_depth = 3\nphotons = 20000\n\
+         [camera]\nposition = [0, 1.5, 3]\nlook_at = [0, 0.3, 0]\n\
+         [environment]\nfile = \"sky.exr\"\nrotate = 40\n\
+         [materials.white]\ndiffuse = [0.7, 0.7, 0.7]\n\
+         [[objects]]\ntype = \"quad\"\ncorner = [-2, 0, 2]\nedge_u = [4, 0, 0]\nedge_v = [0, 0, -4]\nmaterial = \"white\"\n\
+         [[objects]]\ntype = \"quad\"\ncorner = [-2, 0, -1]\nedge_u = [4, 0, 0]\nedge_v = [0, 2, 0]\nmaterial = \"white\"\n"
+    );
+    Scene::from_toml(&text, &dir.join("room.toml"), &penumbra_core::MeshCache::default())
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn an_exr_map_emits_photons_and_the_photon_integrator_sees_its_indirect_light() {
+    use penumbra_core::photon::{PhotonMap, PhotonSetup};
+    let scene = room_under_exr_map("photon");
+    let env = scene.environment.map(|i| &scene.lights[i as usize]).expect("the map is a light");
+    let power = env.power();
+    let s = penumbra_core::RenderSettings::from_scene(&scene);
+    let setup = PhotonSetup::new(&scene, &s).expect("a map over diffuse surfaces makes photons");
+    let map = PhotonMap::build(&scene, &setup, 0, 2, &mut penumbra_core::Stats::default());
+    for c in 0..3 {
+        let p = f64::from(power[c]);
+        assert!((map.emitted[c] - p).abs() < 0.02 * p, "channel {c}: emitted {} W, the map {p} W", map.emitted[c]);
+    }
+    // The light between floor and wall: photons (final gather) against the path tracer.
+    let mean = |scene: &Scene, spp: u32| {
+        let (film, _) = common::render(scene, spp, penumbra_core::SamplerKind::Sobol, 2);
+        (0..16 * 12).map(|i| f64::from(film.mean(i).y)).sum::<f64>() / (16.0 * 12.0)
+    };
+    let (photon, path) = (mean(&scene, 64), mean(&room_under_exr_map("path"), 512));
+    let direct_only = mean(&room_under_exr_map("distributed"), 64);
+    eprintln!("room under an EXR map, mean green: photon {photon:.5}, path {path:.5}, distributed {direct_only:.5}");
+    assert!((photon - path).abs() < 0.02 * path, "photon {photon} vs path {path}");
+    assert!(path - direct_only > 0.05 * path, "the scene has indirect light: {direct_only} vs {path}");
+}

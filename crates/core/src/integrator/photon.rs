@@ -103,14 +103,22 @@ impl Tracer<'_> {
         l
     }
 
-    /// Emits one photon of flux `power` from `light` and follows it, storing it at every diffuse
+    /// Emits one photon of `light`'s share `power` and follows it, storing it at every diffuse
     /// surface it reaches (only after specular, glossy or translucent events, and not straight
-    /// from the light, when `indirect` is false: then only caustics are mapped).
-    pub(crate) fn trace_photon(&mut self, light: &Light, power: Vec3A, indirect: bool, out: &mut Vec<StoredPhoton>) {
+    /// from the light, when `indirect` is false: then only caustics are mapped). Returns the
+    /// flux it was emitted with (`power` times the light's tint for it).
+    pub(crate) fn trace_photon(
+        &mut self,
+        light: &Light,
+        power: Vec3A,
+        indirect: bool,
+        out: &mut Vec<StoredPhoton>,
+    ) -> Vec3A {
         let scene = self.scene;
         let u_pos = self.sampler.get_2d();
         let u_dir = self.sampler.get_2d();
-        let (o, d) = light.sample_emission(u_pos, u_dir);
+        let (o, d, tint) = light.sample_emission(u_pos, u_dir);
+        let power = power * tint;
         let mut ray = Ray::new(o, d, self.time);
         let mut beta = power;
         let mut segments = 1u32;
@@ -161,5 +169,6 @@ impl Tracer<'_> {
                 beta /= q;
             }
         }
+        power
     }
 }

@@ -29,6 +29,11 @@ pub struct EnvironmentLight {
     prob: Arc<[f32]>,
     /// Rotation about +y, radians (turns the map, not the scene).
     rotation: f32,
+    /// ∫L dω over the sphere per channel, as the sampler sees it (Σ L·2π² sin θ / (W·H)).
+    radiant_sum: Vec3A,
+    /// Centre and radius of the sphere bounding the scene, which photons cover (radius 0:
+    /// no photons).
+    scene: (Vec3A, f32),
 }
 
 /// An environment seen from a point (it is the same from everywhere).
@@ -80,6 +85,17 @@ impl EnvironmentLight {
             marginal[y] = (rows / total) as f32;
         }
         let prob = weights.iter().map(|w| (w / total) as f32).collect::<Vec<_>>();
+        let mut sum = [0.0f64; 3];
+        for y in 0..height {
+            let sin = ((y as f64 + 0.5) / height as f64 * std::f64::consts::PI).sin();
+            for t in &texels[y * width..(y + 1) * width] {
+                for (c, s) in sum.iter_mut().enumerate() {
+                    *s += f64::from(t[c]) * sin;
+                }
+            }
+        }
+        let texel_solid_angle = 2.0 * std::f64::consts::PI * std::f64::consts::PI / (width * height) as f64;
+        let radiant_sum = Vec3A::from_array(sum.map(|s| (s * texel_solid_angle) as f32));
         Some(Self {
             width,
             height,
@@ -88,7 +104,17 @@ impl EnvironmentLight {
             marginal: marginal.into(),
             prob: prob.into(),
             rotation: rotation_deg.to_radians(),
+            radiant_sum,
+            scene: (Vec3A::ZERO, 0.0),
         })
+    }
+
+    /// The map around a scene bounded by the sphere of `center` and `radius`, which its
+    /// photons cover.
+    #[must_use]
+    pub fn around(mut self, center: Vec3A, radius: f32) -> Self {
+        self.scene = (center, radius);
+        self
     }
 
     /// The texel seen in direction `w` (unit).
@@ -120,10 +146,32 @@ impl EnvironmentLight {
         self.prob[self.texel_of(w)] * (self.width * self.height) as f32 / (2.0 * PI * PI * sin)
     }
 
-    /// Power is not defined for a light at infinity: zero, so photon tracing leaves it out.
+    /// Power through the scene's bounding disk: πR²·∫L dω (zero before [`Self::around`]).
     #[must_use]
     pub fn power(&self) -> Vec3A {
-        Vec3A::ZERO
+        self.radiant_sum * (PI * self.scene.1 * self.scene.1)
+    }
+
+    /// A photon: a direction `w` by importance (from `u_dir`), leaving a uniform point of the
+    /// disk of radius R facing it one radius out from the scene's centre (from `u_pos`),
+    /// travelling along −w. Its flux is L(w)/pdf(w)·πR²/n, which is Φ/n times the returned
+    /// tint: importance follows luminance, so every photon carries the same luminance and
+    /// only its colour varies (the tint is one for a grey map).
+    #[must_use]
+    pub fn sample_emission(&self, u_pos: Vec2, u_dir: Vec2) -> (Vec3A, Vec3A, Vec3A) {
+        let (w, pdf, radiance) = self.sample(u_dir);
+        let (center, r) = self.scene;
+        let frame = crate::math::Frame::from_z(w);
+        let p = crate::sampling::warp::concentric_disk(u_pos) * r;
+        let o = center + w * r + frame.s * p.x + frame.t * p.y;
+        let power = self.power();
+        let tint = if pdf > 0.0 {
+            let flux = radiance / pdf * (PI * r * r);
+            Vec3A::select(power.cmpgt(Vec3A::ZERO), flux / power, Vec3A::ZERO)
+        } else {
+            Vec3A::ZERO
+        };
+        (o, -w, tint)
     }
 
     /// The same from everywhere.

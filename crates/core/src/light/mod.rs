@@ -151,18 +151,20 @@ impl Light {
     }
 
     /// A photon's origin and direction from two pairs of uniform numbers (position, direction),
-    /// distributed as the light emits: its flux is then [`Light::power`] / photon count.
+    /// distributed as the light emits, and its tint: its flux is [`Light::power`] / photon
+    /// count times the tint, which is one except for environment maps (see
+    /// [`EnvironmentLight::sample_emission`]).
     #[must_use]
-    pub fn sample_emission(&self, u_pos: Vec2, u_dir: Vec2) -> (Vec3A, Vec3A) {
-        match self {
+    pub fn sample_emission(&self, u_pos: Vec2, u_dir: Vec2) -> (Vec3A, Vec3A, Vec3A) {
+        let (o, d) = match self {
             Self::Point(l) => l.sample_emission(u_pos),
             Self::Sphere(l) => l.sample_emission(u_pos, u_dir),
             Self::Mesh(l) => l.sample_emission(u_pos, u_dir),
             Self::Spot(l) => l.sample_emission(u_dir),
             Self::Directional(l) => l.sample_emission(u_pos),
-            // Never chosen: photon tracing picks lights by power, and this one has none.
-            Self::Environment(_) => (Vec3A::ZERO, Vec3A::Y),
-        }
+            Self::Environment(l) => return l.sample_emission(u_pos, u_dir),
+        };
+        (o, d, Vec3A::ONE)
     }
 }
 

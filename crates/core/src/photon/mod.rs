@@ -15,9 +15,11 @@
 //!
 //! Photons leave the lights (sphere lights from a uniform point with a cosine-distributed
 //! direction, point lights in a uniform direction, spot lights in proportion to their falloff,
-//! directional lights from a disk covering the scene's bounding sphere); each light gets a share of the photons
-//! proportional to its power's luminance, and each of its photons carries `Φ_light / N_light`,
-//! so the emitted photons sum exactly to the lights' power. They scatter with the same choice
+//! directional lights and environment maps from a disk as wide as the scene's bounding sphere);
+//! each light gets a share of the photons proportional to its power's luminance, and each of
+//! its photons carries `Φ_light / N_light` (an environment map's, that luminance in its
+//! direction's colour), so the emitted photons sum to the lights' power: exactly, or, with an
+//! environment map, in expectation. They scatter with the same choice
 //! and lobes as the path tracer ([`crate::integrator`]), and are stored at every diffuse surface
 //! they reach (only caustic photons, `L S+ D`, when indirect light is off).
 //!
@@ -396,7 +398,7 @@ impl PhotonMap {
 }
 
 /// Emits photon `k` of map `index` and traces it, appending what it stores to `out`; returns
-/// the power it was emitted with.
+/// the flux it was emitted with.
 fn trace_one(
     scene: &Scene,
     setup: &PhotonSetup,
@@ -420,8 +422,7 @@ fn trace_one(
     let light = &scene.lights[l];
     let power = light.power() / n_l as f32;
     let mut tracer = Tracer::new(scene, setup.max_depth, time, stats, sampler);
-    tracer.trace_photon(light, power, setup.indirect, out);
-    power
+    tracer.trace_photon(light, power, setup.indirect, out)
 }
 
 /// Photon maps of one pass, built by whichever render workers need them first: each worker

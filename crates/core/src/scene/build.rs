@@ -443,7 +443,7 @@ impl Scene {
                 let env = EnvironmentLight::new(img.width as usize, img.height as usize, &img.rgb, scale, rotate);
                 match env {
                     Some(env) => {
-                        lights.push(Light::Environment(env));
+                        lights.push(Light::Environment(env.around(sphere.0, sphere.1)));
                         Some(lights.len() as u32 - 1)
                     }
                     None => {
