@@ -309,3 +309,33 @@ fn a_changed_texture_changes_the_scene_hash() {
     assert_ne!(before, hash(), "partials of the old texture must not merge with the new");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn jpeg_textures_and_environment_maps_are_decoded_from_srgb() {
+    let dir = std::env::temp_dir().join(format!("penumbra-jpeg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // A uniform colour survives JPEG's compression to within a level or two.
+    let (r, g, b) = (200u8, 120u8, 40u8);
+    image::RgbImage::from_pixel(16, 16, image::Rgb([r, g, b])).save(dir.join("paint.jpg")).unwrap();
+    image::RgbImage::from_pixel(32, 16, image::Rgb([g, g, b])).save(dir.join("sky.jpg")).unwrap();
+    std::fs::write(dir.join("panel.mtl"), "newmtl paint\nKd 1 1 1\nmap_Kd paint.jpg\n").unwrap();
+    std::fs::write(
+        dir.join("panel.obj"),
+        "mtllib panel.mtl\nv -1 0 -1\nv 1 0 -1\nv 1 0 1\nv -1 0 1\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n\
+         usemtl paint\nf 1/1 3/3 2/2\nf 1/1 4/4 3/3\n",
+    )
+    .unwrap();
+    let text = "[camera]\nposition = [0, 3, 0.1]\nlook_at = [0, 0, 0]\n\
+        [environment]\nfile = \"sky.jpg\"\n[[objects]]\ntype = \"mesh\"\nfile = \"panel.obj\"\n";
+    let scene = Scene::from_toml(text, &dir.join("jpeg.toml"), &MeshCache::default()).unwrap_or_else(|e| panic!("{e}"));
+    let ray = Ray::new(Vec3A::new(0.2, 1.0, 0.3), Vec3A::NEG_Y, 0.0);
+    let hit = scene.accel.intersect_ray(&ray, &mut Stats::default()).expect("the panel");
+    let Owner::Surface(m) = hit.owner else { panic!() };
+    let kd = scene.material_at(m, &hit, &ray).kd;
+    let want = Vec3A::new(srgb(f32::from(r) / 255.0), srgb(f32::from(g) / 255.0), srgb(f32::from(b) / 255.0));
+    assert!((kd - want).abs().max_element() < 0.01, "JPEG texture: {kd} vs {want}");
+    let Some(Light::Environment(env)) = scene.environment.map(|i| &scene.lights[i as usize]) else { panic!() };
+    let sky = env.radiance(Vec3A::new(0.3, 0.5, -0.2).normalize());
+    let want = Vec3A::new(want.y, want.y, want.z);
+    assert!((sky - want).abs().max_element() < 0.01, "JPEG environment: {sky} vs {want}");
+}
