@@ -339,3 +339,33 @@ fn jpeg_textures_and_environment_maps_are_decoded_from_srgb() {
     let want = Vec3A::new(want.y, want.y, want.z);
     assert!((sky - want).abs().max_element() < 0.01, "JPEG environment: {sky} vs {want}");
 }
+
+#[test]
+fn a_scene_changes_a_gltf_files_lights_by_name() {
+    let with = |edit: &str| {
+        toml_scene(&format!(
+            "[camera]\nposition = [0, 2, 8]\nlook_at = [0, 0.5, 0]\n\
+             [[objects]]\ntype = \"mesh\"\nfile = \"lamp.glb\"\ntranslate = [1, 0, 0]\n{edit}"
+        ))
+    };
+    // Brighter and warmer, where the file put it (moved with its object).
+    let s = with("[objects.lights.Lamp]\nscale = 2\ncolor = [1, 0.5, 0.25]\n").expect("scene");
+    let [Light::Point(l), Light::Mesh(_)] = &s.lights[..] else { panic!("{:?}", s.lights) };
+    let i = 2.0 * 40.0 / (4.0 * std::f32::consts::PI);
+    assert!(close(l.intensity, Vec3A::new(i, 0.5 * i, 0.25 * i), 1e-4), "{}", l.intensity);
+    assert!(close(l.position, Vec3A::new(3.0, 3.0, 2.0), 1e-6), "{}", l.position);
+    // The viewer saves it back as it was read.
+    let saved = toml::to_string(&s.desc).expect("serialise");
+    assert_eq!(penumbra_core::scene::parse_toml(&saved, Path::new("saved.toml")).expect(&saved), s.desc);
+    // Switched off: only the emissive panel is left.
+    let s = with("[objects.lights.Lamp]\nenabled = false\n").expect("scene");
+    assert!(matches!(s.lights[..], [Light::Mesh(_)]), "{:?}", s.lights);
+    // A name the file does not have, and a bad value, are errors naming file, line and field.
+    let e = with("[objects.lights.Lantern]\nscale = 2\n").err().expect("unknown light").to_string();
+    assert!(
+        e.contains("inline.toml:") && e.contains("objects[0].lights.Lantern") && e.contains("its lights: `Lamp`"),
+        "{e}"
+    );
+    let e = with("[objects.lights.Lamp]\nscale = -1\n").err().expect("negative scale").to_string();
+    assert!(e.contains("objects[0].lights.Lamp.scale") && e.contains(">= 0"), "{e}");
+}

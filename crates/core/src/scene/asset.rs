@@ -521,6 +521,7 @@ pub fn model_scene_desc(
         translate: None,
         velocity: None,
         file_lights: true,
+        lights: std::collections::BTreeMap::new(),
     };
     let desc = SceneDesc {
         name: path.file_stem().map(|s| s.to_string_lossy().into_owned()),

@@ -343,7 +343,17 @@ impl Scene {
                         owner: Owner::Surface(mat_of(material)?),
                     });
                 }
-                ObjectDesc::Mesh { file, material, normals: mode, scale, rotate, translate, velocity, file_lights } => {
+                ObjectDesc::Mesh {
+                    file,
+                    material,
+                    normals: mode,
+                    scale,
+                    rotate,
+                    translate,
+                    velocity,
+                    file_lights,
+                    lights: edits,
+                } => {
                     let xf = transform_of(&ctx, &p, *translate, rotate.as_ref(), *scale)?;
                     let fixed = material.as_ref().map(mat_of).transpose()?;
                     let velocity = vel(velocity)?;
@@ -412,8 +422,32 @@ impl Scene {
                             prims.push(prim);
                         }
                     }
+                    for name in edits.keys() {
+                        if !mesh.lights.iter().any(|l| &l.name == name) {
+                            let known: Vec<_> = mesh.lights.iter().map(|l| format!("`{}`", l.name)).collect();
+                            return Err(ctx.err(
+                                &at(&at(&p, "lights"), name),
+                                format!(
+                                    "`{file}` has no light `{name}` (its lights: {})",
+                                    if known.is_empty() { "none".into() } else { known.join(", ") }
+                                ),
+                            ));
+                        }
+                    }
                     if *file_lights {
-                        file_lights_placed.extend(mesh.lights.iter().map(|l| place_light(l, &xf)));
+                        for l in &mesh.lights {
+                            let mut placed = place_light(l, &xf);
+                            if let Some(e) = edits.get(&l.name) {
+                                let q = at(&at(&p, "lights"), &l.name);
+                                if !e.enabled {
+                                    continue;
+                                }
+                                let k = e.scale.map_or(Ok(1.0), |s| non_negative(&ctx, &at(&q, "scale"), s))?;
+                                let tint = e.color.map_or(Ok(Vec3A::ONE), |c| color(&ctx, &at(&q, "color"), c))?;
+                                placed.intensity *= tint * k;
+                            }
+                            file_lights_placed.push(placed);
+                        }
                     }
                 }
             }

@@ -4,6 +4,7 @@
 
 use crate::sampling::SamplerKind;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// Three numbers: a point, a direction or an RGB colour.
 pub type V3 = [f32; 3];
@@ -380,10 +381,29 @@ pub enum ObjectDesc {
         /// Velocity.
         #[serde(default)]
         velocity: Option<V3>,
-        /// Whether the file's own lights (glTF point lights) are added to the scene.
+        /// Whether the file's own lights (glTF punctual lights) are added to the scene.
         #[serde(default = "yes", skip_serializing_if = "is_true")]
         file_lights: bool,
+        /// Changes to the file's lights, by their names in the file.
+        #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+        lights: BTreeMap<String, FileLightEdit>,
     },
+}
+
+/// A change to one light of a model file (`[objects.lights.NAME]`): its kind, place and
+/// direction stay the file's.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FileLightEdit {
+    /// Multiplies its intensity (irradiance for a directional light); >= 0.
+    #[serde(default)]
+    pub scale: Option<f32>,
+    /// Multiplies its colour (linear RGB, each >= 0).
+    #[serde(default)]
+    pub color: Option<V3>,
+    /// False leaves it out.
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub enabled: bool,
 }
 
 fn yes() -> bool {

@@ -18,7 +18,8 @@ pub use build::{
     MAX_FOCUS_DISTANCE, MAX_RADIUS, MAX_SPECULAR_SPHERES, MIN_LIGHT_RADIUS, Scene, SceneFeatures, parse_toml,
 };
 pub use desc::{
-    CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, Rotate, Scale, SceneDesc, Weight,
+    CameraDesc, FileLightEdit, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, Rotate, Scale,
+    SceneDesc, Weight,
 };
 pub use error::{Location, SceneError};
 pub use spans::{Step, path_string};

@@ -271,6 +271,7 @@ impl PeersScene {
                         translate: None,
                         velocity: None,
                         file_lights: true,
+                        lights: std::collections::BTreeMap::new(),
                     }
                 }
             });
