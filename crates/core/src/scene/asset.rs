@@ -156,19 +156,41 @@ pub struct LoadedMesh {
     pub warnings: Vec<String>,
     /// Other files it read (MTL, textures, glTF buffers and images), in order.
     pub dependencies: Vec<PathBuf>,
+    /// Meshes the file places more than once (glTF meshes of several nodes), each stored once
+    /// in its own space: placed as instances, not copied into `positions`.
+    pub shared: Vec<SharedMesh>,
+}
+
+/// A mesh of a model file placed more than once (see [`LoadedMesh::shared`]).
+#[derive(Debug, Default)]
+pub struct SharedMesh {
+    /// Its triangles in its own space (only the geometry fields are used: `positions`,
+    /// `normals`, `uvs`, `material_of`; materials are the file's).
+    pub geometry: LoadedMesh,
+    /// Where the file places it: its nodes' world transforms.
+    pub placements: Vec<super::transform::Transform>,
 }
 
 impl LoadedMesh {
-    /// Number of triangles.
+    /// Number of triangles, each placement of a shared mesh counted.
     #[must_use]
     pub fn triangles(&self) -> usize {
         self.positions.len() / 3
+            + self.shared.iter().map(|m| m.geometry.triangles() * m.placements.len()).sum::<usize>()
     }
 
-    /// Bounds (min, max) of the triangles.
+    /// Bounds (min, max) of the triangles, shared meshes where they are placed.
     #[must_use]
     pub fn bounds(&self) -> (Vec3A, Vec3A) {
-        self.positions.iter().fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), p| (lo.min(*p), hi.max(*p)))
+        let placed = self
+            .shared
+            .iter()
+            .flat_map(|m| m.placements.iter().flat_map(|xf| m.geometry.positions.iter().map(|p| xf.point(*p))));
+        self.positions
+            .iter()
+            .copied()
+            .chain(placed)
+            .fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)))
     }
 }
 

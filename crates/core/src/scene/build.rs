@@ -274,6 +274,7 @@ impl Scene {
             }
         }
         let mut blas_of = HashMap::new();
+        let mut shared_blas = HashMap::new();
         let (mut blases, mut instances) = (Vec::new(), Vec::new());
         let base_dir = path.parent().unwrap_or(Path::new("."));
         let moving_possible = camera.shutter_close > camera.shutter_open;
@@ -365,7 +366,7 @@ impl Scene {
                         NormalMode::Flat => false,
                         NormalMode::Auto => mesh.normals.is_some(),
                         NormalMode::Smooth => {
-                            if mesh.normals.is_none() {
+                            if mesh.normals.is_none() && mesh.shared.iter().all(|m| m.geometry.normals.is_none()) {
                                 return Err(ctx.err(
                                     &at(&p, "normals"),
                                     format!("`smooth` needs vertex normals, and `{file}` has none"),
@@ -393,11 +394,17 @@ impl Scene {
                     };
                     let file_materials = fixed.is_none();
                     if placed_once {
-                        MeshGeometry { mesh: &mesh, xf: &xf, smooth, velocity, slots: &slots, file_materials }.add(
-                            &mut prims,
-                            &mut normals,
-                            &mut uvs,
-                        );
+                        let materials = &mesh.materials;
+                        MeshGeometry {
+                            mesh: &mesh,
+                            materials,
+                            xf: &xf,
+                            smooth,
+                            velocity,
+                            slots: &slots,
+                            file_materials,
+                        }
+                        .add(&mut prims, &mut normals, &mut uvs);
                     } else {
                         // Placed more than once: stored once in object space, placed by instances.
                         let b = known.unwrap_or_else(|| {
@@ -405,6 +412,7 @@ impl Scene {
                             let identity = Transform::default();
                             MeshGeometry {
                                 mesh: &mesh,
+                                materials: &mesh.materials,
                                 xf: &identity,
                                 smooth,
                                 velocity: Vec3A::ZERO,
@@ -415,11 +423,41 @@ impl Scene {
                             let (alpha, maps) =
                                 if cut_out { mesh_detail(&mesh, &slots) } else { (Vec::new(), Vec::new()) };
                             blases.push(Blas::new(bp, bn, bu).with_alpha(alpha).with_normal_maps(maps));
-                            blas_of.insert(key, blases.len() as u32 - 1);
+                            blas_of.insert(key.clone(), blases.len() as u32 - 1);
                             blases.len() as u32 - 1
                         });
                         if let Some(prim) = place(&blases[b as usize], b, &xf, velocity, &mut instances) {
                             prims.push(prim);
+                        }
+                    }
+                    // Meshes the file places more than once: stored once, placed by instances.
+                    for (k, part) in mesh.shared.iter().enumerate() {
+                        let b = match shared_blas.get(&(key.clone(), k)) {
+                            Some(&b) => b,
+                            None => {
+                                let (mut bp, mut bn, mut bu) = (Vec::new(), Vec::new(), Vec::new());
+                                MeshGeometry {
+                                    mesh: &part.geometry,
+                                    materials: &mesh.materials,
+                                    xf: &Transform::default(),
+                                    smooth: *mode != NormalMode::Flat && part.geometry.normals.is_some(),
+                                    velocity: Vec3A::ZERO,
+                                    slots: &slots,
+                                    file_materials,
+                                }
+                                .add(&mut bp, &mut bn, &mut bu);
+                                let (alpha, maps) =
+                                    if cut_out { mesh_detail(&mesh, &slots) } else { (Vec::new(), Vec::new()) };
+                                blases.push(Blas::new(bp, bn, bu).with_alpha(alpha).with_normal_maps(maps));
+                                shared_blas.insert((key.clone(), k), blases.len() as u32 - 1);
+                                blases.len() as u32 - 1
+                            }
+                        };
+                        for node in &part.placements {
+                            let placed = xf.after(node);
+                            if let Some(prim) = place(&blases[b as usize], b, &placed, velocity, &mut instances) {
+                                prims.push(prim);
+                            }
                         }
                     }
                     for name in edits.keys() {
@@ -788,7 +826,10 @@ fn place(b: &Blas, index: u32, xf: &Transform, velocity: Vec3A, instances: &mut 
 
 /// One placed model's triangles on their way into the BVH.
 struct MeshGeometry<'a> {
+    /// The triangles (of the file, or of one of its shared meshes).
     mesh: &'a LoadedMesh,
+    /// The file's materials.
+    materials: &'a [FileMaterial],
     xf: &'a Transform,
     smooth: bool,
     velocity: Vec3A,
@@ -840,12 +881,12 @@ impl MeshGeometry<'_> {
 
     /// Whether file material `m` is cut away everywhere (a coverage factor below its cutoff).
     fn material_is_cut_away(&self, m: u32) -> bool {
-        self.mesh.materials.get(m as usize).and_then(|fm| fm.alpha).is_some_and(|a| a.cuts_everything())
+        self.materials.get(m as usize).and_then(|fm| fm.alpha).is_some_and(|a| a.cuts_everything())
     }
 
     /// Whether file material `m` has a texture (only such triangles keep coordinates).
     fn material_is_textured(&self, m: u32) -> bool {
-        self.mesh.materials.get(m as usize).is_some_and(super::asset::FileMaterial::is_textured)
+        self.materials.get(m as usize).is_some_and(FileMaterial::is_textured)
     }
 }
 

@@ -54,6 +54,16 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
     let mut normals = Vec::new();
     let mut uvs = Vec::new();
     let mut flags = (false, false);
+    // Meshes of more than one node are stored once in their own space and placed by each node.
+    let mut uses: HashMap<usize, usize> = HashMap::new();
+    let mut walk: Vec<gltf::Node<'_>> = scene.nodes().collect();
+    while let Some(n) = walk.pop() {
+        if let Some(m) = n.mesh() {
+            *uses.entry(m.index()).or_default() += 1;
+        }
+        walk.extend(n.children());
+    }
+    let mut shared_of: HashMap<usize, usize> = HashMap::new();
     let mut stack: Vec<(gltf::Node<'_>, Transform)> = scene.nodes().map(|n| (n, Transform::default())).collect();
     while let Some((node, parent)) = stack.pop() {
         let local = Mat4::from_cols_array_2d(&node.transform().matrix());
@@ -62,7 +72,21 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
             mesh.warnings.push(format!("glTF `{name}`: node `{}` has a singular transform; skipped", node_name(&node)));
             continue;
         }
-        if let Some(m) = node.mesh() {
+        if let Some(m) = node.mesh()
+            && uses.get(&m.index()).is_some_and(|&n| n > 1)
+        {
+            let k = match shared_of.get(&m.index()) {
+                Some(&k) => k,
+                None => {
+                    let mut part = super::asset::SharedMesh::default();
+                    shared_mesh(&m, &buffers, &mut part.geometry, &mut mesh.warnings, &name.to_string());
+                    mesh.shared.push(part);
+                    shared_of.insert(m.index(), mesh.shared.len() - 1);
+                    mesh.shared.len() - 1
+                }
+            };
+            mesh.shared[k].placements.push(world);
+        } else if let Some(m) = node.mesh() {
             for prim in m.primitives() {
                 let ok = primitive(&prim, &world, &buffers, &mut mesh, &mut normals, &mut uvs, &mut flags);
                 if let Err(e) = ok {
@@ -96,6 +120,24 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
     mesh.normals = has_normals.then_some(normals);
     mesh.uvs = has_uvs.then_some(uvs);
     Ok(mesh)
+}
+
+/// The triangles of glTF mesh `m` in its own space, into `geometry`.
+fn shared_mesh(
+    m: &gltf::Mesh<'_>,
+    buffers: &[gltf::buffer::Data],
+    geometry: &mut LoadedMesh,
+    warnings: &mut Vec<String>,
+    file: &str,
+) {
+    let (mut normals, mut uvs, mut flags) = (Vec::new(), Vec::new(), (false, false));
+    for prim in m.primitives() {
+        if let Err(e) = primitive(&prim, &Transform::default(), buffers, geometry, &mut normals, &mut uvs, &mut flags) {
+            warnings.push(format!("glTF `{file}`: mesh `{}`: {e}; skipped", m.name().unwrap_or("")));
+        }
+    }
+    geometry.normals = flags.0.then_some(normals);
+    geometry.uvs = flags.1.then_some(uvs);
 }
 
 fn node_name(n: &gltf::Node<'_>) -> String {

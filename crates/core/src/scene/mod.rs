@@ -12,7 +12,7 @@ pub mod transform;
 
 pub use crate::material::gloss_n_of_roughness;
 pub use asset::{
-    FileAlpha, FileCamera, FileLight, FileLightKind, FileMaterial, LoadedMesh, MeshCache, is_gltf, is_model,
+    FileAlpha, FileCamera, FileLight, FileLightKind, FileMaterial, LoadedMesh, MeshCache, SharedMesh, is_gltf, is_model,
 };
 pub use build::{
     MAX_FOCUS_DISTANCE, MAX_RADIUS, MAX_SPECULAR_SPHERES, MIN_LIGHT_RADIUS, Scene, SceneFeatures, parse_toml,
