@@ -3,11 +3,13 @@
 
 use crate::shape::{Shape, SurfaceHit, intersect_plane};
 use crate::stats::Stats;
+use crate::texture::Texture;
 use glam::{Affine3A, BVec4A, Mat3A, Vec2, Vec3A, Vec4};
 use obvhs::aabb::Aabb;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::{Ray, RayHit};
 use obvhs::{Boundable, BvhBuildParams};
+use std::sync::Arc;
 use std::time::Duration;
 
 /// What a primitive is part of.
@@ -62,6 +64,34 @@ pub struct Blas {
     prims: Vec<Primitive>,
     normals: Vec<Vec3A>,
     uvs: Vec<Vec2>,
+    /// Per scene material, its cut-out, if any (empty: the mesh has none, and pays nothing).
+    alpha: Vec<Option<AlphaCut>>,
+    /// Per scene material, its normal map, if any (empty: none, and nothing to pay).
+    normal_maps: Vec<Option<NormalMap>>,
+}
+
+/// A material's tangent-space normal map (glTF `normalTexture`): the shading normal becomes
+/// T·x + B·y + N·z for the texel's (x, y, z) = 2·c − 1, x and y times `scale`. T is the
+/// direction of growing u on the triangle, B that of shrinking v (the image's up, glTF's +y),
+/// both taken from the triangle's texture coordinates and made orthogonal to N.
+#[derive(Clone, Debug)]
+pub struct NormalMap {
+    /// Linear texels.
+    pub texture: Arc<Texture>,
+    /// Scales the tangent-plane components.
+    pub scale: f32,
+}
+
+/// A material's cut-out (glTF `alphaMode` `MASK`): where `factor` × the coverage texture is
+/// below `cutoff`, its triangles are not there, for every ray.
+#[derive(Clone, Debug)]
+pub struct AlphaCut {
+    /// Coverage (alpha) in every channel, looked up at the hit's texture coordinates.
+    pub texture: Arc<Texture>,
+    /// Multiplies the texture (glTF's base colour factor's alpha).
+    pub factor: f32,
+    /// Coverage below which there is no surface.
+    pub cutoff: f32,
 }
 
 /// One placement of a [`Blas`].
@@ -81,10 +111,63 @@ impl Blas {
     #[must_use]
     pub fn new(prims: Vec<Primitive>, normals: Vec<Vec3A>, uvs: Vec<Vec2>) -> Self {
         if prims.len() <= LINEAR_MAX {
-            return Self { bvh: None, prims, normals, uvs };
+            return Self { bvh: None, prims, normals, uvs, alpha: Vec::new(), normal_maps: Vec::new() };
         }
         let (bvh, prims) = build_bvh(&prims, 0.0, 0.0);
-        Self { bvh: Some(bvh), prims, normals, uvs }
+        Self { bvh: Some(bvh), prims, normals, uvs, alpha: Vec::new(), normal_maps: Vec::new() }
+    }
+
+    /// Gives the mesh cut-outs, per scene material (see [`AlphaCut`]).
+    #[must_use]
+    pub fn with_alpha(mut self, alpha: Vec<Option<AlphaCut>>) -> Self {
+        self.alpha = alpha;
+        self
+    }
+
+    /// Gives the mesh normal maps, per scene material (see [`NormalMap`]).
+    #[must_use]
+    pub fn with_normal_maps(mut self, maps: Vec<Option<NormalMap>>) -> Self {
+        self.normal_maps = maps;
+        self
+    }
+
+    /// The shading normal `ns` at the hit of `o + t·d` (t > `tmin`) on primitive `p`, through
+    /// its material's normal map if it has one (object space).
+    #[inline]
+    fn shading_normal(&self, p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, ns: Vec3A) -> Vec3A {
+        if self.normal_maps.is_empty() { ns } else { self.mapped_normal(p, o, d, tmin, ns) }
+    }
+
+    #[inline(never)]
+    fn mapped_normal(&self, p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, ns: Vec3A) -> Vec3A {
+        let (Owner::Surface(m), Shape::Triangle { e1, e2, uvs: k, .. }) = (p.owner, p.shape) else { return ns };
+        let Some(Some(map)) = self.normal_maps.get(m as usize) else { return ns };
+        if k == u32::MAX {
+            return ns;
+        }
+        let uv = &self.uvs[k as usize..k as usize + 3];
+        let (duv1, duv2) = (uv[1] - uv[0], uv[2] - uv[0]);
+        let det = duv1.x * duv2.y - duv1.y * duv2.x;
+        if det == 0.0 {
+            return ns;
+        }
+        // ∂p/∂u and ∂p/∂v from the edges and their coordinate differences.
+        let dpdu = (e1 * duv2.y - e2 * duv1.y) / det;
+        let dpdv = (e2 * duv1.x - e1 * duv2.x) / det;
+        let Some(t) = (dpdu - ns * ns.dot(dpdu)).try_normalize() else { return ns };
+        let b = ns.cross(t);
+        // The image's up is v shrinking: B points along −∂p/∂v (a mirrored layout flips it).
+        let b = if b.dot(dpdv) > 0.0 { -b } else { b };
+        let c = map.texture.sample(p.shape.uv_at(o, d, tmin, &self.uvs)) * 2.0 - Vec3A::ONE;
+        (t * (c.x * map.scale) + b * (c.y * map.scale) + ns * c.z).try_normalize().unwrap_or(ns)
+    }
+
+    /// Whether the hit of `o + t·d` (t > `tmin`) on primitive `p` falls in a cut-out.
+    #[inline(never)]
+    fn cut(&self, p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32) -> bool {
+        let Owner::Surface(m) = p.owner else { return false };
+        let Some(Some(a)) = self.alpha.get(m as usize) else { return false };
+        a.factor * a.texture.sample(p.shape.uv_at(o, d, tmin, &self.uvs)).x < a.cutoff
     }
 
     /// Object-space bounds.
@@ -111,12 +194,27 @@ impl Blas {
     /// Nearest hit of the object-space ray `o + t·d` in (tmin, tmax): (t, primitive), or
     /// infinity. The same parameter t as the world ray's, since `d` is not renormalised.
     fn closest(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, stats: &mut Stats) -> (f32, u32) {
+        // Meshes without cut-outs keep a loop without their test.
+        if self.alpha.is_empty() {
+            self.closest_in::<false>(o, d, tmin, tmax, stats)
+        } else {
+            self.closest_in::<true>(o, d, tmin, tmax, stats)
+        }
+    }
+
+    /// [`Blas::closest`], with or without cut-outs among the materials.
+    #[inline(always)]
+    fn closest_in<const CUTS: bool>(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, stats: &mut Stats) -> (f32, u32) {
+        let prim_t = |p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32| {
+            let t = p.shape.intersect(o, d, tmin, tmax);
+            if CUTS && t < tmax && self.cut(p, o, d, tmin) { f32::INFINITY } else { t }
+        };
         let mut best = (tmax, u32::MAX);
         match &self.bvh {
             None => {
                 for (i, p) in self.prims.iter().enumerate() {
                     stats.triangle_tests += 1;
-                    let t = p.shape.intersect(o, d, tmin, best.0);
+                    let t = prim_t(p, o, d, tmin, best.0);
                     if t < best.0 {
                         best = (t, i as u32);
                     }
@@ -126,7 +224,7 @@ impl Blas {
                 let mut hit = RayHit::none();
                 if bvh.ray_traverse(bvh_ray(o, d, tmin, tmax), &mut hit, |r, id| {
                     stats.triangle_tests += 1;
-                    self.prims[id].shape.intersect(r.origin, r.direction, r.tmin, r.tmax)
+                    prim_t(&self.prims[id], r.origin, r.direction, r.tmin, r.tmax)
                 }) {
                     best = (hit.t, hit.primitive_id);
                 }
@@ -562,6 +660,7 @@ impl Accel {
             let b = &self.blases[inst.blas as usize];
             let q = &b.prims[sub as usize];
             let (ng, ns) = q.shape.normals_at(o, d, best_t, tmin, &b.normals);
+            let ns = b.shading_normal(q, o, d, tmin, ns);
             let to_world = |n: Vec3A| (inst.normal_to_world * n).normalize();
             let surface = SurfaceHit { t: best_t, ng: to_world(ng), ns: to_world(ns) };
             return Some(Hit { surface, owner: q.owner, prim: best as u32, sub });

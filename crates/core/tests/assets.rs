@@ -309,3 +309,63 @@ fn a_changed_texture_changes_the_scene_hash() {
     assert_ne!(before, hash(), "partials of the old texture must not merge with the new");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn jpeg_textures_and_environment_maps_are_decoded_from_srgb() {
+    let dir = std::env::temp_dir().join(format!("penumbra-jpeg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // A uniform colour survives JPEG's compression to within a level or two.
+    let (r, g, b) = (200u8, 120u8, 40u8);
+    image::RgbImage::from_pixel(16, 16, image::Rgb([r, g, b])).save(dir.join("paint.jpg")).unwrap();
+    image::RgbImage::from_pixel(32, 16, image::Rgb([g, g, b])).save(dir.join("sky.jpg")).unwrap();
+    std::fs::write(dir.join("panel.mtl"), "newmtl paint\nKd 1 1 1\nmap_Kd paint.jpg\n").unwrap();
+    std::fs::write(
+        dir.join("panel.obj"),
+        "mtllib panel.mtl\nv -1 0 -1\nv 1 0 -1\nv 1 0 1\nv -1 0 1\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n\
+         usemtl paint\nf 1/1 3/3 2/2\nf 1/1 4/4 3/3\n",
+    )
+    .unwrap();
+    let text = "[camera]\nposition = [0, 3, 0.1]\nlook_at = [0, 0, 0]\n\
+        [environment]\nfile = \"sky.jpg\"\n[[objects]]\ntype = \"mesh\"\nfile = \"panel.obj\"\n";
+    let scene = Scene::from_toml(text, &dir.join("jpeg.toml"), &MeshCache::default()).unwrap_or_else(|e| panic!("{e}"));
+    let ray = Ray::new(Vec3A::new(0.2, 1.0, 0.3), Vec3A::NEG_Y, 0.0);
+    let hit = scene.accel.intersect_ray(&ray, &mut Stats::default()).expect("the panel");
+    let Owner::Surface(m) = hit.owner else { panic!() };
+    let kd = scene.material_at(m, &hit, &ray).kd;
+    let want = Vec3A::new(srgb(f32::from(r) / 255.0), srgb(f32::from(g) / 255.0), srgb(f32::from(b) / 255.0));
+    assert!((kd - want).abs().max_element() < 0.01, "JPEG texture: {kd} vs {want}");
+    let Some(Light::Environment(env)) = scene.environment.map(|i| &scene.lights[i as usize]) else { panic!() };
+    let sky = env.radiance(Vec3A::new(0.3, 0.5, -0.2).normalize());
+    let want = Vec3A::new(want.y, want.y, want.z);
+    assert!((sky - want).abs().max_element() < 0.01, "JPEG environment: {sky} vs {want}");
+}
+
+#[test]
+fn a_scene_changes_a_gltf_files_lights_by_name() {
+    let with = |edit: &str| {
+        toml_scene(&format!(
+            "[camera]\nposition = [0, 2, 8]\nlook_at = [0, 0.5, 0]\n\
+             [[objects]]\ntype = \"mesh\"\nfile = \"lamp.glb\"\ntranslate = [1, 0, 0]\n{edit}"
+        ))
+    };
+    // Brighter and warmer, where the file put it (moved with its object).
+    let s = with("[objects.lights.Lamp]\nscale = 2\ncolor = [1, 0.5, 0.25]\n").expect("scene");
+    let [Light::Point(l), Light::Mesh(_)] = &s.lights[..] else { panic!("{:?}", s.lights) };
+    let i = 2.0 * 40.0 / (4.0 * std::f32::consts::PI);
+    assert!(close(l.intensity, Vec3A::new(i, 0.5 * i, 0.25 * i), 1e-4), "{}", l.intensity);
+    assert!(close(l.position, Vec3A::new(3.0, 3.0, 2.0), 1e-6), "{}", l.position);
+    // The viewer saves it back as it was read.
+    let saved = toml::to_string(&s.desc).expect("serialise");
+    assert_eq!(penumbra_core::scene::parse_toml(&saved, Path::new("saved.toml")).expect(&saved), s.desc);
+    // Switched off: only the emissive panel is left.
+    let s = with("[objects.lights.Lamp]\nenabled = false\n").expect("scene");
+    assert!(matches!(s.lights[..], [Light::Mesh(_)]), "{:?}", s.lights);
+    // A name the file does not have, and a bad value, are errors naming file, line and field.
+    let e = with("[objects.lights.Lantern]\nscale = 2\n").err().expect("unknown light").to_string();
+    assert!(
+        e.contains("inline.toml:") && e.contains("objects[0].lights.Lantern") && e.contains("its lights: `Lamp`"),
+        "{e}"
+    );
+    let e = with("[objects.lights.Lamp]\nscale = -1\n").err().expect("negative scale").to_string();
+    assert!(e.contains("objects[0].lights.Lamp.scale") && e.contains(">= 0"), "{e}");
+}

@@ -6,7 +6,7 @@
 use super::desc::{CameraDesc, LightDesc, MaterialDesc, NormalMode, ObjectDesc, RenderDesc, SceneDesc, Weight};
 use crate::fsio::{MAX_MESH_BYTES, MAX_SCENE_BYTES, check_input, read_bounded, read_text_bounded};
 use crate::image_io::RgbImage;
-use crate::texture::{Texture, Wrap};
+use crate::texture::{Decode, Texture, Wrap};
 use glam::{Vec2, Vec3A};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -17,7 +17,7 @@ use std::sync::{Arc, Mutex};
 #[derive(Clone, Default)]
 pub struct MeshCache {
     meshes: Arc<Mutex<HashMap<PathBuf, Arc<LoadedMesh>>>>,
-    textures: Arc<Mutex<HashMap<(PathBuf, bool, [Wrap; 2]), Arc<Texture>>>>,
+    textures: Arc<Mutex<HashMap<(PathBuf, Decode, [Wrap; 2]), Arc<Texture>>>>,
     images: Arc<Mutex<HashMap<PathBuf, Arc<RgbImage>>>>,
 }
 
@@ -32,6 +32,53 @@ pub struct FileMaterial {
     pub diffuse_texture: Option<usize>,
     /// Index in [`LoadedMesh::textures`] of the texture multiplying the emission.
     pub emission_texture: Option<usize>,
+    /// glTF parameters mapped per hit (texture indices into [`LoadedMesh::textures`]), for a
+    /// material whose metallic, roughness or transmission comes from a texture.
+    pub pbr: Option<crate::material::Pbr>,
+    /// Its cut-out (glTF `alphaMode` `MASK`, and `BLEND` taken as one), if any.
+    pub alpha: Option<FileAlpha>,
+    /// Its tangent-space normal map (glTF `normalTexture`): an index in
+    /// [`LoadedMesh::textures`] and the scale of the tangent-plane components.
+    pub normal_map: Option<(usize, f32)>,
+}
+
+/// A model material's cut-out: coverage = `factor` × the alpha of texture `texture`; below
+/// `cutoff` there is no surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FileAlpha {
+    /// Coverage factor.
+    pub factor: f32,
+    /// Index in [`LoadedMesh::textures`] of the coverage texture (`None`: the factor alone).
+    pub texture: Option<usize>,
+    /// Coverage below which the surface is not there.
+    pub cutoff: f32,
+}
+
+impl FileAlpha {
+    /// Whether the whole material is cut away (its triangles are dropped at load).
+    #[must_use]
+    pub fn cuts_everything(&self) -> bool {
+        self.texture.is_none() && self.factor < self.cutoff
+    }
+}
+
+impl FileMaterial {
+    /// Whether some factor comes from a texture (the triangles then keep coordinates).
+    #[must_use]
+    pub fn is_textured(&self) -> bool {
+        self.diffuse_texture.is_some()
+            || self.emission_texture.is_some()
+            || self.pbr.is_some()
+            || self.alpha.is_some_and(|a| a.texture.is_some())
+            || self.normal_map.is_some()
+    }
+
+    /// Whether it has detail that a model's own BVH handles (a coverage texture, a normal
+    /// map): a model with such materials is always an instance.
+    #[must_use]
+    pub fn has_mesh_detail(&self) -> bool {
+        self.alpha.is_some_and(|a| a.texture.is_some()) || self.normal_map.is_some()
+    }
 }
 
 /// A camera found in a model file, in the file's world space.
@@ -56,10 +103,34 @@ pub struct FileCamera {
 pub struct FileLight {
     /// Name in the file (may be empty).
     pub name: String,
-    /// Position.
+    /// Position (unused by directional lights).
     pub position: Vec3A,
-    /// Radiant intensity per channel, W/sr.
+    /// Radiant intensity per channel, W/sr (point and spot lights), or irradiance, W/m²
+    /// (directional lights).
     pub intensity: Vec3A,
+    /// What kind of light.
+    pub kind: FileLightKind,
+}
+
+/// The kinds of [`FileLight`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FileLightKind {
+    /// Emits equally in every direction.
+    Point,
+    /// Emits along unit `direction`, falling off from cos θ_i to cos θ_o.
+    Spot {
+        /// Unit axis of the cone.
+        direction: Vec3A,
+        /// cos θ of the inner cone.
+        cos_inner: f32,
+        /// cos θ of the outer cone.
+        cos_outer: f32,
+    },
+    /// Parallel light travelling along unit `direction`.
+    Directional {
+        /// Unit direction of travel.
+        direction: Vec3A,
+    },
 }
 
 /// The triangles of one model file, in the file's world space (glTF node transforms applied).
@@ -79,25 +150,47 @@ pub struct LoadedMesh {
     pub textures: Vec<Arc<Texture>>,
     /// Cameras (glTF).
     pub cameras: Vec<FileCamera>,
-    /// Point lights (glTF `KHR_lights_punctual`).
+    /// Punctual lights (glTF `KHR_lights_punctual`).
     pub lights: Vec<FileLight>,
     /// Things the loader could not take and what it did instead, for the log.
     pub warnings: Vec<String>,
     /// Other files it read (MTL, textures, glTF buffers and images), in order.
     pub dependencies: Vec<PathBuf>,
+    /// Meshes the file places more than once (glTF meshes of several nodes), each stored once
+    /// in its own space: placed as instances, not copied into `positions`.
+    pub shared: Vec<SharedMesh>,
+}
+
+/// A mesh of a model file placed more than once (see [`LoadedMesh::shared`]).
+#[derive(Debug, Default)]
+pub struct SharedMesh {
+    /// Its triangles in its own space (only the geometry fields are used: `positions`,
+    /// `normals`, `uvs`, `material_of`; materials are the file's).
+    pub geometry: LoadedMesh,
+    /// Where the file places it: its nodes' world transforms.
+    pub placements: Vec<super::transform::Transform>,
 }
 
 impl LoadedMesh {
-    /// Number of triangles.
+    /// Number of triangles, each placement of a shared mesh counted.
     #[must_use]
     pub fn triangles(&self) -> usize {
         self.positions.len() / 3
+            + self.shared.iter().map(|m| m.geometry.triangles() * m.placements.len()).sum::<usize>()
     }
 
-    /// Bounds (min, max) of the triangles.
+    /// Bounds (min, max) of the triangles, shared meshes where they are placed.
     #[must_use]
     pub fn bounds(&self) -> (Vec3A, Vec3A) {
-        self.positions.iter().fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), p| (lo.min(*p), hi.max(*p)))
+        let placed = self
+            .shared
+            .iter()
+            .flat_map(|m| m.placements.iter().flat_map(|xf| m.geometry.positions.iter().map(|p| xf.point(*p))));
+        self.positions
+            .iter()
+            .copied()
+            .chain(placed)
+            .fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)))
     }
 }
 
@@ -136,13 +229,13 @@ impl MeshCache {
         Ok(img)
     }
 
-    /// The texture in image file `path`, decoded once per (file, colour space, wrap).
-    pub fn texture(&self, path: &Path, srgb: bool, wrap: [Wrap; 2]) -> Result<Arc<Texture>, String> {
-        let key = (path.to_path_buf(), srgb, wrap);
+    /// The texture in image file `path`, decoded once per (file, decoding, wrap).
+    pub fn texture(&self, path: &Path, decode: Decode, wrap: [Wrap; 2]) -> Result<Arc<Texture>, String> {
+        let key = (path.to_path_buf(), decode, wrap);
         if let Some(t) = self.textures.lock().ok().and_then(|c| c.get(&key).cloned()) {
             return Ok(t);
         }
-        let t = Arc::new(Texture::load(path, srgb, wrap)?);
+        let t = Arc::new(Texture::load(path, decode, wrap)?);
         if let Ok(mut c) = self.textures.lock() {
             c.insert(key, t.clone());
         }
@@ -328,7 +421,7 @@ fn mtl_material(
         // Options (`-s 1 1 1 name.png`) come first; the file name is the last word then.
         let name = if file.starts_with('-') { file.split_whitespace().last().unwrap_or(file) } else { file.trim() };
         let full = mtl.parent().unwrap_or(Path::new(".")).join(name);
-        let t = cache.texture(&full, true, [Wrap::Repeat; 2]).map_err(|e| {
+        let t = cache.texture(&full, Decode::Srgb, [Wrap::Repeat; 2]).map_err(|e| {
             let line = line_of(mtl_text, key, name).unwrap_or(0);
             format!("{}:{line}: {key} `{name}`: {e}", mtl.display())
         })?;
@@ -353,7 +446,15 @@ fn mtl_material(
     let ke = if emission_texture.is_some() && m.emissive.is_none() { [1.0; 3] } else { ke };
     desc.diffuse = Some(kd);
     desc.emission = (max3(ke) > 0.0).then_some(ke);
-    Ok(FileMaterial { name: m.name.clone(), desc, diffuse_texture, emission_texture })
+    Ok(FileMaterial {
+        name: m.name.clone(),
+        desc,
+        diffuse_texture,
+        emission_texture,
+        pbr: None,
+        alpha: None,
+        normal_map: None,
+    })
 }
 
 /// The scene of a model file opened on its own: the model, its camera `camera` (a name or an
@@ -442,6 +543,7 @@ pub fn model_scene_desc(
         translate: None,
         velocity: None,
         file_lights: true,
+        lights: std::collections::BTreeMap::new(),
     };
     let desc = SceneDesc {
         name: path.file_stem().map(|s| s.to_string_lossy().into_owned()),

@@ -1,17 +1,19 @@
 //! Parsing, validation and building of render-ready scenes.
 
-use super::asset::{LoadedMesh, MeshCache};
+use super::asset::{FileAlpha, FileLight, FileLightKind, FileMaterial, LoadedMesh, MeshCache};
 use super::desc::{IntegratorKind, LightDesc, MaterialDesc, NormalMode, ObjectDesc, Rotate, Scale, SceneDesc, V3};
 use super::error::{SceneError, location_of};
 use super::spans::{Step, path_at, path_string, span_of};
 use super::transform::Transform;
-use crate::accel::{Accel, Blas, Hit, Instance, Owner, Plane, Primitive};
+use crate::accel::{Accel, AlphaCut, Blas, Hit, Instance, NormalMap, Owner, Plane, Primitive};
 use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
 use crate::fsio::{MAX_SCENE_BYTES, read_text_bounded};
 use crate::interaction::Ray;
-use crate::light::{EmitTriangle, EnvironmentLight, Light, MeshLight, PointLight, SphereLight};
-use crate::material::Material;
+use crate::light::{
+    DirectionalLight, EmitTriangle, EnvironmentLight, Light, MeshLight, PointLight, SphereLight, SpotLight,
+};
+use crate::material::{Material, Pbr};
 use crate::settings::RenderSettings;
 use crate::shape::Shape;
 use crate::texture::Texture;
@@ -83,6 +85,9 @@ pub struct Scene {
     pub specular_spheres: Vec<(Vec3A, f32)>,
     /// Textures of the materials, shared with the cache (empty without textured models).
     pub textures: Vec<Arc<Texture>>,
+    /// glTF parameters of the materials mapped per hit (`Material::pbr`), empty without
+    /// metallic-roughness or transmission textures.
+    pub pbr: Vec<Pbr>,
     /// What building decided on its own (defaults, fallbacks of model files), for the log.
     pub notes: Vec<String>,
     /// Per material, the index of the mesh light made of its emitting triangles, or
@@ -131,6 +136,17 @@ impl Scene {
         }
         if let Some(t) = mat.emission_texture {
             out.emission *= self.textures[t as usize].sample(uv);
+        }
+        if let Some(p) = mat.pbr {
+            let p = &self.pbr[p as usize];
+            let tex = |t: Option<u32>| t.map_or(Vec3A::ONE, |t| self.textures[t as usize].sample(uv));
+            let mr = tex(p.metallic_roughness_texture);
+            let l = p.lobes(tex(p.base_texture), mr.z, mr.y, tex(p.transmission_texture).x);
+            out.kd = l.kd;
+            out.kr = l.kr;
+            out.reflection = Reflection::from_exponent(l.gloss_n);
+            out.kt = l.kt;
+            out.transmission = Transmission::from_exponent(l.translucency_n);
         }
         Cow::Owned(out)
     }
@@ -246,8 +262,9 @@ impl Scene {
         let mut normals = Vec::new();
         let mut uvs = Vec::new();
         let mut textures = Vec::new();
+        let mut pbr = Vec::new();
         let mut notes = Vec::new();
-        let mut file_point_lights = Vec::new();
+        let mut file_lights_placed = Vec::new();
         let mut dependencies = Vec::new();
         // Meshes placed more than once (same file, material and normals) become instances.
         let mut placements: HashMap<(String, Option<String>, NormalMode), usize> = HashMap::new();
@@ -257,6 +274,7 @@ impl Scene {
             }
         }
         let mut blas_of = HashMap::new();
+        let mut shared_blas = HashMap::new();
         let (mut blases, mut instances) = (Vec::new(), Vec::new());
         let base_dir = path.parent().unwrap_or(Path::new("."));
         let moving_possible = camera.shutter_close > camera.shutter_open;
@@ -326,7 +344,17 @@ impl Scene {
                         owner: Owner::Surface(mat_of(material)?),
                     });
                 }
-                ObjectDesc::Mesh { file, material, normals: mode, scale, rotate, translate, velocity, file_lights } => {
+                ObjectDesc::Mesh {
+                    file,
+                    material,
+                    normals: mode,
+                    scale,
+                    rotate,
+                    translate,
+                    velocity,
+                    file_lights,
+                    lights: edits,
+                } => {
                     let xf = transform_of(&ctx, &p, *translate, rotate.as_ref(), *scale)?;
                     let fixed = material.as_ref().map(mat_of).transpose()?;
                     let velocity = vel(velocity)?;
@@ -338,7 +366,7 @@ impl Scene {
                         NormalMode::Flat => false,
                         NormalMode::Auto => mesh.normals.is_some(),
                         NormalMode::Smooth => {
-                            if mesh.normals.is_none() {
+                            if mesh.normals.is_none() && mesh.shared.iter().all(|m| m.geometry.normals.is_none()) {
                                 return Err(ctx.err(
                                     &at(&p, "normals"),
                                     format!("`smooth` needs vertex normals, and `{file}` has none"),
@@ -348,22 +376,35 @@ impl Scene {
                         }
                     };
                     let key = (file.clone(), material.clone(), *mode);
-                    let placed_once = placements.get(&key).is_none_or(|&n| n < 2);
+                    // Cut-outs and normal maps are applied in a mesh's own BVH: a model with some
+                    // is an instance even when placed once, so other scenes pay nothing for them.
+                    let cut_out = fixed.is_none() && mesh.materials.iter().any(FileMaterial::has_mesh_detail);
+                    let placed_once = placements.get(&key).is_none_or(|&n| n < 2) && !cut_out;
                     let known = blas_of.get(&key).copied();
                     let slots = match (fixed, known) {
                         (_, Some(_)) => Vec::new(),
                         (Some(m), None) => vec![m; mesh.materials.len() + 1],
-                        (None, None) => {
-                            file_material_slots(&ctx, &at(&p, "file"), &mesh, &names, &mut materials, &mut textures)?
-                        }
+                        (None, None) => file_material_slots(
+                            &ctx,
+                            &at(&p, "file"),
+                            &mesh,
+                            &names,
+                            (&mut materials, &mut textures, &mut pbr),
+                        )?,
                     };
                     let file_materials = fixed.is_none();
                     if placed_once {
-                        MeshGeometry { mesh: &mesh, xf: &xf, smooth, velocity, slots: &slots, file_materials }.add(
-                            &mut prims,
-                            &mut normals,
-                            &mut uvs,
-                        );
+                        let materials = &mesh.materials;
+                        MeshGeometry {
+                            mesh: &mesh,
+                            materials,
+                            xf: &xf,
+                            smooth,
+                            velocity,
+                            slots: &slots,
+                            file_materials,
+                        }
+                        .add(&mut prims, &mut normals, &mut uvs);
                     } else {
                         // Placed more than once: stored once in object space, placed by instances.
                         let b = known.unwrap_or_else(|| {
@@ -371,6 +412,7 @@ impl Scene {
                             let identity = Transform::default();
                             MeshGeometry {
                                 mesh: &mesh,
+                                materials: &mesh.materials,
                                 xf: &identity,
                                 smooth,
                                 velocity: Vec3A::ZERO,
@@ -378,20 +420,72 @@ impl Scene {
                                 file_materials,
                             }
                             .add(&mut bp, &mut bn, &mut bu);
-                            blases.push(Blas::new(bp, bn, bu));
-                            blas_of.insert(key, blases.len() as u32 - 1);
+                            let (alpha, maps) =
+                                if cut_out { mesh_detail(&mesh, &slots) } else { (Vec::new(), Vec::new()) };
+                            blases.push(Blas::new(bp, bn, bu).with_alpha(alpha).with_normal_maps(maps));
+                            blas_of.insert(key.clone(), blases.len() as u32 - 1);
                             blases.len() as u32 - 1
                         });
                         if let Some(prim) = place(&blases[b as usize], b, &xf, velocity, &mut instances) {
                             prims.push(prim);
                         }
                     }
+                    // Meshes the file places more than once: stored once, placed by instances.
+                    for (k, part) in mesh.shared.iter().enumerate() {
+                        let b = match shared_blas.get(&(key.clone(), k)) {
+                            Some(&b) => b,
+                            None => {
+                                let (mut bp, mut bn, mut bu) = (Vec::new(), Vec::new(), Vec::new());
+                                MeshGeometry {
+                                    mesh: &part.geometry,
+                                    materials: &mesh.materials,
+                                    xf: &Transform::default(),
+                                    smooth: *mode != NormalMode::Flat && part.geometry.normals.is_some(),
+                                    velocity: Vec3A::ZERO,
+                                    slots: &slots,
+                                    file_materials,
+                                }
+                                .add(&mut bp, &mut bn, &mut bu);
+                                let (alpha, maps) =
+                                    if cut_out { mesh_detail(&mesh, &slots) } else { (Vec::new(), Vec::new()) };
+                                blases.push(Blas::new(bp, bn, bu).with_alpha(alpha).with_normal_maps(maps));
+                                shared_blas.insert((key.clone(), k), blases.len() as u32 - 1);
+                                blases.len() as u32 - 1
+                            }
+                        };
+                        for node in &part.placements {
+                            let placed = xf.after(node);
+                            if let Some(prim) = place(&blases[b as usize], b, &placed, velocity, &mut instances) {
+                                prims.push(prim);
+                            }
+                        }
+                    }
+                    for name in edits.keys() {
+                        if !mesh.lights.iter().any(|l| &l.name == name) {
+                            let known: Vec<_> = mesh.lights.iter().map(|l| format!("`{}`", l.name)).collect();
+                            return Err(ctx.err(
+                                &at(&at(&p, "lights"), name),
+                                format!(
+                                    "`{file}` has no light `{name}` (its lights: {})",
+                                    if known.is_empty() { "none".into() } else { known.join(", ") }
+                                ),
+                            ));
+                        }
+                    }
                     if *file_lights {
-                        file_point_lights.extend(
-                            mesh.lights
-                                .iter()
-                                .map(|l| PointLight { position: xf.point(l.position), intensity: l.intensity }),
-                        );
+                        for l in &mesh.lights {
+                            let mut placed = place_light(l, &xf);
+                            if let Some(e) = edits.get(&l.name) {
+                                let q = at(&at(&p, "lights"), &l.name);
+                                if !e.enabled {
+                                    continue;
+                                }
+                                let k = e.scale.map_or(Ok(1.0), |s| non_negative(&ctx, &at(&q, "scale"), s))?;
+                                let tint = e.color.map_or(Ok(Vec3A::ONE), |c| color(&ctx, &at(&q, "color"), c))?;
+                                placed.intensity *= tint * k;
+                            }
+                            file_lights_placed.push(placed);
+                        }
                     }
                 }
             }
@@ -405,7 +499,8 @@ impl Scene {
             }
             lights.push(light);
         }
-        lights.extend(file_point_lights.into_iter().map(Light::Point));
+        let sphere = bounding_sphere(&prims, &camera);
+        lights.extend(file_lights_placed.into_iter().map(|l| l.light(sphere)));
         let environment = match &desc.environment {
             None => None,
             Some(e) => {
@@ -420,7 +515,7 @@ impl Scene {
                 let env = EnvironmentLight::new(img.width as usize, img.height as usize, &img.rgb, scale, rotate);
                 match env {
                     Some(env) => {
-                        lights.push(Light::Environment(env));
+                        lights.push(Light::Environment(env.around(sphere.0, sphere.1)));
                         Some(lights.len() as u32 - 1)
                     }
                     None => {
@@ -477,6 +572,7 @@ impl Scene {
             features,
             specular_spheres,
             textures,
+            pbr,
             notes,
             emitter_of,
             environment,
@@ -542,8 +638,7 @@ fn file_material_slots(
     p: &[Step],
     mesh: &LoadedMesh,
     names: &HashMap<String, u32>,
-    materials: &mut Vec<Material>,
-    textures: &mut Vec<Arc<Texture>>,
+    (materials, textures, pbr): (&mut Vec<Material>, &mut Vec<Arc<Texture>>, &mut Vec<Pbr>),
 ) -> Result<Vec<u32>, SceneError> {
     let mut slots = Vec::with_capacity(mesh.materials.len() + 1);
     let mut texture_index = |t: Option<usize>| -> Option<u32> {
@@ -565,6 +660,16 @@ fn file_material_slots(
             .map_err(|e| ctx.err(p, format!("material `{}`: {}", fm.name, e.message)))?;
         m.diffuse_texture = texture_index(fm.diffuse_texture);
         m.emission_texture = texture_index(fm.emission_texture);
+        if let Some(p) = &fm.pbr {
+            let mut remap = |t: Option<u32>| texture_index(t.map(|t| t as usize));
+            pbr.push(Pbr {
+                base_texture: remap(p.base_texture),
+                metallic_roughness_texture: remap(p.metallic_roughness_texture),
+                transmission_texture: remap(p.transmission_texture),
+                ..*p
+            });
+            m.pbr = Some(pbr.len() as u32 - 1);
+        }
         slots.push(materials.len() as u32);
         materials.push(m);
     }
@@ -637,6 +742,69 @@ fn emitting_meshes(
         .collect()
 }
 
+/// A model file's light placed in the scene by `xf` (still in file form: a directional light
+/// needs the scene's bounds, known once every object is placed).
+fn place_light(l: &FileLight, xf: &Transform) -> FileLight {
+    let axis = |d: Vec3A| xf.vector(d).normalize_or_zero();
+    let kind = match l.kind {
+        FileLightKind::Point => FileLightKind::Point,
+        FileLightKind::Spot { direction, cos_inner, cos_outer } => {
+            FileLightKind::Spot { direction: axis(direction), cos_inner, cos_outer }
+        }
+        FileLightKind::Directional { direction } => FileLightKind::Directional { direction: axis(direction) },
+    };
+    FileLight { name: l.name.clone(), position: xf.point(l.position), intensity: l.intensity, kind }
+}
+
+impl FileLight {
+    /// The render-ready light; `sphere` (centre, radius) bounds the scene, which a directional
+    /// light's photons cover.
+    fn light(self, (scene_center, scene_radius): (Vec3A, f32)) -> Light {
+        let (position, intensity) = (self.position, self.intensity);
+        match self.kind {
+            FileLightKind::Point => Light::Point(PointLight { position, intensity }),
+            FileLightKind::Spot { direction, cos_inner, cos_outer } => {
+                Light::Spot(SpotLight { position, direction, intensity, cos_inner, cos_outer })
+            }
+            FileLightKind::Directional { direction } => {
+                Light::Directional(DirectionalLight { direction, irradiance: intensity, scene_center, scene_radius })
+            }
+        }
+    }
+}
+
+/// The sphere (centre, radius) around the bounded primitives at time 0, or around the camera
+/// and its look-at point when there are none (a scene of planes).
+fn bounding_sphere(prims: &[Primitive], camera: &Camera) -> (Vec3A, f32) {
+    let (lo, hi) = prims.iter().fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), p| {
+        let (a, b) = p.shape.bounds();
+        (lo.min(a), hi.max(b))
+    });
+    if lo.is_finite() && hi.is_finite() {
+        let radius = (0.5 * (hi - lo).length()).max(1e-3);
+        return ((lo + hi) * 0.5, radius);
+    }
+    let target = camera.position + camera.forward * camera.focus_distance;
+    ((camera.position + target) * 0.5, (0.5 * camera.focus_distance).max(1e-3))
+}
+
+/// Per scene material, the cut-out and the normal map of the file material it stands for
+/// (`slots` maps file materials to scene materials). They are the mesh's detail: a scene
+/// material replacing the file's by name keeps them.
+fn mesh_detail(mesh: &LoadedMesh, slots: &[u32]) -> (Vec<Option<AlphaCut>>, Vec<Option<NormalMap>>) {
+    let n = slots.iter().max().map_or(0, |&m| m as usize + 1);
+    let (mut cuts, mut maps) = (vec![None; n], vec![None; n]);
+    for (fm, &slot) in mesh.materials.iter().zip(slots) {
+        if let Some(FileAlpha { factor, texture: Some(t), cutoff }) = fm.alpha {
+            cuts[slot as usize] = Some(AlphaCut { texture: mesh.textures[t].clone(), factor, cutoff });
+        }
+        if let Some((t, scale)) = fm.normal_map {
+            maps[slot as usize] = Some(NormalMap { texture: mesh.textures[t].clone(), scale });
+        }
+    }
+    (cuts, maps)
+}
+
 /// The instance primitive placing mesh `b` (index `index`) by `xf`, its placement recorded in
 /// `instances`; `None` for an empty mesh.
 fn place(b: &Blas, index: u32, xf: &Transform, velocity: Vec3A, instances: &mut Vec<Instance>) -> Option<Primitive> {
@@ -658,7 +826,10 @@ fn place(b: &Blas, index: u32, xf: &Transform, velocity: Vec3A, instances: &mut 
 
 /// One placed model's triangles on their way into the BVH.
 struct MeshGeometry<'a> {
+    /// The triangles (of the file, or of one of its shared meshes).
     mesh: &'a LoadedMesh,
+    /// The file's materials.
+    materials: &'a [FileMaterial],
     xf: &'a Transform,
     smooth: bool,
     velocity: Vec3A,
@@ -689,6 +860,9 @@ impl MeshGeometry<'_> {
                 _ => u32::MAX,
             };
             let m = mesh.material_of[k];
+            if self.file_materials && self.material_is_cut_away(m) {
+                continue;
+            }
             let slot = if m == u32::MAX { default_slot } else { self.slots[m as usize] };
             let uv_idx = match &mesh.uvs {
                 Some(t) if self.file_materials && self.material_is_textured(m) => {
@@ -705,12 +879,14 @@ impl MeshGeometry<'_> {
         }
     }
 
+    /// Whether file material `m` is cut away everywhere (a coverage factor below its cutoff).
+    fn material_is_cut_away(&self, m: u32) -> bool {
+        self.materials.get(m as usize).and_then(|fm| fm.alpha).is_some_and(|a| a.cuts_everything())
+    }
+
     /// Whether file material `m` has a texture (only such triangles keep coordinates).
     fn material_is_textured(&self, m: u32) -> bool {
-        self.mesh
-            .materials
-            .get(m as usize)
-            .is_some_and(|fm| fm.diffuse_texture.is_some() || fm.emission_texture.is_some())
+        self.materials.get(m as usize).is_some_and(FileMaterial::is_textured)
     }
 }
 
@@ -866,6 +1042,7 @@ fn build_material(ctx: &Ctx<'_>, p: &[Step], m: &MaterialDesc) -> Result<Materia
         emission,
         diffuse_texture: None,
         emission_texture: None,
+        pbr: None,
     })
 }
 

@@ -1,12 +1,13 @@
 //! glTF 2.0 (`.gltf` with `.bin`, and `.glb`) through the `gltf` crate: the default scene's
 //! node tree with TRS and matrix transforms flattened into world-space triangles, perspective
-//! cameras, `KHR_lights_punctual` point lights, and materials mapped onto Penumbra's model
+//! cameras, `KHR_lights_punctual` point, spot and directional lights, and materials mapped onto Penumbra's model
 //! (the mapping and its reasons are in `docs/scene-format.md`).
 
-use super::asset::{FileCamera, FileLight, FileMaterial, LoadedMesh, MeshCache};
+use super::asset::{FileAlpha, FileCamera, FileLight, FileLightKind, FileMaterial, LoadedMesh, MeshCache};
 use super::desc::{MaterialDesc, Weight};
 use super::transform::Transform;
-use crate::texture::{Texture, Wrap};
+use crate::material::Pbr;
+use crate::texture::{Decode, Texture, Wrap};
 use glam::{Affine3A, Mat4, Vec2, Vec3A};
 use std::collections::HashMap;
 use std::path::Path;
@@ -41,7 +42,7 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
     }
     let mut images = Images { path, dir, cache, buffers: &buffers, loaded: HashMap::new() };
     for m in g.document.materials() {
-        let fm = material(&m, &mut images, &mut mesh.textures)
+        let fm = material(&m, &mut images, &mut mesh.textures, &mut mesh.warnings)
             .map_err(|e| format!("glTF `{name}`: material `{}`: {e}", m.name().unwrap_or("")))?;
         mesh.materials.push(fm);
     }
@@ -53,6 +54,16 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
     let mut normals = Vec::new();
     let mut uvs = Vec::new();
     let mut flags = (false, false);
+    // Meshes of more than one node are stored once in their own space and placed by each node.
+    let mut uses: HashMap<usize, usize> = HashMap::new();
+    let mut walk: Vec<gltf::Node<'_>> = scene.nodes().collect();
+    while let Some(n) = walk.pop() {
+        if let Some(m) = n.mesh() {
+            *uses.entry(m.index()).or_default() += 1;
+        }
+        walk.extend(n.children());
+    }
+    let mut shared_of: HashMap<usize, usize> = HashMap::new();
     let mut stack: Vec<(gltf::Node<'_>, Transform)> = scene.nodes().map(|n| (n, Transform::default())).collect();
     while let Some((node, parent)) = stack.pop() {
         let local = Mat4::from_cols_array_2d(&node.transform().matrix());
@@ -61,7 +72,21 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
             mesh.warnings.push(format!("glTF `{name}`: node `{}` has a singular transform; skipped", node_name(&node)));
             continue;
         }
-        if let Some(m) = node.mesh() {
+        if let Some(m) = node.mesh()
+            && uses.get(&m.index()).is_some_and(|&n| n > 1)
+        {
+            let k = match shared_of.get(&m.index()) {
+                Some(&k) => k,
+                None => {
+                    let mut part = super::asset::SharedMesh::default();
+                    shared_mesh(&m, &buffers, &mut part.geometry, &mut mesh.warnings, &name.to_string());
+                    mesh.shared.push(part);
+                    shared_of.insert(m.index(), mesh.shared.len() - 1);
+                    mesh.shared.len() - 1
+                }
+            };
+            mesh.shared[k].placements.push(world);
+        } else if let Some(m) = node.mesh() {
             for prim in m.primitives() {
                 let ok = primitive(&prim, &world, &buffers, &mut mesh, &mut normals, &mut uvs, &mut flags);
                 if let Err(e) = ok {
@@ -97,12 +122,31 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
     Ok(mesh)
 }
 
+/// The triangles of glTF mesh `m` in its own space, into `geometry`.
+fn shared_mesh(
+    m: &gltf::Mesh<'_>,
+    buffers: &[gltf::buffer::Data],
+    geometry: &mut LoadedMesh,
+    warnings: &mut Vec<String>,
+    file: &str,
+) {
+    let (mut normals, mut uvs, mut flags) = (Vec::new(), Vec::new(), (false, false));
+    for prim in m.primitives() {
+        if let Err(e) = primitive(&prim, &Transform::default(), buffers, geometry, &mut normals, &mut uvs, &mut flags) {
+            warnings.push(format!("glTF `{file}`: mesh `{}`: {e}; skipped", m.name().unwrap_or("")));
+        }
+    }
+    geometry.normals = flags.0.then_some(normals);
+    geometry.uvs = flags.1.then_some(uvs);
+}
+
 fn node_name(n: &gltf::Node<'_>) -> String {
     n.name().map_or_else(|| format!("#{}", n.index()), str::to_string)
 }
 
-/// A `KHR_lights_punctual` light: points as point lights (W/sr = cd / 683), spots as points
-/// without their cone, directional lights left out; each simplification is a warning.
+/// A `KHR_lights_punctual` light: intensities in candela (point, spot) or lux (directional)
+/// become W/sr or W/m² through 683 lm/W; spots and suns shine along the node's −z. `range` is
+/// ignored (lights fall off as 1/d² to infinity, as glTF allows), with a warning.
 fn light(
     l: &gltf::khr_lights_punctual::Light<'_>,
     node: &gltf::Node<'_>,
@@ -112,18 +156,22 @@ fn light(
 ) {
     use gltf::khr_lights_punctual::Kind;
     let label = l.name().map_or_else(|| node_name(node), str::to_string);
-    let intensity = Vec3A::from_array(l.color()) * (l.intensity().max(0.0) / LUMENS_PER_WATT);
-    match l.kind() {
-        Kind::Directional => {
-            mesh.warnings.push(format!("glTF `{file}`: directional light `{label}` is not supported yet; left out"));
-            return;
-        }
-        Kind::Spot { .. } => mesh
-            .warnings
-            .push(format!("glTF `{file}`: spot light `{label}` is lit as a point light (its cone is ignored)")),
-        Kind::Point => {}
+    let intensity = Vec3A::from_array(l.color()).max(Vec3A::ZERO) * (l.intensity().max(0.0) / LUMENS_PER_WATT);
+    let axis = world.vector(-Vec3A::Z).normalize_or_zero();
+    if l.range().is_some() {
+        mesh.warnings.push(format!("glTF `{file}`: light `{label}`: `range` is ignored (no cut-off)"));
     }
-    mesh.lights.push(FileLight { name: label, position: world.point(Vec3A::ZERO), intensity });
+    let kind = match l.kind() {
+        Kind::Point => FileLightKind::Point,
+        Kind::Directional => FileLightKind::Directional { direction: axis },
+        Kind::Spot { inner_cone_angle, outer_cone_angle } => {
+            // glTF: 0 <= inner < outer <= π/2; clamp what a file gets wrong instead of failing.
+            let outer = outer_cone_angle.clamp(0.0, std::f32::consts::FRAC_PI_2);
+            let inner = inner_cone_angle.clamp(0.0, outer);
+            FileLightKind::Spot { direction: axis, cos_inner: inner.cos(), cos_outer: outer.cos() }
+        }
+    };
+    mesh.lights.push(FileLight { name: label, position: world.point(Vec3A::ZERO), intensity, kind });
 }
 
 /// Appends the triangles of one primitive in world space.
@@ -184,22 +232,26 @@ struct Images<'a> {
     dir: &'a Path,
     cache: &'a MeshCache,
     buffers: &'a [gltf::buffer::Data],
-    loaded: HashMap<(usize, bool, [Wrap; 2]), Arc<Texture>>,
+    loaded: HashMap<(usize, Decode, [Wrap; 2]), Arc<Texture>>,
 }
 
 impl Images<'_> {
-    fn texture(&mut self, info: &gltf::texture::Info<'_>, srgb: bool) -> Result<Arc<Texture>, String> {
+    fn texture(&mut self, info: &gltf::texture::Info<'_>, decode: Decode) -> Result<Arc<Texture>, String> {
         if info.tex_coord() != 0 {
             return Err("texture coordinates other than TEXCOORD_0 are not supported".into());
         }
-        let t = info.texture();
+        self.view(info.texture(), decode)
+    }
+
+    /// The image of texture `t` with its sampler's wrap modes.
+    fn view(&mut self, t: gltf::texture::Texture<'_>, decode: Decode) -> Result<Arc<Texture>, String> {
         let wrap = [t.sampler().wrap_s(), t.sampler().wrap_t()].map(|w| match w {
             gltf::texture::WrappingMode::ClampToEdge => Wrap::Clamp,
             gltf::texture::WrappingMode::MirroredRepeat => Wrap::Mirror,
             gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
         });
         let image = t.source();
-        let key = (image.index(), srgb, wrap);
+        let key = (image.index(), decode, wrap);
         if let Some(t) = self.loaded.get(&key) {
             return Ok(t.clone());
         }
@@ -209,76 +261,126 @@ impl Images<'_> {
                 let bytes = data.get(view.offset()..view.offset() + view.length()).ok_or("image view out of range")?;
                 let img = image::load_from_memory(bytes)
                     .map_err(|e| format!("image {} in `{}`: {e}", image.index(), self.path.display()))?;
-                Arc::new(Texture::from_image(&img, srgb, wrap))
+                Arc::new(Texture::from_image(&img, decode, wrap))
             }
             gltf::image::Source::Uri { uri, .. } if uri.starts_with("data:") => {
                 return Err(format!("image {} is a data URI (not supported; use a .glb or a file)", image.index()));
             }
-            gltf::image::Source::Uri { uri, .. } => self.cache.texture(&self.dir.join(uri), srgb, wrap)?,
+            gltf::image::Source::Uri { uri, .. } => self.cache.texture(&self.dir.join(uri), decode, wrap)?,
         };
         self.loaded.insert(key, tex.clone());
         Ok(tex)
     }
 }
 
-/// Roughness -> gloss N: matching the Gaussian cores of a microfacet lobe of width α =
-/// roughness² (reflected directions lie at twice the microfacet angle: exp(−θ²/(4α²))) and of
-/// the gloss lobe (exp(−Nθ²/8)) gives N = 2/α². Below this roughness the lobe is a mirror.
-const MIRROR_ROUGHNESS: f32 = 0.02;
-
-/// The gloss exponent of a glTF roughness (`None` = mirror).
-#[must_use]
-pub fn gloss_n_of_roughness(roughness: f32) -> Option<f32> {
-    let r = roughness.clamp(0.0, 1.0);
-    (r >= MIRROR_ROUGHNESS).then(|| 2.0 / (r * r * r * r))
-}
-
-/// A glTF material in Penumbra's terms.
+/// A glTF material in Penumbra's terms: its factors mapped by [`Pbr::lobes`]; with a
+/// metallic-roughness or transmission texture, also the [`Pbr`] parameters that map them per
+/// hit (the base colour texture then goes with them).
 fn material(
     m: &gltf::Material<'_>,
     images: &mut Images<'_>,
     textures: &mut Vec<Arc<Texture>>,
+    warnings: &mut Vec<String>,
 ) -> Result<FileMaterial, String> {
     let pbr = m.pbr_metallic_roughness();
-    let [r, g, b, _alpha] = pbr.base_color_factor();
-    let base = Vec3A::new(r, g, b).max(Vec3A::ZERO);
-    let metallic = pbr.metallic_factor().clamp(0.0, 1.0);
-    let gloss_n = gloss_n_of_roughness(pbr.roughness_factor());
+    let [r, g, b, alpha] = pbr.base_color_factor();
     // KHR_materials_specular: the dielectric reflectance F0 = 0.04 (ior 1.5) scaled by the
     // factor and colour; factor 0 means no specular layer at all.
     let (spec_factor, spec_color) =
         m.specular().map_or((1.0, Vec3A::ONE), |s| (s.specular_factor(), Vec3A::from_array(s.specular_color_factor())));
     let ior = m.ior().unwrap_or(1.5);
     let f0 = ((ior - 1.0) / (ior + 1.0)).powi(2);
-    let transmission = m.transmission().map_or(0.0, |t| t.transmission_factor()).clamp(0.0, 1.0) * (1.0 - metallic);
-    let dielectric_spec = spec_color * (f0 * spec_factor.clamp(0.0, 1.0));
-    let mut desc = MaterialDesc::default();
-    let kr = dielectric_spec * (1.0 - metallic) + base * metallic;
-    let kd = base * (1.0 - metallic) * (1.0 - transmission) * (1.0 - dielectric_spec.max_element()).max(0.0);
-    desc.diffuse = Some(kd.to_array());
-    if transmission > 0.0 {
-        // A rough or clear dielectric: Fresnel weighs reflection against refraction.
-        desc.k_transmitted = Some(Weight::Rgb((base * transmission).to_array()));
-        desc.k_reflected = Some(Weight::Scalar(spec_factor.clamp(0.0, 1.0)));
+    let spec_factor = spec_factor.clamp(0.0, 1.0);
+    let factors = Pbr {
+        base: Vec3A::new(r, g, b).max(Vec3A::ZERO),
+        metallic: pbr.metallic_factor().clamp(0.0, 1.0),
+        roughness: pbr.roughness_factor(),
+        transmission: m.transmission().map_or(0.0, |t| t.transmission_factor()).clamp(0.0, 1.0),
+        dielectric_spec: spec_color * (f0 * spec_factor),
+        spec_factor,
+        base_texture: None,
+        metallic_roughness_texture: None,
+        transmission_texture: None,
+    };
+    let lobes = factors.lobes(Vec3A::ONE, 1.0, 1.0, 1.0);
+    let mut desc = MaterialDesc { diffuse: Some(lobes.kd.to_array()), ..MaterialDesc::default() };
+    if factors.transmits() {
+        desc.k_transmitted = Some(Weight::Rgb(lobes.kt.to_array()));
+        desc.k_reflected = Some(Weight::Scalar(spec_factor));
         desc.fresnel = true;
         desc.ior = Some(ior.max(1e-3));
-        desc.gloss_n = gloss_n;
-        // The translucency lobe cos^N θ ≈ exp(−Nθ²/2) is as wide as the gloss lobe at N/4.
-        desc.translucency_n = gloss_n.map(|n| n / 4.0);
-    } else if kr.max_element() > 0.0 {
-        desc.k_reflected = Some(Weight::Rgb(kr.to_array()));
-        desc.gloss_n = gloss_n;
+        desc.gloss_n = lobes.gloss_n;
+        desc.translucency_n = lobes.translucency_n;
+    } else if lobes.kr.max_element() > 0.0 {
+        desc.k_reflected = Some(Weight::Rgb(lobes.kr.to_array()));
+        desc.gloss_n = lobes.gloss_n;
     }
     let strength = m.emissive_strength().unwrap_or(1.0).max(0.0);
     let emission = Vec3A::from_array(m.emissive_factor()).max(Vec3A::ZERO) * strength;
     desc.emission = (emission.max_element() > 0.0).then(|| emission.to_array());
-    let mut slot = |info: Option<gltf::texture::Info<'_>>| -> Result<Option<usize>, String> {
+    let mut slot = |info: Option<gltf::texture::Info<'_>>, decode: Decode| -> Result<Option<usize>, String> {
         let Some(info) = info else { return Ok(None) };
-        textures.push(images.texture(&info, true)?);
+        textures.push(images.texture(&info, decode)?);
         Ok(Some(textures.len() - 1))
     };
-    let diffuse_texture = slot(pbr.base_color_texture())?;
-    let emission_texture = if desc.emission.is_some() { slot(m.emissive_texture())? } else { None };
+    let base_texture = slot(pbr.base_color_texture(), Decode::Srgb)?;
+    let emission_texture = if desc.emission.is_some() { slot(m.emissive_texture(), Decode::Srgb)? } else { None };
+    // Metallic and roughness only matter where there is a metal or a lobe to shape; a
+    // transmission texture only where the factor transmits.
+    let mr = if lobes.kr.max_element() > 0.0 || factors.metallic > 0.0 {
+        slot(pbr.metallic_roughness_texture(), Decode::Linear)?
+    } else {
+        None
+    };
+    let tr = if factors.transmits() {
+        slot(m.transmission().and_then(|t| t.transmission_texture()), Decode::Linear)?
+    } else {
+        None
+    };
+    let (diffuse_texture, per_hit) = if mr.is_some() || tr.is_some() {
+        let idx = |t: Option<usize>| t.map(|t| t as u32);
+        let p = Pbr {
+            base_texture: idx(base_texture),
+            metallic_roughness_texture: idx(mr),
+            transmission_texture: idx(tr),
+            ..factors
+        };
+        (None, Some(p))
+    } else {
+        (base_texture, None)
+    };
     let name = m.name().map_or_else(|| format!("material#{}", m.index().unwrap_or(0)), str::to_string);
-    Ok(FileMaterial { name, desc, diffuse_texture, emission_texture })
+    let cutoff = match m.alpha_mode() {
+        gltf::material::AlphaMode::Opaque => None,
+        gltf::material::AlphaMode::Mask => Some(m.alpha_cutoff().unwrap_or(0.5)),
+        gltf::material::AlphaMode::Blend => {
+            warnings.push(format!("material `{name}`: alphaMode BLEND is drawn as MASK with cutoff 0.5"));
+            Some(0.5)
+        }
+    };
+    let alpha = match cutoff {
+        None => None,
+        Some(cutoff) => {
+            let texture = match pbr.base_color_texture() {
+                Some(info) => {
+                    textures.push(images.texture(&info, Decode::Alpha)?);
+                    Some(textures.len() - 1)
+                }
+                None => None,
+            };
+            Some(FileAlpha { factor: alpha.clamp(0.0, 1.0), texture, cutoff })
+        }
+    };
+    let normal_map = match m.normal_texture() {
+        Some(n) => {
+            if n.tex_coord() != 0 {
+                return Err("texture coordinates other than TEXCOORD_0 are not supported".into());
+            }
+            let tex = images.view(n.texture(), Decode::Linear)?;
+            textures.push(tex);
+            Some((textures.len() - 1, n.scale()))
+        }
+        None => None,
+    };
+    Ok(FileMaterial { name, desc, diffuse_texture, emission_texture, pbr: per_hit, alpha, normal_map })
 }
