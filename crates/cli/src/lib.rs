@@ -520,7 +520,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     };
     bar.finish_and_clear();
     let rgb = film.to_rgb();
-    let estimate = film.relative_error();
+    let estimate = (!adaptive && ref_var.is_some()).then(|| film.relative_error());
     let meta = s.image_metadata(&scene.name(), spp, shutter);
     write_images(a.out.as_deref(), a.exr.as_deref(), &s, &rgb, &meta, Display { exposure: a.exposure, tonemap })?;
     if let Some(path) = &a.partial {
@@ -570,8 +570,9 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
                 m.rmse_c,
                 m.rel_rmse_c
             );
-            if !adaptive {
-                // The viewer's noise figure, from the per-pixel sample variance, against the truth.
+            if let Some(estimate) = estimate {
+                // The plain estimate from per-pixel sample variances, against the truth (it
+                // overstates the error of low-discrepancy samples).
                 println!(
                     "estimated relative error (sample variance): {estimate:.5}, true / estimate {:.2}",
                     m.rel_rmse_c / estimate
