@@ -53,6 +53,23 @@ pub struct Texture {
     wrap: [Wrap; 2],
 }
 
+/// Most texels an image may have (2²⁵, e.g. 8192 × 4096): decoded to linear `f32` RGB it takes
+/// 12 bytes a texel (384 MiB at the limit), and a small compressed file can declare far more
+/// (a 16384² PNG of one colour is a few megabytes and would decode to 3 GiB).
+pub const MAX_TEXELS: u64 = 1 << 25;
+
+/// Decodes an image file's bytes, refusing one of more than [`MAX_TEXELS`] texels before its
+/// pixels are allocated.
+pub fn decode_image(bytes: &[u8]) -> Result<image::DynamicImage, String> {
+    let reader =
+        image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().map_err(|e| e.to_string())?;
+    let (w, h) = reader.into_dimensions().map_err(|e| e.to_string())?;
+    if u64::from(w) * u64::from(h) > MAX_TEXELS {
+        return Err(format!("{w} × {h} texels is more than the {MAX_TEXELS} an image may have"));
+    }
+    image::load_from_memory(bytes).map_err(|e| e.to_string())
+}
+
 /// The sRGB transfer function inverted (IEC 61966-2-1).
 #[must_use]
 pub fn srgb_to_linear(c: f32) -> f32 {
@@ -86,9 +103,9 @@ impl Texture {
 
     /// Loads an image file; the error says which file and why.
     pub fn load(path: &Path, decode: Decode, wrap: [Wrap; 2]) -> Result<Self, String> {
-        crate::fsio::check_input(path, crate::fsio::MAX_MESH_BYTES, "an image")
+        let bytes = crate::fsio::read_bounded(path, crate::fsio::MAX_MESH_BYTES, "an image")
             .map_err(|e| format!("cannot load texture `{}`: {e}", path.display()))?;
-        let img = image::open(path).map_err(|e| format!("cannot load texture `{}`: {e}", path.display()))?;
+        let img = decode_image(&bytes).map_err(|e| format!("cannot load texture `{}`: {e}", path.display()))?;
         if img.width() == 0 || img.height() == 0 {
             return Err(format!("texture `{}` is empty", path.display()));
         }

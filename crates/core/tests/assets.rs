@@ -369,3 +369,68 @@ fn a_scene_changes_a_gltf_files_lights_by_name() {
     let e = with("[objects.lights.Lamp]\nscale = -1\n").err().expect("negative scale").to_string();
     assert!(e.contains("objects[0].lights.Lamp.scale") && e.contains(">= 0"), "{e}");
 }
+
+/// CRC-32 (ISO 3309), for PNG chunks.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut c = 0xffff_ffffu32;
+    for &b in bytes {
+        c ^= u32::from(b);
+        for _ in 0..8 {
+            c = if c & 1 != 0 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
+        }
+    }
+    !c
+}
+
+#[test]
+fn broken_gltf_files_and_huge_textures_are_clear_errors() {
+    let dir = std::env::temp_dir().join(format!("penumbra-broken-gltf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // A truncated GLB.
+    let glb = std::fs::read(model("lamp.glb")).unwrap();
+    std::fs::write(dir.join("cut.glb"), &glb[..200]).unwrap();
+    let e = Scene::load(&dir.join("cut.glb")).err().expect("truncated").to_string();
+    assert!(e.contains("cut.glb") && e.contains("cannot load glTF"), "{e}");
+    // One triangle with an index past its vertices, or a position that is not a number.
+    let gltf = |name: &str, x: f32, last: u16| {
+        let mut bin = Vec::new();
+        [0.0f32, 0.0, 0.0, x, 0.0, 0.0, 0.0, 1.0, 0.0].iter().for_each(|c| bin.extend(c.to_le_bytes()));
+        [0u16, 1, last, 0].iter().for_each(|i| bin.extend(i.to_le_bytes()));
+        std::fs::write(dir.join(format!("{name}.bin")), &bin).unwrap();
+        let json = format!(
+            r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0]}}], "nodes": [{{"mesh": 0}}],
+              "meshes": [{{"name": "tri", "primitives": [{{"attributes": {{"POSITION": 0}}, "indices": 1}}]}}],
+              "buffers": [{{"uri": "{name}.bin", "byteLength": 44}}],
+              "bufferViews": [{{"buffer": 0, "byteLength": 36}}, {{"buffer": 0, "byteOffset": 36, "byteLength": 6}}],
+              "accessors": [{{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]}},
+                            {{"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}}]}}"#
+        );
+        let path = dir.join(format!("{name}.gltf"));
+        std::fs::write(&path, json).unwrap();
+        Scene::load(&path).err().map(|e| e.to_string())
+    };
+    let e = gltf("oob", 1.0, 7).expect("index out of range");
+    assert!(e.contains("oob.gltf") && e.contains("mesh `tri`") && e.contains("index 7 is past the 3 vertices"), "{e}");
+    let e = gltf("nan", f32::NAN, 2).expect("NaN position");
+    assert!(e.contains("nan.gltf") && e.contains("mesh `tri`") && e.contains("not finite"), "{e}");
+    assert!(gltf("fine", 1.0, 2).is_none(), "the same triangle, valid, loads");
+    // A PNG that declares 16384 × 16384 texels is refused from its header, before decoding.
+    let mut ihdr = b"IHDR".to_vec();
+    ihdr.extend(16384u32.to_be_bytes());
+    ihdr.extend(16384u32.to_be_bytes());
+    ihdr.extend([8, 2, 0, 0, 0]);
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    png.extend(13u32.to_be_bytes());
+    png.extend(&ihdr);
+    png.extend(crc32(&ihdr).to_be_bytes());
+    for kind in [b"IDAT", b"IEND"] {
+        png.extend(0u32.to_be_bytes());
+        png.extend(kind);
+        png.extend(crc32(kind).to_be_bytes());
+    }
+    std::fs::write(dir.join("huge.png"), &png).unwrap();
+    std::fs::write(dir.join("huge.mtl"), "newmtl m\nmap_Kd huge.png\n").unwrap();
+    std::fs::write(dir.join("huge.obj"), "mtllib huge.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl m\nf 1 2 3\n").unwrap();
+    let e = Scene::load(&dir.join("huge.obj")).err().expect("huge texture").to_string();
+    assert!(e.contains("huge.mtl:2") && e.contains("huge.png") && e.contains("16384 × 16384 texels"), "{e}");
+}

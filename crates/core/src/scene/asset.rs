@@ -4,7 +4,7 @@
 //! (glTF) cameras and lights. Wavefront OBJ + MTL here; glTF in [`super::gltf`].
 
 use super::desc::{CameraDesc, LightDesc, MaterialDesc, NormalMode, ObjectDesc, RenderDesc, SceneDesc, Weight};
-use crate::fsio::{MAX_MESH_BYTES, MAX_SCENE_BYTES, check_input, read_bounded, read_text_bounded};
+use crate::fsio::{MAX_MESH_BYTES, MAX_SCENE_BYTES, read_bounded, read_text_bounded};
 use crate::image_io::RgbImage;
 use crate::texture::{Decode, Texture, Wrap};
 use glam::{Vec2, Vec3A};
@@ -215,10 +215,11 @@ impl MeshCache {
         let img = if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")) {
             crate::image_io::read_exr(path).map_err(|e| e.to_string())?
         } else {
-            check_input(path, MAX_MESH_BYTES, "an image")
+            let bytes = read_bounded(path, MAX_MESH_BYTES, "an image")
                 .map_err(|e| format!("cannot load image `{}`: {e}", path.display()))?;
-            let img =
-                image::open(path).map_err(|e| format!("cannot load image `{}`: {e}", path.display()))?.to_rgb32f();
+            let img = crate::texture::decode_image(&bytes)
+                .map_err(|e| format!("cannot load image `{}`: {e}", path.display()))?
+                .to_rgb32f();
             let rgb = img.as_raw().iter().map(|&c| crate::texture::srgb_to_linear(c)).collect();
             RgbImage { width: img.width(), height: img.height(), rgb }
         };

@@ -114,6 +114,11 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
         }
         stack.extend(node.children().map(|c| (c, world)));
     }
+    // A file whose every mesh was refused would be an invisible model: say why instead.
+    if mesh.positions.is_empty() && mesh.shared.is_empty() && !mesh.warnings.is_empty() && g.document.meshes().len() > 0
+    {
+        return Err(format!("no triangles left: {}", mesh.warnings.join("; ")));
+    }
     // In the file's order, not the tree's.
     mesh.cameras.sort_by_key(|c| c.index);
     let (has_normals, has_uvs) = flags;
@@ -259,7 +264,7 @@ impl Images<'_> {
             gltf::image::Source::View { view, .. } => {
                 let data = &self.buffers[view.buffer().index()].0;
                 let bytes = data.get(view.offset()..view.offset() + view.length()).ok_or("image view out of range")?;
-                let img = image::load_from_memory(bytes)
+                let img = crate::texture::decode_image(bytes)
                     .map_err(|e| format!("image {} in `{}`: {e}", image.index(), self.path.display()))?;
                 Arc::new(Texture::from_image(&img, decode, wrap))
             }
