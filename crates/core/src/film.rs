@@ -151,19 +151,23 @@ impl Film {
         Vec3A::from_array(out)
     }
 
-    /// [`Film::to_rgb`] and [`Film::relative_error`] in one pass over the pixels (what the
-    /// progressive renderer publishes after each pass, under its lock).
+    /// [`Film::to_rgb`], each pixel's variance of the mean (averaged over channels) and
+    /// [`Film::relative_error`] in one pass over the pixels (what the progressive renderer
+    /// publishes after each pass, under its lock).
     #[must_use]
-    pub fn rgb_and_relative_error(&self) -> (Vec<f32>, f64) {
+    pub fn rgb_var_and_relative_error(&self) -> (Vec<f32>, Vec<f32>, f64) {
         let mut out = Vec::with_capacity(self.len() * 3);
+        let mut pixel_var = Vec::with_capacity(self.len());
         let (mut var, mut mean) = (0.0f64, 0.0f64);
         for i in 0..self.len() {
             let m = self.mean(i);
             out.extend_from_slice(&m.to_array());
-            var += f64::from(self.variance_of_mean(i).element_sum()) / 3.0;
+            let v = f64::from(self.variance_of_mean(i).element_sum()) / 3.0;
+            pixel_var.push(v as f32);
+            var += v;
             mean += f64::from(m.element_sum()) / 3.0;
         }
-        (out, Self::relative(var, mean, self.len()))
+        (out, pixel_var, Self::relative(var, mean, self.len()))
     }
 
     fn relative(var: f64, mean: f64, len: usize) -> f64 {
@@ -222,8 +226,9 @@ mod tests {
             assert_eq!(b, whole, "split at {split}");
         }
         // Adding in batches (as the renderer does) gives the same sums, clamping included.
-        let (rgb, rel) = whole.rgb_and_relative_error();
+        let (rgb, var, rel) = whole.rgb_var_and_relative_error();
         assert_eq!((rgb, rel), (whole.to_rgb(), whole.relative_error()));
+        assert_eq!(var, vec![whole.variance_of_mean(0).element_sum() / 3.0]);
         let mut batched = Film::new(1, 1);
         values.chunks(8).for_each(|c| batched.add_all(0, c));
         assert_eq!(batched, whole);

@@ -396,6 +396,10 @@ pub struct Frame {
     pub height: u32,
     /// Linear RGB means, 3 floats per pixel, row 0 on top.
     pub rgb: Vec<f32>,
+    /// Estimated variance of each pixel's mean (averaged over channels; empty in the preview).
+    pub var: Vec<f32>,
+    /// Samples of each pixel (empty in the preview).
+    pub count: Vec<u32>,
     /// Whether this is the coarse low-resolution preview shown right after a restart.
     pub preview: bool,
     /// Relative standard error estimated from the sums of squares.
@@ -835,7 +839,7 @@ fn render_claimed_block(sh: &Shared, job: &Job, pass: u32, range: Range<u32>, b:
         return;
     }
     a.preview_done = true;
-    let (rgb, rel_error) = a.film.rgb_and_relative_error();
+    let (rgb, var, rel_error) = a.film.rgb_var_and_relative_error();
     if a.reached(rel_error) {
         a.done = true;
         sh.done_epoch.store(epoch, Ordering::Release);
@@ -846,6 +850,8 @@ fn render_claimed_block(sh: &Shared, job: &Job, pass: u32, range: Range<u32>, b:
         width: a.film.width,
         height: a.film.height,
         rgb,
+        var,
+        count: a.film.count.clone(),
         preview: false,
         rel_error,
         stats: a.stats,
@@ -886,6 +892,8 @@ fn render_preview(sh: &Shared, job: &Job) {
         width: w,
         height: h,
         rgb,
+        var: Vec::new(),
+        count: Vec::new(),
         preview: true,
         rel_error: f64::INFINITY,
         stats,

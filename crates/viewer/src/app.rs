@@ -1,14 +1,16 @@
 //! The viewer application: runtime handles (renderer, scene, texture, watched file) and the
 //! per-frame loop: poll, upload the newest frame, draw the panels, apply their commands.
 
+use crate::convergence::History;
 use crate::edit::{self, Selection};
+use crate::look::{Look, compose};
 use crate::orbit;
 use crate::scenes::{self, BUILTIN};
 use crate::state::{Command, MAX_SCALE, MAX_SIDE, MIN_SCALE, UiState};
 use crate::ui;
 use egui::{ColorImage, TextureHandle, TextureOptions};
 use glam::Vec3A;
-use penumbra_core::image_io::write_atomic;
+use penumbra_core::image_io::{RgbImage, read_exr, write_atomic};
 use penumbra_core::scene::{CameraDesc, RenderDesc};
 use penumbra_core::{Display, Frame, MeshCache, RenderSettings, Renderer, Scene, SceneDesc, Stats};
 use std::cell::RefCell;
@@ -108,17 +110,11 @@ fn mtime(path: &Path) -> Option<SystemTime> {
 /// busy 2-core machine) never stalls the UI.
 const SYNC_TONEMAP_PIXELS: usize = 400_000;
 
-/// Linear frame to display pixels.
-fn tonemap(frame: &Frame, display: Display) -> ColorImage {
-    let rgba = display.apply(&frame.rgb);
-    ColorImage::from_rgba_unmultiplied([frame.width as usize, frame.height as usize], &rgba)
-}
-
-type Tonemapped = (Arc<Frame>, Display, ColorImage);
+type Tonemapped = (Arc<Frame>, Look, ColorImage);
 
 /// A helper thread that tonemaps big frames, one at a time, and asks for a repaint when done.
 struct Tonemapper {
-    jobs: Option<mpsc::Sender<(Arc<Frame>, Display)>>,
+    jobs: Option<mpsc::Sender<(Arc<Frame>, Look)>>,
     done: mpsc::Receiver<Tonemapped>,
     /// A job is in flight (at most one: the UI sends the newest frame when the last one is back).
     busy: bool,
@@ -128,16 +124,16 @@ struct Tonemapper {
 
 impl Tonemapper {
     fn new() -> Self {
-        let (jobs, rx) = mpsc::channel::<(Arc<Frame>, Display)>();
+        let (jobs, rx) = mpsc::channel::<(Arc<Frame>, Look)>();
         let (tx, done) = mpsc::channel::<Tonemapped>();
         let repaint = Arc::new(OnceLock::<egui::Context>::new());
         let ctx = repaint.clone();
         let thread = std::thread::Builder::new()
             .name("penumbra-tonemap".into())
             .spawn(move || {
-                for (frame, display) in rx {
-                    let image = tonemap(&frame, display);
-                    if tx.send((frame, display, image)).is_err() {
+                for (frame, look) in rx {
+                    let image = compose(&frame, &look);
+                    if tx.send((frame, look, image)).is_err() {
                         return;
                     }
                     if let Some(c) = ctx.get() {
@@ -150,8 +146,8 @@ impl Tonemapper {
     }
 
     /// Queues a frame; false if the helper is gone.
-    fn send(&self, frame: Arc<Frame>, display: Display) -> bool {
-        self.jobs.as_ref().is_some_and(|j| j.send((frame, display)).is_ok())
+    fn send(&self, frame: Arc<Frame>, look: Look) -> bool {
+        self.jobs.as_ref().is_some_and(|j| j.send((frame, look)).is_ok())
     }
 }
 
@@ -202,7 +198,7 @@ pub struct ViewerApp {
     texture: Option<TextureHandle>,
     /// Frame on screen, only ever of the current epoch (cleared on restart).
     shown: Option<Arc<Frame>>,
-    shown_display: Display,
+    shown_look: Look,
     notify_set: bool,
     tonemapper: Tonemapper,
     export_tx: mpsc::Sender<Result<String, String>>,
@@ -212,6 +208,10 @@ pub struct ViewerApp {
     /// frame, because it takes the accumulation lock that workers hold while merging a pass.
     renderer_done: bool,
     opts: Options,
+    /// Error against time of the current epoch.
+    history: History,
+    /// Reference image for the true error: (file name, image).
+    reference: Option<(String, RgbImage)>,
     /// Counters.
     pub metrics: Metrics,
     last_auto_edit: Instant,
@@ -235,6 +235,10 @@ pub struct View<'a> {
     pub finished: bool,
     /// Where the scene came from.
     pub source: &'a Source,
+    /// Error against time of the current epoch.
+    pub history: &'a History,
+    /// File name and size of the loaded reference image.
+    pub reference: Option<(&'a str, (u32, u32))>,
 }
 
 fn load(source: &Source, cache: &MeshCache) -> Result<Scene, String> {
@@ -308,7 +312,7 @@ impl ViewerApp {
             watch,
             texture: None,
             shown: None,
-            shown_display: Display::default(),
+            shown_look: Look::default(),
             notify_set: false,
             tonemapper: Tonemapper::new(),
             export_tx,
@@ -316,6 +320,8 @@ impl ViewerApp {
             exports_running: 0,
             renderer_done: false,
             opts,
+            history: History::default(),
+            reference: None,
             metrics,
             last_auto_edit: Instant::now(),
         })
@@ -339,6 +345,12 @@ impl ViewerApp {
         &self.renderer
     }
 
+    /// Error against time of the current epoch.
+    #[must_use]
+    pub fn history(&self) -> &History {
+        &self.history
+    }
+
     /// The renderer's current epoch.
     #[must_use]
     pub fn epoch(&self) -> u64 {
@@ -355,7 +367,13 @@ impl ViewerApp {
     /// being tonemapped off the UI thread).
     #[must_use]
     pub fn shown_display(&self) -> Display {
-        self.shown_display
+        self.shown_look.display
+    }
+
+    /// The look of the image on screen (lags [`UiState::look`] like [`Self::shown_display`]).
+    #[must_use]
+    pub fn shown_look(&self) -> Look {
+        self.shown_look
     }
 
     /// Samples per pixel on screen (0 right after a restart, and for the coarse preview).
@@ -422,13 +440,15 @@ impl ViewerApp {
             epoch: self.renderer.epoch(),
             finished: self.finished(),
             source: &self.source,
+            history: &self.history,
+            reference: self.reference.as_ref().map(|(name, img)| (name.as_str(), (img.width, img.height))),
         };
         commands.extend(ui::draw(ui, &mut self.state, &view));
         for c in commands {
             self.apply(c);
         }
         // Display-only changes made this frame are picked up right away.
-        if self.state.display != self.shown_display {
+        if self.state.look() != self.shown_look {
             self.upload(&ctx);
         }
         if self.watch.is_some() || self.opts.auto_edit.is_some() {
@@ -444,10 +464,10 @@ impl ViewerApp {
     /// Never waits on the renderer (`current()` only clones an `Arc` under a short lock) nor on
     /// tonemapping a big frame, which goes to the helper thread.
     fn upload(&mut self, ctx: &egui::Context) {
-        while let Ok((frame, display, image)) = self.tonemapper.done.try_recv() {
+        while let Ok((frame, look, image)) = self.tonemapper.done.try_recv() {
             self.tonemapper.busy = false;
             if frame.epoch == self.renderer.epoch() {
-                self.show(ctx, frame, display, image);
+                self.show(ctx, frame, look, image);
             }
         }
         let newest = self.renderer.current();
@@ -459,19 +479,19 @@ impl ViewerApp {
         let Some(frame) = (if is_new { newest } else { self.shown.clone() }) else {
             return;
         };
-        let display = self.state.display;
-        if !is_new && display == self.shown_display && self.texture.is_some() {
+        let look = self.state.look();
+        if !is_new && look == self.shown_look && self.texture.is_some() {
             return;
         }
         if frame.rgb.len() / 3 <= SYNC_TONEMAP_PIXELS {
-            let image = tonemap(&frame, display);
-            self.show(ctx, frame, display, image);
+            let image = compose(&frame, &look);
+            self.show(ctx, frame, look, image);
         } else if !self.tonemapper.busy {
-            self.tonemapper.busy = self.tonemapper.send(frame, display);
+            self.tonemapper.busy = self.tonemapper.send(frame, look);
         }
     }
 
-    fn show(&mut self, ctx: &egui::Context, frame: Arc<Frame>, display: Display, image: ColorImage) {
+    fn show(&mut self, ctx: &egui::Context, frame: Arc<Frame>, look: Look, image: ColorImage) {
         let options = TextureOptions::LINEAR;
         match &mut self.texture {
             Some(t) => t.set(image, options),
@@ -480,10 +500,11 @@ impl ViewerApp {
         if !self.shown.as_ref().is_some_and(|s| Arc::ptr_eq(s, &frame)) {
             self.renderer_done = self.renderer.finished();
             self.note_first_images(&frame);
+            self.history.record(&frame, self.reference.as_ref().map(|r| &r.1));
             self.metrics.uploads += 1;
         }
         self.shown = Some(frame);
-        self.shown_display = display;
+        self.shown_look = look;
     }
 
     fn note_first_images(&mut self, frame: &Frame) {
@@ -584,6 +605,7 @@ impl ViewerApp {
         self.settings = scaled_settings(&self.scene, &self.render, self.state.resolution_scale);
         self.renderer.restart_with(self.scene.clone(), self.settings, self.state.target());
         self.shown = None;
+        self.history.clear();
         self.renderer_done = false;
         self.metrics.restart_at = Some(Instant::now());
         self.metrics.first_pass_pending = true;
@@ -699,6 +721,16 @@ impl ViewerApp {
             Command::Open(p) => self.open(Source::File(p)),
             Command::SaveSceneAs(p) => self.save_scene(&p),
             Command::Export => self.export(),
+            Command::LoadReference(p) => match read_exr(&p) {
+                Ok(img) => {
+                    let name =
+                        p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned());
+                    self.state.info(format!("reference {name}: {}x{}", img.width, img.height));
+                    self.reference = Some((name, img));
+                }
+                Err(e) => self.state.error(format!("cannot load the reference: {e}")),
+            },
+            Command::ClearReference => self.reference = None,
             Command::SetIntegrator(k) => self.edit_render(|r| r.integrator = k),
             Command::SetPhotons(n) => self.edit_render(|r| r.photons = n),
             Command::SetLightSamples(k) => self.edit_render(|r| r.light_samples = k),

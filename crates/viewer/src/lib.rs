@@ -3,8 +3,11 @@
 #![forbid(unsafe_code)]
 
 pub mod app;
+pub mod convergence;
 pub mod edit;
 pub mod export;
+pub mod inspect;
+pub mod look;
 pub mod orbit;
 pub mod scenes;
 pub mod state;

@@ -1,6 +1,8 @@
 //! UI state: what the user chose, apart from runtime handles (renderer, textures, files).
 
 use crate::edit::{Param, Selection};
+use crate::inspect::ViewMode;
+use crate::look::Look;
 use penumbra_core::{Display, Target};
 use std::path::PathBuf;
 
@@ -16,6 +18,10 @@ pub const MAX_SIDE: u32 = 4096;
 pub struct UiState {
     /// Exposure and tone curve: display only, never restarts the render.
     pub display: Display,
+    /// Image or inspect view: display only.
+    pub view: ViewMode,
+    /// Pixel under the cursor (or last clicked), read by the pixel inspector.
+    pub probe: Option<(u32, u32)>,
     /// Stop refining at this many samples per pixel (0 = never).
     pub target_spp: u32,
     /// Stop refining when the relative noise falls below this (0 = never).
@@ -34,6 +40,10 @@ pub struct UiState {
     pub export_dir: String,
     /// Whether the "Open file" window is shown.
     pub show_open: bool,
+    /// Path typed in File > Load reference.
+    pub reference_path: String,
+    /// Whether the "Load reference" window is shown.
+    pub show_reference: bool,
     /// Last message for the user: (text, is_error).
     pub message: Option<(String, bool)>,
     /// Error of the last reload or edit that failed (the last good scene stays on screen).
@@ -44,6 +54,8 @@ impl Default for UiState {
     fn default() -> Self {
         Self {
             display: Display::default(),
+            view: ViewMode::default(),
+            probe: None,
             target_spp: 1024,
             target_noise: 0.0,
             paused: false,
@@ -53,6 +65,8 @@ impl Default for UiState {
             save_path: "scene-edited.toml".into(),
             export_dir: ".".into(),
             show_open: false,
+            reference_path: String::new(),
+            show_reference: false,
             message: None,
             scene_error: None,
         }
@@ -67,6 +81,12 @@ impl UiState {
             spp: (self.target_spp > 0).then_some(self.target_spp),
             rel_error: (self.target_noise > 0.0).then_some(f64::from(self.target_noise)),
         }
+    }
+
+    /// What the image panel shows besides the frame.
+    #[must_use]
+    pub fn look(&self) -> Look {
+        Look { display: self.display, view: self.view }
     }
 
     /// Sets an informational message.
@@ -111,6 +131,10 @@ pub enum Command {
     Open(PathBuf),
     /// Write the current description as TOML.
     SaveSceneAs(PathBuf),
+    /// Load a linear EXR as the reference of the true error.
+    LoadReference(PathBuf),
+    /// Forget the reference.
+    ClearReference,
     /// Export the displayed frame as PNG + EXR into [`UiState::export_dir`].
     Export,
     /// Set the scene's integrator (`[render] integrator`; rebuild and restart).

@@ -5,10 +5,15 @@
 
 use egui::{Modifiers, Pos2, Role};
 use egui_kittest::Harness;
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 use penumbra_core::image_io::{read_exr, read_exr_attributes, read_png_text};
 use penumbra_viewer::app::{Options, Source, ViewerApp};
+use penumbra_viewer::edit::Param;
+use penumbra_viewer::inspect::ViewMode;
+use penumbra_viewer::state::Command;
 use penumbra_viewer::ui::IMAGE_LABEL;
+use penumbra_viewer::ui::convergence::PLOT_LABEL;
+use penumbra_viewer::ui::inspect::{HISTOGRAM_LABEL, PROBE_PREFIX};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -492,4 +497,101 @@ fn big_frames_are_tonemapped_off_the_ui_thread() {
     let epoch = h.state().epoch();
     step_until(&mut h, "a frame of the new epoch", |a| a.shown().is_some());
     assert_eq!(h.state().shown().unwrap().epoch, epoch);
+}
+
+/// A harness whose renderer stops at exactly `spp` (the target is set, then a restart makes
+/// every pass claimed under it), settled there.
+fn harness_at(source: Option<Source>, spp: u32) -> Harness<'static, ViewerApp> {
+    let mut h = harness(source);
+    h.state_mut().state.target_spp = spp;
+    h.state_mut().apply(Command::UpdateTarget);
+    let a = h.state().scene().camera.aperture_radius;
+    h.state_mut().apply(Command::Set(Param::Aperture, a + 0.01));
+    step_until(&mut h, "the target", |a| a.finished() && a.shown_spp() >= spp);
+    assert_eq!(settle_idle(&mut h, "the target"), spp);
+    h
+}
+
+/// Moves the pointer over image point (u, v) ∈ [0, 1]² (no click: a click also focuses).
+fn hover_image(h: &mut Harness<'_, ViewerApp>, u: f32, v: f32) {
+    let r = h.get_by_label(IMAGE_LABEL).rect();
+    h.event(egui::Event::PointerMoved(Pos2::new(r.min.x + u * r.width(), r.min.y + v * r.height())));
+    h.run_steps(2);
+}
+
+#[test]
+fn pixel_inspector_reports_the_film_under_the_cursor() {
+    let mut h = harness_at(None, 8);
+    hover_image(&mut h, 0.3, 0.6);
+    let (_, _, film) = h.state().renderer().film();
+    let (x, y) = h.state().state.probe.expect("the click set the probe");
+    let s = h.state().settings();
+    assert_eq!((x, y), ((0.3 * s.width as f32) as u32, (0.6 * s.height as f32) as u32));
+    let i = (y * film.width + x) as usize;
+    let m = film.mean(i);
+    let node = h.get_by_label_contains(PROBE_PREFIX);
+    let text = node.accesskit_node().label().filter(|l| !l.is_empty()).or_else(|| node.value()).unwrap_or_default();
+    let expected = format!("pixel ({x}, {y}): RGB {:.4} {:.4} {:.4}", m.x, m.y, m.z);
+    assert!(text.starts_with(&expected), "inspector shows {text:?}, the film has {expected:?}");
+    assert!(text.contains(&format!("{} spp", film.count[i])), "{text}");
+}
+
+#[test]
+fn inspect_views_redraw_without_restarting() {
+    let mut h = harness_at(None, 4);
+    let epoch = h.state().epoch();
+    h.get_by_label(HISTOGRAM_LABEL);
+    for mode in ViewMode::ALL.into_iter().rev() {
+        h.get_by_label(mode.label()).click();
+        h.run_steps(2);
+        assert_eq!(h.state().shown_look().view, mode, "{mode:?} is not on screen");
+    }
+    assert_eq!(h.state().epoch(), epoch, "changing the view restarted the render");
+    assert_eq!(h.state().shown_spp(), 4);
+}
+
+#[test]
+fn convergence_panel_plots_estimated_and_true_error() {
+    let mut h = harness_at(None, 4);
+    h.get_by_label(PLOT_LABEL);
+    let dir = temp_dir("reference");
+    let f = h.state().shown().unwrap().clone();
+    let path = dir.join("ref.exr");
+    penumbra_core::image_io::write_exr(&path, f.width, f.height, &f.rgb, &[]).unwrap();
+    h.get_by_label("File").click();
+    h.run_steps(2);
+    h.get_by_label("Load reference…").click();
+    h.run_steps(2);
+    h.state_mut().state.reference_path = path.display().to_string();
+    h.get_by_role_and_label(Role::Button, "Load").click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("true, against ref.exr").is_some(), "{:?}", h.state().state.message);
+    h.state_mut().state.target_spp = 32;
+    h.state_mut().apply(Command::UpdateTarget);
+    step_until(&mut h, "32 spp", |a| a.finished() && a.shown_spp() >= 32);
+    settle_idle(&mut h, "32 spp");
+    let hist = h.state().history();
+    let last = *hist.points.last().unwrap();
+    assert_eq!(last.spp, 32);
+    let shown = h.state().shown().unwrap();
+    let expected = penumbra_core::metrics::compare(&shown.rgb, &f.rgb, None).rel_rmse;
+    assert_eq!(last.true_error, Some(expected), "true error of the last frame");
+    assert!(expected > 0.0 && last.estimated == shown.rel_error);
+    for p in &hist.points {
+        assert_eq!(p.true_error.is_some(), p.spp > 4, "only frames after the reference was loaded have a true error");
+    }
+    let b = hist.slope().expect("a slope from 8, 16, 24, 32 spp");
+    assert!(b < 0.0, "the error falls with time (slope {b})");
+    // A restart starts a new curve; a reference of another size is refused by name.
+    h.state_mut().apply(Command::Set(Param::Aperture, 0.3));
+    assert!(h.state().history().points.is_empty());
+    let small = dir.join("small.exr");
+    penumbra_core::image_io::write_exr(&small, 2, 2, &[0.5; 12], &[]).unwrap();
+    h.state_mut().apply(Command::LoadReference(small));
+    step_until(&mut h, "a frame", |a| !a.history().points.is_empty());
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("small.exr is 2x2, not the render's size").is_some());
+    h.state_mut().apply(Command::LoadReference(dir.join("missing.exr")));
+    let (m, is_error) = h.state().state.message.clone().unwrap();
+    assert!(is_error && m.contains("missing.exr"), "{m}");
 }

@@ -3,7 +3,7 @@
 use super::IMAGE_LABEL;
 use crate::app::View;
 use crate::orbit::ORBIT_RAD_PER_POINT;
-use crate::state::Command;
+use crate::state::{Command, UiState};
 use egui::{Color32, PointerButton, Rect, Sense, pos2, vec2};
 
 /// Largest image rectangle of aspect `w / h` centred in `avail`, at least one point a side.
@@ -15,8 +15,19 @@ pub fn fit(avail: Rect, w: u32, h: u32) -> Rect {
     Rect::from_center_size(avail.center(), size.max(vec2(1.0, 1.0)))
 }
 
+/// The pixel of a `w × h` image drawn in `rect` under point `p`, if inside.
+#[must_use]
+pub fn pixel_at(rect: Rect, p: egui::Pos2, w: u32, h: u32) -> Option<(u32, u32)> {
+    if !rect.contains(p) {
+        return None;
+    }
+    let x = ((p.x - rect.min.x) / rect.width() * w as f32) as u32;
+    let y = ((p.y - rect.min.y) / rect.height() * h as f32) as u32;
+    Some((x.min(w.saturating_sub(1)), y.min(h.saturating_sub(1))))
+}
+
 /// Draws the image and turns clicks, drags and scrolling on it into commands.
-pub fn panel(ui: &mut egui::Ui, view: &View<'_>, out: &mut Vec<Command>) {
+pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut Vec<Command>) {
     let rect = fit(ui.available_rect_before_wrap(), view.settings.width, view.settings.height);
     let response = ui.allocate_rect(rect, Sense::click_and_drag());
     response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Image, true, IMAGE_LABEL));
@@ -28,6 +39,14 @@ pub fn panel(ui: &mut egui::Ui, view: &View<'_>, out: &mut Vec<Command>) {
         None => {
             ui.painter().rect_filled(rect, 0.0, Color32::from_gray(24));
         }
+    }
+    // The pixel inspector follows the cursor and stays on the last pixel it was over.
+    if let Some(px) = response
+        .hover_pos()
+        .or_else(|| response.interact_pointer_pos())
+        .and_then(|p| pixel_at(rect, p, view.settings.width, view.settings.height))
+    {
+        state.probe = Some(px);
     }
     if response.clicked() {
         if let Some(p) = response.interact_pointer_pos() {

@@ -11,6 +11,12 @@ pub fn bar(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut Ve
             if ui.button("Open…").clicked() {
                 state.show_open = true;
             }
+            if ui.button("Load reference…").clicked() {
+                state.show_reference = true;
+            }
+            if view.reference.is_some() && ui.button("Clear reference").clicked() {
+                out.push(Command::ClearReference);
+            }
             if ui.button("Save scene as").clicked() && !state.save_path.trim().is_empty() {
                 out.push(Command::SaveSceneAs(state.save_path.trim().into()));
             }
@@ -54,4 +60,23 @@ pub fn open_window(ui: &mut egui::Ui, state: &mut UiState, out: &mut Vec<Command
         }
     });
     state.show_open &= open;
+}
+
+/// The File > Load reference window: the path of a linear EXR of the same size as the render
+/// (a converged `penumbra render --exr`, or another renderer's).
+pub fn reference_window(ui: &mut egui::Ui, state: &mut UiState, out: &mut Vec<Command>) {
+    if !state.show_reference {
+        return;
+    }
+    let mut open = true;
+    egui::Window::new("Load reference").open(&mut open).collapsible(false).show(ui.ctx(), |ui| {
+        let l = ui.label("Reference image (linear EXR, the render's size):");
+        let edit = ui.add(egui::TextEdit::singleline(&mut state.reference_path).desired_width(320.0)).labelled_by(l.id);
+        let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+        if (ui.button("Load").clicked() || enter) && !state.reference_path.trim().is_empty() {
+            out.push(Command::LoadReference(state.reference_path.trim().into()));
+            state.show_reference = false;
+        }
+    });
+    state.show_reference &= open;
 }

@@ -2,7 +2,9 @@
 //! [`Command`]s, which the app applies after everything is drawn.
 
 mod controls;
+pub mod convergence;
 mod image;
+pub mod inspect;
 mod menu;
 mod status;
 
@@ -20,12 +22,21 @@ pub fn draw(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>) -> Vec<Comm
     egui::Panel::left("controls").default_size(290.0).resizable(true).show(ui, |ui| {
         egui::ScrollArea::vertical().show(ui, |ui| controls::panel(ui, state, view, &mut out));
     });
+    egui::Panel::right("look-dev").default_size(300.0).resizable(true).show(ui, |ui| {
+        egui::ScrollArea::vertical().show(ui, |ui| {
+            egui::CollapsingHeader::new("Convergence")
+                .default_open(true)
+                .show(ui, |ui| convergence::section(ui, state, view));
+            egui::CollapsingHeader::new("Inspect").default_open(true).show(ui, |ui| inspect::section(ui, state, view));
+        });
+    });
     egui::CentralPanel::default().show(ui, |ui| {
         if let Some(e) = &state.scene_error {
             ui.colored_label(ui.visuals().error_fg_color, e);
         }
-        image::panel(ui, view, &mut out);
+        image::panel(ui, state, view, &mut out);
     });
     menu::open_window(ui, state, &mut out);
+    menu::reference_window(ui, state, &mut out);
     out
 }
