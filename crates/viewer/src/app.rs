@@ -1,6 +1,7 @@
 //! The viewer application: runtime handles (renderer, scene, texture, watched file) and the
 //! per-frame loop: poll, upload the newest frame, draw the panels, apply their commands.
 
+use crate::compare::{Mode, Slot, Snapshot};
 use crate::convergence::History;
 use crate::edit::{self, Selection};
 use crate::look::{Look, compose};
@@ -373,7 +374,7 @@ impl ViewerApp {
     /// The look of the image on screen (lags [`UiState::look`] like [`Self::shown_display`]).
     #[must_use]
     pub fn shown_look(&self) -> Look {
-        self.shown_look
+        self.shown_look.clone()
     }
 
     /// Samples per pixel on screen (0 right after a restart, and for the coarse preview).
@@ -417,6 +418,8 @@ impl ViewerApp {
         self.poll_watch();
         self.poll_exports();
         self.poll_auto_edit(&mut commands);
+        // Keys that are letters or the space bar belong to a text field when one has focus.
+        let typing = ctx.memory(|m| m.focused().is_some());
         ctx.input_mut(|i| {
             for f in std::mem::take(&mut i.raw.dropped_files) {
                 let p = f.path().to_path_buf();
@@ -428,6 +431,11 @@ impl ViewerApp {
             }
             if i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::S)) {
                 commands.push(Command::Export);
+            }
+            if let Mode::Flip(slot) = self.state.compare {
+                if !typing && i.consume_key(egui::Modifiers::NONE, egui::Key::Space) {
+                    self.state.compare = Mode::Flip(if slot == Slot::A { Slot::B } else { Slot::A });
+                }
             }
         });
         self.upload(&ctx);
@@ -487,7 +495,7 @@ impl ViewerApp {
             let image = compose(&frame, &look);
             self.show(ctx, frame, look, image);
         } else if !self.tonemapper.busy {
-            self.tonemapper.busy = self.tonemapper.send(frame, look);
+            self.tonemapper.busy = self.tonemapper.send(frame, look.clone());
         }
     }
 
@@ -731,6 +739,21 @@ impl ViewerApp {
                 Err(e) => self.state.error(format!("cannot load the reference: {e}")),
             },
             Command::ClearReference => self.reference = None,
+            Command::Snapshot(slot) => match self.shown.clone().filter(|f| !f.preview) {
+                Some(frame) => {
+                    let meta = crate::export::metadata(
+                        &self.scene,
+                        &self.settings,
+                        &frame,
+                        self.state.display,
+                        &self.state.selection,
+                    );
+                    self.state.info(format!("kept {} spp as {}", frame.spp, slot.name()));
+                    self.state.slots[slot.index()] = Some(Snapshot { frame, meta });
+                }
+                None => self.state.error("no full pass of the current settings yet: nothing to keep"),
+            },
+            Command::ClearSnapshot(slot) => self.state.slots[slot.index()] = None,
             Command::SetIntegrator(k) => self.edit_render(|r| r.integrator = k),
             Command::SetPhotons(n) => self.edit_render(|r| r.photons = n),
             Command::SetLightSamples(k) => self.edit_render(|r| r.light_samples = k),

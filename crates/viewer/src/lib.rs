@@ -3,6 +3,7 @@
 #![forbid(unsafe_code)]
 
 pub mod app;
+pub mod compare;
 pub mod convergence;
 pub mod edit;
 pub mod export;

@@ -1,5 +1,6 @@
 //! UI state: what the user chose, apart from runtime handles (renderer, textures, files).
 
+use crate::compare::{Mode, Pair, Slot, Snapshot};
 use crate::edit::{Param, Selection};
 use crate::inspect::ViewMode;
 use crate::look::Look;
@@ -22,6 +23,14 @@ pub struct UiState {
     pub view: ViewMode,
     /// Pixel under the cursor (or last clicked), read by the pixel inspector.
     pub probe: Option<(u32, u32)>,
+    /// Snapshot slots A and B.
+    pub slots: [Option<Snapshot>; 2],
+    /// How A and B are shown.
+    pub compare: Mode,
+    /// Difference at the top of the difference view's scale.
+    pub diff_scale: f32,
+    /// A drag on the image is moving the split line (it started on the line).
+    pub dragging_split: bool,
     /// Stop refining at this many samples per pixel (0 = never).
     pub target_spp: u32,
     /// Stop refining when the relative noise falls below this (0 = never).
@@ -56,6 +65,10 @@ impl Default for UiState {
             display: Display::default(),
             view: ViewMode::default(),
             probe: None,
+            slots: [None, None],
+            compare: Mode::Off,
+            diff_scale: 0.05,
+            dragging_split: false,
             target_spp: 1024,
             target_noise: 0.0,
             paused: false,
@@ -86,7 +99,16 @@ impl UiState {
     /// What the image panel shows besides the frame.
     #[must_use]
     pub fn look(&self) -> Look {
-        Look { display: self.display, view: self.view }
+        let pair = match (&self.slots, self.compare) {
+            (_, Mode::Off) | ([None, _], _) => None,
+            ([Some(a), b], mode) => Some(Pair {
+                a: a.frame.clone(),
+                b: b.as_ref().map(|b| b.frame.clone()),
+                mode,
+                diff_scale: self.diff_scale,
+            }),
+        };
+        Look { display: self.display, view: self.view, pair }
     }
 
     /// Sets an informational message.
@@ -131,6 +153,10 @@ pub enum Command {
     Open(PathBuf),
     /// Write the current description as TOML.
     SaveSceneAs(PathBuf),
+    /// Keep the frame on screen, with its settings, in a slot.
+    Snapshot(Slot),
+    /// Empty a slot.
+    ClearSnapshot(Slot),
     /// Load a linear EXR as the reference of the true error.
     LoadReference(PathBuf),
     /// Forget the reference.

@@ -8,6 +8,7 @@ use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
 use penumbra_core::image_io::{read_exr, read_exr_attributes, read_png_text};
 use penumbra_viewer::app::{Options, Source, ViewerApp};
+use penumbra_viewer::compare::Mode;
 use penumbra_viewer::edit::Param;
 use penumbra_viewer::inspect::ViewMode;
 use penumbra_viewer::state::Command;
@@ -594,4 +595,89 @@ fn convergence_panel_plots_estimated_and_true_error() {
     h.state_mut().apply(Command::LoadReference(dir.join("missing.exr")));
     let (m, is_error) = h.state().state.message.clone().unwrap();
     assert!(is_error && m.contains("missing.exr"), "{m}");
+}
+
+/// The image on screen, recomposed from the frame and look on screen (the texture itself lives
+/// on the GPU; `compose` is what filled it).
+fn on_screen(h: &Harness<'_, ViewerApp>) -> Vec<u8> {
+    let a = h.state();
+    penumbra_viewer::look::compose(a.shown().unwrap(), &a.shown_look()).as_raw().to_vec()
+}
+
+#[test]
+fn ab_snapshot_then_edit_flip_split_and_difference() {
+    let mut h = harness_at(None, 8);
+    h.get_by_label("Keep as A").click();
+    h.run_steps(2);
+    let a = h.state().state.slots[0].clone().expect("A kept").frame;
+    h.state_mut().apply(Command::Set(Param::LightX, 6.0));
+    step_until(&mut h, "B at the target", |a| a.finished() && a.shown_spp() >= 8);
+    settle_idle(&mut h, "B");
+    let b = h.state().shown().unwrap().clone();
+    let differ: Vec<bool> = a.rgb.chunks(3).zip(b.rgb.chunks(3)).map(|(x, y)| x != y).collect();
+    assert!(differ.iter().any(|&d| d), "A == B after moving the light");
+
+    h.get_by_label("Difference").click();
+    h.run_steps(2);
+    let rgba = on_screen(&h);
+    for (i, (p, &d)) in rgba.chunks(4).zip(&differ).enumerate() {
+        assert_eq!(p[..3] != [0, 0, 0], d, "pixel {i}: difference view {:?}, A and B differ: {d}", &p[..3]);
+    }
+
+    h.get_by_label("Flip").click();
+    h.run_steps(2);
+    let look = h.state().shown_look();
+    let view_a = penumbra_viewer::inspect::view_rgba(&a, look.view, look.display);
+    assert_eq!(on_screen(&h), view_a, "flip shows A first");
+    h.key_press(egui::Key::Space);
+    h.run_steps(2);
+    assert_eq!(on_screen(&h), penumbra_viewer::inspect::view_rgba(&b, look.view, look.display), "space flips to B");
+
+    // Split: a drag that starts on the line moves it (and does not orbit the camera).
+    h.get_by_label("Split").click();
+    h.run_steps(2);
+    let epoch = h.state().epoch();
+    let r = h.get_by_label(IMAGE_LABEL).rect();
+    let y = r.center().y;
+    let (from, to) = (Pos2::new(r.center().x, y), Pos2::new(r.min.x + 0.25 * r.width(), y));
+    h.event(egui::Event::PointerMoved(from));
+    h.event(egui::Event::PointerButton {
+        pos: from,
+        button: egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: Modifiers::default(),
+    });
+    h.step();
+    for k in 1..=5 {
+        h.event(egui::Event::PointerMoved(from + (to - from) * (k as f32 / 5.0)));
+        h.step();
+    }
+    h.event(egui::Event::PointerButton {
+        pos: to,
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: Modifiers::default(),
+    });
+    h.run_steps(2);
+    let Mode::Split(at) = h.state().state.compare else { panic!("not split") };
+    assert!((at - 0.25).abs() < 0.02, "split at {at}");
+    assert_eq!(h.state().epoch(), epoch, "dragging the split line moved the camera");
+    let w = b.width as usize;
+    let cut = (at * w as f32).round() as usize;
+    let shown = on_screen(&h);
+    let va = penumbra_viewer::inspect::view_rgba(&a, look.view, look.display);
+    let vb = penumbra_viewer::inspect::view_rgba(&b, look.view, look.display);
+    for (row, ((s, ra), rb)) in shown.chunks(4 * w).zip(va.chunks(4 * w)).zip(vb.chunks(4 * w)).enumerate() {
+        assert_eq!(&s[..4 * cut], &ra[..4 * cut], "row {row}: left of the line is A");
+        assert_eq!(&s[4 * cut..], &rb[4 * cut..], "row {row}: right of the line is B");
+    }
+    // Keeping B too lists the settings that differ.
+    h.get_by_label("Keep as B").click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("Settings that differ (").is_some());
+    let d = penumbra_viewer::compare::differing_settings(
+        &h.state().state.slots[0].as_ref().unwrap().meta,
+        &h.state().state.slots[1].as_ref().unwrap().meta,
+    );
+    assert!(d.iter().any(|(k, _, _)| k == "penumbra.light_x"), "{d:?}");
 }

@@ -1,6 +1,7 @@
 //! The panels. Each takes the UI state and a read-only [`View`] of the runtime and returns
 //! [`Command`]s, which the app applies after everything is drawn.
 
+mod compare;
 mod controls;
 pub mod convergence;
 mod image;
@@ -27,6 +28,9 @@ pub fn draw(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>) -> Vec<Comm
             egui::CollapsingHeader::new("Convergence")
                 .default_open(true)
                 .show(ui, |ui| convergence::section(ui, state, view));
+            egui::CollapsingHeader::new("A/B")
+                .default_open(true)
+                .show(ui, |ui| compare::section(ui, state, view, &mut out));
             egui::CollapsingHeader::new("Inspect").default_open(true).show(ui, |ui| inspect::section(ui, state, view));
         });
     });
