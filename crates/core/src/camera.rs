@@ -1,6 +1,6 @@
 //! Pinhole and thin-lens camera (Cook 1984; conventions of `shared/peers`: planar focus).
 
-use crate::sampling::warp::concentric_disk;
+use crate::sampling::warp::{concentric_disk, regular_polygon};
 use glam::{Vec2, Vec3A};
 
 /// A perspective camera with an optional thin lens and a shutter interval.
@@ -16,8 +16,13 @@ pub struct Camera {
     pub up: Vec3A,
     /// tan(vfov / 2).
     pub tan_half_vfov: f32,
-    /// Lens radius in world units (0 = pinhole).
+    /// Lens radius in world units (0 = pinhole): of the disk, or of the circle through the
+    /// corners of a polygonal aperture.
     pub aperture_radius: f32,
+    /// Straight aperture blades (0 = a round aperture; else at least 3).
+    pub aperture_blades: u32,
+    /// Angle of the first corner of a polygonal aperture, radians from the camera's right.
+    pub aperture_rotation: f32,
     /// Distance of the plane in focus along `forward`.
     pub focus_distance: f32,
     /// Shutter open time.
@@ -68,10 +73,21 @@ impl Camera {
         }
         // d·forward = 1 by construction, so the focal point is position + d·focus.
         let focus = self.position + d * self.focus_distance;
-        let l = concentric_disk(u_lens) * self.aperture_radius;
+        let l = self.lens_point(u_lens) * self.aperture_radius;
         let origin = self.position + l.x * self.right + l.y * self.up;
         let dir = (focus - origin).normalize();
         (origin, if dir.is_finite() { dir } else { d.normalize() })
+    }
+
+    /// Uniform point of the aperture shape at unit radius for lens sample `u`.
+    #[inline]
+    #[must_use]
+    pub fn lens_point(&self, u: Vec2) -> Vec2 {
+        if self.aperture_blades == 0 {
+            concentric_disk(u)
+        } else {
+            regular_polygon(self.aperture_blades, self.aperture_rotation, u)
+        }
     }
 
     /// Depth along `forward` of a world point.

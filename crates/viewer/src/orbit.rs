@@ -81,6 +81,8 @@ mod tests {
             aperture_radius: None,
             f_number: None,
             focus_distance: None,
+            aperture_blades: None,
+            aperture_rotation_deg: None,
             shutter_open: 0.0,
             shutter_close: 0.0,
         }

@@ -26,6 +26,27 @@ pub fn concentric_disk(u: Vec2) -> Vec2 {
     Vec2::new(r * a, r * b)
 }
 
+/// Uniform point of the regular `blades`-gon inscribed in the unit circle, with a vertex at
+/// angle `rotation` (radians from +x): the aperture of a lens with straight blades.
+///
+/// The polygon is `blades` equal triangles (centre, vertex k, vertex k+1): `u.x` picks the
+/// triangle and, rescaled, the distance from the centre (√, because a triangle's width grows
+/// linearly with it); `u.y` the position along the edge. Each triangle has area 1/blades of the
+/// whole, so the point is uniform in area (density blades / (blades·sin(2π/blades)/2)).
+#[inline]
+#[must_use]
+pub fn regular_polygon(blades: u32, rotation: f32, u: Vec2) -> Vec2 {
+    let n = blades.max(3) as f32;
+    let t = u.x * n;
+    let k = t.floor().min(n - 1.0);
+    let s = (t - k).clamp(0.0, 1.0).sqrt();
+    let step = std::f32::consts::TAU / n;
+    let (a0, a1) = (rotation + k * step, rotation + (k + 1.0) * step);
+    let v0 = Vec2::new(a0.cos(), a0.sin());
+    let v1 = Vec2::new(a1.cos(), a1.sin());
+    s * (v0 + u.y * (v1 - v0))
+}
+
 /// [`sin_cos_turns`] of four numbers at once (the same operations lane by lane).
 #[inline]
 #[must_use]

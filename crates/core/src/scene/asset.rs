@@ -452,6 +452,7 @@ pub fn model_scene_desc(
         materials: std::collections::BTreeMap::new(),
         objects: vec![object],
         lights,
+        bookmarks: Vec::new(),
     };
     Ok((desc, notes))
 }
@@ -470,6 +471,8 @@ fn default_camera(center: Vec3A, radius: f32) -> CameraDesc {
         aperture_radius: None,
         f_number: None,
         focus_distance: None,
+        aperture_blades: None,
+        aperture_rotation_deg: None,
         shutter_open: 0.0,
         shutter_close: 0.0,
     }

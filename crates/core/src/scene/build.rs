@@ -1,7 +1,10 @@
 //! Parsing, validation and building of render-ready scenes.
 
 use super::asset::{LoadedMesh, MeshCache};
-use super::desc::{IntegratorKind, LightDesc, MaterialDesc, NormalMode, ObjectDesc, Rotate, Scale, SceneDesc, V3};
+use super::desc::{
+    CameraDesc, IntegratorKind, LightDesc, MAX_APERTURE_BLADES, MaterialDesc, NormalMode, ObjectDesc, Rotate, Scale,
+    SceneDesc, V3,
+};
 use super::error::{SceneError, location_of};
 use super::spans::{Step, path_at, path_string, span_of};
 use super::transform::Transform;
@@ -225,7 +228,14 @@ impl Scene {
             );
         }
         validate_render(&ctx, &desc)?;
-        let camera = build_camera(&ctx, &desc)?;
+        let camera = build_camera(&ctx, &[key("camera")], &desc.camera)?;
+        for (i, b) in desc.bookmarks.iter().enumerate() {
+            let p = [key("bookmarks"), Step::Index(i)];
+            if b.name.trim().is_empty() {
+                return Err(ctx.err(&at(&p, "name"), "must not be empty"));
+            }
+            build_camera(&ctx, &at(&p, "camera"), &b.camera)?;
+        }
         let mut names = HashMap::new();
         let mut materials = Vec::new();
         for (name, m) in &desc.materials {
@@ -769,32 +779,30 @@ fn validate_render(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<(), SceneError> {
     RenderSettings::with_light_samples(&d.render, 1).validate().map_err(|e| ctx.err(&at(&p, e.key), e.message))
 }
 
-fn build_camera(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<Camera, SceneError> {
-    let c = &d.camera;
-    let p = [key("camera")];
-    let position = vector(ctx, &at(&p, "position"), c.position)?;
-    let look_at = vector(ctx, &at(&p, "look_at"), c.look_at)?;
-    let up = vector(ctx, &at(&p, "up"), c.up)?;
+fn build_camera(ctx: &Ctx<'_>, p: &[Step], c: &CameraDesc) -> Result<Camera, SceneError> {
+    let position = vector(ctx, &at(p, "position"), c.position)?;
+    let look_at = vector(ctx, &at(p, "look_at"), c.look_at)?;
+    let up = vector(ctx, &at(p, "up"), c.up)?;
     let forward = (look_at - position)
         .try_normalize()
-        .ok_or_else(|| ctx.err(&at(&p, "look_at"), "must differ from `position`"))?;
+        .ok_or_else(|| ctx.err(&at(p, "look_at"), "must differ from `position`"))?;
     let right = forward
         .cross(up)
         .try_normalize()
-        .ok_or_else(|| ctx.err(&at(&p, "up"), "must not be zero or parallel to the view direction"))?;
+        .ok_or_else(|| ctx.err(&at(p, "up"), "must not be zero or parallel to the view direction"))?;
     let true_up = right.cross(forward);
-    let vfov = finite(ctx, &at(&p, "vfov_deg"), c.vfov_deg)?;
+    let vfov = finite(ctx, &at(p, "vfov_deg"), c.vfov_deg)?;
     if !(vfov > 0.0 && vfov < 180.0) {
-        return Err(ctx.err(&at(&p, "vfov_deg"), format!("must be in (0, 180) degrees, got {vfov}")));
+        return Err(ctx.err(&at(p, "vfov_deg"), format!("must be in (0, 180) degrees, got {vfov}")));
     }
     let tan_half_vfov = (0.5 * vfov.to_radians()).tan();
     let aperture_radius = match (c.aperture_radius, c.f_number) {
         (Some(_), Some(_)) => {
-            return Err(ctx.err(&at(&p, "f_number"), "give `aperture_radius` or `f_number`, not both"));
+            return Err(ctx.err(&at(p, "f_number"), "give `aperture_radius` or `f_number`, not both"));
         }
-        (Some(a), None) => non_negative(ctx, &at(&p, "aperture_radius"), a)?,
+        (Some(a), None) => non_negative(ctx, &at(p, "aperture_radius"), a)?,
         (None, Some(f)) => {
-            let f = positive(ctx, &at(&p, "f_number"), f)?;
+            let f = positive(ctx, &at(p, "f_number"), f)?;
             // Focal length of a 24 mm-high film at this field of view, in metres.
             let focal_length = 0.012 / tan_half_vfov;
             focal_length / (2.0 * f)
@@ -803,15 +811,27 @@ fn build_camera(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<Camera, SceneError> {
     };
     let focus_distance = match c.focus_distance {
         Some(f) => {
-            at_most(ctx, &at(&p, "focus_distance"), positive(ctx, &at(&p, "focus_distance"), f)?, MAX_FOCUS_DISTANCE)?
+            at_most(ctx, &at(p, "focus_distance"), positive(ctx, &at(p, "focus_distance"), f)?, MAX_FOCUS_DISTANCE)?
         }
         None => (look_at - position).length(),
     };
-    let shutter_open = finite(ctx, &at(&p, "shutter_open"), c.shutter_open)?;
-    let shutter_close = finite(ctx, &at(&p, "shutter_close"), c.shutter_close)?;
+    let aperture_blades = match c.aperture_blades {
+        None => 0,
+        Some(n) if (3..=MAX_APERTURE_BLADES).contains(&n) => n,
+        Some(n) => {
+            return Err(ctx.err(
+                &at(p, "aperture_blades"),
+                format!("must be 3 to {MAX_APERTURE_BLADES} (leave it out for a round aperture), got {n}"),
+            ));
+        }
+    };
+    let aperture_rotation =
+        c.aperture_rotation_deg.map_or(Ok(0.0), |r| finite(ctx, &at(p, "aperture_rotation_deg"), r))?.to_radians();
+    let shutter_open = finite(ctx, &at(p, "shutter_open"), c.shutter_open)?;
+    let shutter_close = finite(ctx, &at(p, "shutter_close"), c.shutter_close)?;
     if shutter_close < shutter_open {
         return Err(
-            ctx.err(&at(&p, "shutter_close"), format!("must be >= shutter_open ({shutter_open}), got {shutter_close}"))
+            ctx.err(&at(p, "shutter_close"), format!("must be >= shutter_open ({shutter_open}), got {shutter_close}"))
         );
     }
     Ok(Camera {
@@ -821,6 +841,8 @@ fn build_camera(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<Camera, SceneError> {
         up: true_up,
         tan_half_vfov,
         aperture_radius,
+        aperture_blades,
+        aperture_rotation,
         focus_distance,
         shutter_open,
         shutter_close,
@@ -828,24 +850,24 @@ fn build_camera(ctx: &Ctx<'_>, d: &SceneDesc) -> Result<Camera, SceneError> {
 }
 
 fn build_material(ctx: &Ctx<'_>, p: &[Step], m: &MaterialDesc) -> Result<Material, SceneError> {
-    let kd = m.diffuse.map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(p, "diffuse"), c))?;
-    let kr = m.k_reflected.map_or(Ok(Vec3A::ZERO), |w| color(ctx, &at(p, "k_reflected"), w.rgb()))?;
-    let kt = m.k_transmitted.map_or(Ok(Vec3A::ZERO), |w| color(ctx, &at(p, "k_transmitted"), w.rgb()))?;
-    let emission = m.emission.map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(p, "emission"), c))?;
+    let kd = m.diffuse.map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(&p, "diffuse"), c))?;
+    let kr = m.k_reflected.map_or(Ok(Vec3A::ZERO), |w| color(ctx, &at(&p, "k_reflected"), w.rgb()))?;
+    let kt = m.k_transmitted.map_or(Ok(Vec3A::ZERO), |w| color(ctx, &at(&p, "k_transmitted"), w.rgb()))?;
+    let emission = m.emission.map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(&p, "emission"), c))?;
     let exponent = |name: &str, n: Option<f32>| -> Result<Option<f32>, SceneError> {
         match n {
             None => Ok(None),
-            Some(n) if n.is_nan() => Err(ctx.err(&at(p, name), "must be a number >= 0, got NaN")),
+            Some(n) if n.is_nan() => Err(ctx.err(&at(&p, name), "must be a number >= 0, got NaN")),
             // N = inf is the sharp limit: the same as leaving N out.
             Some(n) if n == f32::INFINITY => Ok(None),
-            Some(n) if n < 0.0 => Err(ctx.err(&at(p, name), format!("must be >= 0, got {n}"))),
+            Some(n) if n < 0.0 => Err(ctx.err(&at(&p, name), format!("must be >= 0, got {n}"))),
             Some(n) => Ok(Some(n)),
         }
     };
     let gloss_n = exponent("gloss_n", m.gloss_n)?;
     let translucency_n = exponent("translucency_n", m.translucency_n)?;
     let ior = match m.ior {
-        Some(i) => positive(ctx, &at(p, "ior"), i)?,
+        Some(i) => positive(ctx, &at(&p, "ior"), i)?,
         None => 1.0,
     };
     Ok(Material {
@@ -869,36 +891,36 @@ fn finite_radiance(ctx: &Ctx<'_>, p: &[Step], key: &str, radiance: Vec3A) -> Res
         Ok(radiance)
     } else {
         Err(ctx
-            .err(&at(p, key), "gives a surface radiance beyond single precision: make it smaller or the light bigger"))
+            .err(&at(&p, key), "gives a surface radiance beyond single precision: make it smaller or the light bigger"))
     }
 }
 
 fn build_light(ctx: &Ctx<'_>, p: &[Step], l: &LightDesc) -> Result<Light, SceneError> {
     let LightDesc::Sphere { center, radius, radiance, color: col, power } = l;
-    let center = vector(ctx, &at(p, "center"), *center)?;
-    let radius = at_most(ctx, &at(p, "radius"), non_negative(ctx, &at(p, "radius"), *radius)?, MAX_RADIUS)?;
+    let center = vector(ctx, &at(&p, "center"), *center)?;
+    let radius = at_most(ctx, &at(&p, "radius"), non_negative(ctx, &at(&p, "radius"), *radius)?, MAX_RADIUS)?;
     if radius > 0.0 && radius < MIN_LIGHT_RADIUS {
         return Err(ctx.err(
-            &at(p, "radius"),
+            &at(&p, "radius"),
             format!("must be 0 (a point light) or at least {MIN_LIGHT_RADIUS:e}, got {radius:e}"),
         ));
     }
-    let col = col.map_or(Ok(Vec3A::ONE), |c| color(ctx, &at(p, "color"), c))?;
+    let col = col.map_or(Ok(Vec3A::ONE), |c| color(ctx, &at(&p, "color"), c))?;
     use std::f32::consts::PI;
     match (radiance, power) {
-        (Some(_), Some(_)) => Err(ctx.err(&at(p, "power"), "give `radiance` or `power`, not both")),
+        (Some(_), Some(_)) => Err(ctx.err(&at(&p, "power"), "give `radiance` or `power`, not both")),
         (None, None) => Err(ctx.err(p, "missing field `radiance` (W/m²/sr) or `power` (W)")),
         (Some(r), None) => {
-            let r = color(ctx, &at(p, "radiance"), *r)? * col;
+            let r = color(ctx, &at(&p, "radiance"), *r)? * col;
             if radius == 0.0 {
                 return Err(
-                    ctx.err(&at(p, "radiance"), "a point light (radius 0) has no surface: give `power` instead")
+                    ctx.err(&at(&p, "radiance"), "a point light (radius 0) has no surface: give `power` instead")
                 );
             }
             Ok(Light::Sphere(SphereLight { center, radius, radiance: finite_radiance(ctx, p, "radiance", r)? }))
         }
         (None, Some(w)) => {
-            let w = non_negative(ctx, &at(p, "power"), *w)?;
+            let w = non_negative(ctx, &at(&p, "power"), *w)?;
             let phi = col * w;
             if radius == 0.0 {
                 Ok(Light::Point(PointLight { position: center, intensity: phi / (4.0 * PI) }))

@@ -35,7 +35,24 @@ pub struct SceneDesc {
     /// Sphere and point lights.
     #[serde(default)]
     pub lights: Vec<LightDesc>,
+    /// Named camera views (the viewer's bookmarks); rendering uses `camera` only.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bookmarks: Vec<BookmarkDesc>,
 }
+
+/// `[[bookmarks]]`: a named camera, checked like `[camera]`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BookmarkDesc {
+    /// Name shown in the viewer (not empty).
+    pub name: String,
+    /// The view.
+    pub camera: CameraDesc,
+}
+
+/// Most blades of a polygonal aperture (beyond, it is a disk to the eye, and the disk is
+/// exact).
+pub const MAX_APERTURE_BLADES: u32 = 32;
 
 /// `[environment]`: an equirectangular map of the radiance from far away.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -182,6 +199,13 @@ pub struct CameraDesc {
     /// Distance of the plane in focus along the view axis (default: distance to `look_at`).
     #[serde(default)]
     pub focus_distance: Option<f32>,
+    /// Straight aperture blades, 3 to [`MAX_APERTURE_BLADES`] (absent: a round aperture): a
+    /// regular polygon inscribed in the lens circle, so bokeh is polygonal.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aperture_blades: Option<u32>,
+    /// Degrees from the camera's right to the first corner of a polygonal aperture.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aperture_rotation_deg: Option<f32>,
     /// Shutter opening time.
     #[serde(default)]
     pub shutter_open: f32,

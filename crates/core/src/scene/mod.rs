@@ -15,7 +15,8 @@ pub use build::{
     MAX_FOCUS_DISTANCE, MAX_RADIUS, MAX_SPECULAR_SPHERES, MIN_LIGHT_RADIUS, Scene, SceneFeatures, parse_toml,
 };
 pub use desc::{
-    CameraDesc, IntegratorKind, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, Rotate, Scale, SceneDesc, Weight,
+    BookmarkDesc, CameraDesc, IntegratorKind, LightDesc, MAX_APERTURE_BLADES, MaterialDesc, ObjectDesc, RenderDesc,
+    Rotate, Scale, SceneDesc, Weight,
 };
 pub use error::{Location, SceneError};
 pub use gltf::gloss_n_of_roughness;

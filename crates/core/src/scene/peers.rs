@@ -195,6 +195,8 @@ impl PeersScene {
             aperture_radius: Some(c.aperture_radius),
             f_number: None,
             focus_distance: c.focus_distance,
+            aperture_blades: None,
+            aperture_rotation_deg: None,
             shutter_open: 0.0,
             shutter_close: 0.0,
         };
@@ -295,6 +297,7 @@ impl PeersScene {
             materials,
             objects,
             lights,
+            bookmarks: Vec::new(),
         })
     }
 
