@@ -9,10 +9,11 @@ use crate::orbit;
 use crate::scenes::{self, BUILTIN};
 use crate::state::{Command, MAX_SCALE, MAX_SIDE, MIN_SCALE, UiState};
 use crate::ui;
+use crate::undo::{Revision, UndoStack};
 use egui::{ColorImage, TextureHandle, TextureOptions};
 use glam::Vec3A;
 use penumbra_core::image_io::{RgbImage, read_exr, write_atomic};
-use penumbra_core::scene::{CameraDesc, RenderDesc};
+use penumbra_core::scene::{BookmarkDesc, CameraDesc, RenderDesc};
 use penumbra_core::{Display, Frame, MeshCache, RenderSettings, Renderer, Scene, SceneDesc, Stats};
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
@@ -211,6 +212,12 @@ pub struct ViewerApp {
     opts: Options,
     /// Error against time of the current epoch.
     history: History,
+    /// Undo and redo of edits.
+    undo: UndoStack,
+    /// Control of the command being applied, for grouping its edit in [`Self::undo`].
+    edit_control: Option<String>,
+    /// Camera bookmarks (saved with the scene).
+    bookmarks: Vec<BookmarkDesc>,
     /// Reference image for the true error: (file name, image).
     reference: Option<(String, RgbImage)>,
     /// Counters.
@@ -238,6 +245,10 @@ pub struct View<'a> {
     pub source: &'a Source,
     /// Error against time of the current epoch.
     pub history: &'a History,
+    /// Camera bookmarks.
+    pub bookmarks: &'a [BookmarkDesc],
+    /// Entries undo and redo would restore.
+    pub undo_depth: (usize, usize),
     /// File name and size of the loaded reference image.
     pub reference: Option<(&'a str, (u32, u32))>,
 }
@@ -287,6 +298,7 @@ impl ViewerApp {
             }
             Err(e) => return Err(e),
         };
+        let scene_bookmarks = scene.desc.bookmarks.clone();
         let scene = Arc::new(scene);
         let (export_tx, export_rx) = mpsc::channel();
         state.selection = Selection::default_for(&scene.desc);
@@ -322,6 +334,9 @@ impl ViewerApp {
             renderer_done: false,
             opts,
             history: History::default(),
+            undo: UndoStack::default(),
+            edit_control: None,
+            bookmarks: scene_bookmarks,
             reference: None,
             metrics,
             last_auto_edit: Instant::now(),
@@ -338,6 +353,18 @@ impl ViewerApp {
     #[must_use]
     pub fn settings(&self) -> &RenderSettings {
         &self.settings
+    }
+
+    /// The `[render]` table as the user set it.
+    #[must_use]
+    pub fn render_desc(&self) -> &RenderDesc {
+        &self.render
+    }
+
+    /// Camera bookmarks.
+    #[must_use]
+    pub fn bookmarks(&self) -> &[BookmarkDesc] {
+        &self.bookmarks
     }
 
     /// The progressive renderer (tests wait on it: `wait_idle`, `wait_for_spp`, `film`).
@@ -432,6 +459,18 @@ impl ViewerApp {
             if i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::S)) {
                 commands.push(Command::Export);
             }
+            // Ctrl+Shift+Z first: the plain shortcut would match it too.
+            let shift = egui::Modifiers::COMMAND | egui::Modifiers::SHIFT;
+            if !typing && i.consume_shortcut(&egui::KeyboardShortcut::new(shift, egui::Key::Z)) {
+                commands.push(Command::Redo);
+            }
+            if !typing && i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::Z)) {
+                commands.push(Command::Undo);
+            }
+            // One drag of a slider or of the camera is one undo entry.
+            if !i.pointer.any_down() {
+                self.undo.end_group();
+            }
             if let Mode::Flip(slot) = self.state.compare {
                 if !typing && i.consume_key(egui::Modifiers::NONE, egui::Key::Space) {
                     self.state.compare = Mode::Flip(if slot == Slot::A { Slot::B } else { Slot::A });
@@ -449,6 +488,8 @@ impl ViewerApp {
             finished: self.finished(),
             source: &self.source,
             history: &self.history,
+            bookmarks: &self.bookmarks,
+            undo_depth: self.undo.depth(),
             reference: self.reference.as_ref().map(|(name, img)| (name.as_str(), (img.width, img.height))),
         };
         commands.extend(ui::draw(ui, &mut self.state, &view));
@@ -583,8 +624,11 @@ impl ViewerApp {
                 self.state.scene_error = None;
                 self.state.info(format!("reloaded {}", path.display()));
                 self.home_camera = scene.desc.camera.clone();
-                // The file is the truth after an edit on disk, its `[render]` table too.
+                // The file is the truth after an edit on disk, its `[render]` table and
+                // bookmarks too; edits made before it cannot be undone into it.
                 self.render = scene.desc.render.clone();
+                self.bookmarks = scene.desc.bookmarks.clone();
+                self.undo.clear();
                 self.install(scene);
             }
             Err(e) => self.state.scene_error = Some(format!("reload failed, showing the last good scene:\n{e}")),
@@ -627,10 +671,45 @@ impl ViewerApp {
         }
         match Scene::build(desc, &self.scene.path, &self.cache) {
             Ok(s) => {
+                self.undo.record(self.revision(), self.edit_control.clone());
                 self.state.scene_error = None;
                 self.install(s);
             }
             Err(e) => self.state.error(e.to_string()),
+        }
+    }
+
+    /// Everything an edit can change, as it is now.
+    fn revision(&self) -> Revision {
+        Revision { desc: self.scene.desc.clone(), render: self.render.clone(), bookmarks: self.bookmarks.clone() }
+    }
+
+    /// Restores a revision (undo or redo): rebuilds the scene if its description differs,
+    /// restarts if the description or the `[render]` table does.
+    fn restore(&mut self, r: Revision) -> Result<(), String> {
+        let render_changed = r.render != self.render;
+        self.bookmarks = r.bookmarks;
+        if r.desc != self.scene.desc {
+            let scene = Scene::build(r.desc, &self.scene.path, &self.cache).map_err(|e| e.to_string())?;
+            self.render = r.render;
+            self.install(scene);
+        } else if render_changed {
+            self.render = r.render;
+            self.restart();
+        }
+        Ok(())
+    }
+
+    fn undo_redo(&mut self, undo: bool) {
+        let current = self.revision();
+        let r = if undo { self.undo.undo(current) } else { self.undo.redo(current) };
+        let Some(r) = r else {
+            self.state.info(if undo { "nothing to undo" } else { "nothing to redo" });
+            return;
+        };
+        if let Err(e) = self.restore(r.clone()) {
+            self.undo.unpop(r, undo);
+            self.state.error(format!("cannot restore: {e}"));
         }
     }
 
@@ -650,6 +729,8 @@ impl ViewerApp {
                 let notes = scene.notes.iter().map(|n| format!("\n{n}")).collect::<String>();
                 self.state.info(format!("opened {}{notes}", scene.name()));
                 self.render = scene.desc.render.clone();
+                self.bookmarks = scene.desc.bookmarks.clone();
+                self.undo.clear();
                 self.source = source;
                 self.install(scene);
             }
@@ -678,6 +759,18 @@ impl ViewerApp {
 
     /// Applies one command from the panels.
     pub fn apply(&mut self, c: Command) {
+        // Drags of one control (a slider, the orbit) group into one undo entry.
+        self.edit_control = match &c {
+            Command::Set(p, _) => Some(format!("{p:?}")),
+            Command::SetColor(p, _) => Some(format!("{p:?}")),
+            Command::Orbit(..) => Some("orbit".into()),
+            Command::Pan(..) => Some("pan".into()),
+            Command::Zoom(_) => Some("zoom".into()),
+            Command::SetPhotons(_) => Some("photons".into()),
+            Command::SetLightSamples(_) => Some("light samples".into()),
+            Command::SetPhotonRadius(_) => Some("photon radius".into()),
+            _ => None,
+        };
         match c {
             Command::Set(p, v) => {
                 let sel = self.state.selection.clone();
@@ -754,6 +847,36 @@ impl ViewerApp {
                 None => self.state.error("no full pass of the current settings yet: nothing to keep"),
             },
             Command::ClearSnapshot(slot) => self.state.slots[slot.index()] = None,
+            Command::SetColor(p, rgb) => {
+                let sel = self.state.selection.clone();
+                self.edit_desc(|d| edit::set_color(d, &sel, p, rgb));
+            }
+            Command::Undo => self.undo_redo(true),
+            Command::Redo => self.undo_redo(false),
+            Command::AddBookmark(name) => {
+                self.undo.record(self.revision(), None);
+                let camera = self.scene.desc.camera.clone();
+                match self.bookmarks.iter_mut().find(|b| b.name == name) {
+                    Some(b) => b.camera = camera,
+                    None => self.bookmarks.push(BookmarkDesc { name: name.clone(), camera }),
+                }
+                self.state.info(format!("bookmark {name} saved (File > Save scene as keeps it)"));
+            }
+            Command::RecallBookmark(i) => {
+                if let Some(b) = self.bookmarks.get(i) {
+                    let camera = b.camera.clone();
+                    self.edit_desc(|d| {
+                        d.camera = camera;
+                        true
+                    });
+                }
+            }
+            Command::DeleteBookmark(i) => {
+                if i < self.bookmarks.len() {
+                    self.undo.record(self.revision(), None);
+                    self.bookmarks.remove(i);
+                }
+            }
             Command::SetIntegrator(k) => self.edit_render(|r| r.integrator = k),
             Command::SetPhotons(n) => self.edit_render(|r| r.photons = n),
             Command::SetLightSamples(k) => self.edit_render(|r| r.light_samples = k),
@@ -771,6 +894,7 @@ impl ViewerApp {
         }
         match RenderSettings::resolve(&render, &self.scene).validate() {
             Ok(()) => {
+                self.undo.record(self.revision(), self.edit_control.clone());
                 self.render = render;
                 self.restart();
             }
@@ -779,7 +903,8 @@ impl ViewerApp {
     }
 
     fn save_scene(&mut self, path: &Path) {
-        let desc = SceneDesc { render: self.render.clone(), ..self.scene.desc.clone() };
+        let desc =
+            SceneDesc { render: self.render.clone(), bookmarks: self.bookmarks.clone(), ..self.scene.desc.clone() };
         let result = toml::to_string(&desc)
             .map_err(|e| e.to_string())
             .and_then(|text| write_atomic(path, text.as_bytes()).map_err(|e| e.to_string()));

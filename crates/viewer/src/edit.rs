@@ -4,7 +4,7 @@
 //! Every setter clamps to the slider's range and replaces non-finite input, so no slider
 //! position can produce a description that fails to build or renders NaN.
 
-use penumbra_core::scene::{LightDesc, ObjectDesc, Weight};
+use penumbra_core::scene::{LightDesc, MaterialDesc, ObjectDesc, Weight};
 use penumbra_core::{Scene, SceneDesc};
 use std::ops::RangeInclusive;
 
@@ -33,12 +33,25 @@ pub enum Param {
     LightRadius,
     /// Shutter interval length (only where something moves).
     Shutter,
+    /// Lens by f-number (replaces the radius; the focal length follows the field of view).
+    FNumber,
+    /// Straight aperture blades (below 3: round).
+    ApertureBlades,
+    /// Rotation of a polygonal aperture, degrees.
+    ApertureRotation,
+    /// Selected light's power (watts), or the brightest channel of its surface radiance.
+    LightPower,
+    /// Index of refraction of the selected material.
+    Ior,
 }
 
 impl Param {
     /// Every parameter, in the order of the controls panel.
-    pub const ALL: [Self; 9] = [
+    pub const ALL: [Self; 14] = [
         Self::Aperture,
+        Self::FNumber,
+        Self::ApertureBlades,
+        Self::ApertureRotation,
         Self::FocusDistance,
         Self::GlossN,
         Self::TranslucencyN,
@@ -46,6 +59,8 @@ impl Param {
         Self::LightY,
         Self::LightZ,
         Self::LightRadius,
+        Self::LightPower,
+        Self::Ior,
         Self::Shutter,
     ];
 
@@ -62,6 +77,11 @@ impl Param {
             Self::LightZ => "Light z",
             Self::LightRadius => "Light radius",
             Self::Shutter => "Shutter",
+            Self::FNumber => "f-number",
+            Self::ApertureBlades => "Aperture blades",
+            Self::ApertureRotation => "Blade rotation",
+            Self::LightPower => "Light power",
+            Self::Ior => "IOR",
         }
     }
 
@@ -78,6 +98,11 @@ impl Param {
             Self::LightZ => "light_z",
             Self::LightRadius => "light_radius",
             Self::Shutter => "shutter_length",
+            Self::FNumber => "f_number",
+            Self::ApertureBlades => "aperture_blades",
+            Self::ApertureRotation => "aperture_rotation_deg",
+            Self::LightPower => "light_power",
+            Self::Ior => "ior",
         }
     }
 
@@ -91,13 +116,24 @@ impl Param {
             Self::LightX | Self::LightY | Self::LightZ => -50.0..=50.0,
             Self::LightRadius => 0.0..=5.0,
             Self::Shutter => 0.0..=4.0,
+            Self::FNumber => 0.5..=64.0,
+            Self::ApertureBlades => 0.0..=12.0,
+            Self::ApertureRotation => -180.0..=180.0,
+            Self::LightPower => 0.0..=1e5,
+            Self::Ior => 1.0..=3.0,
         }
     }
 
     /// Whether the slider is logarithmic.
     #[must_use]
     pub fn logarithmic(self) -> bool {
-        matches!(self, Self::FocusDistance | Self::GlossN | Self::TranslucencyN)
+        matches!(self, Self::FocusDistance | Self::GlossN | Self::TranslucencyN | Self::FNumber | Self::LightPower)
+    }
+
+    /// Whether the slider takes whole numbers.
+    #[must_use]
+    pub fn integer(self) -> bool {
+        self == Self::ApertureBlades
     }
 }
 
@@ -187,7 +223,111 @@ pub fn get(scene: &Scene, sel: &Selection, p: Param) -> Option<f32> {
             Some(*radius)
         }
         Param::Shutter => has_motion(desc).then_some(desc.camera.shutter_close - desc.camera.shutter_open),
+        Param::FNumber => Some(match desc.camera.f_number {
+            Some(f) => f,
+            // A pinhole is the slowest lens on the slider.
+            None if scene.camera.aperture_radius <= 0.0 => *Param::FNumber.range().end(),
+            None => (focal_length(scene) / (2.0 * scene.camera.aperture_radius)).clamp(0.5, 64.0),
+        }),
+        Param::ApertureBlades => Some(desc.camera.aperture_blades.unwrap_or(0) as f32),
+        Param::ApertureRotation => Some(desc.camera.aperture_rotation_deg.unwrap_or(0.0)),
+        Param::LightPower => match light? {
+            LightDesc::Sphere { power: Some(w), .. } => Some(*w),
+            LightDesc::Sphere { radiance: Some(r), .. } => Some(r.iter().copied().fold(0.0, f32::max)),
+            _ => None,
+        },
+        Param::Ior => {
+            let m = mat.filter(|m| transmits(desc, m))?;
+            Some(desc.materials[m].ior.unwrap_or(DEFAULT_IOR))
+        }
     }
+}
+
+/// A colour of the scene with a picker.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ColorParam {
+    /// Selected light's colour (`color` of a light given by power; the chromaticity of one
+    /// given by radiance, whose brightest channel stays).
+    Light,
+    /// Selected material's diffuse reflectance k_d.
+    Diffuse,
+    /// Selected material's reflected weight k_r.
+    Reflected,
+    /// Selected material's transmitted weight k_t.
+    Transmitted,
+}
+
+impl ColorParam {
+    /// Every colour, in the order of the controls panel.
+    pub const ALL: [Self; 4] = [Self::Light, Self::Diffuse, Self::Reflected, Self::Transmitted];
+
+    /// Label of the picker.
+    #[must_use]
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Light => "Light colour",
+            Self::Diffuse => "Diffuse k_d",
+            Self::Reflected => "Reflected k_r",
+            Self::Transmitted => "Transmitted k_t",
+        }
+    }
+}
+
+/// The current colour, or `None` when it does not apply (no such light or material).
+#[must_use]
+pub fn get_color(desc: &SceneDesc, sel: &Selection, c: ColorParam) -> Option<[f32; 3]> {
+    let mat = sel.material.as_ref().and_then(|m| desc.materials.get(m));
+    match c {
+        ColorParam::Light => match desc.lights.get(sel.light)? {
+            LightDesc::Sphere { radiance: Some(r), .. } => {
+                let max = r.iter().copied().fold(0.0, f32::max);
+                Some(if max > 0.0 { r.map(|x| x / max) } else { [0.0; 3] })
+            }
+            LightDesc::Sphere { color, .. } => Some(color.unwrap_or([1.0; 3])),
+            _ => None,
+        },
+        ColorParam::Diffuse => Some(mat?.diffuse.unwrap_or([0.0; 3])),
+        ColorParam::Reflected => Some(mat?.k_reflected.map_or([0.0; 3], Weight::rgb)),
+        ColorParam::Transmitted => Some(mat?.k_transmitted.map_or([0.0; 3], Weight::rgb)),
+    }
+}
+
+/// Writes colour `rgb` (each channel clamped to [0, 1], non-finite ones 0) into `desc`.
+/// Returns false when `c` does not apply.
+pub fn set_color(desc: &mut SceneDesc, sel: &Selection, c: ColorParam, rgb: [f32; 3]) -> bool {
+    let rgb = rgb.map(|x| if x.is_finite() { x.clamp(0.0, 1.0) } else { 0.0 });
+    // A grey weight stays a scalar, as a file would write it.
+    let weight = if rgb[0] == rgb[1] && rgb[1] == rgb[2] { Weight::Scalar(rgb[0]) } else { Weight::Rgb(rgb) };
+    match c {
+        ColorParam::Light => match desc.lights.get_mut(sel.light) {
+            Some(LightDesc::Sphere { radiance: Some(r), .. }) => {
+                let max = r.iter().copied().fold(0.0, f32::max);
+                *r = rgb.map(|x| x * max);
+                true
+            }
+            Some(LightDesc::Sphere { color, .. }) => {
+                *color = Some(rgb);
+                true
+            }
+            _ => false,
+        },
+        ColorParam::Diffuse => material(desc, sel).map(|m| m.diffuse = Some(rgb)).is_some(),
+        ColorParam::Reflected => material(desc, sel).map(|m| m.k_reflected = Some(weight)).is_some(),
+        ColorParam::Transmitted => material(desc, sel).map(|m| m.k_transmitted = Some(weight)).is_some(),
+    }
+}
+
+fn material<'a>(desc: &'a mut SceneDesc, sel: &Selection) -> Option<&'a mut MaterialDesc> {
+    sel.material.as_ref().and_then(|m| desc.materials.get_mut(m))
+}
+
+/// Index of refraction of a material that does not give one (the scene format's default).
+const DEFAULT_IOR: f32 = 1.5;
+
+/// Focal length of the scene's lens in metres (as the scene format derives it for
+/// `f_number`: a 24 mm-high film at the field of view).
+fn focal_length(scene: &Scene) -> f32 {
+    0.012 / scene.camera.tan_half_vfov
 }
 
 fn axis(p: Param) -> usize {
@@ -239,6 +379,30 @@ pub fn set(desc: &mut SceneDesc, sel: &Selection, p: Param, v: f32) -> bool {
             }
             desc.camera.shutter_close = desc.camera.shutter_open + v;
         }
+        Param::FNumber => {
+            desc.camera.f_number = Some(v);
+            desc.camera.aperture_radius = None;
+        }
+        Param::ApertureBlades => {
+            let n = v.round() as u32;
+            desc.camera.aperture_blades = (n >= 3).then_some(n);
+        }
+        Param::ApertureRotation => desc.camera.aperture_rotation_deg = Some(v),
+        Param::LightPower => match desc.lights.get_mut(sel.light) {
+            Some(LightDesc::Sphere { power: Some(w), .. }) => *w = v,
+            Some(LightDesc::Sphere { radiance: Some(r), .. }) => {
+                // Keeps the colour: scales every channel so the brightest is v.
+                let max = r.iter().copied().fold(0.0, f32::max);
+                *r = if max > 0.0 { r.map(|c| c * v / max) } else { [v; 3] };
+            }
+            _ => return false,
+        },
+        Param::Ior => {
+            let Some(m) = sel.material.as_ref().and_then(|m| desc.materials.get_mut(m)) else {
+                return false;
+            };
+            m.ior = Some(v);
+        }
     }
     true
 }
@@ -268,6 +432,18 @@ mod tests {
             if applies {
                 assert_eq!(get(&built, &sel, p), Some(mid), "{p:?}");
             }
+        }
+    }
+
+    #[test]
+    fn colours_round_trip_and_are_clamped() {
+        let s = scene(0);
+        let sel = Selection::default_for(&s.desc);
+        for c in ColorParam::ALL {
+            let mut desc = s.desc.clone();
+            assert!(set_color(&mut desc, &sel, c, [0.25, f32::NAN, 7.0]), "{c:?}");
+            Scene::build(desc.clone(), &s.path, &MeshCache::default()).unwrap();
+            assert_eq!(get_color(&desc, &sel, c), Some([0.25, 0.0, 1.0]), "{c:?}");
         }
     }
 

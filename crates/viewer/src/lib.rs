@@ -13,3 +13,4 @@ pub mod orbit;
 pub mod scenes;
 pub mod state;
 pub mod ui;
+pub mod undo;

@@ -1,7 +1,7 @@
 //! UI state: what the user chose, apart from runtime handles (renderer, textures, files).
 
 use crate::compare::{Mode, Pair, Slot, Snapshot};
-use crate::edit::{Param, Selection};
+use crate::edit::{ColorParam, Param, Selection};
 use crate::inspect::ViewMode;
 use crate::look::Look;
 use penumbra_core::{Display, Target};
@@ -43,6 +43,8 @@ pub struct UiState {
     pub resolution_scale: f32,
     /// Path typed in File > Open.
     pub open_path: String,
+    /// Name typed for a new camera bookmark.
+    pub bookmark_name: String,
     /// Path typed in "Save scene as".
     pub save_path: String,
     /// Folder exports are written to.
@@ -75,6 +77,7 @@ impl Default for UiState {
             selection: Selection::default(),
             resolution_scale: 1.0,
             open_path: String::new(),
+            bookmark_name: String::new(),
             save_path: "scene-edited.toml".into(),
             export_dir: ".".into(),
             show_open: false,
@@ -153,6 +156,18 @@ pub enum Command {
     Open(PathBuf),
     /// Write the current description as TOML.
     SaveSceneAs(PathBuf),
+    /// Set a colour of the selected light or material (rebuild and restart).
+    SetColor(ColorParam, [f32; 3]),
+    /// Undo the last edit of the scene description, `[render]` or bookmarks.
+    Undo,
+    /// Redo the last undone edit.
+    Redo,
+    /// Save the current camera as a named bookmark.
+    AddBookmark(String),
+    /// Set the camera to a bookmark's.
+    RecallBookmark(usize),
+    /// Forget a bookmark.
+    DeleteBookmark(usize),
     /// Keep the frame on screen, with its settings, in a slot.
     Snapshot(Slot),
     /// Empty a slot.

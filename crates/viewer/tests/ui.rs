@@ -9,7 +9,7 @@ use egui_kittest::kittest::{NodeT, Queryable};
 use penumbra_core::image_io::{read_exr, read_exr_attributes, read_png_text};
 use penumbra_viewer::app::{Options, Source, ViewerApp};
 use penumbra_viewer::compare::Mode;
-use penumbra_viewer::edit::Param;
+use penumbra_viewer::edit::{ColorParam, Param};
 use penumbra_viewer::inspect::ViewMode;
 use penumbra_viewer::state::Command;
 use penumbra_viewer::ui::IMAGE_LABEL;
@@ -27,7 +27,8 @@ fn options() -> Options {
 fn harness(source: Option<Source>) -> Harness<'static, ViewerApp> {
     let app = ViewerApp::new(source, options()).expect("scene loads");
     let mut h =
-        Harness::builder().with_size([1100.0, 1000.0]).build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
+        // Tall enough for every control without scrolling (the layout at 1280x720 has its own test).
+        Harness::builder().with_size([1280.0, 1700.0]).build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
     h.run_steps(2);
     h
 }
@@ -123,6 +124,11 @@ fn every_scene1_slider_restarts_and_changes_the_image() {
         ("Light y", 2.5),
         ("Light z", -6.0),
         ("Light radius", 4.0),
+        ("Light power", 3000.0),
+        ("IOR", 2.2),
+        ("f-number", 1.0),
+        ("Aperture blades", 5.0),
+        ("Blade rotation", 30.0),
         ("Light samples per hit", 1.0),
     ] {
         check_slider_restarts(&mut h, label, value);
@@ -483,7 +489,8 @@ fn big_frames_are_tonemapped_off_the_ui_thread() {
     // 960x540 is above the synchronous tonemapping limit.
     let app = ViewerApp::new(None, Options { resolution_scale: 1.5, ..options() }).unwrap();
     let mut h =
-        Harness::builder().with_size([1100.0, 1000.0]).build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
+        // Tall enough for every control without scrolling (the layout at 1280x720 has its own test).
+        Harness::builder().with_size([1280.0, 1700.0]).build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
     assert_eq!((h.state().settings().width, h.state().settings().height), (960, 540));
     step_until(&mut h, "the coarse preview", |a| a.shown().is_some());
     let shown = h.state().shown().unwrap().clone();
@@ -680,4 +687,76 @@ fn ab_snapshot_then_edit_flip_split_and_difference() {
         &h.state().state.slots[1].as_ref().unwrap().meta,
     );
     assert!(d.iter().any(|(k, _, _)| k == "penumbra.light_x"), "{d:?}");
+}
+
+#[test]
+fn undo_and_redo_restore_the_scene_description_exactly() {
+    let mut h = harness(None);
+    settled(&mut h);
+    let (d0, r0) = (h.state().scene().desc.clone(), h.state().render_desc().clone());
+    h.get_by_role_and_label(Role::Slider, "Light x").set_value_accesskit(7.0);
+    h.step();
+    let d1 = h.state().scene().desc.clone();
+    assert_ne!(d1, d0);
+    h.state_mut().apply(Command::SetColor(ColorParam::Diffuse, [0.1, 0.9, 0.2]));
+    h.state_mut().apply(Command::SetIntegrator(penumbra_core::IntegratorKind::Path));
+    let (d2, r2) = (h.state().scene().desc.clone(), h.state().render_desc().clone());
+    assert_ne!(d2, d1);
+    assert_ne!(r2, r0);
+    // Undo walks back one edit at a time (the integrator, the colour, the light), each a restart.
+    let mut expect = vec![(d2.clone(), r0.clone()), (d1.clone(), r0.clone()), (d0.clone(), r0.clone())];
+    for (k, (d, r)) in expect.drain(..).enumerate() {
+        let epoch = h.state().epoch();
+        h.key_press_modifiers(Modifiers::COMMAND, egui::Key::Z);
+        h.run_steps(2);
+        assert_eq!(h.state().scene().desc, d, "undo {k}: scene description");
+        assert_eq!(*h.state().render_desc(), r, "undo {k}: [render]");
+        assert!(h.state().epoch() > epoch, "undo {k} did not restart");
+    }
+    h.key_press_modifiers(Modifiers::COMMAND, egui::Key::Z);
+    h.run_steps(2);
+    assert_eq!(h.state().scene().desc, d0, "nothing left to undo");
+    for _ in 0..3 {
+        h.key_press_modifiers(Modifiers::COMMAND | Modifiers::SHIFT, egui::Key::Z);
+        h.run_steps(2);
+    }
+    assert_eq!((&h.state().scene().desc, h.state().render_desc()), (&d2, &r2), "redo returns to the last edit");
+    assert_eq!(h.state().settings().integrator, penumbra_core::IntegratorKind::Path);
+    let rgb = settled(&mut h);
+    assert!(rgb.iter().all(|c| c.is_finite()));
+}
+
+#[test]
+fn camera_bookmarks_recall_and_are_saved_with_the_scene() {
+    let mut h = harness(None);
+    let home = h.state().scene().desc.camera.clone();
+    h.state_mut().state.bookmark_name = "front".into();
+    h.run_steps(1);
+    h.get_by_role_and_label(Role::Button, "Save view").click();
+    h.run_steps(2);
+    assert_eq!(h.state().bookmarks().len(), 1);
+    h.state_mut().apply(Command::Orbit(0.8, 0.2));
+    assert_ne!(h.state().scene().desc.camera, home);
+    h.run_steps(1);
+    let epoch = h.state().epoch();
+    h.get_by_role_and_label(Role::Button, "View front").click();
+    h.run_steps(2);
+    assert_eq!(h.state().scene().desc.camera, home, "the bookmark restores the camera");
+    assert!(h.state().epoch() > epoch);
+    let dir = temp_dir("bookmarks");
+    let path = dir.join("with-bookmarks.toml");
+    h.state_mut().apply(Command::SaveSceneAs(path.clone()));
+    let saved = penumbra_core::Scene::load(&path).unwrap();
+    assert_eq!(saved.desc.bookmarks.len(), 1);
+    assert_eq!(saved.desc.bookmarks[0].name, "front");
+    assert_eq!(saved.desc.bookmarks[0].camera, home);
+    // Opening the saved file lists its bookmarks; deleting one is an edit undo brings back.
+    h.state_mut().apply(Command::Open(path));
+    assert_eq!(h.state().bookmarks().len(), 1);
+    h.run_steps(1);
+    h.get_by_role_and_label(Role::Button, "Delete front").click();
+    h.run_steps(2);
+    assert!(h.state().bookmarks().is_empty());
+    h.state_mut().apply(Command::Undo);
+    assert_eq!(h.state().bookmarks().len(), 1);
 }

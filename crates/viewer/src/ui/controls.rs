@@ -1,7 +1,7 @@
 //! The controls panel: scene sliders, display, refinement and files.
 
 use crate::app::View;
-use crate::edit::{self, Param};
+use crate::edit::{self, ColorParam, Param};
 use crate::state::{Command, MAX_SCALE, MIN_SCALE, UiState};
 use penumbra_core::photon::PhotonSetup;
 use penumbra_core::{IntegratorKind, ToneMap};
@@ -14,11 +14,49 @@ fn slider(ui: &mut egui::Ui, view: &View<'_>, state: &UiState, p: Param, out: &m
     };
     let mut s = egui::Slider::new(&mut v, p.range()).text(p.label()).clamping(egui::SliderClamping::Always);
     if p.logarithmic() {
-        let smallest = if matches!(p, Param::GlossN | Param::TranslucencyN) { 0.1 } else { 0.01 };
+        let smallest = if matches!(p, Param::GlossN | Param::TranslucencyN | Param::LightPower) { 0.1 } else { 0.01 };
         s = s.logarithmic(true).smallest_positive(smallest);
+    }
+    if p.integer() {
+        s = s.step_by(1.0);
     }
     if ui.add(s).changed() {
         out.push(Command::Set(p, v));
+    }
+}
+
+/// A colour picker of the selected light or material.
+fn color(ui: &mut egui::Ui, view: &View<'_>, state: &UiState, c: ColorParam, out: &mut Vec<Command>) {
+    let Some(mut rgb) = edit::get_color(&view.scene.desc, &state.selection, c) else {
+        return;
+    };
+    ui.horizontal(|ui| {
+        if ui.color_edit_button_rgb(&mut rgb).changed() {
+            out.push(Command::SetColor(c, rgb));
+        }
+        ui.label(c.label());
+    });
+}
+
+/// Camera bookmarks: save the view under a name, recall or delete it (saved with the scene).
+fn bookmarks(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut Vec<Command>) {
+    ui.horizontal(|ui| {
+        let l = ui.label("Bookmark");
+        ui.add(egui::TextEdit::singleline(&mut state.bookmark_name).desired_width(100.0)).labelled_by(l.id);
+        let name = state.bookmark_name.trim();
+        if ui.add_enabled(!name.is_empty(), egui::Button::new("Save view")).clicked() {
+            out.push(Command::AddBookmark(name.to_string()));
+        }
+    });
+    for (i, b) in view.bookmarks.iter().enumerate() {
+        ui.horizontal(|ui| {
+            if ui.button(format!("View {}", b.name)).clicked() {
+                out.push(Command::RecallBookmark(i));
+            }
+            if ui.small_button(format!("Delete {}", b.name)).clicked() {
+                out.push(Command::DeleteBookmark(i));
+            }
+        });
     }
 }
 
@@ -77,6 +115,11 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
     let desc = &view.scene.desc;
     ui.heading("Camera");
     slider(ui, view, state, Param::Aperture, out);
+    slider(ui, view, state, Param::FNumber, out);
+    slider(ui, view, state, Param::ApertureBlades, out);
+    if desc.camera.aperture_blades.is_some() {
+        slider(ui, view, state, Param::ApertureRotation, out);
+    }
     slider(ui, view, state, Param::FocusDistance, out);
     if edit::has_motion(desc) {
         slider(ui, view, state, Param::Shutter, out);
@@ -85,11 +128,11 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
         out.push(Command::ResetCamera);
     }
     ui.weak("On the image: click to focus, drag to orbit, shift- or middle-drag to pan, wheel to zoom.");
+    bookmarks(ui, state, view, out);
 
     ui.separator();
     ui.heading("Material");
-    let names: Vec<&String> =
-        desc.materials.keys().filter(|n| edit::reflects(desc, n) || edit::transmits(desc, n)).collect();
+    let names: Vec<&String> = desc.materials.keys().collect();
     let current = state.selection.material.clone().unwrap_or_else(|| "none".into());
     egui::ComboBox::from_label("Material").selected_text(&current).show_ui(ui, |ui| {
         for n in &names {
@@ -98,8 +141,12 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
             }
         }
     });
+    for c in [ColorParam::Diffuse, ColorParam::Reflected, ColorParam::Transmitted] {
+        color(ui, view, state, c, out);
+    }
     slider(ui, view, state, Param::GlossN, out);
     slider(ui, view, state, Param::TranslucencyN, out);
+    slider(ui, view, state, Param::Ior, out);
     ui.weak("N = 1e6 is the sharp limit (mirror, clear glass); 0 spreads over the hemisphere.");
 
     ui.separator();
@@ -114,9 +161,10 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
             }
         });
     }
-    for p in [Param::LightX, Param::LightY, Param::LightZ, Param::LightRadius] {
+    for p in [Param::LightX, Param::LightY, Param::LightZ, Param::LightRadius, Param::LightPower] {
         slider(ui, view, state, p, out);
     }
+    color(ui, view, state, ColorParam::Light, out);
 
     ui.separator();
     integrator(ui, view, out);
