@@ -113,6 +113,21 @@ pub struct Block {
     pub h: u32,
 }
 
+impl Block {
+    /// Whether pixel (x, y) is inside.
+    #[inline]
+    #[must_use]
+    pub fn contains(&self, x: u32, y: u32) -> bool {
+        x >= self.x0 && y >= self.y0 && x - self.x0 < self.w && y - self.y0 < self.h
+    }
+
+    /// Whether the two rectangles share a pixel.
+    #[must_use]
+    pub fn overlaps(&self, o: &Block) -> bool {
+        self.x0 < o.x0 + o.w && o.x0 < self.x0 + self.w && self.y0 < o.y0 + o.h && o.y0 < self.y0 + self.h
+    }
+}
+
 /// The blocks covering a `width × height` image, row by row.
 #[must_use]
 pub fn blocks(width: u32, height: u32) -> Vec<Block> {
@@ -148,6 +163,24 @@ pub fn render_block_with(
     stats: &mut Stats,
     cancel: &dyn Fn() -> bool,
 ) -> Option<Film> {
+    render_block_from(scene, s, block, range, &|_, _| 0, pass, stats, cancel)
+}
+
+/// [`render_block_with`] where pixel (x, y) renders indices `max(range.start, from(x, y))..range.end`
+/// (none when `from` is past the end): the progressive renderer's passes over a render region,
+/// which bring each pixel from the count it has to the pass's end. `pass` holds the data of
+/// indices `range`.
+#[allow(clippy::too_many_arguments)]
+fn render_block_from(
+    scene: &Scene,
+    s: &RenderSettings,
+    block: Block,
+    range: Range<u32>,
+    from: &dyn Fn(u32, u32) -> u32,
+    pass: &PassData<'_>,
+    stats: &mut Stats,
+    cancel: &dyn Fn() -> bool,
+) -> Option<Film> {
     let mut film = Film::new(block.w, block.h);
     let mut sampler = PixelSampler::new(s.sampler, s.seed);
     if pass.per_index() {
@@ -160,6 +193,9 @@ pub fn render_block_with(
                 }
                 for bx in 0..block.w {
                     let (x, y) = (block.x0 + bx, block.y0 + by);
+                    if index < from(x, y) {
+                        continue;
+                    }
                     sampler.start(y * s.width + x, index);
                     let v = render_sample_with(scene, s, &mut sampler, x, y, pass.at(k), stats);
                     film.add((by * block.w + bx) as usize, v);
@@ -176,12 +212,13 @@ pub fn render_block_with(
         for bx in 0..block.w {
             let (x, y) = (block.x0 + bx, block.y0 + by);
             let i = (by * block.w + bx) as usize;
+            let range = range.start.max(from(x, y))..range.end;
             if sampler.resumable() {
-                render_pixel_batched(scene, s, &raster, &mut sampler, (x, y), range.clone(), stats, |_, vs| {
+                render_pixel_batched(scene, s, &raster, &mut sampler, (x, y), range, stats, |_, vs| {
                     film.add_all(i, vs);
                 });
             } else {
-                for index in range.clone() {
+                for index in range {
                     sampler.start(y * s.width + x, index);
                     film.add(i, render_sample(scene, s, &mut sampler, x, y, stats));
                 }
@@ -447,12 +484,29 @@ struct Accum {
     done: bool,
     /// When to stop (kept here so that workers read it under the same lock as the film).
     target: Target,
-    /// First sample index of the next pass to hand out, and the range of the current one.
-    next_start: u32,
+    /// The sample range of the pass being handed out.
     pass_range: Range<u32>,
+    /// Samples each pixel will have once every pass handed out is committed.
+    planned: Vec<u32>,
+    /// Where each pixel starts in the current pass (`u32::MAX` outside its region).
+    pass_from: Arc<Vec<u32>>,
+    /// The blocks of the current pass (those of the region with work).
+    pass_blocks: Arc<Vec<Block>>,
 }
 
 impl Accum {
+    /// Fewest samples of a pixel in `region` (the whole image when `None`).
+    fn level(counts: &[u32], width: u32, region: Option<Block>) -> u32 {
+        match region {
+            None => counts.iter().copied().min().unwrap_or(0),
+            Some(r) => (r.y0..r.y0 + r.h)
+                .flat_map(|y| (r.x0..r.x0 + r.w).map(move |x| (y * width + x) as usize))
+                .map(|i| counts[i])
+                .min()
+                .unwrap_or(0),
+        }
+    }
+
     fn reached(&self, rel_error: f64) -> bool {
         self.target.spp.is_some_and(|t| self.spp >= t)
             || self.target.rel_error.is_some_and(|t| self.spp >= 4 && rel_error <= t)
@@ -473,6 +527,8 @@ struct Shared {
     quit: AtomicBool,
     notify: Mutex<Option<Box<dyn Fn() + Send + Sync>>>,
     blocks: Mutex<Arc<Vec<Block>>>,
+    /// Only these pixels are refined (see [`Renderer::set_region`]).
+    region: Mutex<Option<Block>>,
 }
 
 /// Samples per pixel in pass `p`: 1, 1, 2, 4, ... up to 8, so the first images come fast
@@ -520,6 +576,7 @@ impl Renderer {
             in_flight: AtomicUsize::new(0),
             quit: AtomicBool::new(false),
             notify: Mutex::new(None),
+            region: Mutex::new(None),
         });
         let workers = (0..threads.max(1))
             .map(|i| {
@@ -548,8 +605,10 @@ impl Renderer {
             preview_claimed: false,
             done: false,
             target: job.target,
-            next_start: 0,
             pass_range: 0..0,
+            planned: vec![0; (job.settings.width * job.settings.height) as usize],
+            pass_from: Arc::new(Vec::new()),
+            pass_blocks: Arc::new(Vec::new()),
         }
     }
 
@@ -578,6 +637,8 @@ impl Renderer {
         let new = Arc::new(Job { epoch, scene, settings, target, preview_scale: job.preview_scale, plan });
         if (job.settings.width, job.settings.height) != (settings.width, settings.height) {
             *self.shared.blocks.lock().expect("blocks lock") = Arc::new(blocks(settings.width, settings.height));
+            // A region is in pixels of the old size.
+            *self.shared.region.lock().expect("region lock") = None;
         }
         // The accumulation is reset by the first worker that claims work of the new epoch:
         // the caller (the UI thread) never waits for a worker committing a pass.
@@ -613,6 +674,39 @@ impl Renderer {
         drop(a);
         drop(job);
         self.shared.wake.notify_all();
+    }
+
+    /// Refines only the pixels of `region` from the next pass on (`None`: the whole image).
+    /// Pixels outside keep their samples bit for bit; each pixel's samples stay its indices
+    /// [0, n), so when the region is cleared the whole frame is brought up to the level of the
+    /// rest, and a pixel's value never depends on the regions it was in. Returns false (and
+    /// changes nothing) for a region with no pixel inside the image.
+    pub fn set_region(&self, region: Option<Block>) -> bool {
+        let job = self.shared.job.lock().expect("job lock").clone();
+        let (w, h) = (job.settings.width, job.settings.height);
+        let region = match region {
+            None => None,
+            Some(r) if r.x0 < w && r.y0 < h && r.w > 0 && r.h > 0 => {
+                Some(Block { x0: r.x0, y0: r.y0, w: r.w.min(w - r.x0), h: r.h.min(h - r.y0) })
+            }
+            Some(_) => return false,
+        };
+        *self.shared.region.lock().expect("region lock") = region;
+        let mut a = self.shared.accum.lock().expect("accum lock");
+        // The new area may need samples the old one had reached.
+        if a.epoch == job.epoch {
+            a.done = false;
+            self.shared.done_epoch.store(0, Ordering::Release);
+        }
+        drop(a);
+        self.shared.wake.notify_all();
+        true
+    }
+
+    /// The render region, if any.
+    #[must_use]
+    pub fn region(&self) -> Option<Block> {
+        *self.shared.region.lock().expect("region lock")
     }
 
     /// Sets the preview downscale factor (1 disables the coarse preview); applies at the next restart.
@@ -719,7 +813,8 @@ impl Drop for Renderer {
 
 enum Work {
     Preview(Arc<Job>),
-    Block(Arc<Job>, u32, Range<u32>, Block, PassWork),
+    /// A block of a pass, with where each pixel of the image starts in it.
+    Block(Arc<Job>, u32, Range<u32>, Block, PassWork, Arc<Vec<u32>>),
 }
 
 fn claim(sh: &Shared) -> Option<Work> {
@@ -739,35 +834,70 @@ fn claim(sh: &Shared) -> Option<Work> {
         sh.in_flight.fetch_add(1, Ordering::AcqRel);
         return Some(Work::Preview(job));
     }
-    let blocks = sh.blocks.lock().expect("blocks lock").clone();
     if a.next_block == 0 {
-        // A new pass starts where the last one ended (targets may change between passes).
-        let start = a.next_start;
+        let (w, h) = (job.settings.width, job.settings.height);
+        let region = *sh.region.lock().expect("region lock");
+        // A new pass brings the pixels of the region (all of them without one) from the
+        // fewest samples any of them will have to that plus the pass's count (targets may
+        // change between passes); without a region every pixel is at the same count, so a
+        // pass is the sample range after the last one.
+        let start = Accum::level(&a.planned, w, region);
         if a.target.spp.is_some_and(|t| start >= t) {
+            // Nothing to hand out. With no pass left to commit (a region moved to pixels
+            // already at the target) none will mark the target reached: this claim does.
+            if a.open.is_empty() {
+                a.done = true;
+                sh.done_epoch.store(a.epoch, Ordering::Release);
+            }
             return None;
         }
         let end = a.target.spp.map_or(start + pass_spp(a.next_pass), |t| (start + pass_spp(a.next_pass)).min(t));
-        let (w, h) = (job.settings.width, job.settings.height);
+        let mut from = a.planned.clone();
+        if let Some(r) = region {
+            for y in 0..h {
+                for x in 0..w {
+                    if !r.contains(x, y) {
+                        from[(y * w + x) as usize] = u32::MAX;
+                    }
+                }
+            }
+        }
+        let all = sh.blocks.lock().expect("blocks lock").clone();
+        let pass_blocks: Vec<Block> = match region {
+            None => all.to_vec(),
+            Some(r) => all
+                .iter()
+                .filter(|b| b.overlaps(&r))
+                .filter(|b| (b.y0..b.y0 + b.h).any(|y| (b.x0..b.x0 + b.w).any(|x| from[(y * w + x) as usize] < end)))
+                .copied()
+                .collect(),
+        };
+        for (p, &f) in a.planned.iter_mut().zip(&from) {
+            if f != u32::MAX {
+                *p = (*p).max(end);
+            }
+        }
         let pass = a.next_pass;
-        a.open.push((pass, start..end, Film::new(w, h), blocks.len()));
+        a.open.push((pass, start..end, Film::new(w, h), pass_blocks.len()));
         a.pass_range = start..end;
-        a.next_start = end;
+        a.pass_from = Arc::new(from);
+        a.pass_blocks = Arc::new(pass_blocks);
         // The pass's integrator work (photon maps), done by the first workers that reach its
         // blocks.
         a.pass_work = job.plan.begin(start..end);
     }
-    let blocks = sh.blocks.lock().expect("blocks lock").clone();
     let pass = a.next_pass;
     let range = a.pass_range.clone();
-    let b = blocks[a.next_block];
+    let b = a.pass_blocks[a.next_block];
     let work = a.pass_work.clone();
+    let from = a.pass_from.clone();
     a.next_block += 1;
-    if a.next_block == blocks.len() {
+    if a.next_block == a.pass_blocks.len() {
         a.next_block = 0;
         a.next_pass += 1;
     }
     sh.in_flight.fetch_add(1, Ordering::AcqRel);
-    Some(Work::Block(job, pass, range, b, work))
+    Some(Work::Block(job, pass, range, b, work, from))
 }
 
 /// Publishes `frame` unless a newer one of the same epoch is already out (workers commit in
@@ -775,7 +905,9 @@ fn claim(sh: &Shared) -> Option<Work> {
 fn publish(sh: &Shared, frame: Frame) {
     {
         let mut latest = sh.latest.lock().expect("latest lock");
-        let rank = |f: &Frame| (f.epoch, u32::from(!f.preview), f.spp);
+        // Samples done grow with every commit, even when the region's fewest samples (spp)
+        // drop, as when a cleared region lets the rest of the image catch up.
+        let rank = |f: &Frame| (f.epoch, u32::from(!f.preview), f.stats.samples);
         if latest.as_ref().is_some_and(|l| rank(l) >= rank(&frame)) {
             return;
         }
@@ -800,7 +932,9 @@ fn worker(sh: &Shared) {
         };
         match work {
             Work::Preview(job) => render_preview(sh, &job),
-            Work::Block(job, pass, range, b, work) => render_claimed_block(sh, &job, pass, range, b, &work),
+            Work::Block(job, pass, range, b, work, from) => {
+                render_claimed_block(sh, &job, pass, range, b, &work, &from)
+            }
         }
         sh.in_flight.fetch_sub(1, Ordering::AcqRel);
     }
@@ -808,13 +942,15 @@ fn worker(sh: &Shared) {
 
 /// Renders block `b` of pass `pass` (samples `range`) and commits it, unless a restart made
 /// it stale.
-fn render_claimed_block(sh: &Shared, job: &Job, pass: u32, range: Range<u32>, b: Block, work: &PassWork) {
+fn render_claimed_block(sh: &Shared, job: &Job, pass: u32, range: Range<u32>, b: Block, work: &PassWork, from: &[u32]) {
     let epoch = job.epoch;
     let mut stats = Stats::default();
     let cancel = || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
     // The first workers to reach a pass do its integrator work (one photon map each).
     let data = if cancel() { PassData::default() } else { work.resolve(&job.scene, &mut stats) };
-    let Some(film) = render_block_with(&job.scene, &job.settings, b, range, &data, &mut stats, &cancel) else {
+    let w = job.settings.width;
+    let from = |x: u32, y: u32| from[(y * w + x) as usize];
+    let Some(film) = render_block_from(&job.scene, &job.settings, b, range, &from, &data, &mut stats, &cancel) else {
         return;
     };
     let mut a = sh.accum.lock().expect("accum lock");
@@ -830,15 +966,16 @@ fn render_claimed_block(sh: &Shared, job: &Job, pass: u32, range: Range<u32>, b:
     // Commit finished passes in order, so a frame always holds samples [0, spp).
     let mut committed = false;
     while a.open.first().is_some_and(|o| o.3 == 0) {
-        let (_, r, pass_film, _) = a.open.remove(0);
+        let (_, _, pass_film, _) = a.open.remove(0);
         a.film.merge(&pass_film);
-        a.spp += r.end - r.start;
         committed = true;
     }
     if !committed {
         return;
     }
     a.preview_done = true;
+    // Whole passes of the region (all the image without one): its fewest samples.
+    a.spp = Accum::level(&a.film.count, a.film.width, *sh.region.lock().expect("region lock"));
     let (rgb, var, rel_error) = a.film.rgb_var_and_relative_error();
     if a.reached(rel_error) {
         a.done = true;

@@ -1,5 +1,6 @@
 //! The progressive renderer: epochs, restarts, whole-pass frames, targets.
 
+use penumbra_core::render::Block;
 use penumbra_core::{RenderSettings, Renderer, Scene, Target, render_range};
 use std::path::Path;
 use std::sync::Arc;
@@ -124,4 +125,51 @@ fn changing_the_target_mid_render_keeps_frames_a_prefix_of_samples() {
     assert_eq!(f.spp, 13);
     let (direct, _) = render_range(&sc, &s, 0..13, 2, None);
     assert_eq!(f.rgb, direct.to_rgb());
+}
+
+#[test]
+fn a_region_refines_only_inside_and_clearing_it_resumes_the_whole_frame() {
+    let sc = scene("scene1.toml");
+    let s = small(&sc);
+    let r = Renderer::start(sc.clone(), s, 2, Target { spp: Some(4), rel_error: None }, false);
+    r.wait_for_spp(4, Duration::from_secs(60)).expect("4 spp");
+    assert!(r.wait_idle(Duration::from_secs(60)));
+    let (_, _, before) = r.film();
+    let region = Block { x0: 9, y0: 5, w: 20, h: 11 };
+    assert!(r.set_region(Some(region)));
+    assert!(!r.set_region(Some(Block { x0: 48, y0: 0, w: 4, h: 4 })), "a region outside the image");
+    assert_eq!(r.region(), Some(region));
+    r.set_target(Target { spp: Some(13), rel_error: None });
+    let f = r.wait_for_spp(13, Duration::from_secs(60)).expect("the region reached 13 spp");
+    assert!(r.wait_idle(Duration::from_secs(60)));
+    assert!(r.finished());
+    let (_, spp, film) = r.film();
+    assert_eq!((spp, f.count.len()), (13, 48 * 27));
+    for y in 0..s.height {
+        for x in 0..s.width {
+            let i = (y * s.width + x) as usize;
+            if region.contains(x, y) {
+                assert_eq!(film.count[i], 13, "({x}, {y}) inside");
+            } else {
+                assert_eq!(
+                    (film.sum[i], film.sum_sq[i], film.count[i]),
+                    (before.sum[i], before.sum_sq[i], before.count[i]),
+                    "({x}, {y}) outside changed"
+                );
+            }
+        }
+    }
+    // Cleared: the rest catches up, and the image is exactly the one of samples 0..13.
+    assert!(r.set_region(None));
+    let t0 = std::time::Instant::now();
+    while !r.current().is_some_and(|f| f.count.iter().all(|&n| n == 13)) {
+        assert!(t0.elapsed() < Duration::from_secs(60), "the whole frame did not reach 13 spp");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(r.wait_idle(Duration::from_secs(60)));
+    let (_, spp, film) = r.film();
+    assert_eq!(spp, 13);
+    let (direct, _) = render_range(&sc, &s, 0..13, 1, None);
+    assert!(film == direct, "region passes and the catch-up differ from a direct render of 0..13");
+    assert_eq!(r.current().unwrap().rgb, direct.to_rgb());
 }

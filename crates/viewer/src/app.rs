@@ -13,6 +13,7 @@ use crate::undo::{Revision, UndoStack};
 use egui::{ColorImage, TextureHandle, TextureOptions};
 use glam::Vec3A;
 use penumbra_core::image_io::{RgbImage, read_exr, write_atomic};
+use penumbra_core::render::Block;
 use penumbra_core::scene::{BookmarkDesc, CameraDesc, RenderDesc};
 use penumbra_core::{Display, Frame, MeshCache, RenderSettings, Renderer, Scene, SceneDesc, Stats};
 use std::cell::RefCell;
@@ -247,6 +248,8 @@ pub struct View<'a> {
     pub history: &'a History,
     /// Camera bookmarks.
     pub bookmarks: &'a [BookmarkDesc],
+    /// The render region, if any.
+    pub region: Option<Block>,
     /// Entries undo and redo would restore.
     pub undo_depth: (usize, usize),
     /// File name and size of the loaded reference image.
@@ -489,6 +492,7 @@ impl ViewerApp {
             source: &self.source,
             history: &self.history,
             bookmarks: &self.bookmarks,
+            region: self.renderer.region(),
             undo_depth: self.undo.depth(),
             reference: self.reference.as_ref().map(|(name, img)| (name.as_str(), (img.width, img.height))),
         };
@@ -850,6 +854,13 @@ impl ViewerApp {
             Command::SetColor(p, rgb) => {
                 let sel = self.state.selection.clone();
                 self.edit_desc(|d| edit::set_color(d, &sel, p, rgb));
+            }
+            Command::SetRegion(region) => {
+                if self.renderer.set_region(region) {
+                    self.renderer_done = false;
+                } else {
+                    self.state.error("the region has no pixel inside the image");
+                }
             }
             Command::Undo => self.undo_redo(true),
             Command::Redo => self.undo_redo(false),

@@ -31,6 +31,10 @@ pub struct UiState {
     pub diff_scale: f32,
     /// A drag on the image is moving the split line (it started on the line).
     pub dragging_split: bool,
+    /// A drag on the image draws the render region (instead of orbiting).
+    pub drawing_region: bool,
+    /// The pixel where the region drag started.
+    pub region_start: Option<(u32, u32)>,
     /// Stop refining at this many samples per pixel (0 = never).
     pub target_spp: u32,
     /// Stop refining when the relative noise falls below this (0 = never).
@@ -71,6 +75,8 @@ impl Default for UiState {
             compare: Mode::Off,
             diff_scale: 0.05,
             dragging_split: false,
+            drawing_region: false,
+            region_start: None,
             target_spp: 1024,
             target_noise: 0.0,
             paused: false,
@@ -168,6 +174,8 @@ pub enum Command {
     RecallBookmark(usize),
     /// Forget a bookmark.
     DeleteBookmark(usize),
+    /// Refine only this rectangle of pixels (`None`: the whole frame again).
+    SetRegion(Option<penumbra_core::render::Block>),
     /// Keep the frame on screen, with its settings, in a slot.
     Snapshot(Slot),
     /// Empty a slot.

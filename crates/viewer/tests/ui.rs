@@ -760,3 +760,74 @@ fn camera_bookmarks_recall_and_are_saved_with_the_scene() {
     h.state_mut().apply(Command::Undo);
     assert_eq!(h.state().bookmarks().len(), 1);
 }
+
+/// Drags with the primary button from image point `a` to `b` (fractions of the image).
+fn drag_image(h: &mut Harness<'_, ViewerApp>, a: (f32, f32), b: (f32, f32)) {
+    let r = h.get_by_label(IMAGE_LABEL).rect();
+    let at = |(u, v): (f32, f32)| Pos2::new(r.min.x + u * r.width(), r.min.y + v * r.height());
+    let (from, to) = (at(a), at(b));
+    h.event(egui::Event::PointerMoved(from));
+    h.event(egui::Event::PointerButton {
+        pos: from,
+        button: egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: Modifiers::default(),
+    });
+    h.step();
+    for k in 1..=5 {
+        h.event(egui::Event::PointerMoved(from + (to - from) * (k as f32 / 5.0)));
+        h.step();
+    }
+    h.event(egui::Event::PointerButton {
+        pos: to,
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: Modifiers::default(),
+    });
+    h.run_steps(2);
+}
+
+#[test]
+fn a_drawn_region_refines_only_inside_and_clearing_resumes_the_frame() {
+    let mut h = harness_at(None, 4);
+    let (_, _, before) = h.state().renderer().film();
+    let epoch = h.state().epoch();
+    h.get_by_label("Draw region").click();
+    h.run_steps(1);
+    drag_image(&mut h, (0.2, 0.3), (0.6, 0.7));
+    assert_eq!(h.state().epoch(), epoch, "drawing a region moved the camera");
+    let region = h.state().renderer().region().expect("the drag set a region");
+    let s = *h.state().settings();
+    let px = |f: f32, n: u32| (f * n as f32) as u32;
+    assert_eq!((region.x0, region.y0), (px(0.2, s.width), px(0.3, s.height)));
+    assert_eq!((region.x0 + region.w - 1, region.y0 + region.h - 1), (px(0.6, s.width), px(0.7, s.height)));
+    h.state_mut().state.target_spp = 12;
+    h.state_mut().apply(Command::UpdateTarget);
+    step_until(&mut h, "the region at 12 spp", |a| a.finished() && a.shown_spp() >= 12);
+    settle_idle(&mut h, "the region");
+    let (_, _, film) = h.state().renderer().film();
+    for y in 0..s.height {
+        for x in 0..s.width {
+            let i = (y * s.width + x) as usize;
+            if region.contains(x, y) {
+                assert_eq!(film.count[i], 12, "({x}, {y}) inside");
+            } else {
+                assert_eq!(
+                    (film.sum[i], film.count[i]),
+                    (before.sum[i], before.count[i]),
+                    "({x}, {y}) outside changed"
+                );
+            }
+        }
+    }
+    // The samples view shows the two counts.
+    assert_eq!(penumbra_viewer::inspect::sample_range(h.state().shown().unwrap()), (4, 12));
+    h.get_by_label("Clear region").click();
+    h.run_steps(1);
+    assert!(h.state().renderer().region().is_none());
+    step_until(&mut h, "the whole frame at 12 spp", |a| a.shown().is_some_and(|f| f.count.iter().all(|&n| n == 12)));
+    settle_idle(&mut h, "the whole frame");
+    let (_, _, film) = h.state().renderer().film();
+    let (direct, _) = penumbra_core::render_range(h.state().scene(), &s, 0..12, 1, None);
+    assert!(film == direct, "the image after a region and its catch-up differs from samples 0..12 rendered at once");
+}

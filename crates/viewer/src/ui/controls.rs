@@ -188,6 +188,17 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
             ui.label("target reached");
         }
     });
+    ui.horizontal(|ui| {
+        ui.toggle_value(&mut state.drawing_region, "Draw region");
+        if view.region.is_some() && ui.button("Clear region").clicked() {
+            out.push(Command::SetRegion(None));
+        }
+    });
+    match view.region {
+        Some(r) => ui.weak(format!("refining {}x{} pixels at ({}, {}) only", r.w, r.h, r.x0, r.y0)),
+        None if state.drawing_region => ui.weak("drag a rectangle on the image"),
+        None => ui.weak("whole frame"),
+    };
     let spp = ui.add(egui::Slider::new(&mut state.target_spp, 0..=65536).logarithmic(true).text("Target spp"));
     let noise = ui.add(
         egui::Slider::new(&mut state.target_noise, 0.0..=0.5)

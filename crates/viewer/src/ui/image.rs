@@ -6,6 +6,7 @@ use crate::compare::Mode;
 use crate::orbit::ORBIT_RAD_PER_POINT;
 use crate::state::{Command, UiState};
 use egui::{Color32, PointerButton, Rect, Sense, pos2, vec2};
+use penumbra_core::render::Block;
 
 /// Largest image rectangle of aspect `w / h` centred in `avail`, at least one point a side.
 #[must_use]
@@ -25,6 +26,46 @@ pub fn pixel_at(rect: Rect, p: egui::Pos2, w: u32, h: u32) -> Option<(u32, u32)>
     let x = ((p.x - rect.min.x) / rect.width() * w as f32) as u32;
     let y = ((p.y - rect.min.y) / rect.height() * h as f32) as u32;
     Some((x.min(w.saturating_sub(1)), y.min(h.saturating_sub(1))))
+}
+
+/// Draws the render region's outline and, with the region tool on, turns a drag into a new
+/// region (the pixels between the press and the release, both included).
+fn region(
+    ui: &egui::Ui,
+    response: &egui::Response,
+    rect: Rect,
+    state: &mut UiState,
+    view: &View<'_>,
+    out: &mut Vec<Command>,
+) {
+    let (w, h) = (view.settings.width, view.settings.height);
+    let to_screen = |x: u32, y: u32| {
+        pos2(rect.min.x + x as f32 / w as f32 * rect.width(), rect.min.y + y as f32 / h as f32 * rect.height())
+    };
+    let stroke = egui::Stroke::new(1.5, Color32::from_rgb(255, 80, 200));
+    if let Some(r) = view.region {
+        let screen = Rect::from_min_max(to_screen(r.x0, r.y0), to_screen(r.x0 + r.w, r.y0 + r.h));
+        ui.painter().rect_stroke(screen, 0.0, stroke, egui::StrokeKind::Outside);
+    }
+    if !state.drawing_region {
+        return;
+    }
+    if response.drag_started() {
+        let origin = ui.input(|i| i.pointer.press_origin());
+        state.region_start = origin.and_then(|p| pixel_at(rect, p, w, h));
+    }
+    let Some((x0, y0)) = state.region_start else { return };
+    // The latest position, not the interaction's: it is there on the frame of the release too.
+    let Some((x1, y1)) = ui.input(|i| i.pointer.latest_pos()).and_then(|p| pixel_at(rect, rect.clamp(p), w, h)) else {
+        return;
+    };
+    let block = Block { x0: x0.min(x1), y0: y0.min(y1), w: x0.abs_diff(x1) + 1, h: y0.abs_diff(y1) + 1 };
+    let screen = Rect::from_min_max(to_screen(block.x0, block.y0), to_screen(block.x0 + block.w, block.y0 + block.h));
+    ui.painter().rect_stroke(screen, 0.0, egui::Stroke::new(1.0, Color32::WHITE), egui::StrokeKind::Outside);
+    if response.drag_stopped() {
+        state.region_start = None;
+        out.push(Command::SetRegion(Some(block)));
+    }
 }
 
 /// Points either side of the split line where a drag grabs it.
@@ -89,8 +130,9 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
             out.push(Command::FocusAt(u, v));
         }
     }
+    region(ui, &response, rect, state, view, out);
     let delta = response.drag_delta();
-    if delta != egui::Vec2::ZERO && !state.dragging_split {
+    if delta != egui::Vec2::ZERO && !state.dragging_split && !state.drawing_region {
         let shift = ui.input(|i| i.modifiers.shift);
         if response.dragged_by(PointerButton::Middle) || (response.dragged_by(PointerButton::Primary) && shift) {
             out.push(Command::Pan(delta.x / rect.height(), delta.y / rect.height()));
