@@ -6,6 +6,7 @@ use crate::convergence::History;
 use crate::edit::{self, Selection};
 use crate::look::{Look, compose};
 use crate::orbit;
+use crate::rebuild::{self, Rebuilder, is_heavy};
 use crate::scenes::{self, BUILTIN};
 use crate::state::{Command, MAX_SCALE, MAX_SIDE, MIN_SCALE, UiState};
 use crate::ui;
@@ -219,11 +220,32 @@ pub struct ViewerApp {
     edit_control: Option<String>,
     /// Camera bookmarks (saved with the scene).
     bookmarks: Vec<BookmarkDesc>,
+    /// Builds of heavy scenes off the UI thread.
+    rebuilder: Rebuilder,
+    /// Generation of the newest build request.
+    generation: u64,
+    /// The newest build requested and not installed yet.
+    pending: Option<Pending>,
     /// Reference image for the true error: (file name, image).
     reference: Option<(String, RgbImage)>,
     /// Counters.
     pub metrics: Metrics,
     last_auto_edit: Instant,
+}
+
+/// A build running off the UI thread, and what to do with its scene.
+struct Pending {
+    generation: u64,
+    started: Instant,
+    then: Then,
+}
+
+enum Then {
+    /// Install an edit: `desc` is what was asked for (the base of further edits meanwhile),
+    /// `before` the state the first of a chain of superseding edits replaced.
+    Edit { desc: SceneDesc, before: Revision, control: Option<String> },
+    /// Finish opening a file.
+    Open(Source),
 }
 
 /// Read-only view of the runtime for the panels.
@@ -250,6 +272,8 @@ pub struct View<'a> {
     pub bookmarks: &'a [BookmarkDesc],
     /// The render region, if any.
     pub region: Option<Block>,
+    /// Seconds the scene build in progress has taken so far.
+    pub rebuilding: Option<f64>,
     /// Entries undo and redo would restore.
     pub undo_depth: (usize, usize),
     /// File name and size of the loaded reference image.
@@ -270,6 +294,20 @@ fn load(source: &Source, cache: &MeshCache) -> Result<Scene, String> {
             Ok(scene)
         }
     }
+}
+
+/// Whether opening `path` builds a heavy scene (a model file, or a scene file that places one):
+/// then it loads off the UI thread. An unreadable file is not heavy: its error shows at once.
+fn opens_heavy(path: &Path) -> bool {
+    if penumbra_core::scene::is_model(path) {
+        return true;
+    }
+    let is_toml = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+    is_toml
+        && penumbra_core::fsio::read_text_bounded(path, penumbra_core::fsio::MAX_SCENE_BYTES, "scene")
+            .ok()
+            .and_then(|t| toml::from_str::<SceneDesc>(&t).ok())
+            .is_some_and(|d| is_heavy(&d))
 }
 
 /// Render settings of `render` for `scene` at `scale` of its resolution, each side in
@@ -340,6 +378,9 @@ impl ViewerApp {
             undo: UndoStack::default(),
             edit_control: None,
             bookmarks: scene_bookmarks,
+            rebuilder: Rebuilder::default(),
+            generation: 0,
+            pending: None,
             reference: None,
             metrics,
             last_auto_edit: Instant::now(),
@@ -442,10 +483,12 @@ impl ViewerApp {
             let c = ctx.clone();
             self.renderer.set_notify(move || c.request_repaint());
             let _ = self.tonemapper.repaint.set(ctx.clone());
+            let _ = self.rebuilder.repaint.set(ctx.clone());
             self.notify_set = true;
         }
         let mut commands = Vec::new();
         self.poll_watch();
+        self.poll_rebuild();
         self.poll_exports();
         self.poll_auto_edit(&mut commands);
         // Keys that are letters or the space bar belong to a text field when one has focus.
@@ -493,6 +536,7 @@ impl ViewerApp {
             history: &self.history,
             bookmarks: &self.bookmarks,
             region: self.renderer.region(),
+            rebuilding: self.pending.as_ref().map(|p| p.started.elapsed().as_secs_f64()),
             undo_depth: self.undo.depth(),
             reference: self.reference.as_ref().map(|(name, img)| (name.as_str(), (img.width, img.height))),
         };
@@ -667,12 +711,25 @@ impl ViewerApp {
         self.metrics.first_pass_pending = true;
     }
 
-    /// Rebuilds the scene from an edited description; on error keeps the current scene.
+    /// Rebuilds the scene from an edited description; on error keeps the current scene. A
+    /// heavy scene builds off the UI thread, and the edit applies to what was last asked for.
     fn edit_desc(&mut self, f: impl FnOnce(&mut SceneDesc) -> bool) {
-        let mut desc = self.scene.desc.clone();
-        if !f(&mut desc) || desc == self.scene.desc {
+        let (base, before) = match &self.pending {
+            Some(Pending { then: Then::Edit { desc, before, .. }, .. }) => (desc.clone(), Some(before.clone())),
+            _ => (self.scene.desc.clone(), None),
+        };
+        let mut desc = base.clone();
+        if !f(&mut desc) || desc == base {
             return;
         }
+        if is_heavy(&desc) {
+            let before = before.unwrap_or_else(|| self.revision());
+            let (d, path, cache) = (desc.clone(), self.scene.path.clone(), self.cache.clone());
+            let then = Then::Edit { desc, before, control: self.edit_control.clone() };
+            self.request(then, Box::new(move || Scene::build(d, &path, &cache).map_err(|e| e.to_string())));
+            return;
+        }
+        self.pending = None;
         match Scene::build(desc, &self.scene.path, &self.cache) {
             Ok(s) => {
                 self.undo.record(self.revision(), self.edit_control.clone());
@@ -680,6 +737,38 @@ impl ViewerApp {
                 self.install(s);
             }
             Err(e) => self.state.error(e.to_string()),
+        }
+    }
+
+    /// Starts a build off the UI thread, superseding any in progress.
+    fn request(&mut self, then: Then, work: rebuild::Work) {
+        self.generation += 1;
+        if self.rebuilder.send(self.generation, work) {
+            self.pending = Some(Pending { generation: self.generation, started: Instant::now(), then });
+        } else {
+            self.state.error("the scene build thread is gone");
+        }
+    }
+
+    /// Installs the newest build when it is done; older ones were superseded and are dropped.
+    fn poll_rebuild(&mut self) {
+        while let Some(b) = self.rebuilder.try_recv() {
+            if self.pending.as_ref().is_none_or(|p| p.generation != b.generation) {
+                continue;
+            }
+            let Some(p) = self.pending.take() else { continue };
+            if self.opts.log_stats {
+                eprintln!("[penumbra] scene build off the UI thread {:.1} ms", b.took.as_secs_f64() * 1e3);
+            }
+            match (p.then, b.result) {
+                (Then::Edit { before, control, .. }, Ok(scene)) => {
+                    self.undo.record(before, control);
+                    self.state.scene_error = None;
+                    self.install(scene);
+                }
+                (Then::Open(source), Ok(scene)) => self.opened(source, scene),
+                (_, Err(e)) => self.state.error(e),
+            }
         }
     }
 
@@ -705,6 +794,8 @@ impl ViewerApp {
     }
 
     fn undo_redo(&mut self, undo: bool) {
+        // An edit still building is superseded by the undo (it was never recorded).
+        self.pending = None;
         let current = self.revision();
         let r = if undo { self.undo.undo(current) } else { self.undo.redo(current) };
         let Some(r) = r else {
@@ -718,8 +809,25 @@ impl ViewerApp {
     }
 
     fn open(&mut self, source: Source) {
+        if let Source::File(p) = &source {
+            if opens_heavy(p) {
+                let (path, cache) = (p.clone(), self.cache.clone());
+                self.state.info(format!("loading {}…", p.display()));
+                self.request(Then::Open(source), Box::new(move || load(&Source::File(path), &cache)));
+                return;
+            }
+        }
+        self.pending = None;
         match load(&source, &self.cache) {
-            Ok(scene) => {
+            Ok(scene) => self.opened(source, scene),
+            Err(e) => self.state.error(e),
+        }
+    }
+
+    /// Makes a loaded scene the current one.
+    fn opened(&mut self, source: Source, scene: Scene) {
+        {
+            {
                 self.state.scene_error = None;
                 self.state.selection = Selection::default_for(&scene.desc);
                 self.home_camera = scene.desc.camera.clone();
@@ -738,7 +846,6 @@ impl ViewerApp {
                 self.source = source;
                 self.install(scene);
             }
-            Err(e) => self.state.error(e),
         }
     }
 

@@ -10,6 +10,7 @@ pub mod export;
 pub mod inspect;
 pub mod look;
 pub mod orbit;
+pub mod rebuild;
 pub mod scenes;
 pub mod state;
 pub mod ui;

@@ -831,3 +831,62 @@ fn a_drawn_region_refines_only_inside_and_clearing_resumes_the_frame() {
     let (direct, _) = penumbra_core::render_range(h.state().scene(), &s, 0..12, 1, None);
     assert!(film == direct, "the image after a region and its catch-up differs from samples 0..12 rendered at once");
 }
+
+#[test]
+fn heavy_scenes_build_off_the_ui_thread_and_newer_edits_supersede() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/models/crates.toml");
+    let mut h = harness(None);
+    h.state_mut().apply(Command::Open(path.clone()));
+    // The model loads on the helper thread; the default scene stays on screen meanwhile.
+    step_until(&mut h, "the crates scene", |a| *a.source() == Source::File(path.clone()));
+    settled(&mut h);
+    let (epoch, d0) = (h.state().epoch(), h.state().scene().desc.clone());
+    // Two edits before the UI polls: the second applies on top of the first and supersedes
+    // its build, so only one scene is installed.
+    h.state_mut().apply(Command::Set(Param::Aperture, 0.2));
+    h.state_mut().apply(Command::Set(Param::FocusDistance, 3.0));
+    assert_eq!(h.state().epoch(), epoch, "a heavy edit restarted before its scene was built");
+    assert!(h.state().shown().is_some(), "the last frame left the screen during the build");
+    step_until(&mut h, "the edited scene", |a| a.epoch() > epoch);
+    h.run_steps(2);
+    assert_eq!(h.state().epoch(), epoch + 1, "the superseded build was installed too");
+    let c = &h.state().scene().desc.camera;
+    assert_eq!((c.aperture_radius, c.focus_distance), (Some(0.2), Some(3.0)));
+    let rgb = settled(&mut h);
+    assert!(rgb.iter().all(|c| c.is_finite()));
+    h.state_mut().apply(Command::Undo);
+    assert_eq!(h.state().scene().desc, d0, "undo restores the scene before both edits");
+}
+
+#[test]
+fn at_1280x720_sections_collapse_and_the_image_keeps_its_aspect() {
+    let app = ViewerApp::new(None, options()).expect("scene loads");
+    let mut h = Harness::builder().with_size([1280.0, 720.0]).build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
+    h.run_steps(3);
+    let left = ["Camera", "Material", "Light", "Integrator", "Display (no restart)", "Refinement", "Files"];
+    let header =
+        |h: &Harness<'_, ViewerApp>, name: &str| h.get_by_role_and_label(Role::DisclosureTriangle, name).rect();
+    // Open, the sections are taller than the window (the panel scrolls); collapsing those in
+    // view brings the rest up, until every header is in the window.
+    for name in left {
+        if header(&h, name).max.y <= 720.0 {
+            h.get_by_role_and_label(Role::DisclosureTriangle, name).click();
+            h.run_steps(2);
+        }
+    }
+    for name in left.iter().chain(&["Convergence", "A/B", "Inspect"]) {
+        let r = header(&h, name);
+        assert!(r.min.y >= 0.0 && r.max.y <= 720.0, "{name} header out of the window: {r:?}");
+    }
+    // Opened again, a section's first control is in reach.
+    h.get_by_role_and_label(Role::DisclosureTriangle, "Files").click();
+    h.run_steps(2);
+    let r = h.get_by_role_and_label(Role::Button, "Export PNG + EXR (Ctrl+S)").rect();
+    assert!(r.max.y <= 720.0, "Export is out of the window: {r:?}");
+    let img = h.get_by_label(IMAGE_LABEL).rect();
+    let s = *h.state().settings();
+    let aspect = s.width as f32 / s.height as f32;
+    assert!((img.width() / img.height() - aspect).abs() < 0.02, "image {img:?} lost the aspect {aspect}");
+    assert!(img.width() > 400.0, "the image is too small at 1280x720: {img:?}");
+    assert!(img.max.y <= 720.0 && img.min.y >= 0.0);
+}

@@ -63,7 +63,6 @@ fn bookmarks(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
 /// The integrator choice and, for photon mapping, the photon count and initial radius (shown
 /// resolved: the defaults derive from the image and scene size).
 fn integrator(ui: &mut egui::Ui, view: &View<'_>, out: &mut Vec<Command>) {
-    ui.heading("Integrator");
     let current = view.settings.integrator;
     egui::ComboBox::from_label("Integrator").selected_text(current.name()).show_ui(ui, |ui| {
         for k in IntegratorKind::ALL {
@@ -110,134 +109,131 @@ fn integrator(ui: &mut egui::Ui, view: &View<'_>, out: &mut Vec<Command>) {
     ui.weak("Photon maps per sample; the radius shrinks as samples accumulate (progressive photon mapping).");
 }
 
-/// Draws the controls.
+/// Draws the controls, each section collapsible (the panel scrolls: at 1280x720 every control
+/// is a scroll or a click away).
 pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut Vec<Command>) {
     let desc = &view.scene.desc;
-    ui.heading("Camera");
-    slider(ui, view, state, Param::Aperture, out);
-    slider(ui, view, state, Param::FNumber, out);
-    slider(ui, view, state, Param::ApertureBlades, out);
-    if desc.camera.aperture_blades.is_some() {
-        slider(ui, view, state, Param::ApertureRotation, out);
-    }
-    slider(ui, view, state, Param::FocusDistance, out);
-    if edit::has_motion(desc) {
-        slider(ui, view, state, Param::Shutter, out);
-    }
-    if ui.button("Reset camera").clicked() {
-        out.push(Command::ResetCamera);
-    }
-    ui.weak("On the image: click to focus, drag to orbit, shift- or middle-drag to pan, wheel to zoom.");
-    bookmarks(ui, state, view, out);
-
-    ui.separator();
-    ui.heading("Material");
-    let names: Vec<&String> = desc.materials.keys().collect();
-    let current = state.selection.material.clone().unwrap_or_else(|| "none".into());
-    egui::ComboBox::from_label("Material").selected_text(&current).show_ui(ui, |ui| {
-        for n in &names {
-            if ui.selectable_label(**n == current, n.as_str()).clicked() {
-                out.push(Command::SelectMaterial((*n).clone()));
-            }
+    egui::CollapsingHeader::new("Camera").default_open(true).show(ui, |ui| {
+        slider(ui, view, state, Param::Aperture, out);
+        slider(ui, view, state, Param::FNumber, out);
+        slider(ui, view, state, Param::ApertureBlades, out);
+        if desc.camera.aperture_blades.is_some() {
+            slider(ui, view, state, Param::ApertureRotation, out);
         }
+        slider(ui, view, state, Param::FocusDistance, out);
+        if edit::has_motion(desc) {
+            slider(ui, view, state, Param::Shutter, out);
+        }
+        if ui.button("Reset camera").clicked() {
+            out.push(Command::ResetCamera);
+        }
+        ui.weak("On the image: click to focus, drag to orbit, shift- or middle-drag to pan, wheel to zoom.");
+        bookmarks(ui, state, view, out);
     });
-    for c in [ColorParam::Diffuse, ColorParam::Reflected, ColorParam::Transmitted] {
-        color(ui, view, state, c, out);
-    }
-    slider(ui, view, state, Param::GlossN, out);
-    slider(ui, view, state, Param::TranslucencyN, out);
-    slider(ui, view, state, Param::Ior, out);
-    ui.weak("N = 1e6 is the sharp limit (mirror, clear glass); 0 spreads over the hemisphere.");
-
-    ui.separator();
-    ui.heading("Light");
-    if desc.lights.len() > 1 {
-        let light = state.selection.light;
-        egui::ComboBox::from_label("Light").selected_text(format!("light {light}")).show_ui(ui, |ui| {
-            for i in 0..desc.lights.len() {
-                if ui.selectable_label(i == light, format!("light {i}")).clicked() {
-                    out.push(Command::SelectLight(i));
+    egui::CollapsingHeader::new("Material").default_open(true).show(ui, |ui| {
+        let names: Vec<&String> = desc.materials.keys().collect();
+        let current = state.selection.material.clone().unwrap_or_else(|| "none".into());
+        egui::ComboBox::from_label("Material").selected_text(&current).show_ui(ui, |ui| {
+            for n in &names {
+                if ui.selectable_label(**n == current, n.as_str()).clicked() {
+                    out.push(Command::SelectMaterial((*n).clone()));
                 }
             }
         });
-    }
-    for p in [Param::LightX, Param::LightY, Param::LightZ, Param::LightRadius, Param::LightPower] {
-        slider(ui, view, state, p, out);
-    }
-    color(ui, view, state, ColorParam::Light, out);
-
-    ui.separator();
-    integrator(ui, view, out);
-
-    ui.separator();
-    ui.heading("Display (no restart)");
-    ui.add(egui::Slider::new(&mut state.display.exposure, -10.0..=10.0).text("Exposure").suffix(" stops"));
-    let mut reinhard = state.display.tonemap == ToneMap::Reinhard;
-    if ui.checkbox(&mut reinhard, "Reinhard tonemap").changed() {
-        state.display.tonemap = if reinhard { ToneMap::Reinhard } else { ToneMap::Clamp };
-    }
-
-    ui.separator();
-    ui.heading("Refinement");
-    ui.horizontal(|ui| {
-        let label = if state.paused { "Resume" } else { "Pause" };
-        if ui.button(label).clicked() {
-            out.push(Command::SetPaused(!state.paused));
+        for c in [ColorParam::Diffuse, ColorParam::Reflected, ColorParam::Transmitted] {
+            color(ui, view, state, c, out);
         }
-        if view.finished {
-            ui.label("target reached");
+        slider(ui, view, state, Param::GlossN, out);
+        slider(ui, view, state, Param::TranslucencyN, out);
+        slider(ui, view, state, Param::Ior, out);
+        ui.weak("N = 1e6 is the sharp limit (mirror, clear glass); 0 spreads over the hemisphere.");
+    });
+    egui::CollapsingHeader::new("Light").default_open(true).show(ui, |ui| {
+        if desc.lights.len() > 1 {
+            let light = state.selection.light;
+            egui::ComboBox::from_label("Light").selected_text(format!("light {light}")).show_ui(ui, |ui| {
+                for i in 0..desc.lights.len() {
+                    if ui.selectable_label(i == light, format!("light {i}")).clicked() {
+                        out.push(Command::SelectLight(i));
+                    }
+                }
+            });
+        }
+        for p in [Param::LightX, Param::LightY, Param::LightZ, Param::LightRadius, Param::LightPower] {
+            slider(ui, view, state, p, out);
+        }
+        color(ui, view, state, ColorParam::Light, out);
+    });
+    egui::CollapsingHeader::new("Integrator").default_open(true).show(ui, |ui| {
+        integrator(ui, view, out);
+    });
+    egui::CollapsingHeader::new("Display (no restart)").default_open(true).show(ui, |ui| {
+        ui.add(egui::Slider::new(&mut state.display.exposure, -10.0..=10.0).text("Exposure").suffix(" stops"));
+        let mut reinhard = state.display.tonemap == ToneMap::Reinhard;
+        if ui.checkbox(&mut reinhard, "Reinhard tonemap").changed() {
+            state.display.tonemap = if reinhard { ToneMap::Reinhard } else { ToneMap::Clamp };
         }
     });
-    ui.horizontal(|ui| {
-        ui.toggle_value(&mut state.drawing_region, "Draw region");
-        if view.region.is_some() && ui.button("Clear region").clicked() {
-            out.push(Command::SetRegion(None));
+    egui::CollapsingHeader::new("Refinement").default_open(true).show(ui, |ui| {
+        ui.horizontal(|ui| {
+            let label = if state.paused { "Resume" } else { "Pause" };
+            if ui.button(label).clicked() {
+                out.push(Command::SetPaused(!state.paused));
+            }
+            if view.finished {
+                ui.label("target reached");
+            }
+        });
+        ui.horizontal(|ui| {
+            ui.toggle_value(&mut state.drawing_region, "Draw region");
+            if view.region.is_some() && ui.button("Clear region").clicked() {
+                out.push(Command::SetRegion(None));
+            }
+        });
+        match view.region {
+            Some(r) => ui.weak(format!("refining {}x{} pixels at ({}, {}) only", r.w, r.h, r.x0, r.y0)),
+            None if state.drawing_region => ui.weak("drag a rectangle on the image"),
+            None => ui.weak("whole frame"),
+        };
+        let spp = ui.add(egui::Slider::new(&mut state.target_spp, 0..=65536).logarithmic(true).text("Target spp"));
+        let noise = ui.add(
+            egui::Slider::new(&mut state.target_noise, 0.0..=0.5)
+                .logarithmic(true)
+                .smallest_positive(1e-4)
+                .text("Target noise"),
+        );
+        if spp.changed() || noise.changed() {
+            out.push(Command::UpdateTarget);
+        }
+        ui.weak("0 = no limit. Noise is the relative standard error of the image mean.");
+        let res = ui.add(
+            egui::Slider::new(&mut state.resolution_scale, MIN_SCALE..=MAX_SCALE)
+                .logarithmic(true)
+                .text("Resolution")
+                .clamping(egui::SliderClamping::Always),
+        );
+        ui.weak(format!(
+            "render {}x{} (of the scene's {}x{})",
+            view.settings.width, view.settings.height, desc.render.width, desc.render.height
+        ));
+        if res.changed() {
+            out.push(Command::UpdateResolution);
         }
     });
-    match view.region {
-        Some(r) => ui.weak(format!("refining {}x{} pixels at ({}, {}) only", r.w, r.h, r.x0, r.y0)),
-        None if state.drawing_region => ui.weak("drag a rectangle on the image"),
-        None => ui.weak("whole frame"),
-    };
-    let spp = ui.add(egui::Slider::new(&mut state.target_spp, 0..=65536).logarithmic(true).text("Target spp"));
-    let noise = ui.add(
-        egui::Slider::new(&mut state.target_noise, 0.0..=0.5)
-            .logarithmic(true)
-            .smallest_positive(1e-4)
-            .text("Target noise"),
-    );
-    if spp.changed() || noise.changed() {
-        out.push(Command::UpdateTarget);
-    }
-    ui.weak("0 = no limit. Noise is the relative standard error of the image mean.");
-    let res = ui.add(
-        egui::Slider::new(&mut state.resolution_scale, MIN_SCALE..=MAX_SCALE)
-            .logarithmic(true)
-            .text("Resolution")
-            .clamping(egui::SliderClamping::Always),
-    );
-    ui.weak(format!(
-        "render {}x{} (of the scene's {}x{})",
-        view.settings.width, view.settings.height, desc.render.width, desc.render.height
-    ));
-    if res.changed() {
-        out.push(Command::UpdateResolution);
-    }
-
-    ui.separator();
-    ui.heading("Files");
-    ui.horizontal(|ui| {
-        let l = ui.label("Export folder");
-        ui.add(egui::TextEdit::singleline(&mut state.export_dir).desired_width(120.0)).labelled_by(l.id);
+    egui::CollapsingHeader::new("Files").default_open(true).show(ui, |ui| {
+        ui.horizontal(|ui| {
+            let l = ui.label("Export folder");
+            ui.add(egui::TextEdit::singleline(&mut state.export_dir).desired_width(120.0)).labelled_by(l.id);
+        });
+        if ui.button("Export PNG + EXR (Ctrl+S)").clicked() {
+            out.push(Command::Export);
+        }
+        ui.horizontal(|ui| {
+            let l = ui.label("Scene file");
+            ui.add(egui::TextEdit::singleline(&mut state.save_path).desired_width(120.0)).labelled_by(l.id);
+        });
+        if ui.button("Save scene as").clicked() && !state.save_path.trim().is_empty() {
+            out.push(Command::SaveSceneAs(state.save_path.trim().into()));
+        }
     });
-    if ui.button("Export PNG + EXR (Ctrl+S)").clicked() {
-        out.push(Command::Export);
-    }
-    ui.horizontal(|ui| {
-        let l = ui.label("Scene file");
-        ui.add(egui::TextEdit::singleline(&mut state.save_path).desired_width(120.0)).labelled_by(l.id);
-    });
-    if ui.button("Save scene as").clicked() && !state.save_path.trim().is_empty() {
-        out.push(Command::SaveSceneAs(state.save_path.trim().into()));
-    }
 }

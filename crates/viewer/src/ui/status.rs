@@ -29,6 +29,13 @@ pub fn bar(ui: &mut egui::Ui, state: &UiState, view: &View<'_>) {
                 ui.label("0 spp (restarting)");
             }
         }
+        if let Some(t) = view.rebuilding {
+            ui.separator();
+            ui.spinner();
+            // Scene::build reports no fraction done: the time so far tells a slow build from
+            // a stuck one, and the last frame stays on screen meanwhile.
+            ui.label(format!("building the scene… {t:.1} s"));
+        }
         ui.separator();
         ui.label(format!("{}x{} · epoch {}", view.settings.width, view.settings.height, view.epoch));
         if state.paused {
