@@ -2,7 +2,8 @@
 # Smoke test of the real viewer window under Xvfb: launches target/release/penumbra (the README
 # command's binary, default scene), takes two screenshots a few seconds apart and checks that
 # they show a rendered scene (not flat), that they differ (refinement and a scripted slider
-# change), and that the process is still alive. Exits non-zero on failure.
+# change), and that the process is still alive; then screenshots the error view and an A/B
+# split (PENUMBRA_SHOW), with the convergence panel beside both. Exits non-zero on failure.
 #
 # Installs nothing. It needs these Debian packages (installed by .ci/run):
 #   xvfb libxcursor1 libxi6 libxrandr2 libxkbcommon-x11-0 mesa-vulkan-drivers libegl1 libegl-mesa0 imagemagick
@@ -68,4 +69,28 @@ diff_px=${diff_px%% *}
 echo "viewer smoke: $diff_px pixels differ between the screenshots"
 awk -v d="$diff_px" 'BEGIN { exit !(d + 0 > 500) }' || fail "the screenshots do not differ ($diff_px pixels)"
 grep '^\[penumbra\]' "$OUT/viewer.log" | tail -8 || true
-echo "viewer smoke: OK ($OUT/shot1.png, $OUT/shot2.png)"
+kill "$APP" 2>/dev/null || true
+wait "$APP" 2>/dev/null || true
+APP=
+
+# Look-dev states (PENUMBRA_SHOW): the error view, and an A/B split after a light move; the
+# convergence panel is on the right of every screenshot.
+show() { # name, seconds
+  PENUMBRA_SHOW=$1 "$BIN" >"$OUT/viewer-$1.log" 2>&1 &
+  APP=$!
+  sleep "$2"
+  kill -0 "$APP" 2>/dev/null || fail "the viewer exited (PENUMBRA_SHOW=$1)"
+  import -window root "$OUT/$1.png"
+  kill "$APP" 2>/dev/null || true
+  wait "$APP" 2>/dev/null || true
+  APP=
+  sd=$(identify -format '%[fx:standard_deviation]' "$OUT/$1.png")
+  echo "viewer smoke: $1 stddev $sd"
+  awk -v s="$sd" 'BEGIN { exit !(s > 0.03) }' || fail "$1.png is flat (stddev $sd)"
+}
+show error "$FIRST"
+show ab-split $((FIRST + 5))
+diff_px=$(compare -metric AE "$OUT/error.png" "$OUT/ab-split.png" null: 2>&1 || true)
+diff_px=${diff_px%% *}
+awk -v d="$diff_px" 'BEGIN { exit !(d + 0 > 500) }' || fail "the error view and the A/B split look the same ($diff_px pixels differ)"
+echo "viewer smoke: OK ($OUT/shot1.png, $OUT/shot2.png, $OUT/error.png, $OUT/ab-split.png)"

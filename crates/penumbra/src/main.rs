@@ -87,7 +87,8 @@ fn env_number<T: std::str::FromStr>(name: &str) -> Option<T> {
 /// Environment: `PENUMBRA_THREADS` (worker threads), `PENUMBRA_STATS=1` (log the UI frame rate
 /// and restart latency to stderr), `PENUMBRA_AUTO_EDIT_MS=N` (nudge the aperture every N ms, a
 /// scripted slider change for measurements), `PENUMBRA_CONTINUOUS=1` (repaint every frame, to
-/// measure the highest UI frame rate).
+/// measure the highest UI frame rate), `PENUMBRA_SHOW=error|ab-split` (put the window into the
+/// error view, or an A/B split after a light move, for screenshots).
 #[cfg(feature = "viewer")]
 fn view(a: &ViewArgs) -> Result<()> {
     use penumbra_viewer::app;
@@ -95,7 +96,12 @@ fn view(a: &ViewArgs) -> Result<()> {
         anyhow::bail!("--scale must be in 0.05..=4, got {}", a.scale);
     }
     let threads = penumbra_cli::threads_option(a.threads.or_else(|| env_number("PENUMBRA_THREADS")))?;
+    let show = match std::env::var("PENUMBRA_SHOW") {
+        Ok(v) if !v.is_empty() => Some(app::Show::from_name(&v).map_err(|e| anyhow::anyhow!(e))?),
+        _ => None,
+    };
     let opts = app::Options {
+        show,
         threads,
         resolution_scale: a.scale,
         log_stats: std::env::var("PENUMBRA_STATS").is_ok_and(|v| !v.is_empty() && v != "0"),

@@ -4,6 +4,7 @@
 use crate::compare::{Mode, Slot, Snapshot};
 use crate::convergence::History;
 use crate::edit::{self, Selection};
+use crate::inspect::Summary;
 use crate::look::{Look, compose};
 use crate::orbit;
 use crate::rebuild::{self, Rebuilder, is_heavy};
@@ -42,6 +43,31 @@ pub struct Options {
     /// Repaint every frame even with nothing new (`PENUMBRA_CONTINUOUS=1`), to measure the
     /// UI's highest frame rate while rendering.
     pub continuous: bool,
+    /// Put the window into a look-dev state by itself (`PENUMBRA_SHOW`), for screenshots.
+    pub show: Option<Show>,
+}
+
+/// A scripted look-dev state for the smoke test's screenshots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Show {
+    /// The error view, from 8 spp on (`PENUMBRA_SHOW=error`).
+    Error,
+    /// At 16 spp keep A, move the light, and show A and B split (`PENUMBRA_SHOW=ab-split`).
+    AbSplit,
+}
+
+impl Show {
+    /// From the environment variable's value.
+    ///
+    /// # Errors
+    /// Names the accepted values.
+    pub fn from_name(s: &str) -> Result<Self, String> {
+        match s {
+            "error" => Ok(Self::Error),
+            "ab-split" => Ok(Self::AbSplit),
+            _ => Err(format!("PENUMBRA_SHOW must be `error` or `ab-split`, got `{s}`")),
+        }
+    }
 }
 
 impl Default for Options {
@@ -52,6 +78,7 @@ impl Default for Options {
             log_stats: false,
             auto_edit: None,
             continuous: false,
+            show: None,
         }
     }
 }
@@ -182,6 +209,10 @@ pub struct Metrics {
     pub last_first_image: Option<Duration>,
     /// Restart → first full-resolution pass on screen, last restart.
     pub last_first_pass: Option<Duration>,
+    /// When the last scene edit was asked for (its build included in edit → first image).
+    edit_at: Option<Instant>,
+    /// Edit → first image of its scene on screen, build included, last edit.
+    pub last_edit_to_image: Option<Duration>,
     first_pass_pending: bool,
 }
 
@@ -202,6 +233,8 @@ pub struct ViewerApp {
     texture: Option<TextureHandle>,
     /// Frame on screen, only ever of the current epoch (cleared on restart).
     shown: Option<Arc<Frame>>,
+    /// Its histogram, mean and sample range.
+    summary: Option<Summary>,
     shown_look: Look,
     notify_set: bool,
     tonemapper: Tonemapper,
@@ -231,6 +264,8 @@ pub struct ViewerApp {
     /// Counters.
     pub metrics: Metrics,
     last_auto_edit: Instant,
+    /// Steps of [`Options::show`] done.
+    show_step: u8,
 }
 
 /// A build running off the UI thread, and what to do with its scene.
@@ -258,6 +293,8 @@ pub struct View<'a> {
     pub settings: &'a RenderSettings,
     /// Frame on screen (current epoch), if any yet.
     pub frame: Option<&'a Frame>,
+    /// Its summary for the Inspect section.
+    pub summary: Option<&'a Summary>,
     /// Its texture (may still show the previous epoch's image right after a restart).
     pub texture: Option<&'a TextureHandle>,
     /// Current epoch.
@@ -366,6 +403,7 @@ impl ViewerApp {
             watch,
             texture: None,
             shown: None,
+            summary: None,
             shown_look: Look::default(),
             notify_set: false,
             tonemapper: Tonemapper::new(),
@@ -384,6 +422,7 @@ impl ViewerApp {
             reference: None,
             metrics,
             last_auto_edit: Instant::now(),
+            show_step: 0,
         })
     }
 
@@ -491,6 +530,7 @@ impl ViewerApp {
         self.poll_rebuild();
         self.poll_exports();
         self.poll_auto_edit(&mut commands);
+        self.poll_show(&mut commands);
         // Keys that are letters or the space bar belong to a text field when one has focus.
         let typing = ctx.memory(|m| m.focused().is_some());
         ctx.input_mut(|i| {
@@ -529,6 +569,7 @@ impl ViewerApp {
             render: &self.render,
             settings: &self.settings,
             frame: self.shown.as_deref(),
+            summary: self.summary.as_ref(),
             texture: self.texture.as_ref(),
             epoch: self.renderer.epoch(),
             finished: self.finished(),
@@ -598,6 +639,7 @@ impl ViewerApp {
             self.renderer_done = self.renderer.finished();
             self.note_first_images(&frame);
             self.history.record(&frame, self.reference.as_ref().map(|r| &r.1));
+            self.summary = Some(Summary::of(&frame));
             self.metrics.uploads += 1;
         }
         self.shown = Some(frame);
@@ -608,8 +650,16 @@ impl ViewerApp {
         let Some(t0) = self.metrics.restart_at else {
             return;
         };
+        let now = Instant::now();
         if self.shown.is_none() {
-            let dt = t0.elapsed();
+            if let Some(e) = self.metrics.edit_at.take() {
+                let dt = now - e;
+                self.metrics.last_edit_to_image = Some(dt);
+                if self.opts.log_stats {
+                    eprintln!("[penumbra] edit -> first image (build included) {:.1} ms", dt.as_secs_f64() * 1e3);
+                }
+            }
+            let dt = now - t0;
             self.metrics.last_first_image = Some(dt);
             if self.opts.log_stats {
                 let kind = if frame.preview { "coarse preview" } else { "full pass" };
@@ -618,7 +668,7 @@ impl ViewerApp {
         }
         if !frame.preview && self.metrics.first_pass_pending {
             self.metrics.first_pass_pending = false;
-            let dt = t0.elapsed();
+            let dt = now - t0;
             self.metrics.last_first_pass = Some(dt);
             if self.opts.log_stats {
                 eprintln!(
@@ -694,6 +744,29 @@ impl ViewerApp {
         }
     }
 
+    fn poll_show(&mut self, commands: &mut Vec<Command>) {
+        let spp = self.shown_spp();
+        match (self.opts.show, self.show_step) {
+            (Some(Show::Error), 0) if spp >= 8 => {
+                self.state.view = crate::inspect::ViewMode::Error;
+                self.show_step = 1;
+            }
+            (Some(Show::AbSplit), 0) if spp >= 16 => {
+                commands.push(Command::Snapshot(Slot::A));
+                match edit::get(&self.scene, &self.state.selection, edit::Param::LightX) {
+                    Some(x) => commands.push(Command::Set(edit::Param::LightX, x + 6.0)),
+                    None => commands.push(Command::Set(edit::Param::Aperture, 0.0)),
+                }
+                self.show_step = 1;
+            }
+            (Some(Show::AbSplit), 1) if spp >= 16 => {
+                self.state.compare = Mode::Split(0.5);
+                self.show_step = 2;
+            }
+            _ => {}
+        }
+    }
+
     /// Replaces the scene (same resolution rule) and restarts.
     fn install(&mut self, scene: Scene) {
         self.state.selection.fix(&scene.desc);
@@ -705,6 +778,7 @@ impl ViewerApp {
         self.settings = scaled_settings(&self.scene, &self.render, self.state.resolution_scale);
         self.renderer.restart_with(self.scene.clone(), self.settings, self.state.target());
         self.shown = None;
+        self.summary = None;
         self.history.clear();
         self.renderer_done = false;
         self.metrics.restart_at = Some(Instant::now());
@@ -722,6 +796,7 @@ impl ViewerApp {
         if !f(&mut desc) || desc == base {
             return;
         }
+        self.metrics.edit_at = Some(Instant::now());
         if is_heavy(&desc) {
             let before = before.unwrap_or_else(|| self.revision());
             let (d, path, cache) = (desc.clone(), self.scene.path.clone(), self.cache.clone());

@@ -116,7 +116,7 @@ impl Param {
             Self::LightX | Self::LightY | Self::LightZ => -50.0..=50.0,
             Self::LightRadius => 0.0..=5.0,
             Self::Shutter => 0.0..=4.0,
-            Self::FNumber => 0.5..=64.0,
+            Self::FNumber => 0.1..=64.0,
             Self::ApertureBlades => 0.0..=12.0,
             Self::ApertureRotation => -180.0..=180.0,
             Self::LightPower => 0.0..=1e5,
@@ -227,7 +227,7 @@ pub fn get(scene: &Scene, sel: &Selection, p: Param) -> Option<f32> {
             Some(f) => f,
             // A pinhole is the slowest lens on the slider.
             None if scene.camera.aperture_radius <= 0.0 => *Param::FNumber.range().end(),
-            None => (focal_length(scene) / (2.0 * scene.camera.aperture_radius)).clamp(0.5, 64.0),
+            None => (focal_length(scene) / (2.0 * scene.camera.aperture_radius)).clamp(0.1, 64.0),
         }),
         Param::ApertureBlades => Some(desc.camera.aperture_blades.unwrap_or(0) as f32),
         Param::ApertureRotation => Some(desc.camera.aperture_rotation_deg.unwrap_or(0.0)),

@@ -61,7 +61,7 @@ pub fn false_colour(t: f32) -> [u8; 3] {
 
 /// Mean over pixels and channels: the floor of a dark pixel's relative error (as in
 /// `penumbra_core::adaptive`, every pixel counts in absolute terms, relative to the image).
-fn image_mean(frame: &Frame) -> f32 {
+pub fn image_mean(frame: &Frame) -> f32 {
     let n = frame.rgb.len().max(1) as f64;
     (frame.rgb.iter().map(|&x| f64::from(x)).sum::<f64>() / n) as f32
 }
@@ -150,16 +150,16 @@ pub struct Probe {
     pub rel_error: Option<f32>,
 }
 
-/// The probe of pixel (x, y) of `frame`, `None` outside it.
+/// The probe of pixel (x, y) of `frame`, whose [`image_mean`] is `mean`, `None` outside it.
 #[must_use]
-pub fn probe(frame: &Frame, x: u32, y: u32) -> Option<Probe> {
+pub fn probe(frame: &Frame, mean: f32, x: u32, y: u32) -> Option<Probe> {
     if x >= frame.width || y >= frame.height {
         return None;
     }
     let i = (y * frame.width + x) as usize;
     let rgb = [frame.rgb[3 * i], frame.rgb[3 * i + 1], frame.rgb[3 * i + 2]];
     let spp = frame.count.get(i).copied().unwrap_or(0);
-    let rel_error = pixel_error(frame, i, image_mean(frame));
+    let rel_error = pixel_error(frame, i, mean);
     let std_error = rel_error.map(|_| frame.var[i].max(0.0).sqrt());
     Some(Probe { x, y, rgb, luminance: luminance(&rgb), spp, std_error, rel_error })
 }
@@ -183,6 +183,29 @@ impl Probe {
 pub const HISTOGRAM_BINS: usize = 72;
 /// Range of log2 luminance the histogram covers (values outside go to the end bins).
 pub const HISTOGRAM_STOPS: (f32, f32) = (-14.0, 4.0);
+
+/// What the Inspect section shows of a frame that is O(pixels) to find: computed once per
+/// new frame, not per UI frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Summary {
+    /// [`histogram`].
+    pub bins: [u32; HISTOGRAM_BINS],
+    /// Black pixels.
+    pub black: u32,
+    /// [`image_mean`].
+    pub mean: f32,
+    /// [`sample_range`].
+    pub samples: (u32, u32),
+}
+
+impl Summary {
+    /// Of `frame`.
+    #[must_use]
+    pub fn of(frame: &Frame) -> Self {
+        let (bins, black) = histogram(frame);
+        Self { bins, black, mean: image_mean(frame), samples: sample_range(frame) }
+    }
+}
 
 /// Pixel counts per bin of log2 luminance, and the number of black pixels (luminance 0).
 #[must_use]
@@ -236,13 +259,13 @@ mod tests {
     #[test]
     fn probe_reads_the_film() {
         let f = frame(vec![1.0, 2.0, 3.0, 0.5, 0.5, 0.5], vec![0.04, 0.0], vec![8, 16], 2);
-        let p = probe(&f, 0, 0).unwrap();
+        let p = probe(&f, image_mean(&f), 0, 0).unwrap();
         assert_eq!(p.rgb, [1.0, 2.0, 3.0]);
         assert_eq!(p.spp, 8);
         assert!((p.std_error.unwrap() - 0.2).abs() < 1e-6);
         // Mean 2 is above the image mean (1.25): relative to the pixel.
         assert!((p.rel_error.unwrap() - 0.1).abs() < 1e-6);
-        assert!(probe(&f, 2, 0).is_none() && probe(&f, 0, 1).is_none());
+        assert!(probe(&f, 1.25, 2, 0).is_none() && probe(&f, 1.25, 0, 1).is_none());
         assert!(p.text().contains("8 spp"), "{}", p.text());
     }
 

@@ -8,7 +8,8 @@ use penumbra_viewer::state::Command;
 use std::sync::Arc;
 
 fn app() -> ViewerApp {
-    let opts = Options { threads: 1, resolution_scale: 0.1, log_stats: false, auto_edit: None, continuous: false };
+    let opts =
+        Options { threads: 1, resolution_scale: 0.1, log_stats: false, auto_edit: None, continuous: false, show: None };
     ViewerApp::new(None, opts).expect("the built-in scene loads")
 }
 

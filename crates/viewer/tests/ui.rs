@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 const TIMEOUT: Duration = Duration::from_secs(60);
 
 fn options() -> Options {
-    Options { threads: 2, resolution_scale: 0.15, log_stats: false, auto_edit: None, continuous: false }
+    Options { threads: 2, resolution_scale: 0.15, log_stats: false, auto_edit: None, continuous: false, show: None }
 }
 
 fn harness(source: Option<Source>) -> Harness<'static, ViewerApp> {

@@ -43,7 +43,7 @@ pub fn section(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>) {
             ui.weak("Standard error over max(pixel, image mean); black: under 2 samples.");
         }
         ViewMode::Samples => {
-            let (lo, hi) = view.frame.map_or((0, 0), inspect::sample_range);
+            let (lo, hi) = view.summary.map_or((0, 0), |s| s.samples);
             scale_bar(ui, &format!("{lo}"), &format!("{hi} spp"));
         }
         ViewMode::Luminance => {
@@ -51,18 +51,19 @@ pub fn section(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>) {
             scale_bar(ui, &format!("{lo:+} stops"), &format!("{hi:+} from white"));
         }
     }
-    let probe = view.frame.zip(state.probe).and_then(|(f, (x, y))| inspect::probe(f, x, y));
+    let probe =
+        view.frame.zip(view.summary).zip(state.probe).and_then(|((f, s), (x, y))| inspect::probe(f, s.mean, x, y));
     match probe {
         Some(p) => ui.label(p.text()),
         None => ui.weak("Hover over the image to inspect a pixel."),
     };
-    if let Some(f) = view.frame {
-        histogram(ui, f, state);
+    if let Some(s) = view.summary {
+        histogram(ui, s, state);
     }
 }
 
-fn histogram(ui: &mut egui::Ui, frame: &penumbra_core::Frame, state: &UiState) {
-    let (bins, black) = inspect::histogram(frame);
+fn histogram(ui: &mut egui::Ui, summary: &inspect::Summary, state: &UiState) {
+    let (bins, black) = (summary.bins, summary.black);
     let width = ui.available_width().clamp(120.0, 280.0);
     let (rect, response) = ui.allocate_exact_size(vec2(width, 56.0), Sense::hover());
     response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Image, true, HISTOGRAM_LABEL));
