@@ -1,63 +1,17 @@
 //! Per-pixel adaptive sampling: a first round of `min_spp` samples everywhere, then rounds that
 //! give more samples only to the pixels that need them to reach a target relative error of
-//! the image.
-//!
-//! **Error estimate.** A pixel's count only ever doubles, from n to 2n, so its samples are two
-//! halves of equal size, [0, n) and [n, 2n), and the difference of their means A and B
-//! estimates the error of the full mean M = (A + B)/2: E[(A − B)²] = Var A + Var B = 4·Var M
-//! for independent halves. Halves by index range, not by index parity: every other point of
-//! a Sobol' sequence covers only half of the pixel, so parity halves would measure the image's
-//! gradient across the pixel, while each prefix half of a power-of-two count is a net of its
-//! own. For Sobol' the estimate is on the safe side (its means converge faster than 1/√n).
-//! One pixel's difference is a single noisy draw: it is averaged over its 3×3 neighbourhood.
-//!
-//! **Allocation.** The goal is the image's relative RMSE, sqrt(mean over pixels of e²)/μ with
-//! μ the image mean: every pixel counts in absolute terms, so the dark ones have the image
-//! mean as their floor and bright edges (a light in the frame, a defocused highlight) get the
-//! samples their error calls for. The fewest samples that reach the target give pixel p
-//! n_p ∝ σ_p, its per-sample deviation (minimise Σ n_p subject to Σ σ_p²/n_p = P·τ²μ²); each
-//! round doubles the pixels still below their n_p.
-//!
-//! **Determinism.** Counts are a function of the films, whose sums are exact integers, and a
-//! pixel's samples are always its indices [0, n_p): the image is a function of the scene, the
-//! settings and the target, whatever the thread count, and equals a render of exactly those
-//! per-pixel ranges.
+//! the image. This module renders them on the worker pool (`render --noise`, `--time-limit`);
+//! the rounds themselves, estimate and allocation, are [`crate::rounds`], which the progressive
+//! `Renderer` steps too.
 
 use crate::film::Film;
 use crate::render::{Block, render_blocks, render_pixel_batched, render_sample};
+use crate::rounds::Rounds;
+pub use crate::rounds::{AdaptiveTarget, DEFAULT_MIN_SPP, Stop};
 use crate::sampling::PixelSampler;
 use crate::scene::Scene;
 use crate::settings::RenderSettings;
 use crate::stats::Stats;
-use std::time::Instant;
-
-/// Samples of the first, uniform round when not told otherwise: enough for the half-buffer
-/// difference to be meaningful in most pixels.
-pub const DEFAULT_MIN_SPP: u32 = 16;
-
-/// When [`render_adaptive`] stops.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct AdaptiveTarget {
-    /// Estimated relative RMSE of the image to reach (0: none, stop by spp or time).
-    pub rel_error: f64,
-    /// Samples every pixel gets in the first round (rounded up to even, at least 4).
-    pub min_spp: u32,
-    /// Most samples any pixel gets.
-    pub max_spp: u32,
-    /// Stop after the round during which this instant passes.
-    pub deadline: Option<Instant>,
-}
-
-/// Why [`render_adaptive`] stopped.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Stop {
-    /// The estimated error reached the target.
-    Target,
-    /// Every pixel that needs more has `max_spp`.
-    MaxSpp,
-    /// The time budget ran out (after a whole round).
-    Time,
-}
 
 /// What [`render_adaptive`] returns.
 #[derive(Clone, Debug)]
@@ -74,106 +28,19 @@ pub struct AdaptiveRender {
     pub stop: Stop,
 }
 
-/// Renders `scene` adaptively until `target` (see the module comment) on `threads` threads.
+/// Renders `scene` adaptively until `target` (see [`crate::rounds`]) on `threads` threads.
 #[must_use]
 pub fn render_adaptive(scene: &Scene, s: &RenderSettings, target: &AdaptiveTarget, threads: usize) -> AdaptiveRender {
     let px = (s.width * s.height) as usize;
-    let max_spp = target.max_spp.max(2);
-    let half = (target.min_spp.max(4) / 2).min(max_spp / 2).max(1);
-    let zero = vec![0u32; px];
-    let (mut film, mut stats) = render_round(scene, s, &zero, &vec![half; px], threads);
-    let mut have = vec![half; px];
-    let mut want = vec![2 * half; px];
-    let mut d2 = vec![0f64; px];
-    let mut rounds = 1;
+    let mut rounds = Rounds::new(px, target);
+    let mut film = Film::new(s.width, s.height);
+    let mut stats = Stats::default();
     loop {
-        let (round, st) = render_round(scene, s, &have, &want, threads);
+        let (round, st) = render_round(scene, s, &rounds.have, &rounds.want, threads);
         stats += st;
-        for (i, d) in d2.iter_mut().enumerate() {
-            if want[i] > have[i] {
-                let diff = film.mean(i) - round.mean(i);
-                *d = f64::from(diff.dot(diff)) / 12.0;
-            }
+        if let Some((stop, rel_error)) = rounds.commit(&mut film, &round, target.deadline) {
+            return AdaptiveRender { film, stats, rounds: rounds.done, rel_error, stop };
         }
-        film.merge(&round);
-        have.clone_from(&want);
-        rounds += 1;
-        let est = Estimate::new(&film, &d2);
-        let stop = if est.rel_error() <= target.rel_error {
-            Some(Stop::Target)
-        } else if target.deadline.is_some_and(|d| Instant::now() >= d) {
-            Some(Stop::Time)
-        } else {
-            want = est.allocate(&have, target.rel_error, max_spp);
-            (want == have).then_some(Stop::MaxSpp)
-        };
-        if let Some(stop) = stop {
-            return AdaptiveRender { film, stats, rounds, rel_error: est.rel_error(), stop };
-        }
-    }
-}
-
-/// The error estimate of every pixel.
-struct Estimate {
-    /// Squared error of each pixel's mean, averaged over channels and its 3×3 neighbourhood.
-    e2: Vec<f64>,
-    /// Mean radiance of the image (over pixels and channels).
-    mean: f64,
-}
-
-impl Estimate {
-    /// From the film and each pixel's last half-difference d² = |A − B|²/(4·3).
-    fn new(film: &Film, d2: &[f64]) -> Self {
-        let (w, h) = (film.width as usize, film.height as usize);
-        let sum: f64 = (0..w * h).map(|i| f64::from(film.mean(i).element_sum()) / 3.0).sum();
-        let mut e2 = vec![0f64; w * h];
-        for y in 0..h {
-            for x in 0..w {
-                let (mut acc, mut n) = (0f64, 0u32);
-                for yy in y.saturating_sub(1)..(y + 2).min(h) {
-                    for xx in x.saturating_sub(1)..(x + 2).min(w) {
-                        acc += d2[yy * w + xx];
-                        n += 1;
-                    }
-                }
-                e2[y * w + x] = acc / f64::from(n);
-            }
-        }
-        Self { e2, mean: sum / (w * h).max(1) as f64 }
-    }
-
-    /// Estimated relative RMSE of the image.
-    fn rel_error(&self) -> f64 {
-        if self.mean <= 0.0 {
-            return if self.e2.iter().all(|&e| e == 0.0) { 0.0 } else { f64::INFINITY };
-        }
-        (self.e2.iter().sum::<f64>() / self.e2.len() as f64).sqrt() / self.mean
-    }
-
-    /// The counts of the next round: the pixels below σ_p·Σσ/(P·τ²μ²) double (within
-    /// `max_spp`); with no target, every pixel does.
-    fn allocate(&self, have: &[u32], target: f64, max_spp: u32) -> Vec<u32> {
-        let p = self.e2.len() as f64;
-        let sigma: Vec<f64> = self.e2.iter().zip(have).map(|(&e2, &n)| (e2 * f64::from(n)).sqrt()).collect();
-        let total: f64 = sigma.iter().sum();
-        let budget = p * (target * self.mean).powi(2);
-        let double = |n: u32| if n.saturating_mul(2) <= max_spp { 2 * n } else { n };
-        let mut want: Vec<u32> = have
-            .iter()
-            .zip(&sigma)
-            .map(|(&n, &sd)| if budget <= 0.0 || sd * total / budget > f64::from(n) { double(n) } else { n })
-            .collect();
-        if want == have {
-            // Above target, yet every pixel is at its share (the estimate of the shares is
-            // rounded by doubling): the pixels with more than the average error double.
-            let avg = self.e2.iter().sum::<f64>() / p;
-            for ((w, &n), &e2) in want.iter_mut().zip(have).zip(&self.e2) {
-                if e2 >= avg {
-                    *w = double(n);
-                }
-            }
-        }
-        want
     }
 }
 

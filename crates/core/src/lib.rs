@@ -29,6 +29,7 @@ pub mod metrics;
 pub mod partial;
 pub mod photon;
 pub mod render;
+pub mod rounds;
 pub mod sampling;
 pub mod scene;
 pub mod settings;

@@ -6,6 +6,7 @@ use crate::film::Film;
 use crate::integrator::Tracer;
 use crate::integrator::pass::{IndexData, PassData, PassPlan, PassWork};
 use crate::interaction::Ray;
+use crate::rounds::{AdaptiveTarget, DEFAULT_MIN_SPP, Rounds};
 use crate::sampling::PixelSampler;
 use crate::scene::Scene;
 use crate::settings::RenderSettings;
@@ -163,20 +164,19 @@ pub fn render_block_with(
     stats: &mut Stats,
     cancel: &dyn Fn() -> bool,
 ) -> Option<Film> {
-    render_block_from(scene, s, block, range, &|_, _| 0, pass, stats, cancel)
+    render_block_from(scene, s, block, range.clone(), &|_, _| range.clone(), pass, stats, cancel)
 }
 
-/// [`render_block_with`] where pixel (x, y) renders indices `max(range.start, from(x, y))..range.end`
-/// (none when `from` is past the end): the progressive renderer's passes over a render region,
-/// which bring each pixel from the count it has to the pass's end. `pass` holds the data of
-/// indices `range`.
+/// [`render_block_with`] where pixel (x, y) renders indices `span(x, y)` (within `range`): the
+/// progressive renderer's passes over a render region, which bring each pixel from the count it
+/// has to the pass's end, and its adaptive rounds. `pass` holds the data of indices `range`.
 #[allow(clippy::too_many_arguments)]
 fn render_block_from(
     scene: &Scene,
     s: &RenderSettings,
     block: Block,
     range: Range<u32>,
-    from: &dyn Fn(u32, u32) -> u32,
+    span: &dyn Fn(u32, u32) -> Range<u32>,
     pass: &PassData<'_>,
     stats: &mut Stats,
     cancel: &dyn Fn() -> bool,
@@ -193,7 +193,7 @@ fn render_block_from(
                 }
                 for bx in 0..block.w {
                     let (x, y) = (block.x0 + bx, block.y0 + by);
-                    if index < from(x, y) {
+                    if !span(x, y).contains(&index) {
                         continue;
                     }
                     sampler.start(y * s.width + x, index);
@@ -212,7 +212,7 @@ fn render_block_from(
         for bx in 0..block.w {
             let (x, y) = (block.x0 + bx, block.y0 + by);
             let i = (by * block.w + bx) as usize;
-            let range = range.start.max(from(x, y))..range.end;
+            let range = span(x, y);
             if sampler.resumable() {
                 render_pixel_batched(scene, s, &raster, &mut sampler, (x, y), range, stats, |_, vs| {
                     film.add_all(i, vs);
@@ -488,8 +488,11 @@ struct Accum {
     pass_range: Range<u32>,
     /// Samples each pixel will have once every pass handed out is committed.
     planned: Vec<u32>,
-    /// Where each pixel starts in the current pass (`u32::MAX` outside its region).
-    pass_from: Arc<Vec<u32>>,
+    /// Where each pixel starts and ends in the current pass.
+    pass_span: (Arc<Vec<u32>>, Arc<Vec<u32>>),
+    /// Per-pixel adaptive rounds, with a noise target and an integrator without per-pass work
+    /// (see [`crate::adaptive`]): each pass is a round, decided when the last one is committed.
+    rounds: Option<Rounds>,
     /// The blocks of the current pass (those of the region with work).
     pass_blocks: Arc<Vec<Block>>,
 }
@@ -590,6 +593,16 @@ impl Renderer {
         Self { shared, workers }
     }
 
+    /// The adaptive rounds of a job, if it has a noise target and per-pixel counts apply;
+    /// with `render --noise`'s defaults: the first rounds give every pixel
+    /// [`DEFAULT_MIN_SPP`] samples, the spp target caps every pixel.
+    fn rounds(job: &Job) -> Option<Rounds> {
+        let rel_error = job.target.rel_error.filter(|_| job.plan.is_empty())?;
+        let max_spp = job.target.spp.unwrap_or(1 << 20);
+        let goal = AdaptiveTarget { rel_error, min_spp: DEFAULT_MIN_SPP.min(max_spp), max_spp, deadline: None };
+        Some(Rounds::new((job.settings.width * job.settings.height) as usize, &goal))
+    }
+
     fn fresh_accum(job: &Job) -> Accum {
         Accum {
             epoch: job.epoch,
@@ -607,7 +620,8 @@ impl Renderer {
             target: job.target,
             pass_range: 0..0,
             planned: vec![0; (job.settings.width * job.settings.height) as usize],
-            pass_from: Arc::new(Vec::new()),
+            pass_span: (Arc::new(Vec::new()), Arc::new(Vec::new())),
+            rounds: Self::rounds(job),
             pass_blocks: Arc::new(Vec::new()),
         }
     }
@@ -664,7 +678,9 @@ impl Renderer {
         });
         let mut a = self.shared.accum.lock().expect("accum lock");
         // (An accumulation of an older epoch takes the job's target when it is reset.)
-        if a.epoch == j_epoch {
+        // An adaptive accumulation keeps the goal it started with (its image is a function of
+        // it): restart to change it.
+        if a.epoch == j_epoch && a.rounds.is_none() {
             a.target = target;
             // A target at or below what is already accumulated is reached at once.
             let rel_error = if a.spp > 0 { a.film.relative_error() } else { f64::INFINITY };
@@ -693,8 +709,9 @@ impl Renderer {
         };
         *self.shared.region.lock().expect("region lock") = region;
         let mut a = self.shared.accum.lock().expect("accum lock");
-        // The new area may need samples the old one had reached.
-        if a.epoch == job.epoch {
+        // The new area may need samples the old one had reached. (Adaptive rounds choose their
+        // own pixels: a region does not apply to them.)
+        if a.epoch == job.epoch && a.rounds.is_none() {
             a.done = false;
             self.shared.done_epoch.store(0, Ordering::Release);
         }
@@ -813,8 +830,8 @@ impl Drop for Renderer {
 
 enum Work {
     Preview(Arc<Job>),
-    /// A block of a pass, with where each pixel of the image starts in it.
-    Block(Arc<Job>, u32, Range<u32>, Block, PassWork, Arc<Vec<u32>>),
+    /// A block of a pass, with where each pixel of the image starts and ends in it.
+    Block(Arc<Job>, u32, Range<u32>, Block, PassWork, (Arc<Vec<u32>>, Arc<Vec<u32>>)),
 }
 
 fn claim(sh: &Shared) -> Option<Work> {
@@ -834,7 +851,33 @@ fn claim(sh: &Shared) -> Option<Work> {
         sh.in_flight.fetch_add(1, Ordering::AcqRel);
         return Some(Work::Preview(job));
     }
-    if a.next_block == 0 {
+    if a.next_block == 0 && a.rounds.is_some() {
+        // A round is decided by the one before: wait until that is committed.
+        if !a.open.is_empty() {
+            return None;
+        }
+        let (w, h) = (job.settings.width, job.settings.height);
+        let (from, to) = a.rounds.as_ref().map(|r| (r.have.clone(), r.want.clone()))?;
+        let all = sh.blocks.lock().expect("blocks lock").clone();
+        let pass_blocks: Vec<Block> = all
+            .iter()
+            .filter(|b| {
+                (b.y0..b.y0 + b.h)
+                    .any(|y| (b.x0..b.x0 + b.w).any(|x| from[(y * w + x) as usize] < to[(y * w + x) as usize]))
+            })
+            .copied()
+            .collect();
+        if pass_blocks.is_empty() {
+            // The last round asked for nothing more (its commit marked the epoch done).
+            return None;
+        }
+        let pass = a.next_pass;
+        a.open.push((pass, 0..0, Film::new(w, h), pass_blocks.len()));
+        a.pass_range = 0..0;
+        a.pass_span = (Arc::new(from), Arc::new(to));
+        a.pass_blocks = Arc::new(pass_blocks);
+        a.pass_work = PassWork::default();
+    } else if a.next_block == 0 {
         let (w, h) = (job.settings.width, job.settings.height);
         let region = *sh.region.lock().expect("region lock");
         // A new pass brings the pixels of the region (all of them without one) from the
@@ -852,13 +895,13 @@ fn claim(sh: &Shared) -> Option<Work> {
             return None;
         }
         let end = a.target.spp.map_or(start + pass_spp(a.next_pass), |t| (start + pass_spp(a.next_pass)).min(t));
-        let mut from = a.planned.clone();
-        if let Some(r) = region {
-            for y in 0..h {
-                for x in 0..w {
-                    if !r.contains(x, y) {
-                        from[(y * w + x) as usize] = u32::MAX;
-                    }
+        let from = a.planned.clone();
+        let mut to = from.clone();
+        for y in 0..h {
+            for x in 0..w {
+                if region.is_none_or(|r| r.contains(x, y)) {
+                    let i = (y * w + x) as usize;
+                    to[i] = to[i].max(end);
                 }
             }
         }
@@ -868,19 +911,18 @@ fn claim(sh: &Shared) -> Option<Work> {
             Some(r) => all
                 .iter()
                 .filter(|b| b.overlaps(&r))
-                .filter(|b| (b.y0..b.y0 + b.h).any(|y| (b.x0..b.x0 + b.w).any(|x| from[(y * w + x) as usize] < end)))
+                .filter(|b| {
+                    (b.y0..b.y0 + b.h)
+                        .any(|y| (b.x0..b.x0 + b.w).any(|x| from[(y * w + x) as usize] < to[(y * w + x) as usize]))
+                })
                 .copied()
                 .collect(),
         };
-        for (p, &f) in a.planned.iter_mut().zip(&from) {
-            if f != u32::MAX {
-                *p = (*p).max(end);
-            }
-        }
+        a.planned.clone_from(&to);
         let pass = a.next_pass;
         a.open.push((pass, start..end, Film::new(w, h), pass_blocks.len()));
         a.pass_range = start..end;
-        a.pass_from = Arc::new(from);
+        a.pass_span = (Arc::new(from), Arc::new(to));
         a.pass_blocks = Arc::new(pass_blocks);
         // The pass's integrator work (photon maps), done by the first workers that reach its
         // blocks.
@@ -890,14 +932,14 @@ fn claim(sh: &Shared) -> Option<Work> {
     let range = a.pass_range.clone();
     let b = a.pass_blocks[a.next_block];
     let work = a.pass_work.clone();
-    let from = a.pass_from.clone();
+    let span = a.pass_span.clone();
     a.next_block += 1;
     if a.next_block == a.pass_blocks.len() {
         a.next_block = 0;
         a.next_pass += 1;
     }
     sh.in_flight.fetch_add(1, Ordering::AcqRel);
-    Some(Work::Block(job, pass, range, b, work, from))
+    Some(Work::Block(job, pass, range, b, work, span))
 }
 
 /// Publishes `frame` unless a newer one of the same epoch is already out (workers commit in
@@ -932,8 +974,8 @@ fn worker(sh: &Shared) {
         };
         match work {
             Work::Preview(job) => render_preview(sh, &job),
-            Work::Block(job, pass, range, b, work, from) => {
-                render_claimed_block(sh, &job, pass, range, b, &work, &from)
+            Work::Block(job, pass, range, b, work, span) => {
+                render_claimed_block(sh, &job, pass, range, b, &work, (&span.0, &span.1))
             }
         }
         sh.in_flight.fetch_sub(1, Ordering::AcqRel);
@@ -942,15 +984,23 @@ fn worker(sh: &Shared) {
 
 /// Renders block `b` of pass `pass` (samples `range`) and commits it, unless a restart made
 /// it stale.
-fn render_claimed_block(sh: &Shared, job: &Job, pass: u32, range: Range<u32>, b: Block, work: &PassWork, from: &[u32]) {
+fn render_claimed_block(
+    sh: &Shared,
+    job: &Job,
+    pass: u32,
+    range: Range<u32>,
+    b: Block,
+    work: &PassWork,
+    (from, to): (&[u32], &[u32]),
+) {
     let epoch = job.epoch;
     let mut stats = Stats::default();
     let cancel = || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
     // The first workers to reach a pass do its integrator work (one photon map each).
     let data = if cancel() { PassData::default() } else { work.resolve(&job.scene, &mut stats) };
     let w = job.settings.width;
-    let from = |x: u32, y: u32| from[(y * w + x) as usize];
-    let Some(film) = render_block_from(&job.scene, &job.settings, b, range, &from, &data, &mut stats, &cancel) else {
+    let span = |x: u32, y: u32| from[(y * w + x) as usize]..to[(y * w + x) as usize];
+    let Some(film) = render_block_from(&job.scene, &job.settings, b, range, &span, &data, &mut stats, &cancel) else {
         return;
     };
     let mut a = sh.accum.lock().expect("accum lock");
@@ -965,9 +1015,14 @@ fn render_claimed_block(sh: &Shared, job: &Job, pass: u32, range: Range<u32>, b:
     a.open[k].3 -= 1;
     // Commit finished passes in order, so a frame always holds samples [0, spp).
     let mut committed = false;
+    let mut stop = None;
     while a.open.first().is_some_and(|o| o.3 == 0) {
         let (_, _, pass_film, _) = a.open.remove(0);
-        a.film.merge(&pass_film);
+        let Accum { film, rounds, .. } = &mut *a;
+        match rounds {
+            Some(r) => stop = r.commit(film, &pass_film, None),
+            None => film.merge(&pass_film),
+        }
         committed = true;
     }
     if !committed {
@@ -975,11 +1030,22 @@ fn render_claimed_block(sh: &Shared, job: &Job, pass: u32, range: Range<u32>, b:
     }
     a.preview_done = true;
     // Whole passes of the region (all the image without one): its fewest samples.
-    a.spp = Accum::level(&a.film.count, a.film.width, *sh.region.lock().expect("region lock"));
-    let (rgb, var, rel_error) = a.film.rgb_var_and_relative_error();
-    if a.reached(rel_error) {
+    let region = if a.rounds.is_some() { None } else { *sh.region.lock().expect("region lock") };
+    a.spp = Accum::level(&a.film.count, a.film.width, region);
+    let (rgb, var, film_error) = a.film.rgb_var_and_relative_error();
+    // Adaptive rounds stop on their own estimate (the half-buffer one `render --noise` prints).
+    let rel_error = a.rounds.as_ref().map_or(film_error, |r| r.estimate);
+    let reached = match &a.rounds {
+        Some(_) => stop.is_some(),
+        None => a.reached(rel_error),
+    };
+    if reached {
         a.done = true;
         sh.done_epoch.store(epoch, Ordering::Release);
+    }
+    if a.rounds.is_some() {
+        // Workers wait for this round before claiming the next.
+        sh.wake.notify_all();
     }
     let frame = Frame {
         epoch,

@@ -173,3 +173,33 @@ fn a_region_refines_only_inside_and_clearing_it_resumes_the_whole_frame() {
     assert!(film == direct, "region passes and the catch-up differ from a direct render of 0..13");
     assert_eq!(r.current().unwrap().rgb, direct.to_rgb());
 }
+
+#[test]
+fn a_noise_target_renders_the_adaptive_rounds_of_render_noise_exactly() {
+    use penumbra_core::adaptive::{AdaptiveTarget, DEFAULT_MIN_SPP, Stop, render_adaptive};
+    let sc = scene("scene1.toml");
+    let s = small(&sc);
+    let (goal, cap) = (0.05, 4096);
+    let r = Renderer::start(sc.clone(), s, 2, Target { spp: Some(cap), rel_error: Some(goal) }, false);
+    let t0 = std::time::Instant::now();
+    while !r.finished() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "the noise target was not reached");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(r.wait_idle(Duration::from_secs(60)));
+    let (_, spp, film) = r.film();
+    let cli = render_adaptive(
+        &sc,
+        &s,
+        &AdaptiveTarget { rel_error: goal, min_spp: DEFAULT_MIN_SPP, max_spp: cap, deadline: None },
+        1,
+    );
+    assert!(film == cli.film, "the viewer's adaptive rounds differ from render --noise's");
+    let (lo, hi) = (film.count.iter().min().copied().unwrap(), film.count.iter().max().copied().unwrap());
+    assert!(hi > lo, "adaptive rounds gave every pixel the same count ({lo})");
+    assert_eq!(spp, lo);
+    let f = r.current().unwrap();
+    assert_eq!((f.rel_error, f.count.clone()), (cli.rel_error, film.count.clone()));
+    assert_eq!(cli.stop, Stop::Target);
+    assert!(f.rel_error <= goal);
+}

@@ -17,7 +17,7 @@ use glam::Vec3A;
 use penumbra_core::image_io::{RgbImage, read_exr, write_atomic};
 use penumbra_core::render::Block;
 use penumbra_core::scene::{BookmarkDesc, CameraDesc, RenderDesc};
-use penumbra_core::{Display, Frame, MeshCache, RenderSettings, Renderer, Scene, SceneDesc, Stats};
+use penumbra_core::{Display, Frame, MeshCache, RenderSettings, Renderer, Scene, SceneDesc, Stats, Target};
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
@@ -249,6 +249,10 @@ pub struct ViewerApp {
     history: History,
     /// Undo and redo of edits.
     undo: UndoStack,
+    /// The renderer's target this epoch.
+    epoch_target: Target,
+    /// Whether this epoch refines by adaptive rounds (a noise target, per-pixel counts apply).
+    adaptive: bool,
     /// Control of the command being applied, for grouping its edit in [`Self::undo`].
     edit_control: Option<String>,
     /// Camera bookmarks (saved with the scene).
@@ -311,6 +315,8 @@ pub struct View<'a> {
     pub region: Option<Block>,
     /// Seconds the scene build in progress has taken so far.
     pub rebuilding: Option<f64>,
+    /// Whether this epoch refines by per-pixel adaptive rounds.
+    pub adaptive: bool,
     /// Entries undo and redo would restore.
     pub undo_depth: (usize, usize),
     /// File name and size of the loaded reference image.
@@ -385,7 +391,8 @@ impl ViewerApp {
         }
         let render = scene.desc.render.clone();
         let settings = scaled_settings(&scene, &render, state.resolution_scale);
-        let renderer = Renderer::start(scene.clone(), settings, opts.threads.max(1), state.target(), state.paused);
+        let epoch_target = state.target();
+        let renderer = Renderer::start(scene.clone(), settings, opts.threads.max(1), epoch_target, state.paused);
         let watch = match &source {
             Source::File(p) => Some(Watch::new(p.clone())),
             Source::Builtin(_) => None,
@@ -414,6 +421,9 @@ impl ViewerApp {
             opts,
             history: History::default(),
             undo: UndoStack::default(),
+            epoch_target,
+            // The default target has no noise goal: uniform passes.
+            adaptive: false,
             edit_control: None,
             bookmarks: scene_bookmarks,
             rebuilder: Rebuilder::default(),
@@ -578,6 +588,7 @@ impl ViewerApp {
             bookmarks: &self.bookmarks,
             region: self.renderer.region(),
             rebuilding: self.pending.as_ref().map(|p| p.started.elapsed().as_secs_f64()),
+            adaptive: self.adaptive,
             undo_depth: self.undo.depth(),
             reference: self.reference.as_ref().map(|(name, img)| (name.as_str(), (img.width, img.height))),
         };
@@ -776,7 +787,10 @@ impl ViewerApp {
 
     fn restart(&mut self) {
         self.settings = scaled_settings(&self.scene, &self.render, self.state.resolution_scale);
-        self.renderer.restart_with(self.scene.clone(), self.settings, self.state.target());
+        self.epoch_target = self.state.target();
+        self.adaptive = self.epoch_target.rel_error.is_some()
+            && penumbra_core::integrator::pass::PassPlan::new(&self.scene, &self.settings).is_empty();
+        self.renderer.restart_with(self.scene.clone(), self.settings, self.epoch_target);
         self.shown = None;
         self.summary = None;
         self.history.clear();
@@ -996,7 +1010,17 @@ impl ViewerApp {
                 self.renderer.set_paused(p);
             }
             Command::UpdateTarget => {
-                self.renderer.set_target(self.state.target());
+                // Adaptive rounds are a function of their noise target (and spp cap): a new
+                // one starts them over; the uniform passes just stop at a new target.
+                let target = self.state.target();
+                if self.adaptive || (target.rel_error.is_some() && target != self.epoch_target) {
+                    if target != self.epoch_target {
+                        self.restart();
+                    }
+                } else {
+                    self.renderer.set_target(target);
+                    self.epoch_target = target;
+                }
                 self.renderer_done = false;
             }
             Command::UpdateResolution => {

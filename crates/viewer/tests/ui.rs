@@ -890,3 +890,28 @@ fn at_1280x720_sections_collapse_and_the_image_keeps_its_aspect() {
     assert!(img.width() > 400.0, "the image is too small at 1280x720: {img:?}");
     assert!(img.max.y <= 720.0 && img.min.y >= 0.0);
 }
+
+#[test]
+fn target_noise_refines_by_the_adaptive_rounds_of_render_noise() {
+    use penumbra_core::adaptive::{AdaptiveTarget, DEFAULT_MIN_SPP, render_adaptive};
+    let mut h = harness(None);
+    h.get_by_role_and_label(Role::Slider, "Target noise").set_value_accesskit(0.05);
+    h.step();
+    let epoch = h.state().epoch();
+    assert!(epoch > 1, "a noise target restarts (the rounds are a function of it)");
+    step_until(&mut h, "the noise target", |a| a.finished() && a.shown().is_some_and(|f| !f.preview));
+    settle_idle(&mut h, "the noise target");
+    assert_eq!(h.state().epoch(), epoch);
+    let (_, _, film) = h.state().renderer().film();
+    let s = *h.state().settings();
+    let goal = AdaptiveTarget { rel_error: 0.05, min_spp: DEFAULT_MIN_SPP, max_spp: 1024, deadline: None };
+    let cli = render_adaptive(h.state().scene(), &s, &goal, 1);
+    assert!(film == cli.film, "the viewer's image differs from render --noise 0.05 --spp 1024");
+    let (lo, hi) = penumbra_viewer::inspect::sample_range(h.state().shown().unwrap());
+    assert!(hi > lo, "every pixel got {lo} samples");
+    assert!(h.query_by_label_contains("(adaptive rounds)").is_some());
+    // Dropping the noise target goes back to uniform passes (a restart).
+    h.get_by_role_and_label(Role::Slider, "Target noise").set_value_accesskit(0.0);
+    h.step();
+    assert!(h.state().epoch() > epoch);
+}

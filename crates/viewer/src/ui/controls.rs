@@ -205,7 +205,7 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
         if spp.changed() || noise.changed() {
             out.push(Command::UpdateTarget);
         }
-        ui.weak("0 = no limit. Noise is the relative standard error of the image mean.");
+        ui.weak("0 = no limit. A noise target refines by per-pixel adaptive rounds (as render --noise), capped by the spp target.");
         let res = ui.add(
             egui::Slider::new(&mut state.resolution_scale, MIN_SCALE..=MAX_SCALE)
                 .logarithmic(true)

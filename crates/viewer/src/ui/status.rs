@@ -20,7 +20,8 @@ pub fn bar(ui: &mut egui::Ui, state: &UiState, view: &View<'_>) {
                 ui.separator();
                 // One sample per pixel has no variance estimate (the core reports 0).
                 if f.spp >= 2 && f.rel_error.is_finite() {
-                    ui.label(format!("noise {:.2} %", f.rel_error * 100.0));
+                    let how = if view.adaptive { " (adaptive rounds)" } else { "" };
+                    ui.label(format!("noise {:.2} %{how}", f.rel_error * 100.0));
                 } else {
                     ui.label("noise -");
                 }
