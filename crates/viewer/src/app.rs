@@ -282,7 +282,7 @@ struct Pending {
 enum Then {
     /// Install an edit: `desc` is what was asked for (the base of further edits meanwhile),
     /// `before` the state the first of a chain of superseding edits replaced.
-    Edit { desc: SceneDesc, before: Revision, control: Option<String> },
+    Edit { desc: Box<SceneDesc>, before: Box<Revision>, control: Option<String> },
     /// Finish opening a file.
     Open(Source),
 }
@@ -567,10 +567,11 @@ impl ViewerApp {
             if !i.pointer.any_down() {
                 self.undo.end_group();
             }
-            if let Mode::Flip(slot) = self.state.compare {
-                if !typing && i.consume_key(egui::Modifiers::NONE, egui::Key::Space) {
-                    self.state.compare = Mode::Flip(if slot == Slot::A { Slot::B } else { Slot::A });
-                }
+            if let Mode::Flip(slot) = self.state.compare
+                && !typing
+                && i.consume_key(egui::Modifiers::NONE, egui::Key::Space)
+            {
+                self.state.compare = Mode::Flip(if slot == Slot::A { Slot::B } else { Slot::A });
             }
         });
         self.upload(&ctx);
@@ -803,7 +804,7 @@ impl ViewerApp {
     /// heavy scene builds off the UI thread, and the edit applies to what was last asked for.
     fn edit_desc(&mut self, f: impl FnOnce(&mut SceneDesc) -> bool) {
         let (base, before) = match &self.pending {
-            Some(Pending { then: Then::Edit { desc, before, .. }, .. }) => (desc.clone(), Some(before.clone())),
+            Some(Pending { then: Then::Edit { desc, before, .. }, .. }) => ((**desc).clone(), Some(before.clone())),
             _ => (self.scene.desc.clone(), None),
         };
         let mut desc = base.clone();
@@ -812,9 +813,9 @@ impl ViewerApp {
         }
         self.metrics.edit_at = Some(Instant::now());
         if is_heavy(&desc) {
-            let before = before.unwrap_or_else(|| self.revision());
+            let before = before.unwrap_or_else(|| Box::new(self.revision()));
             let (d, path, cache) = (desc.clone(), self.scene.path.clone(), self.cache.clone());
-            let then = Then::Edit { desc, before, control: self.edit_control.clone() };
+            let then = Then::Edit { desc: Box::new(desc), before, control: self.edit_control.clone() };
             self.request(then, Box::new(move || Scene::build(d, &path, &cache).map_err(|e| e.to_string())));
             return;
         }
@@ -851,7 +852,7 @@ impl ViewerApp {
             }
             match (p.then, b.result) {
                 (Then::Edit { before, control, .. }, Ok(scene)) => {
-                    self.undo.record(before, control);
+                    self.undo.record(*before, control);
                     self.state.scene_error = None;
                     self.install(scene);
                 }
@@ -898,13 +899,13 @@ impl ViewerApp {
     }
 
     fn open(&mut self, source: Source) {
-        if let Source::File(p) = &source {
-            if opens_heavy(p) {
-                let (path, cache) = (p.clone(), self.cache.clone());
-                self.state.info(format!("loading {}…", p.display()));
-                self.request(Then::Open(source), Box::new(move || load(&Source::File(path), &cache)));
-                return;
-            }
+        if let Source::File(p) = &source
+            && opens_heavy(p)
+        {
+            let (path, cache) = (p.clone(), self.cache.clone());
+            self.state.info(format!("loading {}…", p.display()));
+            self.request(Then::Open(source), Box::new(move || load(&Source::File(path), &cache)));
+            return;
         }
         self.pending = None;
         match load(&source, &self.cache) {

@@ -850,24 +850,24 @@ fn build_camera(ctx: &Ctx<'_>, p: &[Step], c: &CameraDesc) -> Result<Camera, Sce
 }
 
 fn build_material(ctx: &Ctx<'_>, p: &[Step], m: &MaterialDesc) -> Result<Material, SceneError> {
-    let kd = m.diffuse.map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(&p, "diffuse"), c))?;
-    let kr = m.k_reflected.map_or(Ok(Vec3A::ZERO), |w| color(ctx, &at(&p, "k_reflected"), w.rgb()))?;
-    let kt = m.k_transmitted.map_or(Ok(Vec3A::ZERO), |w| color(ctx, &at(&p, "k_transmitted"), w.rgb()))?;
-    let emission = m.emission.map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(&p, "emission"), c))?;
+    let kd = m.diffuse.map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(p, "diffuse"), c))?;
+    let kr = m.k_reflected.map_or(Ok(Vec3A::ZERO), |w| color(ctx, &at(p, "k_reflected"), w.rgb()))?;
+    let kt = m.k_transmitted.map_or(Ok(Vec3A::ZERO), |w| color(ctx, &at(p, "k_transmitted"), w.rgb()))?;
+    let emission = m.emission.map_or(Ok(Vec3A::ZERO), |c| color(ctx, &at(p, "emission"), c))?;
     let exponent = |name: &str, n: Option<f32>| -> Result<Option<f32>, SceneError> {
         match n {
             None => Ok(None),
-            Some(n) if n.is_nan() => Err(ctx.err(&at(&p, name), "must be a number >= 0, got NaN")),
+            Some(n) if n.is_nan() => Err(ctx.err(&at(p, name), "must be a number >= 0, got NaN")),
             // N = inf is the sharp limit: the same as leaving N out.
             Some(n) if n == f32::INFINITY => Ok(None),
-            Some(n) if n < 0.0 => Err(ctx.err(&at(&p, name), format!("must be >= 0, got {n}"))),
+            Some(n) if n < 0.0 => Err(ctx.err(&at(p, name), format!("must be >= 0, got {n}"))),
             Some(n) => Ok(Some(n)),
         }
     };
     let gloss_n = exponent("gloss_n", m.gloss_n)?;
     let translucency_n = exponent("translucency_n", m.translucency_n)?;
     let ior = match m.ior {
-        Some(i) => positive(ctx, &at(&p, "ior"), i)?,
+        Some(i) => positive(ctx, &at(p, "ior"), i)?,
         None => 1.0,
     };
     Ok(Material {
@@ -891,36 +891,36 @@ fn finite_radiance(ctx: &Ctx<'_>, p: &[Step], key: &str, radiance: Vec3A) -> Res
         Ok(radiance)
     } else {
         Err(ctx
-            .err(&at(&p, key), "gives a surface radiance beyond single precision: make it smaller or the light bigger"))
+            .err(&at(p, key), "gives a surface radiance beyond single precision: make it smaller or the light bigger"))
     }
 }
 
 fn build_light(ctx: &Ctx<'_>, p: &[Step], l: &LightDesc) -> Result<Light, SceneError> {
     let LightDesc::Sphere { center, radius, radiance, color: col, power } = l;
-    let center = vector(ctx, &at(&p, "center"), *center)?;
-    let radius = at_most(ctx, &at(&p, "radius"), non_negative(ctx, &at(&p, "radius"), *radius)?, MAX_RADIUS)?;
+    let center = vector(ctx, &at(p, "center"), *center)?;
+    let radius = at_most(ctx, &at(p, "radius"), non_negative(ctx, &at(p, "radius"), *radius)?, MAX_RADIUS)?;
     if radius > 0.0 && radius < MIN_LIGHT_RADIUS {
         return Err(ctx.err(
-            &at(&p, "radius"),
+            &at(p, "radius"),
             format!("must be 0 (a point light) or at least {MIN_LIGHT_RADIUS:e}, got {radius:e}"),
         ));
     }
-    let col = col.map_or(Ok(Vec3A::ONE), |c| color(ctx, &at(&p, "color"), c))?;
+    let col = col.map_or(Ok(Vec3A::ONE), |c| color(ctx, &at(p, "color"), c))?;
     use std::f32::consts::PI;
     match (radiance, power) {
-        (Some(_), Some(_)) => Err(ctx.err(&at(&p, "power"), "give `radiance` or `power`, not both")),
+        (Some(_), Some(_)) => Err(ctx.err(&at(p, "power"), "give `radiance` or `power`, not both")),
         (None, None) => Err(ctx.err(p, "missing field `radiance` (W/m²/sr) or `power` (W)")),
         (Some(r), None) => {
-            let r = color(ctx, &at(&p, "radiance"), *r)? * col;
+            let r = color(ctx, &at(p, "radiance"), *r)? * col;
             if radius == 0.0 {
                 return Err(
-                    ctx.err(&at(&p, "radiance"), "a point light (radius 0) has no surface: give `power` instead")
+                    ctx.err(&at(p, "radiance"), "a point light (radius 0) has no surface: give `power` instead")
                 );
             }
             Ok(Light::Sphere(SphereLight { center, radius, radiance: finite_radiance(ctx, p, "radiance", r)? }))
         }
         (None, Some(w)) => {
-            let w = non_negative(ctx, &at(&p, "power"), *w)?;
+            let w = non_negative(ctx, &at(p, "power"), *w)?;
             let phi = col * w;
             if radius == 0.0 {
                 Ok(Light::Point(PointLight { position: center, intensity: phi / (4.0 * PI) }))

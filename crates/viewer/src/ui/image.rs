@@ -82,12 +82,12 @@ fn split_line(ui: &egui::Ui, response: &egui::Response, rect: Rect, at: f32, sta
         state.dragging_split = false;
     }
     let mut x = x;
-    if state.dragging_split {
-        if let Some(p) = response.interact_pointer_pos() {
-            let f = ((p.x - rect.min.x) / rect.width()).clamp(0.0, 1.0);
-            state.compare = Mode::Split(f);
-            x = rect.min.x + f * rect.width();
-        }
+    if state.dragging_split
+        && let Some(p) = response.interact_pointer_pos()
+    {
+        let f = ((p.x - rect.min.x) / rect.width()).clamp(0.0, 1.0);
+        state.compare = Mode::Split(f);
+        x = rect.min.x + f * rect.width();
     }
     let stroke = egui::Stroke::new(2.0, Color32::from_rgb(255, 200, 0));
     ui.painter().line_segment([pos2(x, rect.min.y), pos2(x, rect.max.y)], stroke);
@@ -110,10 +110,10 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
             ui.painter().rect_filled(rect, 0.0, Color32::from_gray(24));
         }
     }
-    if let Mode::Split(at) = state.compare {
-        if state.slots[0].is_some() {
-            split_line(ui, &response, rect, at, state);
-        }
+    if let Mode::Split(at) = state.compare
+        && state.slots[0].is_some()
+    {
+        split_line(ui, &response, rect, at, state);
     }
     // The pixel inspector follows the cursor and stays on the last pixel it was over.
     if let Some(px) = response
