@@ -1002,7 +1002,9 @@ impl ViewerApp {
                 Some(depth) => {
                     let sel = self.state.selection.clone();
                     self.edit_desc(|d| edit::set(d, &sel, edit::Param::FocusDistance, depth));
-                    self.state.info(format!("focus distance {:.3}", self.scene.camera.focus_distance));
+                    // (A mesh scene is still building: the new value, as the setter clamps it.)
+                    let r = edit::Param::FocusDistance.range();
+                    self.state.info(format!("focus distance {:.3}", depth.clamp(*r.start(), *r.end())));
                 }
                 None => self.state.info("nothing under the cursor to focus on"),
             },
