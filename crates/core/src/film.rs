@@ -132,72 +132,6 @@ impl Film {
         }
     }
 
-    /// Takes out a block film added by [`Film::merge_block`] at the same offset (exact: the
-    /// sums are integers).
-    pub fn unmerge_block(&mut self, x0: u32, y0: u32, block: &Film) {
-        for y in 0..block.height {
-            for x in 0..block.width {
-                let src = (y * block.width + x) as usize;
-                let dst = ((y0 + y) * self.width + x0 + x) as usize;
-                for c in 0..3 {
-                    self.sum[dst][c] -= block.sum[src][c];
-                    self.sum_sq[dst][c] -= block.sum_sq[src][c];
-                }
-                self.count[dst] -= block.count[src];
-            }
-        }
-    }
-
-    /// Writes the means of the `w × h` region at (x0, y0) into `rgb` (3 floats per pixel of
-    /// the whole film) and returns the region's sums of per-pixel variance of the mean and of
-    /// mean radiance (channel averages): the terms of [`Film::relative_error`], so that a
-    /// progressive renderer can update one block at a time.
-    pub fn region_rgb_and_error(&self, x0: u32, y0: u32, w: u32, h: u32, rgb: &mut [f32]) -> (f64, f64) {
-        let (mut var, mut mean) = (0.0f64, 0.0f64);
-        for y in y0..y0 + h {
-            for x in x0..x0 + w {
-                let i = (y * self.width + x) as usize;
-                let m = self.mean(i);
-                rgb[3 * i..3 * i + 3].copy_from_slice(&m.to_array());
-                var += f64::from(self.variance_of_mean(i).element_sum()) / 3.0;
-                mean += f64::from(m.element_sum()) / 3.0;
-            }
-        }
-        (var, mean)
-    }
-
-    /// Estimated relative RMSE of this film's image when `first` holds the first half of every
-    /// pixel's samples (the same film at half the count): the halves' means A and B give
-    /// E|A − B|² = 4·Var((A + B)/2) per channel. Unlike the sample variance, this holds for
-    /// low-discrepancy samples, whose means converge faster than 1/√n when each half is a net of
-    /// its own (a prefix of a power-of-two count). Infinite for a black image with noise.
-    #[must_use]
-    pub fn half_difference_error(&self, first: &Film) -> f64 {
-        let (mut e2, mut mean) = (0.0f64, 0.0f64);
-        for i in 0..self.len() {
-            let n = self.count[i];
-            let m = self.mean(i);
-            mean += f64::from(m.element_sum()) / 3.0;
-            if n >= 2 && first.count[i] * 2 == n {
-                // A − B from the exact sums: (ΣA − (Σ − ΣA)) / (n/2).
-                let k = 1.0 / (SCALE * f64::from(n / 2));
-                let d2: f64 = (0..3).map(|c| to_f64(2 * first.sum[i][c] - self.sum[i][c]) * k).map(|d| d * d).sum();
-                e2 += d2 / 12.0;
-            }
-        }
-        if mean <= 0.0 {
-            return if e2 == 0.0 { 0.0 } else { f64::INFINITY };
-        }
-        (e2 / self.len() as f64).sqrt() / (mean / self.len() as f64)
-    }
-
-    /// The relative error of a film of `len` pixels from the sums over its pixels of the
-    /// variance of the mean and of the mean (see [`Film::region_rgb_and_error`]).
-    #[must_use]
-    pub fn relative_from_sums(var: f64, mean: f64, len: usize) -> f64 {
-        Self::relative(var, mean, len)
-    }
-
     /// Mean radiance of pixel `i` (zero with no samples).
     #[must_use]
     pub fn mean(&self, i: usize) -> Vec3A {
@@ -226,6 +160,25 @@ impl Film {
             out[c] = ((mean_sq - mean * mean).max(0.0) / (n - 1.0)) as f32;
         }
         Vec3A::from_array(out)
+    }
+
+    /// [`Film::to_rgb`], each pixel's variance of the mean (averaged over channels) and
+    /// [`Film::relative_error`] in one pass over the pixels (what the progressive renderer
+    /// publishes after each pass, under its lock).
+    #[must_use]
+    pub fn rgb_var_and_relative_error(&self) -> (Vec<f32>, Vec<f32>, f64) {
+        let mut out = Vec::with_capacity(self.len() * 3);
+        let mut pixel_var = Vec::with_capacity(self.len());
+        let (mut var, mut mean) = (0.0f64, 0.0f64);
+        for i in 0..self.len() {
+            let m = self.mean(i);
+            out.extend_from_slice(&m.to_array());
+            let v = f64::from(self.variance_of_mean(i).element_sum()) / 3.0;
+            pixel_var.push(v as f32);
+            var += v;
+            mean += f64::from(m.element_sum()) / 3.0;
+        }
+        (out, pixel_var, Self::relative(var, mean, self.len()))
     }
 
     fn relative(var: f64, mean: f64, len: usize) -> f64 {
@@ -284,9 +237,9 @@ mod tests {
             assert_eq!(b, whole, "split at {split}");
         }
         // Adding in batches (as the renderer does) gives the same sums, clamping included.
-        let mut rgb = vec![0.0; 3];
-        let (var, mean) = whole.region_rgb_and_error(0, 0, 1, 1, &mut rgb);
-        assert_eq!((rgb, Film::relative_from_sums(var, mean, 1)), (whole.to_rgb(), whole.relative_error()));
+        let (rgb, var, rel) = whole.rgb_var_and_relative_error();
+        assert_eq!((rgb, rel), (whole.to_rgb(), whole.relative_error()));
+        assert_eq!(var, vec![whole.variance_of_mean(0).element_sum() / 3.0]);
         let mut batched = Film::new(1, 1);
         values.chunks(8).for_each(|c| batched.add_all(0, c));
         assert_eq!(batched, whole);

@@ -6,6 +6,7 @@ use crate::film::Film;
 use crate::integrator::Tracer;
 use crate::integrator::pass::{IndexData, PassData, PassPlan, PassWork};
 use crate::interaction::Ray;
+use crate::rounds::{AdaptiveTarget, DEFAULT_MIN_SPP, Rounds};
 use crate::sampling::PixelSampler;
 use crate::scene::Scene;
 use crate::settings::RenderSettings;
@@ -17,8 +18,8 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-/// Side of the square pixel blocks handed to threads (the film's tiles).
-pub const BLOCK: u32 = crate::film::TILE;
+/// Side of the square pixel blocks handed to threads.
+pub const BLOCK: u32 = 16;
 
 /// Renders one camera sample of pixel (x, y): the sampler must be started on that pixel.
 /// (An integrator that needs per-pass data, like `photon`, renders without it here: use
@@ -113,6 +114,21 @@ pub struct Block {
     pub h: u32,
 }
 
+impl Block {
+    /// Whether pixel (x, y) is inside.
+    #[inline]
+    #[must_use]
+    pub fn contains(&self, x: u32, y: u32) -> bool {
+        x >= self.x0 && y >= self.y0 && x - self.x0 < self.w && y - self.y0 < self.h
+    }
+
+    /// Whether the two rectangles share a pixel.
+    #[must_use]
+    pub fn overlaps(&self, o: &Block) -> bool {
+        self.x0 < o.x0 + o.w && o.x0 < self.x0 + self.w && self.y0 < o.y0 + o.h && o.y0 < self.y0 + self.h
+    }
+}
+
 /// The blocks covering a `width × height` image, row by row.
 #[must_use]
 pub fn blocks(width: u32, height: u32) -> Vec<Block> {
@@ -148,6 +164,23 @@ pub fn render_block_with(
     stats: &mut Stats,
     cancel: &dyn Fn() -> bool,
 ) -> Option<Film> {
+    render_block_from(scene, s, block, range.clone(), &|_, _| range.clone(), pass, stats, cancel)
+}
+
+/// [`render_block_with`] where pixel (x, y) renders indices `span(x, y)` (within `range`): the
+/// progressive renderer's passes over a render region, which bring each pixel from the count it
+/// has to the pass's end, and its adaptive rounds. `pass` holds the data of indices `range`.
+#[allow(clippy::too_many_arguments)]
+fn render_block_from(
+    scene: &Scene,
+    s: &RenderSettings,
+    block: Block,
+    range: Range<u32>,
+    span: &dyn Fn(u32, u32) -> Range<u32>,
+    pass: &PassData<'_>,
+    stats: &mut Stats,
+    cancel: &dyn Fn() -> bool,
+) -> Option<Film> {
     let mut film = Film::new(block.w, block.h);
     let mut sampler = PixelSampler::new(s.sampler, s.seed);
     if pass.per_index() {
@@ -160,6 +193,9 @@ pub fn render_block_with(
                 }
                 for bx in 0..block.w {
                     let (x, y) = (block.x0 + bx, block.y0 + by);
+                    if !span(x, y).contains(&index) {
+                        continue;
+                    }
                     sampler.start(y * s.width + x, index);
                     let v = render_sample_with(scene, s, &mut sampler, x, y, pass.at(k), stats);
                     film.add((by * block.w + bx) as usize, v);
@@ -176,12 +212,13 @@ pub fn render_block_with(
         for bx in 0..block.w {
             let (x, y) = (block.x0 + bx, block.y0 + by);
             let i = (by * block.w + bx) as usize;
+            let range = span(x, y);
             if sampler.resumable() {
-                render_pixel_batched(scene, s, &raster, &mut sampler, (x, y), range.clone(), stats, |_, vs| {
+                render_pixel_batched(scene, s, &raster, &mut sampler, (x, y), range, stats, |_, vs| {
                     film.add_all(i, vs);
                 });
             } else {
-                for index in range.clone() {
+                for index in range {
                     sampler.start(y * s.width + x, index);
                     film.add(i, render_sample(scene, s, &mut sampler, x, y, stats));
                 }
@@ -396,6 +433,10 @@ pub struct Frame {
     pub height: u32,
     /// Linear RGB means, 3 floats per pixel, row 0 on top.
     pub rgb: Vec<f32>,
+    /// Estimated variance of each pixel's mean (averaged over channels; empty in the preview).
+    pub var: Vec<f32>,
+    /// Samples of each pixel (empty in the preview).
+    pub count: Vec<u32>,
     /// Whether this is the coarse low-resolution preview shown right after a restart.
     pub preview: bool,
     /// Relative standard error estimated from the sums of squares.
@@ -425,48 +466,17 @@ struct Job {
     plan: PassPlan,
 }
 
-/// A pass in flight: its sample range, how many of its blocks are still out, and its finished
-/// blocks that wait for the earlier passes to be in the accumulation.
-struct OpenPass {
-    pass: u32,
-    range: Range<u32>,
-    left: usize,
-    waiting: Vec<DoneBlock>,
-}
-
-/// A finished block of a pass: its index in the block list, where it lies, its samples.
-struct DoneBlock {
-    index: usize,
-    block: Block,
-    film: Film,
-}
-
 struct Accum {
     epoch: u64,
-    /// Whole passes [0, spp), plus the blocks in `merged`: each block goes in when it finishes
-    /// (if every earlier pass is in), so that committing a pass costs no pass over the image.
     film: Film,
-    /// The finished blocks of the first open pass, already in `film` (taken out again by
-    /// [`Renderer::film`], which answers whole passes only).
-    merged: Vec<DoneBlock>,
-    /// Linear RGB means of `film`, updated block by block: what a committed frame shows.
-    rgb: Vec<f32>,
-    /// Per block, its sums of variance of the mean and of mean radiance in `film`.
-    block_error: Vec<(f64, f64)>,
-    /// Estimated relative error of the last committed frame.
-    rel_error: f64,
-    /// The film at the last power-of-two spp (the first half of the next one's samples), and
-    /// the half-difference estimate made at the last power of two: (spp, relative error).
-    half: Option<Film>,
-    half_estimate: Option<(u32, f64)>,
     spp: u32,
     stats: Stats,
     started: Instant,
     /// Next pass to hand out, and the blocks of it handed out so far.
     next_pass: u32,
     next_block: usize,
-    /// Passes in flight, in pass order.
-    open: Vec<OpenPass>,
+    /// Passes in flight, in pass order: (pass, sample range, film, blocks still to finish).
+    open: Vec<(u32, Range<u32>, Film, usize)>,
     /// The integrator's work of the pass being handed out.
     pass_work: PassWork,
     preview_done: bool,
@@ -474,39 +484,30 @@ struct Accum {
     done: bool,
     /// When to stop (kept here so that workers read it under the same lock as the film).
     target: Target,
-    /// First sample index of the next pass to hand out, and the range of the current one.
-    next_start: u32,
+    /// The sample range of the pass being handed out.
     pass_range: Range<u32>,
+    /// Samples each pixel will have once every pass handed out is committed.
+    planned: Vec<u32>,
+    /// Where each pixel starts and ends in the current pass.
+    pass_span: (Arc<Vec<u32>>, Arc<Vec<u32>>),
+    /// Per-pixel adaptive rounds, with a noise target and an integrator without per-pass work
+    /// (see [`crate::adaptive`]): each pass is a round, decided when the last one is committed.
+    rounds: Option<Rounds>,
+    /// The blocks of the current pass (those of the region with work).
+    pass_blocks: Arc<Vec<Block>>,
 }
 
 impl Accum {
-    /// The relative error of the film just committed (whole passes). The sample variance
-    /// overstates the error of low-discrepancy samples (2.5-4x on the kit's direct-lighting
-    /// scenes with Sobol'), so from 2 spp on the estimate is the half-difference of the last
-    /// power-of-two count (its halves are each a net), scaled by sqrt(n/spp) up to the next.
-    fn estimate_error(&mut self) -> f64 {
-        let spp = self.spp;
-        if spp.is_power_of_two() {
-            if let Some(first) = self.half.as_ref().filter(|h| 2 * h.count.first().copied().unwrap_or(0) == spp) {
-                self.half_estimate = Some((spp, self.film.half_difference_error(first)));
-            }
-            self.half = Some(self.film.clone());
+    /// Fewest samples of a pixel in `region` (the whole image when `None`).
+    fn level(counts: &[u32], width: u32, region: Option<Block>) -> u32 {
+        match region {
+            None => counts.iter().copied().min().unwrap_or(0),
+            Some(r) => (r.y0..r.y0 + r.h)
+                .flat_map(|y| (r.x0..r.x0 + r.w).map(move |x| (y * width + x) as usize))
+                .map(|i| counts[i])
+                .min()
+                .unwrap_or(0),
         }
-        match self.half_estimate {
-            Some((n, e)) => e * (f64::from(n) / f64::from(spp)).sqrt(),
-            None => {
-                let (var, mean) = self.block_error.iter().fold((0.0, 0.0), |(v, m), &(bv, bm)| (v + bv, m + bm));
-                Film::relative_from_sums(var, mean, self.film.len())
-            }
-        }
-    }
-
-    /// Adds a finished block of the first open pass to the film and the frame's buffers.
-    fn absorb(&mut self, done: DoneBlock) {
-        let b = done.block;
-        self.film.merge_block(b.x0, b.y0, &done.film);
-        self.block_error[done.index] = self.film.region_rgb_and_error(b.x0, b.y0, b.w, b.h, &mut self.rgb);
-        self.merged.push(done);
     }
 
     fn reached(&self, rel_error: f64) -> bool {
@@ -529,14 +530,19 @@ struct Shared {
     quit: AtomicBool,
     notify: Mutex<Option<Box<dyn Fn() + Send + Sync>>>,
     blocks: Mutex<Arc<Vec<Block>>>,
+    /// Only these pixels are refined (see [`Renderer::set_region`]).
+    region: Mutex<Option<Block>>,
 }
 
-/// Where a pass starting at sample `start` ends: at the next power of two below 8 (1, 2, 4, 8:
-/// the first images come fast), then at the next multiple of 8 (later passes amortise per-pass
-/// work). Every power of two is a pass boundary, whatever targets clipped earlier passes (the
-/// noise estimate compares the halves of power-of-two counts).
-fn pass_end(start: u32) -> u32 {
-    if start < 8 { (start + 1).next_power_of_two() } else { (start / 8 + 1) * 8 }
+/// Samples per pixel in pass `p`: 1, 1, 2, 4, ... up to 8, so the first images come fast
+/// and later passes amortise per-pass work.
+fn pass_spp(p: u32) -> u32 {
+    match p {
+        0 | 1 => 1,
+        2 => 2,
+        3 => 4,
+        _ => 8,
+    }
 }
 
 /// A progressive renderer: refines an accumulation film on worker threads, pass by pass.
@@ -573,6 +579,7 @@ impl Renderer {
             in_flight: AtomicUsize::new(0),
             quit: AtomicBool::new(false),
             notify: Mutex::new(None),
+            region: Mutex::new(None),
         });
         let workers = (0..threads.max(1))
             .map(|i| {
@@ -586,17 +593,20 @@ impl Renderer {
         Self { shared, workers }
     }
 
+    /// The adaptive rounds of a job, if it has a noise target and per-pixel counts apply;
+    /// with `render --noise`'s defaults: the first rounds give every pixel
+    /// [`DEFAULT_MIN_SPP`] samples, the spp target caps every pixel.
+    fn rounds(job: &Job) -> Option<Rounds> {
+        let rel_error = job.target.rel_error.filter(|_| job.plan.is_empty())?;
+        let max_spp = job.target.spp.unwrap_or(1 << 20);
+        let goal = AdaptiveTarget { rel_error, min_spp: DEFAULT_MIN_SPP.min(max_spp), max_spp, deadline: None };
+        Some(Rounds::new((job.settings.width * job.settings.height) as usize, &goal))
+    }
+
     fn fresh_accum(job: &Job) -> Accum {
-        let (w, h) = (job.settings.width, job.settings.height);
         Accum {
             epoch: job.epoch,
-            film: Film::new(w, h),
-            merged: Vec::new(),
-            rgb: vec![0.0; 3 * (w * h) as usize],
-            block_error: vec![(0.0, 0.0); blocks(w, h).len()],
-            rel_error: f64::INFINITY,
-            half: None,
-            half_estimate: None,
+            film: Film::new(job.settings.width, job.settings.height),
             spp: 0,
             stats: Stats::default(),
             started: Instant::now(),
@@ -608,8 +618,11 @@ impl Renderer {
             preview_claimed: false,
             done: false,
             target: job.target,
-            next_start: 0,
             pass_range: 0..0,
+            planned: vec![0; (job.settings.width * job.settings.height) as usize],
+            pass_span: (Arc::new(Vec::new()), Arc::new(Vec::new())),
+            rounds: Self::rounds(job),
+            pass_blocks: Arc::new(Vec::new()),
         }
     }
 
@@ -638,6 +651,8 @@ impl Renderer {
         let new = Arc::new(Job { epoch, scene, settings, target, preview_scale: job.preview_scale, plan });
         if (job.settings.width, job.settings.height) != (settings.width, settings.height) {
             *self.shared.blocks.lock().expect("blocks lock") = Arc::new(blocks(settings.width, settings.height));
+            // A region is in pixels of the old size.
+            *self.shared.region.lock().expect("region lock") = None;
         }
         // The accumulation is reset by the first worker that claims work of the new epoch:
         // the caller (the UI thread) never waits for a worker committing a pass.
@@ -663,15 +678,52 @@ impl Renderer {
         });
         let mut a = self.shared.accum.lock().expect("accum lock");
         // (An accumulation of an older epoch takes the job's target when it is reset.)
-        if a.epoch == j_epoch {
+        // An adaptive accumulation keeps the goal it started with (its image is a function of
+        // it): restart to change it.
+        if a.epoch == j_epoch && a.rounds.is_none() {
             a.target = target;
             // A target at or below what is already accumulated is reached at once.
-            a.done = a.spp > 0 && a.reached(a.rel_error);
+            let rel_error = if a.spp > 0 { a.film.relative_error() } else { f64::INFINITY };
+            a.done = a.spp > 0 && a.reached(rel_error);
             self.shared.done_epoch.store(if a.done { a.epoch } else { 0 }, Ordering::Release);
         }
         drop(a);
         drop(job);
         self.shared.wake.notify_all();
+    }
+
+    /// Refines only the pixels of `region` from the next pass on (`None`: the whole image).
+    /// Pixels outside keep their samples bit for bit; each pixel's samples stay its indices
+    /// [0, n), so when the region is cleared the whole frame is brought up to the level of the
+    /// rest, and a pixel's value never depends on the regions it was in. Returns false (and
+    /// changes nothing) for a region with no pixel inside the image.
+    pub fn set_region(&self, region: Option<Block>) -> bool {
+        let job = self.shared.job.lock().expect("job lock").clone();
+        let (w, h) = (job.settings.width, job.settings.height);
+        let region = match region {
+            None => None,
+            Some(r) if r.x0 < w && r.y0 < h && r.w > 0 && r.h > 0 => {
+                Some(Block { x0: r.x0, y0: r.y0, w: r.w.min(w - r.x0), h: r.h.min(h - r.y0) })
+            }
+            Some(_) => return false,
+        };
+        *self.shared.region.lock().expect("region lock") = region;
+        let mut a = self.shared.accum.lock().expect("accum lock");
+        // The new area may need samples the old one had reached. (Adaptive rounds choose their
+        // own pixels: a region does not apply to them.)
+        if a.epoch == job.epoch && a.rounds.is_none() {
+            a.done = false;
+            self.shared.done_epoch.store(0, Ordering::Release);
+        }
+        drop(a);
+        self.shared.wake.notify_all();
+        true
+    }
+
+    /// The render region, if any.
+    #[must_use]
+    pub fn region(&self) -> Option<Block> {
+        *self.shared.region.lock().expect("region lock")
     }
 
     /// Sets the preview downscale factor (1 disables the coarse preview); applies at the next restart.
@@ -744,11 +796,7 @@ impl Renderer {
         let job = self.shared.job.lock().expect("job lock").clone();
         let a = self.shared.accum.lock().expect("accum lock");
         if a.epoch == job.epoch {
-            let mut film = a.film.clone();
-            for d in &a.merged {
-                film.unmerge_block(d.block.x0, d.block.y0, &d.film);
-            }
-            (a.epoch, a.spp, film)
+            (a.epoch, a.spp, a.film.clone())
         } else {
             // Restarted, and no worker has reset the accumulation yet: nothing accumulated.
             (job.epoch, 0, Film::new(job.settings.width, job.settings.height))
@@ -782,8 +830,8 @@ impl Drop for Renderer {
 
 enum Work {
     Preview(Arc<Job>),
-    /// A block (its index in the block list, and where it lies) of a pass and sample range.
-    Block(Arc<Job>, u32, Range<u32>, (usize, Block), PassWork),
+    /// A block of a pass, with where each pixel of the image starts and ends in it.
+    Block(Arc<Job>, u32, Range<u32>, Block, PassWork, (Arc<Vec<u32>>, Arc<Vec<u32>>)),
 }
 
 fn claim(sh: &Shared) -> Option<Work> {
@@ -803,34 +851,95 @@ fn claim(sh: &Shared) -> Option<Work> {
         sh.in_flight.fetch_add(1, Ordering::AcqRel);
         return Some(Work::Preview(job));
     }
-    let blocks = sh.blocks.lock().expect("blocks lock").clone();
-    if a.next_block == 0 {
-        // A new pass starts where the last one ended (targets may change between passes).
-        let start = a.next_start;
-        if a.target.spp.is_some_and(|t| start >= t) {
+    if a.next_block == 0 && a.rounds.is_some() {
+        // A round is decided by the one before: wait until that is committed.
+        if !a.open.is_empty() {
             return None;
         }
-        let end = a.target.spp.map_or(pass_end(start), |t| pass_end(start).min(t));
+        let (w, h) = (job.settings.width, job.settings.height);
+        let (from, to) = a.rounds.as_ref().map(|r| (r.have.clone(), r.want.clone()))?;
+        let all = sh.blocks.lock().expect("blocks lock").clone();
+        let pass_blocks: Vec<Block> = all
+            .iter()
+            .filter(|b| {
+                (b.y0..b.y0 + b.h)
+                    .any(|y| (b.x0..b.x0 + b.w).any(|x| from[(y * w + x) as usize] < to[(y * w + x) as usize]))
+            })
+            .copied()
+            .collect();
+        if pass_blocks.is_empty() {
+            // The last round asked for nothing more (its commit marked the epoch done).
+            return None;
+        }
         let pass = a.next_pass;
-        a.open.push(OpenPass { pass, range: start..end, left: blocks.len(), waiting: Vec::new() });
+        a.open.push((pass, 0..0, Film::new(w, h), pass_blocks.len()));
+        a.pass_range = 0..0;
+        a.pass_span = (Arc::new(from), Arc::new(to));
+        a.pass_blocks = Arc::new(pass_blocks);
+        a.pass_work = PassWork::default();
+    } else if a.next_block == 0 {
+        let (w, h) = (job.settings.width, job.settings.height);
+        let region = *sh.region.lock().expect("region lock");
+        // A new pass brings the pixels of the region (all of them without one) from the
+        // fewest samples any of them will have to that plus the pass's count (targets may
+        // change between passes); without a region every pixel is at the same count, so a
+        // pass is the sample range after the last one.
+        let start = Accum::level(&a.planned, w, region);
+        if a.target.spp.is_some_and(|t| start >= t) {
+            // Nothing to hand out. With no pass left to commit (a region moved to pixels
+            // already at the target) none will mark the target reached: this claim does.
+            if a.open.is_empty() {
+                a.done = true;
+                sh.done_epoch.store(a.epoch, Ordering::Release);
+            }
+            return None;
+        }
+        let end = a.target.spp.map_or(start + pass_spp(a.next_pass), |t| (start + pass_spp(a.next_pass)).min(t));
+        let from = a.planned.clone();
+        let mut to = from.clone();
+        for y in 0..h {
+            for x in 0..w {
+                if region.is_none_or(|r| r.contains(x, y)) {
+                    let i = (y * w + x) as usize;
+                    to[i] = to[i].max(end);
+                }
+            }
+        }
+        let all = sh.blocks.lock().expect("blocks lock").clone();
+        let pass_blocks: Vec<Block> = match region {
+            None => all.to_vec(),
+            Some(r) => all
+                .iter()
+                .filter(|b| b.overlaps(&r))
+                .filter(|b| {
+                    (b.y0..b.y0 + b.h)
+                        .any(|y| (b.x0..b.x0 + b.w).any(|x| from[(y * w + x) as usize] < to[(y * w + x) as usize]))
+                })
+                .copied()
+                .collect(),
+        };
+        a.planned.clone_from(&to);
+        let pass = a.next_pass;
+        a.open.push((pass, start..end, Film::new(w, h), pass_blocks.len()));
         a.pass_range = start..end;
-        a.next_start = end;
+        a.pass_span = (Arc::new(from), Arc::new(to));
+        a.pass_blocks = Arc::new(pass_blocks);
         // The pass's integrator work (photon maps), done by the first workers that reach its
         // blocks.
         a.pass_work = job.plan.begin(start..end);
     }
     let pass = a.next_pass;
     let range = a.pass_range.clone();
-    let index = a.next_block;
-    let b = blocks[index];
+    let b = a.pass_blocks[a.next_block];
     let work = a.pass_work.clone();
+    let span = a.pass_span.clone();
     a.next_block += 1;
-    if a.next_block == blocks.len() {
+    if a.next_block == a.pass_blocks.len() {
         a.next_block = 0;
         a.next_pass += 1;
     }
     sh.in_flight.fetch_add(1, Ordering::AcqRel);
-    Some(Work::Block(job, pass, range, (index, b), work))
+    Some(Work::Block(job, pass, range, b, work, span))
 }
 
 /// Publishes `frame` unless a newer one of the same epoch is already out (workers commit in
@@ -838,7 +947,9 @@ fn claim(sh: &Shared) -> Option<Work> {
 fn publish(sh: &Shared, frame: Frame) {
     {
         let mut latest = sh.latest.lock().expect("latest lock");
-        let rank = |f: &Frame| (f.epoch, u32::from(!f.preview), f.spp);
+        // Samples done grow with every commit, even when the region's fewest samples (spp)
+        // drop, as when a cleared region lets the rest of the image catch up.
+        let rank = |f: &Frame| (f.epoch, u32::from(!f.preview), f.stats.samples);
         if latest.as_ref().is_some_and(|l| rank(l) >= rank(&frame)) {
             return;
         }
@@ -863,7 +974,9 @@ fn worker(sh: &Shared) {
         };
         match work {
             Work::Preview(job) => render_preview(sh, &job),
-            Work::Block(job, pass, range, b, work) => render_claimed_block(sh, &job, pass, range, b, &work),
+            Work::Block(job, pass, range, b, work, span) => {
+                render_claimed_block(sh, &job, pass, range, b, &work, (&span.0, &span.1))
+            }
         }
         sh.in_flight.fetch_sub(1, Ordering::AcqRel);
     }
@@ -876,15 +989,18 @@ fn render_claimed_block(
     job: &Job,
     pass: u32,
     range: Range<u32>,
-    (index, b): (usize, Block),
+    b: Block,
     work: &PassWork,
+    (from, to): (&[u32], &[u32]),
 ) {
     let epoch = job.epoch;
     let mut stats = Stats::default();
     let cancel = || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
     // The first workers to reach a pass do its integrator work (one photon map each).
     let data = if cancel() { PassData::default() } else { work.resolve(&job.scene, &mut stats) };
-    let Some(film) = render_block_with(&job.scene, &job.settings, b, range, &data, &mut stats, &cancel) else {
+    let w = job.settings.width;
+    let span = |x: u32, y: u32| from[(y * w + x) as usize]..to[(y * w + x) as usize];
+    let Some(film) = render_block_from(&job.scene, &job.settings, b, range, &span, &data, &mut stats, &cancel) else {
         return;
     };
     let mut a = sh.accum.lock().expect("accum lock");
@@ -892,39 +1008,44 @@ fn render_claimed_block(
         return;
     }
     a.stats += stats;
-    let Some(k) = a.open.iter().position(|o| o.pass == pass) else {
+    let Some(k) = a.open.iter().position(|o| o.0 == pass) else {
         return;
     };
-    let done = DoneBlock { index, block: b, film };
-    if k == 0 {
-        a.absorb(done);
-    } else {
-        a.open[k].waiting.push(done);
-    }
-    a.open[k].left -= 1;
-    // Commit finished passes in order, so a frame always holds samples [0, spp): its image is
-    // taken before the next pass's waiting blocks go in.
-    let mut rgb = None;
-    while a.open.first().is_some_and(|o| o.left == 0) {
-        let o = a.open.remove(0);
-        a.merged.clear();
-        a.spp += o.range.end - o.range.start;
-        a.rel_error = a.estimate_error();
-        rgb = Some(a.rgb.clone());
-        if let Some(next) = a.open.first_mut() {
-            for done in std::mem::take(&mut next.waiting) {
-                a.absorb(done);
-            }
+    a.open[k].2.merge_block(b.x0, b.y0, &film);
+    a.open[k].3 -= 1;
+    // Commit finished passes in order, so a frame always holds samples [0, spp).
+    let mut committed = false;
+    let mut stop = None;
+    while a.open.first().is_some_and(|o| o.3 == 0) {
+        let (_, _, pass_film, _) = a.open.remove(0);
+        let Accum { film, rounds, .. } = &mut *a;
+        match rounds {
+            Some(r) => stop = r.commit(film, &pass_film, None),
+            None => film.merge(&pass_film),
         }
+        committed = true;
     }
-    let Some(rgb) = rgb else {
+    if !committed {
         return;
-    };
+    }
     a.preview_done = true;
-    let rel_error = a.rel_error;
-    if a.reached(rel_error) {
+    // Whole passes of the region (all the image without one): its fewest samples.
+    let region = if a.rounds.is_some() { None } else { *sh.region.lock().expect("region lock") };
+    a.spp = Accum::level(&a.film.count, a.film.width, region);
+    let (rgb, var, film_error) = a.film.rgb_var_and_relative_error();
+    // Adaptive rounds stop on their own estimate (the half-buffer one `render --noise` prints).
+    let rel_error = a.rounds.as_ref().map_or(film_error, |r| r.estimate);
+    let reached = match &a.rounds {
+        Some(_) => stop.is_some(),
+        None => a.reached(rel_error),
+    };
+    if reached {
         a.done = true;
         sh.done_epoch.store(epoch, Ordering::Release);
+    }
+    if a.rounds.is_some() {
+        // Workers wait for this round before claiming the next.
+        sh.wake.notify_all();
     }
     let frame = Frame {
         epoch,
@@ -932,6 +1053,8 @@ fn render_claimed_block(
         width: a.film.width,
         height: a.film.height,
         rgb,
+        var,
+        count: a.film.count.clone(),
         preview: false,
         rel_error,
         stats: a.stats,
@@ -972,6 +1095,8 @@ fn render_preview(sh: &Shared, job: &Job) {
         width: w,
         height: h,
         rgb,
+        var: Vec::new(),
+        count: Vec::new(),
         preview: true,
         rel_error: f64::INFINITY,
         stats,

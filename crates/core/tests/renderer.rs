@@ -1,5 +1,6 @@
 //! The progressive renderer: epochs, restarts, whole-pass frames, targets.
 
+use penumbra_core::render::Block;
 use penumbra_core::{RenderSettings, Renderer, Scene, Target, render_range};
 use std::path::Path;
 use std::sync::Arc;
@@ -150,28 +151,81 @@ fn films_and_frames_taken_mid_pass_hold_whole_passes_only() {
     let f = r.wait_for_spp(40, Duration::from_secs(120)).expect("renderer reached 40 spp");
     let (direct, _) = render_range(&sc, &s, 0..40, 1, None);
     assert_eq!(f.rgb, direct.to_rgb());
-    // The noise figure: the halves of the last power of two (32 = 16 + 16), scaled to 40 spp.
-    let (half, _) = render_range(&sc, &s, 0..16, 1, None);
-    let (whole, _) = render_range(&sc, &s, 0..32, 1, None);
-    assert_eq!(f.rel_error, whole.half_difference_error(&half) * (32.0f64 / 40.0).sqrt());
 }
 
 #[test]
-fn the_noise_figure_is_within_a_factor_of_two_of_the_true_error() {
-    // The frame's estimate (half-difference of power-of-two counts) against the error from a
-    // reference of 64x the samples with another seed; the sample variance, which Sobol' means
-    // beat, overstated this error about 3x.
-    for name in ["scene1.toml", "scene2.toml"] {
-        let sc = scene(name);
-        let s = RenderSettings { width: 64, height: 36, ..RenderSettings::from_scene(&sc) };
-        let r = Renderer::start(sc.clone(), s, 2, Target { spp: Some(64), rel_error: None }, false);
-        let f = r.wait_for_spp(64, Duration::from_secs(120)).expect("renderer reached 64 spp");
-        let (reference, _) = render_range(&sc, &RenderSettings { seed: s.seed ^ 0x5eed, ..s }, 0..4096, 2, None);
-        let reference = reference.to_rgb();
-        let mse = f.rgb.iter().zip(&reference).map(|(a, b)| f64::from(a - b).powi(2)).sum::<f64>() / f.rgb.len() as f64;
-        let mean = reference.iter().map(|&v| f64::from(v)).sum::<f64>() / reference.len() as f64;
-        let truth = mse.sqrt() / mean;
-        let ratio = truth / f.rel_error;
-        assert!((0.5..=2.0).contains(&ratio), "{name}: estimate {} vs true {truth}", f.rel_error);
+fn a_region_refines_only_inside_and_clearing_it_resumes_the_whole_frame() {
+    let sc = scene("scene1.toml");
+    let s = small(&sc);
+    let r = Renderer::start(sc.clone(), s, 2, Target { spp: Some(4), rel_error: None }, false);
+    r.wait_for_spp(4, Duration::from_secs(60)).expect("4 spp");
+    assert!(r.wait_idle(Duration::from_secs(60)));
+    let (_, _, before) = r.film();
+    let region = Block { x0: 9, y0: 5, w: 20, h: 11 };
+    assert!(r.set_region(Some(region)));
+    assert!(!r.set_region(Some(Block { x0: 48, y0: 0, w: 4, h: 4 })), "a region outside the image");
+    assert_eq!(r.region(), Some(region));
+    r.set_target(Target { spp: Some(13), rel_error: None });
+    let f = r.wait_for_spp(13, Duration::from_secs(60)).expect("the region reached 13 spp");
+    assert!(r.wait_idle(Duration::from_secs(60)));
+    assert!(r.finished());
+    let (_, spp, film) = r.film();
+    assert_eq!((spp, f.count.len()), (13, 48 * 27));
+    for y in 0..s.height {
+        for x in 0..s.width {
+            let i = (y * s.width + x) as usize;
+            if region.contains(x, y) {
+                assert_eq!(film.count[i], 13, "({x}, {y}) inside");
+            } else {
+                assert_eq!(
+                    (film.sum[i], film.sum_sq[i], film.count[i]),
+                    (before.sum[i], before.sum_sq[i], before.count[i]),
+                    "({x}, {y}) outside changed"
+                );
+            }
+        }
     }
+    // Cleared: the rest catches up, and the image is exactly the one of samples 0..13.
+    assert!(r.set_region(None));
+    let t0 = std::time::Instant::now();
+    while !r.current().is_some_and(|f| f.count.iter().all(|&n| n == 13)) {
+        assert!(t0.elapsed() < Duration::from_secs(60), "the whole frame did not reach 13 spp");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(r.wait_idle(Duration::from_secs(60)));
+    let (_, spp, film) = r.film();
+    assert_eq!(spp, 13);
+    let (direct, _) = render_range(&sc, &s, 0..13, 1, None);
+    assert!(film == direct, "region passes and the catch-up differ from a direct render of 0..13");
+    assert_eq!(r.current().unwrap().rgb, direct.to_rgb());
+}
+
+#[test]
+fn a_noise_target_renders_the_adaptive_rounds_of_render_noise_exactly() {
+    use penumbra_core::adaptive::{AdaptiveTarget, DEFAULT_MIN_SPP, Stop, render_adaptive};
+    let sc = scene("scene1.toml");
+    let s = small(&sc);
+    let (goal, cap) = (0.05, 4096);
+    let r = Renderer::start(sc.clone(), s, 2, Target { spp: Some(cap), rel_error: Some(goal) }, false);
+    let t0 = std::time::Instant::now();
+    while !r.finished() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "the noise target was not reached");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(r.wait_idle(Duration::from_secs(60)));
+    let (_, spp, film) = r.film();
+    let cli = render_adaptive(
+        &sc,
+        &s,
+        &AdaptiveTarget { rel_error: goal, min_spp: DEFAULT_MIN_SPP, max_spp: cap, deadline: None },
+        1,
+    );
+    assert!(film == cli.state.film, "the viewer's adaptive rounds differ from render --noise's");
+    let (lo, hi) = (film.count.iter().min().copied().unwrap(), film.count.iter().max().copied().unwrap());
+    assert!(hi > lo, "adaptive rounds gave every pixel the same count ({lo})");
+    assert_eq!(spp, lo);
+    let f = r.current().unwrap();
+    assert_eq!((f.rel_error, f.count.clone()), (cli.rel_error, film.count.clone()));
+    assert_eq!(cli.stop, Stop::Target);
+    assert!(f.rel_error <= goal);
 }

@@ -1,16 +1,23 @@
 //! The viewer application: runtime handles (renderer, scene, texture, watched file) and the
 //! per-frame loop: poll, upload the newest frame, draw the panels, apply their commands.
 
+use crate::compare::{Mode, Slot, Snapshot};
+use crate::convergence::History;
 use crate::edit::{self, Selection};
+use crate::inspect::Summary;
+use crate::look::{Look, compose};
 use crate::orbit;
+use crate::rebuild::{self, Rebuilder, is_heavy};
 use crate::scenes::{self, BUILTIN};
 use crate::state::{Command, MAX_SCALE, MAX_SIDE, MIN_SCALE, UiState};
 use crate::ui;
+use crate::undo::{Revision, UndoStack};
 use egui::{ColorImage, TextureHandle, TextureOptions};
 use glam::Vec3A;
-use penumbra_core::image_io::write_atomic;
-use penumbra_core::scene::{CameraDesc, RenderDesc};
-use penumbra_core::{Display, Frame, MeshCache, RenderSettings, Renderer, Scene, SceneDesc, Stats};
+use penumbra_core::image_io::{RgbImage, read_exr, write_atomic};
+use penumbra_core::render::Block;
+use penumbra_core::scene::{BookmarkDesc, CameraDesc, RenderDesc};
+use penumbra_core::{Display, Frame, MeshCache, RenderSettings, Renderer, Scene, SceneDesc, Stats, Target};
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
@@ -36,6 +43,31 @@ pub struct Options {
     /// Repaint every frame even with nothing new (`PENUMBRA_CONTINUOUS=1`), to measure the
     /// UI's highest frame rate while rendering.
     pub continuous: bool,
+    /// Put the window into a look-dev state by itself (`PENUMBRA_SHOW`), for screenshots.
+    pub show: Option<Show>,
+}
+
+/// A scripted look-dev state for the smoke test's screenshots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Show {
+    /// The error view, from 8 spp on (`PENUMBRA_SHOW=error`).
+    Error,
+    /// At 16 spp keep A, move the light, and show A and B split (`PENUMBRA_SHOW=ab-split`).
+    AbSplit,
+}
+
+impl Show {
+    /// From the environment variable's value.
+    ///
+    /// # Errors
+    /// Names the accepted values.
+    pub fn from_name(s: &str) -> Result<Self, String> {
+        match s {
+            "error" => Ok(Self::Error),
+            "ab-split" => Ok(Self::AbSplit),
+            _ => Err(format!("PENUMBRA_SHOW must be `error` or `ab-split`, got `{s}`")),
+        }
+    }
 }
 
 impl Default for Options {
@@ -46,6 +78,7 @@ impl Default for Options {
             log_stats: false,
             auto_edit: None,
             continuous: false,
+            show: None,
         }
     }
 }
@@ -108,17 +141,11 @@ fn mtime(path: &Path) -> Option<SystemTime> {
 /// busy 2-core machine) never stalls the UI.
 const SYNC_TONEMAP_PIXELS: usize = 400_000;
 
-/// Linear frame to display pixels.
-fn tonemap(frame: &Frame, display: Display) -> ColorImage {
-    let rgba = display.apply(&frame.rgb);
-    ColorImage::from_rgba_unmultiplied([frame.width as usize, frame.height as usize], &rgba)
-}
-
-type Tonemapped = (Arc<Frame>, Display, ColorImage);
+type Tonemapped = (Arc<Frame>, Look, ColorImage);
 
 /// A helper thread that tonemaps big frames, one at a time, and asks for a repaint when done.
 struct Tonemapper {
-    jobs: Option<mpsc::Sender<(Arc<Frame>, Display)>>,
+    jobs: Option<mpsc::Sender<(Arc<Frame>, Look)>>,
     done: mpsc::Receiver<Tonemapped>,
     /// A job is in flight (at most one: the UI sends the newest frame when the last one is back).
     busy: bool,
@@ -128,16 +155,16 @@ struct Tonemapper {
 
 impl Tonemapper {
     fn new() -> Self {
-        let (jobs, rx) = mpsc::channel::<(Arc<Frame>, Display)>();
+        let (jobs, rx) = mpsc::channel::<(Arc<Frame>, Look)>();
         let (tx, done) = mpsc::channel::<Tonemapped>();
         let repaint = Arc::new(OnceLock::<egui::Context>::new());
         let ctx = repaint.clone();
         let thread = std::thread::Builder::new()
             .name("penumbra-tonemap".into())
             .spawn(move || {
-                for (frame, display) in rx {
-                    let image = tonemap(&frame, display);
-                    if tx.send((frame, display, image)).is_err() {
+                for (frame, look) in rx {
+                    let image = compose(&frame, &look);
+                    if tx.send((frame, look, image)).is_err() {
                         return;
                     }
                     if let Some(c) = ctx.get() {
@@ -150,8 +177,8 @@ impl Tonemapper {
     }
 
     /// Queues a frame; false if the helper is gone.
-    fn send(&self, frame: Arc<Frame>, display: Display) -> bool {
-        self.jobs.as_ref().is_some_and(|j| j.send((frame, display)).is_ok())
+    fn send(&self, frame: Arc<Frame>, look: Look) -> bool {
+        self.jobs.as_ref().is_some_and(|j| j.send((frame, look)).is_ok())
     }
 }
 
@@ -182,6 +209,10 @@ pub struct Metrics {
     pub last_first_image: Option<Duration>,
     /// Restart → first full-resolution pass on screen, last restart.
     pub last_first_pass: Option<Duration>,
+    /// When the last scene edit was asked for (its build included in edit → first image).
+    edit_at: Option<Instant>,
+    /// Edit → first image of its scene on screen, build included, last edit.
+    pub last_edit_to_image: Option<Duration>,
     first_pass_pending: bool,
 }
 
@@ -202,7 +233,9 @@ pub struct ViewerApp {
     texture: Option<TextureHandle>,
     /// Frame on screen, only ever of the current epoch (cleared on restart).
     shown: Option<Arc<Frame>>,
-    shown_display: Display,
+    /// Its histogram, mean and sample range.
+    summary: Option<Summary>,
+    shown_look: Look,
     notify_set: bool,
     tonemapper: Tonemapper,
     export_tx: mpsc::Sender<Result<String, String>>,
@@ -212,9 +245,46 @@ pub struct ViewerApp {
     /// frame, because it takes the accumulation lock that workers hold while merging a pass.
     renderer_done: bool,
     opts: Options,
+    /// Error against time of the current epoch.
+    history: History,
+    /// Undo and redo of edits.
+    undo: UndoStack,
+    /// The renderer's target this epoch.
+    epoch_target: Target,
+    /// Whether this epoch refines by adaptive rounds (a noise target, per-pixel counts apply).
+    adaptive: bool,
+    /// Control of the command being applied, for grouping its edit in [`Self::undo`].
+    edit_control: Option<String>,
+    /// Camera bookmarks (saved with the scene).
+    bookmarks: Vec<BookmarkDesc>,
+    /// Builds of heavy scenes off the UI thread.
+    rebuilder: Rebuilder,
+    /// Generation of the newest build request.
+    generation: u64,
+    /// The newest build requested and not installed yet.
+    pending: Option<Pending>,
+    /// Reference image for the true error: (file name, image).
+    reference: Option<(String, RgbImage)>,
     /// Counters.
     pub metrics: Metrics,
     last_auto_edit: Instant,
+    /// Steps of [`Options::show`] done.
+    show_step: u8,
+}
+
+/// A build running off the UI thread, and what to do with its scene.
+struct Pending {
+    generation: u64,
+    started: Instant,
+    then: Then,
+}
+
+enum Then {
+    /// Install an edit: `desc` is what was asked for (the base of further edits meanwhile),
+    /// `before` the state the first of a chain of superseding edits replaced.
+    Edit { desc: Box<SceneDesc>, before: Box<Revision>, control: Option<String> },
+    /// Finish opening a file.
+    Open(Source),
 }
 
 /// Read-only view of the runtime for the panels.
@@ -227,6 +297,8 @@ pub struct View<'a> {
     pub settings: &'a RenderSettings,
     /// Frame on screen (current epoch), if any yet.
     pub frame: Option<&'a Frame>,
+    /// Its summary for the Inspect section.
+    pub summary: Option<&'a Summary>,
     /// Its texture (may still show the previous epoch's image right after a restart).
     pub texture: Option<&'a TextureHandle>,
     /// Current epoch.
@@ -235,6 +307,20 @@ pub struct View<'a> {
     pub finished: bool,
     /// Where the scene came from.
     pub source: &'a Source,
+    /// Error against time of the current epoch.
+    pub history: &'a History,
+    /// Camera bookmarks.
+    pub bookmarks: &'a [BookmarkDesc],
+    /// The render region, if any.
+    pub region: Option<Block>,
+    /// Seconds the scene build in progress has taken so far.
+    pub rebuilding: Option<f64>,
+    /// Whether this epoch refines by per-pixel adaptive rounds.
+    pub adaptive: bool,
+    /// Entries undo and redo would restore.
+    pub undo_depth: (usize, usize),
+    /// File name and size of the loaded reference image.
+    pub reference: Option<(&'a str, (u32, u32))>,
 }
 
 fn load(source: &Source, cache: &MeshCache) -> Result<Scene, String> {
@@ -251,6 +337,20 @@ fn load(source: &Source, cache: &MeshCache) -> Result<Scene, String> {
             Ok(scene)
         }
     }
+}
+
+/// Whether opening `path` builds a heavy scene (a model file, or a scene file that places one):
+/// then it loads off the UI thread. An unreadable file is not heavy: its error shows at once.
+fn opens_heavy(path: &Path) -> bool {
+    if penumbra_core::scene::is_model(path) {
+        return true;
+    }
+    let is_toml = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+    is_toml
+        && penumbra_core::fsio::read_text_bounded(path, penumbra_core::fsio::MAX_SCENE_BYTES, "scene")
+            .ok()
+            .and_then(|t| toml::from_str::<SceneDesc>(&t).ok())
+            .is_some_and(|d| is_heavy(&d))
 }
 
 /// Render settings of `render` for `scene` at `scale` of its resolution, each side in
@@ -282,6 +382,7 @@ impl ViewerApp {
             }
             Err(e) => return Err(e),
         };
+        let scene_bookmarks = scene.desc.bookmarks.clone();
         let scene = Arc::new(scene);
         let (export_tx, export_rx) = mpsc::channel();
         state.selection = Selection::default_for(&scene.desc);
@@ -290,7 +391,8 @@ impl ViewerApp {
         }
         let render = scene.desc.render.clone();
         let settings = scaled_settings(&scene, &render, state.resolution_scale);
-        let renderer = Renderer::start(scene.clone(), settings, opts.threads.max(1), state.target(), state.paused);
+        let epoch_target = state.target();
+        let renderer = Renderer::start(scene.clone(), settings, opts.threads.max(1), epoch_target, state.paused);
         let watch = match &source {
             Source::File(p) => Some(Watch::new(p.clone())),
             Source::Builtin(_) => None,
@@ -308,7 +410,8 @@ impl ViewerApp {
             watch,
             texture: None,
             shown: None,
-            shown_display: Display::default(),
+            summary: None,
+            shown_look: Look::default(),
             notify_set: false,
             tonemapper: Tonemapper::new(),
             export_tx,
@@ -316,8 +419,20 @@ impl ViewerApp {
             exports_running: 0,
             renderer_done: false,
             opts,
+            history: History::default(),
+            undo: UndoStack::default(),
+            epoch_target,
+            // The default target has no noise goal: uniform passes.
+            adaptive: false,
+            edit_control: None,
+            bookmarks: scene_bookmarks,
+            rebuilder: Rebuilder::default(),
+            generation: 0,
+            pending: None,
+            reference: None,
             metrics,
             last_auto_edit: Instant::now(),
+            show_step: 0,
         })
     }
 
@@ -333,10 +448,28 @@ impl ViewerApp {
         &self.settings
     }
 
+    /// The `[render]` table as the user set it.
+    #[must_use]
+    pub fn render_desc(&self) -> &RenderDesc {
+        &self.render
+    }
+
+    /// Camera bookmarks.
+    #[must_use]
+    pub fn bookmarks(&self) -> &[BookmarkDesc] {
+        &self.bookmarks
+    }
+
     /// The progressive renderer (tests wait on it: `wait_idle`, `wait_for_spp`, `film`).
     #[must_use]
     pub fn renderer(&self) -> &Renderer {
         &self.renderer
+    }
+
+    /// Error against time of the current epoch.
+    #[must_use]
+    pub fn history(&self) -> &History {
+        &self.history
     }
 
     /// The renderer's current epoch.
@@ -355,7 +488,13 @@ impl ViewerApp {
     /// being tonemapped off the UI thread).
     #[must_use]
     pub fn shown_display(&self) -> Display {
-        self.shown_display
+        self.shown_look.display
+    }
+
+    /// The look of the image on screen (lags [`UiState::look`] like [`Self::shown_display`]).
+    #[must_use]
+    pub fn shown_look(&self) -> Look {
+        self.shown_look.clone()
     }
 
     /// Samples per pixel on screen (0 right after a restart, and for the coarse preview).
@@ -393,12 +532,17 @@ impl ViewerApp {
             let c = ctx.clone();
             self.renderer.set_notify(move || c.request_repaint());
             let _ = self.tonemapper.repaint.set(ctx.clone());
+            let _ = self.rebuilder.repaint.set(ctx.clone());
             self.notify_set = true;
         }
         let mut commands = Vec::new();
         self.poll_watch();
+        self.poll_rebuild();
         self.poll_exports();
         self.poll_auto_edit(&mut commands);
+        self.poll_show(&mut commands);
+        // Keys that are letters or the space bar belong to a text field when one has focus.
+        let typing = ctx.memory(|m| m.focused().is_some());
         ctx.input_mut(|i| {
             for f in std::mem::take(&mut i.raw.dropped_files) {
                 let p = f.path().to_path_buf();
@@ -411,6 +555,24 @@ impl ViewerApp {
             if i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::S)) {
                 commands.push(Command::Export);
             }
+            // Ctrl+Shift+Z first: the plain shortcut would match it too.
+            let shift = egui::Modifiers::COMMAND | egui::Modifiers::SHIFT;
+            if !typing && i.consume_shortcut(&egui::KeyboardShortcut::new(shift, egui::Key::Z)) {
+                commands.push(Command::Redo);
+            }
+            if !typing && i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::Z)) {
+                commands.push(Command::Undo);
+            }
+            // One drag of a slider or of the camera is one undo entry.
+            if !i.pointer.any_down() {
+                self.undo.end_group();
+            }
+            if let Mode::Flip(slot) = self.state.compare
+                && !typing
+                && i.consume_key(egui::Modifiers::NONE, egui::Key::Space)
+            {
+                self.state.compare = Mode::Flip(if slot == Slot::A { Slot::B } else { Slot::A });
+            }
         });
         self.upload(&ctx);
         let view = View {
@@ -418,17 +580,25 @@ impl ViewerApp {
             render: &self.render,
             settings: &self.settings,
             frame: self.shown.as_deref(),
+            summary: self.summary.as_ref(),
             texture: self.texture.as_ref(),
             epoch: self.renderer.epoch(),
             finished: self.finished(),
             source: &self.source,
+            history: &self.history,
+            bookmarks: &self.bookmarks,
+            region: self.renderer.region(),
+            rebuilding: self.pending.as_ref().map(|p| p.started.elapsed().as_secs_f64()),
+            adaptive: self.adaptive,
+            undo_depth: self.undo.depth(),
+            reference: self.reference.as_ref().map(|(name, img)| (name.as_str(), (img.width, img.height))),
         };
         commands.extend(ui::draw(ui, &mut self.state, &view));
         for c in commands {
             self.apply(c);
         }
         // Display-only changes made this frame are picked up right away.
-        if self.state.display != self.shown_display {
+        if self.state.look() != self.shown_look {
             self.upload(&ctx);
         }
         if self.watch.is_some() || self.opts.auto_edit.is_some() {
@@ -444,10 +614,10 @@ impl ViewerApp {
     /// Never waits on the renderer (`current()` only clones an `Arc` under a short lock) nor on
     /// tonemapping a big frame, which goes to the helper thread.
     fn upload(&mut self, ctx: &egui::Context) {
-        while let Ok((frame, display, image)) = self.tonemapper.done.try_recv() {
+        while let Ok((frame, look, image)) = self.tonemapper.done.try_recv() {
             self.tonemapper.busy = false;
             if frame.epoch == self.renderer.epoch() {
-                self.show(ctx, frame, display, image);
+                self.show(ctx, frame, look, image);
             }
         }
         let newest = self.renderer.current();
@@ -459,19 +629,19 @@ impl ViewerApp {
         let Some(frame) = (if is_new { newest } else { self.shown.clone() }) else {
             return;
         };
-        let display = self.state.display;
-        if !is_new && display == self.shown_display && self.texture.is_some() {
+        let look = self.state.look();
+        if !is_new && look == self.shown_look && self.texture.is_some() {
             return;
         }
         if frame.rgb.len() / 3 <= SYNC_TONEMAP_PIXELS {
-            let image = tonemap(&frame, display);
-            self.show(ctx, frame, display, image);
+            let image = compose(&frame, &look);
+            self.show(ctx, frame, look, image);
         } else if !self.tonemapper.busy {
-            self.tonemapper.busy = self.tonemapper.send(frame, display);
+            self.tonemapper.busy = self.tonemapper.send(frame, look.clone());
         }
     }
 
-    fn show(&mut self, ctx: &egui::Context, frame: Arc<Frame>, display: Display, image: ColorImage) {
+    fn show(&mut self, ctx: &egui::Context, frame: Arc<Frame>, look: Look, image: ColorImage) {
         let options = TextureOptions::LINEAR;
         match &mut self.texture {
             Some(t) => t.set(image, options),
@@ -480,18 +650,28 @@ impl ViewerApp {
         if !self.shown.as_ref().is_some_and(|s| Arc::ptr_eq(s, &frame)) {
             self.renderer_done = self.renderer.finished();
             self.note_first_images(&frame);
+            self.history.record(&frame, self.reference.as_ref().map(|r| &r.1));
+            self.summary = Some(Summary::of(&frame));
             self.metrics.uploads += 1;
         }
         self.shown = Some(frame);
-        self.shown_display = display;
+        self.shown_look = look;
     }
 
     fn note_first_images(&mut self, frame: &Frame) {
         let Some(t0) = self.metrics.restart_at else {
             return;
         };
+        let now = Instant::now();
         if self.shown.is_none() {
-            let dt = t0.elapsed();
+            if let Some(e) = self.metrics.edit_at.take() {
+                let dt = now - e;
+                self.metrics.last_edit_to_image = Some(dt);
+                if self.opts.log_stats {
+                    eprintln!("[penumbra] edit -> first image (build included) {:.1} ms", dt.as_secs_f64() * 1e3);
+                }
+            }
+            let dt = now - t0;
             self.metrics.last_first_image = Some(dt);
             if self.opts.log_stats {
                 let kind = if frame.preview { "coarse preview" } else { "full pass" };
@@ -500,7 +680,7 @@ impl ViewerApp {
         }
         if !frame.preview && self.metrics.first_pass_pending {
             self.metrics.first_pass_pending = false;
-            let dt = t0.elapsed();
+            let dt = now - t0;
             self.metrics.last_first_pass = Some(dt);
             if self.opts.log_stats {
                 eprintln!(
@@ -554,8 +734,11 @@ impl ViewerApp {
                 self.state.scene_error = None;
                 self.state.info(format!("reloaded {}", path.display()));
                 self.home_camera = scene.desc.camera.clone();
-                // The file is the truth after an edit on disk, its `[render]` table too.
+                // The file is the truth after an edit on disk, its `[render]` table and
+                // bookmarks too; edits made before it cannot be undone into it.
                 self.render = scene.desc.render.clone();
+                self.bookmarks = scene.desc.bookmarks.clone();
+                self.undo.clear();
                 self.install(scene);
             }
             Err(e) => self.state.scene_error = Some(format!("reload failed, showing the last good scene:\n{e}")),
@@ -573,6 +756,29 @@ impl ViewerApp {
         }
     }
 
+    fn poll_show(&mut self, commands: &mut Vec<Command>) {
+        let spp = self.shown_spp();
+        match (self.opts.show, self.show_step) {
+            (Some(Show::Error), 0) if spp >= 8 => {
+                self.state.view = crate::inspect::ViewMode::Error;
+                self.show_step = 1;
+            }
+            (Some(Show::AbSplit), 0) if spp >= 16 => {
+                commands.push(Command::Snapshot(Slot::A));
+                match edit::get(&self.scene, &self.state.selection, edit::Param::LightX) {
+                    Some(x) => commands.push(Command::Set(edit::Param::LightX, x + 6.0)),
+                    None => commands.push(Command::Set(edit::Param::Aperture, 0.0)),
+                }
+                self.show_step = 1;
+            }
+            (Some(Show::AbSplit), 1) if spp >= 16 => {
+                self.state.compare = Mode::Split(0.5);
+                self.show_step = 2;
+            }
+            _ => {}
+        }
+    }
+
     /// Replaces the scene (same resolution rule) and restarts.
     fn install(&mut self, scene: Scene) {
         self.state.selection.fix(&scene.desc);
@@ -582,21 +788,41 @@ impl ViewerApp {
 
     fn restart(&mut self) {
         self.settings = scaled_settings(&self.scene, &self.render, self.state.resolution_scale);
-        self.renderer.restart_with(self.scene.clone(), self.settings, self.state.target());
+        self.epoch_target = self.state.target();
+        self.adaptive = self.epoch_target.rel_error.is_some()
+            && penumbra_core::integrator::pass::PassPlan::new(&self.scene, &self.settings).is_empty();
+        self.renderer.restart_with(self.scene.clone(), self.settings, self.epoch_target);
         self.shown = None;
+        self.summary = None;
+        self.history.clear();
         self.renderer_done = false;
         self.metrics.restart_at = Some(Instant::now());
         self.metrics.first_pass_pending = true;
     }
 
-    /// Rebuilds the scene from an edited description; on error keeps the current scene.
+    /// Rebuilds the scene from an edited description; on error keeps the current scene. A
+    /// heavy scene builds off the UI thread, and the edit applies to what was last asked for.
     fn edit_desc(&mut self, f: impl FnOnce(&mut SceneDesc) -> bool) {
-        let mut desc = self.scene.desc.clone();
-        if !f(&mut desc) || desc == self.scene.desc {
+        let (base, before) = match &self.pending {
+            Some(Pending { then: Then::Edit { desc, before, .. }, .. }) => ((**desc).clone(), Some(before.clone())),
+            _ => (self.scene.desc.clone(), None),
+        };
+        let mut desc = base.clone();
+        if !f(&mut desc) || desc == base {
             return;
         }
+        self.metrics.edit_at = Some(Instant::now());
+        if is_heavy(&desc) {
+            let before = before.unwrap_or_else(|| Box::new(self.revision()));
+            let (d, path, cache) = (desc.clone(), self.scene.path.clone(), self.cache.clone());
+            let then = Then::Edit { desc: Box::new(desc), before, control: self.edit_control.clone() };
+            self.request(then, Box::new(move || Scene::build(d, &path, &cache).map_err(|e| e.to_string())));
+            return;
+        }
+        self.pending = None;
         match Scene::build(desc, &self.scene.path, &self.cache) {
             Ok(s) => {
+                self.undo.record(self.revision(), self.edit_control.clone());
                 self.state.scene_error = None;
                 self.install(s);
             }
@@ -604,9 +830,94 @@ impl ViewerApp {
         }
     }
 
+    /// Starts a build off the UI thread, superseding any in progress.
+    fn request(&mut self, then: Then, work: rebuild::Work) {
+        self.generation += 1;
+        if self.rebuilder.send(self.generation, work) {
+            self.pending = Some(Pending { generation: self.generation, started: Instant::now(), then });
+        } else {
+            self.state.error("the scene build thread is gone");
+        }
+    }
+
+    /// Installs the newest build when it is done; older ones were superseded and are dropped.
+    fn poll_rebuild(&mut self) {
+        while let Some(b) = self.rebuilder.try_recv() {
+            if self.pending.as_ref().is_none_or(|p| p.generation != b.generation) {
+                continue;
+            }
+            let Some(p) = self.pending.take() else { continue };
+            if self.opts.log_stats {
+                eprintln!("[penumbra] scene build off the UI thread {:.1} ms", b.took.as_secs_f64() * 1e3);
+            }
+            match (p.then, b.result) {
+                (Then::Edit { before, control, .. }, Ok(scene)) => {
+                    self.undo.record(*before, control);
+                    self.state.scene_error = None;
+                    self.install(scene);
+                }
+                (Then::Open(source), Ok(scene)) => self.opened(source, scene),
+                (_, Err(e)) => self.state.error(e),
+            }
+        }
+    }
+
+    /// Everything an edit can change, as it is now.
+    fn revision(&self) -> Revision {
+        Revision { desc: self.scene.desc.clone(), render: self.render.clone(), bookmarks: self.bookmarks.clone() }
+    }
+
+    /// Restores a revision (undo or redo): rebuilds the scene if its description differs,
+    /// restarts if the description or the `[render]` table does.
+    fn restore(&mut self, r: Revision) -> Result<(), String> {
+        let render_changed = r.render != self.render;
+        self.bookmarks = r.bookmarks;
+        if r.desc != self.scene.desc {
+            let scene = Scene::build(r.desc, &self.scene.path, &self.cache).map_err(|e| e.to_string())?;
+            self.render = r.render;
+            self.install(scene);
+        } else if render_changed {
+            self.render = r.render;
+            self.restart();
+        }
+        Ok(())
+    }
+
+    fn undo_redo(&mut self, undo: bool) {
+        // An edit still building is superseded by the undo (it was never recorded).
+        self.pending = None;
+        let current = self.revision();
+        let r = if undo { self.undo.undo(current) } else { self.undo.redo(current) };
+        let Some(r) = r else {
+            self.state.info(if undo { "nothing to undo" } else { "nothing to redo" });
+            return;
+        };
+        if let Err(e) = self.restore(r.clone()) {
+            self.undo.unpop(r, undo);
+            self.state.error(format!("cannot restore: {e}"));
+        }
+    }
+
     fn open(&mut self, source: Source) {
+        if let Source::File(p) = &source
+            && opens_heavy(p)
+        {
+            let (path, cache) = (p.clone(), self.cache.clone());
+            self.state.info(format!("loading {}…", p.display()));
+            self.request(Then::Open(source), Box::new(move || load(&Source::File(path), &cache)));
+            return;
+        }
+        self.pending = None;
         match load(&source, &self.cache) {
-            Ok(scene) => {
+            Ok(scene) => self.opened(source, scene),
+            Err(e) => self.state.error(e),
+        }
+    }
+
+    /// Makes a loaded scene the current one.
+    fn opened(&mut self, source: Source, scene: Scene) {
+        {
+            {
                 self.state.scene_error = None;
                 self.state.selection = Selection::default_for(&scene.desc);
                 self.home_camera = scene.desc.camera.clone();
@@ -620,10 +931,11 @@ impl ViewerApp {
                 let notes = scene.notes.iter().map(|n| format!("\n{n}")).collect::<String>();
                 self.state.info(format!("opened {}{notes}", scene.name()));
                 self.render = scene.desc.render.clone();
+                self.bookmarks = scene.desc.bookmarks.clone();
+                self.undo.clear();
                 self.source = source;
                 self.install(scene);
             }
-            Err(e) => self.state.error(e),
         }
     }
 
@@ -648,6 +960,18 @@ impl ViewerApp {
 
     /// Applies one command from the panels.
     pub fn apply(&mut self, c: Command) {
+        // Drags of one control (a slider, the orbit) group into one undo entry.
+        self.edit_control = match &c {
+            Command::Set(p, _) => Some(format!("{p:?}")),
+            Command::SetColor(p, _) => Some(format!("{p:?}")),
+            Command::Orbit(..) => Some("orbit".into()),
+            Command::Pan(..) => Some("pan".into()),
+            Command::Zoom(_) => Some("zoom".into()),
+            Command::SetPhotons(_) => Some("photons".into()),
+            Command::SetLightSamples(_) => Some("light samples".into()),
+            Command::SetPhotonRadius(_) => Some("photon radius".into()),
+            _ => None,
+        };
         match c {
             Command::Set(p, v) => {
                 let sel = self.state.selection.clone();
@@ -678,7 +1002,9 @@ impl ViewerApp {
                 Some(depth) => {
                     let sel = self.state.selection.clone();
                     self.edit_desc(|d| edit::set(d, &sel, edit::Param::FocusDistance, depth));
-                    self.state.info(format!("focus distance {:.3}", self.scene.camera.focus_distance));
+                    // (A mesh scene is still building: the new value, as the setter clamps it.)
+                    let r = edit::Param::FocusDistance.range();
+                    self.state.info(format!("focus distance {:.3}", depth.clamp(*r.start(), *r.end())));
                 }
                 None => self.state.info("nothing under the cursor to focus on"),
             },
@@ -687,7 +1013,17 @@ impl ViewerApp {
                 self.renderer.set_paused(p);
             }
             Command::UpdateTarget => {
-                self.renderer.set_target(self.state.target());
+                // Adaptive rounds are a function of their noise target (and spp cap): a new
+                // one starts them over; the uniform passes just stop at a new target.
+                let target = self.state.target();
+                if self.adaptive || (target.rel_error.is_some() && target != self.epoch_target) {
+                    if target != self.epoch_target {
+                        self.restart();
+                    }
+                } else {
+                    self.renderer.set_target(target);
+                    self.epoch_target = target;
+                }
                 self.renderer_done = false;
             }
             Command::UpdateResolution => {
@@ -699,6 +1035,68 @@ impl ViewerApp {
             Command::Open(p) => self.open(Source::File(p)),
             Command::SaveSceneAs(p) => self.save_scene(&p),
             Command::Export => self.export(),
+            Command::LoadReference(p) => match read_exr(&p) {
+                Ok(img) => {
+                    let name =
+                        p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned());
+                    self.state.info(format!("reference {name}: {}x{}", img.width, img.height));
+                    self.reference = Some((name, img));
+                }
+                Err(e) => self.state.error(format!("cannot load the reference: {e}")),
+            },
+            Command::ClearReference => self.reference = None,
+            Command::Snapshot(slot) => match self.shown.clone().filter(|f| !f.preview) {
+                Some(frame) => {
+                    let meta = crate::export::metadata(
+                        &self.scene,
+                        &self.settings,
+                        &frame,
+                        self.state.display,
+                        &self.state.selection,
+                    );
+                    self.state.info(format!("kept {} spp as {}", frame.spp, slot.name()));
+                    self.state.slots[slot.index()] = Some(Snapshot { frame, meta });
+                }
+                None => self.state.error("no full pass of the current settings yet: nothing to keep"),
+            },
+            Command::ClearSnapshot(slot) => self.state.slots[slot.index()] = None,
+            Command::SetColor(p, rgb) => {
+                let sel = self.state.selection.clone();
+                self.edit_desc(|d| edit::set_color(d, &sel, p, rgb));
+            }
+            Command::SetRegion(region) => {
+                if self.renderer.set_region(region) {
+                    self.renderer_done = false;
+                } else {
+                    self.state.error("the region has no pixel inside the image");
+                }
+            }
+            Command::Undo => self.undo_redo(true),
+            Command::Redo => self.undo_redo(false),
+            Command::AddBookmark(name) => {
+                self.undo.record(self.revision(), None);
+                let camera = self.scene.desc.camera.clone();
+                match self.bookmarks.iter_mut().find(|b| b.name == name) {
+                    Some(b) => b.camera = camera,
+                    None => self.bookmarks.push(BookmarkDesc { name: name.clone(), camera }),
+                }
+                self.state.info(format!("bookmark {name} saved (File > Save scene as keeps it)"));
+            }
+            Command::RecallBookmark(i) => {
+                if let Some(b) = self.bookmarks.get(i) {
+                    let camera = b.camera.clone();
+                    self.edit_desc(|d| {
+                        d.camera = camera;
+                        true
+                    });
+                }
+            }
+            Command::DeleteBookmark(i) => {
+                if i < self.bookmarks.len() {
+                    self.undo.record(self.revision(), None);
+                    self.bookmarks.remove(i);
+                }
+            }
             Command::SetIntegrator(k) => self.edit_render(|r| r.integrator = k),
             Command::SetPhotons(n) => self.edit_render(|r| r.photons = n),
             Command::SetLightSamples(k) => self.edit_render(|r| r.light_samples = k),
@@ -716,6 +1114,7 @@ impl ViewerApp {
         }
         match RenderSettings::resolve(&render, &self.scene).validate() {
             Ok(()) => {
+                self.undo.record(self.revision(), self.edit_control.clone());
                 self.render = render;
                 self.restart();
             }
@@ -724,7 +1123,8 @@ impl ViewerApp {
     }
 
     fn save_scene(&mut self, path: &Path) {
-        let desc = SceneDesc { render: self.render.clone(), ..self.scene.desc.clone() };
+        let desc =
+            SceneDesc { render: self.render.clone(), bookmarks: self.bookmarks.clone(), ..self.scene.desc.clone() };
         let result = toml::to_string(&desc)
             .map_err(|e| e.to_string())
             .and_then(|text| write_atomic(path, text.as_bytes()).map_err(|e| e.to_string()));

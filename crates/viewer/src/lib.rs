@@ -3,9 +3,15 @@
 #![forbid(unsafe_code)]
 
 pub mod app;
+pub mod compare;
+pub mod convergence;
 pub mod edit;
 pub mod export;
+pub mod inspect;
+pub mod look;
 pub mod orbit;
+pub mod rebuild;
 pub mod scenes;
 pub mod state;
 pub mod ui;
+pub mod undo;

@@ -1,6 +1,9 @@
 //! UI state: what the user chose, apart from runtime handles (renderer, textures, files).
 
-use crate::edit::{Param, Selection};
+use crate::compare::{Mode, Pair, Slot, Snapshot};
+use crate::edit::{ColorParam, Param, Selection};
+use crate::inspect::ViewMode;
+use crate::look::Look;
 use penumbra_core::{Display, Target};
 use std::path::PathBuf;
 
@@ -16,6 +19,22 @@ pub const MAX_SIDE: u32 = 4096;
 pub struct UiState {
     /// Exposure and tone curve: display only, never restarts the render.
     pub display: Display,
+    /// Image or inspect view: display only.
+    pub view: ViewMode,
+    /// Pixel under the cursor (or last clicked), read by the pixel inspector.
+    pub probe: Option<(u32, u32)>,
+    /// Snapshot slots A and B.
+    pub slots: [Option<Snapshot>; 2],
+    /// How A and B are shown.
+    pub compare: Mode,
+    /// Difference at the top of the difference view's scale.
+    pub diff_scale: f32,
+    /// A drag on the image is moving the split line (it started on the line).
+    pub dragging_split: bool,
+    /// A drag on the image draws the render region (instead of orbiting).
+    pub drawing_region: bool,
+    /// The pixel where the region drag started.
+    pub region_start: Option<(u32, u32)>,
     /// Stop refining at this many samples per pixel (0 = never).
     pub target_spp: u32,
     /// Stop refining when the relative noise falls below this (0 = never).
@@ -28,12 +47,18 @@ pub struct UiState {
     pub resolution_scale: f32,
     /// Path typed in File > Open.
     pub open_path: String,
+    /// Name typed for a new camera bookmark.
+    pub bookmark_name: String,
     /// Path typed in "Save scene as".
     pub save_path: String,
     /// Folder exports are written to.
     pub export_dir: String,
     /// Whether the "Open file" window is shown.
     pub show_open: bool,
+    /// Path typed in File > Load reference.
+    pub reference_path: String,
+    /// Whether the "Load reference" window is shown.
+    pub show_reference: bool,
     /// Last message for the user: (text, is_error).
     pub message: Option<(String, bool)>,
     /// Error of the last reload or edit that failed (the last good scene stays on screen).
@@ -44,15 +69,26 @@ impl Default for UiState {
     fn default() -> Self {
         Self {
             display: Display::default(),
+            view: ViewMode::default(),
+            probe: None,
+            slots: [None, None],
+            compare: Mode::Off,
+            diff_scale: 0.05,
+            dragging_split: false,
+            drawing_region: false,
+            region_start: None,
             target_spp: 1024,
             target_noise: 0.0,
             paused: false,
             selection: Selection::default(),
             resolution_scale: 1.0,
             open_path: String::new(),
+            bookmark_name: String::new(),
             save_path: "scene-edited.toml".into(),
             export_dir: ".".into(),
             show_open: false,
+            reference_path: String::new(),
+            show_reference: false,
             message: None,
             scene_error: None,
         }
@@ -67,6 +103,21 @@ impl UiState {
             spp: (self.target_spp > 0).then_some(self.target_spp),
             rel_error: (self.target_noise > 0.0).then_some(f64::from(self.target_noise)),
         }
+    }
+
+    /// What the image panel shows besides the frame.
+    #[must_use]
+    pub fn look(&self) -> Look {
+        let pair = match (&self.slots, self.compare) {
+            (_, Mode::Off) | ([None, _], _) => None,
+            ([Some(a), b], mode) => Some(Pair {
+                a: a.frame.clone(),
+                b: b.as_ref().map(|b| b.frame.clone()),
+                mode,
+                diff_scale: self.diff_scale,
+            }),
+        };
+        Look { display: self.display, view: self.view, pair }
     }
 
     /// Sets an informational message.
@@ -111,6 +162,28 @@ pub enum Command {
     Open(PathBuf),
     /// Write the current description as TOML.
     SaveSceneAs(PathBuf),
+    /// Set a colour of the selected light or material (rebuild and restart).
+    SetColor(ColorParam, [f32; 3]),
+    /// Undo the last edit of the scene description, `[render]` or bookmarks.
+    Undo,
+    /// Redo the last undone edit.
+    Redo,
+    /// Save the current camera as a named bookmark.
+    AddBookmark(String),
+    /// Set the camera to a bookmark's.
+    RecallBookmark(usize),
+    /// Forget a bookmark.
+    DeleteBookmark(usize),
+    /// Refine only this rectangle of pixels (`None`: the whole frame again).
+    SetRegion(Option<penumbra_core::render::Block>),
+    /// Keep the frame on screen, with its settings, in a slot.
+    Snapshot(Slot),
+    /// Empty a slot.
+    ClearSnapshot(Slot),
+    /// Load a linear EXR as the reference of the true error.
+    LoadReference(PathBuf),
+    /// Forget the reference.
+    ClearReference,
     /// Export the displayed frame as PNG + EXR into [`UiState::export_dir`].
     Export,
     /// Set the scene's integrator (`[render] integrator`; rebuild and restart).

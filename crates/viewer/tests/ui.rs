@@ -5,23 +5,30 @@
 
 use egui::{Modifiers, Pos2, Role};
 use egui_kittest::Harness;
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 use penumbra_core::image_io::{read_exr, read_exr_attributes, read_png_text};
 use penumbra_viewer::app::{Options, Source, ViewerApp};
+use penumbra_viewer::compare::Mode;
+use penumbra_viewer::edit::{ColorParam, Param};
+use penumbra_viewer::inspect::ViewMode;
+use penumbra_viewer::state::Command;
 use penumbra_viewer::ui::IMAGE_LABEL;
+use penumbra_viewer::ui::convergence::PLOT_LABEL;
+use penumbra_viewer::ui::inspect::{HISTOGRAM_LABEL, PROBE_PREFIX};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 const TIMEOUT: Duration = Duration::from_secs(60);
 
 fn options() -> Options {
-    Options { threads: 2, resolution_scale: 0.15, log_stats: false, auto_edit: None, continuous: false }
+    Options { threads: 2, resolution_scale: 0.15, log_stats: false, auto_edit: None, continuous: false, show: None }
 }
 
 fn harness(source: Option<Source>) -> Harness<'static, ViewerApp> {
     let app = ViewerApp::new(source, options()).expect("scene loads");
     let mut h =
-        Harness::builder().with_size([1100.0, 1000.0]).build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
+        // Tall enough for every control without scrolling (the layout at 1280x720 has its own test).
+        Harness::builder().with_size([1280.0, 1700.0]).build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
     h.run_steps(2);
     h
 }
@@ -117,6 +124,11 @@ fn every_scene1_slider_restarts_and_changes_the_image() {
         ("Light y", 2.5),
         ("Light z", -6.0),
         ("Light radius", 4.0),
+        ("Light power", 3000.0),
+        ("IOR", 2.2),
+        ("f-number", 1.0),
+        ("Aperture blades", 5.0),
+        ("Blade rotation", 30.0),
         ("Light samples per hit", 1.0),
     ] {
         check_slider_restarts(&mut h, label, value);
@@ -477,7 +489,8 @@ fn big_frames_are_tonemapped_off_the_ui_thread() {
     // 960x540 is above the synchronous tonemapping limit.
     let app = ViewerApp::new(None, Options { resolution_scale: 1.5, ..options() }).unwrap();
     let mut h =
-        Harness::builder().with_size([1100.0, 1000.0]).build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
+        // Tall enough for every control without scrolling (the layout at 1280x720 has its own test).
+        Harness::builder().with_size([1280.0, 1700.0]).build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
     assert_eq!((h.state().settings().width, h.state().settings().height), (960, 540));
     step_until(&mut h, "the coarse preview", |a| a.shown().is_some());
     let shown = h.state().shown().unwrap().clone();
@@ -492,4 +505,413 @@ fn big_frames_are_tonemapped_off_the_ui_thread() {
     let epoch = h.state().epoch();
     step_until(&mut h, "a frame of the new epoch", |a| a.shown().is_some());
     assert_eq!(h.state().shown().unwrap().epoch, epoch);
+}
+
+/// A harness whose renderer stops at exactly `spp` (the target is set, then a restart makes
+/// every pass claimed under it), settled there.
+fn harness_at(source: Option<Source>, spp: u32) -> Harness<'static, ViewerApp> {
+    let mut h = harness(source);
+    h.state_mut().state.target_spp = spp;
+    h.state_mut().apply(Command::UpdateTarget);
+    let a = h.state().scene().camera.aperture_radius;
+    h.state_mut().apply(Command::Set(Param::Aperture, a + 0.01));
+    step_until(&mut h, "the target", |a| a.finished() && a.shown_spp() >= spp);
+    assert_eq!(settle_idle(&mut h, "the target"), spp);
+    h
+}
+
+/// Moves the pointer over image point (u, v) ∈ [0, 1]² (no click: a click also focuses).
+fn hover_image(h: &mut Harness<'_, ViewerApp>, u: f32, v: f32) {
+    let r = h.get_by_label(IMAGE_LABEL).rect();
+    h.event(egui::Event::PointerMoved(Pos2::new(r.min.x + u * r.width(), r.min.y + v * r.height())));
+    h.run_steps(2);
+}
+
+#[test]
+fn pixel_inspector_reports_the_film_under_the_cursor() {
+    let mut h = harness_at(None, 8);
+    hover_image(&mut h, 0.3, 0.6);
+    let (_, _, film) = h.state().renderer().film();
+    let (x, y) = h.state().state.probe.expect("the click set the probe");
+    let s = h.state().settings();
+    assert_eq!((x, y), ((0.3 * s.width as f32) as u32, (0.6 * s.height as f32) as u32));
+    let i = (y * film.width + x) as usize;
+    let m = film.mean(i);
+    let node = h.get_by_label_contains(PROBE_PREFIX);
+    let text = node.accesskit_node().label().filter(|l| !l.is_empty()).or_else(|| node.value()).unwrap_or_default();
+    let expected = format!("pixel ({x}, {y}): RGB {:.4} {:.4} {:.4}", m.x, m.y, m.z);
+    assert!(text.starts_with(&expected), "inspector shows {text:?}, the film has {expected:?}");
+    assert!(text.contains(&format!("{} spp", film.count[i])), "{text}");
+}
+
+#[test]
+fn inspect_views_redraw_without_restarting() {
+    let mut h = harness_at(None, 4);
+    let epoch = h.state().epoch();
+    h.get_by_label(HISTOGRAM_LABEL);
+    for mode in ViewMode::ALL.into_iter().rev() {
+        h.get_by_label(mode.label()).click();
+        h.run_steps(2);
+        assert_eq!(h.state().shown_look().view, mode, "{mode:?} is not on screen");
+    }
+    assert_eq!(h.state().epoch(), epoch, "changing the view restarted the render");
+    assert_eq!(h.state().shown_spp(), 4);
+}
+
+#[test]
+fn convergence_panel_plots_estimated_and_true_error() {
+    let mut h = harness_at(None, 4);
+    h.get_by_label(PLOT_LABEL);
+    let dir = temp_dir("reference");
+    let f = h.state().shown().unwrap().clone();
+    let path = dir.join("ref.exr");
+    penumbra_core::image_io::write_exr(&path, f.width, f.height, &f.rgb, &[]).unwrap();
+    h.get_by_label("File").click();
+    h.run_steps(2);
+    h.get_by_label("Load reference…").click();
+    h.run_steps(2);
+    h.state_mut().state.reference_path = path.display().to_string();
+    h.get_by_role_and_label(Role::Button, "Load").click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("true, against ref.exr").is_some(), "{:?}", h.state().state.message);
+    h.state_mut().state.target_spp = 32;
+    h.state_mut().apply(Command::UpdateTarget);
+    step_until(&mut h, "32 spp", |a| a.finished() && a.shown_spp() >= 32);
+    settle_idle(&mut h, "32 spp");
+    let hist = h.state().history();
+    let last = *hist.points.last().unwrap();
+    assert_eq!(last.spp, 32);
+    let shown = h.state().shown().unwrap();
+    let expected = penumbra_core::metrics::compare(&shown.rgb, &f.rgb, None).rel_rmse;
+    assert_eq!(last.true_error, Some(expected), "true error of the last frame");
+    assert!(expected > 0.0 && last.estimated == shown.rel_error);
+    for p in &hist.points {
+        assert_eq!(p.true_error.is_some(), p.spp > 4, "only frames after the reference was loaded have a true error");
+    }
+    let b = hist.slope().expect("a slope from 8, 16, 24, 32 spp");
+    assert!(b < 0.0, "the error falls with time (slope {b})");
+    // A restart starts a new curve; a reference of another size is refused by name.
+    h.state_mut().apply(Command::Set(Param::Aperture, 0.3));
+    assert!(h.state().history().points.is_empty());
+    let small = dir.join("small.exr");
+    penumbra_core::image_io::write_exr(&small, 2, 2, &[0.5; 12], &[]).unwrap();
+    h.state_mut().apply(Command::LoadReference(small));
+    step_until(&mut h, "a frame", |a| !a.history().points.is_empty());
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("small.exr is 2x2, not the render's size").is_some());
+    h.state_mut().apply(Command::LoadReference(dir.join("missing.exr")));
+    let (m, is_error) = h.state().state.message.clone().unwrap();
+    assert!(is_error && m.contains("missing.exr"), "{m}");
+}
+
+/// The image on screen, recomposed from the frame and look on screen (the texture itself lives
+/// on the GPU; `compose` is what filled it).
+fn on_screen(h: &Harness<'_, ViewerApp>) -> Vec<u8> {
+    let a = h.state();
+    penumbra_viewer::look::compose(a.shown().unwrap(), &a.shown_look()).as_raw().to_vec()
+}
+
+#[test]
+fn ab_snapshot_then_edit_flip_split_and_difference() {
+    let mut h = harness_at(None, 8);
+    h.get_by_label("Keep as A").click();
+    h.run_steps(2);
+    let a = h.state().state.slots[0].clone().expect("A kept").frame;
+    h.state_mut().apply(Command::Set(Param::LightX, 6.0));
+    step_until(&mut h, "B at the target", |a| a.finished() && a.shown_spp() >= 8);
+    settle_idle(&mut h, "B");
+    let b = h.state().shown().unwrap().clone();
+    let differ: Vec<bool> = a.rgb.chunks(3).zip(b.rgb.chunks(3)).map(|(x, y)| x != y).collect();
+    assert!(differ.iter().any(|&d| d), "A == B after moving the light");
+
+    h.get_by_label("Difference").click();
+    h.run_steps(2);
+    let rgba = on_screen(&h);
+    for (i, (p, &d)) in rgba.chunks(4).zip(&differ).enumerate() {
+        assert_eq!(p[..3] != [0, 0, 0], d, "pixel {i}: difference view {:?}, A and B differ: {d}", &p[..3]);
+    }
+
+    h.get_by_label("Flip").click();
+    h.run_steps(2);
+    let look = h.state().shown_look();
+    let view_a = penumbra_viewer::inspect::view_rgba(&a, look.view, look.display);
+    assert_eq!(on_screen(&h), view_a, "flip shows A first");
+    h.key_press(egui::Key::Space);
+    h.run_steps(2);
+    assert_eq!(on_screen(&h), penumbra_viewer::inspect::view_rgba(&b, look.view, look.display), "space flips to B");
+
+    // Split: a drag that starts on the line moves it (and does not orbit the camera).
+    h.get_by_label("Split").click();
+    h.run_steps(2);
+    let epoch = h.state().epoch();
+    let r = h.get_by_label(IMAGE_LABEL).rect();
+    let y = r.center().y;
+    let (from, to) = (Pos2::new(r.center().x, y), Pos2::new(r.min.x + 0.25 * r.width(), y));
+    h.event(egui::Event::PointerMoved(from));
+    h.event(egui::Event::PointerButton {
+        pos: from,
+        button: egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: Modifiers::default(),
+    });
+    h.step();
+    for k in 1..=5 {
+        h.event(egui::Event::PointerMoved(from + (to - from) * (k as f32 / 5.0)));
+        h.step();
+    }
+    h.event(egui::Event::PointerButton {
+        pos: to,
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: Modifiers::default(),
+    });
+    h.run_steps(2);
+    let Mode::Split(at) = h.state().state.compare else { panic!("not split") };
+    assert!((at - 0.25).abs() < 0.02, "split at {at}");
+    assert_eq!(h.state().epoch(), epoch, "dragging the split line moved the camera");
+    let w = b.width as usize;
+    let cut = (at * w as f32).round() as usize;
+    let shown = on_screen(&h);
+    let va = penumbra_viewer::inspect::view_rgba(&a, look.view, look.display);
+    let vb = penumbra_viewer::inspect::view_rgba(&b, look.view, look.display);
+    for (row, ((s, ra), rb)) in shown.chunks(4 * w).zip(va.chunks(4 * w)).zip(vb.chunks(4 * w)).enumerate() {
+        assert_eq!(&s[..4 * cut], &ra[..4 * cut], "row {row}: left of the line is A");
+        assert_eq!(&s[4 * cut..], &rb[4 * cut..], "row {row}: right of the line is B");
+    }
+    // Keeping B too lists the settings that differ.
+    h.get_by_label("Keep as B").click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("Settings that differ (").is_some());
+    let d = penumbra_viewer::compare::differing_settings(
+        &h.state().state.slots[0].as_ref().unwrap().meta,
+        &h.state().state.slots[1].as_ref().unwrap().meta,
+    );
+    assert!(d.iter().any(|(k, _, _)| k == "penumbra.light_x"), "{d:?}");
+}
+
+#[test]
+fn undo_and_redo_restore_the_scene_description_exactly() {
+    let mut h = harness(None);
+    settled(&mut h);
+    let (d0, r0) = (h.state().scene().desc.clone(), h.state().render_desc().clone());
+    h.get_by_role_and_label(Role::Slider, "Light x").set_value_accesskit(7.0);
+    h.step();
+    let d1 = h.state().scene().desc.clone();
+    assert_ne!(d1, d0);
+    h.state_mut().apply(Command::SetColor(ColorParam::Diffuse, [0.1, 0.9, 0.2]));
+    h.state_mut().apply(Command::SetIntegrator(penumbra_core::IntegratorKind::Path));
+    let (d2, r2) = (h.state().scene().desc.clone(), h.state().render_desc().clone());
+    assert_ne!(d2, d1);
+    assert_ne!(r2, r0);
+    // Undo walks back one edit at a time (the integrator, the colour, the light), each a restart.
+    let mut expect = vec![(d2.clone(), r0.clone()), (d1.clone(), r0.clone()), (d0.clone(), r0.clone())];
+    for (k, (d, r)) in expect.drain(..).enumerate() {
+        let epoch = h.state().epoch();
+        h.key_press_modifiers(Modifiers::COMMAND, egui::Key::Z);
+        h.run_steps(2);
+        assert_eq!(h.state().scene().desc, d, "undo {k}: scene description");
+        assert_eq!(*h.state().render_desc(), r, "undo {k}: [render]");
+        assert!(h.state().epoch() > epoch, "undo {k} did not restart");
+    }
+    h.key_press_modifiers(Modifiers::COMMAND, egui::Key::Z);
+    h.run_steps(2);
+    assert_eq!(h.state().scene().desc, d0, "nothing left to undo");
+    for _ in 0..3 {
+        h.key_press_modifiers(Modifiers::COMMAND | Modifiers::SHIFT, egui::Key::Z);
+        h.run_steps(2);
+    }
+    assert_eq!((&h.state().scene().desc, h.state().render_desc()), (&d2, &r2), "redo returns to the last edit");
+    assert_eq!(h.state().settings().integrator, penumbra_core::IntegratorKind::Path);
+    let rgb = settled(&mut h);
+    assert!(rgb.iter().all(|c| c.is_finite()));
+}
+
+#[test]
+fn camera_bookmarks_recall_and_are_saved_with_the_scene() {
+    let mut h = harness(None);
+    let home = h.state().scene().desc.camera.clone();
+    h.state_mut().state.bookmark_name = "front".into();
+    h.run_steps(1);
+    h.get_by_role_and_label(Role::Button, "Save view").click();
+    h.run_steps(2);
+    assert_eq!(h.state().bookmarks().len(), 1);
+    h.state_mut().apply(Command::Orbit(0.8, 0.2));
+    assert_ne!(h.state().scene().desc.camera, home);
+    h.run_steps(1);
+    let epoch = h.state().epoch();
+    h.get_by_role_and_label(Role::Button, "View front").click();
+    h.run_steps(2);
+    assert_eq!(h.state().scene().desc.camera, home, "the bookmark restores the camera");
+    assert!(h.state().epoch() > epoch);
+    let dir = temp_dir("bookmarks");
+    let path = dir.join("with-bookmarks.toml");
+    h.state_mut().apply(Command::SaveSceneAs(path.clone()));
+    let saved = penumbra_core::Scene::load(&path).unwrap();
+    assert_eq!(saved.desc.bookmarks.len(), 1);
+    assert_eq!(saved.desc.bookmarks[0].name, "front");
+    assert_eq!(saved.desc.bookmarks[0].camera, home);
+    // Opening the saved file lists its bookmarks; deleting one is an edit undo brings back.
+    h.state_mut().apply(Command::Open(path));
+    assert_eq!(h.state().bookmarks().len(), 1);
+    h.run_steps(1);
+    h.get_by_role_and_label(Role::Button, "Delete front").click();
+    h.run_steps(2);
+    assert!(h.state().bookmarks().is_empty());
+    h.state_mut().apply(Command::Undo);
+    assert_eq!(h.state().bookmarks().len(), 1);
+}
+
+/// Drags with the primary button from image point `a` to `b` (fractions of the image).
+fn drag_image(h: &mut Harness<'_, ViewerApp>, a: (f32, f32), b: (f32, f32)) {
+    let r = h.get_by_label(IMAGE_LABEL).rect();
+    let at = |(u, v): (f32, f32)| Pos2::new(r.min.x + u * r.width(), r.min.y + v * r.height());
+    let (from, to) = (at(a), at(b));
+    h.event(egui::Event::PointerMoved(from));
+    h.event(egui::Event::PointerButton {
+        pos: from,
+        button: egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: Modifiers::default(),
+    });
+    h.step();
+    for k in 1..=5 {
+        h.event(egui::Event::PointerMoved(from + (to - from) * (k as f32 / 5.0)));
+        h.step();
+    }
+    h.event(egui::Event::PointerButton {
+        pos: to,
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: Modifiers::default(),
+    });
+    h.run_steps(2);
+}
+
+#[test]
+fn a_drawn_region_refines_only_inside_and_clearing_resumes_the_frame() {
+    let mut h = harness_at(None, 4);
+    let (_, _, before) = h.state().renderer().film();
+    let epoch = h.state().epoch();
+    h.get_by_label("Draw region").click();
+    h.run_steps(1);
+    drag_image(&mut h, (0.2, 0.3), (0.6, 0.7));
+    assert_eq!(h.state().epoch(), epoch, "drawing a region moved the camera");
+    let region = h.state().renderer().region().expect("the drag set a region");
+    let s = *h.state().settings();
+    let px = |f: f32, n: u32| (f * n as f32) as u32;
+    assert_eq!((region.x0, region.y0), (px(0.2, s.width), px(0.3, s.height)));
+    assert_eq!((region.x0 + region.w - 1, region.y0 + region.h - 1), (px(0.6, s.width), px(0.7, s.height)));
+    h.state_mut().state.target_spp = 12;
+    h.state_mut().apply(Command::UpdateTarget);
+    step_until(&mut h, "the region at 12 spp", |a| a.finished() && a.shown_spp() >= 12);
+    settle_idle(&mut h, "the region");
+    let (_, _, film) = h.state().renderer().film();
+    for y in 0..s.height {
+        for x in 0..s.width {
+            let i = (y * s.width + x) as usize;
+            if region.contains(x, y) {
+                assert_eq!(film.count[i], 12, "({x}, {y}) inside");
+            } else {
+                assert_eq!(
+                    (film.sum[i], film.count[i]),
+                    (before.sum[i], before.count[i]),
+                    "({x}, {y}) outside changed"
+                );
+            }
+        }
+    }
+    // The samples view shows the two counts.
+    assert_eq!(penumbra_viewer::inspect::sample_range(h.state().shown().unwrap()), (4, 12));
+    h.get_by_label("Clear region").click();
+    h.run_steps(1);
+    assert!(h.state().renderer().region().is_none());
+    step_until(&mut h, "the whole frame at 12 spp", |a| a.shown().is_some_and(|f| f.count.iter().all(|&n| n == 12)));
+    settle_idle(&mut h, "the whole frame");
+    let (_, _, film) = h.state().renderer().film();
+    let (direct, _) = penumbra_core::render_range(h.state().scene(), &s, 0..12, 1, None);
+    assert!(film == direct, "the image after a region and its catch-up differs from samples 0..12 rendered at once");
+}
+
+#[test]
+fn heavy_scenes_build_off_the_ui_thread_and_newer_edits_supersede() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/models/crates.toml");
+    let mut h = harness(None);
+    h.state_mut().apply(Command::Open(path.clone()));
+    // The model loads on the helper thread; the default scene stays on screen meanwhile.
+    step_until(&mut h, "the crates scene", |a| *a.source() == Source::File(path.clone()));
+    settled(&mut h);
+    let (epoch, d0) = (h.state().epoch(), h.state().scene().desc.clone());
+    // Two edits before the UI polls: the second applies on top of the first and supersedes
+    // its build, so only one scene is installed.
+    h.state_mut().apply(Command::Set(Param::Aperture, 0.2));
+    h.state_mut().apply(Command::Set(Param::FocusDistance, 3.0));
+    assert_eq!(h.state().epoch(), epoch, "a heavy edit restarted before its scene was built");
+    assert!(h.state().shown().is_some(), "the last frame left the screen during the build");
+    step_until(&mut h, "the edited scene", |a| a.epoch() > epoch);
+    h.run_steps(2);
+    assert_eq!(h.state().epoch(), epoch + 1, "the superseded build was installed too");
+    let c = &h.state().scene().desc.camera;
+    assert_eq!((c.aperture_radius, c.focus_distance), (Some(0.2), Some(3.0)));
+    let rgb = settled(&mut h);
+    assert!(rgb.iter().all(|c| c.is_finite()));
+    h.state_mut().apply(Command::Undo);
+    assert_eq!(h.state().scene().desc, d0, "undo restores the scene before both edits");
+}
+
+#[test]
+fn at_1280x720_sections_collapse_and_the_image_keeps_its_aspect() {
+    let app = ViewerApp::new(None, options()).expect("scene loads");
+    let mut h = Harness::builder().with_size([1280.0, 720.0]).build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
+    h.run_steps(3);
+    let left = ["Camera", "Material", "Light", "Integrator", "Display (no restart)", "Refinement", "Files"];
+    let header =
+        |h: &Harness<'_, ViewerApp>, name: &str| h.get_by_role_and_label(Role::DisclosureTriangle, name).rect();
+    // Open, the sections are taller than the window (the panel scrolls); collapsing those in
+    // view brings the rest up, until every header is in the window.
+    for name in left {
+        if header(&h, name).max.y <= 720.0 {
+            h.get_by_role_and_label(Role::DisclosureTriangle, name).click();
+            h.run_steps(2);
+        }
+    }
+    for name in left.iter().chain(&["Convergence", "A/B", "Inspect"]) {
+        let r = header(&h, name);
+        assert!(r.min.y >= 0.0 && r.max.y <= 720.0, "{name} header out of the window: {r:?}");
+    }
+    // Opened again, a section's first control is in reach.
+    h.get_by_role_and_label(Role::DisclosureTriangle, "Files").click();
+    h.run_steps(2);
+    let r = h.get_by_role_and_label(Role::Button, "Export PNG + EXR (Ctrl+S)").rect();
+    assert!(r.max.y <= 720.0, "Export is out of the window: {r:?}");
+    let img = h.get_by_label(IMAGE_LABEL).rect();
+    let s = *h.state().settings();
+    let aspect = s.width as f32 / s.height as f32;
+    assert!((img.width() / img.height() - aspect).abs() < 0.02, "image {img:?} lost the aspect {aspect}");
+    assert!(img.width() > 400.0, "the image is too small at 1280x720: {img:?}");
+    assert!(img.max.y <= 720.0 && img.min.y >= 0.0);
+}
+
+#[test]
+fn target_noise_refines_by_the_adaptive_rounds_of_render_noise() {
+    use penumbra_core::adaptive::{AdaptiveTarget, DEFAULT_MIN_SPP, render_adaptive};
+    let mut h = harness(None);
+    h.get_by_role_and_label(Role::Slider, "Target noise").set_value_accesskit(0.05);
+    h.step();
+    let epoch = h.state().epoch();
+    assert!(epoch > 1, "a noise target restarts (the rounds are a function of it)");
+    step_until(&mut h, "the noise target", |a| a.finished() && a.shown().is_some_and(|f| !f.preview));
+    settle_idle(&mut h, "the noise target");
+    assert_eq!(h.state().epoch(), epoch);
+    let (_, _, film) = h.state().renderer().film();
+    let s = *h.state().settings();
+    let goal = AdaptiveTarget { rel_error: 0.05, min_spp: DEFAULT_MIN_SPP, max_spp: 1024, deadline: None };
+    let cli = render_adaptive(h.state().scene(), &s, &goal, 1);
+    assert!(film == cli.state.film, "the viewer's image differs from render --noise 0.05 --spp 1024");
+    let (lo, hi) = penumbra_viewer::inspect::sample_range(h.state().shown().unwrap());
+    assert!(hi > lo, "every pixel got {lo} samples");
+    assert!(h.query_by_label_contains("(adaptive rounds)").is_some());
+    // Dropping the noise target goes back to uniform passes (a restart).
+    h.get_by_role_and_label(Role::Slider, "Target noise").set_value_accesskit(0.0);
+    h.step();
+    assert!(h.state().epoch() > epoch);
 }

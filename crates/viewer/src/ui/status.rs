@@ -20,7 +20,8 @@ pub fn bar(ui: &mut egui::Ui, state: &UiState, view: &View<'_>) {
                 ui.separator();
                 // One sample per pixel has no variance estimate (the core reports 0).
                 if f.spp >= 2 && f.rel_error.is_finite() {
-                    ui.label(format!("noise {:.2} %", f.rel_error * 100.0));
+                    let how = if view.adaptive { " (adaptive rounds)" } else { "" };
+                    ui.label(format!("noise {:.2} %{how}", f.rel_error * 100.0));
                 } else {
                     ui.label("noise -");
                 }
@@ -28,6 +29,13 @@ pub fn bar(ui: &mut egui::Ui, state: &UiState, view: &View<'_>) {
             None => {
                 ui.label("0 spp (restarting)");
             }
+        }
+        if let Some(t) = view.rebuilding {
+            ui.separator();
+            ui.spinner();
+            // Scene::build reports no fraction done: the time so far tells a slow build from
+            // a stuck one, and the last frame stays on screen meanwhile.
+            ui.label(format!("building the scene… {t:.1} s"));
         }
         ui.separator();
         ui.label(format!("{}x{} · epoch {}", view.settings.width, view.settings.height, view.epoch));
