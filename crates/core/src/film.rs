@@ -132,6 +132,31 @@ impl Film {
         }
     }
 
+    /// Estimated relative RMSE of this film's image when `first` holds the first half of every
+    /// pixel's samples (the same film at half the count): the halves' means A and B give
+    /// E|A − B|² = 4·Var((A + B)/2) per channel. Unlike the sample variance, this holds for
+    /// low-discrepancy samples, whose means converge faster than 1/√n when each half is a net of
+    /// its own (a prefix of a power-of-two count). Pixels whose counts are not in that ratio
+    /// count as exact; infinite for a black image with noise.
+    #[must_use]
+    pub fn half_difference_error(&self, first: &Film) -> f64 {
+        let (mut e2, mut mean) = (0.0f64, 0.0f64);
+        for i in 0..self.len() {
+            let n = self.count[i];
+            mean += f64::from(self.mean(i).element_sum()) / 3.0;
+            if n >= 2 && first.count[i] * 2 == n {
+                // A − B from the exact sums: (ΣA − (Σ − ΣA)) / (n/2).
+                let k = 1.0 / (SCALE * f64::from(n / 2));
+                let d2: f64 = (0..3).map(|c| to_f64(2 * first.sum[i][c] - self.sum[i][c]) * k).map(|d| d * d).sum();
+                e2 += d2 / 12.0;
+            }
+        }
+        if mean <= 0.0 {
+            return if e2 == 0.0 { 0.0 } else { f64::INFINITY };
+        }
+        (e2 / self.len() as f64).sqrt() / (mean / self.len() as f64)
+    }
+
     /// Mean radiance of pixel `i` (zero with no samples).
     #[must_use]
     pub fn mean(&self, i: usize) -> Vec3A {

@@ -495,6 +495,11 @@ struct Accum {
     rounds: Option<Rounds>,
     /// The blocks of the current pass (those of the region with work).
     pass_blocks: Arc<Vec<Block>>,
+    /// The film at the last power-of-two spp of the whole image (the first half of the next
+    /// one's samples), and the half-difference estimate made at the last power of two: (spp,
+    /// relative error).
+    half: Option<Film>,
+    half_estimate: Option<(u32, f64)>,
 }
 
 impl Accum {
@@ -508,6 +513,27 @@ impl Accum {
                 .min()
                 .unwrap_or(0),
         }
+    }
+
+    /// The noise figure of the film just committed when it is the whole image at one count
+    /// (no region, no rounds): the sample variance overstates the error of low-discrepancy
+    /// samples (2.2-3.8x on the kit's direct-lighting scenes with Sobol'), so from 2 spp on it
+    /// is the half-difference of the last power-of-two count (each half a net), scaled by
+    /// sqrt(n/spp) up to the next. `None` for other films (their sample variance is used).
+    fn half_difference(&mut self) -> Option<f64> {
+        let spp = self.spp;
+        if self.film.count.iter().any(|&c| c != spp) {
+            self.half = None;
+            self.half_estimate = None;
+            return None;
+        }
+        if spp.is_power_of_two() {
+            if let Some(first) = self.half.as_ref().filter(|h| h.count.iter().all(|&c| 2 * c == spp)) {
+                self.half_estimate = Some((spp, self.film.half_difference_error(first)));
+            }
+            self.half = Some(self.film.clone());
+        }
+        self.half_estimate.map(|(n, e)| e * (f64::from(n) / f64::from(spp)).sqrt())
     }
 
     fn reached(&self, rel_error: f64) -> bool {
@@ -534,15 +560,12 @@ struct Shared {
     region: Mutex<Option<Block>>,
 }
 
-/// Samples per pixel in pass `p`: 1, 1, 2, 4, ... up to 8, so the first images come fast
-/// and later passes amortise per-pass work.
-fn pass_spp(p: u32) -> u32 {
-    match p {
-        0 | 1 => 1,
-        2 => 2,
-        3 => 4,
-        _ => 8,
-    }
+/// Where a pass starting at sample `start` ends: at the next power of two below 8 (1, 2, 4, 8:
+/// the first images come fast), then at the next multiple of 8 (later passes amortise per-pass
+/// work). Every power of two is a pass boundary, whatever targets clipped earlier passes (the
+/// noise figure compares the halves of power-of-two counts).
+fn pass_end(start: u32) -> u32 {
+    if start < 8 { (start + 1).next_power_of_two() } else { (start / 8 + 1) * 8 }
 }
 
 /// A progressive renderer: refines an accumulation film on worker threads, pass by pass.
@@ -623,6 +646,8 @@ impl Renderer {
             pass_span: (Arc::new(Vec::new()), Arc::new(Vec::new())),
             rounds: Self::rounds(job),
             pass_blocks: Arc::new(Vec::new()),
+            half: None,
+            half_estimate: None,
         }
     }
 
@@ -894,7 +919,7 @@ fn claim(sh: &Shared) -> Option<Work> {
             }
             return None;
         }
-        let end = a.target.spp.map_or(start + pass_spp(a.next_pass), |t| (start + pass_spp(a.next_pass)).min(t));
+        let end = a.target.spp.map_or(pass_end(start), |t| pass_end(start).min(t));
         let from = a.planned.clone();
         let mut to = from.clone();
         for y in 0..h {
@@ -1034,7 +1059,10 @@ fn render_claimed_block(
     a.spp = Accum::level(&a.film.count, a.film.width, region);
     let (rgb, var, film_error) = a.film.rgb_var_and_relative_error();
     // Adaptive rounds stop on their own estimate (the half-buffer one `render --noise` prints).
-    let rel_error = a.rounds.as_ref().map_or(film_error, |r| r.estimate);
+    let rel_error = match a.rounds.as_ref() {
+        Some(r) => r.estimate,
+        None => a.half_difference().unwrap_or(film_error),
+    };
     let reached = match &a.rounds {
         Some(_) => stop.is_some(),
         None => a.reached(rel_error),

@@ -229,3 +229,27 @@ fn a_noise_target_renders_the_adaptive_rounds_of_render_noise_exactly() {
     assert_eq!(cli.stop, Stop::Target);
     assert!(f.rel_error <= goal);
 }
+
+#[test]
+fn the_noise_figure_is_within_a_factor_of_two_of_the_true_error() {
+    // The frame's estimate (half-difference of power-of-two counts) against the error from a
+    // reference of 64x the samples with another seed; the sample variance, which Sobol' means
+    // beat, overstated this error about 3x.
+    for name in ["scene1.toml", "scene2.toml"] {
+        let sc = scene(name);
+        let s = RenderSettings { width: 64, height: 36, ..RenderSettings::from_scene(&sc) };
+        let r = Renderer::start(sc.clone(), s, 2, Target { spp: Some(40), rel_error: None }, false);
+        let f = r.wait_for_spp(40, Duration::from_secs(120)).expect("renderer reached 40 spp");
+        // Exactly the halves of the last power of two (32 = 16 + 16), scaled to 40 spp.
+        let (half, _) = render_range(&sc, &s, 0..16, 1, None);
+        let (whole, _) = render_range(&sc, &s, 0..32, 1, None);
+        assert_eq!(f.rel_error, whole.half_difference_error(&half) * (32.0f64 / 40.0).sqrt());
+        let (reference, _) = render_range(&sc, &RenderSettings { seed: s.seed ^ 0x5eed, ..s }, 0..2560, 2, None);
+        let reference = reference.to_rgb();
+        let mse = f.rgb.iter().zip(&reference).map(|(a, b)| f64::from(a - b).powi(2)).sum::<f64>() / f.rgb.len() as f64;
+        let mean = reference.iter().map(|&v| f64::from(v)).sum::<f64>() / reference.len() as f64;
+        let truth = mse.sqrt() / mean;
+        let ratio = truth / f.rel_error;
+        assert!((0.5..=2.0).contains(&ratio), "{name}: estimate {} vs true {truth}", f.rel_error);
+    }
+}
