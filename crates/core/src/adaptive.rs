@@ -31,33 +31,18 @@
 //! machines ([`crate::partial`]).
 
 pub use crate::film::tile_count;
+pub use crate::rounds::{AdaptiveTarget, DEFAULT_MIN_SPP, Stop};
 
 use crate::film::Film;
 use crate::partial::{AdaptiveHeader, AdaptivePixels, Partial, PartialHeader, SampleSet};
 use crate::render::{BLOCK, Block, blocks, render_blocks, render_pixel_batched, render_sample};
+use crate::rounds::Estimate;
 use crate::sampling::PixelSampler;
 use crate::scene::Scene;
 use crate::settings::RenderSettings;
 use crate::stats::Stats;
 use std::ops::Range;
 use std::time::Instant;
-
-/// Samples of the first, uniform round when not told otherwise: enough for the half-buffer
-/// difference to be meaningful in most pixels.
-pub const DEFAULT_MIN_SPP: u32 = 16;
-
-/// When [`render_adaptive`] stops.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct AdaptiveTarget {
-    /// Estimated relative RMSE of the image to reach (0: none, stop by spp or time).
-    pub rel_error: f64,
-    /// Samples every pixel gets in the first round (rounded up to even, at least 4).
-    pub min_spp: u32,
-    /// Most samples any pixel gets.
-    pub max_spp: u32,
-    /// Stop after the round during which this instant passes.
-    pub deadline: Option<Instant>,
-}
 
 impl AdaptiveTarget {
     /// The target a partial's header records (no deadline: a time budget is not part of the
@@ -75,17 +60,6 @@ impl AdaptiveTarget {
     fn half(&self) -> u32 {
         (self.min_spp.max(4) / 2).min(self.max_spp() / 2).max(1)
     }
-}
-
-/// Why an adaptive render stopped.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Stop {
-    /// The estimated error reached the target.
-    Target,
-    /// Every pixel that needs more has `max_spp`.
-    MaxSpp,
-    /// The time budget ran out (after a whole round).
-    Time,
 }
 
 /// What [`render_adaptive`] returns.
@@ -352,70 +326,6 @@ impl TileSpec {
                 Ok(first.map_or_else(SampleSet::default, |a| SampleSet::from_range(a..end)))
             }
         }
-    }
-}
-
-/// The error estimate of every pixel.
-struct Estimate {
-    /// Squared error of each pixel's mean, averaged over channels and its 3×3 neighbourhood.
-    e2: Vec<f64>,
-    /// Mean radiance of the image (over pixels and channels).
-    mean: f64,
-}
-
-impl Estimate {
-    /// From the film and each pixel's last half-difference d² = |A − B|²/(4·3).
-    fn new(film: &Film, d2: &[f64]) -> Self {
-        let (w, h) = (film.width as usize, film.height as usize);
-        let sum: f64 = (0..w * h).map(|i| f64::from(film.mean(i).element_sum()) / 3.0).sum();
-        let mut e2 = vec![0f64; w * h];
-        for y in 0..h {
-            for x in 0..w {
-                let (mut acc, mut n) = (0f64, 0u32);
-                for yy in y.saturating_sub(1)..(y + 2).min(h) {
-                    for xx in x.saturating_sub(1)..(x + 2).min(w) {
-                        acc += d2[yy * w + xx];
-                        n += 1;
-                    }
-                }
-                e2[y * w + x] = acc / f64::from(n);
-            }
-        }
-        Self { e2, mean: sum / (w * h).max(1) as f64 }
-    }
-
-    /// Estimated relative RMSE of the image.
-    fn rel_error(&self) -> f64 {
-        if self.mean <= 0.0 {
-            return if self.e2.iter().all(|&e| e == 0.0) { 0.0 } else { f64::INFINITY };
-        }
-        (self.e2.iter().sum::<f64>() / self.e2.len() as f64).sqrt() / self.mean
-    }
-
-    /// The counts of the next round: the pixels below σ_p·Σσ/(P·τ²μ²) double (within
-    /// `max_spp`); with no target, every pixel does.
-    fn allocate(&self, have: &[u32], target: f64, max_spp: u32) -> Vec<u32> {
-        let p = self.e2.len() as f64;
-        let sigma: Vec<f64> = self.e2.iter().zip(have).map(|(&e2, &n)| (e2 * f64::from(n)).sqrt()).collect();
-        let total: f64 = sigma.iter().sum();
-        let budget = p * (target * self.mean).powi(2);
-        let double = |n: u32| if n.saturating_mul(2) <= max_spp { 2 * n } else { n };
-        let mut want: Vec<u32> = have
-            .iter()
-            .zip(&sigma)
-            .map(|(&n, &sd)| if budget <= 0.0 || sd * total / budget > f64::from(n) { double(n) } else { n })
-            .collect();
-        if want == have {
-            // Above target, yet every pixel is at its share (the estimate of the shares is
-            // rounded by doubling): the pixels with more than the average error double.
-            let avg = self.e2.iter().sum::<f64>() / p;
-            for ((w, &n), &e2) in want.iter_mut().zip(have).zip(&self.e2) {
-                if e2 >= avg {
-                    *w = double(n);
-                }
-            }
-        }
-        want
     }
 }
 

@@ -125,8 +125,8 @@ impl Rounds {
     }
 }
 
-/// The error estimate of every pixel.
-struct Estimate {
+/// The error estimate of every pixel (also [`crate::adaptive::AdaptiveState`]'s).
+pub(crate) struct Estimate {
     /// Squared error of each pixel's mean, averaged over channels and its 3×3 neighbourhood.
     e2: Vec<f64>,
     /// Mean radiance of the image (over pixels and channels).
@@ -135,7 +135,7 @@ struct Estimate {
 
 impl Estimate {
     /// From the film and each pixel's last half-difference d² = |A − B|²/(4·3).
-    fn new(film: &Film, d2: &[f64]) -> Self {
+    pub(crate) fn new(film: &Film, d2: &[f64]) -> Self {
         let (w, h) = (film.width as usize, film.height as usize);
         let sum: f64 = (0..w * h).map(|i| f64::from(film.mean(i).element_sum()) / 3.0).sum();
         let mut e2 = vec![0f64; w * h];
@@ -155,7 +155,7 @@ impl Estimate {
     }
 
     /// Estimated relative RMSE of the image.
-    fn rel_error(&self) -> f64 {
+    pub(crate) fn rel_error(&self) -> f64 {
         if self.mean <= 0.0 {
             return if self.e2.iter().all(|&e| e == 0.0) { 0.0 } else { f64::INFINITY };
         }
@@ -164,7 +164,7 @@ impl Estimate {
 
     /// The counts of the next round: the pixels below σ_p·Σσ/(P·τ²μ²) double (within
     /// `max_spp`); with no target, every pixel does.
-    fn allocate(&self, have: &[u32], target: f64, max_spp: u32) -> Vec<u32> {
+    pub(crate) fn allocate(&self, have: &[u32], target: f64, max_spp: u32) -> Vec<u32> {
         let p = self.e2.len() as f64;
         let sigma: Vec<f64> = self.e2.iter().zip(have).map(|(&e2, &n)| (e2 * f64::from(n)).sqrt()).collect();
         let total: f64 = sigma.iter().sum();
