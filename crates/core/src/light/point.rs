@@ -25,13 +25,8 @@ impl PointLight {
     #[inline]
     #[must_use]
     pub fn seen_from(&self, p: Vec3A) -> Option<LightFrom<'static>> {
-        let to_c = self.position - p;
-        let d2 = to_c.length_squared();
-        let d = d2.sqrt();
-        if d == 0.0 {
-            return None;
-        }
-        Some(LightFrom::Delta(LightSample { wi: to_c / d, dist: d, weight: self.intensity / d2, pdf: None }))
+        let (wi, d, d2) = towards(self.position, p)?;
+        Some(LightFrom::Delta(LightSample { wi, dist: d, weight: self.intensity / d2, pdf: None }))
     }
 
     /// A photon leaving in a uniform direction (flux Φ = 4πI before the split).
@@ -39,4 +34,17 @@ impl PointLight {
     pub fn sample_emission(&self, u_pos: Vec2) -> (Vec3A, Vec3A) {
         (self.position, uniform_sphere(u_pos))
     }
+}
+
+/// From `p` towards a point light at `position`: the unit direction, the distance and its
+/// square; `None` at the light itself (shared by the point-like lights).
+#[inline]
+pub(super) fn towards(position: Vec3A, p: Vec3A) -> Option<(Vec3A, f32, f32)> {
+    let to_c = position - p;
+    let d2 = to_c.length_squared();
+    let d = d2.sqrt();
+    if d == 0.0 {
+        return None;
+    }
+    Some((to_c / d, d, d2))
 }

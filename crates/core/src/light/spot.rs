@@ -53,13 +53,7 @@ impl SpotLight {
     #[inline]
     #[must_use]
     pub fn seen_from(&self, p: Vec3A) -> Option<LightFrom<'static>> {
-        let to_c = self.position - p;
-        let d2 = to_c.length_squared();
-        let d = d2.sqrt();
-        if d == 0.0 {
-            return None;
-        }
-        let wi = to_c / d;
+        let (wi, d, d2) = super::point::towards(self.position, p)?;
         let f = self.falloff(-wi.dot(self.direction));
         if f <= 0.0 {
             return None;

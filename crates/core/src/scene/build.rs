@@ -418,9 +418,8 @@ impl Scene {
                     } else {
                         // Placed more than once: stored once in object space, placed by instances.
                         let b = known.unwrap_or_else(|| {
-                            let (mut bp, mut bn, mut bu) = (Vec::new(), Vec::new(), Vec::new());
                             let identity = Transform::default();
-                            MeshGeometry {
+                            let blas = MeshGeometry {
                                 mesh: &mesh,
                                 materials: &mesh.materials,
                                 xf: &identity,
@@ -429,10 +428,12 @@ impl Scene {
                                 slots: &slots,
                                 file_materials,
                             }
-                            .add(&mut bp, &mut bn, &mut bu);
-                            let (alpha, maps) =
-                                if cut_out { mesh_detail(&mesh, &slots) } else { (Vec::new(), Vec::new()) };
-                            blases.push(Blas::new(bp, bn, bu).with_alpha(alpha).with_normal_maps(maps));
+                            .blas(if cut_out {
+                                mesh_detail(&mesh, &slots)
+                            } else {
+                                Default::default()
+                            });
+                            blases.push(blas);
                             blas_of.insert(key.clone(), blases.len() as u32 - 1);
                             blases.len() as u32 - 1
                         });
@@ -445,8 +446,7 @@ impl Scene {
                         let b = match shared_blas.get(&(key.clone(), k)) {
                             Some(&b) => b,
                             None => {
-                                let (mut bp, mut bn, mut bu) = (Vec::new(), Vec::new(), Vec::new());
-                                MeshGeometry {
+                                let blas = MeshGeometry {
                                     mesh: &part.geometry,
                                     materials: &mesh.materials,
                                     xf: &Transform::default(),
@@ -455,10 +455,12 @@ impl Scene {
                                     slots: &slots,
                                     file_materials,
                                 }
-                                .add(&mut bp, &mut bn, &mut bu);
-                                let (alpha, maps) =
-                                    if cut_out { mesh_detail(&mesh, &slots) } else { (Vec::new(), Vec::new()) };
-                                blases.push(Blas::new(bp, bn, bu).with_alpha(alpha).with_normal_maps(maps));
+                                .blas(if cut_out {
+                                    mesh_detail(&mesh, &slots)
+                                } else {
+                                    Default::default()
+                                });
+                                blases.push(blas);
                                 shared_blas.insert((key.clone(), k), blases.len() as u32 - 1);
                                 blases.len() as u32 - 1
                             }
@@ -850,6 +852,14 @@ struct MeshGeometry<'a> {
 }
 
 impl MeshGeometry<'_> {
+    /// The triangles as a mesh of their own (an instance's object space), with the cut-outs
+    /// and normal maps of `detail` (per scene material; empty: none).
+    fn blas(&self, (alpha, maps): (Vec<Option<AlphaCut>>, Vec<Option<NormalMap>>)) -> Blas {
+        let (mut prims, mut normals, mut uvs) = (Vec::new(), Vec::new(), Vec::new());
+        self.add(&mut prims, &mut normals, &mut uvs);
+        Blas::new(prims, normals, uvs).with_alpha(alpha).with_normal_maps(maps)
+    }
+
     /// Appends the triangles (degenerate ones dropped), their normals and coordinates.
     fn add(&self, prims: &mut Vec<Primitive>, normals: &mut Vec<Vec3A>, uvs: &mut Vec<glam::Vec2>) {
         let mesh = self.mesh;
