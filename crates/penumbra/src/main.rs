@@ -59,6 +59,9 @@ struct ViewArgs {
 
 /// Runs the command line; errors print as one clear message and exit with status 1.
 fn main() -> ExitCode {
+    // `penumbra verify … | head -1` should end quietly, as other Unix tools do, rather than
+    // panic in `println!` once the reader has gone: take the default SIGPIPE action back.
+    sigpipe::reset();
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Render(args)) => penumbra_cli::render(&args).map(|_| ()),

@@ -153,3 +153,21 @@ fn render_opens_models_directly_and_notes_its_defaults() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && stderr.contains("missing_tex.mtl:4: map_Kd"), "{stderr}");
 }
+
+#[test]
+fn a_closed_stdout_ends_the_command_without_a_panic() {
+    // As in `penumbra render … | head -0`: the reader is gone before the first line is printed.
+    let exr = tmp("pipe.exr");
+    let mut child = bin()
+        .args(["render", repo("assets/scene3.toml").to_str().unwrap(), "--spp", "1", "--width", "16", "--height", "9"])
+        .args(["--exr", exr.to_str().unwrap(), "--quiet"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked") && out.status.code() != Some(101), "{:?} {stderr}", out.status);
+    assert!(penumbra_core::image_io::read_exr(&exr).is_ok(), "the image is written before the report");
+}
