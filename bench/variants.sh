@@ -16,7 +16,8 @@
 # `penumbra render --noise ADAPTIVE_NOISE` (ADAPTIVE_NOISE_PATH for path-traced variants).
 #
 #   bench/variants.sh [OUT_DIR]        (default target/variants; PEERS, PEERS_PYTHON as bench/peers.sh)
-#   environment: SPP (default 256), VARIANTS (default: all), ADAPTIVE_NOISE (default 0.004),
+#   environment: SPP (default 256), VARIANTS (names in bench/variants, or paths of other
+#                peers-scene/1 JSON files; default: all of bench/variants), ADAPTIVE_NOISE (default 0.004),
 #                ADAPTIVE_NOISE_PATH (default 0.04), REF_NOISE (default 0.0006),
 #                REF_NOISE_PATH (default 0.02), REF_SPP (default 65536)
 set -euo pipefail
@@ -43,7 +44,7 @@ echo "== load before: $(cut -d' ' -f1-3 /proc/loadavg)"
   printf ' rel_rmse_c P / adaptive / M | adaptive mean spp |\n|---|---|---|---|---|---|---|---|\n'
 } > "$OUT/variants.md"
 for v in $VARIANTS; do
-  f=bench/variants/$v.json
+  if [ -f "$v" ]; then f=$v v=$(basename "$v" .json); else f=bench/variants/$v.json; fi
   ref="$OUT/refs/${v}_ref.exr"
   noise=$ADAPTIVE_NOISE ref_noise=$REF_NOISE
   if grep -q '"path"' "$f"; then noise=$ADAPTIVE_NOISE_PATH ref_noise=$REF_NOISE_PATH; fi
