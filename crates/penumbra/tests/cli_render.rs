@@ -11,15 +11,19 @@ fn repo(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("penumbra-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
+/// A test's scratch folder, removed when the test ends.
+fn scratch() -> tempfile::TempDir {
+    tempfile::Builder::new().prefix("penumbra-cli-").tempdir().unwrap()
+}
+
+fn tmp(dir: &tempfile::TempDir, name: &str) -> PathBuf {
+    dir.path().join(name)
 }
 
 #[test]
 fn render_writes_png_and_linear_exr_and_reports_speed() {
-    let (png, exr) = (tmp("s1.png"), tmp("s1.exr"));
+    let dir = scratch();
+    let (png, exr) = (tmp(&dir, "s1.png"), tmp(&dir, "s1.exr"));
     let out = bin()
         .args(["render", repo("assets/scene1.toml").to_str().unwrap(), "--spp", "2", "--width", "32", "--height", "18"])
         .args(["--out", png.to_str().unwrap(), "--exr", exr.to_str().unwrap(), "--quiet", "--threads", "2"])
@@ -44,7 +48,8 @@ fn render_writes_png_and_linear_exr_and_reports_speed() {
 
 #[test]
 fn reference_comparison_of_an_image_with_itself_is_zero() {
-    let exr = tmp("ref.exr");
+    let dir = scratch();
+    let exr = tmp(&dir, "ref.exr");
     let scene = repo("assets/scene3.toml");
     let args = ["render", scene.to_str().unwrap(), "--spp", "1", "--width", "16", "--height", "9"];
     assert!(bin().args(args).args(["--exr", exr.to_str().unwrap(), "-q"]).status().unwrap().success());
@@ -55,6 +60,7 @@ fn reference_comparison_of_an_image_with_itself_is_zero() {
 
 #[test]
 fn bad_scenes_exit_nonzero_with_a_located_message_and_no_panic() {
+    let dir = scratch();
     for (file, needle) in [
         ("tests/data/bad/negative_radius.toml", "negative_radius.toml:11:"),
         ("tests/data/bad/unknown_key.toml", "unknown_key.toml:11:"),
@@ -63,7 +69,7 @@ fn bad_scenes_exit_nonzero_with_a_located_message_and_no_panic() {
         ("no/such/scene.toml", "no/such/scene.toml"),
     ] {
         let out = bin()
-            .args(["render", repo(file).to_str().unwrap(), "--out", tmp("x.png").to_str().unwrap()])
+            .args(["render", repo(file).to_str().unwrap(), "--out", tmp(&dir, "x.png").to_str().unwrap()])
             .output()
             .unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
@@ -81,7 +87,8 @@ fn bad_scenes_exit_nonzero_with_a_located_message_and_no_panic() {
 
 #[test]
 fn photon_integrator_and_photon_options_from_the_command_line() {
-    let exr = tmp("caustic.exr");
+    let dir = scratch();
+    let exr = tmp(&dir, "caustic.exr");
     let scene = repo("assets/caustic.toml");
     let out = bin()
         .args(["render", scene.to_str().unwrap(), "--spp", "2", "--width", "24", "--height", "16", "--threads", "2"])
@@ -113,10 +120,11 @@ fn photon_integrator_and_photon_options_from_the_command_line() {
 
 #[test]
 fn render_opens_models_directly_and_notes_its_defaults() {
+    let dir = scratch();
     for (model, note) in
         [("lamp.glb", "camera `Camera` of the file"), ("crate.obj", "no camera in the file; default camera")]
     {
-        let png = tmp(&format!("{model}.png"));
+        let png = tmp(&dir, &format!("{model}.png"));
         let path = repo(&format!("tests/data/models/{model}"));
         let out = bin()
             .args(["render", path.to_str().unwrap(), "--spp", "2", "--width", "32", "--height", "18"])
@@ -130,7 +138,7 @@ fn render_opens_models_directly_and_notes_its_defaults() {
     }
     // Another camera of the file, by name; a scene file has no cameras to choose from.
     let glb = repo("tests/data/models/lamp.glb");
-    let png = tmp("top.png");
+    let png = tmp(&dir, "top.png");
     let out = bin()
         .args(["render", glb.to_str().unwrap(), "--camera", "Top", "--spp", "1", "--width", "16", "--height", "9"])
         .args(["--out", png.to_str().unwrap(), "-q"])
@@ -145,7 +153,7 @@ fn render_opens_models_directly_and_notes_its_defaults() {
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--camera chooses"));
     // A broken model is an error naming the file and line, not a panic.
     let bad = repo("tests/data/models/missing_tex.obj");
-    let png = tmp("bad.png");
+    let png = tmp(&dir, "bad.png");
     let out = bin()
         .args(["render", bad.to_str().unwrap(), "--spp", "1", "-q", "--out", png.to_str().unwrap()])
         .output()
@@ -156,8 +164,9 @@ fn render_opens_models_directly_and_notes_its_defaults() {
 
 #[test]
 fn a_closed_stdout_ends_the_command_without_a_panic() {
+    let dir = scratch();
     // As in `penumbra render … | head -0`: the reader is gone before the first line is printed.
-    let exr = tmp("pipe.exr");
+    let exr = tmp(&dir, "pipe.exr");
     let mut child = bin()
         .args(["render", repo("assets/scene3.toml").to_str().unwrap(), "--spp", "1", "--width", "16", "--height", "9"])
         .args(["--exr", exr.to_str().unwrap(), "--quiet"])

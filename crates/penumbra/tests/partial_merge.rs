@@ -10,12 +10,9 @@ fn assets(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets").join(name)
 }
 
-/// A fresh scratch folder per test.
-fn scratch(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("penumbra-merge-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("scratch dir");
-    d
+/// A fresh scratch folder per test, removed when the test ends.
+fn scratch(test: &str) -> tempfile::TempDir {
+    tempfile::Builder::new().prefix(&format!("penumbra-merge-{test}-")).tempdir().expect("scratch dir")
 }
 
 fn run<A: AsRef<std::ffi::OsStr>>(args: &[A]) -> Output {
@@ -63,7 +60,8 @@ fn s(p: &Path) -> &str {
 
 #[test]
 fn merge_of_split_ranges_equals_a_single_render_bit_for_bit() {
-    let d = scratch("split");
+    let scratch = scratch("split");
+    let d = scratch.path();
     let scene = assets("scene4.toml"); // motion blur, area lights: lens, time and light dimensions
     let mut args = vec!["render", s(&scene), "--spp", "13", "--out"];
     let (png, exr) = (d.join("single.png"), d.join("single.exr"));
@@ -108,7 +106,8 @@ fn merge_of_split_ranges_equals_a_single_render_bit_for_bit() {
 
 #[test]
 fn shutter_override_renders_one_frame_and_merges_exactly() {
-    let d = scratch("shutter");
+    let scratch = scratch("shutter");
+    let d = scratch.path();
     let scene = assets("scene4.toml");
     let exr = d.join("single.exr");
     let mut args = vec!["render", s(&scene), "--spp", "6", "--shutter", "0.5..0.75", "--exr", s(&exr)];
@@ -129,7 +128,8 @@ fn shutter_override_renders_one_frame_and_merges_exactly() {
 
 #[test]
 fn merge_refuses_mismatched_partials() {
-    let d = scratch("mismatch");
+    let scratch = scratch("mismatch");
+    let d = scratch.path();
     let scene = assets("scene4.toml");
     let base = d.join("base.exr");
     render_partial(&scene, "0..2", &base, &[]);
@@ -157,7 +157,8 @@ fn merge_refuses_mismatched_partials() {
 
 #[test]
 fn merge_refuses_overlapping_partials() {
-    let d = scratch("overlap");
+    let scratch = scratch("overlap");
+    let d = scratch.path();
     let scene = assets("scene4.toml");
     render_partial(&scene, "0..4", &d.join("a.exr"), &[]);
     render_partial(&scene, "3..6", &d.join("b.exr"), &[]);
@@ -171,7 +172,8 @@ fn merge_refuses_overlapping_partials() {
 
 #[test]
 fn merge_refuses_missing_ranges() {
-    let d = scratch("missing");
+    let scratch = scratch("missing");
+    let d = scratch.path();
     let scene = assets("scene4.toml");
     render_partial(&scene, "0..2", &d.join("a.exr"), &[]);
     render_partial(&scene, "3..5", &d.join("b.exr"), &[]);
@@ -189,7 +191,8 @@ fn merge_refuses_missing_ranges() {
 
 #[test]
 fn merge_and_verify_refuse_corrupt_and_truncated_partials() {
-    let d = scratch("corrupt");
+    let scratch = scratch("corrupt");
+    let d = scratch.path();
     let scene = assets("scene4.toml");
     let (a, b) = (d.join("a.exr"), d.join("b.exr"));
     render_partial(&scene, "0..2", &a, &[]);
@@ -224,7 +227,8 @@ fn merge_and_verify_refuse_corrupt_and_truncated_partials() {
 #[test]
 fn render_rejects_bad_sample_ranges() {
     let scene = assets("scene4.toml");
-    let d = scratch("badrange");
+    let scratch = scratch("badrange");
+    let d = scratch.path();
     let p = d.join("p.exr");
     for r in ["4..4", "5..2", "x..3", "7"] {
         let err = fails(&["render", s(&scene), "--samples", r, "--partial", s(&p), "--quiet"]);
@@ -248,7 +252,8 @@ fn json_field(file: &Path, key: &str) -> String {
 
 #[test]
 fn adaptive_rounds_split_by_tiles_merge_into_the_one_process_render_bit_for_bit() {
-    let d = scratch("adaptive");
+    let scratch = scratch("adaptive");
+    let d = scratch.path();
     let scene = assets("scene3.toml"); // a soft shadow: its edge needs more samples than the floor
     let opts = ["--noise", "0.02", "--spp", "256", "--width", "40", "--height", "24", "--quiet", "--threads", "2"];
     let base: Vec<String> = ["render", s(&scene)].iter().chain(&opts).map(|a| a.to_string()).collect();
