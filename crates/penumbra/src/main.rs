@@ -110,6 +110,7 @@ fn view(a: &ViewArgs) -> Result<()> {
         auto_edit: env_number::<u64>("PENUMBRA_AUTO_EDIT_MS")
             .filter(|&ms| ms > 0)
             .map(std::time::Duration::from_millis),
+        nice_workers: std::env::var("PENUMBRA_NICE").map_or(true, |v| v != "0"),
     };
     app::run(a.scene.clone().map(app::Source::File), opts)
 }

@@ -4,6 +4,7 @@
 use crate::compare::{Mode, Slot, Snapshot};
 use crate::convergence::History;
 use crate::edit::{self, Selection};
+use crate::equal_time::{EqualTime, Progress};
 use crate::inspect::Summary;
 use crate::look::{Look, compose};
 use crate::orbit;
@@ -45,6 +46,8 @@ pub struct Options {
     pub continuous: bool,
     /// Put the window into a look-dev state by itself (`PENUMBRA_SHOW`), for screenshots.
     pub show: Option<Show>,
+    /// Run render workers at nice 5 (`PENUMBRA_NICE=0` turns it off), see [`run`].
+    pub nice_workers: bool,
 }
 
 /// A scripted look-dev state for the smoke test's screenshots.
@@ -79,6 +82,7 @@ impl Default for Options {
             auto_edit: None,
             continuous: false,
             show: None,
+            nice_workers: false,
         }
     }
 }
@@ -191,6 +195,20 @@ impl Drop for Tonemapper {
     }
 }
 
+/// An equal-time comparison and its two images on screen.
+struct EqualTimeRun {
+    run: EqualTime,
+    /// As of this UI frame.
+    progress: Progress,
+    textures: [Option<TextureHandle>; 2],
+    /// The frame and look each texture shows.
+    shown: [Option<(Arc<Frame>, Look)>; 2],
+    /// Big frames are tonemapped off the UI thread, as the live render's are.
+    tonemappers: [Tonemapper; 2],
+    /// Resume the live render when the comparison ends (it was running when it started).
+    resume: bool,
+}
+
 /// Frame-rate and latency counters (logged with `PENUMBRA_STATS=1`).
 #[derive(Debug, Default)]
 pub struct Metrics {
@@ -270,6 +288,8 @@ pub struct ViewerApp {
     last_auto_edit: Instant,
     /// Steps of [`Options::show`] done.
     show_step: u8,
+    /// The equal-time comparison, while it runs and until it is closed.
+    equal_time: Option<EqualTimeRun>,
 }
 
 /// A build running off the UI thread, and what to do with its scene.
@@ -321,6 +341,25 @@ pub struct View<'a> {
     pub undo_depth: (usize, usize),
     /// File name and size of the loaded reference image.
     pub reference: Option<(&'a str, (u32, u32))>,
+    /// The equal-time comparison, if one is open.
+    pub equal_time: Option<EqualTimeView<'a>>,
+}
+
+/// Read-only view of an equal-time comparison.
+pub struct EqualTimeView<'a> {
+    /// Times, frames and error curves so far.
+    pub progress: &'a Progress,
+    /// Each side's settings and description.
+    pub sides: &'a [crate::equal_time::SideInfo; 2],
+    /// Each side's image.
+    pub textures: [Option<&'a TextureHandle>; 2],
+}
+
+fn set_texture(ctx: &egui::Context, t: &mut Option<TextureHandle>, side: usize, image: ColorImage) {
+    match t {
+        Some(t) => t.set(image, TextureOptions::LINEAR),
+        None => *t = Some(ctx.load_texture(format!("penumbra-equal-time-{side}"), image, TextureOptions::LINEAR)),
+    }
 }
 
 fn load(source: &Source, cache: &MeshCache) -> Result<Scene, String> {
@@ -433,6 +472,7 @@ impl ViewerApp {
             metrics,
             last_auto_edit: Instant::now(),
             show_step: 0,
+            equal_time: None,
         })
     }
 
@@ -575,6 +615,7 @@ impl ViewerApp {
             }
         });
         self.upload(&ctx);
+        self.poll_equal_time(&ctx);
         let view = View {
             scene: &self.scene,
             render: &self.render,
@@ -592,6 +633,11 @@ impl ViewerApp {
             adaptive: self.adaptive,
             undo_depth: self.undo.depth(),
             reference: self.reference.as_ref().map(|(name, img)| (name.as_str(), (img.width, img.height))),
+            equal_time: self.equal_time.as_ref().map(|e| EqualTimeView {
+                progress: &e.progress,
+                sides: &e.run.sides,
+                textures: [e.textures[0].as_ref(), e.textures[1].as_ref()],
+            }),
         };
         commands.extend(ui::draw(ui, &mut self.state, &view));
         for c in commands {
@@ -1101,6 +1147,113 @@ impl ViewerApp {
             Command::SetPhotons(n) => self.edit_render(|r| r.photons = n),
             Command::SetLightSamples(k) => self.edit_render(|r| r.light_samples = k),
             Command::SetPhotonRadius(x) => self.edit_render(|r| r.photon_radius = x),
+            Command::StartEqualTime => self.start_equal_time(),
+            Command::StopEqualTime => {
+                if let Some(e) = &mut self.equal_time {
+                    e.run.stop();
+                }
+            }
+            Command::CloseEqualTime => {
+                if let Some(e) = self.equal_time.take() {
+                    self.end_equal_time(e);
+                }
+            }
+        }
+    }
+
+    /// The equal-time comparison, if one is open (tests read its progress and renderers).
+    #[must_use]
+    pub fn equal_time(&self) -> Option<(&EqualTime, &Progress)> {
+        self.equal_time.as_ref().map(|e| (&e.run, &e.progress))
+    }
+
+    /// Starts comparing the two sides of [`UiState::equal_time`] on the scene as it is, at the
+    /// current resolution; the live render pauses meanwhile (both sides get the cores).
+    fn start_equal_time(&mut self) {
+        if let Some(e) = self.equal_time.take() {
+            self.end_equal_time(e);
+        }
+        let mut sides = Vec::with_capacity(2);
+        for (v, name) in self.state.equal_time.iter().zip(["A", "B"]) {
+            let render = v.apply(&self.render);
+            let settings = scaled_settings(&self.scene, &render, self.state.resolution_scale);
+            if let Err(e) = settings.validate() {
+                self.state.error(format!("equal time, side {name}: render.{e}"));
+                return;
+            }
+            let target = v.target(self.state.target_noise, self.state.target_spp);
+            sides.push((settings, target, v.describe(&settings)));
+        }
+        let Ok(sides) = <[_; 2]>::try_from(sides) else { return };
+        let seconds = f64::from(self.state.equal_seconds);
+        let budget = Duration::from_secs_f64(if seconds.is_finite() { seconds.clamp(0.1, 3600.0) } else { 10.0 });
+        let reference = self.reference.as_ref().map(|(_, img)| Arc::new(img.clone()));
+        let ctx = self.tonemapper.repaint.get().cloned();
+        let repaint = move || {
+            if let Some(c) = &ctx {
+                c.request_repaint();
+            }
+        };
+        let threads = self.opts.threads.max(1);
+        let run = EqualTime::start(&self.scene, sides, threads, budget, reference, repaint);
+        let resume = !self.state.paused;
+        self.renderer.set_paused(true);
+        if self.opts.nice_workers {
+            // The sides' workers are new threads: they yield to the UI like the live render's.
+            let _ = std::thread::Builder::new()
+                .name("penumbra-renice".into())
+                .spawn(move || lower_worker_priority(3 * threads));
+        }
+        let progress = run.progress();
+        self.state.info(format!("equal time: {} each, alternating", crate::ui::convergence::seconds(budget.as_secs_f64())));
+        self.equal_time = Some(EqualTimeRun {
+            run,
+            progress,
+            textures: [None, None],
+            shown: [None, None],
+            tonemappers: [Tonemapper::new(), Tonemapper::new()],
+            resume,
+        });
+    }
+
+    /// Stops a comparison and resumes the live render if the comparison paused it.
+    fn end_equal_time(&mut self, mut e: EqualTimeRun) {
+        e.run.stop();
+        if e.resume && !self.state.paused {
+            self.renderer.set_paused(false);
+        }
+    }
+
+    /// Takes the comparison's progress and puts each side's newest frame on screen.
+    fn poll_equal_time(&mut self, ctx: &egui::Context) {
+        let look = Look { display: self.state.display, view: self.state.view, pair: None };
+        let Some(e) = &mut self.equal_time else { return };
+        e.progress = e.run.progress();
+        for i in 0..2 {
+            let tm = &mut e.tonemappers[i];
+            let _ = tm.repaint.set(ctx.clone());
+            while let Ok((frame, l, image)) = tm.done.try_recv() {
+                tm.busy = false;
+                set_texture(ctx, &mut e.textures[i], i, image);
+                e.shown[i] = Some((frame, l));
+            }
+            let Some(frame) = e.progress.frames[i].clone() else { continue };
+            if e.shown[i].as_ref().is_some_and(|(f, l)| Arc::ptr_eq(f, &frame) && *l == look) {
+                continue;
+            }
+            if frame.rgb.len() / 3 <= SYNC_TONEMAP_PIXELS {
+                let image = compose(&frame, &look);
+                set_texture(ctx, &mut e.textures[i], i, image);
+                e.shown[i] = Some((frame, look.clone()));
+            } else if !tm.busy {
+                tm.busy = tm.send(frame, look.clone());
+            }
+        }
+        if !e.progress.running && e.resume {
+            e.resume = false;
+            if !self.state.paused {
+                self.renderer.set_paused(false);
+            }
         }
     }
 
@@ -1191,7 +1344,7 @@ impl eframe::App for ViewerApp {
 /// core is busy the UI thread and a software rasteriser still get theirs: under Xvfb on 2 busy
 /// cores the UI drew 10-21 frames/s with the workers at normal priority and 27-36 with them
 /// niced, while the workers still take all otherwise idle CPU. Linux only; `renice` is in the
-/// essential bsdutils package, and failures are ignored. `PENUMBRA_NICE=0` turns it off.
+/// essential bsdutils package, and failures are ignored. [`Options::nice_workers`] turns it on.
 fn lower_worker_priority(workers: usize) {
     #[cfg(target_os = "linux")]
     {
@@ -1232,8 +1385,9 @@ fn lower_worker_priority(workers: usize) {
 /// `PENUMBRA_RENDERER=wgpu` picks wgpu, and wgpu is tried anyway when OpenGL cannot start.
 pub fn run(source: Option<Source>, opts: Options) -> anyhow::Result<()> {
     let workers = opts.threads.max(1);
+    let nice = opts.nice_workers;
     let app = Rc::new(RefCell::new(Some(ViewerApp::new(source, opts).map_err(|e| anyhow::anyhow!(e))?)));
-    if std::env::var("PENUMBRA_NICE").map_or(true, |v| v != "0") {
+    if nice {
         lower_worker_priority(workers);
     }
     let order = match std::env::var("PENUMBRA_RENDERER").as_deref() {

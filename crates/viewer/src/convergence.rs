@@ -10,8 +10,10 @@ use penumbra_core::{Frame, metrics};
 pub struct Point {
     /// Render time of the epoch when the frame was published, seconds.
     pub seconds: f64,
-    /// Samples per pixel.
+    /// Samples per pixel (the fewest of any pixel).
     pub spp: u32,
+    /// Samples of the whole frame.
+    pub samples: u64,
     /// Estimated relative standard error (the frame's own).
     pub estimated: f64,
     /// Relative RMSE against the reference, when one is loaded and the sizes match.
@@ -38,15 +40,23 @@ impl History {
     /// Adds a full frame (previews, frames without a variance estimate and frames not newer
     /// than the last point are ignored).
     pub fn record(&mut self, frame: &Frame, reference: Option<&RgbImage>) {
+        self.record_at(frame, frame.elapsed.as_secs_f64(), reference);
+    }
+
+    /// [`Self::record`] with the render time given (an equal-time side's own, which leaves
+    /// out the time its renderer was paused). A frame is newer with more samples per pixel or,
+    /// for adaptive rounds (whose fewest samples stay put), more samples in all.
+    pub fn record_at(&mut self, frame: &Frame, seconds: f64, reference: Option<&RgbImage>) {
         if frame.preview || frame.spp < 2 || !frame.rel_error.is_finite() {
             return;
         }
-        if self.points.last().is_some_and(|p| p.spp >= frame.spp) {
+        if self.points.last().is_some_and(|p| p.spp >= frame.spp && p.samples >= frame.stats.samples) {
             return;
         }
         let true_error = reference.and_then(|r| true_error(frame, r));
         self.points.push(Point {
-            seconds: frame.elapsed.as_secs_f64(),
+            seconds,
+            samples: frame.stats.samples,
             spp: frame.spp,
             estimated: frame.rel_error,
             true_error,

@@ -6,6 +6,7 @@ pub mod app;
 pub mod compare;
 pub mod convergence;
 pub mod edit;
+pub mod equal_time;
 pub mod export;
 pub mod inspect;
 pub mod look;

@@ -2,6 +2,7 @@
 
 use crate::compare::{Mode, Pair, Slot, Snapshot};
 use crate::edit::{ColorParam, Param, Selection};
+use crate::equal_time::Variant;
 use crate::inspect::ViewMode;
 use crate::look::Look;
 use penumbra_core::{Display, Target};
@@ -59,6 +60,10 @@ pub struct UiState {
     pub reference_path: String,
     /// Whether the "Load reference" window is shown.
     pub show_reference: bool,
+    /// The two sides of an equal-time comparison.
+    pub equal_time: [Variant; 2],
+    /// Render time each side of an equal-time comparison gets, seconds.
+    pub equal_seconds: f32,
     /// Last message for the user: (text, is_error).
     pub message: Option<(String, bool)>,
     /// Error of the last reload or edit that failed (the last good scene stays on screen).
@@ -89,6 +94,9 @@ impl Default for UiState {
             show_open: false,
             reference_path: String::new(),
             show_reference: false,
+            // B differs by adaptive rounds: the trade most scenes gain from.
+            equal_time: [Variant::default(), Variant { adaptive: true, ..Variant::default() }],
+            equal_seconds: 10.0,
             message: None,
             scene_error: None,
         }
@@ -193,6 +201,12 @@ pub enum Command {
     /// Set the samples per sphere light at the first diffuse hit (`[render] light_samples`;
     /// `None` = chosen from the scene).
     SetLightSamples(Option<u32>),
+    /// Start an equal-time comparison of [`UiState::equal_time`] (the scene as it is now).
+    StartEqualTime,
+    /// Stop giving the comparison turns (its images stay).
+    StopEqualTime,
+    /// Close the comparison and go back to the live render.
+    CloseEqualTime,
     /// Set the initial photon radius (`[render] photon_radius`; `None` = the default).
     SetPhotonRadius(Option<f32>),
 }

@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 const TIMEOUT: Duration = Duration::from_secs(60);
 
 fn options() -> Options {
-    Options { threads: 2, resolution_scale: 0.15, log_stats: false, auto_edit: None, continuous: false, show: None }
+    Options { threads: 2, resolution_scale: 0.15, log_stats: false, auto_edit: None, continuous: false, show: None, nice_workers: false }
 }
 
 fn harness(source: Option<Source>) -> Harness<'static, ViewerApp> {
@@ -914,4 +914,50 @@ fn target_noise_refines_by_the_adaptive_rounds_of_render_noise() {
     h.get_by_role_and_label(Role::Slider, "Target noise").set_value_accesskit(0.0);
     h.step();
     assert!(h.state().epoch() > epoch);
+}
+
+#[test]
+fn equal_time_gives_both_sides_the_same_render_time_within_a_turn() {
+    use penumbra_viewer::compare::Slot;
+    use penumbra_viewer::equal_time::Variant;
+    use penumbra_viewer::ui::equal_time::{IMAGE_LABELS, PLOT_LABEL as ET_PLOT};
+    let mut h = harness(None);
+    settled(&mut h);
+    // B takes 4 shadow rays per light sample: costlier passes, so fewer turns.
+    h.state_mut().state.equal_time = [Variant::default(), Variant { light_samples: Some(4), ..Variant::default() }];
+    h.state_mut().state.equal_seconds = 1.5;
+    h.get_by_role_and_label(Role::DisclosureTriangle, "Equal time").click();
+    h.run_steps(2);
+    h.get_by_role_and_label(Role::Button, "Start equal time").click();
+    h.run_steps(2);
+    assert!(h.state().renderer().paused(), "the live render keeps running beside the comparison");
+    assert!(h.query_by_label(IMAGE_LABELS[0]).is_some() && h.query_by_label(IMAGE_LABELS[1]).is_some());
+    assert!(h.query_by_label(IMAGE_LABEL).is_none(), "the live image is shown instead of the two sides");
+    step_until(&mut h, "the comparison to end", |a| a.equal_time().is_some_and(|(_, p)| !p.running));
+    h.run_steps(2);
+    let (run, p) = h.state().equal_time().unwrap();
+    let s = &p.schedule;
+    assert!(s.time.iter().all(|t| *t >= s.budget), "a side stopped before its time: {s:?}");
+    // The schedule's guarantee, whatever the machine's load did to single turns.
+    assert!(s.time[0].abs_diff(s.time[1]) <= s.bound(), "{s:?}");
+    assert!(s.turns.iter().all(|&n| n >= 1), "{s:?}");
+    for (i, side) in [Slot::A, Slot::B].into_iter().enumerate() {
+        let f = p.frames[i].as_ref().expect("a frame of each side");
+        assert!(!p.history[i].points.is_empty(), "side {i}: no error curve");
+        // Pausing between turns changes no image: each side's film is a plain render of its samples.
+        let r = run.renderer(side);
+        assert!(r.wait_idle(TIMEOUT));
+        let (_, spp, film) = r.film();
+        assert!(spp >= f.spp && spp >= 1);
+        let (direct, _) = penumbra_core::render_range(h.state().scene(), &run.sides[i].settings, 0..spp, 1, None);
+        assert!(film == direct, "side {i}: the alternated film differs from samples 0..{spp} rendered at once");
+    }
+    assert_eq!(run.sides[1].settings.light_samples, 4);
+    assert!(h.query_by_label(ET_PLOT).is_some());
+    assert!(h.query_by_label_contains("at most the longest turn").is_some());
+    h.get_by_role_and_label(Role::Button, "Back to the live render").click();
+    h.run_steps(2);
+    assert!(h.state().equal_time().is_none());
+    assert!(!h.state().renderer().paused(), "the live render did not resume");
+    assert!(h.query_by_label(IMAGE_LABEL).is_some());
 }

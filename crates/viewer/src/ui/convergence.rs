@@ -9,9 +9,9 @@ use egui::{Color32, Pos2, Rect, Sense, Stroke, pos2, vec2};
 /// Accessibility label of the plot.
 pub const PLOT_LABEL: &str = "Convergence plot";
 /// Colour of the estimated error.
-const ESTIMATED: Color32 = Color32::from_rgb(90, 170, 255);
+pub(crate) const ESTIMATED: Color32 = Color32::from_rgb(90, 170, 255);
 /// Colour of the true error.
-const TRUE: Color32 = Color32::from_rgb(255, 150, 40);
+pub(crate) const TRUE: Color32 = Color32::from_rgb(255, 150, 40);
 
 /// Draws the section.
 pub fn section(ui: &mut egui::Ui, state: &UiState, view: &View<'_>) {
@@ -29,7 +29,7 @@ pub fn section(ui: &mut egui::Ui, state: &UiState, view: &View<'_>) {
             (Some(t), None) => ui.weak(format!("{:.2} %: time left unknown yet", t * 100.0)),
         };
     });
-    plot(ui, h, target);
+    plot(ui, &[Curve { history: h, estimated: ESTIMATED, true_error: TRUE }], target, PLOT_LABEL);
     ui.horizontal_wrapped(|ui| {
         ui.colored_label(ESTIMATED, "blue: estimated");
         match view.reference {
@@ -43,7 +43,7 @@ pub fn section(ui: &mut egui::Ui, state: &UiState, view: &View<'_>) {
     });
 }
 
-fn seconds(s: f64) -> String {
+pub(crate) fn seconds(s: f64) -> String {
     if s <= 0.0 {
         "reached".into()
     } else if s < 120.0 {
@@ -55,17 +55,26 @@ fn seconds(s: f64) -> String {
     }
 }
 
-/// Log-log axes fitted to the data (and the target), a decade grid, the points and the fit.
-fn plot(ui: &mut egui::Ui, h: &History, target: Option<f64>) {
+/// One history on a plot, with the colours of its estimated and true error.
+pub(crate) struct Curve<'a> {
+    pub history: &'a History,
+    pub estimated: Color32,
+    pub true_error: Color32,
+}
+
+/// Log-log axes fitted to the data (and the target), a decade grid, the points and the fit of
+/// each curve; the time left to the target along the first curve's fit.
+pub(crate) fn plot(ui: &mut egui::Ui, curves: &[Curve<'_>], target: Option<f64>, label: &str) {
     let width = ui.available_width().clamp(160.0, 300.0);
     let (rect, response) = ui.allocate_exact_size(vec2(width, 130.0), Sense::hover());
-    response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Image, true, PLOT_LABEL));
+    response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Image, true, label));
     let p = ui.painter_at(rect);
     p.rect_filled(rect, 2.0, Color32::from_gray(20));
-    let ys = h.points.iter().flat_map(|q| [Some(q.estimated), q.true_error]).flatten().chain(target);
+    let points = || curves.iter().flat_map(|c| &c.history.points);
+    let ys = points().flat_map(|q| [Some(q.estimated), q.true_error]).flatten().chain(target);
     let (mut y0, mut y1) =
         ys.fold((f64::INFINITY, 0f64), |(a, b), y| if y > 0.0 { (a.min(y), b.max(y)) } else { (a, b) });
-    let xs = h.points.iter().map(|q| q.seconds).filter(|&x| x > 0.0);
+    let xs = points().map(|q| q.seconds).filter(|&x| x > 0.0);
     let (mut x0, mut x1) = xs.fold((f64::INFINITY, 0f64), |(a, b), x| (a.min(x), b.max(x)));
     if !(x0.is_finite() && y0.is_finite()) {
         p.text(
@@ -77,7 +86,9 @@ fn plot(ui: &mut egui::Ui, h: &History, target: Option<f64>) {
         );
         return;
     }
-    if let Some(t) = target.and_then(|t| h.time_left(t)) {
+    if let Some(h) = curves.first().map(|c| c.history)
+        && let Some(t) = target.and_then(|t| h.time_left(t))
+    {
         x1 = x1.max(h.points.last().map_or(0.0, |q| q.seconds) + t);
     }
     // At least a decade a side, so a single point or a flat line still has axes.
@@ -100,16 +111,20 @@ fn plot(ui: &mut egui::Ui, h: &History, target: Option<f64>) {
         let (a, b) = (to_screen(x0, t), to_screen(x1, t));
         p.line_segment([a, b], Stroke::new(1.0, Color32::from_rgb(120, 200, 120)));
     }
-    if let (Some(b), Some(last)) = (h.slope(), h.points.last()) {
-        // The fitted power law through the last point, over the whole axis.
-        let at = |x: f64| last.estimated * (x / last.seconds).powf(b);
-        p.line_segment([to_screen(x0, at(x0)), to_screen(x1, at(x1))], Stroke::new(1.0, ESTIMATED.gamma_multiply(0.5)));
-    }
-    for q in &h.points {
-        if q.seconds > 0.0 {
-            p.circle_filled(to_screen(q.seconds, q.estimated), 2.5, ESTIMATED);
-            if let Some(e) = q.true_error.filter(|e| *e > 0.0) {
-                p.circle_filled(to_screen(q.seconds, e), 2.5, TRUE);
+    for c in curves {
+        let h = c.history;
+        if let (Some(b), Some(last)) = (h.slope(), h.points.last()) {
+            // The fitted power law through the last point, over the whole axis.
+            let at = |x: f64| last.estimated * (x / last.seconds).powf(b);
+            let stroke = Stroke::new(1.0, c.estimated.gamma_multiply(0.5));
+            p.line_segment([to_screen(x0, at(x0)), to_screen(x1, at(x1))], stroke);
+        }
+        for q in &h.points {
+            if q.seconds > 0.0 {
+                p.circle_filled(to_screen(q.seconds, q.estimated), 2.5, c.estimated);
+                if let Some(e) = q.true_error.filter(|e| *e > 0.0) {
+                    p.circle_filled(to_screen(q.seconds, e), 2.5, c.true_error);
+                }
             }
         }
     }

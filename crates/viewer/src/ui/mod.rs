@@ -4,6 +4,7 @@
 mod compare;
 mod controls;
 pub mod convergence;
+pub mod equal_time;
 mod image;
 pub mod inspect;
 mod menu;
@@ -31,6 +32,9 @@ pub fn draw(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>) -> Vec<Comm
             egui::CollapsingHeader::new("A/B")
                 .default_open(true)
                 .show(ui, |ui| compare::section(ui, state, view, &mut out));
+            egui::CollapsingHeader::new("Equal time")
+                .default_open(false)
+                .show(ui, |ui| equal_time::section(ui, state, view, &mut out));
             egui::CollapsingHeader::new("Inspect").default_open(true).show(ui, |ui| inspect::section(ui, state, view));
         });
     });
@@ -38,7 +42,10 @@ pub fn draw(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>) -> Vec<Comm
         if let Some(e) = &state.scene_error {
             ui.colored_label(ui.visuals().error_fg_color, e);
         }
-        image::panel(ui, state, view, &mut out);
+        match &view.equal_time {
+            Some(e) => equal_time::images(ui, e),
+            None => image::panel(ui, state, view, &mut out),
+        }
     });
     menu::open_window(ui, state, &mut out);
     menu::reference_window(ui, state, &mut out);
