@@ -231,6 +231,8 @@ pub struct Metrics {
     edit_at: Option<Instant>,
     /// Edit → first image of its scene on screen, build included, last edit.
     pub last_edit_to_image: Option<Duration>,
+    /// Scenes built (or loaded) on the UI thread: only scenes without model files should be.
+    pub ui_thread_builds: u64,
     first_pass_pending: bool,
 }
 
@@ -303,6 +305,12 @@ enum Then {
     /// Install an edit: `desc` is what was asked for (the base of further edits meanwhile),
     /// `before` the state the first of a chain of superseding edits replaced.
     Edit { desc: Box<SceneDesc>, before: Box<Revision>, control: Option<String> },
+    /// Install an undone or redone revision (its `[render]` table and bookmarks are set
+    /// already). If the build fails, the entry goes back on its stack, when the stacks are
+    /// still as the undo or redo left them (`depth`), and `[render]` back to `render`.
+    Restore { desc: Box<SceneDesc>, entry: Box<Revision>, undo: bool, depth: (usize, usize), render: Box<RenderDesc> },
+    /// Install the new version of the watched file.
+    Reload(PathBuf),
     /// Finish opening a file.
     Open(Source),
 }
@@ -775,7 +783,20 @@ impl ViewerApp {
             return;
         }
         let path = w.path.clone();
-        match Scene::load_with(&path, &self.cache) {
+        if opens_heavy(&path) {
+            let (p, cache) = (path.clone(), self.cache.clone());
+            self.request(Then::Reload(path), Box::new(move || Scene::load_with(&p, &cache).map_err(|e| e.to_string())));
+            return;
+        }
+        self.pending = None;
+        self.metrics.ui_thread_builds += 1;
+        let result = Scene::load_with(&path, &self.cache).map_err(|e| e.to_string());
+        self.reloaded(&path, result);
+    }
+
+    /// Installs the new version of the watched file, or shows why it did not load.
+    fn reloaded(&mut self, path: &Path, result: Result<Scene, String>) {
+        match result {
             Ok(scene) => {
                 self.state.scene_error = None;
                 self.state.info(format!("reloaded {}", path.display()));
@@ -851,7 +872,8 @@ impl ViewerApp {
     fn edit_desc(&mut self, f: impl FnOnce(&mut SceneDesc) -> bool) {
         let (base, before) = match &self.pending {
             Some(Pending { then: Then::Edit { desc, before, .. }, .. }) => ((**desc).clone(), Some(before.clone())),
-            _ => (self.scene.desc.clone(), None),
+            // An edit during an undo's build applies on top of the revision being restored.
+            _ => (self.target_desc().clone(), None),
         };
         let mut desc = base.clone();
         if !f(&mut desc) || desc == base {
@@ -865,10 +887,12 @@ impl ViewerApp {
             self.request(then, Box::new(move || Scene::build(d, &path, &cache).map_err(|e| e.to_string())));
             return;
         }
+        let before = self.revision();
         self.pending = None;
+        self.metrics.ui_thread_builds += 1;
         match Scene::build(desc, &self.scene.path, &self.cache) {
             Ok(s) => {
-                self.undo.record(self.revision(), self.edit_control.clone());
+                self.undo.record(before, self.edit_control.clone());
                 self.state.scene_error = None;
                 self.install(s);
             }
@@ -902,43 +926,97 @@ impl ViewerApp {
                     self.state.scene_error = None;
                     self.install(scene);
                 }
+                (Then::Restore { .. }, Ok(scene)) => {
+                    self.state.scene_error = None;
+                    self.install(scene);
+                }
+                (Then::Restore { entry, undo, depth, render, .. }, Err(e)) => {
+                    if self.undo.depth() == depth {
+                        self.undo.unpop(*entry, undo);
+                    }
+                    self.render = *render;
+                    self.state.error(format!("cannot restore: {e}"));
+                }
+                (Then::Reload(path), result) => self.reloaded(&path, result),
                 (Then::Open(source), Ok(scene)) => self.opened(source, scene),
                 (_, Err(e)) => self.state.error(e),
             }
         }
     }
 
-    /// Everything an edit can change, as it is now.
-    fn revision(&self) -> Revision {
-        Revision { desc: self.scene.desc.clone(), render: self.render.clone(), bookmarks: self.bookmarks.clone() }
+    /// The description the scene will have once the build in progress is installed: that of an
+    /// undo or redo being restored, else the current one (an edit's build is recorded when it
+    /// lands, so until then the scene is still the one before it).
+    fn target_desc(&self) -> &SceneDesc {
+        match &self.pending {
+            Some(Pending { then: Then::Restore { desc, .. }, .. }) => desc,
+            _ => &self.scene.desc,
+        }
     }
 
-    /// Restores a revision (undo or redo): rebuilds the scene if its description differs,
+    /// Everything an edit can change, as it is now (with an undo or redo building: as it restores).
+    fn revision(&self) -> Revision {
+        Revision { desc: self.target_desc().clone(), render: self.render.clone(), bookmarks: self.bookmarks.clone() }
+    }
+
+    /// Restores a revision (undo or redo) taken off the `undo` or redo stack: rebuilds the
+    /// scene if its description differs (off the UI thread for a scene of model files),
     /// restarts if the description or the `[render]` table does.
-    fn restore(&mut self, r: Revision) -> Result<(), String> {
+    fn restore(&mut self, r: Revision, undo: bool) -> Result<(), String> {
         let render_changed = r.render != self.render;
-        self.bookmarks = r.bookmarks;
-        if r.desc != self.scene.desc {
-            let scene = Scene::build(r.desc, &self.scene.path, &self.cache).map_err(|e| e.to_string())?;
-            self.render = r.render;
-            self.install(scene);
-        } else if render_changed {
-            self.render = r.render;
-            self.restart();
+        if r.desc == self.scene.desc {
+            // (Also when an undo building supersedes it: back to the scene on screen.)
+            self.pending = None;
+            self.bookmarks = r.bookmarks;
+            if render_changed {
+                self.render = r.render;
+                self.restart();
+            }
+            return Ok(());
         }
+        if is_heavy(&r.desc) {
+            let (d, path, cache) = (r.desc.clone(), self.scene.path.clone(), self.cache.clone());
+            let old_render = std::mem::replace(&mut self.render, r.render.clone());
+            self.bookmarks = r.bookmarks.clone();
+            let then = Then::Restore {
+                desc: Box::new(r.desc.clone()),
+                entry: Box::new(r),
+                undo,
+                depth: self.undo.depth(),
+                render: Box::new(old_render),
+            };
+            self.request(then, Box::new(move || Scene::build(d, &path, &cache).map_err(|e| e.to_string())));
+            return Ok(());
+        }
+        self.pending = None;
+        self.metrics.ui_thread_builds += 1;
+        let scene = Scene::build(r.desc, &self.scene.path, &self.cache).map_err(|e| e.to_string())?;
+        self.render = r.render;
+        self.bookmarks = r.bookmarks;
+        self.install(scene);
         Ok(())
     }
 
     fn undo_redo(&mut self, undo: bool) {
-        // An edit still building is superseded by the undo (it was never recorded).
-        self.pending = None;
         let current = self.revision();
+        // An edit still building counts as made: undo goes back to the scene before it (still
+        // the one installed, so without a build), and redo forward to it again.
+        if let Some(Pending { then: Then::Edit { desc, before, control }, .. }) = self.pending.take() {
+            let current = Revision { desc: *desc, ..current.clone() };
+            self.undo.record(*before, control);
+            self.undo.end_group();
+            return self.step_history(current, undo);
+        }
+        self.step_history(current, undo);
+    }
+
+    fn step_history(&mut self, current: Revision, undo: bool) {
         let r = if undo { self.undo.undo(current) } else { self.undo.redo(current) };
         let Some(r) = r else {
             self.state.info(if undo { "nothing to undo" } else { "nothing to redo" });
             return;
         };
-        if let Err(e) = self.restore(r.clone()) {
+        if let Err(e) = self.restore(r.clone(), undo) {
             self.undo.unpop(r, undo);
             self.state.error(format!("cannot restore: {e}"));
         }
@@ -954,6 +1032,7 @@ impl ViewerApp {
             return;
         }
         self.pending = None;
+        self.metrics.ui_thread_builds += 1;
         match load(&source, &self.cache) {
             Ok(scene) => self.opened(source, scene),
             Err(e) => self.state.error(e),

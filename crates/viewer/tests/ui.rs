@@ -854,8 +854,73 @@ fn heavy_scenes_build_off_the_ui_thread_and_newer_edits_supersede() {
     assert_eq!((c.aperture_radius, c.focus_distance), (Some(0.2), Some(3.0)));
     let rgb = settled(&mut h);
     assert!(rgb.iter().all(|c| c.is_finite()));
+    // Undo and redo build off the UI thread too, and restore the descriptions exactly.
+    let (builds, d1) = (h.state().metrics.ui_thread_builds, h.state().scene().desc.clone());
+    let epoch = h.state().epoch();
     h.state_mut().apply(Command::Undo);
+    assert_eq!(h.state().epoch(), epoch, "the undo built its scene on the UI thread");
+    assert!(h.state().shown().is_some(), "the last frame left the screen during the undo's build");
+    step_until(&mut h, "the undone scene", |a| a.epoch() > epoch);
     assert_eq!(h.state().scene().desc, d0, "undo restores the scene before both edits");
+    let epoch = h.state().epoch();
+    h.state_mut().apply(Command::Redo);
+    step_until(&mut h, "the redone scene", |a| a.epoch() > epoch);
+    assert_eq!(h.state().scene().desc, d1, "redo restores the edited scene");
+    // An undo during the redo's build supersedes it: back to d0, and the redo stays redoable.
+    let epoch = h.state().epoch();
+    h.state_mut().apply(Command::Undo);
+    h.state_mut().apply(Command::Redo);
+    h.state_mut().apply(Command::Undo);
+    step_until(&mut h, "the last undo", |a| a.epoch() > epoch && a.scene().desc == d0);
+    h.run_steps(3);
+    assert_eq!(h.state().scene().desc, d0);
+    assert_eq!(h.state().metrics.ui_thread_builds, builds, "a model scene was built on the UI thread");
+}
+
+#[test]
+fn an_undo_during_an_edits_build_undoes_that_edit() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/models/crates.toml");
+    let mut h = harness(Some(Source::File(path)));
+    settled(&mut h);
+    h.state_mut().apply(Command::Set(Param::Aperture, 0.2));
+    step_until(&mut h, "the first edit", |a| a.scene().desc.camera.aperture_radius == Some(0.2));
+    let (d1, epoch) = (h.state().scene().desc.clone(), h.state().epoch());
+    h.state_mut().apply(Command::Set(Param::FocusDistance, 3.0));
+    // Still building: the undo cancels it (the scene on screen is d1 already: no build, no restart).
+    h.state_mut().apply(Command::Undo);
+    h.run_steps(2);
+    assert_eq!(h.state().scene().desc, d1);
+    assert_eq!(h.state().epoch(), epoch, "undoing a pending edit rebuilt the scene");
+    // Redo gets the cancelled edit back.
+    h.state_mut().apply(Command::Redo);
+    step_until(&mut h, "the redone edit", |a| a.epoch() > epoch);
+    assert_eq!(h.state().scene().desc.camera.focus_distance, Some(3.0));
+    assert_eq!(h.state().scene().desc.camera.aperture_radius, Some(0.2));
+}
+
+#[test]
+fn a_changed_model_scene_reloads_off_the_ui_thread() {
+    let dir = temp_dir("reload-heavy");
+    let path = dir.join("scene.toml");
+    let obj = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/models/crate.obj").canonicalize().unwrap();
+    let text = format!(
+        "{}\n[[objects]]\ntype = \"mesh\"\nfile = \"{}\"\nscale = 0.3\n",
+        penumbra_viewer::scenes::BUILTIN[0].toml,
+        obj.display()
+    );
+    std::fs::write(&path, &text).unwrap();
+    let mut h = harness(Some(Source::File(path.clone())));
+    settled(&mut h);
+    let (epoch, builds) = (h.state().epoch(), h.state().metrics.ui_thread_builds);
+    write_newer(&path, &text.replace("scale = 0.3", "scale = 0.5"));
+    step_until(&mut h, "the reload", |a| a.epoch() > epoch);
+    assert_eq!(h.state().metrics.ui_thread_builds, builds, "the reload built on the UI thread");
+    assert!(h.state().scene().desc.objects.iter().any(|o| format!("{o:?}").contains("0.5")));
+    // A broken version keeps the last good scene, with the error shown.
+    let epoch = h.state().epoch();
+    write_newer(&path, &text.replace("scale = 0.3", "scale = \"big\""));
+    step_until(&mut h, "the reload error", |a| a.state.scene_error.is_some());
+    assert_eq!(h.state().epoch(), epoch);
 }
 
 #[test]
