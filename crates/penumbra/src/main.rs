@@ -111,6 +111,7 @@ fn view(a: &ViewArgs) -> Result<()> {
             .filter(|&ms| ms > 0)
             .map(std::time::Duration::from_millis),
         nice_workers: std::env::var("PENUMBRA_NICE").map_or(true, |v| v != "0"),
+        native_dialogs: true,
     };
     app::run(a.scene.clone().map(app::Source::File), opts)
 }

@@ -3,6 +3,7 @@
 
 use crate::compare::{Mode, Slot, Snapshot};
 use crate::convergence::History;
+use crate::dialog::{Dialogs, Purpose};
 use crate::edit::{self, Selection};
 use crate::equal_time::{EqualTime, Progress};
 use crate::inspect::Summary;
@@ -48,6 +49,8 @@ pub struct Options {
     pub show: Option<Show>,
     /// Run render workers at nice 5 (`PENUMBRA_NICE=0` turns it off), see [`run`].
     pub nice_workers: bool,
+    /// Offer native open/save dialogs where the desktop has them (see [`crate::dialog`]).
+    pub native_dialogs: bool,
 }
 
 /// A scripted look-dev state for the smoke test's screenshots.
@@ -83,6 +86,7 @@ impl Default for Options {
             continuous: false,
             show: None,
             nice_workers: false,
+            native_dialogs: false,
         }
     }
 }
@@ -292,6 +296,8 @@ pub struct ViewerApp {
     show_step: u8,
     /// The equal-time comparison, while it runs and until it is closed.
     equal_time: Option<EqualTimeRun>,
+    /// Native file dialogs.
+    dialogs: Dialogs,
 }
 
 /// A build running off the UI thread, and what to do with its scene.
@@ -351,6 +357,10 @@ pub struct View<'a> {
     pub reference: Option<(&'a str, (u32, u32))>,
     /// The equal-time comparison, if one is open.
     pub equal_time: Option<EqualTimeView<'a>>,
+    /// Why native file dialogs cannot open, `None` if they can.
+    pub dialogs_unavailable: Option<&'a str>,
+    /// The file dialog open now.
+    pub dialog_running: Option<Purpose>,
 }
 
 /// Read-only view of an equal-time comparison.
@@ -465,7 +475,6 @@ impl ViewerApp {
             export_rx,
             exports_running: 0,
             renderer_done: false,
-            opts,
             history: History::default(),
             undo: UndoStack::default(),
             epoch_target,
@@ -481,6 +490,8 @@ impl ViewerApp {
             last_auto_edit: Instant::now(),
             show_step: 0,
             equal_time: None,
+            dialogs: Dialogs::new(opts.native_dialogs),
+            opts,
         })
     }
 
@@ -587,6 +598,7 @@ impl ViewerApp {
         self.poll_watch();
         self.poll_rebuild();
         self.poll_exports();
+        self.poll_dialogs();
         self.poll_auto_edit(&mut commands);
         self.poll_show(&mut commands);
         // Keys that are letters or the space bar belong to a text field when one has focus.
@@ -646,6 +658,8 @@ impl ViewerApp {
                 sides: &e.run.sides,
                 textures: [e.textures[0].as_ref(), e.textures[1].as_ref()],
             }),
+            dialogs_unavailable: self.dialogs.unavailable.as_deref(),
+            dialog_running: self.dialogs.running(),
         };
         commands.extend(ui::draw(ui, &mut self.state, &view));
         for c in commands {
@@ -1226,6 +1240,11 @@ impl ViewerApp {
             Command::SetPhotons(n) => self.edit_render(|r| r.photons = n),
             Command::SetLightSamples(k) => self.edit_render(|r| r.light_samples = k),
             Command::SetPhotonRadius(x) => self.edit_render(|r| r.photon_radius = x),
+            Command::Browse(purpose) => {
+                if let Err(e) = self.dialogs.start(purpose, self.tonemapper.repaint.get().cloned()) {
+                    self.state.error(format!("{e}: type the path"));
+                }
+            }
             Command::StartEqualTime => self.start_equal_time(),
             Command::StopEqualTime => {
                 if let Some(e) = &mut self.equal_time {
@@ -1393,6 +1412,31 @@ impl ViewerApp {
         if let Err(e) = spawned {
             self.exports_running -= 1;
             self.state.error(format!("export failed: {e}"));
+        }
+    }
+
+    /// Acts on a file dialog that closed.
+    fn poll_dialogs(&mut self) {
+        let Some((purpose, path)) = self.dialogs.poll() else { return };
+        let Some(path) = path else {
+            self.state.info("the file dialog gave no file (cancelled, or no desktop portal answered): type the path");
+            return;
+        };
+        match purpose {
+            Purpose::Open => {
+                self.state.show_open = false;
+                self.apply(Command::Open(path));
+            }
+            Purpose::Reference => {
+                self.state.show_reference = false;
+                self.state.reference_path = path.display().to_string();
+                self.apply(Command::LoadReference(path));
+            }
+            Purpose::SaveScene => {
+                self.state.save_path = path.display().to_string();
+                self.apply(Command::SaveSceneAs(path));
+            }
+            Purpose::ExportFolder => self.state.export_dir = path.display().to_string(),
         }
     }
 

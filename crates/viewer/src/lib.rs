@@ -5,6 +5,7 @@
 pub mod app;
 pub mod compare;
 pub mod convergence;
+pub mod dialog;
 pub mod edit;
 pub mod equal_time;
 pub mod export;

@@ -201,6 +201,8 @@ pub enum Command {
     /// Set the samples per sphere light at the first diffuse hit (`[render] light_samples`;
     /// `None` = chosen from the scene).
     SetLightSamples(Option<u32>),
+    /// Open a native file dialog (on its own thread) for this purpose.
+    Browse(crate::dialog::Purpose),
     /// Start an equal-time comparison of [`UiState::equal_time`] (the scene as it is now).
     StartEqualTime,
     /// Stop giving the comparison turns (its images stay).

@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 fn app() -> ViewerApp {
     let opts =
-        Options { threads: 1, resolution_scale: 0.1, log_stats: false, auto_edit: None, continuous: false, show: None, nice_workers: false };
+        Options { threads: 1, resolution_scale: 0.1, log_stats: false, auto_edit: None, continuous: false, show: None, nice_workers: false, native_dialogs: false };
     ViewerApp::new(None, opts).expect("the built-in scene loads")
 }
 

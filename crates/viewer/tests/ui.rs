@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 const TIMEOUT: Duration = Duration::from_secs(60);
 
 fn options() -> Options {
-    Options { threads: 2, resolution_scale: 0.15, log_stats: false, auto_edit: None, continuous: false, show: None, nice_workers: false }
+    Options { threads: 2, resolution_scale: 0.15, log_stats: false, auto_edit: None, continuous: false, show: None, nice_workers: false, native_dialogs: false }
 }
 
 fn harness(source: Option<Source>) -> Harness<'static, ViewerApp> {
@@ -1025,4 +1025,20 @@ fn equal_time_gives_both_sides_the_same_render_time_within_a_turn() {
     assert!(h.state().equal_time().is_none());
     assert!(!h.state().renderer().paused(), "the live render did not resume");
     assert!(h.query_by_label(IMAGE_LABEL).is_some());
+}
+
+#[test]
+fn without_native_dialogs_the_path_fields_stay_and_say_why() {
+    let mut h = harness(None);
+    h.get_by_label("File").click();
+    h.run_steps(3);
+    h.get_by_label("Open…").click();
+    h.run_steps(3);
+    assert!(h.state().state.show_open, "the path window did not open");
+    assert!(h.query_by_label_contains("native dialogs are off: type the path").is_some());
+    assert!(h.query_by_label("Browse…").is_none(), "a dialog button where no dialog can open");
+    // Asking for a dialog anyway is refused at once with the reason, and nothing hangs.
+    h.state_mut().apply(Command::Browse(penumbra_viewer::dialog::Purpose::Open));
+    let (m, is_error) = h.state().state.message.clone().unwrap();
+    assert!(is_error && m.contains("type the path"), "{m}");
 }

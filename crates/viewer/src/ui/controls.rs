@@ -224,6 +224,9 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
         ui.horizontal(|ui| {
             let l = ui.label("Export folder");
             ui.add(egui::TextEdit::singleline(&mut state.export_dir).desired_width(120.0)).labelled_by(l.id);
+            if view.dialogs_unavailable.is_none() && ui.button("Browse…").clicked() && view.dialog_running.is_none() {
+                out.push(Command::Browse(crate::dialog::Purpose::ExportFolder));
+            }
         });
         if ui.button("Export PNG + EXR (Ctrl+S)").clicked() {
             out.push(Command::Export);
@@ -232,8 +235,11 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
             let l = ui.label("Scene file");
             ui.add(egui::TextEdit::singleline(&mut state.save_path).desired_width(120.0)).labelled_by(l.id);
         });
-        if ui.button("Save scene as").clicked() && !state.save_path.trim().is_empty() {
-            out.push(Command::SaveSceneAs(state.save_path.trim().into()));
+        if ui.button("Save scene as").clicked() {
+            super::menu::save_scene_as(state, view, out);
+        }
+        if let Some(why) = view.dialogs_unavailable {
+            ui.weak(format!("{why}: the fields above are the paths."));
         }
     });
 }

@@ -47,7 +47,7 @@ pub fn draw(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>) -> Vec<Comm
             None => image::panel(ui, state, view, &mut out),
         }
     });
-    menu::open_window(ui, state, &mut out);
-    menu::reference_window(ui, state, &mut out);
+    menu::open_window(ui, state, view, &mut out);
+    menu::reference_window(ui, state, view, &mut out);
     out
 }
