@@ -2,8 +2,9 @@
 # Smoke test of the real viewer window under Xvfb: launches target/release/penumbra (the README
 # command's binary, default scene), takes two screenshots a few seconds apart and checks that
 # they show a rendered scene (not flat), that they differ (refinement and a scripted slider
-# change), and that the process is still alive; then screenshots the error view and an A/B
-# split (PENUMBRA_SHOW), with the convergence panel beside both. Exits non-zero on failure.
+# change), and that the process is still alive; then screenshots the error view, an A/B split
+# and an equal-time comparison (PENUMBRA_SHOW), with the convergence panel beside the first two.
+# Exits non-zero on failure.
 #
 # Installs nothing. It needs these Debian packages (installed by .ci/run):
 #   xvfb libxcursor1 libxi6 libxrandr2 libxkbcommon-x11-0 mesa-vulkan-drivers libegl1 libegl-mesa0 imagemagick
@@ -90,7 +91,11 @@ show() { # name, seconds
 }
 show error "$FIRST"
 show ab-split $((FIRST + 5))
+show equal-time $((FIRST + 7))
 diff_px=$(compare -metric AE "$OUT/error.png" "$OUT/ab-split.png" null: 2>&1 || true)
 diff_px=${diff_px%% *}
 awk -v d="$diff_px" 'BEGIN { exit !(d + 0 > 500) }' || fail "the error view and the A/B split look the same ($diff_px pixels differ)"
-echo "viewer smoke: OK ($OUT/shot1.png, $OUT/shot2.png, $OUT/error.png, $OUT/ab-split.png)"
+diff_px=$(compare -metric AE "$OUT/ab-split.png" "$OUT/equal-time.png" null: 2>&1 || true)
+diff_px=${diff_px%% *}
+awk -v d="$diff_px" 'BEGIN { exit !(d + 0 > 500) }' || fail "the equal-time view looks like the A/B split ($diff_px pixels differ)"
+echo "viewer smoke: OK ($OUT/shot1.png, $OUT/shot2.png, $OUT/error.png, $OUT/ab-split.png, $OUT/equal-time.png)"

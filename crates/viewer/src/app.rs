@@ -60,6 +60,9 @@ pub enum Show {
     Error,
     /// At 16 spp keep A, move the light, and show A and B split (`PENUMBRA_SHOW=ab-split`).
     AbSplit,
+    /// From the first full pass, an equal-time comparison of the scene's settings (A) against
+    /// adaptive rounds (B), 8 s each (`PENUMBRA_SHOW=equal-time`).
+    EqualTime,
 }
 
 impl Show {
@@ -71,7 +74,8 @@ impl Show {
         match s {
             "error" => Ok(Self::Error),
             "ab-split" => Ok(Self::AbSplit),
-            _ => Err(format!("PENUMBRA_SHOW must be `error` or `ab-split`, got `{s}`")),
+            "equal-time" => Ok(Self::EqualTime),
+            _ => Err(format!("PENUMBRA_SHOW must be `error`, `ab-split` or `equal-time`, got `{s}`")),
         }
     }
 }
@@ -852,6 +856,11 @@ impl ViewerApp {
                 }
                 self.show_step = 1;
             }
+            (Some(Show::EqualTime), 0) if spp >= 1 => {
+                self.state.equal_seconds = 8.0;
+                commands.push(Command::StartEqualTime);
+                self.show_step = 1;
+            }
             (Some(Show::AbSplit), 1) if spp >= 16 => {
                 self.state.compare = Mode::Split(0.5);
                 self.show_step = 2;
@@ -1304,6 +1313,7 @@ impl ViewerApp {
         }
         let progress = run.progress();
         self.state.info(format!("equal time: {} each, alternating", crate::ui::convergence::seconds(budget.as_secs_f64())));
+        self.state.reveal_equal_time = true;
         self.equal_time = Some(EqualTimeRun {
             run,
             progress,

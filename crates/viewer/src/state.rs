@@ -64,6 +64,8 @@ pub struct UiState {
     pub equal_time: [Variant; 2],
     /// Render time each side of an equal-time comparison gets, seconds.
     pub equal_seconds: f32,
+    /// Open the Equal time section on the next frame (a comparison just started).
+    pub reveal_equal_time: bool,
     /// Last message for the user: (text, is_error).
     pub message: Option<(String, bool)>,
     /// Error of the last reload or edit that failed (the last good scene stays on screen).
@@ -97,6 +99,7 @@ impl Default for UiState {
             // B differs by adaptive rounds: the trade most scenes gain from.
             equal_time: [Variant::default(), Variant { adaptive: true, ..Variant::default() }],
             equal_seconds: 10.0,
+            reveal_equal_time: false,
             message: None,
             scene_error: None,
         }

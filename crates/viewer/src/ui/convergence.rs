@@ -65,7 +65,7 @@ pub(crate) struct Curve<'a> {
 /// Log-log axes fitted to the data (and the target), a decade grid, the points and the fit of
 /// each curve; the time left to the target along the first curve's fit.
 pub(crate) fn plot(ui: &mut egui::Ui, curves: &[Curve<'_>], target: Option<f64>, label: &str) {
-    let width = ui.available_width().clamp(160.0, 300.0);
+    let width = ui.available_width().clamp(160.0, 600.0);
     let (rect, response) = ui.allocate_exact_size(vec2(width, 130.0), Sense::hover());
     response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Image, true, label));
     let p = ui.painter_at(rect);

@@ -97,30 +97,19 @@ pub fn section(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mu
         s.time[0].abs_diff(s.time[1]).as_secs_f64(),
         s.bound().as_secs_f64()
     ));
-    let curves = [
-        Curve { history: &e.progress.history[0], estimated: ESTIMATED, true_error: TRUE },
-        Curve { history: &e.progress.history[1], estimated: B_ESTIMATED, true_error: B_TRUE },
-    ];
-    plot(ui, &curves, None, PLOT_LABEL);
-    ui.horizontal_wrapped(|ui| {
-        ui.colored_label(ESTIMATED, "A");
-        ui.colored_label(B_ESTIMATED, "B");
-        ui.weak("estimated error against each side's own time");
-        if view.reference.is_some() {
-            ui.colored_label(TRUE, "A true");
-            ui.colored_label(B_TRUE, "B true");
-        }
-    });
 }
 
-/// The two images side by side, each fitted to half the panel, with its settings and progress.
-pub fn images(ui: &mut egui::Ui, e: &EqualTimeView<'_>) {
+/// The two images side by side, each fitted to half the panel with its settings and progress
+/// under it, and below them both error curves on one plot.
+pub fn images(ui: &mut egui::Ui, e: &EqualTimeView<'_>, with_reference: bool) {
     let avail = ui.available_rect_before_wrap();
-    let caption = 36.0;
+    let (caption, plot_h) = (44.0, 175.0);
+    let img_h = (avail.height() - caption - plot_h).max(avail.height() * 0.4);
+    let mut bottom = avail.min.y;
     for i in 0..2 {
         let half = Rect::from_min_size(
             pos2(avail.min.x + i as f32 * avail.width() / 2.0, avail.min.y),
-            vec2(avail.width() / 2.0 - 4.0, (avail.height() - caption).max(1.0)),
+            vec2(avail.width() / 2.0 - 4.0, img_h.max(1.0)),
         );
         let (w, h) = (e.sides[i].settings.width, e.sides[i].settings.height);
         let rect = fit(half, w, h);
@@ -138,19 +127,34 @@ pub fn images(ui: &mut egui::Ui, e: &EqualTimeView<'_>) {
         let s = &e.progress.schedule;
         let f = e.progress.frames[i].as_ref();
         let text = format!(
-            "{}: {}\n{} · {} spp · noise {}",
+            "{}: {}\n{:.2} s · {} spp · noise {}",
             ["A", "B"][i],
             e.sides[i].label,
-            format!("{:.2} s", s.time[i].as_secs_f64()),
+            s.time[i].as_secs_f64(),
             f.map_or(0, |f| f.spp),
             f.filter(|f| f.rel_error.is_finite()).map_or("-".into(), |f| format!("{:.2} %", f.rel_error * 100.0)),
         );
-        ui.painter().text(
-            pos2(rect.min.x, rect.max.y + 4.0),
-            egui::Align2::LEFT_TOP,
-            text,
-            egui::FontId::proportional(12.0),
-            ui.visuals().text_color(),
-        );
+        let colour = [ESTIMATED, B_ESTIMATED][i];
+        let galley = ui.painter().layout(text, egui::FontId::proportional(12.0), colour, half.width());
+        let at = pos2(half.min.x, rect.max.y + 4.0);
+        bottom = bottom.max(at.y + galley.size().y);
+        ui.painter().galley(at, galley, colour);
     }
+    let below = Rect::from_min_max(pos2(avail.min.x, bottom + 8.0), avail.max);
+    ui.scope_builder(egui::UiBuilder::new().max_rect(below), |ui| {
+        let curves = [
+            Curve { history: &e.progress.history[0], estimated: ESTIMATED, true_error: TRUE },
+            Curve { history: &e.progress.history[1], estimated: B_ESTIMATED, true_error: B_TRUE },
+        ];
+        plot(ui, &curves, None, PLOT_LABEL);
+        ui.horizontal_wrapped(|ui| {
+            ui.colored_label(ESTIMATED, "A");
+            ui.colored_label(B_ESTIMATED, "B");
+            ui.weak("estimated error against each side's own render time");
+            if with_reference {
+                ui.colored_label(TRUE, "A true");
+                ui.colored_label(B_TRUE, "B true");
+            }
+        });
+    });
 }

@@ -32,8 +32,10 @@ pub fn draw(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>) -> Vec<Comm
             egui::CollapsingHeader::new("A/B")
                 .default_open(true)
                 .show(ui, |ui| compare::section(ui, state, view, &mut out));
+            let reveal = std::mem::take(&mut state.reveal_equal_time);
             egui::CollapsingHeader::new("Equal time")
                 .default_open(false)
+                .open(reveal.then_some(true))
                 .show(ui, |ui| equal_time::section(ui, state, view, &mut out));
             egui::CollapsingHeader::new("Inspect").default_open(true).show(ui, |ui| inspect::section(ui, state, view));
         });
@@ -43,7 +45,7 @@ pub fn draw(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>) -> Vec<Comm
             ui.colored_label(ui.visuals().error_fg_color, e);
         }
         match &view.equal_time {
-            Some(e) => equal_time::images(ui, e),
+            Some(e) => equal_time::images(ui, e, view.reference.is_some()),
             None => image::panel(ui, state, view, &mut out),
         }
     });
