@@ -1559,3 +1559,16 @@ pub fn run(source: Option<Source>, opts: Options) -> anyhow::Result<()> {
     }
     Err(anyhow::anyhow!("cannot open the viewer window: {}", last_error.map_or_else(String::new, |e| e.to_string())))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scene_files_that_place_models_open_off_the_ui_thread() {
+        let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/models");
+        assert!(opens_heavy(&models.join("crates.toml")));
+        assert!(opens_heavy(&models.join("crate.obj")));
+        assert!(!opens_heavy(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scene1.toml").as_path()));
+    }
+}
