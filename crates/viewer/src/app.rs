@@ -1023,12 +1023,18 @@ impl ViewerApp {
     fn undo_redo(&mut self, undo: bool) {
         let current = self.revision();
         // An edit still building counts as made: undo goes back to the scene before it (still
-        // the one installed, so without a build), and redo forward to it again.
-        if let Some(Pending { then: Then::Edit { desc, before, control }, .. }) = self.pending.take() {
-            let current = Revision { desc: *desc, ..current.clone() };
-            self.undo.record(*before, control);
-            self.undo.end_group();
-            return self.step_history(current, undo);
+        // the one installed, so without a build), and redo forward to it again. It cleared the
+        // redo stack, so a redo meanwhile has nothing to do and lets it build.
+        if matches!(self.pending, Some(Pending { then: Then::Edit { .. }, .. })) {
+            if !undo {
+                self.state.info("nothing to redo");
+                return;
+            }
+            if let Some(Pending { then: Then::Edit { desc, before, control }, .. }) = self.pending.take() {
+                self.undo.record(*before, control);
+                self.undo.end_group();
+                return self.step_history(Revision { desc: *desc, ..current }, true);
+            }
         }
         self.step_history(current, undo);
     }
@@ -1256,8 +1262,8 @@ impl ViewerApp {
             }
             Command::StartEqualTime => self.start_equal_time(),
             Command::StopEqualTime => {
-                if let Some(e) = &mut self.equal_time {
-                    e.run.stop();
+                if let Some(e) = &self.equal_time {
+                    e.run.request_stop();
                 }
             }
             Command::CloseEqualTime => {
@@ -1324,11 +1330,15 @@ impl ViewerApp {
         });
     }
 
-    /// Stops a comparison and resumes the live render if the comparison paused it.
-    fn end_equal_time(&mut self, mut e: EqualTimeRun) {
-        e.run.stop();
+    /// Stops a comparison and resumes the live render if the comparison paused it. The turn in
+    /// progress ends and the sides' threads are joined on a helper thread, never on the UI's.
+    fn end_equal_time(&mut self, e: EqualTimeRun) {
+        e.run.request_stop();
         if e.resume && !self.state.paused {
             self.renderer.set_paused(false);
+        }
+        if let Err(err) = std::thread::Builder::new().name("penumbra-equal-time-end".into()).spawn(move || drop(e)) {
+            self.state.error(format!("equal time: {err}"));
         }
     }
 

@@ -217,19 +217,19 @@ impl EqualTime {
         &self.renderers[side.index()]
     }
 
-    /// Ends the comparison after the turn in progress (its time is still accounted) and
-    /// waits for the driver.
-    pub fn stop(&mut self) {
+    /// Ends the comparison after the turn in progress (its time is still accounted); returns
+    /// at once.
+    pub fn request_stop(&self) {
         self.stop.store(true, Ordering::Release);
-        if let Some(d) = self.driver.take() {
-            let _ = d.join();
-        }
     }
 }
 
 impl Drop for EqualTime {
     fn drop(&mut self) {
-        self.stop();
+        self.request_stop();
+        if let Some(d) = self.driver.take() {
+            let _ = d.join();
+        }
     }
 }
 

@@ -896,6 +896,13 @@ fn an_undo_during_an_edits_build_undoes_that_edit() {
     step_until(&mut h, "the redone edit", |a| a.epoch() > epoch);
     assert_eq!(h.state().scene().desc.camera.focus_distance, Some(3.0));
     assert_eq!(h.state().scene().desc.camera.aperture_radius, Some(0.2));
+    // A redo while an edit builds has nothing to redo (the edit cleared the stack): it lets the
+    // edit land.
+    let epoch = h.state().epoch();
+    h.state_mut().apply(Command::Set(Param::Aperture, 0.3));
+    h.state_mut().apply(Command::Redo);
+    step_until(&mut h, "the edit after the redo", |a| a.epoch() > epoch);
+    assert_eq!(h.state().scene().desc.camera.aperture_radius, Some(0.3));
 }
 
 #[test]
