@@ -1318,7 +1318,8 @@ impl ViewerApp {
                 .spawn(move || lower_worker_priority(3 * threads));
         }
         let progress = run.progress();
-        self.state.info(format!("equal time: {} each, alternating", crate::ui::convergence::seconds(budget.as_secs_f64())));
+        self.state
+            .info(format!("equal time: {} each, alternating", crate::ui::convergence::seconds(budget.as_secs_f64())));
         self.state.reveal_equal_time = true;
         self.equal_time = Some(EqualTimeRun {
             run,

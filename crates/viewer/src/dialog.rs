@@ -39,8 +39,8 @@ impl Purpose {
 pub fn unavailable() -> Option<&'static str> {
     let bus = std::env::var_os("DBUS_SESSION_BUS_ADDRESS").is_some_and(|a| !a.is_empty())
         || std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| PathBuf::from(d).join("bus").exists());
-    let zenity = std::env::var_os("PATH")
-        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("zenity").is_file()));
+    let zenity =
+        std::env::var_os("PATH").is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("zenity").is_file()));
     (!bus && !zenity).then_some("no desktop file dialog here (no XDG portal: no D-Bus session bus, no zenity)")
 }
 

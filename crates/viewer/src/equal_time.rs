@@ -66,7 +66,8 @@ impl Variant {
     /// A short description ("sobol, path, 4 light samples, adaptive").
     #[must_use]
     pub fn describe(&self, s: &RenderSettings) -> String {
-        let ls = if s.light_samples == 1 { "1 light sample".into() } else { format!("{} light samples", s.light_samples) };
+        let ls =
+            if s.light_samples == 1 { "1 light sample".into() } else { format!("{} light samples", s.light_samples) };
         let how = if self.adaptive { "adaptive" } else { "uniform" };
         format!("{}, {}, {ls}, {how}", s.sampler.name(), s.integrator.name())
     }
@@ -256,7 +257,8 @@ fn drive(
         // The turn: until a full pass newer than the last one seen lands, or the target.
         let mut new_frame = None;
         loop {
-            if let Some(f) = r.current().filter(|f| !f.preview && !seen[i].as_ref().is_some_and(|s| Arc::ptr_eq(s, f))) {
+            if let Some(f) = r.current().filter(|f| !f.preview && !seen[i].as_ref().is_some_and(|s| Arc::ptr_eq(s, f)))
+            {
                 new_frame = Some((f, t0.elapsed()));
                 break;
             }

@@ -8,8 +8,7 @@ use penumbra_viewer::state::Command;
 use std::sync::Arc;
 
 fn app() -> ViewerApp {
-    let opts =
-        Options { threads: 1, resolution_scale: 0.1, log_stats: false, auto_edit: None, continuous: false, show: None, nice_workers: false, native_dialogs: false };
+    let opts = Options { threads: 1, resolution_scale: 0.1, ..Options::default() };
     ViewerApp::new(None, opts).expect("the built-in scene loads")
 }
 

@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 const TIMEOUT: Duration = Duration::from_secs(60);
 
 fn options() -> Options {
-    Options { threads: 2, resolution_scale: 0.15, log_stats: false, auto_edit: None, continuous: false, show: None, nice_workers: false, native_dialogs: false }
+    Options { threads: 2, resolution_scale: 0.15, ..Options::default() }
 }
 
 fn harness(source: Option<Source>) -> Harness<'static, ViewerApp> {
@@ -1048,4 +1048,24 @@ fn without_native_dialogs_the_path_fields_stay_and_say_why() {
     h.state_mut().apply(Command::Browse(penumbra_viewer::dialog::Purpose::Open));
     let (m, is_error) = h.state().state.message.clone().unwrap();
     assert!(is_error && m.contains("type the path"), "{m}");
+}
+
+#[test]
+fn stopping_equal_time_ends_the_turns_and_keeps_the_bound() {
+    let mut h = harness(None);
+    settled(&mut h);
+    h.state_mut().state.equal_seconds = 600.0;
+    h.state_mut().apply(Command::StartEqualTime);
+    step_until(&mut h, "a frame of each side", |a| {
+        a.equal_time().is_some_and(|(_, p)| p.frames.iter().all(Option::is_some))
+    });
+    h.run_steps(2);
+    h.get_by_role_and_label(Role::Button, "Stop").click();
+    h.run_steps(1);
+    step_until(&mut h, "the turns to end", |a| a.equal_time().is_some_and(|(_, p)| !p.running));
+    let s = h.state().equal_time().unwrap().1.schedule.clone();
+    assert!(s.time.iter().all(|t| *t < s.budget), "{s:?}");
+    assert!(s.time[0].abs_diff(s.time[1]) <= s.bound(), "{s:?}");
+    // The images stay until the comparison is closed.
+    assert!(h.query_by_label(penumbra_viewer::ui::equal_time::IMAGE_LABELS[1]).is_some());
 }

@@ -82,7 +82,8 @@ pub fn section(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mu
     let s = &e.progress.schedule;
     for i in 0..2 {
         let f = e.progress.frames[i].as_ref();
-        let noise = f.filter(|f| f.rel_error.is_finite()).map_or("-".into(), |f| format!("{:.2} %", f.rel_error * 100.0));
+        let noise =
+            f.filter(|f| f.rel_error.is_finite()).map_or("-".into(), |f| format!("{:.2} %", f.rel_error * 100.0));
         ui.label(format!(
             "{}: {:.2} s in {} turns, {} spp, noise {noise}",
             ["A", "B"][i],
