@@ -3,7 +3,9 @@
 
 use crate::compare::{Mode, Slot, Snapshot};
 use crate::convergence::History;
+use crate::dialog::{Dialogs, Purpose};
 use crate::edit::{self, Selection};
+use crate::equal_time::{EqualTime, Progress};
 use crate::inspect::Summary;
 use crate::look::{Look, compose};
 use crate::orbit;
@@ -45,6 +47,10 @@ pub struct Options {
     pub continuous: bool,
     /// Put the window into a look-dev state by itself (`PENUMBRA_SHOW`), for screenshots.
     pub show: Option<Show>,
+    /// Run render workers at nice 5 (`PENUMBRA_NICE=0` turns it off), see [`run`].
+    pub nice_workers: bool,
+    /// Offer native open/save dialogs where the desktop has them (see [`crate::dialog`]).
+    pub native_dialogs: bool,
 }
 
 /// A scripted look-dev state for the smoke test's screenshots.
@@ -54,6 +60,9 @@ pub enum Show {
     Error,
     /// At 16 spp keep A, move the light, and show A and B split (`PENUMBRA_SHOW=ab-split`).
     AbSplit,
+    /// From the first full pass, an equal-time comparison of the scene's settings (A) against
+    /// adaptive rounds (B), 8 s each (`PENUMBRA_SHOW=equal-time`).
+    EqualTime,
 }
 
 impl Show {
@@ -65,7 +74,8 @@ impl Show {
         match s {
             "error" => Ok(Self::Error),
             "ab-split" => Ok(Self::AbSplit),
-            _ => Err(format!("PENUMBRA_SHOW must be `error` or `ab-split`, got `{s}`")),
+            "equal-time" => Ok(Self::EqualTime),
+            _ => Err(format!("PENUMBRA_SHOW must be `error`, `ab-split` or `equal-time`, got `{s}`")),
         }
     }
 }
@@ -79,6 +89,8 @@ impl Default for Options {
             auto_edit: None,
             continuous: false,
             show: None,
+            nice_workers: false,
+            native_dialogs: false,
         }
     }
 }
@@ -191,6 +203,20 @@ impl Drop for Tonemapper {
     }
 }
 
+/// An equal-time comparison and its two images on screen.
+struct EqualTimeRun {
+    run: EqualTime,
+    /// As of this UI frame.
+    progress: Progress,
+    textures: [Option<TextureHandle>; 2],
+    /// The frame and look each texture shows.
+    shown: [Option<(Arc<Frame>, Look)>; 2],
+    /// Big frames are tonemapped off the UI thread, as the live render's are.
+    tonemappers: [Tonemapper; 2],
+    /// Resume the live render when the comparison ends (it was running when it started).
+    resume: bool,
+}
+
 /// Frame-rate and latency counters (logged with `PENUMBRA_STATS=1`).
 #[derive(Debug, Default)]
 pub struct Metrics {
@@ -213,6 +239,8 @@ pub struct Metrics {
     edit_at: Option<Instant>,
     /// Edit → first image of its scene on screen, build included, last edit.
     pub last_edit_to_image: Option<Duration>,
+    /// Scenes built (or loaded) on the UI thread: only scenes without model files should be.
+    pub ui_thread_builds: u64,
     first_pass_pending: bool,
 }
 
@@ -270,6 +298,10 @@ pub struct ViewerApp {
     last_auto_edit: Instant,
     /// Steps of [`Options::show`] done.
     show_step: u8,
+    /// The equal-time comparison, while it runs and until it is closed.
+    equal_time: Option<EqualTimeRun>,
+    /// Native file dialogs.
+    dialogs: Dialogs,
 }
 
 /// A build running off the UI thread, and what to do with its scene.
@@ -283,6 +315,12 @@ enum Then {
     /// Install an edit: `desc` is what was asked for (the base of further edits meanwhile),
     /// `before` the state the first of a chain of superseding edits replaced.
     Edit { desc: Box<SceneDesc>, before: Box<Revision>, control: Option<String> },
+    /// Install an undone or redone revision (its `[render]` table and bookmarks are set
+    /// already). If the build fails, the entry goes back on its stack, when the stacks are
+    /// still as the undo or redo left them (`depth`), and `[render]` back to `render`.
+    Restore { desc: Box<SceneDesc>, entry: Box<Revision>, undo: bool, depth: (usize, usize), render: Box<RenderDesc> },
+    /// Install the new version of the watched file.
+    Reload(PathBuf),
     /// Finish opening a file.
     Open(Source),
 }
@@ -321,6 +359,29 @@ pub struct View<'a> {
     pub undo_depth: (usize, usize),
     /// File name and size of the loaded reference image.
     pub reference: Option<(&'a str, (u32, u32))>,
+    /// The equal-time comparison, if one is open.
+    pub equal_time: Option<EqualTimeView<'a>>,
+    /// Why native file dialogs cannot open, `None` if they can.
+    pub dialogs_unavailable: Option<&'a str>,
+    /// The file dialog open now.
+    pub dialog_running: Option<Purpose>,
+}
+
+/// Read-only view of an equal-time comparison.
+pub struct EqualTimeView<'a> {
+    /// Times, frames and error curves so far.
+    pub progress: &'a Progress,
+    /// Each side's settings and description.
+    pub sides: &'a [crate::equal_time::SideInfo; 2],
+    /// Each side's image.
+    pub textures: [Option<&'a TextureHandle>; 2],
+}
+
+fn set_texture(ctx: &egui::Context, t: &mut Option<TextureHandle>, side: usize, image: ColorImage) {
+    match t {
+        Some(t) => t.set(image, TextureOptions::LINEAR),
+        None => *t = Some(ctx.load_texture(format!("penumbra-equal-time-{side}"), image, TextureOptions::LINEAR)),
+    }
 }
 
 fn load(source: &Source, cache: &MeshCache) -> Result<Scene, String> {
@@ -418,7 +479,6 @@ impl ViewerApp {
             export_rx,
             exports_running: 0,
             renderer_done: false,
-            opts,
             history: History::default(),
             undo: UndoStack::default(),
             epoch_target,
@@ -433,6 +493,9 @@ impl ViewerApp {
             metrics,
             last_auto_edit: Instant::now(),
             show_step: 0,
+            equal_time: None,
+            dialogs: Dialogs::new(opts.native_dialogs),
+            opts,
         })
     }
 
@@ -539,6 +602,7 @@ impl ViewerApp {
         self.poll_watch();
         self.poll_rebuild();
         self.poll_exports();
+        self.poll_dialogs();
         self.poll_auto_edit(&mut commands);
         self.poll_show(&mut commands);
         // Keys that are letters or the space bar belong to a text field when one has focus.
@@ -575,6 +639,7 @@ impl ViewerApp {
             }
         });
         self.upload(&ctx);
+        self.poll_equal_time(&ctx);
         let view = View {
             scene: &self.scene,
             render: &self.render,
@@ -592,6 +657,13 @@ impl ViewerApp {
             adaptive: self.adaptive,
             undo_depth: self.undo.depth(),
             reference: self.reference.as_ref().map(|(name, img)| (name.as_str(), (img.width, img.height))),
+            equal_time: self.equal_time.as_ref().map(|e| EqualTimeView {
+                progress: &e.progress,
+                sides: &e.run.sides,
+                textures: [e.textures[0].as_ref(), e.textures[1].as_ref()],
+            }),
+            dialogs_unavailable: self.dialogs.unavailable.as_deref(),
+            dialog_running: self.dialogs.running(),
         };
         commands.extend(ui::draw(ui, &mut self.state, &view));
         for c in commands {
@@ -729,7 +801,20 @@ impl ViewerApp {
             return;
         }
         let path = w.path.clone();
-        match Scene::load_with(&path, &self.cache) {
+        if opens_heavy(&path) {
+            let (p, cache) = (path.clone(), self.cache.clone());
+            self.request(Then::Reload(path), Box::new(move || Scene::load_with(&p, &cache).map_err(|e| e.to_string())));
+            return;
+        }
+        self.pending = None;
+        self.metrics.ui_thread_builds += 1;
+        let result = Scene::load_with(&path, &self.cache).map_err(|e| e.to_string());
+        self.reloaded(&path, result);
+    }
+
+    /// Installs the new version of the watched file, or shows why it did not load.
+    fn reloaded(&mut self, path: &Path, result: Result<Scene, String>) {
+        match result {
             Ok(scene) => {
                 self.state.scene_error = None;
                 self.state.info(format!("reloaded {}", path.display()));
@@ -771,6 +856,11 @@ impl ViewerApp {
                 }
                 self.show_step = 1;
             }
+            (Some(Show::EqualTime), 0) if spp >= 1 => {
+                self.state.equal_seconds = 8.0;
+                commands.push(Command::StartEqualTime);
+                self.show_step = 1;
+            }
             (Some(Show::AbSplit), 1) if spp >= 16 => {
                 self.state.compare = Mode::Split(0.5);
                 self.show_step = 2;
@@ -805,7 +895,8 @@ impl ViewerApp {
     fn edit_desc(&mut self, f: impl FnOnce(&mut SceneDesc) -> bool) {
         let (base, before) = match &self.pending {
             Some(Pending { then: Then::Edit { desc, before, .. }, .. }) => ((**desc).clone(), Some(before.clone())),
-            _ => (self.scene.desc.clone(), None),
+            // An edit during an undo's build applies on top of the revision being restored.
+            _ => (self.target_desc().clone(), None),
         };
         let mut desc = base.clone();
         if !f(&mut desc) || desc == base {
@@ -819,10 +910,12 @@ impl ViewerApp {
             self.request(then, Box::new(move || Scene::build(d, &path, &cache).map_err(|e| e.to_string())));
             return;
         }
+        let before = self.revision();
         self.pending = None;
+        self.metrics.ui_thread_builds += 1;
         match Scene::build(desc, &self.scene.path, &self.cache) {
             Ok(s) => {
-                self.undo.record(self.revision(), self.edit_control.clone());
+                self.undo.record(before, self.edit_control.clone());
                 self.state.scene_error = None;
                 self.install(s);
             }
@@ -856,43 +949,103 @@ impl ViewerApp {
                     self.state.scene_error = None;
                     self.install(scene);
                 }
+                (Then::Restore { .. }, Ok(scene)) => {
+                    self.state.scene_error = None;
+                    self.install(scene);
+                }
+                (Then::Restore { entry, undo, depth, render, .. }, Err(e)) => {
+                    if self.undo.depth() == depth {
+                        self.undo.unpop(*entry, undo);
+                    }
+                    self.render = *render;
+                    self.state.error(format!("cannot restore: {e}"));
+                }
+                (Then::Reload(path), result) => self.reloaded(&path, result),
                 (Then::Open(source), Ok(scene)) => self.opened(source, scene),
                 (_, Err(e)) => self.state.error(e),
             }
         }
     }
 
-    /// Everything an edit can change, as it is now.
-    fn revision(&self) -> Revision {
-        Revision { desc: self.scene.desc.clone(), render: self.render.clone(), bookmarks: self.bookmarks.clone() }
+    /// The description the scene will have once the build in progress is installed: that of an
+    /// undo or redo being restored, else the current one (an edit's build is recorded when it
+    /// lands, so until then the scene is still the one before it).
+    fn target_desc(&self) -> &SceneDesc {
+        match &self.pending {
+            Some(Pending { then: Then::Restore { desc, .. }, .. }) => desc,
+            _ => &self.scene.desc,
+        }
     }
 
-    /// Restores a revision (undo or redo): rebuilds the scene if its description differs,
+    /// Everything an edit can change, as it is now (with an undo or redo building: as it restores).
+    fn revision(&self) -> Revision {
+        Revision { desc: self.target_desc().clone(), render: self.render.clone(), bookmarks: self.bookmarks.clone() }
+    }
+
+    /// Restores a revision (undo or redo) taken off the `undo` or redo stack: rebuilds the
+    /// scene if its description differs (off the UI thread for a scene of model files),
     /// restarts if the description or the `[render]` table does.
-    fn restore(&mut self, r: Revision) -> Result<(), String> {
+    fn restore(&mut self, r: Revision, undo: bool) -> Result<(), String> {
         let render_changed = r.render != self.render;
-        self.bookmarks = r.bookmarks;
-        if r.desc != self.scene.desc {
-            let scene = Scene::build(r.desc, &self.scene.path, &self.cache).map_err(|e| e.to_string())?;
-            self.render = r.render;
-            self.install(scene);
-        } else if render_changed {
-            self.render = r.render;
-            self.restart();
+        if r.desc == self.scene.desc {
+            // (Also when an undo building supersedes it: back to the scene on screen.)
+            self.pending = None;
+            self.bookmarks = r.bookmarks;
+            if render_changed {
+                self.render = r.render;
+                self.restart();
+            }
+            return Ok(());
         }
+        if is_heavy(&r.desc) {
+            let (d, path, cache) = (r.desc.clone(), self.scene.path.clone(), self.cache.clone());
+            let old_render = std::mem::replace(&mut self.render, r.render.clone());
+            self.bookmarks = r.bookmarks.clone();
+            let then = Then::Restore {
+                desc: Box::new(r.desc.clone()),
+                entry: Box::new(r),
+                undo,
+                depth: self.undo.depth(),
+                render: Box::new(old_render),
+            };
+            self.request(then, Box::new(move || Scene::build(d, &path, &cache).map_err(|e| e.to_string())));
+            return Ok(());
+        }
+        self.pending = None;
+        self.metrics.ui_thread_builds += 1;
+        let scene = Scene::build(r.desc, &self.scene.path, &self.cache).map_err(|e| e.to_string())?;
+        self.render = r.render;
+        self.bookmarks = r.bookmarks;
+        self.install(scene);
         Ok(())
     }
 
     fn undo_redo(&mut self, undo: bool) {
-        // An edit still building is superseded by the undo (it was never recorded).
-        self.pending = None;
         let current = self.revision();
+        // An edit still building counts as made: undo goes back to the scene before it (still
+        // the one installed, so without a build), and redo forward to it again. It cleared the
+        // redo stack, so a redo meanwhile has nothing to do and lets it build.
+        if matches!(self.pending, Some(Pending { then: Then::Edit { .. }, .. })) {
+            if !undo {
+                self.state.info("nothing to redo");
+                return;
+            }
+            if let Some(Pending { then: Then::Edit { desc, before, control }, .. }) = self.pending.take() {
+                self.undo.record(*before, control);
+                self.undo.end_group();
+                return self.step_history(Revision { desc: *desc, ..current }, true);
+            }
+        }
+        self.step_history(current, undo);
+    }
+
+    fn step_history(&mut self, current: Revision, undo: bool) {
         let r = if undo { self.undo.undo(current) } else { self.undo.redo(current) };
         let Some(r) = r else {
             self.state.info(if undo { "nothing to undo" } else { "nothing to redo" });
             return;
         };
-        if let Err(e) = self.restore(r.clone()) {
+        if let Err(e) = self.restore(r.clone(), undo) {
             self.undo.unpop(r, undo);
             self.state.error(format!("cannot restore: {e}"));
         }
@@ -908,6 +1061,7 @@ impl ViewerApp {
             return;
         }
         self.pending = None;
+        self.metrics.ui_thread_builds += 1;
         match load(&source, &self.cache) {
             Ok(scene) => self.opened(source, scene),
             Err(e) => self.state.error(e),
@@ -1101,6 +1255,124 @@ impl ViewerApp {
             Command::SetPhotons(n) => self.edit_render(|r| r.photons = n),
             Command::SetLightSamples(k) => self.edit_render(|r| r.light_samples = k),
             Command::SetPhotonRadius(x) => self.edit_render(|r| r.photon_radius = x),
+            Command::Browse(purpose) => {
+                if let Err(e) = self.dialogs.start(purpose, self.tonemapper.repaint.get().cloned()) {
+                    self.state.error(format!("{e}: type the path"));
+                }
+            }
+            Command::StartEqualTime => self.start_equal_time(),
+            Command::StopEqualTime => {
+                if let Some(e) = &self.equal_time {
+                    e.run.request_stop();
+                }
+            }
+            Command::CloseEqualTime => {
+                if let Some(e) = self.equal_time.take() {
+                    self.end_equal_time(e);
+                }
+            }
+        }
+    }
+
+    /// The equal-time comparison, if one is open (tests read its progress and renderers).
+    #[must_use]
+    pub fn equal_time(&self) -> Option<(&EqualTime, &Progress)> {
+        self.equal_time.as_ref().map(|e| (&e.run, &e.progress))
+    }
+
+    /// Starts comparing the two sides of [`UiState::equal_time`] on the scene as it is, at the
+    /// current resolution; the live render pauses meanwhile (both sides get the cores).
+    fn start_equal_time(&mut self) {
+        if let Some(e) = self.equal_time.take() {
+            self.end_equal_time(e);
+        }
+        let mut sides = Vec::with_capacity(2);
+        for (v, name) in self.state.equal_time.iter().zip(["A", "B"]) {
+            let render = v.apply(&self.render);
+            let settings = scaled_settings(&self.scene, &render, self.state.resolution_scale);
+            if let Err(e) = settings.validate() {
+                self.state.error(format!("equal time, side {name}: render.{e}"));
+                return;
+            }
+            let target = v.target(self.state.target_noise, self.state.target_spp);
+            sides.push((settings, target, v.describe(&settings)));
+        }
+        let Ok(sides) = <[_; 2]>::try_from(sides) else { return };
+        let seconds = f64::from(self.state.equal_seconds);
+        let budget = Duration::from_secs_f64(if seconds.is_finite() { seconds.clamp(0.1, 3600.0) } else { 10.0 });
+        let reference = self.reference.as_ref().map(|(_, img)| Arc::new(img.clone()));
+        let ctx = self.tonemapper.repaint.get().cloned();
+        let repaint = move || {
+            if let Some(c) = &ctx {
+                c.request_repaint();
+            }
+        };
+        let threads = self.opts.threads.max(1);
+        let run = EqualTime::start(&self.scene, sides, threads, budget, reference, repaint);
+        let resume = !self.state.paused;
+        self.renderer.set_paused(true);
+        if self.opts.nice_workers {
+            // The sides' workers are new threads: they yield to the UI like the live render's.
+            let _ = std::thread::Builder::new()
+                .name("penumbra-renice".into())
+                .spawn(move || lower_worker_priority(3 * threads));
+        }
+        let progress = run.progress();
+        self.state
+            .info(format!("equal time: {} each, alternating", crate::ui::convergence::seconds(budget.as_secs_f64())));
+        self.state.reveal_equal_time = true;
+        self.equal_time = Some(EqualTimeRun {
+            run,
+            progress,
+            textures: [None, None],
+            shown: [None, None],
+            tonemappers: [Tonemapper::new(), Tonemapper::new()],
+            resume,
+        });
+    }
+
+    /// Stops a comparison and resumes the live render if the comparison paused it. The turn in
+    /// progress ends and the sides' threads are joined on a helper thread, never on the UI's.
+    fn end_equal_time(&mut self, e: EqualTimeRun) {
+        e.run.request_stop();
+        if e.resume && !self.state.paused {
+            self.renderer.set_paused(false);
+        }
+        if let Err(err) = std::thread::Builder::new().name("penumbra-equal-time-end".into()).spawn(move || drop(e)) {
+            self.state.error(format!("equal time: {err}"));
+        }
+    }
+
+    /// Takes the comparison's progress and puts each side's newest frame on screen.
+    fn poll_equal_time(&mut self, ctx: &egui::Context) {
+        let look = Look { display: self.state.display, view: self.state.view, pair: None };
+        let Some(e) = &mut self.equal_time else { return };
+        e.progress = e.run.progress();
+        for i in 0..2 {
+            let tm = &mut e.tonemappers[i];
+            let _ = tm.repaint.set(ctx.clone());
+            while let Ok((frame, l, image)) = tm.done.try_recv() {
+                tm.busy = false;
+                set_texture(ctx, &mut e.textures[i], i, image);
+                e.shown[i] = Some((frame, l));
+            }
+            let Some(frame) = e.progress.frames[i].clone() else { continue };
+            if e.shown[i].as_ref().is_some_and(|(f, l)| Arc::ptr_eq(f, &frame) && *l == look) {
+                continue;
+            }
+            if frame.rgb.len() / 3 <= SYNC_TONEMAP_PIXELS {
+                let image = compose(&frame, &look);
+                set_texture(ctx, &mut e.textures[i], i, image);
+                e.shown[i] = Some((frame, look.clone()));
+            } else if !tm.busy {
+                tm.busy = tm.send(frame, look.clone());
+            }
+        }
+        if !e.progress.running && e.resume {
+            e.resume = false;
+            if !self.state.paused {
+                self.renderer.set_paused(false);
+            }
         }
     }
 
@@ -1164,6 +1436,31 @@ impl ViewerApp {
         }
     }
 
+    /// Acts on a file dialog that closed.
+    fn poll_dialogs(&mut self) {
+        let Some((purpose, path)) = self.dialogs.poll() else { return };
+        let Some(path) = path else {
+            self.state.info("the file dialog gave no file (cancelled, or no desktop portal answered): type the path");
+            return;
+        };
+        match purpose {
+            Purpose::Open => {
+                self.state.show_open = false;
+                self.apply(Command::Open(path));
+            }
+            Purpose::Reference => {
+                self.state.show_reference = false;
+                self.state.reference_path = path.display().to_string();
+                self.apply(Command::LoadReference(path));
+            }
+            Purpose::SaveScene => {
+                self.state.save_path = path.display().to_string();
+                self.apply(Command::SaveSceneAs(path));
+            }
+            Purpose::ExportFolder => self.state.export_dir = path.display().to_string(),
+        }
+    }
+
     /// Exports started and not finished yet.
     #[must_use]
     pub fn exports_running(&self) -> usize {
@@ -1191,7 +1488,7 @@ impl eframe::App for ViewerApp {
 /// core is busy the UI thread and a software rasteriser still get theirs: under Xvfb on 2 busy
 /// cores the UI drew 10-21 frames/s with the workers at normal priority and 27-36 with them
 /// niced, while the workers still take all otherwise idle CPU. Linux only; `renice` is in the
-/// essential bsdutils package, and failures are ignored. `PENUMBRA_NICE=0` turns it off.
+/// essential bsdutils package, and failures are ignored. [`Options::nice_workers`] turns it on.
 fn lower_worker_priority(workers: usize) {
     #[cfg(target_os = "linux")]
     {
@@ -1232,8 +1529,9 @@ fn lower_worker_priority(workers: usize) {
 /// `PENUMBRA_RENDERER=wgpu` picks wgpu, and wgpu is tried anyway when OpenGL cannot start.
 pub fn run(source: Option<Source>, opts: Options) -> anyhow::Result<()> {
     let workers = opts.threads.max(1);
+    let nice = opts.nice_workers;
     let app = Rc::new(RefCell::new(Some(ViewerApp::new(source, opts).map_err(|e| anyhow::anyhow!(e))?)));
-    if std::env::var("PENUMBRA_NICE").map_or(true, |v| v != "0") {
+    if nice {
         lower_worker_priority(workers);
     }
     let order = match std::env::var("PENUMBRA_RENDERER").as_deref() {
@@ -1271,4 +1569,17 @@ pub fn run(source: Option<Source>, opts: Options) -> anyhow::Result<()> {
         }
     }
     Err(anyhow::anyhow!("cannot open the viewer window: {}", last_error.map_or_else(String::new, |e| e.to_string())))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scene_files_that_place_models_open_off_the_ui_thread() {
+        let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/models");
+        assert!(opens_heavy(&models.join("crates.toml")));
+        assert!(opens_heavy(&models.join("crate.obj")));
+        assert!(!opens_heavy(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scene1.toml").as_path()));
+    }
 }

@@ -5,7 +5,9 @@
 pub mod app;
 pub mod compare;
 pub mod convergence;
+pub mod dialog;
 pub mod edit;
+pub mod equal_time;
 pub mod export;
 pub mod inspect;
 pub mod look;

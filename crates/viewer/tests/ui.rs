@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 const TIMEOUT: Duration = Duration::from_secs(60);
 
 fn options() -> Options {
-    Options { threads: 2, resolution_scale: 0.15, log_stats: false, auto_edit: None, continuous: false, show: None }
+    Options { threads: 2, resolution_scale: 0.15, ..Options::default() }
 }
 
 fn harness(source: Option<Source>) -> Harness<'static, ViewerApp> {
@@ -854,8 +854,80 @@ fn heavy_scenes_build_off_the_ui_thread_and_newer_edits_supersede() {
     assert_eq!((c.aperture_radius, c.focus_distance), (Some(0.2), Some(3.0)));
     let rgb = settled(&mut h);
     assert!(rgb.iter().all(|c| c.is_finite()));
+    // Undo and redo build off the UI thread too, and restore the descriptions exactly.
+    let (builds, d1) = (h.state().metrics.ui_thread_builds, h.state().scene().desc.clone());
+    let epoch = h.state().epoch();
     h.state_mut().apply(Command::Undo);
+    assert_eq!(h.state().epoch(), epoch, "the undo built its scene on the UI thread");
+    assert!(h.state().shown().is_some(), "the last frame left the screen during the undo's build");
+    step_until(&mut h, "the undone scene", |a| a.epoch() > epoch);
     assert_eq!(h.state().scene().desc, d0, "undo restores the scene before both edits");
+    let epoch = h.state().epoch();
+    h.state_mut().apply(Command::Redo);
+    step_until(&mut h, "the redone scene", |a| a.epoch() > epoch);
+    assert_eq!(h.state().scene().desc, d1, "redo restores the edited scene");
+    // An undo during the redo's build supersedes it: back to d0, and the redo stays redoable.
+    let epoch = h.state().epoch();
+    h.state_mut().apply(Command::Undo);
+    h.state_mut().apply(Command::Redo);
+    h.state_mut().apply(Command::Undo);
+    step_until(&mut h, "the last undo", |a| a.epoch() > epoch && a.scene().desc == d0);
+    h.run_steps(3);
+    assert_eq!(h.state().scene().desc, d0);
+    assert_eq!(h.state().metrics.ui_thread_builds, builds, "a model scene was built on the UI thread");
+}
+
+#[test]
+fn an_undo_during_an_edits_build_undoes_that_edit() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/models/crates.toml");
+    let mut h = harness(Some(Source::File(path)));
+    settled(&mut h);
+    h.state_mut().apply(Command::Set(Param::Aperture, 0.2));
+    step_until(&mut h, "the first edit", |a| a.scene().desc.camera.aperture_radius == Some(0.2));
+    let (d1, epoch) = (h.state().scene().desc.clone(), h.state().epoch());
+    h.state_mut().apply(Command::Set(Param::FocusDistance, 3.0));
+    // Still building: the undo cancels it (the scene on screen is d1 already: no build, no restart).
+    h.state_mut().apply(Command::Undo);
+    h.run_steps(2);
+    assert_eq!(h.state().scene().desc, d1);
+    assert_eq!(h.state().epoch(), epoch, "undoing a pending edit rebuilt the scene");
+    // Redo gets the cancelled edit back.
+    h.state_mut().apply(Command::Redo);
+    step_until(&mut h, "the redone edit", |a| a.epoch() > epoch);
+    assert_eq!(h.state().scene().desc.camera.focus_distance, Some(3.0));
+    assert_eq!(h.state().scene().desc.camera.aperture_radius, Some(0.2));
+    // A redo while an edit builds has nothing to redo (the edit cleared the stack): it lets the
+    // edit land.
+    let epoch = h.state().epoch();
+    h.state_mut().apply(Command::Set(Param::Aperture, 0.3));
+    h.state_mut().apply(Command::Redo);
+    step_until(&mut h, "the edit after the redo", |a| a.epoch() > epoch);
+    assert_eq!(h.state().scene().desc.camera.aperture_radius, Some(0.3));
+}
+
+#[test]
+fn a_changed_model_scene_reloads_off_the_ui_thread() {
+    let dir = temp_dir("reload-heavy");
+    let path = dir.join("scene.toml");
+    let obj = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/models/crate.obj").canonicalize().unwrap();
+    let text = format!(
+        "{}\n[[objects]]\ntype = \"mesh\"\nfile = \"{}\"\nscale = 0.3\n",
+        penumbra_viewer::scenes::BUILTIN[0].toml,
+        obj.display()
+    );
+    std::fs::write(&path, &text).unwrap();
+    let mut h = harness(Some(Source::File(path.clone())));
+    settled(&mut h);
+    let (epoch, builds) = (h.state().epoch(), h.state().metrics.ui_thread_builds);
+    write_newer(&path, &text.replace("scale = 0.3", "scale = 0.5"));
+    step_until(&mut h, "the reload", |a| a.epoch() > epoch);
+    assert_eq!(h.state().metrics.ui_thread_builds, builds, "the reload built on the UI thread");
+    assert!(h.state().scene().desc.objects.iter().any(|o| format!("{o:?}").contains("0.5")));
+    // A broken version keeps the last good scene, with the error shown.
+    let epoch = h.state().epoch();
+    write_newer(&path, &text.replace("scale = 0.3", "scale = \"big\""));
+    step_until(&mut h, "the reload error", |a| a.state.scene_error.is_some());
+    assert_eq!(h.state().epoch(), epoch);
 }
 
 #[test]
@@ -914,4 +986,86 @@ fn target_noise_refines_by_the_adaptive_rounds_of_render_noise() {
     h.get_by_role_and_label(Role::Slider, "Target noise").set_value_accesskit(0.0);
     h.step();
     assert!(h.state().epoch() > epoch);
+}
+
+#[test]
+fn equal_time_gives_both_sides_the_same_render_time_within_a_turn() {
+    use penumbra_viewer::compare::Slot;
+    use penumbra_viewer::equal_time::Variant;
+    use penumbra_viewer::ui::equal_time::{IMAGE_LABELS, PLOT_LABEL as ET_PLOT};
+    let mut h = harness(None);
+    settled(&mut h);
+    // B takes 4 shadow rays per light sample: costlier passes, so fewer turns.
+    h.state_mut().state.equal_time = [Variant::default(), Variant { light_samples: Some(4), ..Variant::default() }];
+    h.state_mut().state.equal_seconds = 1.5;
+    h.get_by_role_and_label(Role::DisclosureTriangle, "Equal time").click();
+    h.run_steps(2);
+    h.get_by_role_and_label(Role::Button, "Start equal time").click();
+    h.run_steps(2);
+    assert!(h.state().renderer().paused(), "the live render keeps running beside the comparison");
+    assert!(h.query_by_label(IMAGE_LABELS[0]).is_some() && h.query_by_label(IMAGE_LABELS[1]).is_some());
+    assert!(h.query_by_label(IMAGE_LABEL).is_none(), "the live image is shown instead of the two sides");
+    step_until(&mut h, "the comparison to end", |a| a.equal_time().is_some_and(|(_, p)| !p.running));
+    h.run_steps(2);
+    let (run, p) = h.state().equal_time().unwrap();
+    let s = &p.schedule;
+    assert!(s.time.iter().all(|t| *t >= s.budget), "a side stopped before its time: {s:?}");
+    // The schedule's guarantee, whatever the machine's load did to single turns.
+    assert!(s.time[0].abs_diff(s.time[1]) <= s.bound(), "{s:?}");
+    assert!(s.turns.iter().all(|&n| n >= 1), "{s:?}");
+    for (i, side) in [Slot::A, Slot::B].into_iter().enumerate() {
+        let f = p.frames[i].as_ref().expect("a frame of each side");
+        assert!(!p.history[i].points.is_empty(), "side {i}: no error curve");
+        // Pausing between turns changes no image: each side's film is a plain render of its samples.
+        let r = run.renderer(side);
+        assert!(r.wait_idle(TIMEOUT));
+        let (_, spp, film) = r.film();
+        assert!(spp >= f.spp && spp >= 1);
+        let (direct, _) = penumbra_core::render_range(h.state().scene(), &run.sides[i].settings, 0..spp, 1, None);
+        assert!(film == direct, "side {i}: the alternated film differs from samples 0..{spp} rendered at once");
+    }
+    assert_eq!(run.sides[1].settings.light_samples, 4);
+    assert!(h.query_by_label(ET_PLOT).is_some());
+    assert!(h.query_by_label_contains("at most the longest turn").is_some());
+    h.get_by_role_and_label(Role::Button, "Back to the live render").click();
+    h.run_steps(2);
+    assert!(h.state().equal_time().is_none());
+    assert!(!h.state().renderer().paused(), "the live render did not resume");
+    assert!(h.query_by_label(IMAGE_LABEL).is_some());
+}
+
+#[test]
+fn without_native_dialogs_the_path_fields_stay_and_say_why() {
+    let mut h = harness(None);
+    h.get_by_label("File").click();
+    h.run_steps(3);
+    h.get_by_label("Open…").click();
+    h.run_steps(3);
+    assert!(h.state().state.show_open, "the path window did not open");
+    assert!(h.query_by_label_contains("native dialogs are off: type the path").is_some());
+    assert!(h.query_by_label("Browse…").is_none(), "a dialog button where no dialog can open");
+    // Asking for a dialog anyway is refused at once with the reason, and nothing hangs.
+    h.state_mut().apply(Command::Browse(penumbra_viewer::dialog::Purpose::Open));
+    let (m, is_error) = h.state().state.message.clone().unwrap();
+    assert!(is_error && m.contains("type the path"), "{m}");
+}
+
+#[test]
+fn stopping_equal_time_ends_the_turns_and_keeps_the_bound() {
+    let mut h = harness(None);
+    settled(&mut h);
+    h.state_mut().state.equal_seconds = 600.0;
+    h.state_mut().apply(Command::StartEqualTime);
+    step_until(&mut h, "a frame of each side", |a| {
+        a.equal_time().is_some_and(|(_, p)| p.frames.iter().all(Option::is_some))
+    });
+    h.run_steps(2);
+    h.get_by_role_and_label(Role::Button, "Stop").click();
+    h.run_steps(1);
+    step_until(&mut h, "the turns to end", |a| a.equal_time().is_some_and(|(_, p)| !p.running));
+    let s = h.state().equal_time().unwrap().1.schedule.clone();
+    assert!(s.time.iter().all(|t| *t < s.budget), "{s:?}");
+    assert!(s.time[0].abs_diff(s.time[1]) <= s.bound(), "{s:?}");
+    // The images stay until the comparison is closed.
+    assert!(h.query_by_label(penumbra_viewer::ui::equal_time::IMAGE_LABELS[1]).is_some());
 }

@@ -4,6 +4,7 @@
 mod compare;
 mod controls;
 pub mod convergence;
+pub mod equal_time;
 mod image;
 pub mod inspect;
 mod menu;
@@ -31,6 +32,11 @@ pub fn draw(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>) -> Vec<Comm
             egui::CollapsingHeader::new("A/B")
                 .default_open(true)
                 .show(ui, |ui| compare::section(ui, state, view, &mut out));
+            let reveal = std::mem::take(&mut state.reveal_equal_time);
+            egui::CollapsingHeader::new("Equal time")
+                .default_open(false)
+                .open(reveal.then_some(true))
+                .show(ui, |ui| equal_time::section(ui, state, view, &mut out));
             egui::CollapsingHeader::new("Inspect").default_open(true).show(ui, |ui| inspect::section(ui, state, view));
         });
     });
@@ -38,9 +44,12 @@ pub fn draw(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>) -> Vec<Comm
         if let Some(e) = &state.scene_error {
             ui.colored_label(ui.visuals().error_fg_color, e);
         }
-        image::panel(ui, state, view, &mut out);
+        match &view.equal_time {
+            Some(e) => equal_time::images(ui, e, view.reference.is_some()),
+            None => image::panel(ui, state, view, &mut out),
+        }
     });
-    menu::open_window(ui, state, &mut out);
-    menu::reference_window(ui, state, &mut out);
+    menu::open_window(ui, state, view, &mut out);
+    menu::reference_window(ui, state, view, &mut out);
     out
 }
