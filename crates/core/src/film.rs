@@ -18,6 +18,39 @@ pub const TILE: u32 = 16;
 pub fn tile_count(width: u32, height: u32) -> u32 {
     width.div_ceil(TILE).saturating_mul(height.div_ceil(TILE))
 }
+/// A rectangle of pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Block {
+    /// Left.
+    pub x0: u32,
+    /// Top.
+    pub y0: u32,
+    /// Width.
+    pub w: u32,
+    /// Height.
+    pub h: u32,
+}
+
+impl Block {
+    /// Whether pixel (x, y) is inside.
+    #[inline]
+    #[must_use]
+    pub fn contains(&self, x: u32, y: u32) -> bool {
+        x >= self.x0 && y >= self.y0 && x - self.x0 < self.w && y - self.y0 < self.h
+    }
+
+    /// Whether the two rectangles share a pixel.
+    #[must_use]
+    pub fn overlaps(&self, o: &Block) -> bool {
+        self.x0 < o.x0 + o.w && o.x0 < self.x0 + self.w && self.y0 < o.y0 + o.h && o.y0 < self.y0 + self.h
+    }
+
+    /// Indices of its pixels in a `width`-wide image, row by row.
+    pub fn pixels(self, width: u32) -> impl Iterator<Item = usize> {
+        (self.y0..self.y0 + self.h).flat_map(move |y| (self.x0..self.x0 + self.w).map(move |x| (y * width + x) as usize))
+    }
+}
+
 /// Largest sample value kept; larger ones (never physical here) are clamped so sums cannot overflow.
 const MAX_SAMPLE: f32 = 1e12;
 
@@ -132,6 +165,21 @@ impl Film {
         }
     }
 
+    /// Takes out a block film added with [`Film::merge_block`] at (x0, y0).
+    pub fn unmerge_block(&mut self, x0: u32, y0: u32, block: &Film) {
+        for y in 0..block.height {
+            for x in 0..block.width {
+                let src = (y * block.width + x) as usize;
+                let dst = ((y0 + y) * self.width + x0 + x) as usize;
+                for c in 0..3 {
+                    self.sum[dst][c] -= block.sum[src][c];
+                    self.sum_sq[dst][c] -= block.sum_sq[src][c];
+                }
+                self.count[dst] -= block.count[src];
+            }
+        }
+    }
+
     /// Estimated relative RMSE of this film's image when `first` holds the first half of every
     /// pixel's samples (the same film at half the count): the halves' means A and B give
     /// E|A − B|² = 4·Var((A + B)/2) per channel. Unlike the sample variance, this holds for
@@ -145,16 +193,25 @@ impl Film {
             let n = self.count[i];
             mean += f64::from(self.mean(i).element_sum()) / 3.0;
             if n >= 2 && first.count[i] * 2 == n {
-                // A − B from the exact sums: (ΣA − (Σ − ΣA)) / (n/2).
-                let k = 1.0 / (SCALE * f64::from(n / 2));
-                let d2: f64 = (0..3).map(|c| to_f64(2 * first.sum[i][c] - self.sum[i][c]) * k).map(|d| d * d).sum();
-                e2 += d2 / 12.0;
+                e2 += self.half_variance(i, &first.sum[i]);
             }
         }
         if mean <= 0.0 {
             return if e2 == 0.0 { 0.0 } else { f64::INFINITY };
         }
         (e2 / self.len() as f64).sqrt() / (mean / self.len() as f64)
+    }
+
+    /// The variance of pixel `i`'s mean (averaged over channels) that the difference of its
+    /// halves estimates, |A − B|²/(4·3), when `first` holds the sums of the first half of its
+    /// samples (its count is even).
+    #[must_use]
+    #[inline]
+    pub fn half_variance(&self, i: usize, first: &[i128; 3]) -> f64 {
+        // A − B from the exact sums: (ΣA − (Σ − ΣA)) / (n/2).
+        let k = 1.0 / (SCALE * f64::from(self.count[i] / 2));
+        let d2: f64 = (0..3).map(|c| to_f64(2 * first[c] - self.sum[i][c]) * k).map(|d| d * d).sum();
+        d2 / 12.0
     }
 
     /// Mean radiance of pixel `i` (zero with no samples).
@@ -185,25 +242,6 @@ impl Film {
             out[c] = ((mean_sq - mean * mean).max(0.0) / (n - 1.0)) as f32;
         }
         Vec3A::from_array(out)
-    }
-
-    /// [`Film::to_rgb`], each pixel's variance of the mean (averaged over channels) and
-    /// [`Film::relative_error`] in one pass over the pixels (what the progressive renderer
-    /// publishes after each pass, under its lock).
-    #[must_use]
-    pub fn rgb_var_and_relative_error(&self) -> (Vec<f32>, Vec<f32>, f64) {
-        let mut out = Vec::with_capacity(self.len() * 3);
-        let mut pixel_var = Vec::with_capacity(self.len());
-        let (mut var, mut mean) = (0.0f64, 0.0f64);
-        for i in 0..self.len() {
-            let m = self.mean(i);
-            out.extend_from_slice(&m.to_array());
-            let v = f64::from(self.variance_of_mean(i).element_sum()) / 3.0;
-            pixel_var.push(v as f32);
-            var += v;
-            mean += f64::from(m.element_sum()) / 3.0;
-        }
-        (out, pixel_var, Self::relative(var, mean, self.len()))
     }
 
     fn relative(var: f64, mean: f64, len: usize) -> f64 {
@@ -262,9 +300,6 @@ mod tests {
             assert_eq!(b, whole, "split at {split}");
         }
         // Adding in batches (as the renderer does) gives the same sums, clamping included.
-        let (rgb, var, rel) = whole.rgb_var_and_relative_error();
-        assert_eq!((rgb, rel), (whole.to_rgb(), whole.relative_error()));
-        assert_eq!(var, vec![whole.variance_of_mean(0).element_sum() / 3.0]);
         let mut batched = Film::new(1, 1);
         values.chunks(8).for_each(|c| batched.add_all(0, c));
         assert_eq!(batched, whole);

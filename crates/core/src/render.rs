@@ -2,6 +2,7 @@
 //! and the progressive [`Renderer`] the viewer drives.
 
 use crate::camera::Raster;
+pub use crate::film::Block;
 use crate::film::Film;
 use crate::integrator::Tracer;
 use crate::integrator::pass::{IndexData, PassData, PassPlan, PassWork};
@@ -98,34 +99,6 @@ fn trace_camera_ray(
     } else {
         stats.nonfinite_samples += 1;
         Vec3A::ZERO
-    }
-}
-
-/// A rectangle of pixels.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Block {
-    /// Left.
-    pub x0: u32,
-    /// Top.
-    pub y0: u32,
-    /// Width.
-    pub w: u32,
-    /// Height.
-    pub h: u32,
-}
-
-impl Block {
-    /// Whether pixel (x, y) is inside.
-    #[inline]
-    #[must_use]
-    pub fn contains(&self, x: u32, y: u32) -> bool {
-        x >= self.x0 && y >= self.y0 && x - self.x0 < self.w && y - self.y0 < self.h
-    }
-
-    /// Whether the two rectangles share a pixel.
-    #[must_use]
-    pub fn overlaps(&self, o: &Block) -> bool {
-        self.x0 < o.x0 + o.w && o.x0 < self.x0 + self.w && self.y0 < o.y0 + o.h && o.y0 < self.y0 + self.h
     }
 }
 
@@ -433,13 +406,19 @@ pub struct Frame {
     pub height: u32,
     /// Linear RGB means, 3 floats per pixel, row 0 on top.
     pub rgb: Vec<f32>,
-    /// Estimated variance of each pixel's mean (averaged over channels; empty in the preview).
+    /// Estimated variance of each pixel's mean (averaged over channels; empty in the preview;
+    /// 0 before a pixel has 2 samples): the estimate adaptive rounds act on, the difference of
+    /// the halves of the pixel's last power-of-two count (with a noise target: of its last
+    /// doubling), scaled to its count and averaged over its 3×3 neighbourhood. Unlike the
+    /// sample variance, which overstates the error of Sobol' samples 2-4x, it holds for
+    /// low-discrepancy samples (`docs/viewer.md` gives the measured factor).
     pub var: Vec<f32>,
     /// Samples of each pixel (empty in the preview).
     pub count: Vec<u32>,
     /// Whether this is the coarse low-resolution preview shown right after a restart.
     pub preview: bool,
-    /// Relative standard error estimated from the sums of squares.
+    /// Estimated relative RMSE of the image (of the render region, with a noise target and a
+    /// region): see [`Accum::figure`].
     pub rel_error: f64,
     /// Work done in this epoch.
     pub stats: Stats,
@@ -466,17 +445,106 @@ struct Job {
     plan: PassPlan,
 }
 
+/// The sample indices each pixel of a pass renders.
+#[derive(Clone, Debug)]
+enum Span {
+    /// The same for every pixel (the whole image at one count).
+    All(Range<u32>),
+    /// Pixel i renders `from[i]..to[i]`.
+    Pixels(Arc<Vec<u32>>, Arc<Vec<u32>>),
+}
+
+/// A finished block of a pass: its index among the image's blocks, where it lies, its samples.
+struct DoneBlock {
+    index: usize,
+    block: Block,
+    film: Film,
+}
+
+/// A pass in flight: how many of its blocks are still out, and its finished blocks that wait
+/// for the earlier passes to be in the accumulation.
+struct OpenPass {
+    pass: u32,
+    left: usize,
+    waiting: Vec<DoneBlock>,
+}
+
+/// What a frame shows of one block of the image, as of the last time samples of it went into
+/// the accumulation; frames are assembled from these outside the accumulation lock.
+struct BlockView {
+    /// Linear RGB means, counts and variance of the mean before smoothing (NaN: no estimate
+    /// yet), row by row.
+    rgb: Vec<f32>,
+    count: Vec<u32>,
+    var: Vec<f64>,
+    /// Over the block's pixels: Σ mean radiance, Σ variance of the mean, pixels with one.
+    mean: f64,
+    var_sum: f64,
+    with_var: usize,
+    /// Fewest and most samples of a pixel, and whether every pixel's variance was measured
+    /// at its count (by the halves of that count).
+    min: u32,
+    max: u32,
+    fresh: bool,
+}
+
+/// Each pixel's half-difference estimate over uniform passes (without a noise target): the
+/// sums at its last power-of-two count, and the variance of the mean measured by the halves
+/// of that count.
+struct Halves {
+    sum: Vec<[i128; 3]>,
+    at: Vec<u32>,
+    var: Vec<f64>,
+    var_at: Vec<u32>,
+}
+
+impl Halves {
+    fn new(px: usize) -> Self {
+        Self { sum: vec![[0; 3]; px], at: vec![0; px], var: vec![0.0; px], var_at: vec![0; px] }
+    }
+
+    /// Pixel `i` of `film` changed: at a power-of-two count n, the halves of n measure its
+    /// variance, and its sums are the first half of 2n. (Passes end on every power of two, so
+    /// each pixel's count passes through all of them.)
+    #[inline]
+    fn update(&mut self, film: &Film, i: usize) {
+        let n = film.count[i];
+        if !n.is_power_of_two() {
+            return;
+        }
+        if n >= 2 && self.at[i] * 2 == n {
+            self.var[i] = film.half_variance(i, &self.sum[i]);
+            self.var_at[i] = n;
+        }
+        self.sum[i] = film.sum[i];
+        self.at[i] = n;
+    }
+
+    /// The variance of pixel `i`'s mean at `count` samples, scaled from where it was measured
+    /// (error ∝ 1/√n), once it was.
+    fn variance(&self, i: usize, count: u32) -> Option<f64> {
+        (self.var_at[i] > 0).then(|| self.var[i] * f64::from(self.var_at[i]) / f64::from(count))
+    }
+}
+
 struct Accum {
     epoch: u64,
+    /// Whole passes [0, spp), plus the blocks in `merged`: each block goes in when it finishes
+    /// (if every earlier pass is in), so a commit makes no pass over the image.
     film: Film,
+    /// The finished blocks of the first open pass, already in `film` (taken out again by
+    /// [`Renderer::film`], which answers whole passes only).
+    merged: Vec<DoneBlock>,
+    /// Per block of the image (`Shared::blocks`), what the frame shows of it.
+    views: Vec<Option<Arc<BlockView>>>,
     spp: u32,
     stats: Stats,
     started: Instant,
     /// Next pass to hand out, and the blocks of it handed out so far.
     next_pass: u32,
     next_block: usize,
-    /// Passes in flight, in pass order: (pass, sample range, film, blocks still to finish).
-    open: Vec<(u32, Range<u32>, Film, usize)>,
+    /// Passes in flight, in pass order.
+    open: Vec<OpenPass>,
     /// The integrator's work of the pass being handed out.
     pass_work: PassWork,
     preview_done: bool,
@@ -484,22 +552,23 @@ struct Accum {
     done: bool,
     /// When to stop (kept here so that workers read it under the same lock as the film).
     target: Target,
-    /// The sample range of the pass being handed out.
+    /// The sample range of the pass being handed out (all its pixels' indices lie in it).
     pass_range: Range<u32>,
     /// Samples each pixel will have once every pass handed out is committed.
     planned: Vec<u32>,
     /// Where each pixel starts and ends in the current pass.
-    pass_span: (Arc<Vec<u32>>, Arc<Vec<u32>>),
+    pass_span: Span,
     /// Per-pixel adaptive rounds, with a noise target and an integrator without per-pass work
     /// (see [`crate::adaptive`]): each pass is a round, decided when the last one is committed.
     rounds: Option<Rounds>,
-    /// The blocks of the current pass (those of the region with work).
-    pass_blocks: Arc<Vec<Block>>,
-    /// The film at the last power-of-two spp of the whole image (the first half of the next
-    /// one's samples), and the half-difference estimate made at the last power of two: (spp,
-    /// relative error).
-    half: Option<Film>,
+    /// The blocks of the current pass (those of the region with work), with their indices.
+    pass_blocks: Arc<Vec<(usize, Block)>>,
+    /// Without rounds: each pixel's half-difference, and the image's estimate at the last
+    /// power-of-two count of the whole image (spp, relative error).
+    halves: Halves,
     half_estimate: Option<(u32, f64)>,
+    /// The noise figure of the last commit.
+    rel_error: f64,
 }
 
 impl Accum {
@@ -507,39 +576,156 @@ impl Accum {
     fn level(counts: &[u32], width: u32, region: Option<Block>) -> u32 {
         match region {
             None => counts.iter().copied().min().unwrap_or(0),
-            Some(r) => (r.y0..r.y0 + r.h)
-                .flat_map(|y| (r.x0..r.x0 + r.w).map(move |x| (y * width + x) as usize))
-                .map(|i| counts[i])
-                .min()
-                .unwrap_or(0),
+            Some(r) => r.pixels(width).map(|i| counts[i]).min().unwrap_or(0),
         }
     }
 
-    /// The noise figure of the film just committed when it is the whole image at one count
-    /// (no region, no rounds): the sample variance overstates the error of low-discrepancy
-    /// samples (2.2-3.8x on the kit's direct-lighting scenes with Sobol'), so from 2 spp on it
-    /// is the half-difference of the last power-of-two count (each half a net), scaled by
-    /// sqrt(n/spp) up to the next. `None` for other films (their sample variance is used).
-    fn half_difference(&mut self) -> Option<f64> {
-        let spp = self.spp;
-        if self.film.count.iter().any(|&c| c != spp) {
-            self.half = None;
-            self.half_estimate = None;
-            return None;
-        }
-        if spp.is_power_of_two() {
-            if let Some(first) = self.half.as_ref().filter(|h| h.count.iter().all(|&c| 2 * c == spp)) {
-                self.half_estimate = Some((spp, self.film.half_difference_error(first)));
+    /// Adds a finished block of the first open pass to the film, and makes its view.
+    fn absorb(&mut self, done: DoneBlock) {
+        let b = done.block;
+        let w = self.film.width;
+        match &mut self.rounds {
+            Some(r) => r.absorb(&mut self.film, b, &done.film),
+            None => {
+                self.film.merge_block(b.x0, b.y0, &done.film);
+                for i in b.pixels(w) {
+                    self.halves.update(&self.film, i);
+                }
             }
-            self.half = Some(self.film.clone());
         }
-        self.half_estimate.map(|(n, e)| e * (f64::from(n) / f64::from(spp)).sqrt())
+        let px = (b.w * b.h) as usize;
+        let mut v = BlockView {
+            rgb: Vec::with_capacity(3 * px),
+            count: Vec::with_capacity(px),
+            var: Vec::with_capacity(px),
+            mean: 0.0,
+            var_sum: 0.0,
+            with_var: 0,
+            min: u32::MAX,
+            max: 0,
+            fresh: true,
+        };
+        for i in b.pixels(w) {
+            let m = self.film.mean(i);
+            let n = self.film.count[i];
+            v.rgb.extend_from_slice(&m.to_array());
+            v.count.push(n);
+            v.mean += f64::from(m.element_sum()) / 3.0;
+            v.min = v.min.min(n);
+            v.max = v.max.max(n);
+            let var = match &self.rounds {
+                Some(r) => r.pixel_variance(i, n),
+                None => {
+                    v.fresh &= self.halves.var_at[i] == n;
+                    self.halves.variance(i, n)
+                }
+            };
+            if let Some(var) = var {
+                v.var_sum += var;
+                v.with_var += 1;
+            }
+            v.var.push(var.unwrap_or(f64::NAN));
+        }
+        self.views[done.index] = Some(Arc::new(v));
+        self.merged.push(done);
+    }
+
+    /// The noise figure of the passes just committed. With a noise target, the rounds'
+    /// estimate (the one `render --noise` prints). Otherwise, when the whole image is at one
+    /// count: from 2 spp on, the half-difference of the last power-of-two count (each half a
+    /// net; the sample variance overstates the error of low-discrepancy samples, 2.2-3.8x on
+    /// the kit's direct-lighting scenes with Sobol'), scaled by sqrt(n/spp) up to the next.
+    /// Else (a region, or a cleared one catching up) every pixel's own estimate, averaged.
+    fn figure(&mut self, region: Option<Block>) -> f64 {
+        if let Some(r) = &self.rounds {
+            return r.estimate;
+        }
+        let spp = self.spp;
+        let (mut mean, mut var, mut with, mut even, mut fresh) = (0.0, 0.0, 0usize, true, true);
+        for v in self.views.iter().flatten() {
+            mean += v.mean;
+            var += v.var_sum;
+            with += v.with_var;
+            even &= v.min == spp && v.max == spp;
+            fresh &= v.fresh;
+        }
+        let px = self.film.len() as f64;
+        let relative = |var: f64, n: f64| {
+            if mean <= 0.0 {
+                if var == 0.0 { 0.0 } else { f64::INFINITY }
+            } else {
+                (var / n).sqrt() / (mean / px)
+            }
+        };
+        even &= region.is_none() && self.views.iter().all(Option::is_some);
+        if !even {
+            self.half_estimate = None;
+        } else if spp >= 2 && spp.is_power_of_two() && fresh {
+            self.half_estimate = Some((spp, relative(var, px)));
+        }
+        match self.half_estimate {
+            Some((n, e)) => e * (f64::from(n) / f64::from(spp)).sqrt(),
+            None if with > 0 => relative(var, with as f64),
+            None => f64::INFINITY,
+        }
     }
 
     fn reached(&self, rel_error: f64) -> bool {
         self.target.spp.is_some_and(|t| self.spp >= t)
             || self.target.rel_error.is_some_and(|t| self.spp >= 4 && rel_error <= t)
     }
+}
+
+/// The frame's per-pixel buffers from the blocks' views: RGB, the variance of the mean
+/// averaged over each pixel's 3×3 neighbourhood (those of its neighbours that have one, as
+/// [`crate::rounds`] averages d²), counts.
+fn assemble(views: &[Option<Arc<BlockView>>], blocks: &[Block], w: u32, h: u32) -> (Vec<f32>, Vec<f32>, Vec<u32>) {
+    let (wu, hu) = (w as usize, h as usize);
+    let mut rgb = vec![0f32; 3 * wu * hu];
+    let mut count = vec![0u32; wu * hu];
+    let mut raw = vec![f64::NAN; wu * hu];
+    for (v, b) in views.iter().zip(blocks) {
+        let Some(v) = v else { continue };
+        let bw = b.w as usize;
+        for row in 0..b.h as usize {
+            let dst = (b.y0 as usize + row) * wu + b.x0 as usize;
+            rgb[3 * dst..3 * (dst + bw)].copy_from_slice(&v.rgb[3 * row * bw..3 * (row + 1) * bw]);
+            count[dst..dst + bw].copy_from_slice(&v.count[row * bw..(row + 1) * bw]);
+            raw[dst..dst + bw].copy_from_slice(&v.var[row * bw..(row + 1) * bw]);
+        }
+    }
+    // Separable 3×3 mean over the pixels with an estimate: sums and numbers along rows, then
+    // along columns.
+    let mut rows = vec![(0f64, 0u32); wu * hu];
+    for y in 0..hu {
+        for x in 0..wu {
+            let mut acc = (0f64, 0u32);
+            for xx in x.saturating_sub(1)..(x + 2).min(wu) {
+                let v = raw[y * wu + xx];
+                if !v.is_nan() {
+                    acc = (acc.0 + v, acc.1 + 1);
+                }
+            }
+            rows[y * wu + x] = acc;
+        }
+    }
+    let mut var = vec![0f32; wu * hu];
+    for y in 0..hu {
+        for x in 0..wu {
+            let i = y * wu + x;
+            if count[i] < 2 || raw[i].is_nan() {
+                continue;
+            }
+            let (mut s, mut n) = (0f64, 0u32);
+            for yy in y.saturating_sub(1)..(y + 2).min(hu) {
+                let (a, k) = rows[yy * wu + x];
+                s += a;
+                n += k;
+            }
+            var[i] = (s / f64::from(n)) as f32;
+        }
+    }
+    (rgb, var, count)
 }
 
 struct Shared {
@@ -627,9 +813,14 @@ impl Renderer {
     }
 
     fn fresh_accum(job: &Job) -> Accum {
+        let (w, h) = (job.settings.width, job.settings.height);
+        let px = (w * h) as usize;
+        let rounds = Self::rounds(job);
         Accum {
             epoch: job.epoch,
-            film: Film::new(job.settings.width, job.settings.height),
+            film: Film::new(w, h),
+            merged: Vec::new(),
+            views: (0..blocks(w, h).len()).map(|_| None).collect(),
             spp: 0,
             stats: Stats::default(),
             started: Instant::now(),
@@ -642,12 +833,13 @@ impl Renderer {
             done: false,
             target: job.target,
             pass_range: 0..0,
-            planned: vec![0; (job.settings.width * job.settings.height) as usize],
-            pass_span: (Arc::new(Vec::new()), Arc::new(Vec::new())),
-            rounds: Self::rounds(job),
+            planned: vec![0; px],
+            pass_span: Span::All(0..0),
+            halves: Halves::new(if rounds.is_some() { 0 } else { px }),
+            rounds,
             pass_blocks: Arc::new(Vec::new()),
-            half: None,
             half_estimate: None,
+            rel_error: f64::INFINITY,
         }
     }
 
@@ -708,8 +900,7 @@ impl Renderer {
         if a.epoch == j_epoch && a.rounds.is_none() {
             a.target = target;
             // A target at or below what is already accumulated is reached at once.
-            let rel_error = if a.spp > 0 { a.film.relative_error() } else { f64::INFINITY };
-            a.done = a.spp > 0 && a.reached(rel_error);
+            a.done = a.spp > 0 && a.reached(a.rel_error);
             self.shared.done_epoch.store(if a.done { a.epoch } else { 0 }, Ordering::Release);
         }
         drop(a);
@@ -734,9 +925,9 @@ impl Renderer {
         };
         *self.shared.region.lock().expect("region lock") = region;
         let mut a = self.shared.accum.lock().expect("accum lock");
-        // The new area may need samples the old one had reached. (Adaptive rounds choose their
-        // own pixels: a region does not apply to them.)
-        if a.epoch == job.epoch && a.rounds.is_none() {
+        // The new area may need samples the old one had reached (adaptive rounds plan the
+        // next round over it).
+        if a.epoch == job.epoch {
             a.done = false;
             self.shared.done_epoch.store(0, Ordering::Release);
         }
@@ -821,7 +1012,11 @@ impl Renderer {
         let job = self.shared.job.lock().expect("job lock").clone();
         let a = self.shared.accum.lock().expect("accum lock");
         if a.epoch == job.epoch {
-            (a.epoch, a.spp, a.film.clone())
+            let mut film = a.film.clone();
+            for d in &a.merged {
+                film.unmerge_block(d.block.x0, d.block.y0, &d.film);
+            }
+            (a.epoch, a.spp, film)
         } else {
             // Restarted, and no worker has reset the accumulation yet: nothing accumulated.
             (job.epoch, 0, Film::new(job.settings.width, job.settings.height))
@@ -855,8 +1050,9 @@ impl Drop for Renderer {
 
 enum Work {
     Preview(Arc<Job>),
-    /// A block of a pass, with where each pixel of the image starts and ends in it.
-    Block(Arc<Job>, u32, Range<u32>, Block, PassWork, (Arc<Vec<u32>>, Arc<Vec<u32>>)),
+    /// A block (its index among the image's blocks, and where it lies) of a pass, the pass's
+    /// sample range and the indices each pixel renders in it.
+    Block(Arc<Job>, u32, Range<u32>, (usize, Block), PassWork, Span),
 }
 
 fn claim(sh: &Shared) -> Option<Work> {
@@ -876,82 +1072,8 @@ fn claim(sh: &Shared) -> Option<Work> {
         sh.in_flight.fetch_add(1, Ordering::AcqRel);
         return Some(Work::Preview(job));
     }
-    if a.next_block == 0 && a.rounds.is_some() {
-        // A round is decided by the one before: wait until that is committed.
-        if !a.open.is_empty() {
-            return None;
-        }
-        let (w, h) = (job.settings.width, job.settings.height);
-        let (from, to) = a.rounds.as_ref().map(|r| (r.have.clone(), r.want.clone()))?;
-        let all = sh.blocks.lock().expect("blocks lock").clone();
-        let pass_blocks: Vec<Block> = all
-            .iter()
-            .filter(|b| {
-                (b.y0..b.y0 + b.h)
-                    .any(|y| (b.x0..b.x0 + b.w).any(|x| from[(y * w + x) as usize] < to[(y * w + x) as usize]))
-            })
-            .copied()
-            .collect();
-        if pass_blocks.is_empty() {
-            // The last round asked for nothing more (its commit marked the epoch done).
-            return None;
-        }
-        let pass = a.next_pass;
-        a.open.push((pass, 0..0, Film::new(w, h), pass_blocks.len()));
-        a.pass_range = 0..0;
-        a.pass_span = (Arc::new(from), Arc::new(to));
-        a.pass_blocks = Arc::new(pass_blocks);
-        a.pass_work = PassWork::default();
-    } else if a.next_block == 0 {
-        let (w, h) = (job.settings.width, job.settings.height);
-        let region = *sh.region.lock().expect("region lock");
-        // A new pass brings the pixels of the region (all of them without one) from the
-        // fewest samples any of them will have to that plus the pass's count (targets may
-        // change between passes); without a region every pixel is at the same count, so a
-        // pass is the sample range after the last one.
-        let start = Accum::level(&a.planned, w, region);
-        if a.target.spp.is_some_and(|t| start >= t) {
-            // Nothing to hand out. With no pass left to commit (a region moved to pixels
-            // already at the target) none will mark the target reached: this claim does.
-            if a.open.is_empty() {
-                a.done = true;
-                sh.done_epoch.store(a.epoch, Ordering::Release);
-            }
-            return None;
-        }
-        let end = a.target.spp.map_or(pass_end(start), |t| pass_end(start).min(t));
-        let from = a.planned.clone();
-        let mut to = from.clone();
-        for y in 0..h {
-            for x in 0..w {
-                if region.is_none_or(|r| r.contains(x, y)) {
-                    let i = (y * w + x) as usize;
-                    to[i] = to[i].max(end);
-                }
-            }
-        }
-        let all = sh.blocks.lock().expect("blocks lock").clone();
-        let pass_blocks: Vec<Block> = match region {
-            None => all.to_vec(),
-            Some(r) => all
-                .iter()
-                .filter(|b| b.overlaps(&r))
-                .filter(|b| {
-                    (b.y0..b.y0 + b.h)
-                        .any(|y| (b.x0..b.x0 + b.w).any(|x| from[(y * w + x) as usize] < to[(y * w + x) as usize]))
-                })
-                .copied()
-                .collect(),
-        };
-        a.planned.clone_from(&to);
-        let pass = a.next_pass;
-        a.open.push((pass, start..end, Film::new(w, h), pass_blocks.len()));
-        a.pass_range = start..end;
-        a.pass_span = (Arc::new(from), Arc::new(to));
-        a.pass_blocks = Arc::new(pass_blocks);
-        // The pass's integrator work (photon maps), done by the first workers that reach its
-        // blocks.
-        a.pass_work = job.plan.begin(start..end);
+    if a.next_block == 0 && !begin_pass(sh, &job, &mut a) {
+        return None;
     }
     let pass = a.next_pass;
     let range = a.pass_range.clone();
@@ -965,6 +1087,84 @@ fn claim(sh: &Shared) -> Option<Work> {
     }
     sh.in_flight.fetch_add(1, Ordering::AcqRel);
     Some(Work::Block(job, pass, range, b, work, span))
+}
+
+/// Marks the accumulation's epoch as having reached its target.
+fn finish(sh: &Shared, a: &mut Accum) {
+    a.done = true;
+    sh.done_epoch.store(a.epoch, Ordering::Release);
+}
+
+/// Sets up the next pass (its blocks, sample ranges, integrator work); false when there is
+/// none to hand out now.
+fn begin_pass(sh: &Shared, job: &Job, a: &mut Accum) -> bool {
+    let (w, h) = (job.settings.width, job.settings.height);
+    let region = *sh.region.lock().expect("region lock");
+    let all = sh.blocks.lock().expect("blocks lock").clone();
+    let with_work = |from: &[u32], to: &[u32]| -> Vec<(usize, Block)> {
+        all.iter()
+            .copied()
+            .enumerate()
+            .filter(|(_, b)| region.is_none_or(|r| b.overlaps(&r)) && b.pixels(w).any(|i| from[i] < to[i]))
+            .collect()
+    };
+    let pass = a.next_pass;
+    if let Some(r) = a.rounds.as_mut() {
+        // A round is decided by the one before: wait until that is committed.
+        if !a.open.is_empty() {
+            return false;
+        }
+        if r.plan(&a.film, region).is_some() {
+            // Nothing left to do in this scope (a region moved to pixels at the target).
+            finish(sh, a);
+            return false;
+        }
+        let (from, to) = (r.have.clone(), r.want.clone());
+        a.pass_blocks = Arc::new(with_work(&from, &to));
+        a.pass_span = Span::Pixels(Arc::new(from), Arc::new(to));
+        a.open.push(OpenPass { pass, left: a.pass_blocks.len(), waiting: Vec::new() });
+        a.pass_range = 0..0;
+        a.pass_work = PassWork::default();
+        return true;
+    }
+    // A new pass brings the pixels of the region (all of them without one) from the fewest
+    // samples any of them will have to that plus the pass's count (targets may change between
+    // passes); with the whole image at one count, a pass is the sample range after the last.
+    let start = Accum::level(&a.planned, w, region);
+    if a.target.spp.is_some_and(|t| start >= t) {
+        // Nothing to hand out. With no pass left to commit (a region moved to pixels already
+        // at the target) none will mark the target reached: this claim does.
+        if a.open.is_empty() {
+            finish(sh, a);
+        }
+        return false;
+    }
+    let end = a.target.spp.map_or(pass_end(start), |t| pass_end(start).min(t));
+    if region.is_none() && a.planned.iter().all(|&n| n == start) {
+        a.planned.fill(end);
+        a.pass_blocks = Arc::new(all.iter().copied().enumerate().collect());
+        a.pass_span = Span::All(start..end);
+    } else {
+        let from = a.planned.clone();
+        let mut to = from.clone();
+        for y in 0..h {
+            for x in 0..w {
+                if region.is_none_or(|r| r.contains(x, y)) {
+                    let i = (y * w + x) as usize;
+                    to[i] = to[i].max(end);
+                }
+            }
+        }
+        a.pass_blocks = Arc::new(with_work(&from, &to));
+        a.planned.clone_from(&to);
+        a.pass_span = Span::Pixels(Arc::new(from), Arc::new(to));
+    }
+    a.open.push(OpenPass { pass, left: a.pass_blocks.len(), waiting: Vec::new() });
+    a.pass_range = start..end;
+    // The pass's integrator work (photon maps), done by the first workers that reach its
+    // blocks.
+    a.pass_work = job.plan.begin(start..end);
+    true
 }
 
 /// Publishes `frame` unless a newer one of the same epoch is already out (workers commit in
@@ -999,12 +1199,17 @@ fn worker(sh: &Shared) {
         };
         match work {
             Work::Preview(job) => render_preview(sh, &job),
-            Work::Block(job, pass, range, b, work, span) => {
-                render_claimed_block(sh, &job, pass, range, b, &work, (&span.0, &span.1))
-            }
+            Work::Block(job, pass, range, b, work, span) => render_claimed_block(sh, &job, pass, range, b, &work, &span),
         }
         sh.in_flight.fetch_sub(1, Ordering::AcqRel);
     }
+}
+
+/// What a commit publishes, taken under the lock and assembled into a [`Frame`] after it.
+struct Snapshot {
+    views: Vec<Option<Arc<BlockView>>>,
+    blocks: Arc<Vec<Block>>,
+    frame: Frame,
 }
 
 /// Renders block `b` of pass `pass` (samples `range`) and commits it, unless a restart made
@@ -1014,9 +1219,9 @@ fn render_claimed_block(
     job: &Job,
     pass: u32,
     range: Range<u32>,
-    b: Block,
+    (index, b): (usize, Block),
     work: &PassWork,
-    (from, to): (&[u32], &[u32]),
+    span: &Span,
 ) {
     let epoch = job.epoch;
     let mut stats = Stats::default();
@@ -1024,8 +1229,14 @@ fn render_claimed_block(
     // The first workers to reach a pass do its integrator work (one photon map each).
     let data = if cancel() { PassData::default() } else { work.resolve(&job.scene, &mut stats) };
     let w = job.settings.width;
-    let span = |x: u32, y: u32| from[(y * w + x) as usize]..to[(y * w + x) as usize];
-    let Some(film) = render_block_from(&job.scene, &job.settings, b, range, &span, &data, &mut stats, &cancel) else {
+    let film = match span {
+        Span::All(r) => render_block_from(&job.scene, &job.settings, b, range, &|_, _| r.clone(), &data, &mut stats, &cancel),
+        Span::Pixels(from, to) => {
+            let span = |x: u32, y: u32| from[(y * w + x) as usize]..to[(y * w + x) as usize];
+            render_block_from(&job.scene, &job.settings, b, range, &span, &data, &mut stats, &cancel)
+        }
+    };
+    let Some(film) = film else {
         return;
     };
     let mut a = sh.accum.lock().expect("accum lock");
@@ -1033,63 +1244,80 @@ fn render_claimed_block(
         return;
     }
     a.stats += stats;
-    let Some(k) = a.open.iter().position(|o| o.0 == pass) else {
+    let Some(k) = a.open.iter().position(|o| o.pass == pass) else {
         return;
     };
-    a.open[k].2.merge_block(b.x0, b.y0, &film);
-    a.open[k].3 -= 1;
-    // Commit finished passes in order, so a frame always holds samples [0, spp).
-    let mut committed = false;
-    let mut stop = None;
-    while a.open.first().is_some_and(|o| o.3 == 0) {
-        let (_, _, pass_film, _) = a.open.remove(0);
-        let Accum { film, rounds, .. } = &mut *a;
-        match rounds {
-            Some(r) => stop = r.commit(film, &pass_film, None),
-            None => film.merge(&pass_film),
-        }
-        committed = true;
+    let done = DoneBlock { index, block: b, film };
+    if k == 0 {
+        a.absorb(done);
+    } else {
+        a.open[k].waiting.push(done);
     }
-    if !committed {
+    a.open[k].left -= 1;
+    let Some(snapshot) = commit(sh, &mut a) else {
         return;
-    }
-    a.preview_done = true;
-    // Whole passes of the region (all the image without one): its fewest samples.
-    let region = if a.rounds.is_some() { None } else { *sh.region.lock().expect("region lock") };
-    a.spp = Accum::level(&a.film.count, a.film.width, region);
-    let (rgb, var, film_error) = a.film.rgb_var_and_relative_error();
-    // Adaptive rounds stop on their own estimate (the half-buffer one `render --noise` prints).
-    let rel_error = match a.rounds.as_ref() {
-        Some(r) => r.estimate,
-        None => a.half_difference().unwrap_or(film_error),
-    };
-    let reached = match &a.rounds {
-        Some(_) => stop.is_some(),
-        None => a.reached(rel_error),
-    };
-    if reached {
-        a.done = true;
-        sh.done_epoch.store(epoch, Ordering::Release);
-    }
-    if a.rounds.is_some() {
-        // Workers wait for this round before claiming the next.
-        sh.wake.notify_all();
-    }
-    let frame = Frame {
-        epoch,
-        spp: a.spp,
-        width: a.film.width,
-        height: a.film.height,
-        rgb,
-        var,
-        count: a.film.count.clone(),
-        preview: false,
-        rel_error,
-        stats: a.stats,
-        elapsed: a.started.elapsed(),
     };
     drop(a);
+    let Snapshot { views, blocks, mut frame } = snapshot;
+    (frame.rgb, frame.var, frame.count) = assemble(&views, &blocks, frame.width, frame.height);
     publish(sh, frame);
+}
+
+/// Commits the finished passes at the head of the open ones, in order, so a frame always
+/// holds whole passes; returns what to publish, if any pass was committed.
+fn commit(sh: &Shared, a: &mut Accum) -> Option<Snapshot> {
+    let mut snapshot = None;
+    while a.open.first().is_some_and(|o| o.left == 0) {
+        let o = a.open.remove(0);
+        a.merged.clear();
+        let region = *sh.region.lock().expect("region lock");
+        let Accum { film, rounds, .. } = &mut *a;
+        let stop = rounds.as_mut().and_then(|r| {
+            r.finish();
+            r.plan(film, region)
+        });
+        a.spp = Accum::level(&a.film.count, a.film.width, region);
+        a.rel_error = a.figure(region);
+        let reached = match &a.rounds {
+            Some(_) => stop.is_some(),
+            None => a.reached(a.rel_error),
+        };
+        if reached {
+            finish(sh, a);
+        }
+        snapshot = Some(Snapshot {
+            views: a.views.clone(),
+            blocks: sh.blocks.lock().expect("blocks lock").clone(),
+            frame: Frame {
+                epoch: a.epoch,
+                spp: a.spp,
+                width: a.film.width,
+                height: a.film.height,
+                rgb: Vec::new(),
+                var: Vec::new(),
+                count: Vec::new(),
+                preview: false,
+                rel_error: a.rel_error,
+                stats: a.stats,
+                elapsed: a.started.elapsed(),
+            },
+        });
+        // The next pass's finished blocks go in after the frame's views are taken.
+        if let Some(next) = a.open.first_mut() {
+            for done in std::mem::take(&mut next.waiting) {
+                a.absorb(done);
+            }
+        }
+        drop(o);
+    }
+    if snapshot.is_some() {
+        a.preview_done = true;
+        if a.rounds.is_some() {
+            // Workers wait for this round before claiming the next.
+            sh.wake.notify_all();
+        }
+    }
+    snapshot
 }
 
 /// One sample per pixel of a 1/scale-resolution image, upscaled by pixel replication.

@@ -24,7 +24,7 @@
 //! settings and the target, whatever the thread count, and equals a render of exactly those
 //! per-pixel ranges.
 
-use crate::film::Film;
+use crate::film::{Block, Film};
 use std::time::Instant;
 
 /// Samples of the first, uniform round when not told otherwise: enough for the half-buffer
@@ -59,6 +59,12 @@ pub enum Stop {
 /// [`render_adaptive`](crate::adaptive::render_adaptive) and the progressive `Renderer` (which
 /// renders each round on its workers, block by block) make the same rounds: the next round's
 /// per-pixel ranges, and what a finished round decides.
+///
+/// A round may be planned over a render region (a scope): only its pixels get samples, and
+/// the estimate and the stop are the region's, as if it were the image. Pixels that have not
+/// had the two uniform rounds yet (outside the region it was started with) first catch up:
+/// 0 to `half`, `half` to `2·half`. Without a scope these are exactly the rounds of
+/// `render --noise`.
 #[derive(Clone, Debug)]
 pub(crate) struct Rounds {
     /// Samples each pixel has before the next round, and will have after it.
@@ -66,13 +72,15 @@ pub(crate) struct Rounds {
     pub(crate) want: Vec<u32>,
     /// Each pixel's last half-difference d² (see [`Estimate::new`]).
     d2: Vec<f64>,
-    /// Rounds committed.
-    pub(crate) done: u32,
+    /// Samples of the first round.
+    half: u32,
     /// The goal (only `rel_error` and `max_spp` are read after the start).
-    pub(crate) rel_error: f64,
+    rel_error: f64,
     max_spp: u32,
-    /// The estimate after the last round.
+    /// The estimate of the scope last planned (infinite while pixels catch up).
     pub(crate) estimate: f64,
+    /// The scope `want` was planned for, and why there is no round for it.
+    planned: Option<(Option<Block>, Option<Stop>)>,
 }
 
 impl Rounds {
@@ -83,61 +91,96 @@ impl Rounds {
         let half = (target.min_spp.max(4) / 2).min(max_spp / 2).max(1);
         Self {
             have: vec![0; px],
-            want: vec![half; px],
+            want: vec![0; px],
             d2: vec![0.0; px],
-            done: 0,
+            half,
             rel_error: target.rel_error,
             max_spp,
             estimate: f64::INFINITY,
+            planned: None,
         }
     }
 
-    /// Adds `round` (samples `have..want` of each pixel) to `film`, and decides the next round;
-    /// returns why to stop, with the final estimate, when this was the last.
-    pub(crate) fn commit(&mut self, film: &mut Film, round: &Film, deadline: Option<Instant>) -> Option<(Stop, f64)> {
-        self.done += 1;
-        if self.done == 1 {
-            // The first round has no halves to compare: the second doubles every pixel.
-            film.merge(round);
-            self.have.clone_from(&self.want);
-            self.want = self.have.iter().map(|&n| 2 * n).collect();
-            return None;
-        }
-        for (i, d) in self.d2.iter_mut().enumerate() {
-            if self.want[i] > self.have[i] {
-                let diff = film.mean(i) - round.mean(i);
-                *d = f64::from(diff.dot(diff)) / 12.0;
+    /// Plans the next round over `scope` (the whole image when `None`) unless it is planned
+    /// already; returns why there is none.
+    pub(crate) fn plan(&mut self, film: &Film, scope: Option<Block>) -> Option<Stop> {
+        if let Some((s, stop)) = self.planned {
+            if s == scope {
+                return stop;
             }
         }
-        film.merge(round);
-        self.have.clone_from(&self.want);
-        let est = Estimate::new(film, &self.d2);
-        self.estimate = est.rel_error();
-        let stop = if self.estimate <= self.rel_error {
-            Some(Stop::Target)
-        } else if deadline.is_some_and(|d| Instant::now() >= d) {
-            Some(Stop::Time)
+        let w = film.width;
+        let inside = |i: usize| scope.is_none_or(|r| r.contains(i as u32 % w, i as u32 / w));
+        self.want.clone_from(&self.have);
+        let (half, have) = (self.half, &self.have);
+        let stop = if (0..have.len()).any(|i| inside(i) && have[i] < 2 * half) {
+            self.estimate = f64::INFINITY;
+            for (i, (w, &n)) in self.want.iter_mut().zip(have).enumerate() {
+                if inside(i) && n < 2 * half {
+                    *w = if n < half { half } else { 2 * half };
+                }
+            }
+            None
         } else {
-            self.want = est.allocate(&self.have, self.rel_error, self.max_spp);
-            (self.want == self.have).then_some(Stop::MaxSpp)
+            let est = Estimate::within(film, &self.d2, scope);
+            self.estimate = est.rel_error();
+            if self.estimate <= self.rel_error {
+                Some(Stop::Target)
+            } else {
+                self.want = est.allocate(have, self.rel_error, self.max_spp);
+                (self.want == *have).then_some(Stop::MaxSpp)
+            }
         };
-        stop.map(|s| (s, self.estimate))
+        self.planned = Some((scope, stop));
+        stop
+    }
+
+    /// Adds block `b`'s samples of the planned round (`round`, a film of the block) to
+    /// `film`, with the d² of the pixels whose samples it doubles.
+    pub(crate) fn absorb(&mut self, film: &mut Film, b: Block, round: &Film) {
+        for (k, i) in b.pixels(film.width).enumerate() {
+            if self.want[i] > self.have[i] && self.have[i] > 0 {
+                let diff = film.mean(i) - round.mean(k);
+                self.d2[i] = f64::from(diff.dot(diff)) / 12.0;
+            }
+        }
+        film.merge_block(b.x0, b.y0, round);
+    }
+
+    /// Every block of the planned round is in the film.
+    pub(crate) fn finish(&mut self) {
+        self.have.clone_from(&self.want);
+        self.planned = None;
+    }
+
+    /// The variance of the mean of pixel `i`, with `count` samples in the film, that the
+    /// estimate acts on (before smoothing): its last d², once it has one.
+    pub(crate) fn pixel_variance(&self, i: usize, count: u32) -> Option<f64> {
+        (count >= 2 * self.half).then_some(self.d2[i])
     }
 }
 
-/// The error estimate of every pixel (also [`crate::adaptive::AdaptiveState`]'s).
+/// The error estimate of every pixel (also [`crate::adaptive::AdaptiveState`]'s), and of the
+/// image or a region of it.
 pub(crate) struct Estimate {
     /// Squared error of each pixel's mean, averaged over channels and its 3×3 neighbourhood.
     e2: Vec<f64>,
-    /// Mean radiance of the image (over pixels and channels).
+    /// The pixels estimated (every one without a scope), row by row.
+    scope: Option<Block>,
+    width: u32,
+    /// Mean radiance of those pixels (over pixels and channels).
     mean: f64,
 }
 
 impl Estimate {
     /// From the film and each pixel's last half-difference d² = |A − B|²/(4·3).
     pub(crate) fn new(film: &Film, d2: &[f64]) -> Self {
+        Self::within(film, d2, None)
+    }
+
+    /// [`Estimate::new`] of the pixels of `scope` (all without one).
+    pub(crate) fn within(film: &Film, d2: &[f64], scope: Option<Block>) -> Self {
         let (w, h) = (film.width as usize, film.height as usize);
-        let sum: f64 = (0..w * h).map(|i| f64::from(film.mean(i).element_sum()) / 3.0).sum();
         let mut e2 = vec![0f64; w * h];
         for y in 0..h {
             for x in 0..w {
@@ -151,37 +194,55 @@ impl Estimate {
                 e2[y * w + x] = acc / f64::from(n);
             }
         }
-        Self { e2, mean: sum / (w * h).max(1) as f64 }
+        let mut est = Self { e2, scope, width: film.width, mean: 0.0 };
+        let sum: f64 = est.pixels().map(|i| f64::from(film.mean(i).element_sum()) / 3.0).sum();
+        est.mean = sum / est.len().max(1) as f64;
+        est
     }
 
-    /// Estimated relative RMSE of the image.
+    fn pixels(&self) -> Box<dyn Iterator<Item = usize> + '_> {
+        match self.scope {
+            None => Box::new(0..self.e2.len()),
+            Some(r) => Box::new(r.pixels(self.width)),
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.scope.map_or(self.e2.len(), |r| (r.w * r.h) as usize)
+    }
+
+    /// Estimated relative RMSE of the image (or region).
     pub(crate) fn rel_error(&self) -> f64 {
         if self.mean <= 0.0 {
-            return if self.e2.iter().all(|&e| e == 0.0) { 0.0 } else { f64::INFINITY };
+            return if self.pixels().all(|i| self.e2[i] == 0.0) { 0.0 } else { f64::INFINITY };
         }
-        (self.e2.iter().sum::<f64>() / self.e2.len() as f64).sqrt() / self.mean
+        (self.pixels().map(|i| self.e2[i]).sum::<f64>() / self.len() as f64).sqrt() / self.mean
     }
 
     /// The counts of the next round: the pixels below σ_p·Σσ/(P·τ²μ²) double (within
-    /// `max_spp`); with no target, every pixel does.
+    /// `max_spp`); with no target, every pixel does. Pixels outside the scope keep theirs.
     pub(crate) fn allocate(&self, have: &[u32], target: f64, max_spp: u32) -> Vec<u32> {
-        let p = self.e2.len() as f64;
-        let sigma: Vec<f64> = self.e2.iter().zip(have).map(|(&e2, &n)| (e2 * f64::from(n)).sqrt()).collect();
-        let total: f64 = sigma.iter().sum();
+        let p = self.len() as f64;
+        let sigma = |i: usize| (self.e2[i] * f64::from(have[i])).sqrt();
+        let total: f64 = self.pixels().map(sigma).sum();
         let budget = p * (target * self.mean).powi(2);
         let double = |n: u32| if n.saturating_mul(2) <= max_spp { 2 * n } else { n };
-        let mut want: Vec<u32> = have
-            .iter()
-            .zip(&sigma)
-            .map(|(&n, &sd)| if budget <= 0.0 || sd * total / budget > f64::from(n) { double(n) } else { n })
-            .collect();
-        if want == have {
+        let mut want = have.to_vec();
+        let mut changed = false;
+        for i in self.pixels() {
+            let n = have[i];
+            if budget <= 0.0 || sigma(i) * total / budget > f64::from(n) {
+                want[i] = double(n);
+                changed |= want[i] != n;
+            }
+        }
+        if !changed {
             // Above target, yet every pixel is at its share (the estimate of the shares is
             // rounded by doubling): the pixels with more than the average error double.
-            let avg = self.e2.iter().sum::<f64>() / p;
-            for ((w, &n), &e2) in want.iter_mut().zip(have).zip(&self.e2) {
-                if e2 >= avg {
-                    *w = double(n);
+            let avg = self.pixels().map(|i| self.e2[i]).sum::<f64>() / p;
+            for i in self.pixels() {
+                if self.e2[i] >= avg {
+                    want[i] = double(have[i]);
                 }
             }
         }

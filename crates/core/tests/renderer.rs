@@ -243,7 +243,9 @@ fn the_noise_figure_is_within_a_factor_of_two_of_the_true_error() {
         // Exactly the halves of the last power of two (32 = 16 + 16), scaled to 40 spp.
         let (half, _) = render_range(&sc, &s, 0..16, 1, None);
         let (whole, _) = render_range(&sc, &s, 0..32, 1, None);
-        assert_eq!(f.rel_error, whole.half_difference_error(&half) * (32.0f64 / 40.0).sqrt());
+        // (Summed block by block as blocks go into the accumulation: equal up to rounding.)
+        let halves = whole.half_difference_error(&half) * (32.0f64 / 40.0).sqrt();
+        assert!((f.rel_error / halves - 1.0).abs() < 1e-12, "{} vs {halves}", f.rel_error);
         let (reference, _) = render_range(&sc, &RenderSettings { seed: s.seed ^ 0x5eed, ..s }, 0..2560, 2, None);
         let reference = reference.to_rgb();
         let mse = f.rgb.iter().zip(&reference).map(|(a, b)| f64::from(a - b).powi(2)).sum::<f64>() / f.rgb.len() as f64;
