@@ -70,8 +70,17 @@ fn to_fixed(x: f64) -> i128 {
 fn to_f64(x: i128) -> f64 {
     match i64::try_from(x) {
         Ok(v) => v as f64,
-        Err(_) => x as f64,
+        Err(_) => wide_to_f64(x),
     }
+}
+
+/// The library conversion, out of line: inlined, the compiler computes both conversions and
+/// selects (the i128 one is an instruction to it, safe to run speculatively), so every call
+/// paid for the library routine.
+#[cold]
+#[inline(never)]
+fn wide_to_f64(x: i128) -> f64 {
+    x as f64
 }
 
 /// Accumulated samples of an image.
