@@ -255,3 +255,70 @@ fn the_noise_figure_is_within_a_factor_of_two_of_the_true_error() {
         assert!((0.5..=2.0).contains(&ratio), "{name}: estimate {} vs true {truth}", f.rel_error);
     }
 }
+
+/// The film of exactly pixel p's samples [0, counts[p]), rendered directly.
+fn render_counts(sc: &Scene, s: &RenderSettings, counts: &[u32]) -> penumbra_core::Film {
+    use penumbra_core::adaptive::{AdaptiveState, render_round, tile_count};
+    use penumbra_core::partial::SampleSet;
+    let all = SampleSet::from_range(0..tile_count(s.width, s.height));
+    render_round(sc, s, &AdaptiveState::new(s.width, s.height), counts, &all, 1).0.film
+}
+
+fn wait_finished(r: &Renderer, what: &str) {
+    let t0 = std::time::Instant::now();
+    while !r.finished() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "{what}: the noise target was not reached");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(r.wait_idle(Duration::from_secs(60)));
+}
+
+#[test]
+fn a_region_with_a_noise_target_runs_rounds_inside_only_and_clearing_it_resumes_the_whole_frame() {
+    let sc = scene("scene1.toml");
+    let s = small(&sc);
+    let region = Block { x0: 9, y0: 5, w: 20, h: 11 };
+    let goal = 0.05;
+    let run = |threads: usize| {
+        // The region is set before any worker claims work: every round is the region's.
+        let r = Renderer::start(sc.clone(), s, threads, Target { spp: Some(4096), rel_error: Some(goal) }, true);
+        assert!(r.set_region(Some(region)));
+        r.set_paused(false);
+        wait_finished(&r, "region");
+        let (_, spp, inside) = r.film();
+        let f = r.current().unwrap();
+        assert!(f.rel_error <= goal, "the region's estimate {} is above the target", f.rel_error);
+        assert_eq!(spp, f.spp);
+        let mut counts_inside = Vec::new();
+        for y in 0..s.height {
+            for x in 0..s.width {
+                let i = (y * s.width + x) as usize;
+                if region.contains(x, y) {
+                    assert!(inside.count[i] >= 16, "({x}, {y}) inside has {} samples", inside.count[i]);
+                    counts_inside.push(inside.count[i]);
+                } else {
+                    assert_eq!((inside.sum[i], inside.count[i]), ([0; 3], 0), "({x}, {y}) outside was rendered");
+                }
+            }
+        }
+        let (lo, hi) = (counts_inside.iter().min().unwrap(), counts_inside.iter().max().unwrap());
+        assert!(hi > lo, "the region's rounds gave every pixel {lo} samples");
+        assert!(inside == render_counts(&sc, &s, &inside.count), "the region's pixels are not their samples [0, n)");
+        // Cleared: the rest of the image catches up (its two uniform rounds), then rounds go
+        // on over the whole image until its estimate reaches the target.
+        assert!(r.set_region(None));
+        wait_finished(&r, "whole frame");
+        let (_, _, whole) = r.film();
+        let f = r.current().unwrap();
+        assert!(f.rel_error <= goal, "the image's estimate {} is above the target", f.rel_error);
+        assert!(whole.count.iter().all(|&n| n >= 16));
+        for i in 0..whole.len() {
+            assert!(whole.count[i] >= inside.count[i], "pixel {i} lost samples");
+        }
+        assert!(whole == render_counts(&sc, &s, &whole.count), "the image is not each pixel's samples [0, n)");
+        (inside, whole)
+    };
+    let one = run(1);
+    let two = run(2);
+    assert!(one.0 == two.0 && one.1 == two.1, "the rounds depend on the thread count");
+}
