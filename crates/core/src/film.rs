@@ -47,7 +47,8 @@ impl Block {
 
     /// Indices of its pixels in a `width`-wide image, row by row.
     pub fn pixels(self, width: u32) -> impl Iterator<Item = usize> {
-        (self.y0..self.y0 + self.h).flat_map(move |y| (self.x0..self.x0 + self.w).map(move |x| (y * width + x) as usize))
+        (self.y0..self.y0 + self.h)
+            .flat_map(move |y| (self.x0..self.x0 + self.w).map(move |x| (y * width + x) as usize))
     }
 }
 

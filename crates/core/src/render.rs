@@ -651,11 +651,7 @@ impl Accum {
         }
         let px = self.film.len() as f64;
         let relative = |var: f64, n: f64| {
-            if mean <= 0.0 {
-                if var == 0.0 { 0.0 } else { f64::INFINITY }
-            } else {
-                (var / n).sqrt() / (mean / px)
-            }
+            if mean <= 0.0 { if var == 0.0 { 0.0 } else { f64::INFINITY } } else { (var / n).sqrt() / (mean / px) }
         };
         even &= region.is_none() && self.views.iter().all(Option::is_some);
         if !even {
@@ -1199,7 +1195,9 @@ fn worker(sh: &Shared) {
         };
         match work {
             Work::Preview(job) => render_preview(sh, &job),
-            Work::Block(job, pass, range, b, work, span) => render_claimed_block(sh, &job, pass, range, b, &work, &span),
+            Work::Block(job, pass, range, b, work, span) => {
+                render_claimed_block(sh, &job, pass, range, b, &work, &span)
+            }
         }
         sh.in_flight.fetch_sub(1, Ordering::AcqRel);
     }
@@ -1230,7 +1228,9 @@ fn render_claimed_block(
     let data = if cancel() { PassData::default() } else { work.resolve(&job.scene, &mut stats) };
     let w = job.settings.width;
     let film = match span {
-        Span::All(r) => render_block_from(&job.scene, &job.settings, b, range, &|_, _| r.clone(), &data, &mut stats, &cancel),
+        Span::All(r) => {
+            render_block_from(&job.scene, &job.settings, b, range, &|_, _| r.clone(), &data, &mut stats, &cancel)
+        }
         Span::Pixels(from, to) => {
             let span = |x: u32, y: u32| from[(y * w + x) as usize]..to[(y * w + x) as usize];
             render_block_from(&job.scene, &job.settings, b, range, &span, &data, &mut stats, &cancel)

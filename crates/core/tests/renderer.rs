@@ -322,3 +322,72 @@ fn a_region_with_a_noise_target_runs_rounds_inside_only_and_clearing_it_resumes_
     let two = run(2);
     assert!(one.0 == two.0 && one.1 == two.1, "the rounds depend on the thread count");
 }
+
+#[test]
+fn the_per_pixel_error_map_is_on_the_safe_side_of_the_true_error() {
+    // The frame's per-pixel variance (half-difference, 3×3-averaged) against each pixel's
+    // squared error (over the same 3×3 neighbourhood) from a reference of 128x the samples with
+    // another seed: over all pixels, and over groups of pixels ranked by estimate that each
+    // hold a quarter of the estimated error (a map that puts the error in the wrong pixels
+    // fails there). Measured: 0.6-0.75 over all pixels, 0.4-0.55 in the quarters that carry
+    // the most (Sobol' halves are anticorrelated, so their difference is on the safe side), the
+    // sample variance 0.47-0.52 over all pixels.
+    for (name, spp) in [("scene1.toml", 32u32), ("scene1.toml", 40), ("scene2.toml", 32), ("scene2.toml", 40)] {
+        let sc = scene(name);
+        let s = RenderSettings { width: 64, height: 36, ..RenderSettings::from_scene(&sc) };
+        let r = Renderer::start(sc.clone(), s, 2, Target { spp: Some(spp), rel_error: None }, false);
+        let f = r.wait_for_spp(spp, Duration::from_secs(120)).expect("renderer reached the target");
+        let (reference, _) = render_range(&sc, &RenderSettings { seed: s.seed ^ 0x5eed, ..s }, 0..4096, 2, None);
+        let reference = reference.to_rgb();
+        let err2: Vec<f64> = (0..f.count.len())
+            .map(|i| (0..3).map(|c| f64::from(f.rgb[3 * i + c] - reference[3 * i + c]).powi(2)).sum::<f64>() / 3.0)
+            .collect();
+        // The map's resolution: its 3×3 neighbourhoods.
+        let (w, h) = (s.width as usize, s.height as usize);
+        let truth: Vec<f64> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                let near: Vec<f64> = (y.saturating_sub(1)..(y + 2).min(h))
+                    .flat_map(|yy| (x.saturating_sub(1)..(x + 2).min(w)).map(move |xx| yy * w + xx))
+                    .map(|j| err2[j])
+                    .collect();
+                near.iter().sum::<f64>() / near.len() as f64
+            })
+            .collect();
+        let film = r.film().2;
+        let sample_var: Vec<f64> =
+            (0..film.len()).map(|i| f64::from(film.variance_of_mean(i).element_sum()) / 3.0).collect();
+        let ratio_of = |px: &[usize], est: &dyn Fn(usize) -> f64| {
+            let t: f64 = px.iter().map(|&i| truth[i]).sum();
+            let e: f64 = px.iter().map(|&i| est(i)).sum();
+            (t / e).sqrt()
+        };
+        let ratio = |px: &[usize]| ratio_of(px, &|i| f64::from(f.var[i]));
+        // (Pixels with no variance at all, where the samples agree: the sky, the light.)
+        let mut ranked: Vec<usize> = (0..f.count.len()).filter(|&i| f.var[i] > 0.0).collect();
+        let unseen = (0..f.count.len()).filter(|&i| f.var[i] == 0.0).map(|i| truth[i]).sum::<f64>();
+        ranked.sort_by(|&a, &b| f.var[b].total_cmp(&f.var[a]));
+        let total: f64 = f.var.iter().map(|&v| f64::from(v)).sum();
+        let (mut groups, mut plain_groups, mut start, mut acc) = (Vec::new(), Vec::new(), 0, 0.0);
+        for (k, &i) in ranked.iter().enumerate() {
+            acc += f64::from(f.var[i]);
+            if (groups.len() < 3 && acc >= total * (groups.len() + 1) as f64 / 4.0) || k + 1 == ranked.len() {
+                groups.push(ratio(&ranked[start..=k]));
+                plain_groups.push(ratio_of(&ranked[start..=k], &|i| sample_var[i]));
+                start = k + 1;
+            }
+        }
+        let every: Vec<usize> = (0..f.count.len()).collect();
+        let (all, plain) = (ratio(&every), ratio_of(&every, &|i| sample_var[i]));
+        println!(
+            "{name} at {spp} spp: true/estimated error {all:.2}, by quarters of the estimate (most first) {groups:.2?}; with the sample variance {plain:.2}, {plain_groups:.2?}"
+        );
+        assert!((0.5..=2.0).contains(&all), "{name}: {all}");
+        // Never far below the truth where the map shows error; above it (on the safe side)
+        // as far as 20x on a mirror's highlight of the light (scene2).
+        for g in groups {
+            assert!(g <= 3.0, "{name}: a quarter's true/estimated error is {g}");
+        }
+        assert!(unseen < 1e-3 * truth.iter().sum::<f64>(), "{name}: error where the map shows none");
+    }
+}
