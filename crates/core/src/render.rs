@@ -418,7 +418,9 @@ pub struct Frame {
     /// Whether this is the coarse low-resolution preview shown right after a restart.
     pub preview: bool,
     /// Estimated relative RMSE of the image (of the render region, with a noise target and a
-    /// region): see [`Accum::figure`].
+    /// region): with a noise target the rounds' estimate; else, with the whole image at one
+    /// count, the half-difference of the last power-of-two count scaled to this one; else the
+    /// pixels' own estimates (`var`) over the image mean. Infinite before 2 samples.
     pub rel_error: f64,
     /// Work done in this epoch.
     pub stats: Stats,
