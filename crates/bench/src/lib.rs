@@ -21,7 +21,8 @@ use penumbra_core::sampling::PixelSampler;
 use penumbra_core::scene::{LightDesc, ObjectDesc};
 use penumbra_core::settings::MAX_SIDE;
 use penumbra_core::{
-    Film, MeshCache, RenderSettings, Renderer, SamplerKind, Scene, SceneDesc, Stats, default_threads, render_range,
+    Film, MeshCache, RenderSettings, Renderer, SamplerKind, Scene, SceneDesc, Stats, Target, default_threads,
+    render_range,
 };
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -95,6 +96,10 @@ pub struct BenchArgs {
     /// Seconds of progressive rendering measured by `--interactive`.
     #[arg(long, default_value_t = 5.0)]
     pub seconds: f64,
+    /// With `--interactive`: refine to this many spp instead, and measure only that (a fixed
+    /// amount of work, for instruction counts: `valgrind --tool=callgrind`).
+    #[arg(long)]
+    pub interactive_spp: Option<u32>,
 }
 
 /// 1-minute load average (Linux), for the record next to every timing.
@@ -825,6 +830,23 @@ fn interactive(a: &BenchArgs, path: &Path) -> Result<()> {
     s.sampler = penumbra_cli::parse_sampler(&a.sampler)?;
     let threads = penumbra_cli::threads_option(a.threads)?;
     let load = load1();
+    if let Some(spp) = a.interactive_spp {
+        let r = Renderer::start(scene.clone(), s, threads, Target { spp: Some(spp.max(1)), rel_error: None }, false);
+        let f =
+            r.wait_for_spp(spp.max(1), Duration::from_secs(3600)).context("the target spp not reached in an hour")?;
+        let text = format!(
+            "{}: {}x{}, {} sampler, {threads} threads, load {load:.1}: {} spp in {:.3} s of rendering, {:.2} full-resolution spp/s\n",
+            scene.name(),
+            s.width,
+            s.height,
+            s.sampler.name(),
+            f.spp,
+            f.elapsed.as_secs_f64(),
+            f64::from(f.spp) / f.elapsed.as_secs_f64(),
+        );
+        print!("{text}");
+        return write_file(&a.out.join(format!("interactive_{}.txt", stem(path))), text);
+    }
     let r = Renderer::new(scene.clone(), s, threads);
     // Steady refinement: samples between the first full pass and the last frame after
     // `seconds`, over the render time between them (frames carry their epoch's time, so the
