@@ -36,7 +36,7 @@ pub use crate::rounds::{AdaptiveTarget, DEFAULT_MIN_SPP, Stop};
 use crate::film::Film;
 use crate::partial::{AdaptiveHeader, AdaptivePixels, Partial, PartialHeader, SampleSet};
 use crate::render::{BLOCK, Block, blocks, render_blocks, render_pixel_batched, render_sample};
-use crate::rounds::Estimate;
+use crate::rounds::{half_d2, next_round};
 use crate::sampling::PixelSampler;
 use crate::scene::Scene;
 use crate::settings::RenderSettings;
@@ -106,24 +106,13 @@ impl AdaptiveState {
 
     /// The next round's plan, or why there is none, and the estimated relative RMSE of the
     /// image now (infinite before round 2: the first two rounds always run, the second
-    /// doubling every pixel so that every pixel has a half-difference).
+    /// doubling every pixel so that every pixel has a half-difference); see
+    /// [`crate::rounds::next_round`].
     #[must_use]
     pub fn next(&self, target: &AdaptiveTarget) -> (Next, f64) {
-        let have = &self.film.count;
-        let half = target.half();
-        match self.round {
-            0 => return (Next::Round(vec![half; have.len()]), f64::INFINITY),
-            1 => return (Next::Round(vec![2 * half; have.len()]), f64::INFINITY),
-            _ => {}
-        }
-        let est = Estimate::new(&self.film, &self.d2);
-        let rel_error = est.rel_error();
-        if rel_error <= target.rel_error {
-            return (Next::Stop(Stop::Target), rel_error);
-        }
-        let want = est.allocate(have, target.rel_error, target.max_spp());
-        let next = if want == *have { Next::Stop(Stop::MaxSpp) } else { Next::Round(want) };
-        (next, rel_error)
+        let goal = (target.half(), target.rel_error, target.max_spp());
+        let (next, rel_error) = next_round(&self.film, &self.d2, goal, None);
+        (next.map_or_else(Next::Stop, Next::Round), rel_error)
     }
 
     /// Adds a round's part (of some or all tiles): its samples, and the d² of the pixels it
@@ -356,8 +345,7 @@ pub fn render_round(
             first[i] = have[i];
             // The first round has no earlier half to compare with.
             if have[i] > 0 {
-                let diff = state.film.mean(i) - film.mean(i);
-                d2[i] = f64::from(diff.dot(diff)) / 12.0;
+                d2[i] = half_d2(state.film.mean(i), film.mean(i));
             }
         }
     }

@@ -1117,7 +1117,7 @@ fn begin_pass(sh: &Shared, job: &Job, a: &mut Accum) -> bool {
             finish(sh, a);
             return false;
         }
-        let (from, to) = (r.have.clone(), r.want.clone());
+        let (from, to) = (a.film.count.clone(), r.want.clone());
         a.pass_blocks = Arc::new(with_work(&from, &to));
         a.pass_span = Span::Pixels(Arc::new(from), Arc::new(to));
         a.open.push(OpenPass { pass, left: a.pass_blocks.len(), waiting: Vec::new() });

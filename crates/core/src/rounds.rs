@@ -55,28 +55,66 @@ pub enum Stop {
     Time,
 }
 
-/// The rounds of an adaptive render as a state machine, so that
-/// [`render_adaptive`](crate::adaptive::render_adaptive) and the progressive `Renderer` (which
-/// renders each round on its workers, block by block) make the same rounds: the next round's
-/// per-pixel ranges, and what a finished round decides.
+/// The next round of an adaptive render over `scope` (the whole image when `None`) from its
+/// state, the film and each pixel's last d²: the counts each pixel is to have after it, or why
+/// there is none; with the scope's estimate (infinite while pixels catch up). The one decision
+/// [`AdaptiveState::next`](crate::adaptive::AdaptiveState::next) (`render --noise`, the farm)
+/// and the progressive `Renderer`'s [`Rounds`] make.
 ///
-/// A round may be planned over a render region (a scope): only its pixels get samples, and
-/// the estimate and the stop are the region's, as if it were the image. Pixels that have not
-/// had the two uniform rounds yet (outside the region it was started with) first catch up:
-/// 0 to `half`, `half` to `2·half`. Without a scope these are exactly the rounds of
-/// `render --noise`.
+/// Pixels of the scope below `2·half` samples catch up first: 0 to `half` (the first, uniform
+/// round), `half` to `2·half` (the second, which gives every pixel a half-difference). Then
+/// the rounds go through the [`Estimate`] of the scope: none once it is at most `rel_error`,
+/// none when no pixel can double within `max_spp`.
+pub(crate) fn next_round(
+    film: &Film,
+    d2: &[f64],
+    (half, rel_error, max_spp): (u32, f64, u32),
+    scope: Option<Block>,
+) -> (Result<Vec<u32>, Stop>, f64) {
+    let have = &film.count;
+    let w = film.width;
+    let inside = |i: usize| scope.is_none_or(|r| r.contains(i as u32 % w, i as u32 / w));
+    if (0..have.len()).any(|i| inside(i) && have[i] < 2 * half) {
+        let want = have
+            .iter()
+            .enumerate()
+            .map(|(i, &n)| match n {
+                n if !inside(i) || n >= 2 * half => n,
+                n if n < half => half,
+                _ => 2 * half,
+            })
+            .collect();
+        return (Ok(want), f64::INFINITY);
+    }
+    let est = Estimate::new(film, d2, scope);
+    let estimate = est.rel_error();
+    if estimate <= rel_error {
+        return (Err(Stop::Target), estimate);
+    }
+    let want = est.allocate(have, rel_error, max_spp);
+    (if want == *have { Err(Stop::MaxSpp) } else { Ok(want) }, estimate)
+}
+
+/// The d² = |A − B|²/(4·3) of a pixel whose mean was `a` over its first n samples and `b` over
+/// the next n.
+#[inline]
+pub(crate) fn half_d2(a: glam::Vec3A, b: glam::Vec3A) -> f64 {
+    let diff = a - b;
+    f64::from(diff.dot(diff)) / 12.0
+}
+
+/// The rounds of an adaptive render stepped block by block, as the progressive `Renderer`
+/// renders them: [`next_round`] over the render region (if any) when the last round is
+/// committed, each finished block of the round added with the d² of the pixels it doubles.
+/// Without a region these are exactly the rounds of `render --noise`.
 #[derive(Clone, Debug)]
 pub(crate) struct Rounds {
-    /// Samples each pixel has before the next round, and will have after it.
-    pub(crate) have: Vec<u32>,
+    /// Samples each pixel will have after the planned round.
     pub(crate) want: Vec<u32>,
     /// Each pixel's last half-difference d² (see [`Estimate::new`]).
     d2: Vec<f64>,
-    /// Samples of the first round.
-    half: u32,
-    /// The goal (only `rel_error` and `max_spp` are read after the start).
-    rel_error: f64,
-    max_spp: u32,
+    /// Samples of the first round, the target and the cap (see [`next_round`]).
+    goal: (u32, f64, u32),
     /// The estimate of the scope last planned (infinite while pixels catch up).
     pub(crate) estimate: f64,
     /// The scope `want` was planned for, and why there is no round for it.
@@ -84,51 +122,37 @@ pub(crate) struct Rounds {
 }
 
 impl Rounds {
-    /// Before the first, uniform round of `min_spp / 2` samples (rounded as described on
-    /// [`AdaptiveTarget::min_spp`]).
+    /// Before the first round, with `target`'s first round (see [`AdaptiveTarget::min_spp`]).
     pub(crate) fn new(px: usize, target: &AdaptiveTarget) -> Self {
         let max_spp = target.max_spp.max(2);
         let half = (target.min_spp.max(4) / 2).min(max_spp / 2).max(1);
         Self {
-            have: vec![0; px],
             want: vec![0; px],
             d2: vec![0.0; px],
-            half,
-            rel_error: target.rel_error,
-            max_spp,
+            goal: (half, target.rel_error, max_spp),
             estimate: f64::INFINITY,
             planned: None,
         }
     }
 
-    /// Plans the next round over `scope` (the whole image when `None`) unless it is planned
-    /// already; returns why there is none.
+    /// Plans the next round over `scope` from `film` (every round before it committed)
+    /// unless it is planned already; returns why there is none.
     pub(crate) fn plan(&mut self, film: &Film, scope: Option<Block>) -> Option<Stop> {
         if let Some((s, stop)) = self.planned {
             if s == scope {
                 return stop;
             }
         }
-        let w = film.width;
-        let inside = |i: usize| scope.is_none_or(|r| r.contains(i as u32 % w, i as u32 / w));
-        self.want.clone_from(&self.have);
-        let (half, have) = (self.half, &self.have);
-        let stop = if (0..have.len()).any(|i| inside(i) && have[i] < 2 * half) {
-            self.estimate = f64::INFINITY;
-            for (i, (w, &n)) in self.want.iter_mut().zip(have).enumerate() {
-                if inside(i) && n < 2 * half {
-                    *w = if n < half { half } else { 2 * half };
-                }
+        let (next, estimate) = next_round(film, &self.d2, self.goal, scope);
+        self.estimate = estimate;
+        let stop = match next {
+            Ok(want) => {
+                self.want = want;
+                None
             }
-            None
-        } else {
-            let est = Estimate::within(film, &self.d2, scope);
-            self.estimate = est.rel_error();
-            if self.estimate <= self.rel_error {
-                Some(Stop::Target)
-            } else {
-                self.want = est.allocate(have, self.rel_error, self.max_spp);
-                (self.want == *have).then_some(Stop::MaxSpp)
+            Err(stop) => {
+                self.want.clone_from(&film.count);
+                Some(stop)
             }
         };
         self.planned = Some((scope, stop));
@@ -139,9 +163,8 @@ impl Rounds {
     /// `film`, with the d² of the pixels whose samples it doubles.
     pub(crate) fn absorb(&mut self, film: &mut Film, b: Block, round: &Film) {
         for (k, i) in b.pixels(film.width).enumerate() {
-            if self.want[i] > self.have[i] && self.have[i] > 0 {
-                let diff = film.mean(i) - round.mean(k);
-                self.d2[i] = f64::from(diff.dot(diff)) / 12.0;
+            if self.want[i] > film.count[i] && film.count[i] > 0 {
+                self.d2[i] = half_d2(film.mean(i), round.mean(k));
             }
         }
         film.merge_block(b.x0, b.y0, round);
@@ -149,14 +172,13 @@ impl Rounds {
 
     /// Every block of the planned round is in the film.
     pub(crate) fn finish(&mut self) {
-        self.have.clone_from(&self.want);
         self.planned = None;
     }
 
     /// The variance of the mean of pixel `i`, with `count` samples in the film, that the
     /// estimate acts on (before smoothing): its last d², once it has one.
     pub(crate) fn pixel_variance(&self, i: usize, count: u32) -> Option<f64> {
-        (count >= 2 * self.half).then_some(self.d2[i])
+        (count >= 2 * self.goal.0).then_some(self.d2[i])
     }
 }
 
@@ -173,13 +195,9 @@ pub(crate) struct Estimate {
 }
 
 impl Estimate {
-    /// From the film and each pixel's last half-difference d² = |A − B|²/(4·3).
-    pub(crate) fn new(film: &Film, d2: &[f64]) -> Self {
-        Self::within(film, d2, None)
-    }
-
-    /// [`Estimate::new`] of the pixels of `scope` (all without one).
-    pub(crate) fn within(film: &Film, d2: &[f64], scope: Option<Block>) -> Self {
+    /// From the film and each pixel's last half-difference d² = |A − B|²/(4·3), of the
+    /// pixels of `scope` (all without one).
+    pub(crate) fn new(film: &Film, d2: &[f64], scope: Option<Block>) -> Self {
         let (w, h) = (film.width as usize, film.height as usize);
         let mut e2 = vec![0f64; w * h];
         for y in 0..h {
