@@ -138,10 +138,10 @@ impl Rounds {
     /// Plans the next round over `scope` from `film` (every round before it committed)
     /// unless it is planned already; returns why there is none.
     pub(crate) fn plan(&mut self, film: &Film, scope: Option<Block>) -> Option<Stop> {
-        if let Some((s, stop)) = self.planned {
-            if s == scope {
-                return stop;
-            }
+        if let Some((s, stop)) = self.planned
+            && s == scope
+        {
+            return stop;
         }
         let (next, estimate) = next_round(film, &self.d2, self.goal, scope);
         self.estimate = estimate;
