@@ -243,7 +243,9 @@ fn the_noise_figure_is_within_a_factor_of_two_of_the_true_error() {
         // Exactly the halves of the last power of two (32 = 16 + 16), scaled to 40 spp.
         let (half, _) = render_range(&sc, &s, 0..16, 1, None);
         let (whole, _) = render_range(&sc, &s, 0..32, 1, None);
-        assert_eq!(f.rel_error, whole.half_difference_error(&half) * (32.0f64 / 40.0).sqrt());
+        // (Summed block by block as blocks go into the accumulation: equal up to rounding.)
+        let halves = whole.half_difference_error(&half) * (32.0f64 / 40.0).sqrt();
+        assert!((f.rel_error / halves - 1.0).abs() < 1e-12, "{} vs {halves}", f.rel_error);
         let (reference, _) = render_range(&sc, &RenderSettings { seed: s.seed ^ 0x5eed, ..s }, 0..2560, 2, None);
         let reference = reference.to_rgb();
         let mse = f.rgb.iter().zip(&reference).map(|(a, b)| f64::from(a - b).powi(2)).sum::<f64>() / f.rgb.len() as f64;
@@ -251,5 +253,141 @@ fn the_noise_figure_is_within_a_factor_of_two_of_the_true_error() {
         let truth = mse.sqrt() / mean;
         let ratio = truth / f.rel_error;
         assert!((0.5..=2.0).contains(&ratio), "{name}: estimate {} vs true {truth}", f.rel_error);
+    }
+}
+
+/// The film of exactly pixel p's samples [0, counts[p]), rendered directly.
+fn render_counts(sc: &Scene, s: &RenderSettings, counts: &[u32]) -> penumbra_core::Film {
+    use penumbra_core::adaptive::{AdaptiveState, render_round, tile_count};
+    use penumbra_core::partial::SampleSet;
+    let all = SampleSet::from_range(0..tile_count(s.width, s.height));
+    render_round(sc, s, &AdaptiveState::new(s.width, s.height), counts, &all, 1).0.film
+}
+
+fn wait_finished(r: &Renderer, what: &str) {
+    let t0 = std::time::Instant::now();
+    while !r.finished() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "{what}: the noise target was not reached");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(r.wait_idle(Duration::from_secs(60)));
+}
+
+#[test]
+fn a_region_with_a_noise_target_runs_rounds_inside_only_and_clearing_it_resumes_the_whole_frame() {
+    let sc = scene("scene1.toml");
+    let s = small(&sc);
+    let region = Block { x0: 9, y0: 5, w: 20, h: 11 };
+    let goal = 0.05;
+    let run = |threads: usize| {
+        // The region is set before any worker claims work: every round is the region's.
+        let r = Renderer::start(sc.clone(), s, threads, Target { spp: Some(4096), rel_error: Some(goal) }, true);
+        assert!(r.set_region(Some(region)));
+        r.set_paused(false);
+        wait_finished(&r, "region");
+        let (_, spp, inside) = r.film();
+        let f = r.current().unwrap();
+        assert!(f.rel_error <= goal, "the region's estimate {} is above the target", f.rel_error);
+        assert_eq!(spp, f.spp);
+        let mut counts_inside = Vec::new();
+        for y in 0..s.height {
+            for x in 0..s.width {
+                let i = (y * s.width + x) as usize;
+                if region.contains(x, y) {
+                    assert!(inside.count[i] >= 16, "({x}, {y}) inside has {} samples", inside.count[i]);
+                    counts_inside.push(inside.count[i]);
+                } else {
+                    assert_eq!((inside.sum[i], inside.count[i]), ([0; 3], 0), "({x}, {y}) outside was rendered");
+                }
+            }
+        }
+        let (lo, hi) = (counts_inside.iter().min().unwrap(), counts_inside.iter().max().unwrap());
+        assert!(hi > lo, "the region's rounds gave every pixel {lo} samples");
+        assert!(inside == render_counts(&sc, &s, &inside.count), "the region's pixels are not their samples [0, n)");
+        // Cleared: the rest of the image catches up (its two uniform rounds), then rounds go
+        // on over the whole image until its estimate reaches the target.
+        assert!(r.set_region(None));
+        wait_finished(&r, "whole frame");
+        let (_, _, whole) = r.film();
+        let f = r.current().unwrap();
+        assert!(f.rel_error <= goal, "the image's estimate {} is above the target", f.rel_error);
+        assert!(whole.count.iter().all(|&n| n >= 16));
+        for i in 0..whole.len() {
+            assert!(whole.count[i] >= inside.count[i], "pixel {i} lost samples");
+        }
+        assert!(whole == render_counts(&sc, &s, &whole.count), "the image is not each pixel's samples [0, n)");
+        (inside, whole)
+    };
+    let one = run(1);
+    let two = run(2);
+    assert!(one.0 == two.0 && one.1 == two.1, "the rounds depend on the thread count");
+}
+
+#[test]
+fn the_per_pixel_error_map_is_on_the_safe_side_of_the_true_error() {
+    // The frame's per-pixel variance (half-difference, 3×3-averaged) against each pixel's
+    // squared error (over the same 3×3 neighbourhood) from a reference of 128x the samples with
+    // another seed: over all pixels, and over groups of pixels ranked by estimate that each
+    // hold a quarter of the estimated error (a map that puts the error in the wrong pixels
+    // fails there). Measured: 0.6-0.75 over all pixels, 0.4-0.55 in the quarters that carry
+    // the most (Sobol' halves are anticorrelated, so their difference is on the safe side), the
+    // sample variance 0.47-0.52 over all pixels.
+    for (name, spp) in [("scene1.toml", 32u32), ("scene1.toml", 40), ("scene2.toml", 32), ("scene2.toml", 40)] {
+        let sc = scene(name);
+        let s = RenderSettings { width: 64, height: 36, ..RenderSettings::from_scene(&sc) };
+        let r = Renderer::start(sc.clone(), s, 2, Target { spp: Some(spp), rel_error: None }, false);
+        let f = r.wait_for_spp(spp, Duration::from_secs(120)).expect("renderer reached the target");
+        let (reference, _) = render_range(&sc, &RenderSettings { seed: s.seed ^ 0x5eed, ..s }, 0..4096, 2, None);
+        let reference = reference.to_rgb();
+        let err2: Vec<f64> = (0..f.count.len())
+            .map(|i| (0..3).map(|c| f64::from(f.rgb[3 * i + c] - reference[3 * i + c]).powi(2)).sum::<f64>() / 3.0)
+            .collect();
+        // The map's resolution: its 3×3 neighbourhoods.
+        let (w, h) = (s.width as usize, s.height as usize);
+        let truth: Vec<f64> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                let near: Vec<f64> = (y.saturating_sub(1)..(y + 2).min(h))
+                    .flat_map(|yy| (x.saturating_sub(1)..(x + 2).min(w)).map(move |xx| yy * w + xx))
+                    .map(|j| err2[j])
+                    .collect();
+                near.iter().sum::<f64>() / near.len() as f64
+            })
+            .collect();
+        let film = r.film().2;
+        let sample_var: Vec<f64> =
+            (0..film.len()).map(|i| f64::from(film.variance_of_mean(i).element_sum()) / 3.0).collect();
+        let ratio_of = |px: &[usize], est: &dyn Fn(usize) -> f64| {
+            let t: f64 = px.iter().map(|&i| truth[i]).sum();
+            let e: f64 = px.iter().map(|&i| est(i)).sum();
+            (t / e).sqrt()
+        };
+        let ratio = |px: &[usize]| ratio_of(px, &|i| f64::from(f.var[i]));
+        // (Pixels with no variance at all, where the samples agree: the sky, the light.)
+        let mut ranked: Vec<usize> = (0..f.count.len()).filter(|&i| f.var[i] > 0.0).collect();
+        let unseen = (0..f.count.len()).filter(|&i| f.var[i] == 0.0).map(|i| truth[i]).sum::<f64>();
+        ranked.sort_by(|&a, &b| f.var[b].total_cmp(&f.var[a]));
+        let total: f64 = f.var.iter().map(|&v| f64::from(v)).sum();
+        let (mut groups, mut plain_groups, mut start, mut acc) = (Vec::new(), Vec::new(), 0, 0.0);
+        for (k, &i) in ranked.iter().enumerate() {
+            acc += f64::from(f.var[i]);
+            if (groups.len() < 3 && acc >= total * (groups.len() + 1) as f64 / 4.0) || k + 1 == ranked.len() {
+                groups.push(ratio(&ranked[start..=k]));
+                plain_groups.push(ratio_of(&ranked[start..=k], &|i| sample_var[i]));
+                start = k + 1;
+            }
+        }
+        let every: Vec<usize> = (0..f.count.len()).collect();
+        let (all, plain) = (ratio(&every), ratio_of(&every, &|i| sample_var[i]));
+        println!(
+            "{name} at {spp} spp: true/estimated error {all:.2}, by quarters of the estimate (most first) {groups:.2?}; with the sample variance {plain:.2}, {plain_groups:.2?}"
+        );
+        assert!((0.5..=2.0).contains(&all), "{name}: {all}");
+        // Never far below the truth where the map shows error; above it (on the safe side)
+        // as far as 20x on a mirror's highlight of the light (scene2).
+        for g in groups {
+            assert!(g <= 3.0, "{name}: a quarter's true/estimated error is {g}");
+        }
+        assert!(unseen < 1e-3 * truth.iter().sum::<f64>(), "{name}: error where the map shows none");
     }
 }
