@@ -6,7 +6,7 @@ renders a Cycles reference of the same scene.
 The scene: a textured floor (a checker image), two boxes that share one mesh (linked duplicates:
 the glTF file stores the mesh once), a smooth sphere, an emissive quad overhead (a mesh light)
 and a camera; a black world (as Penumbra opens the file). Everything is diffuse, so Penumbra's path tracer and Cycles
-estimate the same image (`bench/cycles.sh` compares them).
+estimate the same image (the Cycles settings are `bench/cycles/cycles_common.py`'s).
 """
 import math
 import os
@@ -115,19 +115,7 @@ bpy.ops.wm.obj_export(filepath=os.path.join(out, "room.obj"), export_materials=T
                       forward_axis="NEGATIVE_Z", up_axis="Y")
 
 if spp > 0:
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = spp
-    scene.cycles.use_denoising = False
-    scene.cycles.use_adaptive_sampling = False
-    scene.cycles.max_bounces = 16
-    scene.cycles.diffuse_bounces = 16
-    scene.cycles.pixel_filter_type = "BOX"
-    scene.cycles.filter_width = 1.0
-    scene.cycles.sample_clamp_direct = 0
-    scene.cycles.sample_clamp_indirect = 0
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_depth = "32"
-    scene.view_settings.view_transform = "Standard"
-    scene.render.filepath = os.path.join(out, "room_cycles.exr")
-    bpy.ops.render.render(write_still=True)
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "bench", "cycles"))
+    from cycles_common import render_exr
+
+    render_exr(scene, os.path.join(out, "room_cycles.exr"), spp, bounces=16)

@@ -96,6 +96,8 @@ pub struct FileCamera {
     pub up: Vec3A,
     /// Full vertical field of view, degrees.
     pub vfov_deg: f32,
+    /// Width over height of the image the camera was made for, if the file says.
+    pub aspect: Option<f32>,
 }
 
 /// A punctual light found in a model file, in the file's world space.
@@ -512,6 +514,13 @@ pub fn model_scene_desc(
             c
         }
     };
+    // The image takes the camera's aspect (glTF's aspectRatio: Blender writes its output's),
+    // at the default height, so the file's framing is kept.
+    let mut render = RenderDesc::default();
+    if let Some(a) = chosen.and_then(|c| c.aspect) {
+        render.width = (render.height as f32 * a).round().clamp(1.0, 16384.0) as u32;
+        notes.push(format!("{file}: image {} x {}, the camera's aspect ratio {a:.4}", render.width, render.height));
+    }
     let emissive = mesh.materials.iter().any(|m| m.desc.emission.is_some());
     let mut lights = Vec::new();
     if mesh.lights.is_empty() && !emissive {
@@ -548,7 +557,7 @@ pub fn model_scene_desc(
     };
     let desc = SceneDesc {
         name: path.file_stem().map(|s| s.to_string_lossy().into_owned()),
-        render: RenderDesc::default(),
+        render,
         camera,
         background: None,
         environment: None,

@@ -21,30 +21,44 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
     let name = path.display();
     let bytes = crate::fsio::read_bounded(path, crate::fsio::MAX_MESH_BYTES, "a model")
         .map_err(|e| format!("cannot load glTF `{name}`: {e}"))?;
-    let g = gltf::Gltf::from_slice(&bytes).map_err(|e| format!("cannot load glTF `{name}`: {e}"))?;
+    let g = gltf::Gltf::from_slice(&bytes).map_err(|e| match unsupported_required(&bytes) {
+        Some(ext) => format!(
+            "cannot load glTF `{name}`: it requires the extension `{ext}`, which Penumbra does not read{}",
+            if ext == "KHR_draco_mesh_compression" { " (export it without Draco compression)" } else { "" }
+        ),
+        None => format!("cannot load glTF `{name}`: {e}"),
+    })?;
     let dir = path.parent().unwrap_or(Path::new("."));
-    let buffers = gltf::import_buffers(&g.document, Some(dir), g.blob.clone())
-        .map_err(|e| format!("glTF `{name}`: cannot load its buffers: {e}"))?;
     let mut mesh = LoadedMesh::default();
     for b in g.document.buffers() {
         if let gltf::buffer::Source::Uri(uri) = b.source() {
             if !uri.starts_with("data:") {
-                mesh.dependencies.push(dir.join(uri));
+                mesh.dependencies.push(dir.join(uri_path(uri).map_err(|e| format!("glTF `{name}`: buffer {e}"))?));
             }
         }
     }
+    // (After the URIs are known to decode: the crate's own decoding panics on bad UTF-8.)
+    let buffers = gltf::import_buffers(&g.document, Some(dir), g.blob.clone())
+        .map_err(|e| format!("glTF `{name}`: cannot load its buffers: {e}"))?;
     for i in g.document.images() {
         if let gltf::image::Source::Uri { uri, .. } = i.source() {
             if !uri.starts_with("data:") {
-                mesh.dependencies.push(dir.join(uri));
+                mesh.dependencies.push(dir.join(uri_path(uri).map_err(|e| format!("glTF `{name}`: image {e}"))?));
             }
         }
     }
     let mut images = Images { path, dir, cache, buffers: &buffers, loaded: HashMap::new() };
+    let mut uv_transforms = Vec::new();
     for m in g.document.materials() {
-        let fm = material(&m, &mut images, &mut mesh.textures, &mut mesh.warnings)
+        let (fm, uvt) = material(&m, &mut images, &mut mesh.textures, &mut mesh.warnings)
             .map_err(|e| format!("glTF `{name}`: material `{}`: {e}", m.name().unwrap_or("")))?;
         mesh.materials.push(fm);
+        uv_transforms.push(uvt);
+    }
+    let colored = g.document.meshes().flat_map(|m| m.primitives()).any(|p| p.get(&gltf::Semantic::Colors(0)).is_some());
+    if colored {
+        mesh.warnings
+            .push(format!("glTF `{name}`: vertex colours (COLOR_0) are not read; base colours are used alone"));
     }
     let scene = g
         .document
@@ -79,7 +93,14 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
                 Some(&k) => k,
                 None => {
                     let mut part = super::asset::SharedMesh::default();
-                    shared_mesh(&m, &buffers, &mut part.geometry, &mut mesh.warnings, &name.to_string());
+                    shared_mesh(
+                        &m,
+                        &buffers,
+                        &uv_transforms,
+                        &mut part.geometry,
+                        &mut mesh.warnings,
+                        &name.to_string(),
+                    );
                     mesh.shared.push(part);
                     shared_of.insert(m.index(), mesh.shared.len() - 1);
                     mesh.shared.len() - 1
@@ -88,7 +109,8 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
             mesh.shared[k].placements.push(world);
         } else if let Some(m) = node.mesh() {
             for prim in m.primitives() {
-                let ok = primitive(&prim, &world, &buffers, &mut mesh, &mut normals, &mut uvs, &mut flags);
+                let ok =
+                    primitive(&prim, &world, &buffers, &uv_transforms, &mut mesh, &mut normals, &mut uvs, &mut flags);
                 if let Err(e) = ok {
                     mesh.warnings.push(format!("glTF `{name}`: mesh `{}`: {e}; skipped", m.name().unwrap_or("")));
                 }
@@ -103,10 +125,13 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
                     forward: world.vector(-Vec3A::Z).normalize(),
                     up: world.vector(Vec3A::Y).normalize(),
                     vfov_deg: p.yfov().to_degrees(),
+                    aspect: p.aspect_ratio().filter(|a| a.is_finite() && *a > 0.0),
                 }),
-                gltf::camera::Projection::Orthographic(_) => {
-                    mesh.warnings.push(format!("glTF `{name}`: camera `{}` is orthographic; ignored", node_name(&node)))
-                }
+                gltf::camera::Projection::Orthographic(_) => mesh.warnings.push(format!(
+                    "glTF `{name}`: camera `{}` is orthographic, which Penumbra does not have (only perspective \
+                     cameras); ignored",
+                    node_name(&node)
+                )),
             }
         }
         if let Some(l) = node.light() {
@@ -131,18 +156,85 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
 fn shared_mesh(
     m: &gltf::Mesh<'_>,
     buffers: &[gltf::buffer::Data],
+    uv_transforms: &[Option<UvTransform>],
     geometry: &mut LoadedMesh,
     warnings: &mut Vec<String>,
     file: &str,
 ) {
     let (mut normals, mut uvs, mut flags) = (Vec::new(), Vec::new(), (false, false));
     for prim in m.primitives() {
-        if let Err(e) = primitive(&prim, &Transform::default(), buffers, geometry, &mut normals, &mut uvs, &mut flags) {
+        let placed = Transform::default();
+        if let Err(e) = primitive(&prim, &placed, buffers, uv_transforms, geometry, &mut normals, &mut uvs, &mut flags)
+        {
             warnings.push(format!("glTF `{file}`: mesh `{}`: {e}; skipped", m.name().unwrap_or("")));
         }
     }
     geometry.normals = flags.0.then_some(normals);
     geometry.uvs = flags.1.then_some(uvs);
+}
+
+/// The file path a relative URI names: percent escapes decoded (Blender writes a texture
+/// `wood grain.png` as `wood%20grain.png`).
+fn uri_path(uri: &str) -> Result<String, String> {
+    let bytes = uri.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'%' {
+            let hex = bytes.get(i + 1..i + 3).and_then(|h| std::str::from_utf8(h).ok());
+            let b = hex
+                .and_then(|h| u8::from_str_radix(h, 16).ok())
+                .ok_or_else(|| format!("URI `{uri}`: a bad % escape"))?;
+            out.push(b);
+            i += 3;
+        } else {
+            out.push(bytes[i]);
+            i += 1;
+        }
+    }
+    String::from_utf8(out).map_err(|_| format!("URI `{uri}`: not UTF-8 once decoded"))
+}
+
+/// The first extension a file requires that the `gltf` crate, as built here, does not read
+/// (for an error that names it rather than the crate's list of fields it could not check).
+fn unsupported_required(bytes: &[u8]) -> Option<String> {
+    let g = gltf::Gltf::from_slice_without_validation(bytes).ok()?;
+    g.document
+        .extensions_required()
+        .find(|e| !gltf::json::extensions::ENABLED_EXTENSIONS.contains(e))
+        .map(str::to_string)
+}
+
+/// `KHR_texture_transform`: uv' = offset + R·(scale ⊙ uv), R = [[cos r, sin r], [−sin r, cos r]]
+/// (rows), which turns the image clockwise by r; the inverse of Blender's conversion of its
+/// Mapping node (`io_scene_gltf2/blender/com/conversion.py`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct UvTransform {
+    offset: Vec2,
+    rotation: f32,
+    scale: Vec2,
+}
+
+impl UvTransform {
+    /// The transform of a texture reference, `None` for the identity.
+    fn of(info: &gltf::texture::Info<'_>) -> Result<Option<Self>, String> {
+        let Some(t) = info.texture_transform() else { return Ok(None) };
+        if t.tex_coord().is_some_and(|c| c != 0) {
+            return Err("texture coordinates other than TEXCOORD_0 are not supported".into());
+        }
+        let u =
+            Self { offset: Vec2::from_array(t.offset()), rotation: t.rotation(), scale: Vec2::from_array(t.scale()) };
+        if !(u.offset.is_finite() && u.rotation.is_finite() && u.scale.is_finite()) {
+            return Err("KHR_texture_transform has a value that is not a finite number".into());
+        }
+        Ok((u != Self { offset: Vec2::ZERO, rotation: 0.0, scale: Vec2::ONE }).then_some(u))
+    }
+
+    fn apply(&self, uv: Vec2) -> Vec2 {
+        let (s, c) = self.rotation.sin_cos();
+        let p = uv * self.scale;
+        self.offset + Vec2::new(c * p.x + s * p.y, -s * p.x + c * p.y)
+    }
 }
 
 fn node_name(n: &gltf::Node<'_>) -> String {
@@ -184,6 +276,7 @@ fn primitive(
     prim: &gltf::Primitive<'_>,
     world: &Transform,
     buffers: &[gltf::buffer::Data],
+    uv_transforms: &[Option<UvTransform>],
     mesh: &mut LoadedMesh,
     normals: &mut Vec<Vec3A>,
     uvs: &mut Vec<Vec2>,
@@ -205,6 +298,7 @@ fn primitive(
         return Err(format!("index {bad} is past the {} vertices", pos.len()));
     }
     let mat = prim.material().index().map_or(u32::MAX, |i| i as u32);
+    let uvt = prim.material().index().and_then(|i| uv_transforms.get(i).copied().flatten());
     // Mirroring transforms flip the winding: swap two corners to keep the outside out.
     let order = if world.mirrors() { [0, 2, 1] } else { [0, 1, 2] };
     let start_tris = mesh.material_of.len();
@@ -221,7 +315,7 @@ fn primitive(
             None => normals.extend([face; 3]),
         }
         match &tex {
-            Some(t) => uvs.extend(corners.map(|i| t[i])),
+            Some(t) => uvs.extend(corners.map(|i| uvt.map_or(t[i], |u| u.apply(t[i])))),
             None => uvs.extend([Vec2::ZERO; 3]),
         }
         mesh.material_of.push(mat);
@@ -271,7 +365,7 @@ impl Images<'_> {
             gltf::image::Source::Uri { uri, .. } if uri.starts_with("data:") => {
                 return Err(format!("image {} is a data URI (not supported; use a .glb or a file)", image.index()));
             }
-            gltf::image::Source::Uri { uri, .. } => self.cache.texture(&self.dir.join(uri), decode, wrap)?,
+            gltf::image::Source::Uri { uri, .. } => self.cache.texture(&self.dir.join(uri_path(uri)?), decode, wrap)?,
         };
         self.loaded.insert(key, tex.clone());
         Ok(tex)
@@ -280,13 +374,16 @@ impl Images<'_> {
 
 /// A glTF material in Penumbra's terms: its factors mapped by [`Pbr::lobes`]; with a
 /// metallic-roughness or transmission texture, also the [`Pbr`] parameters that map them per
-/// hit (the base colour texture then goes with them).
+/// hit (the base colour texture then goes with them). With it, the `KHR_texture_transform` its
+/// triangles' coordinates take: that of its base colour texture (else of its first transformed
+/// one), applied when the triangles are loaded, so textures of one material with different
+/// transforms get a warning.
 fn material(
     m: &gltf::Material<'_>,
     images: &mut Images<'_>,
     textures: &mut Vec<Arc<Texture>>,
     warnings: &mut Vec<String>,
-) -> Result<FileMaterial, String> {
+) -> Result<(FileMaterial, Option<UvTransform>), String> {
     let pbr = m.pbr_metallic_roughness();
     let [r, g, b, alpha] = pbr.base_color_factor();
     // KHR_materials_specular: the dielectric reflectance F0 = 0.04 (ior 1.5) scaled by the
@@ -355,6 +452,26 @@ fn material(
         (base_texture, None)
     };
     let name = m.name().map_or_else(|| format!("material#{}", m.index().unwrap_or(0)), str::to_string);
+    let infos = [
+        pbr.base_color_texture(),
+        m.emissive_texture(),
+        pbr.metallic_roughness_texture(),
+        m.transmission().and_then(|t| t.transmission_texture()),
+    ];
+    let mut uvt: Option<Option<UvTransform>> = None;
+    for info in infos.iter().flatten() {
+        let t = UvTransform::of(info)?;
+        match uvt {
+            None => uvt = Some(t),
+            Some(first) if first != t => {
+                warnings.push(format!(
+                    "material `{name}`: its textures have different KHR_texture_transforms; all take the first's"
+                ));
+                break;
+            }
+            Some(_) => {}
+        }
+    }
     let cutoff = match m.alpha_mode() {
         gltf::material::AlphaMode::Opaque => None,
         gltf::material::AlphaMode::Mask => Some(m.alpha_cutoff().unwrap_or(0.5)),
@@ -387,5 +504,5 @@ fn material(
         }
         None => None,
     };
-    Ok(FileMaterial { name, desc, diffuse_texture, emission_texture, pbr: per_hit, alpha, normal_map })
+    Ok((FileMaterial { name, desc, diffuse_texture, emission_texture, pbr: per_hit, alpha, normal_map }, uvt.flatten()))
 }
