@@ -191,6 +191,12 @@ impl Blas {
         &self.uvs
     }
 
+    /// The cut-out of scene material `m` in this mesh, if it has one.
+    #[must_use]
+    pub fn alpha_of(&self, m: u32) -> Option<&AlphaCut> {
+        self.alpha.get(m as usize).and_then(Option::as_ref)
+    }
+
     /// Nearest hit of the object-space ray `o + t·d` in (tmin, tmax): (t, primitive), or
     /// infinity. The same parameter t as the world ray's, since `d` is not renormalised.
     fn closest(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, stats: &mut Stats) -> (f32, u32) {

@@ -110,3 +110,66 @@ fn a_material_cut_away_everywhere_has_no_triangles_and_opaque_ones_cost_nothing(
     assert!(scene.accel.instances().0.is_empty());
     assert_eq!(first_hit_height(&scene, -0.9), Some(1.0));
 }
+
+/// An emissive leaf, cut out or not (`mode`).
+fn glowing_leaf(name: &str, mode: &str) -> Scene {
+    let leaf = format!(
+        r#"{{"name": "leaf", {mode} "emissiveFactor": [1, 1, 1],
+            "pbrMetallicRoughness": {{"baseColorTexture": {{"index": 0}}}}}}"#
+    );
+    Scene::load(&leaf_over_floor(name, &leaf)).expect("scene")
+}
+
+fn mesh_light(scene: &Scene) -> &penumbra_core::light::MeshLight {
+    match &scene.lights[..] {
+        [penumbra_core::light::Light::Mesh(l)] => l,
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn an_emitter_emits_only_where_its_cut_out_leaves_it() {
+    use penumbra_core::light::LightFrom;
+    let cut = glowing_leaf("glow-cut", r#""alphaMode": "MASK", "alphaCutoff": 0.5,"#);
+    let whole = glowing_leaf("glow-whole", "");
+    let (lc, lw) = (mesh_light(&cut), mesh_light(&whole));
+    // The left half is cut out (coverage crosses ½ at x = 0): half the power, for light
+    // selection and photon counts.
+    let ratio = lc.power().x / lw.power().x;
+    assert!((ratio - 0.5).abs() < 0.01, "power ratio {ratio}");
+    // Light sampling: the same points as the whole leaf's, carrying nothing where x < 0, the
+    // same where x > 0; so the estimate is of the right half's irradiance, unbiased.
+    let p = Vec3A::new(-0.3, 0.0, 0.2);
+    let (Some(LightFrom::Mesh(fc)), Some(LightFrom::Mesh(fw))) = (lc.seen_from(p), lw.seen_from(p)) else { panic!() };
+    let n = 64;
+    let (mut on_cut, mut right) = (0u32, 0u32);
+    for k in 0..n * n {
+        let u = glam::Vec2::new((k % n) as f32 + 0.5, (k / n) as f32 + 0.5) / n as f32;
+        let (sc, sw) = (fc.sample(u), fw.sample(u));
+        assert_eq!((sc.wi, sc.pdf), (sw.wi, sw.pdf), "the cut-out does not move the samples");
+        let x = p.x + sw.wi.x * sw.dist;
+        if x < -1e-3 {
+            assert_eq!(sc.weight, Vec3A::ZERO, "a point on the cut-out at x = {x} emits nothing");
+            on_cut += 1;
+        } else if x > 1e-3 {
+            assert_eq!(sc.weight, sw.weight);
+            right += 1;
+        }
+    }
+    assert!(on_cut > 1000 && right > 1000, "{on_cut} {right}");
+    // Photons: none from the cut-out; the others carry 1/coverage, so the mean tint is the
+    // true covered fraction over the estimated one: 1 here.
+    let mut tint = 0.0f64;
+    for k in 0..n * n {
+        let u = glam::Vec2::new((k % n) as f32 + 0.5, (k / n) as f32 + 0.5) / n as f32;
+        let (o, _, t) = lc.sample_emission(u, glam::Vec2::new(0.3, 0.6));
+        if o.x < -1e-3 {
+            assert_eq!(t, Vec3A::ZERO);
+        }
+        tint += f64::from(t.x);
+    }
+    let mean = tint / (n * n) as f64;
+    assert!((mean - 1.0).abs() < 0.01, "mean photon tint {mean}");
+    // Without a cut-out nothing changes: every photon's tint is one.
+    assert_eq!(lw.sample_emission(glam::Vec2::new(0.1, 0.2), glam::Vec2::new(0.3, 0.6)).2, Vec3A::ONE);
+}

@@ -19,7 +19,7 @@ fn tri(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> EmitTriangle {
 fn square(h: f32) -> MeshLight {
     let t =
         vec![tri([-1.0, -1.0, h], [1.0, 1.0, h], [1.0, -1.0, h]), tri([-1.0, -1.0, h], [-1.0, 1.0, h], [1.0, 1.0, h])];
-    MeshLight::new(t, Vec3A::ONE, None).expect("light")
+    MeshLight::new(t, Vec3A::ONE, None, None).expect("light")
 }
 
 #[test]
@@ -32,6 +32,7 @@ fn sampled_directions_follow_the_solid_angle_pdf() {
             tri([0.5, 0.5, 0.4], [1.2, 0.5, 0.6], [0.8, 1.2, 0.5]),
         ],
         Vec3A::ONE,
+        None,
         None,
     )
     .unwrap();
@@ -121,7 +122,7 @@ fn mesh_light_power_and_emission_cover_both_sides() {
     // Photons leave from the square, to either side, in proportion.
     let mut up = 0;
     for u in uniforms(3, 10_000).zip(uniforms(4, 10_000)) {
-        let (o, d) = light.sample_emission(u.0, u.1);
+        let (o, d, _) = light.sample_emission(u.0, u.1);
         assert!((o.z - 1.0).abs() < 1e-3 && o.x.abs() <= 1.0 && o.y.abs() <= 1.0);
         up += usize::from(d.z > 0.0);
     }

@@ -3,8 +3,15 @@
 //! angle, pdf = d² / (|cos θ_l| · A). Emission is two-sided, as the material's is. The
 //! triangles stay ordinary surfaces in the BVH (they may also reflect); the integrators weigh
 //! the emission a ray sees on them through [`MeshLight::pdf_at`].
+//!
+//! A material with a cut-out (glTF `MASK`) emits only where its surface is: a light point drawn
+//! on a cut-out texel carries nothing (light sampling stays unbiased, drawing as before), and
+//! the power that light selection and photon counts go by is scaled by the covered fraction,
+//! estimated once from a fixed grid of points; a photon from a covered point carries 1/that
+//! fraction, so the emitted flux is exact whatever the estimate.
 
 use super::{LightFrom, LightSample};
+use crate::accel::AlphaCut;
 use crate::math::{Frame, offset_scale};
 use crate::sampling::warp::cosine_hemisphere;
 use crate::shape::intersect_triangle;
@@ -36,7 +43,14 @@ pub struct MeshLight {
     pub radiance: Vec3A,
     /// The material's emission texture, if any.
     texture: Option<Arc<Texture>>,
+    /// The material's cut-out: coverage texture, factor, cutoff.
+    cutout: Option<(Arc<Texture>, f32, f32)>,
+    /// Fraction of the area not cut out (1 without a cut-out; at least 1/(2·COVERAGE_POINTS)).
+    coverage: f32,
 }
+
+/// Points (a square grid of them, by area) that estimate a cut-out light's covered fraction.
+const COVERAGE_POINTS: usize = 64 * 64;
 
 /// A mesh light seen from one point.
 #[derive(Clone, Copy, Debug)]
@@ -46,9 +60,15 @@ pub struct MeshFrom<'a> {
 }
 
 impl MeshLight {
-    /// A light of `tris` (at least one with area) emitting `radiance`, times `texture`.
+    /// A light of `tris` (at least one with area) emitting `radiance`, times `texture`, where
+    /// `cut` leaves its surface.
     #[must_use]
-    pub fn new(tris: Vec<EmitTriangle>, radiance: Vec3A, texture: Option<Arc<Texture>>) -> Option<Self> {
+    pub fn new(
+        tris: Vec<EmitTriangle>,
+        radiance: Vec3A,
+        texture: Option<Arc<Texture>>,
+        cut: Option<AlphaCut>,
+    ) -> Option<Self> {
         let mut acc = 0.0f64;
         let mut cdf: Vec<f32> = tris
             .iter()
@@ -63,7 +83,34 @@ impl MeshLight {
         for c in &mut cdf {
             *c = (f64::from(*c) / acc) as f32;
         }
-        Some(Self { tris: tris.into(), cdf: cdf.into(), area: acc as f32, radiance, texture })
+        let cutout = cut.map(|c| (c.texture, c.factor, c.cutoff));
+        let mut light =
+            Self { tris: tris.into(), cdf: cdf.into(), area: acc as f32, radiance, texture, cutout, coverage: 1.0 };
+        if light.cutout.is_some() {
+            let side = (COVERAGE_POINTS as f64).sqrt() as usize;
+            let covered = (0..side * side)
+                .filter(|k| {
+                    let u = Vec2::new((k % side) as f32 + 0.5, (k / side) as f32 + 0.5) / side as f32;
+                    let (i, b1, b2) = light.sample_point(u);
+                    light.covered(i, b1, b2)
+                })
+                .count();
+            light.coverage = (covered as f32).max(0.5) / (side * side) as f32;
+        }
+        Some(light)
+    }
+
+    /// Texture coordinates at barycentrics (b1, b2) of triangle `i`.
+    #[inline]
+    fn uv_at(&self, i: usize, b1: f32, b2: f32) -> Vec2 {
+        let uv = self.tris[i].uv;
+        uv[0] * (1.0 - b1 - b2) + uv[1] * b1 + uv[2] * b2
+    }
+
+    /// Whether the surface is there (not cut out) at barycentrics (b1, b2) of triangle `i`.
+    #[inline]
+    fn covered(&self, i: usize, b1: f32, b2: f32) -> bool {
+        self.cutout.as_ref().is_none_or(|(t, factor, cutoff)| factor * t.sample(self.uv_at(i, b1, b2)).x >= *cutoff)
     }
 
     /// Total area.
@@ -78,11 +125,12 @@ impl MeshLight {
         &self.tris
     }
 
-    /// Power, both sides: π·A·L (with the texture's mean for a textured emission).
+    /// Power, both sides: π·A·L (with the texture's mean for a textured emission), times the
+    /// covered fraction of a cut-out.
     #[must_use]
     pub fn power(&self) -> Vec3A {
         let mean = self.texture.as_ref().map_or(Vec3A::ONE, |t| t.mean());
-        2.0 * std::f32::consts::PI * self.area * self.radiance * mean
+        2.0 * std::f32::consts::PI * self.area * self.radiance * mean * self.coverage
     }
 
     /// Bounds of the triangles.
@@ -115,12 +163,12 @@ impl MeshLight {
     /// Emitted radiance at barycentrics (b1, b2) of triangle `i`.
     #[inline]
     fn radiance_at(&self, i: usize, b1: f32, b2: f32) -> Vec3A {
+        if !self.covered(i, b1, b2) {
+            return Vec3A::ZERO;
+        }
         match &self.texture {
             None => self.radiance,
-            Some(t) => {
-                let uv = self.tris[i].uv;
-                self.radiance * t.sample(uv[0] * (1.0 - b1 - b2) + uv[1] * b1 + uv[2] * b2)
-            }
+            Some(t) => self.radiance * t.sample(self.uv_at(i, b1, b2)),
         }
     }
 
@@ -150,9 +198,10 @@ impl MeshLight {
     }
 
     /// A photon: a point by area, a cosine-distributed direction on a side chosen by `u_dir.x`
-    /// (two-sided emission; flux Φ per photon before the split).
+    /// (two-sided emission; flux Φ per photon before the split), and its tint: 1, or under a
+    /// cut-out 1/coverage where the surface is and 0 where it is cut out.
     #[must_use]
-    pub fn sample_emission(&self, u_pos: Vec2, u_dir: Vec2) -> (Vec3A, Vec3A) {
+    pub fn sample_emission(&self, u_pos: Vec2, u_dir: Vec2) -> (Vec3A, Vec3A, Vec3A) {
         let (i, b1, b2) = self.sample_point(u_pos);
         let t = &self.tris[i];
         let q = t.v0 + t.e1 * b1 + t.e2 * b2;
@@ -160,7 +209,14 @@ impl MeshLight {
         let ux = if u_dir.x < 0.5 { 2.0 * u_dir.x } else { 2.0 * u_dir.x - 1.0 };
         let n = t.e1.cross(t.e2).normalize() * side;
         let d = Frame::from_z(n).to_world(cosine_hemisphere(Vec2::new(ux, u_dir.y))).normalize();
-        (q + n * offset_scale(q), d)
+        let tint = if self.cutout.is_none() {
+            Vec3A::ONE
+        } else if self.covered(i, b1, b2) {
+            Vec3A::splat(1.0 / self.coverage)
+        } else {
+            Vec3A::ZERO
+        };
+        (q + n * offset_scale(q), d, tint)
     }
 }
 

@@ -153,13 +153,13 @@ impl Light {
     /// A photon's origin and direction from two pairs of uniform numbers (position, direction),
     /// distributed as the light emits, and its tint: its flux is [`Light::power`] / photon
     /// count times the tint, which is one except for environment maps (see
-    /// [`EnvironmentLight::sample_emission`]).
+    /// [`EnvironmentLight::sample_emission`]) and cut-out mesh lights ([`MeshLight::sample_emission`]).
     #[must_use]
     pub fn sample_emission(&self, u_pos: Vec2, u_dir: Vec2) -> (Vec3A, Vec3A, Vec3A) {
         let (o, d) = match self {
             Self::Point(l) => l.sample_emission(u_pos),
             Self::Sphere(l) => l.sample_emission(u_pos, u_dir),
-            Self::Mesh(l) => l.sample_emission(u_pos, u_dir),
+            Self::Mesh(l) => return l.sample_emission(u_pos, u_dir),
             Self::Spot(l) => l.sample_emission(u_dir),
             Self::Directional(l) => l.sample_emission(u_pos),
             Self::Environment(l) => return l.sample_emission(u_pos, u_dir),

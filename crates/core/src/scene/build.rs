@@ -703,11 +703,16 @@ fn emitting_meshes(
     notes: &mut Vec<String>,
 ) -> Vec<(u32, MeshLight)> {
     let mut tris: Vec<Vec<EmitTriangle>> = vec![Vec::new(); materials.len()];
+    // Cut-outs are tested in the meshes stored once (instances), per scene material.
+    let mut cuts: Vec<Option<AlphaCut>> = vec![None; materials.len()];
     let mut moving = false;
-    let mut add = |p: &Primitive, uvs: &[glam::Vec2], to_world: Option<&Affine3A>| {
+    let mut add = |p: &Primitive, uvs: &[glam::Vec2], to_world: Option<&Affine3A>, cut: Option<&AlphaCut>| {
         let (Shape::Triangle { v0, e1, e2, uvs: k, .. }, Owner::Surface(m)) = (p.shape, p.owner) else { return };
         if materials[m as usize].emission.max_element() <= 0.0 {
             return;
+        }
+        if cuts[m as usize].is_none() {
+            cuts[m as usize] = cut.cloned();
         }
         if p.velocity != Vec3A::ZERO {
             moving = true;
@@ -734,10 +739,14 @@ fn emitting_meshes(
             let b = &blases[inst.blas as usize];
             let to_world = inst.to_object.inverse();
             for q in b.primitives() {
-                add(q, b.uvs(), Some(&to_world));
+                let cut = match q.owner {
+                    Owner::Surface(m) => b.alpha_of(m),
+                    _ => None,
+                };
+                add(q, b.uvs(), Some(&to_world), cut);
             }
         } else {
-            add(p, uvs, None);
+            add(p, uvs, None, None);
         }
     }
     if moving {
@@ -749,7 +758,7 @@ fn emitting_meshes(
         .filter_map(|(m, t)| {
             let mat = &materials[m];
             let texture = mat.emission_texture.map(|i| textures[i as usize].clone());
-            MeshLight::new(t, mat.emission, texture).map(|l| (m as u32, l))
+            MeshLight::new(t, mat.emission, texture, cuts[m].clone()).map(|l| (m as u32, l))
         })
         .collect()
 }

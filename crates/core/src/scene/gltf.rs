@@ -60,6 +60,10 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
         mesh.warnings
             .push(format!("glTF `{name}`: vertex colours (COLOR_0) are not read; base colours are used alone"));
     }
+    if g.document.skins().len() > 0 || g.document.animations().len() > 0 {
+        mesh.warnings
+            .push(format!("glTF `{name}`: skins and animations are not applied; meshes are drawn in their rest pose"));
+    }
     let scene = g
         .document
         .default_scene()
