@@ -6,6 +6,7 @@ use glam::{Vec2, Vec3A};
 use penumbra_core::accel::Owner;
 use penumbra_core::interaction::Ray;
 use penumbra_core::light::Light;
+use penumbra_core::scene::ObjectDesc;
 use penumbra_core::scene::gloss_n_of_roughness;
 use penumbra_core::shape::Shape;
 use penumbra_core::{MeshCache, Scene, Stats};
@@ -433,4 +434,35 @@ fn broken_gltf_files_and_huge_textures_are_clear_errors() {
     std::fs::write(dir.join("huge.obj"), "mtllib huge.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl m\nf 1 2 3\n").unwrap();
     let e = Scene::load(&dir.join("huge.obj")).err().expect("huge texture").to_string();
     assert!(e.contains("huge.mtl:2") && e.contains("huge.png") && e.contains("16384 × 16384 texels"), "{e}");
+}
+
+#[test]
+fn a_scene_takes_an_included_models_camera_by_name_or_index() {
+    let alone = Scene::load_model(&model("lamp.glb"), &MeshCache::default(), Some("Top")).unwrap();
+    // No `[camera]` at all: the file's camera `Top`, moved with the object.
+    let obj = "[[objects]]\ntype = \"mesh\"\nfile = \"lamp.glb\"\ncamera = \"Top\"\ntranslate = [1, 0, 0]\n";
+    let s = toml_scene(obj).expect("a scene without [camera]");
+    assert!(close(s.camera.position, alone.camera.position + Vec3A::X, 1e-5), "{:?}", s.camera.position);
+    assert!(close(s.camera.forward, alone.camera.forward, 1e-6));
+    assert!((s.camera.tan_half_vfov - alone.camera.tan_half_vfov).abs() < 1e-6);
+    assert!(s.notes.iter().any(|n| n.contains("camera `Top` of `lamp.glb`")), "{:?}", s.notes);
+    // The built description is an ordinary one: its camera written out, the object's key gone.
+    let ObjectDesc::Mesh { camera, .. } = &s.desc.objects[0] else { panic!() };
+    assert!(camera.is_none());
+    assert_eq!(s.desc.camera.position, s.camera.position.to_array());
+    // By index, with `[camera]` giving only the lens: the lens is kept.
+    let by_index = toml_scene(&format!("[camera]\nf_number = 2.0\n\n{}", obj.replace("\"Top\"", "\"1\""))).unwrap();
+    assert_eq!(by_index.desc.camera.position, s.desc.camera.position);
+    assert_eq!(by_index.desc.camera.f_number, Some(2.0));
+    assert!(by_index.camera.has_lens());
+    // An unknown camera names the field, its line and the file's cameras.
+    let e = toml_scene(&obj.replace("\"Top\"", "\"Side\"")).err().unwrap().to_string();
+    assert!(e.contains("inline.toml:4") && e.contains("objects[0].camera") && e.contains("1: `Top`"), "{e}");
+    // Other errors still point at their own lines, after the camera's placeholders too.
+    let typo = format!("[camera]\nf_number = 2.0\n\n{obj}bogus = 1\n");
+    let e = toml_scene(&typo).err().unwrap().to_string();
+    assert!(e.contains("inline.toml:9") && e.contains("bogus"), "{e}");
+    // Without a model's camera, `[camera]` is required as before.
+    let e = toml_scene("[[objects]]\ntype = \"mesh\"\nfile = \"lamp.glb\"\n").err().unwrap().to_string();
+    assert!(e.contains("missing field `camera`"), "{e}");
 }

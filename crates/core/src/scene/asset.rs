@@ -4,6 +4,7 @@
 //! (glTF) cameras and lights. Wavefront OBJ + MTL here; glTF in [`super::gltf`].
 
 use super::desc::{CameraDesc, LightDesc, MaterialDesc, NormalMode, ObjectDesc, RenderDesc, SceneDesc, Weight};
+use super::transform::Transform;
 use crate::fsio::{MAX_MESH_BYTES, MAX_SCENE_BYTES, read_bounded, read_text_bounded};
 use crate::image_io::RgbImage;
 use crate::texture::{Decode, Texture, Wrap};
@@ -100,6 +101,21 @@ pub struct FileCamera {
     pub aspect: Option<f32>,
 }
 
+impl FileCamera {
+    /// Sets `desc`'s place, direction, up and field of view to this camera's placed by `xf`,
+    /// looking at (and so focused on) the plane through `center` (the model's centre, placed),
+    /// `radius` its size. The lens and shutter keys of `desc` stay.
+    pub fn place(&self, xf: &Transform, center: Vec3A, radius: f32, desc: &mut CameraDesc) {
+        let position = xf.point(self.position);
+        let forward = xf.vector(self.forward).normalize_or(self.forward);
+        let depth = (center - position).dot(forward).max(1e-3 * radius);
+        desc.position = position.to_array();
+        desc.look_at = (position + forward * depth).to_array();
+        desc.up = xf.vector(self.up).normalize_or(self.up).to_array();
+        desc.vfov_deg = self.vfov_deg.clamp(1.0, 170.0);
+    }
+}
+
 /// A punctual light found in a model file, in the file's world space.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FileLight {
@@ -179,6 +195,19 @@ impl LoadedMesh {
     pub fn triangles(&self) -> usize {
         self.positions.len() / 3
             + self.shared.iter().map(|m| m.geometry.triangles() * m.placements.len()).sum::<usize>()
+    }
+
+    /// The camera `sel`: an index in the file's camera list, or a name; an unknown one is an
+    /// error listing the file's cameras.
+    pub fn camera(&self, sel: &str) -> Result<&FileCamera, String> {
+        let by_index = sel.parse::<usize>().ok().and_then(|i| self.cameras.iter().find(|c| c.index == i));
+        by_index.or_else(|| self.cameras.iter().find(|c| c.name == sel)).ok_or_else(|| {
+            let names: Vec<String> = self.cameras.iter().map(|c| format!("{}: `{}`", c.index, c.name)).collect();
+            format!(
+                "no camera `{sel}` in the file (its cameras: {})",
+                if names.is_empty() { "none".into() } else { names.join(", ") }
+            )
+        })
     }
 
     /// Bounds (min, max) of the triangles, shared meshes where they are placed.
@@ -480,30 +509,14 @@ pub fn model_scene_desc(
     };
     let chosen = match camera {
         None => mesh.cameras.first(),
-        Some(sel) => {
-            let by_index = sel.parse::<usize>().ok().and_then(|i| mesh.cameras.iter().find(|c| c.index == i));
-            let found = by_index.or_else(|| mesh.cameras.iter().find(|c| c.name == sel));
-            let names: Vec<String> = mesh.cameras.iter().map(|c| format!("{}: `{}`", c.index, c.name)).collect();
-            Some(found.ok_or_else(|| {
-                format!(
-                    "no camera `{sel}` in the file (its cameras: {})",
-                    if names.is_empty() { "none".into() } else { names.join(", ") }
-                )
-            })?)
-        }
+        Some(sel) => Some(mesh.camera(sel)?),
     };
     let camera = match chosen {
         Some(c) => {
             notes.push(format!("{file}: camera `{}` of the file", c.name));
-            // Focus on the plane through the model's centre.
-            let depth = (center - c.position).dot(c.forward).max(1e-3 * radius);
-            CameraDesc {
-                position: c.position.to_array(),
-                look_at: (c.position + c.forward * depth).to_array(),
-                up: c.up.to_array(),
-                vfov_deg: c.vfov_deg.clamp(1.0, 170.0),
-                ..default_camera(center, radius)
-            }
+            let mut desc = default_camera(center, radius);
+            c.place(&Transform::default(), center, radius, &mut desc);
+            desc
         }
         None => {
             let c = default_camera(center, radius);
@@ -554,6 +567,7 @@ pub fn model_scene_desc(
         velocity: None,
         file_lights: true,
         lights: std::collections::BTreeMap::new(),
+        camera: None,
     };
     let desc = SceneDesc {
         name: path.file_stem().map(|s| s.to_string_lossy().into_owned()),

@@ -238,8 +238,14 @@ impl Scene {
         Self::build_inner(desc, path, None, cache)
     }
 
-    fn build_inner(desc: SceneDesc, path: &Path, text: Option<&str>, cache: &MeshCache) -> Result<Self, SceneError> {
+    fn build_inner(
+        mut desc: SceneDesc,
+        path: &Path,
+        text: Option<&str>,
+        cache: &MeshCache,
+    ) -> Result<Self, SceneError> {
         let ctx = Ctx { file: path, text };
+        let camera_note = model_camera(&ctx, &mut desc, cache)?;
         if let Some(name) = &desc.name
             && let Some(c) = name.chars().find(|c| c.is_control())
         {
@@ -273,7 +279,7 @@ impl Scene {
         let mut uvs = Vec::new();
         let mut textures = Vec::new();
         let mut pbr = Vec::new();
-        let mut notes = Vec::new();
+        let mut notes: Vec<String> = camera_note.into_iter().collect();
         let mut file_lights_placed = Vec::new();
         let mut dependencies = Vec::new();
         // Meshes placed more than once (same file, material and normals) become instances.
@@ -364,6 +370,7 @@ impl Scene {
                     velocity,
                     file_lights,
                     lights: edits,
+                    camera: _,
                 } => {
                     let xf = transform_of(&ctx, &p, *translate, rotate.as_ref(), *scale)?;
                     let fixed = material.as_ref().map(mat_of).transpose()?;
@@ -618,11 +625,104 @@ impl Scene {
     }
 }
 
+/// The camera of a model a `mesh` object names (`camera = NAME|INDEX`) made the scene's:
+/// written into `desc.camera` (its lens and shutter kept) and the object's key cleared, so the
+/// built scene's description is an ordinary one (the viewer edits and saves its camera). A
+/// note says which it is.
+fn model_camera(ctx: &Ctx<'_>, desc: &mut SceneDesc, cache: &MeshCache) -> Result<Option<String>, SceneError> {
+    let mut chosen = None;
+    for (i, o) in desc.objects.iter().enumerate() {
+        if let ObjectDesc::Mesh { camera: Some(_), .. } = o {
+            if chosen.is_some() {
+                return Err(ctx.err(
+                    &[key("objects"), Step::Index(i), key("camera")],
+                    "only one object may give the scene's camera",
+                ));
+            }
+            chosen = Some(i);
+        }
+    }
+    let Some(i) = chosen else { return Ok(None) };
+    let p = [key("objects"), Step::Index(i)];
+    let ObjectDesc::Mesh { file, camera, translate, rotate, scale, .. } = &mut desc.objects[i] else { unreachable!() };
+    let Some(sel) = camera.take() else { return Ok(None) };
+    let xf = transform_of(ctx, &p, *translate, rotate.as_ref(), *scale)?;
+    let base_dir = ctx.file.parent().unwrap_or(Path::new("."));
+    let mesh = cache.load(&base_dir.join(&*file)).map_err(|m| ctx.err(&at(&p, "file"), m))?;
+    let c = mesh.camera(&sel).map_err(|m| ctx.err(&at(&p, "camera"), format!("`{file}`: {m}")))?;
+    let (lo, hi) = mesh.bounds();
+    let (center, radius) = if lo.is_finite() && hi.is_finite() {
+        ((lo + hi) * 0.5, ((hi - lo).length() * 0.5).max(1e-3))
+    } else {
+        (c.position + c.forward, 1.0)
+    };
+    c.place(&xf, xf.point(center), radius, &mut desc.camera);
+    Ok(Some(format!("camera `{}` of `{file}`", c.name)))
+}
+
+/// TOML text in which a `mesh` object that names the scene's camera may leave out `[camera]`
+/// or its `position` and `look_at`: placeholders, which the model's camera replaces, are
+/// added (at the end, or right after the `[camera]` line), with the offset and length of the
+/// insertion so errors still point into the original text.
+fn with_camera_placeholders(text: &str) -> Option<(String, usize, usize)> {
+    let table: toml::Table = toml::from_str(text).ok()?;
+    let names_one = table.get("objects")?.as_array()?.iter().any(|o| o.get("camera").is_some());
+    if !names_one {
+        return None;
+    }
+    let place = "position = [0, 0, 0]\n";
+    let look = "look_at = [0, 0, -1]\n";
+    match table.get("camera").and_then(toml::Value::as_table) {
+        None => {
+            let add = format!("\n[camera]\n{place}{look}");
+            Some((format!("{text}{add}"), text.len(), add.len()))
+        }
+        Some(c) => {
+            let add = format!(
+                "{}{}",
+                if c.contains_key("position") { "" } else { place },
+                if c.contains_key("look_at") { "" } else { look }
+            );
+            if add.is_empty() {
+                return None;
+            }
+            let mut at = 0;
+            let header = text.split_inclusive('\n').find_map(|line| {
+                at += line.len();
+                let bare = line.split('#').next().unwrap_or("").trim();
+                (bare == "[camera]").then_some(at)
+            })?;
+            let mut out = text[..header].to_string();
+            let add = if text[..header].ends_with('\n') { add } else { format!("\n{add}") };
+            out.push_str(&add);
+            out.push_str(&text[header..]);
+            Some((out, header, add.len()))
+        }
+    }
+}
+
 /// Deserialises TOML with errors that name the file, line, column and field.
 pub fn parse_toml(text: &str, path: &Path) -> Result<SceneDesc, SceneError> {
-    toml::from_str::<SceneDesc>(text).map_err(|e| {
-        let mut location = e.span().map(|s| location_of(text, s.start));
-        let mut field_path = e.span().map(|s| path_at(text, s.start)).unwrap_or_default();
+    match with_camera_placeholders(text) {
+        None => parse_spanned(text, text, path, |s| s),
+        Some((filled, at, len)) => {
+            parse_spanned(&filled, text, path, |s| if s >= at + len { s - len } else { s.min(at) })
+        }
+    }
+}
+
+/// Deserialises `parsed`, a copy of `text` with an insertion, reporting errors in `text` at
+/// the offsets `back` maps them to.
+fn parse_spanned(
+    parsed: &str,
+    text: &str,
+    path: &Path,
+    back: impl Fn(usize) -> usize,
+) -> Result<SceneDesc, SceneError> {
+    toml::from_str::<SceneDesc>(parsed).map_err(|e| {
+        let span = e.span().map(|s| back(s.start)..back(s.end));
+        let mut location = span.as_ref().map(|s| location_of(text, s.start));
+        let mut field_path = span.as_ref().map(|s| path_at(text, s.start)).unwrap_or_default();
         // Internally tagged tables (objects, lights) report the whole table: point at the
         // offending key itself.
         if let Some(name) = e.message().strip_prefix("unknown field `").and_then(|m| m.split('`').next()) {

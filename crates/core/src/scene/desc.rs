@@ -411,6 +411,11 @@ pub enum ObjectDesc {
         /// Changes to the file's lights, by their names in the file.
         #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
         lights: BTreeMap<String, FileLightEdit>,
+        /// The file's camera (a name, or an index in its camera list) as the scene's, placed
+        /// with the object; `[camera]` then gives only the lens and shutter. Taken when the
+        /// scene is built (the built scene's description has it in `[camera]`, this unset).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        camera: Option<String>,
     },
 }
 

@@ -274,6 +274,7 @@ impl PeersScene {
                         velocity: None,
                         file_lights: true,
                         lights: std::collections::BTreeMap::new(),
+                        camera: None,
                     }
                 }
             });
