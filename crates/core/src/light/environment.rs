@@ -5,8 +5,9 @@
 //! Radiance is the texel's value (piecewise constant, exactly the density's support, so light
 //! sampling alone is unbiased).
 //!
-//! Directions: +y is up (θ = 0 at the top row), the image's centre column looks along −z, u
-//! grows with the angle φ = atan2(x, −z) … as in the usual latitude-longitude maps.
+//! Directions: +y is up (θ = 0 at the top row), the image's left edge looks along −z and its
+//! centre column along +z, u growing with the angle φ = atan2(x, −z) (towards +x first);
+//! Blender's maps are this turned by −90° (`docs/scene-format.md`).
 
 use super::{LightFrom, LightSample};
 use crate::bsdf::luminance;
