@@ -68,6 +68,9 @@ pub struct Blas {
     alpha: Vec<Option<AlphaCut>>,
     /// Per scene material, its normal map, if any (empty: none, and nothing to pay).
     normal_maps: Vec<Option<NormalMap>>,
+    /// The file's tangents (xyz, handedness w), one per texture coordinate in `uvs` (empty:
+    /// none; a zero tangent: the triangle's own frame).
+    tangents: Vec<Vec4>,
 }
 
 /// A material's tangent-space normal map (glTF `normalTexture`): the shading normal becomes
@@ -111,10 +114,18 @@ impl Blas {
     #[must_use]
     pub fn new(prims: Vec<Primitive>, normals: Vec<Vec3A>, uvs: Vec<Vec2>) -> Self {
         if prims.len() <= LINEAR_MAX {
-            return Self { bvh: None, prims, normals, uvs, alpha: Vec::new(), normal_maps: Vec::new() };
+            return Self {
+                bvh: None,
+                prims,
+                normals,
+                uvs,
+                alpha: Vec::new(),
+                normal_maps: Vec::new(),
+                tangents: Vec::new(),
+            };
         }
         let (bvh, prims) = build_bvh(&prims, 0.0, 0.0);
-        Self { bvh: Some(bvh), prims, normals, uvs, alpha: Vec::new(), normal_maps: Vec::new() }
+        Self { bvh: Some(bvh), prims, normals, uvs, alpha: Vec::new(), normal_maps: Vec::new(), tangents: Vec::new() }
     }
 
     /// Gives the mesh cut-outs, per scene material (see [`AlphaCut`]).
@@ -128,6 +139,13 @@ impl Blas {
     #[must_use]
     pub fn with_normal_maps(mut self, maps: Vec<Option<NormalMap>>) -> Self {
         self.normal_maps = maps;
+        self
+    }
+
+    /// Gives the normal maps the file's tangents (one per texture coordinate).
+    #[must_use]
+    pub fn with_tangents(mut self, tangents: Vec<Vec4>) -> Self {
+        self.tangents = tangents;
         self
     }
 
@@ -145,7 +163,23 @@ impl Blas {
         if k == u32::MAX {
             return ns;
         }
-        let uv = &self.uvs[k as usize..k as usize + 3];
+        let c = map.texture.sample(p.shape.uv_at(o, d, tmin, &self.uvs)) * 2.0 - Vec3A::ONE;
+        let (c, s) = (Vec3A::new(c.x * map.scale, c.y * map.scale, c.z), k as usize);
+        // The file's tangent frame where it has one: B = cross(N, T)·w (glTF).
+        if let Some(tg) = self.tangents.get(s..s + 3) {
+            let (v0, e1, e2) = match p.shape {
+                Shape::Triangle { v0, e1, e2, .. } => (v0, e1, e2),
+                _ => return ns,
+            };
+            let (_, b1, b2) = crate::shape::intersect_triangle(v0, e1, e2, o, d, tmin, f32::INFINITY);
+            let g = tg[0] * (1.0 - b1 - b2) + tg[1] * b1 + tg[2] * b2;
+            let t = Vec3A::from(g.truncate());
+            if let Some(t) = (t - ns * ns.dot(t)).try_normalize() {
+                let b = ns.cross(t) * if tg[0].w < 0.0 { -1.0 } else { 1.0 };
+                return (t * c.x + b * c.y + ns * c.z).try_normalize().unwrap_or(ns);
+            }
+        }
+        let uv = &self.uvs[s..s + 3];
         let (duv1, duv2) = (uv[1] - uv[0], uv[2] - uv[0]);
         let det = duv1.x * duv2.y - duv1.y * duv2.x;
         if det == 0.0 {
@@ -158,8 +192,7 @@ impl Blas {
         let b = ns.cross(t);
         // The image's up is v shrinking: B points along −∂p/∂v (a mirrored layout flips it).
         let b = if b.dot(dpdv) > 0.0 { -b } else { b };
-        let c = map.texture.sample(p.shape.uv_at(o, d, tmin, &self.uvs)) * 2.0 - Vec3A::ONE;
-        (t * (c.x * map.scale) + b * (c.y * map.scale) + ns * c.z).try_normalize().unwrap_or(ns)
+        (t * c.x + b * c.y + ns * c.z).try_normalize().unwrap_or(ns)
     }
 
     /// Whether the hit of `o + t·d` (t > `tmin`) on primitive `p` falls in a cut-out.

@@ -24,6 +24,11 @@ fn png(path: &std::path::Path, left: [u8; 3], right: [u8; 3]) {
 /// A glTF file of a 2 × 2 floor (y = 0, u along x from 0 at x = −1 to 1 at x = 1) with the
 /// material JSON `material`, beside `mr.png` and `tr.png`.
 fn floor(name: &str, material: &str) -> PathBuf {
+    floor_with(name, material, None)
+}
+
+/// [`floor`], with every vertex's `TANGENT` set to `tangent` if given.
+fn floor_with(name: &str, material: &str, tangent: Option<[f32; 4]>) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("penumbra-pbr-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     // Left texel: metal (B = 1) of roughness 0.5 (G); right: dielectric of roughness 1.
@@ -42,24 +47,38 @@ fn floor(name: &str, material: &str) -> PathBuf {
     for i in [0u16, 2, 1, 0, 3, 2] {
         bin.extend(i.to_le_bytes());
     }
+    // (After the indices' 12 bytes, 4-aligned at 92.)
+    let (tan_attr, tan_view, tan_acc) = match tangent {
+        None => (String::new(), String::new(), String::new()),
+        Some(t) => {
+            for _ in 0..4 {
+                t.iter().for_each(|c| bin.extend(c.to_le_bytes()));
+            }
+            (
+                r#", "TANGENT": 3"#.to_string(),
+                r#", {"buffer": 0, "byteOffset": 92, "byteLength": 64}"#.to_string(),
+                r#", {"bufferView": 3, "componentType": 5126, "count": 4, "type": "VEC4"}"#.to_string(),
+            )
+        }
+    };
     std::fs::write(dir.join("floor.bin"), &bin).expect("bin");
     let json = format!(
         r#"{{
   "asset": {{"version": "2.0"}},
   "extensionsUsed": ["KHR_materials_transmission"],
   "scene": 0, "scenes": [{{"nodes": [0]}}], "nodes": [{{"mesh": 0}}],
-  "meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0, "TEXCOORD_0": 1}}, "indices": 2, "material": 0}}]}}],
+  "meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0, "TEXCOORD_0": 1{tan_attr}}}, "indices": 2, "material": 0}}]}}],
   "materials": [{material}],
   "images": [{{"uri": "mr.png"}}, {{"uri": "tr.png"}}, {{"uri": "nm.png"}}],
   "samplers": [{{"wrapS": 33071, "wrapT": 33071}}, {{"magFilter": 9728, "wrapS": 33071, "wrapT": 33071}}],
   "textures": [{{"source": 0, "sampler": 0}}, {{"source": 1, "sampler": 0}}, {{"source": 2, "sampler": 1}}],
   "buffers": [{{"uri": "floor.bin", "byteLength": {len}}}],
   "bufferViews": [{{"buffer": 0, "byteOffset": 0, "byteLength": 48}}, {{"buffer": 0, "byteOffset": 48, "byteLength": 32}},
-                  {{"buffer": 0, "byteOffset": 80, "byteLength": 12}}],
+                  {{"buffer": 0, "byteOffset": 80, "byteLength": 12}}{tan_view}],
   "accessors": [
     {{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1, 0, -1], "max": [1, 0, 1]}},
     {{"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC2"}},
-    {{"bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR"}}
+    {{"bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR"}}{tan_acc}
   ]
 }}"#,
         len = bin.len()
@@ -168,4 +187,26 @@ fn a_normal_map_turns_the_shading_normal_in_the_tangent_frame() {
     );
     let n = shading_normal_at(&Scene::load(&flat).expect("floor"), -0.9);
     assert!((n - Vec3A::Y).length() < 1e-6, "{n}");
+}
+
+#[test]
+fn a_normal_map_uses_the_files_tangents_where_it_has_them() {
+    let nm = r#"{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1]}, "normalTexture": {"index": 2}}"#;
+    let (s30, c30) = (0.5f32, 0.75f32.sqrt());
+    // Tangents along +x with w = 1: the frame the triangles' coordinates give (B = N × T = −z).
+    let same = Scene::load(&floor_with("tan-x", nm, Some([1.0, 0.0, 0.0, 1.0]))).expect("floor");
+    let own = Scene::load(&floor("tan-none", nm)).expect("floor");
+    for x in [-0.9, 0.9] {
+        assert!((shading_normal_at(&same, x) - shading_normal_at(&own, x)).length() < 1e-5);
+    }
+    // Tangents along +z: red (towards T) turns the normal towards +z, green (towards
+    // B = N × T = +x) towards +x; w = −1 turns B over.
+    let turned = Scene::load(&floor_with("tan-z", nm, Some([0.0, 0.0, 1.0, 1.0]))).expect("floor");
+    let n = shading_normal_at(&turned, -0.9);
+    assert!((n - Vec3A::new(0.0, c30, s30)).length() < 0.01, "{n}");
+    let n = shading_normal_at(&turned, 0.9);
+    assert!((n - Vec3A::new(s30, c30, 0.0)).length() < 0.01, "{n}");
+    let flipped = Scene::load(&floor_with("tan-zw", nm, Some([0.0, 0.0, 1.0, -1.0]))).expect("floor");
+    let n = shading_normal_at(&flipped, 0.9);
+    assert!((n - Vec3A::new(-s30, c30, 0.0)).length() < 0.01, "{n}");
 }

@@ -160,6 +160,10 @@ pub struct LoadedMesh {
     pub normals: Option<Vec<Vec3A>>,
     /// Three texture coordinates per triangle (glTF convention: v down), if the file has them.
     pub uvs: Option<Vec<Vec2>>,
+    /// Three tangents per triangle (glTF `TANGENT`: xyz along growing u, w = ±1 the
+    /// handedness, the bitangent being cross(normal, xyz)·w), if the file has them; zero for
+    /// triangles of primitives without.
+    pub tangents: Option<Vec<glam::Vec4>>,
     /// Per triangle, an index into `materials`, or `u32::MAX` for none.
     pub material_of: Vec<u32>,
     /// The file's materials.

@@ -966,7 +966,35 @@ impl MeshGeometry<'_> {
     fn blas(&self, (alpha, maps): (Vec<Option<AlphaCut>>, Vec<Option<NormalMap>>)) -> Blas {
         let (mut prims, mut normals, mut uvs) = (Vec::new(), Vec::new(), Vec::new());
         self.add(&mut prims, &mut normals, &mut uvs);
-        Blas::new(prims, normals, uvs).with_alpha(alpha).with_normal_maps(maps)
+        // The file's tangents, beside the coordinates, where a normal map will read them.
+        let tangents = match &self.mesh.tangents {
+            Some(t) if maps.iter().any(Option::is_some) => self.tangents(t),
+            _ => Vec::new(),
+        };
+        Blas::new(prims, normals, uvs).with_alpha(alpha).with_normal_maps(maps).with_tangents(tangents)
+    }
+
+    /// The tangents of the triangles [`Self::add`] gives coordinates, in the same order (one
+    /// per coordinate), placed by the transform.
+    fn tangents(&self, t: &[glam::Vec4]) -> Vec<glam::Vec4> {
+        let order = if self.xf.mirrors() { [0, 2, 1] } else { [0, 1, 2] };
+        let hand = if self.xf.mirrors() { -1.0 } else { 1.0 };
+        let mut out = Vec::new();
+        for (k, tri) in self.mesh.positions.chunks_exact(3).enumerate() {
+            let v = order.map(|c| self.xf.point(tri[c]));
+            let m = self.mesh.material_of[k];
+            let skipped = (v[1] - v[0]).cross(v[2] - v[0]).length_squared() == 0.0
+                || (self.file_materials && self.material_is_cut_away(m));
+            if skipped || self.mesh.uvs.is_none() || !(self.file_materials && self.material_is_textured(m)) {
+                continue;
+            }
+            out.extend(order.map(|c| {
+                let g = t[3 * k + c];
+                let xyz = self.xf.vector(g.truncate().into()).normalize_or_zero();
+                xyz.extend(hand * g.w)
+            }));
+        }
+        out
     }
 
     /// Appends the triangles (degenerate ones dropped), their normals and coordinates.

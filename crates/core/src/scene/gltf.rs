@@ -8,7 +8,7 @@ use super::desc::{MaterialDesc, Weight};
 use super::transform::Transform;
 use crate::material::Pbr;
 use crate::texture::{Decode, Texture, Wrap};
-use glam::{Affine3A, Mat4, Vec2, Vec3A};
+use glam::{Affine3A, Mat4, Vec2, Vec3A, Vec4};
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Arc;
@@ -294,6 +294,10 @@ fn primitive(
         reader.read_positions().ok_or("a primitive has no positions")?.map(Vec3A::from_array).collect();
     let nrm: Option<Vec<Vec3A>> = reader.read_normals().map(|n| n.map(Vec3A::from_array).collect());
     let tex: Option<Vec<Vec2>> = reader.read_tex_coords(0).map(|t| t.into_f32().map(Vec2::from_array).collect());
+    let tan: Option<Vec<Vec4>> = reader.read_tangents().map(|t| t.map(Vec4::from_array).collect());
+    if tan.is_some() && mesh.tangents.is_none() {
+        mesh.tangents = Some(vec![Vec4::ZERO; mesh.positions.len()]);
+    }
     let idx: Vec<u32> = match reader.read_indices() {
         Some(i) => i.into_u32().collect(),
         None => (0..pos.len() as u32).collect(),
@@ -321,6 +325,16 @@ fn primitive(
         match &tex {
             Some(t) => uvs.extend(corners.map(|i| uvt.map_or(t[i], |u| u.apply(t[i])))),
             None => uvs.extend([Vec2::ZERO; 3]),
+        }
+        if let Some(out) = &mut mesh.tangents {
+            // A mirroring transform turns the bitangent the other way: flip the handedness.
+            let hand = if world.mirrors() { -1.0 } else { 1.0 };
+            out.extend(corners.map(|i| {
+                tan.as_ref().and_then(|t| t.get(i)).map_or(Vec4::ZERO, |t| {
+                    let xyz = world.vector(t.truncate().into()).normalize_or_zero();
+                    if xyz == Vec3A::ZERO || !t.w.is_finite() { Vec4::ZERO } else { xyz.extend(hand * t.w.signum()) }
+                })
+            }));
         }
         mesh.material_of.push(mat);
     }
