@@ -76,7 +76,9 @@ pub struct Blas {
 /// A material's tangent-space normal map (glTF `normalTexture`): the shading normal becomes
 /// T·x + B·y + N·z for the texel's (x, y, z) = 2·c − 1, x and y times `scale`. T is the
 /// direction of growing u on the triangle, B that of shrinking v (the image's up, glTF's +y),
-/// both taken from the triangle's texture coordinates and made orthogonal to N.
+/// both taken from the triangle's texture coordinates and made orthogonal to N; or, where the
+/// mesh has the file's tangents ([`Blas::with_tangents`]), T interpolated from them and
+/// B = N × T · w (glTF's `TANGENT`).
 #[derive(Clone, Debug)]
 pub struct NormalMap {
     /// Linear texels.
