@@ -293,6 +293,11 @@ pub struct ViewerApp {
     pending: Option<Pending>,
     /// Reference image for the true error: (file name, image).
     reference: Option<(String, RgbImage)>,
+    /// Reference images being read off the UI thread: (request number, file name, image).
+    reference_tx: mpsc::Sender<(u64, String, Result<RgbImage, String>)>,
+    reference_rx: mpsc::Receiver<(u64, String, Result<RgbImage, String>)>,
+    /// The number of the latest reference request: an older read that ends later is dropped.
+    reference_request: u64,
     /// Counters.
     pub metrics: Metrics,
     last_auto_edit: Instant,
@@ -446,6 +451,7 @@ impl ViewerApp {
         let scene_bookmarks = scene.desc.bookmarks.clone();
         let scene = Arc::new(scene);
         let (export_tx, export_rx) = mpsc::channel();
+        let (reference_tx, reference_rx) = mpsc::channel();
         state.selection = Selection::default_for(&scene.desc);
         if let Source::File(p) = &source {
             state.open_path = p.display().to_string();
@@ -490,6 +496,9 @@ impl ViewerApp {
             generation: 0,
             pending: None,
             reference: None,
+            reference_tx,
+            reference_rx,
+            reference_request: 0,
             metrics,
             last_auto_edit: Instant::now(),
             show_step: 0,
@@ -602,6 +611,7 @@ impl ViewerApp {
         self.poll_watch();
         self.poll_rebuild();
         self.poll_exports();
+        self.poll_references();
         self.poll_dialogs();
         self.poll_auto_edit(&mut commands);
         self.poll_show(&mut commands);
@@ -1189,16 +1199,11 @@ impl ViewerApp {
             Command::Open(p) => self.open(Source::File(p)),
             Command::SaveSceneAs(p) => self.save_scene(&p),
             Command::Export => self.export(),
-            Command::LoadReference(p) => match read_exr(&p) {
-                Ok(img) => {
-                    let name =
-                        p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned());
-                    self.state.info(format!("reference {name}: {}x{}", img.width, img.height));
-                    self.reference = Some((name, img));
-                }
-                Err(e) => self.state.error(format!("cannot load the reference: {e}")),
-            },
-            Command::ClearReference => self.reference = None,
+            Command::LoadReference(p) => self.load_reference(p),
+            Command::ClearReference => {
+                self.reference_request += 1;
+                self.reference = None;
+            }
             Command::Snapshot(slot) => match self.shown.clone().filter(|f| !f.preview) {
                 Some(frame) => {
                     let meta = crate::export::metadata(
@@ -1433,6 +1438,40 @@ impl ViewerApp {
         if let Err(e) = spawned {
             self.exports_running -= 1;
             self.state.error(format!("export failed: {e}"));
+        }
+    }
+
+    /// Reads a reference EXR on its own thread: a large one takes a while to decode, and the UI
+    /// keeps drawing meanwhile.
+    fn load_reference(&mut self, p: PathBuf) {
+        self.reference_request += 1;
+        let (request, tx) = (self.reference_request, self.reference_tx.clone());
+        let ctx = self.tonemapper.repaint.get().cloned();
+        let name = p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned());
+        self.state.info(format!("reading the reference {name}…"));
+        let spawned = std::thread::Builder::new().name("penumbra-reference".into()).spawn(move || {
+            let _ = tx.send((request, name, read_exr(&p).map_err(|e| e.to_string())));
+            if let Some(c) = ctx {
+                c.request_repaint();
+            }
+        });
+        if let Err(e) = spawned {
+            self.state.error(format!("cannot load the reference: {e}"));
+        }
+    }
+
+    fn poll_references(&mut self) {
+        while let Ok((request, name, read)) = self.reference_rx.try_recv() {
+            if request != self.reference_request {
+                continue;
+            }
+            match read {
+                Ok(img) => {
+                    self.state.info(format!("reference {name}: {}x{}", img.width, img.height));
+                    self.reference = Some((name, img));
+                }
+                Err(e) => self.state.error(format!("cannot load the reference: {e}")),
+            }
         }
     }
 

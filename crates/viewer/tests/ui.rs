@@ -572,6 +572,9 @@ fn convergence_panel_plots_estimated_and_true_error() {
     h.run_steps(2);
     h.state_mut().state.reference_path = path.display().to_string();
     h.get_by_role_and_label(Role::Button, "Load").click();
+    step_until(&mut h, "the reference, read off the UI thread", |a| {
+        a.state.message.as_ref().is_some_and(|(m, _)| m.starts_with("reference ref.exr"))
+    });
     h.run_steps(2);
     assert!(h.query_by_label_contains("true, against ref.exr").is_some(), "{:?}", h.state().state.message);
     h.state_mut().state.target_spp = 32;
@@ -596,10 +599,14 @@ fn convergence_panel_plots_estimated_and_true_error() {
     let small = dir.join("small.exr");
     penumbra_core::image_io::write_exr(&small, 2, 2, &[0.5; 12], &[]).unwrap();
     h.state_mut().apply(Command::LoadReference(small));
+    step_until(&mut h, "the small reference", |a| {
+        a.state.message.as_ref().is_some_and(|(m, _)| m.starts_with("reference small.exr"))
+    });
     step_until(&mut h, "a frame", |a| !a.history().points.is_empty());
     h.run_steps(2);
     assert!(h.query_by_label_contains("small.exr is 2x2, not the render's size").is_some());
     h.state_mut().apply(Command::LoadReference(dir.join("missing.exr")));
+    step_until(&mut h, "the missing reference's error", |a| a.state.message.as_ref().is_some_and(|(_, e)| *e));
     let (m, is_error) = h.state().state.message.clone().unwrap();
     assert!(is_error && m.contains("missing.exr"), "{m}");
 }
