@@ -64,6 +64,8 @@ pub struct Blas {
     prims: Vec<Primitive>,
     normals: Vec<Vec3A>,
     uvs: Vec<Vec2>,
+    /// Vertex colours, one per texture coordinate in `uvs` (empty: none, white).
+    colors: Vec<Vec3A>,
     /// Per scene material, its cut-out, if any (empty: the mesh has none, and pays nothing).
     alpha: Vec<Option<AlphaCut>>,
     /// Per scene material, its normal map, if any (empty: none, and nothing to pay).
@@ -121,13 +123,30 @@ impl Blas {
                 prims,
                 normals,
                 uvs,
+                colors: Vec::new(),
                 alpha: Vec::new(),
                 normal_maps: Vec::new(),
                 tangents: Vec::new(),
             };
         }
         let (bvh, prims) = build_bvh(&prims, 0.0, 0.0);
-        Self { bvh: Some(bvh), prims, normals, uvs, alpha: Vec::new(), normal_maps: Vec::new(), tangents: Vec::new() }
+        Self {
+            bvh: Some(bvh),
+            prims,
+            normals,
+            uvs,
+            colors: Vec::new(),
+            alpha: Vec::new(),
+            normal_maps: Vec::new(),
+            tangents: Vec::new(),
+        }
+    }
+
+    /// Gives the triangles vertex colours (one per texture coordinate).
+    #[must_use]
+    pub fn with_colors(mut self, colors: Vec<Vec3A>) -> Self {
+        self.colors = colors;
+        self
     }
 
     /// Gives the mesh cut-outs, per scene material (see [`AlphaCut`]).
@@ -424,6 +443,8 @@ pub struct Accel {
     normals: Vec<Vec3A>,
     /// Texture coordinates of triangles, three per textured triangle.
     uvs: Vec<Vec2>,
+    /// Vertex colours, one per texture coordinate in `uvs` (empty: none, white).
+    colors: Vec<Vec3A>,
     /// Meshes stored once, and their placements ([`Shape::Instance`] primitives).
     blases: Vec<Blas>,
     instances: Vec<Instance>,
@@ -451,6 +472,7 @@ impl Accel {
             planes,
             normals,
             uvs: Vec::new(),
+            colors: Vec::new(),
             blases: Vec::new(),
             instances: Vec::new(),
             spheres4,
@@ -472,17 +494,20 @@ impl Accel {
         (&self.instances, &self.blases)
     }
 
-    /// Gives triangles their texture coordinates (the table their `uvs` indices point into).
+    /// Gives triangles their texture coordinates and vertex colours (the tables their `uvs`
+    /// indices point into; no colours: white).
     #[must_use]
-    pub fn with_uvs(mut self, uvs: Vec<Vec2>) -> Self {
+    pub fn with_corners(mut self, uvs: Vec<Vec2>, colors: Vec<Vec3A>) -> Self {
         self.uvs = uvs;
+        self.colors = colors;
         self
     }
 
-    /// Texture coordinates where `ray` hit primitive `prim` ([`Hit::prim`]); zero for planes
-    /// and shapes without coordinates.
+    /// Texture coordinates and vertex colour where `ray` hit primitive `prim` ([`Hit::prim`]);
+    /// zero and white for planes and shapes without them.
     #[must_use]
-    pub fn uv_at(&self, prim: u32, ray: &crate::interaction::Ray) -> Vec2 {
+    pub fn surface_at(&self, prim: u32, ray: &crate::interaction::Ray) -> (Vec2, Vec3A) {
+        let none = (Vec2::ZERO, Vec3A::ONE);
         match self.prims.get(prim as usize) {
             Some(p) if prim & PLANE == 0 => {
                 let o = ray.o - p.velocity * ray.time;
@@ -491,12 +516,14 @@ impl Accel {
                         let b = &self.blases[inst.blas as usize];
                         // The sub-primitive is found again: the same nearest hit.
                         let (_, sub) = b.closest(o, d, ray.t_min, f32::INFINITY, &mut Stats::default());
-                        b.prims.get(sub as usize).map_or(Vec2::ZERO, |q| q.shape.uv_at(o, d, ray.t_min, &b.uvs))
+                        b.prims
+                            .get(sub as usize)
+                            .map_or(none, |q| q.shape.surface_at(o, d, ray.t_min, &b.uvs, &b.colors))
                     }
-                    None => p.shape.uv_at(o, ray.d, ray.t_min, &self.uvs),
+                    None => p.shape.surface_at(o, ray.d, ray.t_min, &self.uvs, &self.colors),
                 }
             }
-            _ => Vec2::ZERO,
+            _ => none,
         }
     }
 

@@ -31,6 +31,9 @@ pub struct Material {
     /// Index in `Scene::pbr` of the glTF parameters that give `kd`, `kr`, `kt` and the lobes
     /// where it is hit (a material with a metallic-roughness or transmission texture).
     pub pbr: Option<u32>,
+    /// Whether the vertex colours of the triangles it is hit on multiply its diffuse (base)
+    /// colour (glTF `COLOR_0`).
+    pub vertex_colors: bool,
 }
 
 /// Below this glTF roughness the gloss lobe is a mirror (see [`gloss_n_of_roughness`]).
@@ -127,7 +130,7 @@ impl Material {
     #[inline]
     #[must_use]
     pub fn is_textured(&self) -> bool {
-        self.diffuse_texture.is_some() || self.emission_texture.is_some() || self.pbr.is_some()
+        self.diffuse_texture.is_some() || self.emission_texture.is_some() || self.pbr.is_some() || self.vertex_colors
     }
 
     /// Whether the material has a diffuse part.

@@ -129,3 +129,64 @@ fn a_required_extension_penumbra_does_not_read_is_named() {
     assert!(e.contains("quad.gltf") && e.contains("requires the extension `KHR_draco_mesh_compression`"), "{e}");
     assert!(e.contains("without Draco compression"), "{e}");
 }
+
+/// A unit quad in z = 0 facing +z whose corners (0,0), (1,0), (1,1), (0,1) are red, green,
+/// blue and white (glTF `COLOR_0`, as Blender writes a Color Attribute: unsigned shorts,
+/// normalised, RGBA), with a grey base colour; placed by one node, or by two (`shared`).
+fn coloured_quad(d: &Path, colours: bool, shared: bool) -> PathBuf {
+    let mut bin = Vec::new();
+    for p in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]] {
+        p.iter().for_each(|c| bin.extend(c.to_le_bytes()));
+    }
+    for c in [[65535u16, 0, 0, 65535], [0, 65535, 0, 65535], [0, 0, 65535, 65535], [65535; 4]] {
+        c.iter().for_each(|v| bin.extend(v.to_le_bytes()));
+    }
+    for i in [0u16, 1, 2, 0, 2, 3] {
+        bin.extend(i.to_le_bytes());
+    }
+    let name = format!("coloured-{colours}-{shared}");
+    std::fs::write(d.join(format!("{name}.bin")), &bin).unwrap();
+    let attributes = if colours { r#"{"POSITION": 0, "COLOR_0": 1}"# } else { r#"{"POSITION": 0}"# };
+    let nodes = if shared { r#"[{"mesh": 0}, {"mesh": 0, "translation": [5, 0, 0]}]"# } else { r#"[{"mesh": 0}]"# };
+    let roots = if shared { "[0, 1]" } else { "[0]" };
+    let json = format!(
+        r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": {roots}}}], "nodes": {nodes},
+  "meshes": [{{"primitives": [{{"attributes": {attributes}, "indices": 2, "material": 0}}]}}],
+  "materials": [{{"name": "painted", "pbrMetallicRoughness": {{"baseColorFactor": [0.5, 0.5, 0.5, 1], "metallicFactor": 0}},
+                 "extensions": {{"KHR_materials_specular": {{"specularFactor": 0}}}}}}],
+  "buffers": [{{"uri": "{name}.bin", "byteLength": {len}}}],
+  "bufferViews": [{{"buffer": 0, "byteLength": 48}}, {{"buffer": 0, "byteOffset": 48, "byteLength": 32}},
+                  {{"buffer": 0, "byteOffset": 80, "byteLength": 12}}],
+  "accessors": [{{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]}},
+                {{"bufferView": 1, "componentType": 5123, "normalized": true, "count": 4, "type": "VEC4"}},
+                {{"bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR"}}]}}"#,
+        len = bin.len()
+    );
+    let path = d.join(format!("{name}.gltf"));
+    std::fs::write(&path, json).unwrap();
+    path
+}
+
+#[test]
+fn vertex_colours_multiply_the_base_colour_where_they_are_interpolated() {
+    let d = dir("colours");
+    let plain = Scene::load(&coloured_quad(&d, false, false)).unwrap();
+    assert!(!plain.features.hit_lookups, "a file without colours or textures looks nothing up per hit");
+    for shared in [false, true] {
+        let s = Scene::load(&coloured_quad(&d, true, shared)).unwrap();
+        assert!(s.notes.iter().all(|n| !n.contains("COLOR_0")), "{:?}", s.notes);
+        // Barycentric weights of the first triangle (corners 0, 1, 2) at these points.
+        for (x, y, w) in [(0.75, 0.25, [0.25, 0.5, 0.25]), (0.9, 0.1, [0.1, 0.8, 0.1]), (0.5, 0.4, [0.5, 0.1, 0.4])] {
+            let want = Vec3A::new(w[0], w[1], w[2]) * albedo_at(&plain, x, y);
+            let got = albedo_at(&s, x, y);
+            assert!((got - want).abs().max_element() < 1e-4, "at ({x}, {y}), shared {shared}: {got} vs {want}");
+            if shared {
+                let second = albedo_at(&s, x + 5.0, y);
+                assert!((second - want).abs().max_element() < 1e-4, "the second placement: {second} vs {want}");
+            }
+        }
+        // The white corner of the second triangle keeps the base colour.
+        let near_white = albedo_at(&s, 0.02, 0.97);
+        assert!((near_white - albedo_at(&plain, 0.02, 0.97)).abs().max_element() < 0.03, "{near_white}");
+    }
+}

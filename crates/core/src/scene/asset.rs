@@ -41,6 +41,9 @@ pub struct FileMaterial {
     /// Its tangent-space normal map (glTF `normalTexture`): an index in
     /// [`LoadedMesh::textures`] and the scale of the tangent-plane components.
     pub normal_map: Option<(usize, f32)>,
+    /// Whether triangles of it carry vertex colours (glTF `COLOR_0`), which multiply its
+    /// base colour.
+    pub vertex_colors: bool,
 }
 
 /// A model material's cut-out: coverage = `factor` × the alpha of texture `texture`; below
@@ -72,6 +75,7 @@ impl FileMaterial {
             || self.pbr.is_some()
             || self.alpha.is_some_and(|a| a.texture.is_some())
             || self.normal_map.is_some()
+            || self.vertex_colors
     }
 
     /// Whether it has detail that a model's own BVH handles (a coverage texture, a normal
@@ -164,6 +168,9 @@ pub struct LoadedMesh {
     /// handedness, the bitangent being cross(normal, xyz)·w), if the file has them; zero for
     /// triangles of primitives without.
     pub tangents: Option<Vec<glam::Vec4>>,
+    /// Three linear RGB vertex colours per triangle (glTF `COLOR_0`), if the file has them;
+    /// white for triangles of primitives without.
+    pub colors: Option<Vec<Vec3A>>,
     /// Per triangle, an index into `materials`, or `u32::MAX` for none.
     pub material_of: Vec<u32>,
     /// The file's materials.
@@ -490,6 +497,7 @@ fn mtl_material(
         pbr: None,
         alpha: None,
         normal_map: None,
+        vertex_colors: false,
     })
 }
 

@@ -132,10 +132,13 @@ impl Scene {
         if !mat.is_textured() {
             return Cow::Borrowed(mat);
         }
-        let uv = self.accel.uv_at(hit.prim, ray);
+        let (uv, color) = self.accel.surface_at(hit.prim, ray);
         let mut out = *mat;
         if let Some(t) = mat.diffuse_texture {
             out.kd *= self.textures[t as usize].sample(uv);
+        }
+        if mat.vertex_colors {
+            out.kd *= color;
         }
         if let Some(t) = mat.emission_texture {
             out.emission *= self.textures[t as usize].sample(uv);
@@ -144,7 +147,8 @@ impl Scene {
             let p = &self.pbr[p as usize];
             let tex = |t: Option<u32>| t.map_or(Vec3A::ONE, |t| self.textures[t as usize].sample(uv));
             let mr = tex(p.metallic_roughness_texture);
-            let l = p.lobes(tex(p.base_texture), mr.z, mr.y, tex(p.transmission_texture).x);
+            let base = if mat.vertex_colors { tex(p.base_texture) * color } else { tex(p.base_texture) };
+            let l = p.lobes(base, mr.z, mr.y, tex(p.transmission_texture).x);
             out.kd = l.kd;
             out.kr = l.kr;
             out.reflection = Reflection::from_exponent(l.gloss_n);
@@ -276,7 +280,7 @@ impl Scene {
         let mut prims = Vec::new();
         let mut planes = Vec::new();
         let mut normals = Vec::new();
-        let mut uvs = Vec::new();
+        let mut corners = Corners::default();
         let mut textures = Vec::new();
         let mut pbr = Vec::new();
         let mut notes: Vec<String> = camera_note.into_iter().collect();
@@ -421,7 +425,7 @@ impl Scene {
                             slots: &slots,
                             file_materials,
                         }
-                        .add(&mut prims, &mut normals, &mut uvs);
+                        .add(&mut prims, &mut normals, &mut corners);
                     } else {
                         // Placed more than once: stored once in object space, placed by instances.
                         let b = known.unwrap_or_else(|| {
@@ -545,7 +549,9 @@ impl Scene {
             }
         };
         let mut emitter_of = vec![u32::MAX; materials.len()];
-        for (m, light) in emitting_meshes(&prims, &materials, &textures, &uvs, (&blases, &instances), &mut notes) {
+        for (m, light) in
+            emitting_meshes(&prims, &materials, &textures, &corners.uvs, (&blases, &instances), &mut notes)
+        {
             emitter_of[m as usize] = lights.len() as u32;
             lights.push(Light::Mesh(light));
         }
@@ -555,7 +561,9 @@ impl Scene {
         } else {
             (camera.shutter_open, camera.shutter_open)
         };
-        let accel = Accel::build(prims, planes, normals, t0, t1).with_uvs(uvs).with_instances(blases, instances);
+        let (uvs, colors) = corners.into_parts();
+        let accel =
+            Accel::build(prims, planes, normals, t0, t1).with_corners(uvs, colors).with_instances(blases, instances);
         let features = SceneFeatures {
             thin_lens: camera.has_lens(),
             motion,
@@ -772,6 +780,7 @@ fn file_material_slots(
             .map_err(|e| ctx.err(p, format!("material `{}`: {}", fm.name, e.message)))?;
         m.diffuse_texture = texture_index(fm.diffuse_texture);
         m.emission_texture = texture_index(fm.emission_texture);
+        m.vertex_colors = fm.vertex_colors;
         if let Some(p) = &fm.pbr {
             let mut remap = |t: Option<u32>| texture_index(t.map(|t| t as usize));
             pbr.push(Pbr {
@@ -964,14 +973,19 @@ impl MeshGeometry<'_> {
     /// The triangles as a mesh of their own (an instance's object space), with the cut-outs
     /// and normal maps of `detail` (per scene material; empty: none).
     fn blas(&self, (alpha, maps): (Vec<Option<AlphaCut>>, Vec<Option<NormalMap>>)) -> Blas {
-        let (mut prims, mut normals, mut uvs) = (Vec::new(), Vec::new(), Vec::new());
-        self.add(&mut prims, &mut normals, &mut uvs);
+        let (mut prims, mut normals, mut corners) = (Vec::new(), Vec::new(), Corners::default());
+        self.add(&mut prims, &mut normals, &mut corners);
         // The file's tangents, beside the coordinates, where a normal map will read them.
         let tangents = match &self.mesh.tangents {
             Some(t) if maps.iter().any(Option::is_some) => self.tangents(t),
             _ => Vec::new(),
         };
-        Blas::new(prims, normals, uvs).with_alpha(alpha).with_normal_maps(maps).with_tangents(tangents)
+        let (uvs, colors) = corners.into_parts();
+        Blas::new(prims, normals, uvs)
+            .with_colors(colors)
+            .with_alpha(alpha)
+            .with_normal_maps(maps)
+            .with_tangents(tangents)
     }
 
     /// The tangents of the triangles [`Self::add`] gives coordinates, in the same order (one
@@ -985,7 +999,7 @@ impl MeshGeometry<'_> {
             let m = self.mesh.material_of[k];
             let skipped = (v[1] - v[0]).cross(v[2] - v[0]).length_squared() == 0.0
                 || (self.file_materials && self.material_is_cut_away(m));
-            if skipped || self.mesh.uvs.is_none() || !(self.file_materials && self.material_is_textured(m)) {
+            if skipped || !self.keeps_corners(m) {
                 continue;
             }
             out.extend(order.map(|c| {
@@ -997,8 +1011,9 @@ impl MeshGeometry<'_> {
         out
     }
 
-    /// Appends the triangles (degenerate ones dropped), their normals and coordinates.
-    fn add(&self, prims: &mut Vec<Primitive>, normals: &mut Vec<Vec3A>, uvs: &mut Vec<glam::Vec2>) {
+    /// Appends the triangles (degenerate ones dropped), their normals, and the texture
+    /// coordinates and vertex colours of those whose materials look them up.
+    fn add(&self, prims: &mut Vec<Primitive>, normals: &mut Vec<Vec3A>, corners: &mut Corners) {
         let mesh = self.mesh;
         // A mirroring placement flips the winding: swap two corners to keep the outside out.
         let order = if self.xf.mirrors() { [0, 2, 1] } else { [0, 1, 2] };
@@ -1021,12 +1036,13 @@ impl MeshGeometry<'_> {
                 continue;
             }
             let slot = if m == u32::MAX { default_slot } else { self.slots[m as usize] };
-            let uv_idx = match &mesh.uvs {
-                Some(t) if self.file_materials && self.material_is_textured(m) => {
-                    uvs.extend(order.map(|c| t[3 * k + c]));
-                    uvs.len() as u32 - 3
-                }
-                _ => u32::MAX,
+            let uv_idx = if self.keeps_corners(m) {
+                let (uvs, colors) = (&mesh.uvs, &mesh.colors);
+                corners.uvs.extend(order.map(|c| uvs.as_ref().map_or(glam::Vec2::ZERO, |t| t[3 * k + c])));
+                corners.colors.extend(order.map(|c| colors.as_ref().map_or(Vec3A::ONE, |t| t[3 * k + c])));
+                corners.uvs.len() as u32 - 3
+            } else {
+                u32::MAX
             };
             prims.push(Primitive {
                 shape: Shape::Triangle { v0: v[0], e1, e2, normals: n_idx, uvs: uv_idx },
@@ -1041,9 +1057,29 @@ impl MeshGeometry<'_> {
         self.materials.get(m as usize).and_then(|fm| fm.alpha).is_some_and(|a| a.cuts_everything())
     }
 
-    /// Whether file material `m` has a texture (only such triangles keep coordinates).
-    fn material_is_textured(&self, m: u32) -> bool {
-        self.materials.get(m as usize).is_some_and(FileMaterial::is_textured)
+    /// Whether the triangles of file material `m` keep their corners' texture coordinates and
+    /// colours: only where the material looks them up, and the file has some.
+    fn keeps_corners(&self, m: u32) -> bool {
+        (self.mesh.uvs.is_some() || self.mesh.colors.is_some())
+            && self.file_materials
+            && self.materials.get(m as usize).is_some_and(FileMaterial::is_textured)
+    }
+}
+
+/// The corners' texture coordinates and vertex colours of the triangles that keep them (a
+/// triangle's `uvs` index points at its three entries in both).
+#[derive(Default)]
+struct Corners {
+    uvs: Vec<glam::Vec2>,
+    colors: Vec<Vec3A>,
+}
+
+impl Corners {
+    /// The coordinates and the colours; no colours where every corner is white (no file had
+    /// any), so lookups skip them.
+    fn into_parts(self) -> (Vec<glam::Vec2>, Vec<Vec3A>) {
+        let colors = if self.colors.iter().all(|&c| c == Vec3A::ONE) { Vec::new() } else { self.colors };
+        (self.uvs, colors)
     }
 }
 
@@ -1212,6 +1248,7 @@ fn build_material(ctx: &Ctx<'_>, p: &[Step], m: &MaterialDesc) -> Result<Materia
         diffuse_texture: None,
         emission_texture: None,
         pbr: None,
+        vertex_colors: false,
     })
 }
 

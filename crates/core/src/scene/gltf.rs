@@ -55,10 +55,20 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
         mesh.materials.push(fm);
         uv_transforms.push(uvt);
     }
-    let colored = g.document.meshes().flat_map(|m| m.primitives()).any(|p| p.get(&gltf::Semantic::Colors(0)).is_some());
-    if colored {
-        mesh.warnings
-            .push(format!("glTF `{name}`: vertex colours (COLOR_0) are not read; base colours are used alone"));
+    // COLOR_0 multiplies the base colour of the primitive's material (glTF 2.0, 3.7.2.1).
+    let mut uncoloured = false;
+    for p in g.document.meshes().flat_map(|m| m.primitives()) {
+        if p.get(&gltf::Semantic::Colors(0)).is_some() {
+            match p.material().index().and_then(|i| mesh.materials.get_mut(i)) {
+                Some(fm) => fm.vertex_colors = true,
+                None => uncoloured = true,
+            }
+        }
+    }
+    if uncoloured {
+        mesh.warnings.push(format!(
+            "glTF `{name}`: vertex colours (COLOR_0) of primitives without a material are not read (the default grey is used)"
+        ));
     }
     if g.document.skins().len() > 0 || g.document.animations().len() > 0 {
         mesh.warnings
@@ -298,6 +308,10 @@ fn primitive(
     if tan.is_some() && mesh.tangents.is_none() {
         mesh.tangents = Some(vec![Vec4::ZERO; mesh.positions.len()]);
     }
+    let col: Option<Vec<Vec3A>> = reader.read_colors(0).map(|c| c.into_rgb_f32().map(Vec3A::from_array).collect());
+    if col.is_some() && mesh.colors.is_none() {
+        mesh.colors = Some(vec![Vec3A::ONE; mesh.positions.len()]);
+    }
     let idx: Vec<u32> = match reader.read_indices() {
         Some(i) => i.into_u32().collect(),
         None => (0..pos.len() as u32).collect(),
@@ -334,6 +348,13 @@ fn primitive(
                     let xyz = world.vector(t.truncate().into()).normalize_or_zero();
                     if xyz == Vec3A::ZERO || !t.w.is_finite() { Vec4::ZERO } else { xyz.extend(hand * t.w.signum()) }
                 })
+            }));
+        }
+        if let Some(out) = &mut mesh.colors {
+            out.extend(corners.map(|i| {
+                col.as_ref()
+                    .and_then(|c| c.get(i))
+                    .map_or(Vec3A::ONE, |&c| if c.is_finite() { c.max(Vec3A::ZERO) } else { Vec3A::ONE })
             }));
         }
         mesh.material_of.push(mat);
@@ -522,5 +543,15 @@ fn material(
         }
         None => None,
     };
-    Ok((FileMaterial { name, desc, diffuse_texture, emission_texture, pbr: per_hit, alpha, normal_map }, uvt.flatten()))
+    let fm = FileMaterial {
+        name,
+        desc,
+        diffuse_texture,
+        emission_texture,
+        pbr: per_hit,
+        alpha,
+        normal_map,
+        vertex_colors: false,
+    };
+    Ok((fm, uvt.flatten()))
 }

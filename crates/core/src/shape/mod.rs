@@ -125,13 +125,30 @@ impl Shape {
     /// from `uvs`; zero for shapes without them.
     #[must_use]
     pub fn uv_at(&self, o: Vec3A, d: Vec3A, tmin: f32, uvs: &[glam::Vec2]) -> glam::Vec2 {
+        self.surface_at(o, d, tmin, uvs, &[]).0
+    }
+
+    /// Texture coordinates and vertex colour at the hit of `o + t·d`, interpolated from `uvs`
+    /// and `colors` (one colour per coordinate; empty: white); zero and white for shapes
+    /// without them.
+    #[must_use]
+    pub fn surface_at(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        uvs: &[glam::Vec2],
+        colors: &[Vec3A],
+    ) -> (glam::Vec2, Vec3A) {
         match *self {
             Shape::Triangle { v0, e1, e2, uvs: k, .. } if k != u32::MAX => {
                 let (_, b1, b2) = intersect_triangle(v0, e1, e2, o, d, tmin, f32::INFINITY);
                 let k = k as usize;
-                uvs[k] * (1.0 - b1 - b2) + uvs[k + 1] * b1 + uvs[k + 2] * b2
+                let uv = uvs[k] * (1.0 - b1 - b2) + uvs[k + 1] * b1 + uvs[k + 2] * b2;
+                let color = colors.get(k..k + 3).map_or(Vec3A::ONE, |c| c[0] * (1.0 - b1 - b2) + c[1] * b1 + c[2] * b2);
+                (uv, color)
             }
-            _ => glam::Vec2::ZERO,
+            _ => (glam::Vec2::ZERO, Vec3A::ONE),
         }
     }
 }
