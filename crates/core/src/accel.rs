@@ -117,21 +117,14 @@ impl Blas {
     /// `uvs`), with a BVH unless it is a handful.
     #[must_use]
     pub fn new(prims: Vec<Primitive>, normals: Vec<Vec3A>, uvs: Vec<Vec2>) -> Self {
-        if prims.len() <= LINEAR_MAX {
-            return Self {
-                bvh: None,
-                prims,
-                normals,
-                uvs,
-                colors: Vec::new(),
-                alpha: Vec::new(),
-                normal_maps: Vec::new(),
-                tangents: Vec::new(),
-            };
-        }
-        let (bvh, prims) = build_bvh(&prims, 0.0, 0.0);
+        let (bvh, prims) = if prims.len() <= LINEAR_MAX {
+            (None, prims)
+        } else {
+            let (bvh, prims) = build_bvh(&prims, 0.0, 0.0);
+            (Some(bvh), prims)
+        };
         Self {
-            bvh: Some(bvh),
+            bvh,
             prims,
             normals,
             uvs,
