@@ -14,6 +14,9 @@ import sys
 
 import bpy
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "bench", "cycles"))
+from cycles_common import diffuse, emitter, render_exr  # noqa: E402
+
 out = sys.argv[sys.argv.index("--") + 1] if "--" in sys.argv else sys.argv[1]
 spp = int(sys.argv[sys.argv.index("--cycles-spp") + 1]) if "--cycles-spp" in sys.argv else 0
 os.makedirs(out, exist_ok=True)
@@ -21,33 +24,6 @@ os.makedirs(out, exist_ok=True)
 bpy.ops.wm.read_factory_settings(use_empty=True)
 scene = bpy.context.scene
 scene.render.resolution_x, scene.render.resolution_y = 320, 240
-
-
-def diffuse(name, rgb, image=None):
-    m = bpy.data.materials.new(name)
-    m.use_nodes = True
-    bsdf = m.node_tree.nodes["Principled BSDF"]
-    bsdf.inputs["Base Color"].default_value = (*rgb, 1.0)
-    bsdf.inputs["Roughness"].default_value = 1.0
-    bsdf.inputs["Specular IOR Level"].default_value = 0.0
-    if image is not None:
-        tex = m.node_tree.nodes.new("ShaderNodeTexImage")
-        tex.image = image
-        m.node_tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
-    return m
-
-
-def emitter(name, rgb, strength):
-    # A Principled BSDF (black base, emission): both the glTF and the OBJ exporter read it.
-    m = bpy.data.materials.new(name)
-    m.use_nodes = True
-    bsdf = m.node_tree.nodes["Principled BSDF"]
-    bsdf.inputs["Base Color"].default_value = (0, 0, 0, 1.0)
-    bsdf.inputs["Specular IOR Level"].default_value = 0.0
-    bsdf.inputs["Roughness"].default_value = 1.0
-    bsdf.inputs["Emission Color"].default_value = (*rgb, 1.0)
-    bsdf.inputs["Emission Strength"].default_value = strength
-    return m
 
 
 # An 8x8 checker, 64 px, saved beside the models (sRGB PNG).
@@ -115,7 +91,4 @@ bpy.ops.wm.obj_export(filepath=os.path.join(out, "room.obj"), export_materials=T
                       forward_axis="NEGATIVE_Z", up_axis="Y")
 
 if spp > 0:
-    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "bench", "cycles"))
-    from cycles_common import render_exr
-
     render_exr(scene, os.path.join(out, "room_cycles.exr"), spp, bounces=16)

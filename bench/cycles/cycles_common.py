@@ -1,4 +1,5 @@
-"""Cycles settings that make its image the estimate Penumbra's path tracer makes: plain path
+"""What the Blender scripts share: the diffuse and emissive materials they author, and the
+Cycles settings that make its image the estimate Penumbra's path tracer makes: plain path
 tracing (no denoising, no adaptive sampling, no clamping, no light threshold), a box pixel
 filter one pixel wide (Penumbra's; Cycles' default is Blackman-Harris 1.5 px), linear 32-bit
 EXR with the Standard view transform (nothing of AgX/Filmic reaches the file), and the seed.
@@ -6,6 +7,32 @@ EXR with the Standard view transform (nothing of AgX/Filmic reaches the file), a
 Used by `assets/models/make_room.py` and `bench/cycles/env_scene.py` (bpy 4.5 from PyPI).
 """
 import bpy
+
+
+def diffuse(name, rgb, image=None):
+    """A Principled BSDF with no specular layer (roughness 1), base colour `rgb` or the image
+    `image`: what the glTF exporter writes as base colour only and the OBJ exporter as Kd, and
+    a Lambertian lobe in Cycles."""
+    m = bpy.data.materials.new(name)
+    m.use_nodes = True
+    bsdf = m.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (*rgb, 1.0)
+    bsdf.inputs["Roughness"].default_value = 1.0
+    bsdf.inputs["Specular IOR Level"].default_value = 0.0
+    if image is not None:
+        tex = m.node_tree.nodes.new("ShaderNodeTexImage")
+        tex.image = image
+        m.node_tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+    return m
+
+
+def emitter(name, rgb, strength):
+    """A black `diffuse` material emitting `rgb` × `strength` (both exporters read it)."""
+    m = diffuse(name, (0.0, 0.0, 0.0))
+    bsdf = m.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Emission Color"].default_value = (*rgb, 1.0)
+    bsdf.inputs["Emission Strength"].default_value = strength
+    return m
 
 
 def render_exr(scene, path, spp, seed=0, bounces=64):

@@ -25,7 +25,7 @@ import numpy as np
 from mathutils import Vector
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from cycles_common import render_exr  # noqa: E402
+from cycles_common import diffuse, emitter, render_exr  # noqa: E402
 
 argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
 
@@ -67,26 +67,6 @@ scene.render.image_settings.file_format = "OPEN_EXR"
 scene.render.image_settings.color_mode = "RGB"
 scene.render.image_settings.color_depth = "32"
 img.save_render(env_path, scene=scene)
-
-
-def diffuse(name, rgb):
-    # Principled with no specular layer: what the glTF exporter writes as base colour only,
-    # and the same Lambertian lobe in Cycles as a Diffuse BSDF.
-    m = bpy.data.materials.new(name)
-    m.use_nodes = True
-    bsdf = m.node_tree.nodes["Principled BSDF"]
-    bsdf.inputs["Base Color"].default_value = (*rgb, 1.0)
-    bsdf.inputs["Roughness"].default_value = 1.0
-    bsdf.inputs["Specular IOR Level"].default_value = 0.0
-    return m
-
-
-def emitter(name, rgb, strength):
-    m = diffuse(name, (0.0, 0.0, 0.0))
-    bsdf = m.node_tree.nodes["Principled BSDF"]
-    bsdf.inputs["Emission Color"].default_value = (*rgb, 1.0)
-    bsdf.inputs["Emission Strength"].default_value = strength
-    return m
 
 
 def place(obj, name, material):
