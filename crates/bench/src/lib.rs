@@ -5,9 +5,10 @@
 //!   rung against the reference, `convergence.csv` + `convergence.png` (log-log error against
 //!   time) and the fitted slopes; the cost of each sampler's generator and the error each
 //!   reaches in the same time (`samplers.csv`); the cost of each effect on and off (`effects.csv`).
-//! * `penumbra bench --peers KIT --out DIR`: the peers scenes (P1-P3) against the kit's
+//! * `penumbra bench --peers KIT --out DIR`: the peers scenes against the kit's
 //!   references, time to 1 % / 5 % relative RMSE, in the kit's JSON row format (`bench/peers.sh`
-//!   puts Mitsuba's rows beside them).
+//!   puts Mitsuba's rows beside them): a uniform spp ladder, and with `--peers-noise X` adaptive
+//!   renders as `render --noise X` makes them.
 //! * `penumbra bench --interactive SCENE`: spp/s of the progressive renderer and the latency of
 //!   the first coarse preview after a restart.
 #![forbid(unsafe_code)]
@@ -15,6 +16,7 @@
 mod plot;
 
 use anyhow::{Context, Result, bail};
+use penumbra_core::adaptive::{AdaptiveTarget, DEFAULT_MIN_SPP, render_adaptive};
 use penumbra_core::image_io::{read_exr, write_exr};
 use penumbra_core::metrics::{ErrorMetrics, compare, log_log_slope, time_to_error};
 use penumbra_core::sampling::PixelSampler;
@@ -90,6 +92,14 @@ pub struct BenchArgs {
     /// Spp ladder for `--peers`.
     #[arg(long, value_delimiter = ',', default_value = "16,64,256")]
     pub peers_spp: Vec<u32>,
+    /// With `--peers`: also render each scene adaptively (`render --noise X`) to each of these
+    /// targets; rows with config `penumbra:SAMPLER:adaptive:X` and their mean spp.
+    #[arg(long, value_delimiter = ',')]
+    pub peers_noise: Vec<f64>,
+    /// `--peers-noise` for the path-traced scenes (their noise is ten times higher at equal
+    /// time; default: the `--peers-noise` targets).
+    #[arg(long, value_delimiter = ',')]
+    pub peers_noise_path: Vec<f64>,
     /// Measure the progressive renderer instead (spp/s, time to the first preview).
     #[arg(long)]
     pub interactive: bool,
@@ -147,6 +157,11 @@ fn validate(a: &BenchArgs) -> Result<()> {
     for (option, list) in [("--ladder", &a.ladder), ("--peers-spp", &a.peers_spp)] {
         if let Some(v) = list.iter().find(|&&v| !spp_ok(v)) {
             bail!("{option}: every spp must be in 1..={MAX_BENCH_SPP}, got {v}");
+        }
+    }
+    for (option, list) in [("--peers-noise", &a.peers_noise), ("--peers-noise-path", &a.peers_noise_path)] {
+        if let Some(x) = list.iter().find(|x| !(x.is_finite() && **x > 0.0)) {
+            bail!("{option}: every target must be a positive number, e.g. 0.004, got {x}");
         }
     }
     if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 3600.0) {
@@ -753,37 +768,37 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
     let threads = penumbra_cli::threads_option(a.threads)?;
     let mut rows = Vec::new();
     let mut md = format!(
-        "machine: {}\n\n| scene | sampler | spp | render_s | M samples/s | M rays/s | rel_rmse | rel_rmse_c | block bias max | t@1% [s] | t@5% [s] | load |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "machine: {}\n\n| scene | config | spp | render_s | M samples/s | M rays/s | rel_rmse | rel_rmse_c | block bias max | t@1% [s] | t@5% [s] | load |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         machine()
     );
     let names = if a.peers_scenes.is_empty() { kit_scenes(kit)? } else { a.peers_scenes.clone() };
     if names.is_empty() {
         bail!("{}: no scenes/*.json with a refs/<name>_ref.exr", kit.display());
     }
+    let top_spp = a.peers_spp.iter().copied().max();
     for name in &names {
         let path = kit.join("scenes").join(format!("{name}.json"));
         let scene = Scene::load_with(&path, &MeshCache::default())?;
         let s = RenderSettings { sampler, ..RenderSettings::from_scene(&scene) };
         let r = read_exr(&kit.join("refs").join(format!("{name}_ref.exr")))?;
         let var = read_exr(&kit.join("refs").join(format!("{name}_ref_var.exr")))?;
-        // Warm-up render with another seed, excluded (as the kit does for Mitsuba).
-        let _ = render_range(&scene, &RenderSettings { seed: s.seed + 1_000_003, ..s }, 0..4, threads, None);
-        for &spp in &a.peers_spp {
+        // One row: a render, its error against the reference, its time to 1 % and 5 %; the
+        // image is kept when `keep` (the top of the ladder, and every adaptive render).
+        let mut row = |config: String, keep: bool, run: &dyn Fn() -> (Film, Stats)| -> Result<()> {
             let load_before = load1();
             let t0 = Instant::now();
-            let (film, st) = render_range(&scene, &s, 0..spp, threads, None);
+            let (film, st) = run();
             let secs = t0.elapsed().as_secs_f64();
             let load_after = load1();
+            let spp = film.count.iter().map(|&c| f64::from(c)).sum::<f64>() / film.count.len().max(1) as f64;
             let rgb = film.to_rgb();
             let m = compare(&rgb, &r.rgb, Some(&var.rgb));
             let b = penumbra_core::metrics::block_bias(&rgb, &r.rgb, s.width, s.height, 16);
             let (t1, t5) =
                 (time_to_error(secs, m.mse_c, m.mean_ref, 0.01), time_to_error(secs, m.mse_c, m.mean_ref, 0.05));
+            let (msps, mrps) = (st.samples as f64 / secs / 1e6, st.rays() as f64 / secs / 1e6);
             println!(
-                "{name:<13} {:<11} {spp:>5} spp {secs:7.3} s  {:.2} M samples/s {:.2} M rays/s  rel_rmse {:.5} rel_rmse_c {:.5}  blocks max {:.4}  t@1% {} s  t@5% {} s  load {load_before:.1}/{load_after:.1}",
-                sampler.name(),
-                st.samples as f64 / secs / 1e6,
-                st.rays() as f64 / secs / 1e6,
+                "{name:<13} {config:<26} {spp:>7.1} spp {secs:7.3} s  {msps:.2} M samples/s {mrps:.2} M rays/s  rel_rmse {:.5} rel_rmse_c {:.5}  blocks max {:.4}  t@1% {} s  t@5% {} s  load {load_before:.1}/{load_after:.1}",
                 m.rel_rmse,
                 m.rel_rmse_c,
                 b.rel_diff_max_abs,
@@ -792,21 +807,19 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
             );
             let _ = writeln!(
                 md,
-                "| {name} | {} | {spp} | {secs:.3} | {:.2} | {:.2} | {:.5} | {:.5} | {:.4} | {} | {} | {load_before:.1}/{load_after:.1} |",
-                sampler.name(),
-                st.samples as f64 / secs / 1e6,
-                st.rays() as f64 / secs / 1e6,
+                "| {name} | {config} | {spp:.1} | {secs:.3} | {msps:.2} | {mrps:.2} | {:.5} | {:.5} | {:.4} | {} | {} | {load_before:.1}/{load_after:.1} |",
                 m.rel_rmse,
                 m.rel_rmse_c,
                 b.rel_diff_max_abs,
                 fmt_t(t1),
                 fmt_t(t5)
             );
-            if spp == *a.peers_spp.iter().max().unwrap_or(&spp) {
-                write_exr(&a.out.join(format!("{name}_penumbra_{spp}.exr")), s.width, s.height, &rgb, &[])?;
+            if keep {
+                let file = config.trim_start_matches("penumbra:").replace(':', "_");
+                write_exr(&a.out.join(format!("{name}_penumbra_{file}_{spp:.0}.exr")), s.width, s.height, &rgb, &[])?;
             }
             rows.push(serde_json::json!({
-                "scene": name, "config": format!("penumbra:{}", sampler.name()), "spp": spp,
+                "scene": name, "config": config, "spp": spp,
                 "render_s": secs, "samples_per_s": st.samples as f64 / secs, "rays_per_s": st.rays() as f64 / secs,
                 "load1_before": load_before, "load1_after": load_after,
                 "rmse": m.rmse, "rel_rmse": m.rel_rmse, "relmse": m.relmse, "mean_test": m.mean_test, "mean_ref": m.mean_ref,
@@ -814,6 +827,28 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
                 "block_rel_diff_max_abs": b.rel_diff_max_abs, "block_rel_diff_rms": b.rel_diff_rms,
                 "t_to_1pct": t1, "t_to_5pct": t5, "threads": threads,
             }));
+            Ok(())
+        };
+        // Warm-up render with another seed, excluded (as the kit does for Mitsuba).
+        let _ = render_range(&scene, &RenderSettings { seed: s.seed + 1_000_003, ..s }, 0..4, threads, None);
+        let uniform = format!("penumbra:{}", sampler.name());
+        for &spp in &a.peers_spp {
+            row(uniform.clone(), Some(spp) == top_spp, &|| render_range(&scene, &s, 0..spp, threads, None))?;
+        }
+        let path_traced = s.integrator == penumbra_core::IntegratorKind::Path;
+        let noises = if path_traced && !a.peers_noise_path.is_empty() { &a.peers_noise_path } else { &a.peers_noise };
+        for &noise in noises {
+            if !penumbra_core::integrator::pass::PassPlan::new(&scene, &s).is_empty() {
+                println!("{name}: no adaptive rows: the {} integrator renders uniform passes", s.integrator.name());
+                break;
+            }
+            // As `render --noise X` without `--spp`.
+            let target =
+                AdaptiveTarget { rel_error: noise, min_spp: DEFAULT_MIN_SPP, max_spp: 1 << 20, deadline: None };
+            row(format!("{uniform}:adaptive:{noise}"), true, &|| {
+                let out = render_adaptive(&scene, &s, &target, threads);
+                (out.state.film, out.stats)
+            })?;
         }
     }
     let json = serde_json::json!({ "machine": machine(), "rows": rows });

@@ -180,3 +180,61 @@ fn a_closed_stdout_ends_the_command_without_a_panic() {
     assert!(!stderr.contains("panicked") && out.status.code() != Some(101), "{:?} {stderr}", out.status);
     assert!(penumbra_core::image_io::read_exr(&exr).is_ok(), "the image is written before the report");
 }
+
+#[test]
+fn the_peers_bench_puts_adaptive_rows_beside_the_uniform_ladder() {
+    // A one-scene kit: a public-kit-style scene at 64x48 and a reference rendered here.
+    let dir = scratch();
+    let kit = tmp(&dir, "kit");
+    std::fs::create_dir_all(kit.join("scenes")).unwrap();
+    std::fs::create_dir_all(kit.join("refs")).unwrap();
+    let scene = std::fs::read_to_string(repo("bench/variants/V2_small_light.json"))
+        .unwrap()
+        .replacen("\"width\": 320", "\"width\": 64", 1)
+        .replacen("\"height\": 240", "\"height\": 48", 1);
+    assert!(scene.contains("\"width\": 64") && scene.contains("\"height\": 48"));
+    let scene_path = kit.join("scenes/V2.json");
+    std::fs::write(&scene_path, scene).unwrap();
+    let reference = kit.join("refs/V2_ref.exr");
+    let status = bin()
+        .args(["render", scene_path.to_str().unwrap(), "--spp", "256", "--seed", "99", "-q"])
+        .args(["--exr", reference.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let zeros = vec![0.0f32; 64 * 48 * 3];
+    penumbra_core::image_io::write_exr(&kit.join("refs/V2_ref_var.exr"), 64, 48, &zeros, &[]).unwrap();
+
+    let out = tmp(&dir, "out");
+    let run = bin()
+        .args(["bench", "--peers", kit.to_str().unwrap(), "--peers-spp", "4,16", "--peers-noise", "0.05"])
+        .args(["--threads", "2", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("penumbra_peers.json")).unwrap()).unwrap();
+    let rows = json["rows"].as_array().unwrap();
+    let configs: Vec<(&str, f64)> =
+        rows.iter().map(|r| (r["config"].as_str().unwrap(), r["spp"].as_f64().unwrap())).collect();
+    assert_eq!(
+        configs[..2],
+        [("penumbra:sobol", 4.0), ("penumbra:sobol", 16.0)],
+        "the uniform ladder comes first, at exactly its spp: {configs:?}"
+    );
+    assert_eq!(configs.len(), 3, "{configs:?}");
+    let (config, mean_spp) = configs[2];
+    assert_eq!(config, "penumbra:sobol:adaptive:0.05");
+    // The first adaptive round gives every pixel 16 samples; later rounds only add.
+    assert!(mean_spp >= 16.0, "mean spp {mean_spp}");
+    for r in rows {
+        let e = r["rel_rmse_c"].as_f64().unwrap();
+        assert!(e.is_finite() && e > 0.0 && e < 1.0, "{r}");
+        assert!(r["t_to_1pct"].as_f64().unwrap() > 0.0, "{r}");
+    }
+    assert!(out.join("V2_penumbra_sobol_16.exr").is_file());
+    assert!(std::fs::read_dir(&out).unwrap().any(|e| {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        name.starts_with("V2_penumbra_sobol_adaptive_0.05_") && name.ends_with(".exr")
+    }));
+}

@@ -228,9 +228,15 @@ fn option_values_are_checked_by_name() {
     refused(&render(&s, &["--out", &png, "--threads", "18446744073709551615"]), &["--threads", "1..=1024"]);
     refused(&render(&s, &["--out", &png, "--threads", "0"]), &["--threads"]);
     let bench_out = d.p("bench");
-    for (opt, value) in
-        [("--ref-spp", "0"), ("--seconds", "nan"), ("--seconds", "0"), ("--ladder", "4,0"), ("--threads", "0")]
-    {
+    for (opt, value) in [
+        ("--ref-spp", "0"),
+        ("--seconds", "nan"),
+        ("--seconds", "0"),
+        ("--ladder", "4,0"),
+        ("--threads", "0"),
+        ("--peers-noise", "0"),
+        ("--peers-noise-path", "nan"),
+    ] {
         refused(&run(&["bench", &s, "--out", &bench_out, opt, value]), &[opt]);
     }
     assert!(!Path::new(&bench_out).exists(), "bench created its folder before checking its options");
