@@ -8,12 +8,14 @@ use penumbra_core::interaction::Ray;
 use penumbra_core::shape::Shape;
 use penumbra_core::{Scene, Stats};
 use std::path::PathBuf;
+use tempfile::TempDir;
 
 /// A glTF file of a floor (y = 0) under a leaf (y = 1), both 2 × 2 with u along x, the leaf of
 /// material `leaf` (JSON), beside `leaf.png`: RGBA, alpha 0 in the left texel, 1 in the right.
-fn leaf_over_floor(name: &str, leaf: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("penumbra-alpha-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
+/// The files live in the returned scratch folder, removed when it is dropped.
+fn leaf_over_floor(name: &str, leaf: &str) -> (TempDir, PathBuf) {
+    let scratch = tempfile::Builder::new().prefix(&format!("penumbra-alpha-{name}-")).tempdir().expect("temp dir");
+    let dir = scratch.path();
     let mut img = image::RgbaImage::new(2, 1);
     img.put_pixel(0, 0, image::Rgba([40, 200, 40, 0]));
     img.put_pixel(1, 0, image::Rgba([40, 200, 40, 255]));
@@ -55,7 +57,7 @@ fn leaf_over_floor(name: &str, leaf: &str) -> PathBuf {
     );
     let path = dir.join(format!("{name}.gltf"));
     std::fs::write(&path, json).expect("gltf");
-    path
+    (scratch, path)
 }
 
 /// Height of the first surface a ray straight down at x meets, if any.
@@ -76,7 +78,8 @@ const TEXTURED: &str = r#"{"name": "leaf", "alphaMode": "MASK", "alphaCutoff": 0
 
 #[test]
 fn rays_pass_through_a_cut_out_and_stop_where_it_is_covered() {
-    let scene = Scene::load(&leaf_over_floor("mask", TEXTURED)).expect("scene");
+    let (_dir, gltf) = leaf_over_floor("mask", TEXTURED);
+    let scene = Scene::load(&gltf).expect("scene");
     // Left of the middle, the leaf's coverage is below ½: the floor is seen and lit.
     assert_eq!(first_hit_height(&scene, -0.9), Some(0.0));
     assert!(!shadowed(&scene, -0.9));
@@ -91,7 +94,8 @@ fn rays_pass_through_a_cut_out_and_stop_where_it_is_covered() {
 #[test]
 fn blend_is_drawn_as_a_mask_with_a_note() {
     let blend = TEXTURED.replace(r#""alphaMode": "MASK", "alphaCutoff": 0.5"#, r#""alphaMode": "BLEND""#);
-    let scene = Scene::load(&leaf_over_floor("blend", &blend)).expect("scene");
+    let (_dir, gltf) = leaf_over_floor("blend", &blend);
+    let scene = Scene::load(&gltf).expect("scene");
     assert_eq!(first_hit_height(&scene, -0.9), Some(0.0));
     assert_eq!(first_hit_height(&scene, 0.9), Some(1.0));
     assert!(scene.notes.iter().any(|n| n.contains("BLEND") && n.contains("MASK")), "{:?}", scene.notes);
@@ -100,24 +104,27 @@ fn blend_is_drawn_as_a_mask_with_a_note() {
 #[test]
 fn a_material_cut_away_everywhere_has_no_triangles_and_opaque_ones_cost_nothing() {
     let gone = r#"{"name": "leaf", "alphaMode": "MASK", "pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 0.2]}}"#;
-    let scene = Scene::load(&leaf_over_floor("gone", gone)).expect("scene");
+    let (_gone_dir, gltf) = leaf_over_floor("gone", gone);
+    let scene = Scene::load(&gltf).expect("scene");
     let triangles = scene.accel.primitives().iter().filter(|p| matches!(p.shape, Shape::Triangle { .. })).count();
     assert_eq!(triangles, 2, "the floor's two triangles only");
     assert_eq!(first_hit_height(&scene, 0.9), Some(0.0));
     // Opaque (the default mode): the leaf's texture is a colour, the mesh stays in world space.
     let opaque = r#"{"name": "leaf", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}"#;
-    let scene = Scene::load(&leaf_over_floor("opaque", opaque)).expect("scene");
+    let (_opaque_dir, gltf) = leaf_over_floor("opaque", opaque);
+    let scene = Scene::load(&gltf).expect("scene");
     assert!(scene.accel.instances().0.is_empty());
     assert_eq!(first_hit_height(&scene, -0.9), Some(1.0));
 }
 
-/// An emissive leaf, cut out or not (`mode`).
-fn glowing_leaf(name: &str, mode: &str) -> Scene {
+/// An emissive leaf, cut out or not (`mode`), with the scratch folder its files are in.
+fn glowing_leaf(name: &str, mode: &str) -> (TempDir, Scene) {
     let leaf = format!(
         r#"{{"name": "leaf", {mode} "emissiveFactor": [1, 1, 1],
             "pbrMetallicRoughness": {{"baseColorTexture": {{"index": 0}}}}}}"#
     );
-    Scene::load(&leaf_over_floor(name, &leaf)).expect("scene")
+    let (dir, gltf) = leaf_over_floor(name, &leaf);
+    (dir, Scene::load(&gltf).expect("scene"))
 }
 
 fn mesh_light(scene: &Scene) -> &penumbra_core::light::MeshLight {
@@ -130,8 +137,8 @@ fn mesh_light(scene: &Scene) -> &penumbra_core::light::MeshLight {
 #[test]
 fn an_emitter_emits_only_where_its_cut_out_leaves_it() {
     use penumbra_core::light::LightFrom;
-    let cut = glowing_leaf("glow-cut", r#""alphaMode": "MASK", "alphaCutoff": 0.5,"#);
-    let whole = glowing_leaf("glow-whole", "");
+    let (_cut_dir, cut) = glowing_leaf("glow-cut", r#""alphaMode": "MASK", "alphaCutoff": 0.5,"#);
+    let (_whole_dir, whole) = glowing_leaf("glow-whole", "");
     let (lc, lw) = (mesh_light(&cut), mesh_light(&whole));
     // The left half is cut out (coverage crosses ½ at x = 0): half the power, for light
     // selection and photon counts.

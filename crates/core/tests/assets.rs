@@ -16,6 +16,11 @@ fn model(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/models").join(name)
 }
 
+/// A test's scratch folder, removed when it is dropped.
+fn scratch(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new().prefix(&format!("penumbra-{name}-")).tempdir().unwrap()
+}
+
 fn toml_scene(text: &str) -> Result<Scene, penumbra_core::SceneError> {
     Scene::from_toml(text, &model("inline.toml"), &MeshCache::default())
 }
@@ -291,8 +296,8 @@ fn a_mesh_placed_many_times_is_stored_once_and_hit_as_if_copied() {
 
 #[test]
 fn a_changed_texture_changes_the_scene_hash() {
-    let dir = std::env::temp_dir().join(format!("penumbra-assets-hash-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = scratch("assets-hash");
+    let dir = tmp.path();
     for f in ["crate.obj", "crate.mtl", "checker.png", "glow.png"] {
         std::fs::copy(model(f), dir.join(f)).unwrap();
     }
@@ -308,13 +313,12 @@ fn a_changed_texture_changes_the_scene_hash() {
     assert_eq!(before, hash(), "the hash is a function of the files");
     std::fs::copy(model("glow.png"), dir.join("checker.png")).unwrap();
     assert_ne!(before, hash(), "partials of the old texture must not merge with the new");
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn jpeg_textures_and_environment_maps_are_decoded_from_srgb() {
-    let dir = std::env::temp_dir().join(format!("penumbra-jpeg-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = scratch("jpeg");
+    let dir = tmp.path();
     // A uniform colour survives JPEG's compression to within a level or two.
     let (r, g, b) = (200u8, 120u8, 40u8);
     image::RgbImage::from_pixel(16, 16, image::Rgb([r, g, b])).save(dir.join("paint.jpg")).unwrap();
@@ -385,8 +389,8 @@ fn crc32(bytes: &[u8]) -> u32 {
 
 #[test]
 fn broken_gltf_files_and_huge_textures_are_clear_errors() {
-    let dir = std::env::temp_dir().join(format!("penumbra-broken-gltf-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = scratch("broken-gltf");
+    let dir = tmp.path();
     // A truncated GLB.
     let glb = std::fs::read(model("lamp.glb")).unwrap();
     std::fs::write(dir.join("cut.glb"), &glb[..200]).unwrap();

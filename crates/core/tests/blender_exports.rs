@@ -10,10 +10,9 @@ use penumbra_core::interaction::Ray;
 use penumbra_core::{MeshCache, Scene, Stats};
 use std::path::{Path, PathBuf};
 
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("penumbra-blender-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A test's scratch folder, removed when it is dropped.
+fn scratch(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new().prefix(&format!("penumbra-blender-{name}-")).tempdir().unwrap()
 }
 
 /// A unit quad in z = 0 (x, y in [0, 1]), facing +z, with uv = (x, 1 − y) and a material whose
@@ -71,12 +70,13 @@ fn albedo_at(s: &Scene, x: f32, y: f32) -> Vec3A {
 
 #[test]
 fn texture_names_with_percent_escapes_load_and_bad_escapes_are_errors() {
-    let d = dir("uri");
-    let path = quad_file(&d, "wood grain.png", "wood%20grain.png", "", "");
+    let tmp = scratch("uri");
+    let d = tmp.path();
+    let path = quad_file(d, "wood grain.png", "wood%20grain.png", "", "");
     let s = Scene::load(&path).expect("a texture named with %20 loads");
     assert_eq!(s.textures.len(), 1);
     for bad in ["wood%2", "wood%zz.png", "wood%FF.png"] {
-        let path = quad_file(&d, "plain.png", bad, "", "");
+        let path = quad_file(d, "plain.png", bad, "", "");
         let e = Scene::load(&path).err().expect(bad).to_string();
         assert!(e.contains("quad.gltf") && e.contains(&format!("URI `{bad}`")), "{e}");
     }
@@ -84,8 +84,9 @@ fn texture_names_with_percent_escapes_load_and_bad_escapes_are_errors() {
 
 #[test]
 fn khr_texture_transform_moves_the_coordinates_as_blender_means_it() {
-    let d = dir("uvt");
-    let plain = Scene::load(&quad_file(&d, "t.png", "t.png", "", "")).unwrap();
+    let tmp = scratch("uvt");
+    let d = tmp.path();
+    let plain = Scene::load(&quad_file(d, "t.png", "t.png", "", "")).unwrap();
     let t = &plain.textures[0];
     // Texel centres: uv (x, 1 − y) on the quad; without a transform the hit's texel is uv's.
     let (x, y) = (0.125, 0.625);
@@ -100,7 +101,7 @@ fn khr_texture_transform_moves_the_coordinates_as_blender_means_it() {
             offset[0], offset[1], scale[0], scale[1]
         );
         let used = r#", "extensionsUsed": ["KHR_texture_transform", "KHR_materials_specular"]"#;
-        let s = Scene::load(&quad_file(&d, "t.png", "t.png", &ext, used)).unwrap();
+        let s = Scene::load(&quad_file(d, "t.png", "t.png", &ext, used)).unwrap();
         let uv = Vec2::new(x, 1.0 - y) * Vec2::from_array(scale);
         let (sn, c) = r.sin_cos();
         let want = Vec2::from_array(offset) + Vec2::new(c * uv.x + sn * uv.y, -sn * uv.x + c * uv.y);
@@ -112,8 +113,9 @@ fn khr_texture_transform_moves_the_coordinates_as_blender_means_it() {
 
 #[test]
 fn a_models_camera_gives_the_image_its_aspect_and_orthographic_cameras_are_named() {
-    let d = dir("cam");
-    let path = quad_file(&d, "t.png", "t.png", "", "");
+    let tmp = scratch("cam");
+    let d = tmp.path();
+    let path = quad_file(d, "t.png", "t.png", "", "");
     let s = Scene::load_model(&path, &MeshCache::default(), None).unwrap();
     assert_eq!((s.desc.render.width, s.desc.render.height), (270, 360), "aspect 0.75 at the default height");
     let notes = s.notes.join("\n");
@@ -122,10 +124,11 @@ fn a_models_camera_gives_the_image_its_aspect_and_orthographic_cameras_are_named
 
 #[test]
 fn a_required_extension_penumbra_does_not_read_is_named() {
-    let d = dir("draco");
+    let tmp = scratch("draco");
+    let d = tmp.path();
     let used =
         r#", "extensionsUsed": ["KHR_draco_mesh_compression"], "extensionsRequired": ["KHR_draco_mesh_compression"]"#;
-    let e = Scene::load(&quad_file(&d, "t.png", "t.png", "", used)).err().expect("Draco").to_string();
+    let e = Scene::load(&quad_file(d, "t.png", "t.png", "", used)).err().expect("Draco").to_string();
     assert!(e.contains("quad.gltf") && e.contains("requires the extension `KHR_draco_mesh_compression`"), "{e}");
     assert!(e.contains("without Draco compression"), "{e}");
 }
@@ -169,11 +172,12 @@ fn coloured_quad(d: &Path, colours: bool, shared: bool) -> PathBuf {
 
 #[test]
 fn vertex_colours_multiply_the_base_colour_where_they_are_interpolated() {
-    let d = dir("colours");
-    let plain = Scene::load(&coloured_quad(&d, false, false)).unwrap();
+    let tmp = scratch("colours");
+    let d = tmp.path();
+    let plain = Scene::load(&coloured_quad(d, false, false)).unwrap();
     assert!(!plain.features.hit_lookups, "a file without colours or textures looks nothing up per hit");
     for shared in [false, true] {
-        let s = Scene::load(&coloured_quad(&d, true, shared)).unwrap();
+        let s = Scene::load(&coloured_quad(d, true, shared)).unwrap();
         assert!(s.notes.iter().all(|n| !n.contains("COLOR_0")), "{:?}", s.notes);
         // Barycentric weights of the first triangle (corners 0, 1, 2) at these points.
         for (x, y, w) in [(0.75, 0.25, [0.25, 0.5, 0.25]), (0.9, 0.1, [0.1, 0.8, 0.1]), (0.5, 0.4, [0.5, 0.1, 0.4])] {

@@ -173,10 +173,8 @@ fn environment_photons_carry_its_power_in_expectation() {
     assert_eq!(EnvironmentLight::new(w, h, &rgb, 1.0, 0.0).unwrap().power(), Vec3A::ZERO);
 }
 
-/// A scene of a floor and a wall under the coloured map, written as an EXR beside it.
-fn room_under_exr_map(integrator: &str) -> Scene {
-    let dir = std::env::temp_dir().join(format!("penumbra-env-exr-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+/// A scene of a floor and a wall under the coloured map, written as an EXR beside it in `dir`.
+fn room_under_exr_map(dir: &std::path::Path, integrator: &str) -> Scene {
     let (w, h, rgb) = coloured();
     penumbra_core::image_io::write_exr(&dir.join("sky.exr"), w as u32, h as u32, &rgb, &[]).unwrap();
     let text = format!(
@@ -194,7 +192,9 @@ fn room_under_exr_map(integrator: &str) -> Scene {
 #[test]
 fn an_exr_map_emits_photons_and_the_photon_integrator_sees_its_indirect_light() {
     use penumbra_core::photon::{PhotonMap, PhotonSetup};
-    let scene = room_under_exr_map("photon");
+    // The maps' scratch folder, removed at the end of the test.
+    let tmp = tempfile::Builder::new().prefix("penumbra-env-exr-").tempdir().unwrap();
+    let scene = room_under_exr_map(tmp.path(), "photon");
     let env = scene.environment.map(|i| &scene.lights[i as usize]).expect("the map is a light");
     let power = env.power();
     let s = penumbra_core::RenderSettings::from_scene(&scene);
@@ -209,8 +209,8 @@ fn an_exr_map_emits_photons_and_the_photon_integrator_sees_its_indirect_light() 
         let (film, _) = common::render(scene, spp, penumbra_core::SamplerKind::Sobol, 2);
         (0..16 * 12).map(|i| f64::from(film.mean(i).y)).sum::<f64>() / (16.0 * 12.0)
     };
-    let (photon, path) = (mean(&scene, 64), mean(&room_under_exr_map("path"), 512));
-    let direct_only = mean(&room_under_exr_map("distributed"), 64);
+    let (photon, path) = (mean(&scene, 64), mean(&room_under_exr_map(tmp.path(), "path"), 512));
+    let direct_only = mean(&room_under_exr_map(tmp.path(), "distributed"), 64);
     eprintln!("room under an EXR map, mean green: photon {photon:.5}, path {path:.5}, distributed {direct_only:.5}");
     assert!((photon - path).abs() < 0.02 * path, "photon {photon} vs path {path}");
     assert!(path - direct_only > 0.05 * path, "the scene has indirect light: {direct_only} vs {path}");

@@ -7,15 +7,17 @@ use penumbra_core::accel::Owner;
 use penumbra_core::interaction::Ray;
 use penumbra_core::{Scene, Stats};
 use std::path::PathBuf;
+use tempfile::TempDir;
 
 /// A tetrahedron with vertex normals on a floor, placed by three nodes (one moved, one turned,
 /// one scaled and mirrored): `shared` makes the nodes use one mesh, else each its own copy.
 /// (Under a non-uniform scale the two differ by more than rounding in their shading normals: a
 /// copy normalises each vertex normal after the transform, an instance interpolates first.)
-fn tetras(shared: bool) -> PathBuf {
+/// The files live in the returned scratch folder, removed when it is dropped.
+fn tetras(shared: bool) -> (TempDir, PathBuf) {
     let name = if shared { "shared" } else { "copies" };
-    let dir = std::env::temp_dir().join(format!("penumbra-gltf-inst-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::Builder::new().prefix(&format!("penumbra-gltf-inst-{name}-")).tempdir().unwrap();
+    let dir = scratch.path();
     let v = [[0.0f32, 1.0, 0.0], [-0.8, 0.0, 0.5], [0.8, 0.0, 0.5], [0.0, 0.0, -0.9]];
     let mut bin = Vec::new();
     for p in v {
@@ -75,13 +77,14 @@ fn tetras(shared: bool) -> PathBuf {
     );
     let path = dir.join(format!("{name}.gltf"));
     std::fs::write(&path, json).unwrap();
-    path
+    (scratch, path)
 }
 
 #[test]
 fn a_mesh_of_several_nodes_is_stored_once_and_seen_as_copies() {
-    let shared = Scene::load(&tetras(true)).expect("shared");
-    let copies = Scene::load(&tetras(false)).expect("copies");
+    let ((_shared_dir, shared_gltf), (_copies_dir, copies_gltf)) = (tetras(true), tetras(false));
+    let shared = Scene::load(&shared_gltf).expect("shared");
+    let copies = Scene::load(&copies_gltf).expect("copies");
     let (instances, blases) = shared.accel.instances();
     assert_eq!((instances.len(), blases.len()), (3, 1), "one mesh, three placements");
     assert!(copies.accel.instances().0.is_empty(), "meshes of one node each are copied into world space");

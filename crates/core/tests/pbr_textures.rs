@@ -12,6 +12,7 @@ use penumbra_core::scene::gloss_n_of_roughness;
 use penumbra_core::{Scene, Stats};
 use std::borrow::Cow;
 use std::path::PathBuf;
+use tempfile::TempDir;
 
 /// A 2 × 1 linear PNG: the left texel `left`, the right one `right`.
 fn png(path: &std::path::Path, left: [u8; 3], right: [u8; 3]) {
@@ -22,15 +23,16 @@ fn png(path: &std::path::Path, left: [u8; 3], right: [u8; 3]) {
 }
 
 /// A glTF file of a 2 × 2 floor (y = 0, u along x from 0 at x = −1 to 1 at x = 1) with the
-/// material JSON `material`, beside `mr.png` and `tr.png`.
-fn floor(name: &str, material: &str) -> PathBuf {
+/// material JSON `material`, beside `mr.png` and `tr.png`, in the returned scratch folder
+/// (removed when it is dropped).
+fn floor(name: &str, material: &str) -> (TempDir, PathBuf) {
     floor_with(name, material, None)
 }
 
 /// [`floor`], with every vertex's `TANGENT` set to `tangent` if given.
-fn floor_with(name: &str, material: &str, tangent: Option<[f32; 4]>) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("penumbra-pbr-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
+fn floor_with(name: &str, material: &str, tangent: Option<[f32; 4]>) -> (TempDir, PathBuf) {
+    let scratch = tempfile::Builder::new().prefix(&format!("penumbra-pbr-{name}-")).tempdir().expect("temp dir");
+    let dir = scratch.path();
     // Left texel: metal (B = 1) of roughness 0.5 (G); right: dielectric of roughness 1.
     png(&dir.join("mr.png"), [0, 128, 255], [0, 255, 0]);
     // Left texel transmits, the right one does not.
@@ -85,7 +87,7 @@ fn floor_with(name: &str, material: &str, tangent: Option<[f32; 4]>) -> PathBuf 
     );
     let path = dir.join(format!("{name}.gltf"));
     std::fs::write(&path, json).expect("gltf");
-    path
+    (scratch, path)
 }
 
 /// The material a ray straight down onto the floor at x gets.
@@ -102,7 +104,7 @@ fn close(a: Vec3A, b: Vec3A) -> bool {
 
 #[test]
 fn metallic_roughness_textures_shape_the_lobes_per_hit() {
-    let file = floor(
+    let (_dir, file) = floor(
         "mr",
         r#"{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.6, 0.4, 1], "metallicFactor": 1, "roughnessFactor": 1,
             "metallicRoughnessTexture": {"index": 0}}}"#,
@@ -126,7 +128,7 @@ fn metallic_roughness_textures_shape_the_lobes_per_hit() {
 
 #[test]
 fn a_transmission_texture_makes_glass_where_it_reads_one() {
-    let file = floor(
+    let (_dir, file) = floor(
         "tr",
         r#"{"pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 0, "roughnessFactor": 0},
             "extensions": {"KHR_materials_transmission": {"transmissionFactor": 1, "transmissionTexture": {"index": 1}}}}"#,
@@ -143,7 +145,7 @@ fn a_transmission_texture_makes_glass_where_it_reads_one() {
 #[test]
 fn factors_without_textures_map_as_before_and_cost_nothing_per_hit() {
     // The same material without its texture: lobes from the factors at load, nothing per hit.
-    let file = floor(
+    let (_dir, file) = floor(
         "plain",
         r#"{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.6, 0.4, 1], "metallicFactor": 1, "roughnessFactor": 0.5}}"#,
     );
@@ -163,7 +165,7 @@ fn shading_normal_at(scene: &Scene, x: f32) -> Vec3A {
 
 #[test]
 fn a_normal_map_turns_the_shading_normal_in_the_tangent_frame() {
-    let file = floor(
+    let (_dir, file) = floor(
         "nm",
         r#"{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1]}, "normalTexture": {"index": 2}}"#,
     );
@@ -181,7 +183,7 @@ fn a_normal_map_turns_the_shading_normal_in_the_tangent_frame() {
     assert!((hit.surface.ng - Vec3A::Y).length() < 1e-6);
     assert_eq!(scene.accel.instances().0.len(), 1);
     // Its scale shrinks the tilt: scale 0 is the unmapped normal.
-    let flat = floor(
+    let (_flat_dir, flat) = floor(
         "nm0",
         r#"{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1]}, "normalTexture": {"index": 2, "scale": 0}}"#,
     );
@@ -194,19 +196,23 @@ fn a_normal_map_uses_the_files_tangents_where_it_has_them() {
     let nm = r#"{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1]}, "normalTexture": {"index": 2}}"#;
     let (s30, c30) = (0.5f32, 0.75f32.sqrt());
     // Tangents along +x with w = 1: the frame the triangles' coordinates give (B = N × T = −z).
-    let same = Scene::load(&floor_with("tan-x", nm, Some([1.0, 0.0, 0.0, 1.0]))).expect("floor");
-    let own = Scene::load(&floor("tan-none", nm)).expect("floor");
+    let (_same_dir, same_gltf) = floor_with("tan-x", nm, Some([1.0, 0.0, 0.0, 1.0]));
+    let same = Scene::load(&same_gltf).expect("floor");
+    let (_own_dir, own_gltf) = floor("tan-none", nm);
+    let own = Scene::load(&own_gltf).expect("floor");
     for x in [-0.9, 0.9] {
         assert!((shading_normal_at(&same, x) - shading_normal_at(&own, x)).length() < 1e-5);
     }
     // Tangents along +z: red (towards T) turns the normal towards +z, green (towards
     // B = N × T = +x) towards +x; w = −1 turns B over.
-    let turned = Scene::load(&floor_with("tan-z", nm, Some([0.0, 0.0, 1.0, 1.0]))).expect("floor");
+    let (_turned_dir, turned_gltf) = floor_with("tan-z", nm, Some([0.0, 0.0, 1.0, 1.0]));
+    let turned = Scene::load(&turned_gltf).expect("floor");
     let n = shading_normal_at(&turned, -0.9);
     assert!((n - Vec3A::new(0.0, c30, s30)).length() < 0.01, "{n}");
     let n = shading_normal_at(&turned, 0.9);
     assert!((n - Vec3A::new(s30, c30, 0.0)).length() < 0.01, "{n}");
-    let flipped = Scene::load(&floor_with("tan-zw", nm, Some([0.0, 0.0, 1.0, -1.0]))).expect("floor");
+    let (_flipped_dir, flipped_gltf) = floor_with("tan-zw", nm, Some([0.0, 0.0, 1.0, -1.0]));
+    let flipped = Scene::load(&flipped_gltf).expect("floor");
     let n = shading_normal_at(&flipped, 0.9);
     assert!((n - Vec3A::new(-s30, c30, 0.0)).length() < 0.01, "{n}");
 }

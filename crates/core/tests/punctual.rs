@@ -10,6 +10,7 @@ use penumbra_core::photon::{PhotonMap, PhotonSetup};
 use penumbra_core::{MeshCache, RenderSettings, SamplerKind, Scene, render_range};
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
+use tempfile::TempDir;
 
 /// Spot: 683·10 cd at (0, 2, 0) pointing down, cones of 20° and 40°.
 const SPOT_I: f64 = 10.0;
@@ -23,10 +24,10 @@ const SUN_DEG: f32 = 30.0;
 const KD: f64 = 0.8;
 
 /// Writes a glTF file of an 8 × 8 floor (y = 0, no specular layer) and the lights asked for
-/// into a fresh folder, and returns its path.
-fn write_gltf(name: &str, spot: bool, sun: bool) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("penumbra-punctual-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
+/// into a fresh scratch folder, and returns the folder (removed when it is dropped) and the path.
+fn write_gltf(name: &str, spot: bool, sun: bool) -> (TempDir, PathBuf) {
+    let scratch = tempfile::Builder::new().prefix(&format!("penumbra-punctual-{name}-")).tempdir().expect("temp dir");
+    let dir = scratch.path();
     let mut bin = Vec::new();
     for p in [[-4.0f32, 0.0, -4.0], [4.0, 0.0, -4.0], [4.0, 0.0, 4.0], [-4.0, 0.0, 4.0]] {
         for c in p {
@@ -88,7 +89,7 @@ fn write_gltf(name: &str, spot: bool, sun: bool) -> PathBuf {
     );
     let path = dir.join(format!("{name}.gltf"));
     std::fs::write(&path, json).expect("gltf");
-    path
+    (scratch, path)
 }
 
 /// A scene looking straight down at the floor of `file` (a 4 × 4 patch around the origin).
@@ -130,7 +131,7 @@ fn pixel_mean(scene: &Scene, x: u32, y: u32, radiance: impl Fn(f64, f64) -> f64)
 
 #[test]
 fn a_gltf_spot_light_lights_a_floor_as_the_closed_form_says() {
-    let file = write_gltf("spot", true, false);
+    let (_dir, file) = write_gltf("spot", true, false);
     let scene = scene_of(&file, "distributed");
     let [Light::Spot(spot)] = &scene.lights[..] else { panic!("{:?}", scene.lights) };
     assert!((spot.direction - Vec3A::NEG_Y).length() < 1e-6, "{}", spot.direction);
@@ -167,7 +168,7 @@ fn a_gltf_spot_light_lights_a_floor_as_the_closed_form_says() {
 
 #[test]
 fn a_gltf_directional_light_gives_e_cos_theta_everywhere_in_every_integrator() {
-    let file = write_gltf("sun", false, true);
+    let (_dir, file) = write_gltf("sun", false, true);
     for integrator in ["distributed", "path", "photon"] {
         let scene = scene_of(&file, integrator);
         let [Light::Directional(sun)] = &scene.lights[..] else { panic!("{:?}", scene.lights) };
@@ -221,7 +222,7 @@ fn spot_photons_leave_in_proportion_to_the_falloff() {
 
 #[test]
 fn photons_of_spot_and_directional_lights_carry_their_power() {
-    let file = write_gltf("both", true, true);
+    let (_dir, file) = write_gltf("both", true, true);
     let scene = scene_of(&file, "photon");
     let spot = scene.lights.iter().find_map(|l| if let Light::Spot(s) = l { Some(s) } else { None }).expect("spot");
     let sun =

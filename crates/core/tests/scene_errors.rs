@@ -90,8 +90,8 @@ fn unknown_material_lists_the_defined_ones() {
 
 #[test]
 fn meshes_load_relative_to_the_scene() {
-    let dir = std::env::temp_dir().join(format!("penumbra-mesh-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = tempfile::Builder::new().prefix("penumbra-mesh-").tempdir().unwrap();
+    let dir = tmp.path();
     std::fs::copy(data("tetra.obj"), dir.join("tetra.obj")).unwrap();
     let text = "[camera]\nposition = [0,0,5]\nlook_at = [0,0,0]\n[materials.g]\ndiffuse = [0.5,0.5,0.5]\n[[objects]]\ntype = \"mesh\"\nfile = \"tetra.obj\"\nmaterial = \"g\"\nscale = 2\n";
     let sc = Scene::from_toml(text, &dir.join("s.toml"), &MeshCache::default()).unwrap();

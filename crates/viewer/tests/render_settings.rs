@@ -49,12 +49,11 @@ fn a_saved_scene_keeps_the_render_settings() {
     let mut app = app();
     app.apply(Command::SetIntegrator(IntegratorKind::Path));
     app.apply(Command::SetLightSamples(Some(2)));
-    let dir = std::env::temp_dir().join(format!("penumbra-render-settings-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("saved.toml");
+    // Removed when dropped, even if the save or the load fails.
+    let dir = tempfile::Builder::new().prefix("penumbra-render-settings-").tempdir().unwrap();
+    let path = dir.path().join("saved.toml");
     app.apply(Command::SaveSceneAs(path.clone()));
     let saved = Scene::load_with(&path, &MeshCache::default()).expect("the saved scene loads");
-    std::fs::remove_dir_all(&dir).unwrap();
     assert_eq!(saved.desc.render.integrator, IntegratorKind::Path);
     assert_eq!(saved.desc.render.light_samples, Some(2));
 }
