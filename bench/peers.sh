@@ -7,8 +7,10 @@
 # PEERS_PYTHON (default ~/.venvs/peers/bin/python: mitsuba 3.9.1, openexr, numpy, see the kit's
 # README), SCENES (default "P1_shadows P2_focus P3_icosphere P4_glass"), SPP (Penumbra ladder, default
 # 16,64,256), MI_SPP (Mitsuba ladder, default "64 256"), SAMPLER (Penumbra, default sobol),
-# NOISE / NOISE_PATH (targets of Penumbra's adaptive renders, `render --noise X`, for the
-# direct-lit and the path-traced scenes; default 0.004 / 0.04; empty: no adaptive rows).
+# NOISE / NOISE_PATH (comma-separated targets of Penumbra's adaptive renders, `render --noise X`,
+# for the direct-lit and the path-traced scenes; default 0.001 / 0.04, near the error of the
+# 256-spp rows so that both extrapolate to 1 % from the same regime; empty: no adaptive rows;
+# peers.md reports the last target of each list).
 #
 # Writes OUT/penumbra_peers.json (Penumbra rows), OUT/mitsuba.json (Mitsuba rows from the kit's
 # ladder.py, llvm_ad_rgb with ldsampler and independent), and OUT/peers.md: time to 1 % / 5 %
@@ -25,7 +27,7 @@ SCENES=${SCENES:-"P1_shadows P2_focus P3_icosphere P4_glass"}
 SPP=${SPP:-16,64,256}
 MI_SPP=${MI_SPP:-"64 256"}
 SAMPLER=${SAMPLER:-sobol}
-NOISE=${NOISE-0.004}
+NOISE=${NOISE-0.001}
 NOISE_PATH=${NOISE_PATH-0.04}
 mkdir -p "$OUT"
 export PEERS_PYTHON
@@ -51,7 +53,7 @@ def top(rows, scene, config):
     return max(rr, key=lambda r: r["spp"]) if rr else None
 def adaptive(scene):
     rr = [r for r in pen if r["scene"] == scene and ":adaptive:" in r["config"]]
-    return min(rr, key=lambda r: r["t_to_1pct"]) if rr else None
+    return rr[-1] if rr else None
 def f(x):
     return "n/a" if x is None else (f"{x:.0f}" if x >= 100 else f"{x:.3g}")
 scenes = sorted({r["scene"] for r in pen})
