@@ -290,14 +290,14 @@ fn reference(
     }
     // Independent sampler and another seed than the ladder: its noise is independent of every
     // rung, and its sample variance estimates its own squared error without bias.
-    let rs = RenderSettings { sampler: SamplerKind::Independent, seed: s.seed ^ 0x5eed_0f_4ef5, ..*s };
+    let rs = RenderSettings { sampler: SamplerKind::Independent, seed: s.seed ^ 0x5e_ed0f_4ef5, ..*s };
     let key = reference_key(scene, &rs, a.ref_spp)?;
     let dir = cache_dir(a);
     let (ref_path, var_path) = (dir.join(format!("ref-{key}.exr")), dir.join(format!("ref-{key}-var.exr")));
-    if let (Ok(r), Ok(v)) = (read_exr(&ref_path), read_exr(&var_path)) {
-        if (r.width, r.height) == (s.width, s.height) {
-            return Ok((r.rgb, Some(v.rgb), format!("cached: {}", ref_path.display())));
-        }
+    if let (Ok(r), Ok(v)) = (read_exr(&ref_path), read_exr(&var_path))
+        && (r.width, r.height) == (s.width, s.height)
+    {
+        return Ok((r.rgb, Some(v.rgb), format!("cached: {}", ref_path.display())));
     }
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create cache {}", dir.display()))?;
     let t0 = Instant::now();
@@ -676,20 +676,19 @@ fn effects(scene: &Scene, s: &RenderSettings, threads: usize, spp: u32, csv_path
         v.camera.shutter_close = 1.0;
         let mut moved = false;
         for (o, orig) in v.objects.iter_mut().zip(&d.objects) {
-            if let (ObjectDesc::Sphere { velocity, .. }, ObjectDesc::Sphere { velocity: ov, .. }) = (&mut *o, orig) {
-                if ov.is_some() {
-                    *velocity = *ov;
-                    moved = true;
-                }
-            }
-        }
-        if !moved {
-            if let Some(ObjectDesc::Sphere { velocity, .. }) =
-                v.objects.iter_mut().find(|o| matches!(o, ObjectDesc::Sphere { .. }))
+            if let (ObjectDesc::Sphere { velocity, .. }, ObjectDesc::Sphere { velocity: ov, .. }) = (&mut *o, orig)
+                && ov.is_some()
             {
-                *velocity = Some([0.5, 0.0, 0.0]);
+                *velocity = *ov;
                 moved = true;
             }
+        }
+        if !moved
+            && let Some(ObjectDesc::Sphere { velocity, .. }) =
+                v.objects.iter_mut().find(|o| matches!(o, ObjectDesc::Sphere { .. }))
+        {
+            *velocity = Some([0.5, 0.0, 0.0]);
+            moved = true;
         }
         if moved {
             variants.push(("+ motion blur", v));

@@ -473,15 +473,15 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} blocks, eta {eta}")
             .expect("template"),
     );
-    if let Some(x) = a.noise {
-        if !(x.is_finite() && x > 0.0) {
-            bail!("--noise must be a positive number, e.g. 0.01");
-        }
+    if let Some(x) = a.noise
+        && !(x.is_finite() && x > 0.0)
+    {
+        bail!("--noise must be a positive number, e.g. 0.01");
     }
-    if let Some(t) = a.time_limit {
-        if !(t.is_finite() && t > 0.0) {
-            bail!("--time-limit must be a positive number of seconds, e.g. 10");
-        }
+    if let Some(t) = a.time_limit
+        && !(t.is_finite() && t > 0.0)
+    {
+        bail!("--time-limit must be a positive number of seconds, e.g. 10");
     }
     let adaptive = a.noise.is_some() || a.time_limit.is_some();
     if adaptive && a.samples.is_some() {

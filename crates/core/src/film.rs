@@ -246,10 +246,10 @@ impl Film {
         }
         let k = 1.0 / (SCALE * n);
         let mut out = [0f32; 3];
-        for c in 0..3 {
+        for (c, o) in out.iter_mut().enumerate() {
             let mean = to_f64(self.sum[i][c]) * k;
             let mean_sq = to_f64(self.sum_sq[i][c]) * k;
-            out[c] = ((mean_sq - mean * mean).max(0.0) / (n - 1.0)) as f32;
+            *o = ((mean_sq - mean * mean).max(0.0) / (n - 1.0)) as f32;
         }
         Vec3A::from_array(out)
     }

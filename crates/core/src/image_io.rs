@@ -161,8 +161,7 @@ pub fn read_png_text(path: &Path) -> Result<Vec<(String, String)>, ImageError> {
 pub fn encode_exr(width: u32, height: u32, rgb: &[f32], attrs: &[(String, String)]) -> Result<Vec<u8>, String> {
     use exr::prelude::*;
     let w = width as usize;
-    let mut la = LayerAttributes::default();
-    la.software_name = Some(Text::from("Penumbra"));
+    let mut la = LayerAttributes { software_name: Some(Text::from("Penumbra")), ..LayerAttributes::default() };
     for (k, v) in attrs {
         la.other.insert(exr_text(k), AttributeValue::Text(exr_text(v)));
     }

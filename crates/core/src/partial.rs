@@ -587,8 +587,7 @@ impl Partial {
                 channels.push(AnyChannel::new(format!("d2.w{w}").as_str(), FlatSamples::U32(words)));
             }
         }
-        let mut la = LayerAttributes::default();
-        la.software_name = Some(Text::from("Penumbra"));
+        let mut la = LayerAttributes { software_name: Some(Text::from("Penumbra")), ..LayerAttributes::default() };
         let mut attrs = self.header.attributes();
         attrs.push(("penumbra.checksum".into(), format!("{:016x}", partial_checksum(self))));
         for (k, v) in &attrs {

@@ -1025,10 +1025,10 @@ impl Renderer {
     pub fn wait_for_spp(&self, spp: u32, timeout: Duration) -> Option<Arc<Frame>> {
         let end = Instant::now() + timeout;
         while Instant::now() < end {
-            if let Some(f) = self.current() {
-                if f.spp >= spp {
-                    return Some(f);
-                }
+            if let Some(f) = self.current()
+                && f.spp >= spp
+            {
+                return Some(f);
             }
             std::thread::sleep(Duration::from_millis(2));
         }

@@ -253,10 +253,10 @@ impl Default for PhotonSettings {
 impl PhotonSettings {
     /// Checks the photon options; the error names the `[render]` key.
     pub fn validate(&self) -> Result<(), SettingError> {
-        if let Some(n) = self.count {
-            if n > MAX_PHOTONS {
-                return Err(SettingError::new("photons", format!("must be at most {MAX_PHOTONS}, got {n}")));
-            }
+        if let Some(n) = self.count
+            && n > MAX_PHOTONS
+        {
+            return Err(SettingError::new("photons", format!("must be at most {MAX_PHOTONS}, got {n}")));
         }
         if let Some(r) = self.radius {
             if !r.is_finite() {
@@ -266,10 +266,10 @@ impl PhotonSettings {
                 return Err(SettingError::new("photon_radius", format!("must be > 0, got {r}")));
             }
         }
-        if let Some(a) = self.alpha {
-            if !(a > 0.0 && a < 1.0) {
-                return Err(SettingError::new("photon_alpha", format!("must be in (0, 1), got {a}")));
-            }
+        if let Some(a) = self.alpha
+            && !(a > 0.0 && a < 1.0)
+        {
+            return Err(SettingError::new("photon_alpha", format!("must be in (0, 1), got {a}")));
         }
         Ok(())
     }

@@ -31,12 +31,12 @@ const HEAD: &str = "[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n[materi
 fn bounds_of(scene: &Scene, m: u32) -> (Vec3A, Vec3A) {
     let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
     for p in scene.accel.primitives() {
-        if let (Shape::Triangle { v0, e1, e2, .. }, Owner::Surface(k)) = (p.shape, p.owner) {
-            if k == m {
-                for v in [v0, v0 + e1, v0 + e2] {
-                    lo = lo.min(v);
-                    hi = hi.max(v);
-                }
+        if let (Shape::Triangle { v0, e1, e2, .. }, Owner::Surface(k)) = (p.shape, p.owner)
+            && k == m
+        {
+            for v in [v0, v0 + e1, v0 + e2] {
+                lo = lo.min(v);
+                hi = hi.max(v);
             }
         }
     }

@@ -14,7 +14,7 @@ impl Rng {
         Self(PixelSampler::new(SamplerKind::Independent, seed), 0)
     }
     fn f(&mut self) -> f32 {
-        if self.1 % 64 == 0 {
+        if self.1.is_multiple_of(64) {
             self.0.start(self.1 / 64, 0);
         }
         self.1 += 1;

@@ -101,7 +101,7 @@ fn merge_of_split_ranges_equals_a_single_render_bit_for_bit() {
     let m2 = d.join("merged2.exr");
     ok(&["merge", s(&cd), s(&ab), "--exr", s(&m2)]);
     assert_eq!(std::fs::read(&exr).unwrap(), std::fs::read(&m2).unwrap());
-    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(d);
 }
 
 #[test]
@@ -123,7 +123,7 @@ fn shutter_override_renders_one_frame_and_merges_exactly() {
     render_partial(&scene, "2..6", &d.join("other.exr"), &["--shutter", "0.75..1"]);
     let err = fails(&["merge", s(&d.join("a.exr")), s(&d.join("other.exr")), "--exr", s(&m)]);
     assert!(err.contains("other.exr") && err.contains("shutter"), "{err}");
-    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(d);
 }
 
 #[test]
@@ -152,7 +152,7 @@ fn merge_refuses_mismatched_partials() {
     let err = fails(&["merge", s(&base), s(&other), "--out", s(&d.join("x.png"))]);
     assert!(err.contains("scene1.exr") && err.contains("scene"), "{err}");
     assert!(!d.join("x.png").exists(), "nothing is written on refusal");
-    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(d);
 }
 
 #[test]
@@ -167,7 +167,7 @@ fn merge_refuses_overlapping_partials() {
     // The same file twice overlaps with itself.
     let err = fails(&["merge", s(&d.join("a.exr")), s(&d.join("a.exr")), "--partial", s(&d.join("x.exr"))]);
     assert!(err.contains("0..4"), "{err}");
-    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(d);
 }
 
 #[test]
@@ -186,7 +186,7 @@ fn merge_refuses_missing_ranges() {
     // A partial output may have gaps; the finished image from it and the rest is complete.
     ok(&["merge", s(&d.join("a.exr")), s(&d.join("b.exr")), "--partial", s(&d.join("ab.exr")), "--quiet"]);
     ok(&["merge", s(&d.join("ab.exr")), s(&d.join("c.exr")), "--out", s(&d.join("x.png")), "--quiet"]);
-    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(d);
 }
 
 #[test]
@@ -221,7 +221,7 @@ fn merge_and_verify_refuse_corrupt_and_truncated_partials() {
     assert!(err.contains("checksum"), "{err}");
     assert!(!d.join("x.png").exists());
     ok(&["verify", s(&a), s(&b)]);
-    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(d);
 }
 
 #[test]
@@ -238,7 +238,7 @@ fn render_rejects_bad_sample_ranges() {
     assert!(!o.status.success(), "--samples with --spp is ambiguous");
     let err = fails(&["render", s(&scene), "--samples", "0..2", "--shutter", "1..0", "--partial", s(&p)]);
     assert!(err.contains("--shutter"), "{err}");
-    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(d);
 }
 
 /// `penumbra verify --json`'s value of `key` (a number, bool, null or string, unquoted).
@@ -341,5 +341,5 @@ fn adaptive_rounds_split_by_tiles_merge_into_the_one_process_render_bit_for_bit(
     ]);
     let err = fails(&["merge", &p2, s(&uniform), "--partial", s(&d.join("x.exr"))]);
     assert!(err.contains("uniform.exr") && err.contains("uniform"), "{err}");
-    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(d);
 }

@@ -462,7 +462,7 @@ mod tests {
     /// pixels, in every assets scene.
     #[test]
     fn every_slider_extreme_renders_finite_pixels() {
-        for i in 0..BUILTIN.len() {
+        for (i, _) in BUILTIN.iter().enumerate() {
             let s = scene(i);
             let sel = Selection::default_for(&s.desc);
             for p in Param::ALL {

@@ -31,20 +31,20 @@ pub(super) fn load(path: &Path, cache: &MeshCache) -> Result<LoadedMesh, String>
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut mesh = LoadedMesh::default();
     for b in g.document.buffers() {
-        if let gltf::buffer::Source::Uri(uri) = b.source() {
-            if !uri.starts_with("data:") {
-                mesh.dependencies.push(dir.join(uri_path(uri).map_err(|e| format!("glTF `{name}`: buffer {e}"))?));
-            }
+        if let gltf::buffer::Source::Uri(uri) = b.source()
+            && !uri.starts_with("data:")
+        {
+            mesh.dependencies.push(dir.join(uri_path(uri).map_err(|e| format!("glTF `{name}`: buffer {e}"))?));
         }
     }
     // (After the URIs are known to decode: the crate's own decoding panics on bad UTF-8.)
     let buffers = gltf::import_buffers(&g.document, Some(dir), g.blob.clone())
         .map_err(|e| format!("glTF `{name}`: cannot load its buffers: {e}"))?;
     for i in g.document.images() {
-        if let gltf::image::Source::Uri { uri, .. } = i.source() {
-            if !uri.starts_with("data:") {
-                mesh.dependencies.push(dir.join(uri_path(uri).map_err(|e| format!("glTF `{name}`: image {e}"))?));
-            }
+        if let gltf::image::Source::Uri { uri, .. } = i.source()
+            && !uri.starts_with("data:")
+        {
+            mesh.dependencies.push(dir.join(uri_path(uri).map_err(|e| format!("glTF `{name}`: image {e}"))?));
         }
     }
     let mut images = Images { path, dir, cache, buffers: &buffers, loaded: HashMap::new() };

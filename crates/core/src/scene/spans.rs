@@ -41,7 +41,7 @@ pub fn span_of(text: &str, path: &[Step]) -> Option<Range<usize>> {
     for step in path {
         let next = match (step, table, value) {
             (Step::Key(k), Some(t), _) => t.get(k.as_str()),
-            (Step::Index(i), _, Some(DeValue::Array(a))) => a.iter().nth(*i),
+            (Step::Index(i), _, Some(DeValue::Array(a))) => a.get(*i),
             _ => None,
         };
         let Some(next) = next else { break };
@@ -89,13 +89,13 @@ fn walk_table(t: &DeTable<'_>, offset: usize, path: &mut Vec<Step>) {
         }
         if let DeValue::Array(a) = v.get_ref() {
             for (i, e) in a.iter().enumerate() {
-                if let DeValue::Table(inner) = e.get_ref() {
-                    if table_extent(inner).is_some_and(|r| r.start <= offset && offset < r.end) {
-                        path.push(Step::Key(k.get_ref().to_string()));
-                        path.push(Step::Index(i));
-                        walk_table(inner, offset, path);
-                        return;
-                    }
+                if let DeValue::Table(inner) = e.get_ref()
+                    && table_extent(inner).is_some_and(|r| r.start <= offset && offset < r.end)
+                {
+                    path.push(Step::Key(k.get_ref().to_string()));
+                    path.push(Step::Index(i));
+                    walk_table(inner, offset, path);
+                    return;
                 }
             }
         }

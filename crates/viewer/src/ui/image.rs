@@ -123,12 +123,12 @@ pub fn panel(ui: &mut egui::Ui, state: &mut UiState, view: &View<'_>, out: &mut 
     {
         state.probe = Some(px);
     }
-    if response.clicked() {
-        if let Some(p) = response.interact_pointer_pos() {
-            let u = ((p.x - rect.min.x) / rect.width()).clamp(0.0, 1.0);
-            let v = ((p.y - rect.min.y) / rect.height()).clamp(0.0, 1.0);
-            out.push(Command::FocusAt(u, v));
-        }
+    if response.clicked()
+        && let Some(p) = response.interact_pointer_pos()
+    {
+        let u = ((p.x - rect.min.x) / rect.width()).clamp(0.0, 1.0);
+        let v = ((p.y - rect.min.y) / rect.height()).clamp(0.0, 1.0);
+        out.push(Command::FocusAt(u, v));
     }
     region(ui, &response, rect, state, view, out);
     let delta = response.drag_delta();
