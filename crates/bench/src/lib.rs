@@ -894,12 +894,13 @@ fn interactive(a: &BenchArgs, path: &Path) -> Result<()> {
     // Restart latency: bump the scene (a slider change), time until a frame of the new epoch.
     let mut preview = Vec::new();
     let mut first_full = Vec::new();
+    let mut builds = Vec::new();
     for i in 0..10 {
         let mut desc = scene.desc.clone();
         desc.camera.vfov_deg *= 1.0 + 0.001 * (i as f32 + 1.0);
         let t = Instant::now();
         let sc = Arc::new(Scene::build(desc, &scene.path, &MeshCache::default())?);
-        let build = t.elapsed();
+        builds.push(t.elapsed().as_secs_f64() * 1e3);
         let epoch = r.restart(sc, s);
         let mut got_preview = None;
         loop {
@@ -918,7 +919,6 @@ fn interactive(a: &BenchArgs, path: &Path) -> Result<()> {
             std::thread::sleep(Duration::from_micros(200));
         }
         preview.push(got_preview.unwrap_or_default().as_secs_f64() * 1e3);
-        let _ = build;
         std::thread::sleep(Duration::from_millis(200));
     }
     drop(r);
@@ -928,7 +928,7 @@ fn interactive(a: &BenchArgs, path: &Path) -> Result<()> {
     };
     let max_p = preview.iter().copied().fold(0.0, f64::max);
     let text = format!(
-        "{}: {}x{}, {} sampler, {threads} threads, load {load:.1}: {spp_per_s:.2} full-resolution spp/s over {dt:.1} s ({} -> {} spp); after a restart (scene rebuilt, incl. BVH): first coarse preview median {:.1} ms (max {max_p:.1} ms), first full-resolution 1-spp pass median {:.1} ms\n",
+        "{}: {}x{}, {} sampler, {threads} threads, load {load:.1}: {spp_per_s:.2} full-resolution spp/s over {dt:.1} s ({} -> {} spp); after a restart (scene rebuilt, incl. BVH): first coarse preview median {:.1} ms (max {max_p:.1} ms; of which the scene build median {:.2} ms), first full-resolution 1-spp pass median {:.1} ms\n",
         scene.name(),
         s.width,
         s.height,
@@ -936,6 +936,7 @@ fn interactive(a: &BenchArgs, path: &Path) -> Result<()> {
         spp0,
         f.spp,
         median(&mut preview),
+        median(&mut builds),
         median(&mut first_full),
     );
     print!("{text}");

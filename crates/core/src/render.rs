@@ -549,8 +549,6 @@ struct Accum {
     open: Vec<OpenPass>,
     /// The integrator's work of the pass being handed out.
     pass_work: PassWork,
-    preview_done: bool,
-    preview_claimed: bool,
     done: bool,
     /// When to stop (kept here so that workers read it under the same lock as the film).
     target: Target,
@@ -737,6 +735,8 @@ struct Shared {
     paused: AtomicBool,
     /// Work items claimed and not yet finished.
     in_flight: AtomicUsize,
+    /// The last epoch whose coarse preview a worker took on (0: none yet).
+    preview_epoch: AtomicU64,
     quit: AtomicBool,
     notify: Mutex<Option<Box<dyn Fn() + Send + Sync>>>,
     blocks: Mutex<Arc<Vec<Block>>>,
@@ -784,6 +784,7 @@ impl Renderer {
             done_epoch: AtomicU64::new(0),
             paused: AtomicBool::new(paused),
             in_flight: AtomicUsize::new(0),
+            preview_epoch: AtomicU64::new(0),
             quit: AtomicBool::new(false),
             notify: Mutex::new(None),
             region: Mutex::new(None),
@@ -826,8 +827,6 @@ impl Renderer {
             next_block: 0,
             open: Vec::new(),
             pass_work: PassWork::default(),
-            preview_done: job.preview_scale <= 1,
-            preview_claimed: false,
             done: false,
             target: job.target,
             pass_range: 0..0,
@@ -1053,22 +1052,43 @@ enum Work {
     Block(Arc<Job>, u32, Range<u32>, (usize, Block), PassWork, Span),
 }
 
+/// The `w`×`h` RGB image of `film`, a render at 1/`k` of that size, each of its pixels
+/// repeated over the k×k pixels it stands for. Each mean is taken once, not once per pixel it
+/// covers: a mean converts exact fixed-point sums, and k² of them cost more than the preview's
+/// render.
+fn upscale(film: &Film, k: u32, w: u32, h: u32) -> Vec<f32> {
+    let means: Vec<[f32; 3]> = (0..film.len()).map(|i| film.mean(i).to_array()).collect();
+    let (k, small_w) = (k as usize, film.width as usize);
+    let mut rgb = vec![0f32; (w * h * 3) as usize];
+    for (y, row) in rgb.chunks_exact_mut(w as usize * 3).enumerate() {
+        let small_row = &means[y / k * small_w..][..small_w];
+        for (x, px) in row.chunks_exact_mut(3).enumerate() {
+            px.copy_from_slice(&small_row[x / k]);
+        }
+    }
+    rgb
+}
+
 fn claim(sh: &Shared) -> Option<Work> {
     let job = sh.job.lock().expect("job lock").clone();
     // Declared before the guard, so the old accumulation (tens of MB) is freed after the
     // lock is released.
     let mut _stale = None;
     let mut a = sh.accum.lock().expect("accum lock");
+    if sh.paused.load(Ordering::Acquire) {
+        return None;
+    }
+    // The first claim of an epoch is its preview, before the accumulation is reset: the reset
+    // (zeroing and freeing tens of MB) then runs on another worker while the preview renders.
+    if job.preview_scale > 1 && sh.preview_epoch.fetch_max(job.epoch, Ordering::AcqRel) < job.epoch {
+        sh.in_flight.fetch_add(1, Ordering::AcqRel);
+        return Some(Work::Preview(job));
+    }
     if a.epoch < job.epoch {
         _stale = Some(std::mem::replace(&mut *a, Renderer::fresh_accum(&job)));
     }
-    if a.epoch != job.epoch || a.done || sh.paused.load(Ordering::Acquire) {
+    if a.epoch != job.epoch || a.done {
         return None;
-    }
-    if !a.preview_done && !a.preview_claimed {
-        a.preview_claimed = true;
-        sh.in_flight.fetch_add(1, Ordering::AcqRel);
-        return Some(Work::Preview(job));
     }
     if a.next_block == 0 && !begin_pass(sh, &job, &mut a) {
         return None;
@@ -1312,18 +1332,16 @@ fn commit(sh: &Shared, a: &mut Accum) -> Option<Snapshot> {
         }
         drop(o);
     }
-    if snapshot.is_some() {
-        a.preview_done = true;
-        if a.rounds.is_some() {
-            // Workers wait for this round before claiming the next.
-            sh.wake.notify_all();
-        }
+    if snapshot.is_some() && a.rounds.is_some() {
+        // Workers wait for this round before claiming the next.
+        sh.wake.notify_all();
     }
     snapshot
 }
 
 /// One sample per pixel of a 1/scale-resolution image, upscaled by pixel replication.
 fn render_preview(sh: &Shared, job: &Job) {
+    let t0 = Instant::now();
     let k = job.preview_scale.max(1);
     let (w, h) = (job.settings.width, job.settings.height);
     // One light sample per hit: the preview is for a first look, as soon as possible.
@@ -1334,19 +1352,11 @@ fn render_preview(sh: &Shared, job: &Job) {
     let Some(film) = render_block(&job.scene, &small, whole, 0..1, &mut stats, &cancel) else {
         return;
     };
-    let mut rgb = vec![0f32; (w * h * 3) as usize];
-    for y in 0..h {
-        for x in 0..w {
-            let m = film.mean(((y / k) * small.width + x / k) as usize);
-            let i = ((y * w + x) * 3) as usize;
-            rgb[i..i + 3].copy_from_slice(&m.to_array());
-        }
-    }
-    let mut a = sh.accum.lock().expect("accum lock");
-    if a.epoch != job.epoch || a.spp > 0 {
+    let rgb = upscale(&film, k, w, h);
+    if sh.epoch.load(Ordering::Acquire) != job.epoch {
         return;
     }
-    a.preview_done = true;
+    // No lock: `publish` keeps a full frame of this epoch, or any of a later one, over it.
     let frame = Frame {
         epoch: job.epoch,
         spp: 0,
@@ -1358,8 +1368,29 @@ fn render_preview(sh: &Shared, job: &Job) {
         preview: true,
         rel_error: f64::INFINITY,
         stats,
-        elapsed: a.started.elapsed(),
+        elapsed: t0.elapsed(),
     };
-    drop(a);
     publish(sh, frame);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_preview_repeats_each_of_its_pixels_over_the_ones_it_stands_for() {
+        // A 3×2 preview of a 10×7 image at k = 4: the last column and row cover fewer pixels.
+        let mut film = Film::new(3, 2);
+        for i in 0..6 {
+            film.add(i, Vec3A::new(i as f32, 10.0 + i as f32, 0.25 * i as f32));
+        }
+        let rgb = upscale(&film, 4, 10, 7);
+        assert_eq!(rgb.len(), 10 * 7 * 3);
+        for y in 0..7usize {
+            for x in 0..10usize {
+                let want = film.mean(y / 4 * 3 + x / 4).to_array();
+                assert_eq!(rgb[(y * 10 + x) * 3..][..3], want, "pixel ({x}, {y})");
+            }
+        }
+    }
 }
