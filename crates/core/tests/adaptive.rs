@@ -2,7 +2,8 @@
 //! [0, n_p) on any thread count and across a farm-style split by tiles and rounds through
 //! partial files, mismatched and overlapping adaptive partials are refused, the half-buffer
 //! estimate tracks the true error, and at equal samples it beats uniform sampling where the
-//! error sits in a few pixels (a light in frame).
+//! error sits in a few pixels (a light in frame) and is no worse where the error is the same
+//! everywhere.
 
 mod common;
 
@@ -130,6 +131,58 @@ fn at_equal_samples_adaptive_beats_uniform_with_a_light_in_frame() {
     let (uniform, _) = render_range(&sc, &s, 0..spp, 2, None);
     let (a, u) = (rel_rmse(film, &reference), rel_rmse(&uniform, &reference));
     assert!(a < 0.8 * u, "adaptive {a} vs uniform {u} at {spp} spp on average");
+}
+
+/// A floor between two white walls under a light out of the frame, path traced: the noise of
+/// the bounced light is about the same in every pixel.
+fn even_error() -> Scene {
+    common::scene(
+        r#"
+        [render]
+        width = 40
+        height = 30
+        integrator = "path"
+        max_depth = 4
+        [camera]
+        position = [0, 3, 0.01]
+        look_at = [0, 0, 0]
+        vfov_deg = 40
+        [materials.white]
+        diffuse = [0.7, 0.7, 0.7]
+        [[objects]]
+        type = "plane"
+        point = [0, 0, 0]
+        normal = [0, 1, 0]
+        material = "white"
+        [[objects]]
+        type = "plane"
+        point = [0, 4, 0]
+        normal = [0, -1, 0]
+        material = "white"
+        [[lights]]
+        type = "sphere"
+        center = [5, 2, 0]
+        radius = 0.5
+        radiance = [20, 20, 20]
+        "#,
+    )
+}
+
+#[test]
+fn where_the_error_is_the_same_everywhere_adaptive_is_no_worse_than_uniform() {
+    let sc = even_error();
+    let s = RenderSettings::from_scene(&sc);
+    let reference = reference(&sc, &s);
+    for goal in [0.04, 0.02] {
+        let r = render_adaptive(&sc, &s, &target(goal, 4096), 2);
+        let film = &r.state.film;
+        let total: u64 = film.count.iter().map(|&c| u64::from(c)).sum();
+        let spp = u32::try_from(total.div_ceil(film.len() as u64)).unwrap();
+        let (uniform, _) = render_range(&sc, &s, 0..spp, 2, None);
+        let (a, u) = (rel_rmse(film, &reference), rel_rmse(&uniform, &reference));
+        // Measured: 1.016 and 1.000 of the uniform error.
+        assert!(a <= 1.15 * u, "goal {goal}: adaptive {a} vs uniform {u} at {spp} spp on average");
+    }
 }
 
 #[test]
