@@ -16,7 +16,7 @@
 mod plot;
 
 use anyhow::{Context, Result, bail};
-use penumbra_core::adaptive::{AdaptiveTarget, DEFAULT_MIN_SPP, render_adaptive};
+use penumbra_core::adaptive::{AdaptiveTarget, DEFAULT_MIN_SPP, Stop, render_adaptive};
 use penumbra_core::image_io::{read_exr, write_exr};
 use penumbra_core::metrics::{ErrorMetrics, compare, log_log_slope, time_to_error};
 use penumbra_core::sampling::PixelSampler;
@@ -92,8 +92,9 @@ pub struct BenchArgs {
     /// Spp ladder for `--peers`.
     #[arg(long, value_delimiter = ',', default_value = "16,64,256")]
     pub peers_spp: Vec<u32>,
-    /// With `--peers`: also render each scene adaptively (`render --noise X`) to each of these
-    /// targets; rows with config `penumbra:SAMPLER:adaptive:X` and their mean spp.
+    /// With `--peers`: also render each scene adaptively (`render --noise X`, stopping after 20
+    /// times the time of the top of `--peers-spp`, at least 10 s) to each of these targets; rows
+    /// with config `penumbra:SAMPLER:adaptive:X` and their mean spp.
     #[arg(long, value_delimiter = ',')]
     pub peers_noise: Vec<f64>,
     /// `--peers-noise` for the path-traced scenes (their noise is ten times higher at equal
@@ -783,7 +784,7 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
         let var = read_exr(&kit.join("refs").join(format!("{name}_ref_var.exr")))?;
         // One row: a render, its error against the reference, its time to 1 % and 5 %; the
         // image is kept when `keep` (the top of the ladder, and every adaptive render).
-        let mut row = |config: String, keep: bool, run: &dyn Fn() -> (Film, Stats)| -> Result<()> {
+        let mut row = |config: String, keep: bool, run: &dyn Fn() -> (Film, Stats)| -> Result<f64> {
             let load_before = load1();
             let t0 = Instant::now();
             let (film, st) = run();
@@ -826,13 +827,17 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
                 "block_rel_diff_max_abs": b.rel_diff_max_abs, "block_rel_diff_rms": b.rel_diff_rms,
                 "t_to_1pct": t1, "t_to_5pct": t5, "threads": threads,
             }));
-            Ok(())
+            Ok(secs)
         };
         // Warm-up render with another seed, excluded (as the kit does for Mitsuba).
         let _ = render_range(&scene, &RenderSettings { seed: s.seed + 1_000_003, ..s }, 0..4, threads, None);
         let uniform = format!("penumbra:{}", sampler.name());
+        let mut top_secs = 0.0;
         for &spp in &a.peers_spp {
-            row(uniform.clone(), Some(spp) == top_spp, &|| render_range(&scene, &s, 0..spp, threads, None))?;
+            let secs = row(uniform.clone(), Some(spp) == top_spp, &|| render_range(&scene, &s, 0..spp, threads, None))?;
+            if Some(spp) == top_spp {
+                top_secs = secs;
+            }
         }
         let path_traced = s.integrator == penumbra_core::IntegratorKind::Path;
         let noises = if path_traced && !a.peers_noise_path.is_empty() { &a.peers_noise_path } else { &a.peers_noise };
@@ -841,11 +846,17 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
                 println!("{name}: no adaptive rows: the {} integrator renders uniform passes", s.integrator.name());
                 break;
             }
-            // As `render --noise X` without `--spp`.
-            let target =
-                AdaptiveTarget { rel_error: noise, min_spp: DEFAULT_MIN_SPP, max_spp: 1 << 20, deadline: None };
+            // As `render --noise X --time-limit T`, T 20 times the ladder's top rung (at least
+            // 10 s): a scene whose fireflies keep the estimate above the target still ends, after
+            // whole rounds.
+            let limit = Duration::from_secs_f64((20.0 * top_secs).max(10.0));
+            let deadline = Some(Instant::now() + limit);
+            let target = AdaptiveTarget { rel_error: noise, min_spp: DEFAULT_MIN_SPP, max_spp: 1 << 20, deadline };
             row(format!("{uniform}:adaptive:{noise}"), true, &|| {
                 let out = render_adaptive(&scene, &s, &target, threads);
+                if out.stop != Stop::Target {
+                    println!("{name}: the adaptive render to {noise} stopped early ({:?})", out.stop);
+                }
                 (out.state.film, out.stats)
             })?;
         }
