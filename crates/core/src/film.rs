@@ -107,6 +107,13 @@ impl Film {
         Self { width, height, sum: vec![[0; 3]; n], sum_sq: vec![[0; 3]; n], count: vec![0; n] }
     }
 
+    /// Every pixel back to no samples, in place.
+    pub fn clear(&mut self) {
+        self.sum.fill([0; 3]);
+        self.sum_sq.fill([0; 3]);
+        self.count.fill(0);
+    }
+
     /// Number of pixels.
     #[must_use]
     pub fn len(&self) -> usize {

@@ -813,11 +813,24 @@ impl Renderer {
 
     fn fresh_accum(job: &Job) -> Accum {
         let (w, h) = (job.settings.width, job.settings.height);
+        Self::fresh_accum_in(job, Film::new(w, h))
+    }
+
+    /// [`Renderer::fresh_accum`] into `film`, zeroed: the previous epoch's film when it has the
+    /// same size, so a restart neither frees its ~25 MB nor faults fresh pages in during the
+    /// first pass.
+    fn fresh_accum_in(job: &Job, mut film: Film) -> Accum {
+        let (w, h) = (job.settings.width, job.settings.height);
+        if (film.width, film.height) == (w, h) {
+            film.clear();
+        } else {
+            film = Film::new(w, h);
+        }
         let px = (w * h) as usize;
         let rounds = Self::rounds(job);
         Accum {
             epoch: job.epoch,
-            film: Film::new(w, h),
+            film,
             merged: Vec::new(),
             views: (0..blocks(w, h).len()).map(|_| None).collect(),
             spp: 0,
@@ -1085,7 +1098,8 @@ fn claim(sh: &Shared) -> Option<Work> {
         return Some(Work::Preview(job));
     }
     if a.epoch < job.epoch {
-        _stale = Some(std::mem::replace(&mut *a, Renderer::fresh_accum(&job)));
+        let film = std::mem::replace(&mut a.film, Film::new(0, 0));
+        _stale = Some(std::mem::replace(&mut *a, Renderer::fresh_accum_in(&job, film)));
     }
     if a.epoch != job.epoch || a.done {
         return None;
