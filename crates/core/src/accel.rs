@@ -172,20 +172,19 @@ impl Blas {
 
     #[inline(never)]
     fn mapped_normal(&self, p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32, ns: Vec3A) -> Vec3A {
-        let (Owner::Surface(m), Shape::Triangle { e1, e2, uvs: k, .. }) = (p.owner, p.shape) else { return ns };
+        let (Owner::Surface(m), Shape::Triangle { v0, e1, e2, uvs: k, .. }) = (p.owner, p.shape) else { return ns };
         let Some(Some(map)) = self.normal_maps.get(m as usize) else { return ns };
         if k == u32::MAX {
             return ns;
         }
-        let c = map.texture.sample(p.shape.uv_at(o, d, tmin, &self.uvs)) * 2.0 - Vec3A::ONE;
-        let (c, s) = (Vec3A::new(c.x * map.scale, c.y * map.scale, c.z), k as usize);
+        let s = k as usize;
+        // The hit's barycentrics once, for the texel and the file's tangent.
+        let (_, b1, b2) = crate::shape::intersect_triangle(v0, e1, e2, o, d, tmin, f32::INFINITY);
+        let uv = &self.uvs[s..s + 3];
+        let c = map.texture.sample(uv[0] * (1.0 - b1 - b2) + uv[1] * b1 + uv[2] * b2) * 2.0 - Vec3A::ONE;
+        let c = Vec3A::new(c.x * map.scale, c.y * map.scale, c.z);
         // The file's tangent frame where it has one: B = cross(N, T)·w (glTF).
         if let Some(tg) = self.tangents.get(s..s + 3) {
-            let (v0, e1, e2) = match p.shape {
-                Shape::Triangle { v0, e1, e2, .. } => (v0, e1, e2),
-                _ => return ns,
-            };
-            let (_, b1, b2) = crate::shape::intersect_triangle(v0, e1, e2, o, d, tmin, f32::INFINITY);
             let g = tg[0] * (1.0 - b1 - b2) + tg[1] * b1 + tg[2] * b2;
             let t = Vec3A::from(g.truncate());
             if let Some(t) = (t - ns * ns.dot(t)).try_normalize() {
@@ -193,7 +192,6 @@ impl Blas {
                 return (t * c.x + b * c.y + ns * c.z).try_normalize().unwrap_or(ns);
             }
         }
-        let uv = &self.uvs[s..s + 3];
         let (duv1, duv2) = (uv[1] - uv[0], uv[2] - uv[0]);
         let det = duv1.x * duv2.y - duv1.y * duv2.x;
         if det == 0.0 {

@@ -169,30 +169,34 @@ impl Film {
 
     /// Adds a `w × h` block film at pixel offset (x0, y0).
     pub fn merge_block(&mut self, x0: u32, y0: u32, block: &Film) {
-        for y in 0..block.height {
-            for x in 0..block.width {
-                let src = (y * block.width + x) as usize;
-                let dst = ((y0 + y) * self.width + x0 + x) as usize;
-                for c in 0..3 {
-                    self.sum[dst][c] += block.sum[src][c];
-                    self.sum_sq[dst][c] += block.sum_sq[src][c];
-                }
-                self.count[dst] += block.count[src];
-            }
-        }
+        self.combine_block::<false>(x0, y0, block);
     }
 
     /// Takes out a block film added with [`Film::merge_block`] at (x0, y0).
     pub fn unmerge_block(&mut self, x0: u32, y0: u32, block: &Film) {
+        self.combine_block::<true>(x0, y0, block);
+    }
+
+    /// Adds (`TAKE`: subtracts) the block film's sums and counts at pixel offset (x0, y0).
+    fn combine_block<const TAKE: bool>(&mut self, x0: u32, y0: u32, block: &Film) {
         for y in 0..block.height {
             for x in 0..block.width {
                 let src = (y * block.width + x) as usize;
                 let dst = ((y0 + y) * self.width + x0 + x) as usize;
                 for c in 0..3 {
-                    self.sum[dst][c] -= block.sum[src][c];
-                    self.sum_sq[dst][c] -= block.sum_sq[src][c];
+                    if TAKE {
+                        self.sum[dst][c] -= block.sum[src][c];
+                        self.sum_sq[dst][c] -= block.sum_sq[src][c];
+                    } else {
+                        self.sum[dst][c] += block.sum[src][c];
+                        self.sum_sq[dst][c] += block.sum_sq[src][c];
+                    }
                 }
-                self.count[dst] -= block.count[src];
+                if TAKE {
+                    self.count[dst] -= block.count[src];
+                } else {
+                    self.count[dst] += block.count[src];
+                }
             }
         }
     }

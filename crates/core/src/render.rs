@@ -775,7 +775,7 @@ impl Renderer {
         let plan = PassPlan::new(&scene, &settings);
         let job = Arc::new(Job { epoch: 1, scene, settings, target, preview_scale: 8, plan });
         let shared = Arc::new(Shared {
-            accum: Mutex::new(Self::fresh_accum(&job)),
+            accum: Mutex::new(Self::fresh_accum(&job, Film::new(0, 0))),
             blocks: Mutex::new(Arc::new(blocks(settings.width, settings.height))),
             job: Mutex::new(job),
             wake: Condvar::new(),
@@ -811,15 +811,10 @@ impl Renderer {
         Some(Rounds::new((job.settings.width * job.settings.height) as usize, &goal))
     }
 
-    fn fresh_accum(job: &Job) -> Accum {
-        let (w, h) = (job.settings.width, job.settings.height);
-        Self::fresh_accum_in(job, Film::new(w, h))
-    }
-
-    /// [`Renderer::fresh_accum`] into `film`, zeroed: the previous epoch's film when it has the
-    /// same size, so a restart neither frees its ~25 MB nor faults fresh pages in during the
-    /// first pass.
-    fn fresh_accum_in(job: &Job, mut film: Film) -> Accum {
+    /// An empty accumulation for `job`, in `film` zeroed when it has the job's size (the
+    /// previous epoch's, so a restart neither frees its ~25 MB nor faults fresh pages in during
+    /// the first pass), else in a new film.
+    fn fresh_accum(job: &Job, mut film: Film) -> Accum {
         let (w, h) = (job.settings.width, job.settings.height);
         if (film.width, film.height) == (w, h) {
             film.clear();
@@ -1099,7 +1094,7 @@ fn claim(sh: &Shared) -> Option<Work> {
     }
     if a.epoch < job.epoch {
         let film = std::mem::replace(&mut a.film, Film::new(0, 0));
-        _stale = Some(std::mem::replace(&mut *a, Renderer::fresh_accum_in(&job, film)));
+        _stale = Some(std::mem::replace(&mut *a, Renderer::fresh_accum(&job, film)));
     }
     if a.epoch != job.epoch || a.done {
         return None;
