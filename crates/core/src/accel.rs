@@ -91,7 +91,7 @@ pub struct NormalMap {
 
 /// A material's cut-out (glTF `alphaMode` `MASK`): where `factor` × the coverage texture is
 /// below `cutoff`, its triangles are not there, for every ray.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct AlphaCut {
     /// Coverage (alpha) in every channel, looked up at the hit's texture coordinates.
     pub texture: Arc<Texture>,
@@ -99,6 +99,15 @@ pub struct AlphaCut {
     pub factor: f32,
     /// Coverage below which there is no surface.
     pub cutoff: f32,
+}
+
+impl AlphaCut {
+    /// Whether the surface is there (not cut out) at texture coordinates `uv`.
+    #[inline]
+    #[must_use]
+    pub fn covers(&self, uv: Vec2) -> bool {
+        self.factor * self.texture.sample(uv).x >= self.cutoff
+    }
 }
 
 /// One placement of a [`Blas`].
@@ -212,7 +221,7 @@ impl Blas {
     fn cut(&self, p: &Primitive, o: Vec3A, d: Vec3A, tmin: f32) -> bool {
         let Owner::Surface(m) = p.owner else { return false };
         let Some(Some(a)) = self.alpha.get(m as usize) else { return false };
-        a.factor * a.texture.sample(p.shape.uv_at(o, d, tmin, &self.uvs)).x < a.cutoff
+        !a.covers(p.shape.uv_at(o, d, tmin, &self.uvs))
     }
 
     /// Object-space bounds.

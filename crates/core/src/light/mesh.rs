@@ -43,8 +43,8 @@ pub struct MeshLight {
     pub radiance: Vec3A,
     /// The material's emission texture, if any.
     texture: Option<Arc<Texture>>,
-    /// The material's cut-out: coverage texture, factor, cutoff.
-    cutout: Option<(Arc<Texture>, f32, f32)>,
+    /// The material's cut-out.
+    cutout: Option<AlphaCut>,
     /// Fraction of the area not cut out (1 without a cut-out; at least 1/(2·COVERAGE_POINTS)).
     coverage: f32,
 }
@@ -83,9 +83,15 @@ impl MeshLight {
         for c in &mut cdf {
             *c = (f64::from(*c) / acc) as f32;
         }
-        let cutout = cut.map(|c| (c.texture, c.factor, c.cutoff));
-        let mut light =
-            Self { tris: tris.into(), cdf: cdf.into(), area: acc as f32, radiance, texture, cutout, coverage: 1.0 };
+        let mut light = Self {
+            tris: tris.into(),
+            cdf: cdf.into(),
+            area: acc as f32,
+            radiance,
+            texture,
+            cutout: cut,
+            coverage: 1.0,
+        };
         if light.cutout.is_some() {
             let side = (COVERAGE_POINTS as f64).sqrt() as usize;
             let covered = (0..side * side)
@@ -110,7 +116,7 @@ impl MeshLight {
     /// Whether the surface is there (not cut out) at barycentrics (b1, b2) of triangle `i`.
     #[inline]
     fn covered(&self, i: usize, b1: f32, b2: f32) -> bool {
-        self.cutout.as_ref().is_none_or(|(t, factor, cutoff)| factor * t.sample(self.uv_at(i, b1, b2)).x >= *cutoff)
+        self.cutout.as_ref().is_none_or(|c| c.covers(self.uv_at(i, b1, b2)))
     }
 
     /// Total area.
