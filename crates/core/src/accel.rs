@@ -5,12 +5,10 @@ use crate::shape::{Shape, SurfaceHit, intersect_plane};
 use crate::stats::Stats;
 use crate::texture::Texture;
 use glam::{Affine3A, BVec4A, Mat3A, Vec2, Vec3A, Vec4};
+use crate::bvh::Bvh;
+use obvhs::Boundable;
 use obvhs::aabb::Aabb;
-use obvhs::cwbvh::CwBvh;
-use obvhs::ray::{Ray, RayHit};
-use obvhs::{Boundable, BvhBuildParams};
 use std::sync::Arc;
-use std::time::Duration;
 
 /// What a primitive is part of.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -60,7 +58,7 @@ pub struct Hit {
 
 /// A mesh stored once in object space with its own BVH, placed by [`Instance`]s.
 pub struct Blas {
-    bvh: Option<CwBvh>,
+    bvh: Option<Bvh>,
     prims: Vec<Primitive>,
     normals: Vec<Vec3A>,
     uvs: Vec<Vec2>,
@@ -281,12 +279,11 @@ impl Blas {
                 }
             }
             Some(bvh) => {
-                let mut hit = RayHit::none();
-                if bvh.ray_traverse(bvh_ray(o, d, tmin, tmax), &mut hit, |r, id| {
+                if let Some(hit) = bvh.closest(o, d, tmin, tmax, |id, far| {
                     stats.triangle_tests += 1;
-                    prim_t(&self.prims[id], r.origin, r.direction, r.tmin, r.tmax)
+                    prim_t(&self.prims[id], o, d, tmin, far)
                 }) {
-                    best = (hit.t, hit.primitive_id);
+                    best = hit;
                 }
             }
         }
@@ -317,17 +314,9 @@ fn shape_bounds(shape: &Shape, offset: Vec3A) -> Aabb {
     Aabb::new(min + offset - pad, max + offset + pad)
 }
 
-/// The traversal ray of `o + t·d`. A direction component of −0 becomes +0: obvhs takes a
-/// ray's octant from the sign bits but its inverse direction from `safe_inverse`, which
-/// disagree at −0, and such a ray (e.g. exactly along −z) then misses every node.
-#[inline]
-fn bvh_ray(o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Ray {
-    Ray::new(o, d + Vec3A::ZERO, tmin, tmax)
-}
-
 /// Up to this many bounded primitives are tested one after the other instead of through the
-/// BVH: for a handful of spheres and quads a flat loop beats decoding 8-wide nodes (P1, P2 of
-/// the peers scenes: about a quarter of the render time went to traversal).
+/// BVH: for a handful of spheres and quads a flat loop beats the walk (P1, P2 of the peers
+/// scenes: about a quarter of the render time went to traversal).
 const LINEAR_MAX: usize = 8;
 
 /// A lane mask from the low four bits of `bits`.
@@ -336,12 +325,12 @@ fn mask4(bits: u32) -> BVec4A {
     BVec4A::new(bits & 1 != 0, bits & 2 != 0, bits & 4 != 0, bits & 8 != 0)
 }
 
-/// A CWBVH over `prims` (bounds covering their motion over `[t0, t1]`) and the primitives in
+/// A BVH over `prims` (bounds covering their motion over `[t0, t1]`) and the primitives in
 /// its leaf order.
-fn build_bvh(prims: &[Primitive], t0: f32, t1: f32) -> (CwBvh, Vec<Primitive>) {
+fn build_bvh(prims: &[Primitive], t0: f32, t1: f32) -> (Bvh, Vec<Primitive>) {
     let bounded: Vec<Bounded<'_>> = prims.iter().map(|p| Bounded(p, t0, t1)).collect();
-    let bvh = obvhs::cwbvh::builder::build_cwbvh(&bounded, BvhBuildParams::medium_build(), &mut Duration::default());
-    let ordered = bvh.primitive_indices.iter().map(|&i| prims[i as usize]).collect();
+    let (bvh, order) = Bvh::build(&bounded);
+    let ordered = order.iter().map(|&i| prims[i as usize]).collect();
     (bvh, ordered)
 }
 
@@ -437,7 +426,7 @@ fn plane_blocks(point: Vec3A, normal: Vec3A, o: Vec3A, d: [Vec4; 3], tmax: Vec4)
 
 /// Triangles, spheres and quads in one BVH; planes beside it.
 pub struct Accel {
-    bvh: Option<CwBvh>,
+    bvh: Option<Bvh>,
     prims: Vec<Primitive>,
     planes: Vec<Plane>,
     normals: Vec<Vec3A>,
@@ -679,23 +668,21 @@ impl Accel {
                 }
             }
         } else if let Some(bvh) = &self.bvh {
-            let mut hit = RayHit::none();
-            let ray = bvh_ray(o, d, tmin, tmax);
-            // The mesh primitive of the nearest instance hit so far (the traversal keeps t).
+            // The mesh primitive of the nearest instance hit so far (the walk keeps t).
             let mut nearest_sub = (f32::INFINITY, u32::MAX);
-            if bvh.ray_traverse(ray, &mut hit, |r, id| {
+            if let Some((t, id)) = bvh.closest(o, d, tmin, tmax, |id, far| {
                 let p = &self.prims[id];
                 if !INSTANCES {
-                    return Self::flat_t(p, r.origin, r.direction, r.tmin, r.tmax, time, stats);
+                    return Self::flat_t(p, o, d, tmin, far, time, stats);
                 }
-                let (t, s) = self.prim_hit(p, r.origin, r.direction, r.tmin, r.tmax, time, stats);
+                let (t, s) = self.prim_hit(p, o, d, tmin, far, time, stats);
                 if s != u32::MAX && t < nearest_sub.0 {
                     nearest_sub = (t, s);
                 }
                 t
             }) {
-                best_t = hit.t;
-                best = Some(hit.primitive_id as usize);
+                best_t = t;
+                best = Some(id as usize);
                 if nearest_sub.0 == best_t {
                     sub = nearest_sub.1;
                 }
@@ -789,12 +776,12 @@ impl Accel {
             });
         }
         match &self.bvh {
-            Some(bvh) => !bvh.ray_traverse_miss(bvh_ray(o, d, tmin, tmax), |r, id| {
+            Some(bvh) => bvh.any(o, d, tmin, tmax, |id, far| {
                 let p = &self.prims[id];
                 if id as u32 == from || Some(p.owner) == ignore {
                     return f32::INFINITY;
                 }
-                self.prim_t(p, r.origin, r.direction, r.tmin, r.tmax, time, stats)
+                self.prim_t(p, o, d, tmin, far, time, stats)
             }),
             None => false,
         }

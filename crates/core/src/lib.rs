@@ -18,6 +18,7 @@
 pub mod accel;
 pub mod adaptive;
 pub mod bsdf;
+pub mod bvh;
 pub mod camera;
 pub mod film;
 pub mod fsio;

@@ -561,6 +561,19 @@ impl Scene {
         } else {
             (camera.shutter_open, camera.shutter_open)
         };
+        // In the scene's order, so that how the BVH orders primitives never changes an image.
+        let specular_spheres = prims
+            .iter()
+            .filter_map(|p| match (p.shape, p.owner) {
+                (Shape::Sphere { center, radius }, Owner::Surface(m))
+                    if p.velocity == Vec3A::ZERO && materials[m as usize].is_specular() =>
+                {
+                    Some((center, radius))
+                }
+                _ => None,
+            })
+            .take(MAX_SPECULAR_SPHERES)
+            .collect();
         let (uvs, colors) = corners.into_parts();
         let accel =
             Accel::build(prims, planes, normals, t0, t1).with_corners(uvs, colors).with_instances(blases, instances);
@@ -575,19 +588,6 @@ impl Scene {
                 || emitter_of.iter().any(|&l| l != u32::MAX)
                 || environment.is_some(),
         };
-        let specular_spheres = accel
-            .primitives()
-            .iter()
-            .filter_map(|p| match (p.shape, p.owner) {
-                (Shape::Sphere { center, radius }, Owner::Surface(m))
-                    if p.velocity == Vec3A::ZERO && materials[m as usize].is_specular() =>
-                {
-                    Some((center, radius))
-                }
-                _ => None,
-            })
-            .take(MAX_SPECULAR_SPHERES)
-            .collect();
         Ok(Self {
             desc,
             path: path.to_path_buf(),
