@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
-# Variants of the public peer scenes (bench/variants/*.json, written by hand from P1, P2 and P4),
-# rendered by Penumbra (uniform and adaptive) and Mitsuba 3 side by side in one run, to see whether
-# the peers ratios carry over to scenes the kit does not have: wide aperture (V1), a small light
-# (V2), two lights (V3), a sphere light cut by the frame (V4), a bright emitter behind a
-# silhouette (V5), a glass caustic with the path tracer (V6).
+# Variants of the public peer scenes (bench/variants/*.json, written by hand from P1-P4, and
+# new scenes of the same kinds), rendered by Penumbra (uniform and adaptive) and Mitsuba 3 side
+# by side in one run, to see whether the peers ratios carry over to scenes the kit does not
+# have: wide aperture (V1), a small light (V2), two lights (V3), a sphere light cut by the frame
+# (V4), a bright emitter behind a silhouette (V5), a glass caustic with the path tracer (V6), a
+# 5120-triangle mesh with two lights in the frame (V7), a small light far behind the focal
+# plane blurred into a disc by a wide lens (V8), two glass spheres' caustics of one small light
+# with the path tracer (V9).
 #
 # There is no Mitsuba reference for them: the reference is Penumbra's own render in two halves
 # with other seeds (cached in OUT/refs), each adaptive to REF_NOISE (REF_NOISE_PATH for
