@@ -1,11 +1,12 @@
-//! The scene's acceleration structure: an obvhs compressed wide BVH (CWBVH) over all bounded
-//! primitives, plus a short list of infinite planes tested on their own.
+//! The scene's acceleration structure: a four-wide BVH ([`crate::bvh`]) over all bounded
+//! primitives (a flat SIMD loop for a handful), plus a short list of infinite planes tested on
+//! their own.
 
+use crate::bvh::Bvh;
 use crate::shape::{Shape, SurfaceHit, intersect_plane};
 use crate::stats::Stats;
 use crate::texture::Texture;
 use glam::{Affine3A, BVec4A, Mat3A, Vec2, Vec3A, Vec4};
-use crate::bvh::Bvh;
 use obvhs::Boundable;
 use obvhs::aabb::Aabb;
 use std::sync::Arc;

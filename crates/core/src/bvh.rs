@@ -100,7 +100,14 @@ impl Bvh {
     /// which primitive `id` is hit below `t_far` (anything ≥ `t_far` for none). Returns
     /// (distance, id); on a tie the first primitive tested keeps the hit.
     #[inline(always)]
-    pub fn closest(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, hit: impl FnMut(usize, f32) -> f32) -> Option<(f32, u32)> {
+    pub fn closest(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        hit: impl FnMut(usize, f32) -> f32,
+    ) -> Option<(f32, u32)> {
         let root = (0u32, f32::NEG_INFINITY);
         if self.stack_need <= STACK {
             self.closest_with(&mut [root; STACK], o, d, tmin, tmax, hit)
@@ -178,7 +185,15 @@ impl Bvh {
 
     /// [`Bvh::any`] with `stack` (entry 0: the root) for the walk.
     #[inline(always)]
-    fn any_with(&self, stack: &mut [u32], o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, mut hit: impl FnMut(usize, f32) -> f32) -> bool {
+    fn any_with(
+        &self,
+        stack: &mut [u32],
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        mut hit: impl FnMut(usize, f32) -> f32,
+    ) -> bool {
         let ray = SlabRay::new(o, d);
         let mut sp = 1;
         while sp > 0 {
@@ -206,7 +221,13 @@ impl Bvh {
 
 /// Levels of the four-wide tree below node `n` (0 for a node of leaves).
 fn depth(nodes: &[Node], n: usize) -> usize {
-    nodes[n].child.iter().filter(|&&c| c != EMPTY && c & LEAF == 0).map(|&c| 1 + depth(nodes, c as usize)).max().unwrap_or(0)
+    nodes[n]
+        .child
+        .iter()
+        .filter(|&&c| c != EMPTY && c & LEAF == 0)
+        .map(|&c| 1 + depth(nodes, c as usize))
+        .max()
+        .unwrap_or(0)
 }
 
 fn empty_node() -> Node {
@@ -291,7 +312,13 @@ mod tests {
     fn the_walk_finds_exactly_the_hits_of_testing_every_primitive() {
         for n in [1usize, 3, 5, 17, 200, 2000] {
             let cubes: Vec<Cube> = (0..n as u32)
-                .map(|i| Cube(Vec3A::new(hash(3 * i) * 20.0 - 10.0, hash(3 * i + 1) * 20.0 - 10.0, hash(3 * i + 2) * 20.0 - 10.0)))
+                .map(|i| {
+                    Cube(Vec3A::new(
+                        hash(3 * i) * 20.0 - 10.0,
+                        hash(3 * i + 1) * 20.0 - 10.0,
+                        hash(3 * i + 2) * 20.0 - 10.0,
+                    ))
+                })
                 .collect();
             let (bvh, order) = Bvh::build(&cubes);
             let ordered: Vec<&Cube> = order.iter().map(|&i| &cubes[i as usize]).collect();
@@ -299,7 +326,8 @@ mod tests {
             sorted.sort_unstable();
             assert_eq!(sorted, (0..n as u32).collect::<Vec<_>>(), "the order is a permutation");
             for r in 0..2000u32 {
-                let o = Vec3A::new(hash(7 * r) * 30.0 - 15.0, hash(7 * r + 1) * 30.0 - 15.0, hash(7 * r + 2) * 30.0 - 15.0);
+                let o =
+                    Vec3A::new(hash(7 * r) * 30.0 - 15.0, hash(7 * r + 1) * 30.0 - 15.0, hash(7 * r + 2) * 30.0 - 15.0);
                 let mut d = Vec3A::new(hash(7 * r + 3) - 0.5, hash(7 * r + 4) - 0.5, hash(7 * r + 5) - 0.5).normalize();
                 // Some rays run exactly along an axis or in a coordinate plane.
                 match r % 5 {
