@@ -308,45 +308,54 @@ mod tests {
         (crate::sampling::pcg_hash(i) >> 8) as f32 / 16_777_216.0
     }
 
+    /// Walks of the tree over `cubes` against testing every cube, for 2000 rays from the box
+    /// of half-size `spread` around `centre`, some along an axis or in a coordinate plane.
+    fn assert_walks_equal_brute_force(cubes: &[Cube], centre: Vec3A, spread: f32) -> Bvh {
+        let n = cubes.len();
+        let (bvh, order) = Bvh::build(cubes);
+        let ordered: Vec<&Cube> = order.iter().map(|&i| &cubes[i as usize]).collect();
+        let mut sorted = order.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..n as u32).collect::<Vec<_>>(), "the order is a permutation");
+        for r in 0..2000u32 {
+            let o = centre + (Vec3A::new(hash(7 * r), hash(7 * r + 1), hash(7 * r + 2)) * 2.0 - 1.0) * spread;
+            let mut d = Vec3A::new(hash(7 * r + 3) - 0.5, hash(7 * r + 4) - 0.5, hash(7 * r + 5) - 0.5).normalize();
+            match r % 5 {
+                0 => d = Vec3A::new(0.0, 0.0, if r % 2 == 0 { 1.0 } else { -1.0 }),
+                1 => d = Vec3A::new(d.x, 0.0, d.z).normalize(),
+                2 => d = Vec3A::new(if r % 2 == 0 { 1.0 } else { -1.0 }, 0.0, 0.0),
+                _ => {}
+            }
+            let tmax = if r % 3 == 0 { spread } else { f32::INFINITY };
+            let brute = ordered
+                .iter()
+                .enumerate()
+                .map(|(i, c)| (cube_t(c, o, d, 0.0, tmax), i as u32))
+                .filter(|(t, _)| *t < tmax)
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            let walked = bvh.closest(o, d, 0.0, tmax, |id, far| cube_t(ordered[id], o, d, 0.0, far));
+            assert_eq!(walked.map(|h| h.0), brute.map(|h| h.0), "{n} boxes, ray {r}: closest hit");
+            let blocked = bvh.any(o, d, 0.0, tmax, |id, far| cube_t(ordered[id], o, d, 0.0, far));
+            assert_eq!(blocked, brute.is_some(), "{n} boxes, ray {r}: any hit");
+        }
+        bvh
+    }
+
     #[test]
     fn the_walk_finds_exactly_the_hits_of_testing_every_primitive() {
-        for n in [1usize, 3, 5, 17, 200, 2000] {
-            let cubes: Vec<Cube> = (0..n as u32)
-                .map(|i| {
-                    Cube(Vec3A::new(
-                        hash(3 * i) * 20.0 - 10.0,
-                        hash(3 * i + 1) * 20.0 - 10.0,
-                        hash(3 * i + 2) * 20.0 - 10.0,
-                    ))
-                })
-                .collect();
-            let (bvh, order) = Bvh::build(&cubes);
-            let ordered: Vec<&Cube> = order.iter().map(|&i| &cubes[i as usize]).collect();
-            let mut sorted = order.clone();
-            sorted.sort_unstable();
-            assert_eq!(sorted, (0..n as u32).collect::<Vec<_>>(), "the order is a permutation");
-            for r in 0..2000u32 {
-                let o =
-                    Vec3A::new(hash(7 * r) * 30.0 - 15.0, hash(7 * r + 1) * 30.0 - 15.0, hash(7 * r + 2) * 30.0 - 15.0);
-                let mut d = Vec3A::new(hash(7 * r + 3) - 0.5, hash(7 * r + 4) - 0.5, hash(7 * r + 5) - 0.5).normalize();
-                // Some rays run exactly along an axis or in a coordinate plane.
-                match r % 5 {
-                    0 => d = Vec3A::new(0.0, 0.0, if r % 2 == 0 { 1.0 } else { -1.0 }),
-                    1 => d = Vec3A::new(d.x, 0.0, d.z).normalize(),
-                    _ => {}
-                }
-                let tmax = if r % 3 == 0 { 8.0 } else { f32::INFINITY };
-                let brute = ordered
-                    .iter()
-                    .enumerate()
-                    .map(|(i, c)| (cube_t(c, o, d, 0.0, tmax), i as u32))
-                    .filter(|(t, _)| *t < tmax)
-                    .min_by(|a, b| a.0.total_cmp(&b.0));
-                let walked = bvh.closest(o, d, 0.0, tmax, |id, far| cube_t(ordered[id], o, d, 0.0, far));
-                assert_eq!(walked.map(|h| h.0), brute.map(|h| h.0), "{n} boxes, ray {r}: closest hit");
-                let blocked = bvh.any(o, d, 0.0, tmax, |id, far| cube_t(ordered[id], o, d, 0.0, far));
-                assert_eq!(blocked, brute.is_some(), "{n} boxes, ray {r}: any hit");
-            }
+        for n in [1u32, 3, 5, 17, 200, 2000] {
+            let cubes: Vec<Cube> =
+                (0..n).map(|i| Cube(Vec3A::new(hash(3 * i), hash(3 * i + 1), hash(3 * i + 2)) * 20.0 - 10.0)).collect();
+            assert_walks_equal_brute_force(&cubes, Vec3A::ZERO, 15.0);
         }
+    }
+
+    #[test]
+    fn a_tree_too_deep_for_the_fixed_stack_walks_with_a_heap_stack() {
+        // Boxes at exponentially growing distances along x: each cluster is nearest to the
+        // next box, so the binary tree is a chain.
+        let cubes: Vec<Cube> = (0..200).map(|i| Cube(Vec3A::new(1.25f32.powi(i), 0.0, 0.0))).collect();
+        let bvh = assert_walks_equal_brute_force(&cubes, Vec3A::new(3.0, 0.0, 0.0), 4.0);
+        assert!(bvh.stack_need > STACK, "the tree is {} entries deep, within the fixed stack", bvh.stack_need);
     }
 }
