@@ -2,8 +2,8 @@
 //! primitives (a flat SIMD loop for a handful), plus a short list of infinite planes tested on
 //! their own.
 
-use crate::bvh::Bvh;
-use crate::shape::{Shape, SurfaceHit, intersect_plane};
+use crate::bvh::{Bvh, Leaf};
+use crate::shape::{Shape, SurfaceHit, Triangles4, intersect_plane};
 use crate::stats::Stats;
 use crate::texture::Texture;
 use glam::{Affine3A, BVec4A, Mat3A, Vec2, Vec3A, Vec4};
@@ -60,6 +60,8 @@ pub struct Hit {
 /// A mesh stored once in object space with its own BVH, placed by [`Instance`]s.
 pub struct Blas {
     bvh: Option<Bvh>,
+    /// Per leaf of the BVH, its triangles four lanes wide (see [`Accel`]'s).
+    leaf_tris: Vec<Option<Triangles4>>,
     prims: Vec<Primitive>,
     normals: Vec<Vec3A>,
     uvs: Vec<Vec2>,
@@ -132,6 +134,7 @@ impl Blas {
             (Some(bvh), prims)
         };
         Self {
+            leaf_tris: bvh.as_ref().map_or_else(Vec::new, |b| leaf_triangles_of(b, &prims)),
             bvh,
             prims,
             normals,
@@ -277,6 +280,22 @@ impl Blas {
                     if t < best.0 {
                         best = (t, i as u32);
                     }
+                }
+            }
+            // Cut-outs need each hit's texel: the four-lane test is for meshes without them.
+            Some(bvh) if !CUTS => {
+                if let Some(hit) = bvh.closest_leaves(o, d, tmin, tmax, |leaf, far| {
+                    let Leaf { first, count } = bvh.leaves()[leaf];
+                    stats.triangle_tests += u64::from(count);
+                    match &self.leaf_tris[leaf] {
+                        Some(tris) => nearest_lane(tris.hits(o, d, tmin, far), far, first),
+                        None => (first..first + count)
+                            .map(|id| (prim_t(&self.prims[id as usize], o, d, tmin, far), id))
+                            .filter(|h| h.0 < far)
+                            .min_by(|a, b| a.0.total_cmp(&b.0)),
+                    }
+                }) {
+                    best = hit;
                 }
             }
             Some(bvh) => {
@@ -442,13 +461,41 @@ pub struct Accel {
     spheres4: Vec<Spheres4>,
     /// Flat scenes: the other primitives (indices in `prims`), tested one by one.
     others: Vec<u32>,
+    /// Per leaf of the BVH, its triangles four lanes wide when it holds static triangles only.
+    leaf_tris: Vec<Option<Triangles4>>,
+}
+
+/// The triangles of a BVH leaf for the four-lane test, if every primitive of it is a static
+/// triangle.
+fn leaf_triangles(prims: &[Primitive]) -> Option<Triangles4> {
+    let tris: Option<Vec<(Vec3A, Vec3A, Vec3A)>> = prims
+        .iter()
+        .map(|p| match p.shape {
+            Shape::Triangle { v0, e1, e2, .. } if p.velocity == Vec3A::ZERO => Some((v0, e1, e2)),
+            _ => None,
+        })
+        .collect();
+    tris.map(|t| Triangles4::new(&t))
+}
+
+/// [`leaf_triangles`] of every leaf of `bvh` over `prims` (in its order).
+fn leaf_triangles_of(bvh: &Bvh, prims: &[Primitive]) -> Vec<Option<Triangles4>> {
+    bvh.leaves().iter().map(|l| leaf_triangles(&prims[l.first as usize..(l.first + l.count) as usize])).collect()
+}
+
+/// The nearest hit (distance, primitive) among a leaf's four-lane triangles below `far`,
+/// primitives numbered from `first`; on a tie the first lane, as the one-by-one loop keeps.
+#[inline(always)]
+fn nearest_lane(t: Vec4, far: f32, first: u32) -> Option<(f32, u32)> {
+    let m = t.min_element();
+    (m < far).then(|| (m, first + t.cmpeq(Vec4::splat(m)).bitmask().trailing_zeros()))
 }
 
 impl Accel {
     /// Builds the BVH; bounds cover each primitive's motion over `[t0, t1]`.
     #[must_use]
     pub fn build(prims: Vec<Primitive>, planes: Vec<Plane>, normals: Vec<Vec3A>, t0: f32, t1: f32) -> Self {
-        let (bvh, prims, spheres4, others) = if prims.len() <= LINEAR_MAX {
+        let (bvh, prims, spheres4, others): (Option<Bvh>, _, _, _) = if prims.len() <= LINEAR_MAX {
             // Few primitives: no BVH; static spheres in lanes of four, the rest one by one.
             let (spheres4, others) = flat_lists(&prims);
             (None, prims, spheres4, others)
@@ -456,7 +503,9 @@ impl Accel {
             let (bvh, ordered) = build_bvh(&prims, t0, t1);
             (Some(bvh), ordered, Vec::new(), Vec::new())
         };
+        let leaf_tris = bvh.as_ref().map_or_else(Vec::new, |b| leaf_triangles_of(b, &prims));
         Self {
+            leaf_tris,
             bvh,
             prims,
             planes,
@@ -671,16 +720,29 @@ impl Accel {
         } else if let Some(bvh) = &self.bvh {
             // The mesh primitive of the nearest instance hit so far (the walk keeps t).
             let mut nearest_sub = (f32::INFINITY, u32::MAX);
-            if let Some((t, id)) = bvh.closest(o, d, tmin, tmax, |id, far| {
-                let p = &self.prims[id];
-                if !INSTANCES {
-                    return Self::flat_t(p, o, d, tmin, far, time, stats);
+            if let Some((t, id)) = bvh.closest_leaves(o, d, tmin, tmax, |leaf, far| {
+                let Leaf { first, count } = bvh.leaves()[leaf];
+                if let Some(tris) = &self.leaf_tris[leaf] {
+                    stats.triangle_tests += u64::from(count);
+                    return nearest_lane(tris.hits(o, d, tmin, far), far, first);
                 }
-                let (t, s) = self.prim_hit(p, o, d, tmin, far, time, stats);
-                if s != u32::MAX && t < nearest_sub.0 {
-                    nearest_sub = (t, s);
+                let mut best = (far, u32::MAX);
+                for id in first..first + count {
+                    let p = &self.prims[id as usize];
+                    let t = if INSTANCES {
+                        let (t, s) = self.prim_hit(p, o, d, tmin, best.0, time, stats);
+                        if s != u32::MAX && t < nearest_sub.0 {
+                            nearest_sub = (t, s);
+                        }
+                        t
+                    } else {
+                        Self::flat_t(p, o, d, tmin, best.0, time, stats)
+                    };
+                    if t < best.0 {
+                        best = (t, id);
+                    }
                 }
-                t
+                (best.1 != u32::MAX).then_some(best)
             }) {
                 best_t = t;
                 best = Some(id as usize);
@@ -777,12 +839,22 @@ impl Accel {
             });
         }
         match &self.bvh {
-            Some(bvh) => bvh.any(o, d, tmin, tmax, |id, far| {
-                let p = &self.prims[id];
-                if id as u32 == from || Some(p.owner) == ignore {
-                    return f32::INFINITY;
+            Some(bvh) => bvh.any_leaves(o, d, tmin, tmax, |leaf, far| {
+                let Leaf { first, count } = bvh.leaves()[leaf];
+                let counts = |id: u32| id != from && Some(self.prims[id as usize].owner) != ignore;
+                if let Some(tris) = &self.leaf_tris[leaf] {
+                    stats.triangle_tests += u64::from(count);
+                    let mut lanes = tris.hits(o, d, tmin, far).cmplt(Vec4::splat(far)).bitmask();
+                    while lanes != 0 {
+                        if counts(first + lanes.trailing_zeros()) {
+                            return true;
+                        }
+                        lanes &= lanes - 1;
+                    }
+                    return false;
                 }
-                self.prim_t(p, o, d, tmin, far, time, stats)
+                (first..first + count)
+                    .any(|id| counts(id) && self.prim_t(&self.prims[id as usize], o, d, tmin, far, time, stats) < far)
             }),
             None => false,
         }

@@ -13,13 +13,13 @@ use obvhs::bvh2::Bvh2;
 use obvhs::{Boundable, BvhBuildParams};
 use std::time::Duration;
 
-/// A child slot: an inner node's index, a leaf (flag, first primitive, count) or nothing.
+/// A child slot: an inner node's index, a leaf (flag and index into [`Bvh::leaves`]) or
+/// nothing.
 const LEAF: u32 = 1 << 31;
 const EMPTY: u32 = u32::MAX;
-/// Bits of a leaf's primitive count (the rest, below the flag, hold its first primitive).
-const COUNT_BITS: u32 = 4;
-/// Most primitives per leaf: obvhs's collapse is asked for this many at most.
-const MAX_LEAF: u32 = 4;
+/// Most primitives per leaf: obvhs's collapse is asked for this many at most (a caller may
+/// test a leaf's primitives four at a time).
+pub const MAX_LEAF: u32 = 4;
 /// Stack entries of a walk on the thread's stack: a node leaves at most three siblings behind
 /// per level, so trees up to 10 levels deep (a million leaves when balanced) fit; deeper ones
 /// walk with a stack on the heap.
@@ -44,6 +44,7 @@ struct Node {
 #[derive(Clone, Debug)]
 pub struct Bvh {
     nodes: Vec<Node>,
+    leaves: Vec<Leaf>,
     /// Most stack entries a walk can need (3 per level below the root, plus the root).
     stack_need: usize,
 }
@@ -76,6 +77,15 @@ impl SlabRay {
     }
 }
 
+/// A leaf: the run `first .. first + count` of the primitives in the tree's order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Leaf {
+    /// Its first primitive.
+    pub first: u32,
+    /// How many primitives it holds.
+    pub count: u32,
+}
+
 impl Bvh {
     /// Builds the tree over `prims`; returns it and the order (indices into `prims`) in which
     /// the caller must store the primitives: the ids handed to the closures index that order.
@@ -84,16 +94,24 @@ impl Bvh {
         let params = BvhBuildParams { max_prims_per_leaf: MAX_LEAF, ..BvhBuildParams::medium_build() };
         let bvh2 = obvhs::bvh2::builder::build_bvh2(prims, params, &mut Duration::default());
         let mut nodes = Vec::with_capacity(bvh2.nodes.len() / 2 + 1);
+        let mut leaves = Vec::new();
         let root = &bvh2.nodes[0];
         if root.is_leaf() {
             // A single leaf: one node whose one child it is.
             nodes.push(empty_node());
-            set_child(&mut nodes[0], 0, &root.aabb, leaf_slot(root.first_index, root.prim_count));
+            let slot = leaf_slot(&mut leaves, root.first_index, root.prim_count);
+            set_child(&mut nodes[0], 0, &root.aabb, slot);
         } else {
-            collapse(&bvh2, 0, &mut nodes);
+            collapse(&bvh2, 0, &mut nodes, &mut leaves);
         }
         let stack_need = 3 * depth(&nodes, 0) + 1;
-        (Self { nodes, stack_need }, bvh2.primitive_indices)
+        (Self { nodes, leaves, stack_need }, bvh2.primitive_indices)
+    }
+
+    /// The leaves; the walks name them by index in this list.
+    #[must_use]
+    pub fn leaves(&self) -> &[Leaf] {
+        &self.leaves
     }
 
     /// The closest hit along `o + t·d` in (tmin, tmax): `hit(id, t_far)` is the distance at
@@ -106,13 +124,37 @@ impl Bvh {
         d: Vec3A,
         tmin: f32,
         tmax: f32,
-        hit: impl FnMut(usize, f32) -> f32,
+        mut hit: impl FnMut(usize, f32) -> f32,
+    ) -> Option<(f32, u32)> {
+        self.closest_leaves(o, d, tmin, tmax, |leaf, far| {
+            let Leaf { first, count } = self.leaves[leaf];
+            let mut best = (far, EMPTY);
+            for id in first..first + count {
+                let t = hit(id as usize, best.0);
+                if t < best.0 {
+                    best = (t, id);
+                }
+            }
+            (best.1 != EMPTY).then_some(best)
+        })
+    }
+
+    /// [`Bvh::closest`] with a test per leaf: `leaf(index, t_far)` is the nearest hit
+    /// (distance below `t_far`, primitive id) among the leaf's primitives, if any.
+    #[inline(always)]
+    pub fn closest_leaves(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        leaf: impl FnMut(usize, f32) -> Option<(f32, u32)>,
     ) -> Option<(f32, u32)> {
         let root = (0u32, f32::NEG_INFINITY);
         if self.stack_need <= STACK {
-            self.closest_with(&mut [root; STACK], o, d, tmin, tmax, hit)
+            self.closest_with(&mut [root; STACK], o, d, tmin, tmax, leaf)
         } else {
-            self.closest_with(&mut vec![root; self.stack_need], o, d, tmin, tmax, hit)
+            self.closest_with(&mut vec![root; self.stack_need], o, d, tmin, tmax, leaf)
         }
     }
 
@@ -125,7 +167,7 @@ impl Bvh {
         d: Vec3A,
         tmin: f32,
         tmax: f32,
-        mut hit: impl FnMut(usize, f32) -> f32,
+        mut leaf: impl FnMut(usize, f32) -> Option<(f32, u32)>,
     ) -> Option<(f32, u32)> {
         let ray = SlabRay::new(o, d);
         let mut best = (tmax, EMPTY);
@@ -147,12 +189,10 @@ impl Bvh {
                 mask &= mask - 1;
                 let slot = node.child[k];
                 if slot & LEAF != 0 {
-                    let (first, count) = leaf_range(slot);
-                    for id in first..first + count {
-                        let t = hit(id as usize, best.0);
-                        if t < best.0 {
-                            best = (t, id);
-                        }
+                    if let Some(hit) = leaf((slot & !LEAF) as usize, best.0)
+                        && hit.0 < best.0
+                    {
+                        best = hit;
                     }
                 } else {
                     let mut j = n_inner;
@@ -175,11 +215,21 @@ impl Bvh {
     /// Whether a primitive blocks `o + t·d` in (tmin, tmax): `hit(id, tmax)` as in
     /// [`Bvh::closest`]. Stops at the first blocker.
     #[inline(always)]
-    pub fn any(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, hit: impl FnMut(usize, f32) -> f32) -> bool {
+    pub fn any(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, mut hit: impl FnMut(usize, f32) -> f32) -> bool {
+        self.any_leaves(o, d, tmin, tmax, |leaf, far| {
+            let Leaf { first, count } = self.leaves[leaf];
+            (first..first + count).any(|id| hit(id as usize, far) < far)
+        })
+    }
+
+    /// [`Bvh::any`] with a test per leaf: `leaf(index, tmax)` says whether a primitive of the
+    /// leaf blocks the ray before `tmax`.
+    #[inline(always)]
+    pub fn any_leaves(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, leaf: impl FnMut(usize, f32) -> bool) -> bool {
         if self.stack_need <= STACK {
-            self.any_with(&mut [0; STACK], o, d, tmin, tmax, hit)
+            self.any_with(&mut [0; STACK], o, d, tmin, tmax, leaf)
         } else {
-            self.any_with(&mut vec![0; self.stack_need], o, d, tmin, tmax, hit)
+            self.any_with(&mut vec![0; self.stack_need], o, d, tmin, tmax, leaf)
         }
     }
 
@@ -192,7 +242,7 @@ impl Bvh {
         d: Vec3A,
         tmin: f32,
         tmax: f32,
-        mut hit: impl FnMut(usize, f32) -> f32,
+        mut leaf: impl FnMut(usize, f32) -> bool,
     ) -> bool {
         let ray = SlabRay::new(o, d);
         let mut sp = 1;
@@ -205,8 +255,7 @@ impl Bvh {
                 mask &= mask - 1;
                 let slot = node.child[k];
                 if slot & LEAF != 0 {
-                    let (first, count) = leaf_range(slot);
-                    if (first..first + count).any(|id| hit(id as usize, tmax) < tmax) {
+                    if leaf((slot & !LEAF) as usize, tmax) {
                         return true;
                     }
                 } else {
@@ -243,23 +292,20 @@ fn set_child(node: &mut Node, k: usize, b: &Aabb, slot: u32) {
     node.used |= 1 << k;
 }
 
-fn leaf_slot(first: u32, count: u32) -> u32 {
+/// Appends the leaf `first .. first + count` to `leaves`; returns its slot.
+fn leaf_slot(leaves: &mut Vec<Leaf>, first: u32, count: u32) -> u32 {
     assert!(
-        (1..=MAX_LEAF).contains(&count) && first < (LEAF >> COUNT_BITS),
+        (1..=MAX_LEAF).contains(&count) && leaves.len() < LEAF as usize,
         "BVH leaf of {count} primitives from {first}: out of the node format's range"
     );
-    LEAF | first << COUNT_BITS | (count - 1)
-}
-
-#[inline(always)]
-fn leaf_range(slot: u32) -> (u32, u32) {
-    ((slot & !LEAF) >> COUNT_BITS, (slot & ((1 << COUNT_BITS) - 1)) + 1)
+    leaves.push(Leaf { first, count });
+    LEAF | (leaves.len() - 1) as u32
 }
 
 /// Makes the four-wide node standing for binary inner node `n` (and, recursively, its
 /// descendants) at the end of `nodes`; returns its index. Its children are found by opening
 /// the largest (by surface area) inner node among them until there are four.
-fn collapse(bvh2: &Bvh2, n: usize, nodes: &mut Vec<Node>) -> u32 {
+fn collapse(bvh2: &Bvh2, n: usize, nodes: &mut Vec<Node>, leaves: &mut Vec<Leaf>) -> u32 {
     let first = bvh2.nodes[n].first_index as usize;
     let mut kids = vec![first, first + 1];
     while kids.len() < 4 {
@@ -277,7 +323,11 @@ fn collapse(bvh2: &Bvh2, n: usize, nodes: &mut Vec<Node>) -> u32 {
     nodes.push(empty_node());
     for (k, &c) in kids.iter().enumerate() {
         let node = &bvh2.nodes[c];
-        let slot = if node.is_leaf() { leaf_slot(node.first_index, node.prim_count) } else { collapse(bvh2, c, nodes) };
+        let slot = if node.is_leaf() {
+            leaf_slot(leaves, node.first_index, node.prim_count)
+        } else {
+            collapse(bvh2, c, nodes, leaves)
+        };
         set_child(&mut nodes[index], k, &node.aabb, slot);
     }
     index as u32

@@ -13,7 +13,7 @@ mod triangle;
 pub use plane::intersect_plane;
 pub use quad::intersect_quad;
 pub use sphere::intersect_sphere;
-pub use triangle::intersect_triangle;
+pub use triangle::{Triangles4, intersect_triangle};
 
 use glam::Vec3A;
 
