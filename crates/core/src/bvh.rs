@@ -212,18 +212,8 @@ impl Bvh {
         (best.1 != EMPTY).then_some(best)
     }
 
-    /// Whether a primitive blocks `o + t·d` in (tmin, tmax): `hit(id, tmax)` as in
-    /// [`Bvh::closest`]. Stops at the first blocker.
-    #[inline(always)]
-    pub fn any(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, mut hit: impl FnMut(usize, f32) -> f32) -> bool {
-        self.any_leaves(o, d, tmin, tmax, |leaf, far| {
-            let Leaf { first, count } = self.leaves[leaf];
-            (first..first + count).any(|id| hit(id as usize, far) < far)
-        })
-    }
-
-    /// [`Bvh::any`] with a test per leaf: `leaf(index, tmax)` says whether a primitive of the
-    /// leaf blocks the ray before `tmax`.
+    /// Whether a primitive blocks `o + t·d` in (tmin, tmax): `leaf(index, tmax)` says whether
+    /// one of leaf `index`'s does. Stops at the first blocker.
     #[inline(always)]
     pub fn any_leaves(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, leaf: impl FnMut(usize, f32) -> bool) -> bool {
         if self.stack_need <= STACK {
@@ -233,7 +223,7 @@ impl Bvh {
         }
     }
 
-    /// [`Bvh::any`] with `stack` (entry 0: the root) for the walk.
+    /// [`Bvh::any_leaves`] with `stack` (entry 0: the root) for the walk.
     #[inline(always)]
     fn any_with(
         &self,
@@ -385,7 +375,10 @@ mod tests {
                 .min_by(|a, b| a.0.total_cmp(&b.0));
             let walked = bvh.closest(o, d, 0.0, tmax, |id, far| cube_t(ordered[id], o, d, 0.0, far));
             assert_eq!(walked.map(|h| h.0), brute.map(|h| h.0), "{n} boxes, ray {r}: closest hit");
-            let blocked = bvh.any(o, d, 0.0, tmax, |id, far| cube_t(ordered[id], o, d, 0.0, far));
+            let blocked = bvh.any_leaves(o, d, 0.0, tmax, |leaf, far| {
+                let Leaf { first, count } = bvh.leaves()[leaf];
+                (first..first + count).any(|id| cube_t(ordered[id as usize], o, d, 0.0, far) < far)
+            });
             assert_eq!(blocked, brute.is_some(), "{n} boxes, ray {r}: any hit");
         }
         bvh
