@@ -585,6 +585,28 @@ impl Accel {
         prim & PLANE != 0 || self.prims.get(prim as usize).is_some_and(|p| !matches!(p.shape, Shape::Sphere { .. }))
     }
 
+    /// Whether primitive `prim` is a sphere that does not move.
+    #[must_use]
+    pub fn is_static_sphere(&self, prim: u32) -> bool {
+        prim & PLANE == 0
+            && self
+                .prims
+                .get(prim as usize)
+                .is_some_and(|p| matches!(p.shape, Shape::Sphere { .. }) && p.velocity == Vec3A::ZERO)
+    }
+
+    /// Whether the surface of static sphere `prim` lies between `inner`, inside it, and
+    /// `outer`, outside it: then it blocks the segment between them, and a shadow ray from a
+    /// point inside a glass sphere to a light outside it need not be traced.
+    #[must_use]
+    pub fn sphere_separates(&self, prim: u32, inner: Vec3A, outer: Vec3A) -> bool {
+        let Some(Primitive { shape: Shape::Sphere { center, radius }, .. }) = self.prims.get(prim as usize) else {
+            return false;
+        };
+        let r2 = radius * radius;
+        inner.distance_squared(*center) < r2 && outer.distance_squared(*center) > r2
+    }
+
     /// Number of bounded primitives.
     #[must_use]
     pub fn primitive_count(&self) -> usize {

@@ -56,6 +56,9 @@ pub struct Interaction {
     /// The primitive hit, when rays leaving the surface cannot hit it again (flat, or a sphere
     /// left from outside), else [`NO_PRIM`]: shadow rays skip it.
     pub from: u32,
+    /// The static sphere hit from inside, else [`NO_PRIM`]: it blocks every ray that leaves on
+    /// the incoming side for a point outside it (see [`Accel::sphere_separates`]).
+    pub inside: u32,
 }
 
 impl Interaction {
@@ -69,7 +72,8 @@ impl Interaction {
         let (n, ng) = if front { (ns, ng) } else { (-ns, -ng) };
         // A placed mesh can block rays leaving one of its triangles: never skipped.
         let from = if hit.sub == u32::MAX && (front || accel.is_flat_primitive(hit.prim)) { hit.prim } else { NO_PRIM };
-        Self { p, n, ng, front, eps: offset_scale(p), from }
+        let inside = if !front && hit.sub == u32::MAX && accel.is_static_sphere(hit.prim) { hit.prim } else { NO_PRIM };
+        Self { p, n, ng, front, eps: offset_scale(p), from, inside }
     }
 
     /// The origin of a ray leaving towards `w`: offset along the geometric normal to the side

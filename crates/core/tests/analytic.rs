@@ -235,3 +235,51 @@ fn glossy_reflection_of_a_sphere_light_matches_quadrature() {
         }
     }
 }
+
+#[test]
+fn inside_a_closed_sphere_only_lights_within_it_count_and_no_shadow_ray_leaves_it() {
+    // The camera sits at the centre of a diffuse sphere of radius 10 and looks at its far wall
+    // (0, 0, -10), whose inward normal is +z. A sphere light inside lights it like a light
+    // over a plane: a·L·(r/d)²·cos θ. The same light outside the sphere cannot reach the
+    // inside: the image is black, and no shadow ray is traced (the sphere separates the
+    // wall from the light), for the diffuse wall and for a glossy one (light sampling
+    // through the lobe).
+    let (a, l, r) = (0.8f64, 10.0f64, 0.5f64);
+    let make = |light_y: f32, gloss: &str| {
+        scene(&format!(
+            r#"
+            [render]
+            width = 8
+            height = 8
+            [camera]
+            position = [0, 0, 0]
+            look_at = [0, 0, -1]
+            vfov_deg = 1
+            [materials.wall]
+            diffuse = [{a}, {a}, {a}]
+            {gloss}
+            [[objects]]
+            type = "sphere"
+            center = [0, 0, 0]
+            radius = 10
+            material = "wall"
+            [[lights]]
+            type = "sphere"
+            center = [0, {light_y}, 0]
+            radius = {r}
+            radiance = [{l}, {l}, {l}]
+            "#
+        ))
+    };
+    let (film, _) = render(&make(3.0, ""), 256, SamplerKind::Sobol, 2);
+    let (d2, cos) = (109.0f64, 10.0 / 109.0f64.sqrt());
+    let expect = a * l * r * r / d2 * cos;
+    let mean = (0..64).map(|i| f64::from(film.mean(i).x)).sum::<f64>() / 64.0;
+    assert!((mean / expect - 1.0).abs() < 0.01, "inside: {mean} vs {expect}");
+    for gloss in ["", "k_reflected = 0.5\n            gloss_n = 3"] {
+        let (film, stats) = render(&make(30.0, gloss), 16, SamplerKind::Sobol, 2);
+        assert!((0..64).all(|i| film.mean(i) == glam::Vec3A::ZERO), "outside, {gloss:?}: light leaked in");
+        assert_eq!(stats.shadow_rays, 0, "outside, {gloss:?}: shadow rays traced");
+        assert!(stats.cone_samples > 0);
+    }
+}

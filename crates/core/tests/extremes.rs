@@ -171,7 +171,7 @@ fn a_scene_pays_only_for_what_it_uses() {
         "#,
     );
     let f = plain.features;
-    assert!(!f.thin_lens && !f.motion && !f.area_lights && !f.lobes && !f.triangles, "{f:?}");
+    assert!(!f.thin_lens && !f.motion && !f.area_lights && !f.lobes_see_delta_lights && !f.triangles, "{f:?}");
     let st = assert_finite(&plain, "plain");
     assert_eq!(
         (st.lens_samples, st.time_samples, st.cone_samples, st.lobe_samples, st.triangle_tests),

@@ -88,7 +88,11 @@ impl Tracer<'_> {
             for first in (0..k).step_by(4) {
                 let n = (k - first).min(4) as usize;
                 self.sampler.get_2d_split(first, k, &mut us[..n]);
-                match if k > 2 { self.light_contributions4(s, origin, li, &from, &us, n) } else { None } {
+                match if k > 2 && s.inside == NO_PRIM {
+                    self.light_contributions4(s, origin, li, &from, &us, n)
+                } else {
+                    None
+                } {
                     Some(c) => part += c,
                     None => {
                         for &u in &us[..n] {
@@ -153,15 +157,25 @@ impl Tracer<'_> {
         if cos <= 0.0 || ls.wi.dot(s.ng) <= 0.0 {
             return Vec3A::ZERO;
         }
-        self.stats.shadow_rays += 1;
         // The light's own sphere never blocks its shadow ray; stop just short of its surface.
         let tmax = ls.dist * (1.0 - SHADOW_EPSILON);
+        if self.blocked_by_enclosing_sphere(s, origin, ls.wi, tmax) {
+            return Vec3A::ZERO;
+        }
+        self.stats.shadow_rays += 1;
         let own = Some(Owner::Light(li as u32));
         if self.scene.accel.occluded_from(origin, ls.wi, 0.0, tmax, self.time, own, s.from, self.stats) {
             Vec3A::ZERO
         } else {
             ls.weight * (cos * FRAC_1_PI)
         }
+    }
+
+    /// Whether the static sphere `s` lies inside of blocks the shadow ray from `origin` along
+    /// `wi` to `tmax` (the light point is outside it): such rays are not traced.
+    #[inline]
+    fn blocked_by_enclosing_sphere(&self, s: &Interaction, origin: Vec3A, wi: Vec3A, tmax: f32) -> bool {
+        s.inside != NO_PRIM && self.scene.accel.sphere_separates(s.inside, origin, origin + wi * tmax)
     }
 
     /// Delta lights seen through the gloss or translucency lobes: k·p(ω_light)·I/d².
@@ -175,13 +189,16 @@ impl Tracer<'_> {
             let Some(ls) = light.sample_li(s.p, Vec2::ZERO) else {
                 continue;
             };
+            let origin = s.spawn_origin(ls.wi);
+            let tmax = ls.dist * (1.0 - SHADOW_EPSILON) - 2.0 * s.offset();
+            if self.blocked_by_enclosing_sphere(s, origin, ls.wi, tmax) {
+                continue;
+            }
             let lobe = bsdf.eval_lobes(ls.wi);
             if lobe.max_element() <= 0.0 {
                 continue;
             }
-            let origin = s.spawn_origin(ls.wi);
             self.stats.shadow_rays += 1;
-            let tmax = ls.dist * (1.0 - SHADOW_EPSILON) - 2.0 * s.offset();
             if !self.scene.accel.occluded(origin, ls.wi, 0.0, tmax, self.time, self.stats) {
                 sum += lobe * ls.weight;
             }
@@ -224,6 +241,10 @@ impl Tracer<'_> {
             if ls.wi.dot(s.ng) <= 0.0 {
                 continue;
             }
+            let tmax = ls.dist * (1.0 - SHADOW_EPSILON);
+            if self.blocked_by_enclosing_sphere(s, origin, ls.wi, tmax) {
+                continue;
+            }
             let pg = bsdf.reflected_pdf(ls.wi);
             if pg <= 0.0 {
                 continue;
@@ -231,7 +252,6 @@ impl Tracer<'_> {
             let pl = ls.pdf.unwrap_or_else(|| light.pdf_li(s.p, ls.wi));
             self.stats.shadow_rays += 1;
             let own = Some(Owner::Light(li as u32));
-            let tmax = ls.dist * (1.0 - SHADOW_EPSILON);
             if !self.scene.accel.occluded_from(origin, ls.wi, 0.0, tmax, self.time, own, NO_PRIM, self.stats) {
                 // ls.weight = L / p_l.
                 sum += wr * ls.weight * (pg * pl / (pl + c * pg));

@@ -74,7 +74,7 @@ impl Tracer<'_> {
         if wr.max_element() <= 0.0 && wt.max_element() <= 0.0 {
             return l;
         }
-        if scene.features.lobes && bsdf.has_lobe_density() {
+        if scene.features.lobes_see_delta_lights && bsdf.has_lobe_density() {
             l += self.delta_lights_through_lobes(&s, &bsdf);
         }
         if depth > SPLIT_DEPTH && wr.max_element() > 0.0 && wt.max_element() > 0.0 {

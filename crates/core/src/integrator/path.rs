@@ -65,7 +65,7 @@ impl Tracer<'_> {
             if let Some(diffuse) = bsdf.diffuse() {
                 l += beta * diffuse.kd * self.direct_diffuse(&s, false);
             }
-            if scene.features.lobes && bsdf.has_lobe_density() {
+            if scene.features.lobes_see_delta_lights && bsdf.has_lobe_density() {
                 l += beta * self.delta_lights_through_lobes(&s, &bsdf);
             }
             let (pd, pr, pt) = bsdf.lobe_weights();

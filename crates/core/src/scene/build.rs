@@ -38,8 +38,9 @@ pub struct SceneFeatures {
     pub triangles: bool,
     /// Some light has a radius (draws cone samples).
     pub area_lights: bool,
-    /// Some material has a gloss or translucency lobe.
-    pub lobes: bool,
+    /// Some material has a gloss or translucency lobe and some light is a point (delta)
+    /// light, which such lobes see only by evaluating their density towards it.
+    pub lobes_see_delta_lights: bool,
     /// The background is not black and lights diffuse surfaces.
     pub environment: bool,
     /// Some material has a texture, some emissive surface is also a light, or an environment
@@ -582,7 +583,8 @@ impl Scene {
             motion,
             triangles: accel.has_triangles(),
             area_lights: lights.iter().any(|l| !l.is_delta()),
-            lobes: materials.iter().any(Material::has_lobe_density),
+            lobes_see_delta_lights: materials.iter().any(Material::has_lobe_density)
+                && lights.iter().any(Light::is_delta),
             environment: background.max_element() > 0.0,
             hit_lookups: materials.iter().any(Material::is_textured)
                 || emitter_of.iter().any(|&l| l != u32::MAX)
