@@ -31,7 +31,24 @@ fn gloss_lobe_matches_its_pdf_at_every_exponent() {
         let nf = f64::from(n);
         // cos^N(θ/2) ≈ exp(-(N+2)θ²/8): width scale sqrt(8/(N+2)).
         let theta_max = theta_range((8.0 / (nf + 2.0)).sqrt());
-        chi2_symmetric_lobe(&format!("gloss N={n}"), |u| gloss_lobe(n, u), gloss_density(nf), theta_max, 400_000);
+        chi2_symmetric_lobe(&format!("gloss N={n}"), |u| gloss_lobe(n, u).0, gloss_density(nf), theta_max, 400_000);
+    }
+}
+
+#[test]
+fn the_density_a_gloss_sample_carries_is_that_of_its_direction() {
+    for n in [0.0f32, 1.0, 10.0, 400.0, 1e3, 1e6, 1e9] {
+        for i in 0..64 {
+            for j in 0..8 {
+                let u = Vec2::new((i as f32 + 0.5) / 64.0, (j as f32 + 0.5) / 8.0);
+                let (w, pdf) = gloss_lobe(n, u);
+                let of_w = gloss_lobe_pdf(n, w);
+                assert!(
+                    (pdf - of_w).abs() <= 1e-4 * of_w.max(pdf) + 1e-30,
+                    "N={n} u={u}: {pdf} carried, {of_w} at the direction"
+                );
+            }
+        }
     }
 }
 
@@ -145,7 +162,7 @@ fn the_harness_rejects_a_wrong_sampler() {
     let res = std::panic::catch_unwind(|| {
         chi2_symmetric_lobe(
             "wrong",
-            |u| gloss_lobe(10.0, u),
+            |u| gloss_lobe(10.0, u).0,
             gloss_density(nf),
             theta_range((8.0 / (nf + 2.0)).sqrt()),
             400_000,

@@ -214,3 +214,46 @@ fn lengths_beyond_single_precision_are_refused_with_the_reason() {
         assert!(e.to_string().contains(words), "{label}: {e}");
     }
 }
+
+#[test]
+fn a_ray_tree_of_materials_reflecting_and_transmitting_everything_stays_bounded() {
+    // k_r = k_t = 1 inside a mirror sphere: every hit of every branch could split again,
+    // 2^63 rays per sample at the deepest tree allowed. The tree splits at most 16 times per
+    // sample, so a sample traces at most 17 chains of at most max_depth rays.
+    let sc = scene(
+        r#"
+        [render]
+        width = 4
+        height = 4
+        max_depth = 64
+        [camera]
+        position = [0, 0, 0.5]
+        look_at = [0, 0, -1]
+        [materials.both]
+        k_reflected = 1
+        k_transmitted = 1
+        ior = 1.5
+        [materials.mirror]
+        k_reflected = 1
+        [[objects]]
+        type = "sphere"
+        center = [0, 0, 0]
+        radius = 1
+        material = "both"
+        [[objects]]
+        type = "sphere"
+        center = [0, 0, 0]
+        radius = 3
+        material = "mirror"
+        [[lights]]
+        type = "sphere"
+        center = [0, 0.5, 0]
+        radius = 0
+        power = 10
+        "#,
+    );
+    let (film, stats) = render_range(&sc, &RenderSettings::from_scene(&sc), 0..1, 1, None);
+    assert!(film.to_rgb().iter().all(|v| v.is_finite()));
+    assert!(stats.secondary_rays > 16 * 64, "the tree did not branch: {}", stats.secondary_rays);
+    assert!(stats.secondary_rays <= 16 * 17 * 64, "{} secondary rays for 16 samples", stats.secondary_rays);
+}

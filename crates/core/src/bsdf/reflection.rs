@@ -37,8 +37,8 @@ impl Reflection {
         match self {
             Self::Mirror => (r, None),
             Self::Gloss(e) => {
-                let local = gloss_lobe(e, u);
-                (Frame::from_z(r).to_world(local).normalize(), Some(gloss_lobe_pdf(e, local)))
+                let (local, pdf) = gloss_lobe(e, u);
+                (Frame::from_z(r).to_world(local).normalize(), Some(pdf))
             }
         }
     }

@@ -47,6 +47,8 @@ pub struct Tracer<'a> {
     light_split: u32,
     /// Whether diffuse bounces of the path tracer also aim at specular spheres.
     aim_specular: bool,
+    /// Hits of the distributed ray tree that traced both reflection and transmission so far.
+    splits: u32,
 }
 
 impl<'a> Tracer<'a> {
@@ -58,7 +60,7 @@ impl<'a> Tracer<'a> {
         stats: &'a mut Stats,
         sampler: &'a mut PixelSampler,
     ) -> Self {
-        Self { scene, max_depth, time, stats, sampler, photons: None, light_split: 1, aim_specular: false }
+        Self { scene, max_depth, time, stats, sampler, photons: None, light_split: 1, aim_specular: false, splits: 0 }
     }
 
     /// Uses what the integrator prepared for this sample index (the photon integrator's map;

@@ -115,16 +115,20 @@ fn sin_cos_turns(t: f32) -> (f32, f32) {
 ///
 /// Stable for N up to 1e9: sin²(θ/2) = -expm1(2·ln(1-u₁)/(N+2)) has no cancellation.
 /// Near the axis it behaves like a Phong lobe cos^(N/4) θ (cos^N(θ/2) ≈ exp(-Nθ²/8)).
+/// Returns the direction and its density, the latter from the exact sampled angle
+/// (cos^N(θ/2) = exp(N/2·ln cos²(θ/2))), which the inverse CDF has at hand: one logarithm
+/// fewer than [`gloss_lobe_pdf`] of the direction.
 #[inline]
 #[must_use]
-pub fn gloss_lobe(n: f32, u: Vec2) -> Vec3A {
+pub fn gloss_lobe(n: f32, u: Vec2) -> (Vec3A, f32) {
     let n = f64::from(n);
     let ln_c2 = 2.0 * (-f64::from(u.x)).ln_1p() / (n + 2.0); // ln cos²(θ/2)
     let s2 = -ln_c2.exp_m1(); // sin²(θ/2)
     let c2 = 1.0 - s2;
     let cos_theta = (c2 - s2) as f32; // cos θ = cos² - sin²
     let sin_theta = (2.0 * (s2 * c2).sqrt()) as f32; // sin θ = 2 sin cos (of θ/2)
-    spherical(cos_theta, sin_theta, u.y)
+    let pdf = (n + 2.0) / (8.0 * std::f64::consts::PI) * (0.5 * n * ln_c2).exp();
+    (spherical(cos_theta, sin_theta, u.y), pdf as f32)
 }
 
 /// Density of [`gloss_lobe`] (per steradian) at a local direction `w` (unit, axis +z).
@@ -305,7 +309,7 @@ mod tests {
     fn lobes_are_finite_at_extreme_exponents() {
         for n in [0.0, 1e-6, 1.0, 1e3, 1e6, 1e9, f32::MAX / 4.0] {
             for u in [Vec2::ZERO, Vec2::new(0.999_999_9, 0.3), Vec2::new(0.5, 0.99)] {
-                let g = gloss_lobe(n, u);
+                let (g, _) = gloss_lobe(n, u);
                 let t = cosine_power_lobe(n, u);
                 assert!(g.is_finite() && (g.length() - 1.0).abs() < 1e-5, "gloss n={n} u={u} {g}");
                 assert!(t.is_finite() && (t.length() - 1.0).abs() < 1e-5 && t.z >= 0.0, "{t}");
