@@ -3,7 +3,7 @@
 mod common;
 
 use common::scene;
-use penumbra_core::{RenderSettings, SamplerKind, Scene, Stats, render_range};
+use penumbra_core::{IntegratorKind, RenderSettings, SamplerKind, Scene, Stats, render_range};
 
 /// A scene exercising every effect, with parameters substituted in.
 fn template(aperture: &str, focus: &str, gloss: &str, transl: &str, ior: &str, offset: f32, radius: &str) -> String {
@@ -252,8 +252,13 @@ fn a_ray_tree_of_materials_reflecting_and_transmitting_everything_stays_bounded(
         power = 10
         "#,
     );
-    let (film, stats) = render_range(&sc, &RenderSettings::from_scene(&sc), 0..1, 1, None);
-    assert!(film.to_rgb().iter().all(|v| v.is_finite()));
-    assert!(stats.secondary_rays > 16 * 64, "the tree did not branch: {}", stats.secondary_rays);
-    assert!(stats.secondary_rays <= 16 * 17 * 64, "{} secondary rays for 16 samples", stats.secondary_rays);
+    for integrator in [IntegratorKind::Distributed, IntegratorKind::Path] {
+        let mut s = RenderSettings::from_scene(&sc);
+        s.integrator = integrator;
+        let (film, stats) = render_range(&sc, &s, 0..1, 1, None);
+        assert!(film.to_rgb().iter().all(|v| v.is_finite()));
+        let rays = stats.secondary_rays;
+        assert!(rays > 16 * 64, "{integrator:?}: the tree did not branch: {rays}");
+        assert!(rays <= 16 * 17 * 64, "{integrator:?}: {rays} secondary rays for 16 samples");
+    }
 }

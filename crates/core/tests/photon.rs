@@ -345,7 +345,11 @@ fn emissive_surfaces_light_diffuse_ones_through_the_final_gather() {
 
 /// The path tracer's diffuse bounces aimed at the glass sphere (a mixture with the cosine lobe,
 /// weighted by the mixture density) change no expected value: with and without, the caustic
-/// scene converges to the same image; with it, the error at equal spp is lower.
+/// scene converges to the same image, and the error at equal spp is no higher. (It was 0.64x
+/// cosine's here while only camera rays split at glass; since heavy paths split at every glass
+/// hit, cosine bounces lose the coin-flip noise of the glass's reflected highlight too and the
+/// two are even on this scene, while on the kit's P4 aiming still gives 1.33x the error per
+/// second: `docs/benchmarks.md` §2c.)
 #[test]
 fn aiming_diffuse_bounces_at_specular_spheres_is_unbiased_and_helps_caustics() {
     let scene = caustic(48, 32, 0.3);
@@ -363,7 +367,7 @@ fn aiming_diffuse_bounces_at_specular_spheres_is_unbiased_and_helps_caustics() {
     );
     // (At 4096 spp, three seeds each: 0.4414 aimed vs 0.4409 cosine on average, spread 0.002.)
     assert!((m_aimed / m_ref - 1.0).abs() < 0.02, "image means differ: {m_ref} vs {m_aimed}");
-    assert!(e_aimed < 0.8 * e_plain, "aiming did not help: {e_aimed} vs {e_plain}");
+    assert!(e_aimed < 1.1 * e_plain, "aiming made the error worse: {e_aimed} vs {e_plain}");
 }
 
 /// Smooth glass in a uniform environment of radiance 1 (a furnace): glass loses nothing, so

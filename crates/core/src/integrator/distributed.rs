@@ -12,19 +12,6 @@ use crate::interaction::{Interaction, Ray};
 use glam::Vec3A;
 use std::borrow::Cow;
 
-/// Hits where the path's weight (the luminance of the product of the reflected and
-/// transmitted weights from the camera) is at least this trace both reflection and
-/// transmission; lighter ones choose one at random (weighted, unbiased). The branches that
-/// carry most of the pixel are traced both ways, and the tree stays small: with
-/// energy-conserving materials a depth's weights add up to at most 1, so at most 10 hits per
-/// depth split. On scene1's glass sphere (weights 0.5/0.5: splits to depth 4) this gave 1.77×
-/// the error per second of splitting at depths 1 and 2 only (`docs/benchmarks.md` §2c).
-const SPLIT_WEIGHT: f32 = 0.1;
-
-/// Most hits of one camera sample's tree that split: materials whose weights add up to more
-/// than 1 would otherwise double the tree at every depth.
-const MAX_SPLITS: u32 = 16;
-
 /// Cook's distributed ray tracer.
 pub(super) struct Distributed;
 
@@ -45,7 +32,7 @@ impl Tracer<'_> {
     }
 
     /// Radiance along `ray` at tree depth `depth`, where the path from the camera has weight
-    /// `path` (see [`SPLIT_WEIGHT`]). `lobe_pdf`: density of `ray.d` if it was
+    /// `path` (see [`Tracer::split`]). `lobe_pdf`: density of `ray.d` if it was
     /// drawn from a lobe whose vertex also sampled the lights (for the MIS weight of a light
     /// it hits). `LOOKUPS`: the scene's `hit_lookups` (without them, a hit's material is the
     /// table's, its emission the material's and an escaped ray sees the background).
@@ -87,19 +74,15 @@ impl Tracer<'_> {
         if scene.features.lobes_see_delta_lights && bsdf.has_lobe_density() {
             l += self.delta_lights_through_lobes(&s, &bsdf);
         }
-        if wr.max_element() > 0.0 && wt.max_element() > 0.0 {
-            if path >= SPLIT_WEIGHT && self.splits < MAX_SPLITS {
-                self.splits += 1;
+        if wr.max_element() > 0.0 && wt.max_element() > 0.0 && !self.split(path) {
+            // Choose one branch with probability proportional to its weight (unbiased).
+            let pr = luminance(wr) / (luminance(wr) + luminance(wt)).max(f32::MIN_POSITIVE);
+            if self.sampler.get_1d() < pr {
+                wr /= pr;
+                wt = Vec3A::ZERO;
             } else {
-                // Choose one branch with probability proportional to its weight (unbiased).
-                let pr = luminance(wr) / (luminance(wr) + luminance(wt)).max(f32::MIN_POSITIVE);
-                if self.sampler.get_1d() < pr {
-                    wr /= pr;
-                    wt = Vec3A::ZERO;
-                } else {
-                    wt /= 1.0 - pr;
-                    wr = Vec3A::ZERO;
-                }
+                wt /= 1.0 - pr;
+                wr = Vec3A::ZERO;
             }
         }
         if wr.max_element() > 0.0 {

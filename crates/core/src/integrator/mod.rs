@@ -34,6 +34,19 @@ pub trait Integrator: Sync {
     fn li(&self, tracer: &mut Tracer<'_>, ray: &Ray) -> Vec3A;
 }
 
+/// Hits whose path weight is at least this trace both the reflected and the transmitted ray
+/// (Cook's tree; the path tracer on smooth glass); lighter ones choose one at random, weighted
+/// (unbiased). The branches that carry most of the pixel lose the choice's noise, and the tree
+/// stays small: with energy-conserving materials a depth's weights add up to at most 1, so at
+/// most 10 hits per depth split. Against splitting only near the camera it gave 1.77x the
+/// error per second on scene1 (distributed) and 1.32x on P4 (path tracer); 0.05 to 0.3 were
+/// tried (`docs/benchmarks.md` §2c).
+const SPLIT_WEIGHT: f32 = 0.1;
+
+/// Most hits of one camera sample's tree that split: materials whose weights add up to more
+/// than 1 would otherwise double the tree at every depth.
+const MAX_SPLITS: u32 = 16;
+
 /// The state of one radiance estimate along a camera ray.
 pub struct Tracer<'a> {
     scene: &'a Scene,
@@ -95,6 +108,17 @@ impl<'a> Tracer<'a> {
             IntegratorKind::Path => path::Path.li(self, ray),
             IntegratorKind::Photon => photon::Photon.li(self, ray),
         }
+    }
+
+    /// Whether a hit reached with path weight `weight` (the luminance of the product of the
+    /// branch weights from the camera) traces both reflection and transmission instead of
+    /// choosing one at random: at weights of at least [`SPLIT_WEIGHT`], at most [`MAX_SPLITS`]
+    /// times per camera sample. Counts the split.
+    #[inline]
+    fn split(&mut self, weight: f32) -> bool {
+        let split = weight >= SPLIT_WEIGHT && self.splits < MAX_SPLITS;
+        self.splits += u32::from(split);
+        split
     }
 
     /// Uniform numbers for a lobe sample, drawn only if the lobe has a density (delta lobes

@@ -1,11 +1,11 @@
 //! An unbiased path tracer, the reference: next-event estimation for the diffuse lobe, one lobe
-//! followed per hit (chosen by weight), MIS between gloss-lobe and light sampling, Russian
-//! roulette past four bounces.
+//! followed per hit (chosen by weight; heavy paths on smooth glass follow both), MIS between
+//! gloss-lobe and light sampling, Russian roulette past four bounces.
 
 use super::direct::LightCount;
 use super::{Integrator, Tracer};
 use crate::accel::Owner;
-use crate::bsdf::{Bsdf, LobeKind};
+use crate::bsdf::{Bsdf, LobeKind, luminance};
 use crate::interaction::{Interaction, Ray};
 use glam::{Vec2, Vec3A};
 use std::borrow::Cow;
@@ -77,8 +77,8 @@ impl Tracer<'_> {
             if mis {
                 l += beta * self.lobe_light_sampling(&s, &bsdf, bsdf.reflected_weight(), pr / total);
             }
-            if depth == 1 && bsdf.is_smooth_dielectric(pd, pr, pt) {
-                // A camera ray on smooth glass follows both the reflected and the refracted ray,
+            if bsdf.is_smooth_dielectric(pd, pr, pt) && self.split(luminance(beta)) {
+                // A heavy path on smooth glass follows both the reflected and the refracted ray,
                 // weighted by Fresnel, instead of choosing one (Cook's tree, and the kit's
                 // reference): the highlight and what shows through lose the coin-flip noise.
                 if let Some(b) = bsdf.sample_reflected(Vec2::ZERO) {
