@@ -351,7 +351,7 @@ fn emissive_surfaces_light_diffuse_ones_through_the_final_gather() {
 /// two are even on this scene, while on the kit's P4 aiming still gives 1.33x the error per
 /// second: `docs/benchmarks.md` §2c.)
 #[test]
-fn aiming_diffuse_bounces_at_specular_spheres_is_unbiased_and_helps_caustics() {
+fn aiming_diffuse_bounces_at_specular_spheres_is_unbiased_and_no_noisier() {
     let scene = caustic(48, 32, 0.3);
     assert_eq!(scene.specular_spheres.len(), 1, "the caustic scene has one glass sphere");
     let on = settings(&scene, IntegratorKind::Path);
