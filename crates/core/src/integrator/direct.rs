@@ -171,8 +171,8 @@ impl Tracer<'_> {
         }
     }
 
-    /// Whether the static sphere `s` lies inside of blocks the shadow ray from `origin` along
-    /// `wi` to `tmax` (the light point is outside it): such rays are not traced.
+    /// Whether the static sphere that `s` was hit inside of blocks the shadow ray from `origin`
+    /// along `wi` to `tmax` (the light point lies outside it): such rays are not traced.
     #[inline]
     fn blocked_by_enclosing_sphere(&self, s: &Interaction, origin: Vec3A, wi: Vec3A, tmax: f32) -> bool {
         s.inside != NO_PRIM && self.scene.accel.sphere_separates(s.inside, origin, origin + wi * tmax)

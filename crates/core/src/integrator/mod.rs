@@ -60,7 +60,8 @@ pub struct Tracer<'a> {
     light_split: u32,
     /// Whether diffuse bounces of the path tracer also aim at specular spheres.
     aim_specular: bool,
-    /// Hits of the distributed ray tree that traced both reflection and transmission so far.
+    /// Hits of this camera sample's tree that traced both reflection and transmission so far
+    /// (see [`Tracer::split`]).
     splits: u32,
 }
 
