@@ -88,11 +88,14 @@ impl Tracer<'_> {
             for first in (0..k).step_by(4) {
                 let n = (k - first).min(4) as usize;
                 self.sampler.get_2d_split(first, k, &mut us[..n]);
-                match if k > 2 && s.inside == NO_PRIM {
+                // Inside a sphere, one by one: each point is checked against the enclosing
+                // sphere before its shadow ray is traced.
+                let four = if k > 2 && s.inside == NO_PRIM {
                     self.light_contributions4(s, origin, li, &from, &us, n)
                 } else {
                     None
-                } {
+                };
+                match four {
                     Some(c) => part += c,
                     None => {
                         for &u in &us[..n] {

@@ -2,7 +2,7 @@
 //! BVH leaf, bit for bit the same), and the geometric normal by winding with an optional
 //! shading normal interpolated from vertex normals.
 
-use glam::{Vec3A, Vec4};
+use glam::{BVec4A, Vec3A, Vec4};
 
 /// Möller-Trumbore triangle test; returns (t, b1, b2).
 #[inline]
@@ -71,7 +71,7 @@ pub struct Triangles4 {
     e1: [Vec4; 3],
     e2: [Vec4; 3],
     /// Lanes holding a triangle.
-    used: u32,
+    used: BVec4A,
 }
 
 impl Triangles4 {
@@ -86,7 +86,8 @@ impl Triangles4 {
             Vec4::from_array(std::array::from_fn(|k| tris.get(k).map_or(0.0, |t| f(t)[a])))
         };
         let axes = |f: &dyn Fn(&(Vec3A, Vec3A, Vec3A)) -> Vec3A| [0, 1, 2].map(|a| lane(f, a));
-        Self { v0: axes(&|t| t.0), e1: axes(&|t| t.1), e2: axes(&|t| t.2), used: (1 << tris.len()) - 1 }
+        let used = BVec4A::from_array(std::array::from_fn(|k| k < tris.len()));
+        Self { v0: axes(&|t| t.0), e1: axes(&|t| t.1), e2: axes(&|t| t.2), used }
     }
 
     /// Hit distances of `o + t·d` in (tmin, tmax), infinity where a lane has none.
@@ -114,8 +115,7 @@ impl Triangles4 {
             & !(b1 + b2).cmpgt(Vec4::ONE)
             & t.cmpgt(Vec4::splat(tmin))
             & t.cmplt(Vec4::splat(tmax));
-        let used = glam::BVec4A::new(self.used & 1 != 0, self.used & 2 != 0, self.used & 4 != 0, self.used & 8 != 0);
-        Vec4::select(ok & used, t, Vec4::splat(f32::INFINITY))
+        Vec4::select(ok & self.used, t, Vec4::splat(f32::INFINITY))
     }
 }
 
