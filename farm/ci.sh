@@ -245,9 +245,10 @@ else
 fi
 
 # Which nodes rendered chunks (success lines of the two fault tests; tiny chunks may all land
-# on one node in one test, so both tests count).
-if cat "$WORK/farm1.log" "$WORK/farm3.log" | grep -q "from 127.0.0.2 " &&
-  cat "$WORK/farm1.log" "$WORK/farm3.log" | grep -q "from 127.0.0.3 "; then
+# on one node in one test, so both tests count). grep reads the files itself: piping `cat`
+# into `grep -q` under pipefail fails at random when grep exits before cat has written all.
+if grep -q "from 127.0.0.2 " "$WORK/farm1.log" "$WORK/farm3.log" &&
+  grep -q "from 127.0.0.3 " "$WORK/farm1.log" "$WORK/farm3.log"; then
   pass "chunks ran on both the head (127.0.0.2) and a worker node (127.0.0.3)"
 else
   fail "chunks did not run on both the head and a worker node"
