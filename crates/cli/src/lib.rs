@@ -533,7 +533,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
     }
     let samples = stats.samples as f64;
     println!(
-        "rendered {} at {}x{}, {} spp{} ({} sampler, {} integrator, {} threads) in {:.3} s: {:.3} M samples/s, {:.3} M rays/s ({:.2} rays/sample)",
+        "rendered {} at {}x{}, {} spp{} ({} sampler, {} integrator, {} thread{}) in {:.3} s: {:.3} M samples/s, {:.3} M rays/s ({:.2} rays/sample)",
         scene.name(),
         s.width,
         s.height,
@@ -542,6 +542,7 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
         s.sampler,
         s.integrator.name(),
         threads,
+        if threads == 1 { "" } else { "s" },
         secs,
         samples / secs / 1e6,
         stats.rays() as f64 / secs / 1e6,
