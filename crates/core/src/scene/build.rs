@@ -205,7 +205,7 @@ impl Scene {
     /// scene of its own with default camera and light where it has none ([`Scene::notes`]).
     pub fn load_with(path: &Path, cache: &MeshCache) -> Result<Self, SceneError> {
         if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
-            return Self::build(super::peers::load_desc(path)?, path, cache);
+            return Self::build(super::peers::load_desc(path)?, path, cache).map_err(super::peers::in_peers_terms);
         }
         if super::asset::is_model(path) {
             return Self::load_model(path, cache, None);

@@ -345,6 +345,32 @@ pub fn load_desc(path: &Path) -> Result<SceneDesc, SceneError> {
     parse(&text, path)?.to_desc(path)
 }
 
+/// `e` with its field named as the peers file names it: the scene is checked as a Penumbra
+/// description, whose names differ from the JSON's for the image size, the depth and the
+/// albedo.
+#[must_use]
+pub fn in_peers_terms(mut e: SceneError) -> SceneError {
+    e.field = e.field.map(|f| peers_field(&f));
+    e
+}
+
+fn peers_field(field: &str) -> String {
+    const RENAMED: [(&str, &str); 3] = [
+        ("render.width", "image.width"),
+        ("render.height", "image.height"),
+        ("render.max_depth", "integrator.max_depth"),
+    ];
+    for (ours, theirs) in RENAMED {
+        if let Some(rest) = field.strip_prefix(ours) {
+            return format!("{theirs}{rest}");
+        }
+    }
+    match field.strip_prefix("materials.").and_then(|m| m.strip_suffix(".diffuse")) {
+        Some(name) => format!("materials.{name}.albedo"),
+        None => field.to_string(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -383,6 +409,26 @@ mod tests {
         let bad = P.replace("peers-scene/1", "peers-scene/2");
         let e = parse(&bad, Path::new("t.json")).unwrap().to_desc(Path::new("t.json")).unwrap_err();
         assert!(e.to_string().contains("format"), "{e}");
+    }
+
+    #[test]
+    fn errors_name_the_fields_of_the_json_file() {
+        let dir = std::env::temp_dir().join(format!("penumbra-peers-fields-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (from, to, field) in [
+            ("\"width\": 32", "\"width\": 0", "image.width"),
+            ("\"max_depth\": 8", "\"max_depth\": 0", "integrator.max_depth"),
+            ("\"albedo\": [0.75, 0.75, 0.75]", "\"albedo\": [-1, 0.75, 0.75]", "materials.g.albedo"),
+            ("\"radius\": 0.7", "\"radius\": -0.7", "objects[0].radius"),
+        ] {
+            assert!(P.contains(from), "{from}");
+            let path = dir.join("scene.json");
+            std::fs::write(&path, P.replace(from, to)).unwrap();
+            let e = crate::scene::Scene::load(&path).err().expect("an invalid scene loads");
+            assert_eq!(e.field.as_deref(), Some(field), "{e}");
+            assert!(e.to_string().contains("scene.json"), "{e}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
