@@ -1,80 +1,55 @@
-//! The bounding volume hierarchy of a scene's or a mesh's primitives: four children per node
-//! with full-precision bounds in structure-of-arrays form, so that one slab test in four SSE
-//! lanes (glam's `Vec4`) decides all four children of a node. obvhs builds the binary tree
-//! (PLOC with reinsertion); this module collapses it to four-wide nodes and walks it.
+//! The bounding volume hierarchy of a scene's or a mesh's primitives: eight children per node
+//! with full-precision bounds in structure-of-arrays form, so that one slab test decides all
+//! eight children of a node (in AVX where the CPU has it, else in two SSE halves with
+//! bit-identical results: [`slab`]). obvhs builds the binary tree (PLOC with reinsertion);
+//! this module collapses it to eight-wide nodes and walks it.
 //!
 //! Leaves hold runs of the primitives in the tree's order, which the caller stores its
 //! primitives in, and are tested through a closure returning the hit distance; the walk only
 //! decides which runs a ray reaches, so hits are exactly those of testing every primitive.
 
-use glam::{Vec3A, Vec4};
+#[allow(unsafe_code)]
+mod slab;
+
+use glam::Vec3A;
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::Bvh2;
 use obvhs::{Boundable, BvhBuildParams};
+use slab::{Boxes, Isa, Slab, Walk};
 use std::time::Duration;
 
 /// A child slot: an inner node's index, a leaf (flag and index into [`Bvh::leaves`]) or
 /// nothing.
 const LEAF: u32 = 1 << 31;
 const EMPTY: u32 = u32::MAX;
+/// Children per node.
+const WIDTH: usize = 8;
 /// Most primitives per leaf: obvhs's collapse is asked for this many at most (a caller may
 /// test a leaf's primitives four at a time).
 pub const MAX_LEAF: u32 = 4;
-/// Stack entries of a walk on the thread's stack: a node leaves at most three siblings behind
-/// per level, so trees up to 10 levels deep (a million leaves when balanced) fit; deeper ones
-/// walk with a stack on the heap.
-const STACK: usize = 32;
-/// The slab test's far distances are widened by 2·γ₃ (Pharr et al., *Physically Based
-/// Rendering*, 4th ed., §6.8.2) so that rounding never drops a primitive whose hit lies on
-/// its box's face.
-const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+/// Stack entries of a walk on the thread's stack: a node leaves at most seven siblings behind
+/// per level, so trees up to 9 levels deep fit (a million leaves need 7 when balanced; PLOC's
+/// trees run a few deeper); deeper ones walk with a stack on the heap.
+const STACK: usize = 64;
 
-/// Four children's bounds (lane k: child k) and slots.
+/// Eight children's bounds (lane k: child k) and slots.
 #[derive(Clone, Copy, Debug)]
-#[repr(C, align(16))]
 struct Node {
-    min: [Vec4; 3],
-    max: [Vec4; 3],
-    child: [u32; 4],
+    boxes: Boxes,
+    child: [u32; WIDTH],
     /// Bit k: child k exists.
     used: u32,
 }
 
-/// A four-wide BVH; see the module comment.
+/// An eight-wide BVH; see the module comment.
 #[derive(Clone, Debug)]
 pub struct Bvh {
     nodes: Vec<Node>,
     leaves: Vec<Leaf>,
-    /// Most stack entries a walk can need (3 per level below the root, plus the root).
+    /// Most stack entries a walk can need (7 per level below the root, plus the root).
     stack_need: usize,
-}
-
-/// A ray prepared for the slab tests: origin, inverse direction (zero components replaced by
-/// a tiny value of the same sign, so that no lane computes 0·∞), interval.
-struct SlabRay {
-    o: [Vec4; 3],
-    inv: [Vec4; 3],
-}
-
-impl SlabRay {
-    #[inline(always)]
-    fn new(o: Vec3A, d: Vec3A) -> Self {
-        let safe = |x: f32| if x == 0.0 { 1e-30f32.copysign(x) } else { x };
-        let inv = [safe(d.x), safe(d.y), safe(d.z)].map(|x| Vec4::splat(1.0 / x));
-        Self { o: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)], inv }
-    }
-
-    /// The entry distance of the ray into each child's box within (tmin, tmax), and which
-    /// children it enters.
-    #[inline(always)]
-    fn enter(&self, n: &Node, tmin: f32, tmax: f32) -> (Vec4, u32) {
-        let t0 = [0, 1, 2].map(|a| (n.min[a] - self.o[a]) * self.inv[a]);
-        let t1 = [0, 1, 2].map(|a| (n.max[a] - self.o[a]) * self.inv[a]);
-        let near = t0[0].min(t1[0]).max(t0[1].min(t1[1])).max(t0[2].min(t1[2]).max(Vec4::splat(tmin)));
-        let far = t0[0].max(t1[0]).min(t0[1].max(t1[1])).min(t0[2].max(t1[2])) * FAR_SCALE;
-        let far = far.min(Vec4::splat(tmax));
-        (near, near.cmple(far).bitmask() & n.used)
-    }
+    /// The instruction set of the walks, detected when the tree is built.
+    isa: Isa,
 }
 
 /// A leaf: the run `first .. first + count` of the primitives in the tree's order.
@@ -93,7 +68,7 @@ impl Bvh {
     pub fn build<T: Boundable>(prims: &[T]) -> (Self, Vec<u32>) {
         let params = BvhBuildParams { max_prims_per_leaf: MAX_LEAF, ..BvhBuildParams::medium_build() };
         let bvh2 = obvhs::bvh2::builder::build_bvh2(prims, params, &mut Duration::default());
-        let mut nodes = Vec::with_capacity(bvh2.nodes.len() / 2 + 1);
+        let mut nodes = Vec::with_capacity(bvh2.nodes.len() / 6 + 1);
         let mut leaves = Vec::new();
         let root = &bvh2.nodes[0];
         if root.is_leaf() {
@@ -104,8 +79,8 @@ impl Bvh {
         } else {
             collapse(&bvh2, 0, &mut nodes, &mut leaves);
         }
-        let stack_need = 3 * depth(&nodes, 0) + 1;
-        (Self { nodes, leaves, stack_need }, bvh2.primitive_indices)
+        let stack_need = (WIDTH - 1) * depth(&nodes, 0) + 1;
+        (Self { nodes, leaves, stack_need, isa: Isa::detect() }, bvh2.primitive_indices)
     }
 
     /// The leaves; the walks name them by index in this list.
@@ -150,26 +125,40 @@ impl Bvh {
         tmax: f32,
         leaf: impl FnMut(usize, f32) -> Option<(f32, u32)>,
     ) -> Option<(f32, u32)> {
-        let root = (0u32, f32::NEG_INFINITY);
-        if self.stack_need <= STACK {
-            self.closest_with(&mut [root; STACK], o, d, tmin, tmax, leaf)
-        } else {
-            self.closest_with(&mut vec![root; self.stack_need], o, d, tmin, tmax, leaf)
-        }
+        self.isa.run(o, d, Closest { bvh: self, tmin, tmax, leaf })
     }
 
-    /// [`Bvh::closest`] with `stack` (entry 0: the root) for the walk.
+    /// Whether a primitive blocks `o + t·d` in (tmin, tmax): `leaf(index, tmax)` says whether
+    /// one of leaf `index`'s does. Stops at the first blocker.
     #[inline(always)]
-    fn closest_with(
-        &self,
-        stack: &mut [(u32, f32)],
-        o: Vec3A,
-        d: Vec3A,
-        tmin: f32,
-        tmax: f32,
-        mut leaf: impl FnMut(usize, f32) -> Option<(f32, u32)>,
-    ) -> Option<(f32, u32)> {
-        let ray = SlabRay::new(o, d);
+    pub fn any_leaves(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, leaf: impl FnMut(usize, f32) -> bool) -> bool {
+        self.isa.run(o, d, Any { bvh: self, tmin, tmax, leaf })
+    }
+}
+
+/// The closest-hit walk of [`Bvh::closest_leaves`].
+struct Closest<'a, F> {
+    bvh: &'a Bvh,
+    tmin: f32,
+    tmax: f32,
+    leaf: F,
+}
+
+impl<F: FnMut(usize, f32) -> Option<(f32, u32)>> Walk for Closest<'_, F> {
+    type Out = Option<(f32, u32)>;
+
+    #[inline(always)]
+    fn run<S: Slab>(self, ray: &S) -> Self::Out {
+        let Self { bvh, tmin, tmax, mut leaf } = self;
+        // Entries: a node and the ray's entry distance into its box; entry 0 is the root.
+        let root = (0u32, f32::NEG_INFINITY);
+        let (mut fixed, mut heap) = ([root; STACK], Vec::new());
+        let stack = if bvh.stack_need <= STACK {
+            &mut fixed[..]
+        } else {
+            heap.resize(bvh.stack_need, root);
+            &mut heap[..]
+        };
         let mut best = (tmax, EMPTY);
         let mut sp = 1;
         while sp > 0 {
@@ -178,11 +167,12 @@ impl Bvh {
             if near >= best.0 {
                 continue;
             }
-            let node = &self.nodes[index as usize];
-            let (near, mut mask) = ray.enter(node, tmin, best.0);
+            let node = &bvh.nodes[index as usize];
+            let (near, mask) = ray.enter(&node.boxes, tmin, best.0);
+            let mut mask = mask & node.used;
             // Inner children go on the stack farthest first, so that the nearest is walked
             // next and the rest can be skipped once a hit lies before them.
-            let mut inner = [(0u32, 0f32); 4];
+            let mut inner = [(0u32, 0f32); WIDTH];
             let mut n_inner = 0;
             while mask != 0 {
                 let k = mask.trailing_zeros() as usize;
@@ -211,35 +201,36 @@ impl Bvh {
         }
         (best.1 != EMPTY).then_some(best)
     }
+}
 
-    /// Whether a primitive blocks `o + t·d` in (tmin, tmax): `leaf(index, tmax)` says whether
-    /// one of leaf `index`'s does. Stops at the first blocker.
+/// The any-hit walk of [`Bvh::any_leaves`].
+struct Any<'a, F> {
+    bvh: &'a Bvh,
+    tmin: f32,
+    tmax: f32,
+    leaf: F,
+}
+
+impl<F: FnMut(usize, f32) -> bool> Walk for Any<'_, F> {
+    type Out = bool;
+
     #[inline(always)]
-    pub fn any_leaves(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, leaf: impl FnMut(usize, f32) -> bool) -> bool {
-        if self.stack_need <= STACK {
-            self.any_with(&mut [0; STACK], o, d, tmin, tmax, leaf)
+    fn run<S: Slab>(self, ray: &S) -> bool {
+        let Self { bvh, tmin, tmax, mut leaf } = self;
+        // Entries: nodes; entry 0 is the root.
+        let (mut fixed, mut heap) = ([0u32; STACK], Vec::new());
+        let stack = if bvh.stack_need <= STACK {
+            &mut fixed[..]
         } else {
-            self.any_with(&mut vec![0; self.stack_need], o, d, tmin, tmax, leaf)
-        }
-    }
-
-    /// [`Bvh::any_leaves`] with `stack` (entry 0: the root) for the walk.
-    #[inline(always)]
-    fn any_with(
-        &self,
-        stack: &mut [u32],
-        o: Vec3A,
-        d: Vec3A,
-        tmin: f32,
-        tmax: f32,
-        mut leaf: impl FnMut(usize, f32) -> bool,
-    ) -> bool {
-        let ray = SlabRay::new(o, d);
+            heap.resize(bvh.stack_need, 0);
+            &mut heap[..]
+        };
         let mut sp = 1;
         while sp > 0 {
             sp -= 1;
-            let node = &self.nodes[stack[sp] as usize];
-            let (_, mut mask) = ray.enter(node, tmin, tmax);
+            let node = &bvh.nodes[stack[sp] as usize];
+            let (_, mask) = ray.enter(&node.boxes, tmin, tmax);
+            let mut mask = mask & node.used;
             while mask != 0 {
                 let k = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
@@ -258,7 +249,7 @@ impl Bvh {
     }
 }
 
-/// Levels of the four-wide tree below node `n` (0 for a node of leaves).
+/// Levels of the eight-wide tree below node `n` (0 for a node of leaves).
 fn depth(nodes: &[Node], n: usize) -> usize {
     nodes[n]
         .child
@@ -270,13 +261,13 @@ fn depth(nodes: &[Node], n: usize) -> usize {
 }
 
 fn empty_node() -> Node {
-    Node { min: [Vec4::ZERO; 3], max: [Vec4::ZERO; 3], child: [EMPTY; 4], used: 0 }
+    Node { boxes: Boxes::default(), child: [EMPTY; WIDTH], used: 0 }
 }
 
 fn set_child(node: &mut Node, k: usize, b: &Aabb, slot: u32) {
     for a in 0..3 {
-        node.min[a][k] = b.min[a];
-        node.max[a][k] = b.max[a];
+        node.boxes.min[a].0[k] = b.min[a];
+        node.boxes.max[a].0[k] = b.max[a];
     }
     node.child[k] = slot;
     node.used |= 1 << k;
@@ -292,13 +283,13 @@ fn leaf_slot(leaves: &mut Vec<Leaf>, first: u32, count: u32) -> u32 {
     LEAF | (leaves.len() - 1) as u32
 }
 
-/// Makes the four-wide node standing for binary inner node `n` (and, recursively, its
+/// Makes the eight-wide node standing for binary inner node `n` (and, recursively, its
 /// descendants) at the end of `nodes`; returns its index. Its children are found by opening
-/// the largest (by surface area) inner node among them until there are four.
+/// the largest (by surface area) inner node among them until there are eight.
 fn collapse(bvh2: &Bvh2, n: usize, nodes: &mut Vec<Node>, leaves: &mut Vec<Leaf>) -> u32 {
     let first = bvh2.nodes[n].first_index as usize;
     let mut kids = vec![first, first + 1];
-    while kids.len() < 4 {
+    while kids.len() < WIDTH {
         let open = kids
             .iter()
             .enumerate()
@@ -349,12 +340,22 @@ mod tests {
     }
 
     /// Walks of the tree over `cubes` against testing every cube, for 2000 rays from the box
-    /// of half-size `spread` around `centre`, some along an axis or in a coordinate plane.
+    /// of half-size `spread` around `centre`, some along an axis or in a coordinate plane;
+    /// with this CPU's instruction set and with the SSE halves.
     fn assert_walks_equal_brute_force(cubes: &[Cube], centre: Vec3A, spread: f32) -> Bvh {
-        let n = cubes.len();
         let (bvh, order) = Bvh::build(cubes);
+        if !bvh.isa.is_avx() {
+            eprintln!("no AVX on this CPU: the walks are tested with the SSE halves only");
+        }
+        assert_walks_of_equal_brute_force(&Bvh { isa: Isa::HALVES, ..bvh.clone() }, &order, cubes, centre, spread);
+        assert_walks_of_equal_brute_force(&bvh, &order, cubes, centre, spread);
+        bvh
+    }
+
+    fn assert_walks_of_equal_brute_force(bvh: &Bvh, order: &[u32], cubes: &[Cube], centre: Vec3A, spread: f32) {
+        let n = cubes.len();
         let ordered: Vec<&Cube> = order.iter().map(|&i| &cubes[i as usize]).collect();
-        let mut sorted = order.clone();
+        let mut sorted = order.to_vec();
         sorted.sort_unstable();
         assert_eq!(sorted, (0..n as u32).collect::<Vec<_>>(), "the order is a permutation");
         for r in 0..2000u32 {
@@ -381,7 +382,6 @@ mod tests {
             });
             assert_eq!(blocked, brute.is_some(), "{n} boxes, ray {r}: any hit");
         }
-        bvh
     }
 
     #[test]
@@ -397,7 +397,7 @@ mod tests {
     fn a_tree_too_deep_for_the_fixed_stack_walks_with_a_heap_stack() {
         // Boxes at exponentially growing distances along x: each cluster is nearest to the
         // next box, so the binary tree is a chain.
-        let cubes: Vec<Cube> = (0..200).map(|i| Cube(Vec3A::new(1.25f32.powi(i), 0.0, 0.0))).collect();
+        let cubes: Vec<Cube> = (0..400).map(|i| Cube(Vec3A::new(1.2f32.powi(i), 0.0, 0.0))).collect();
         let bvh = assert_walks_equal_brute_force(&cubes, Vec3A::new(3.0, 0.0, 0.0), 4.0);
         assert!(bvh.stack_need > STACK, "the tree is {} entries deep, within the fixed stack", bvh.stack_need);
     }

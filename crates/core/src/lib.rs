@@ -10,8 +10,8 @@
 //! let (film, stats) = render_range(&scene, &settings, 0..16, 2, None);
 //! println!("{} rays, mean of pixel 0: {}", stats.rays(), film.mean(0));
 //! ```
-// Unsafe code is allowed in one module only, `sampling::lanes` (SIMD behind run-time CPU
-// feature detection).
+// Unsafe code is allowed in two modules only, `sampling::lanes` and `bvh::slab` (SIMD behind
+// run-time CPU feature detection).
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
