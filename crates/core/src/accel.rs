@@ -1,4 +1,4 @@
-//! The scene's acceleration structure: a four-wide BVH ([`crate::bvh`]) over all bounded
+//! The scene's acceleration structure: an eight-wide BVH ([`crate::bvh`]) over all bounded
 //! primitives (a flat SIMD loop for a handful), plus a short list of infinite planes tested on
 //! their own.
 
