@@ -28,8 +28,8 @@ const WIDTH: usize = 8;
 /// test a leaf's primitives four at a time).
 pub const MAX_LEAF: u32 = 4;
 /// Stack entries of a walk on the thread's stack: a node leaves at most seven siblings behind
-/// per level, so trees up to 9 levels deep fit (a million leaves need 7 when balanced; PLOC's
-/// trees run a few deeper); deeper ones walk with a stack on the heap.
+/// per level, so trees up to 9 levels below the root fit (over four million random boxes,
+/// 1.4 million leaves, the tree has 8); deeper ones walk with a stack on the heap.
 const STACK: usize = 64;
 
 /// Eight children's bounds (lane k: child k) and slots.
