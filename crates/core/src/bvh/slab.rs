@@ -5,8 +5,9 @@
 //! distances and masks are bit-identical (tested), and so are the walks built on them.
 //!
 //! A walk is written once, generic over [`Slab`], and [`Isa::run`] instantiates it either in
-//! a function compiled with AVX enabled or in a plain one: the node test and the caller's leaf
-//! closure are then inlined into one body with one instruction set, with no call per node.
+//! a function compiled with AVX enabled or in a plain one: the node test is inlined into the
+//! walk (no call per node), and so is the caller's leaf closure where the compiler inlines it
+//! (the large leaf tests of `accel` stay calls, compiled without AVX).
 
 use glam::{Vec3A, Vec4};
 
