@@ -60,7 +60,8 @@ mod x86 {
     use std::arch::x86_64::{
         __m128i, _mm_add_epi32, _mm_and_si128, _mm_cvtepi32_ps, _mm_loadu_si128, _mm_mul_ps, _mm_mullo_epi32,
         _mm_or_si128, _mm_set1_epi8, _mm_set1_epi32, _mm_set1_ps, _mm_setr_epi8, _mm_setr_epi32, _mm_shuffle_epi8,
-        _mm_slli_epi16, _mm_srli_epi16, _mm_srli_epi32, _mm_storeu_ps, _mm_storeu_si128, _mm_xor_si128,
+        _mm_slli_epi16, _mm_srli_epi16, _mm_srli_epi32, _mm_storeu_ps, _mm_storeu_si128, _mm_unpacklo_epi64,
+        _mm_xor_si128,
     };
 
     /// `laine_karras` of the scalar sampler, per lane.
@@ -122,6 +123,18 @@ mod x86 {
         let index = _mm_add_epi32(_mm_set1_epi32(start), _mm_setr_epi32(0, 1, 2, 3));
         let idx = reverse_bits(laine_karras(reverse_bits(index), _mm_set1_epi32(hi as i32)));
         let lanes = store(idx);
+        if out.len() <= 2 {
+            // Two points (two light samples, the common split) fill one vector with both
+            // coordinates, [x0, x1, y0, y1]: half the table look-ups and scrambles.
+            let y_rev =
+                _mm_setr_epi32(table_reversed(table, lanes[0]) as i32, table_reversed(table, lanes[1]) as i32, 0, 0);
+            let seeds = _mm_setr_epi32(hx as i32, hx as i32, hy as i32, hy as i32);
+            let xy = to_unit(reverse_bits(laine_karras(_mm_unpacklo_epi64(idx, y_rev), seeds)));
+            for (l, o) in out.iter_mut().enumerate() {
+                *o = Vec2::new(xy[l], xy[2 + l]);
+            }
+            return;
+        }
         let y_rev = load(lanes.map(|i| table_reversed(table, i)));
         let x = to_unit(reverse_bits(laine_karras(idx, _mm_set1_epi32(hx as i32))));
         let y = to_unit(reverse_bits(laine_karras(y_rev, _mm_set1_epi32(hy as i32))));
