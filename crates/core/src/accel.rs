@@ -463,6 +463,39 @@ pub struct Accel {
     others: Vec<u32>,
     /// Per leaf of the BVH, its triangles four lanes wide when it holds static triangles only.
     leaf_tris: Vec<Option<Triangles4>>,
+    /// Per primitive, the leaf it is alone in, else `u32::MAX`: a shadow ray leaving that
+    /// primitive, or towards the light it is, skips the leaf (which it always enters, starting
+    /// or ending in its box) without testing it.
+    lone_leaf: Vec<u32>,
+    /// Per light, a primitive of it (its sphere), else `u32::MAX`.
+    light_prim: Vec<u32>,
+}
+
+/// [`Accel::lone_leaf`] of `bvh` over `prims`.
+fn lone_leaves(bvh: &Bvh, prims: &[Primitive]) -> Vec<u32> {
+    let mut lone = vec![u32::MAX; prims.len()];
+    for (i, l) in bvh.leaves().iter().enumerate() {
+        if l.count == 1 {
+            lone[l.first as usize] = i as u32;
+        }
+    }
+    lone
+}
+
+/// [`Accel::light_prim`]. A light of several primitives keeps its last: skipping the leaf of
+/// any of them is sound, since none of a light's own primitives blocks its shadow rays.
+fn light_prims(prims: &[Primitive]) -> Vec<u32> {
+    let mut of = Vec::new();
+    for (i, p) in prims.iter().enumerate() {
+        if let Owner::Light(l) = p.owner {
+            let l = l as usize;
+            if of.len() <= l {
+                of.resize(l + 1, u32::MAX);
+            }
+            of[l] = i as u32;
+        }
+    }
+    of
 }
 
 /// The triangles of a BVH leaf for the four-lane test, if every primitive of it is a static
@@ -504,8 +537,11 @@ impl Accel {
             (Some(bvh), ordered, Vec::new(), Vec::new())
         };
         let leaf_tris = bvh.as_ref().map_or_else(Vec::new, |b| leaf_triangles_of(b, &prims));
+        let lone_leaf = bvh.as_ref().map_or_else(Vec::new, |b| lone_leaves(b, &prims));
         Self {
             leaf_tris,
+            lone_leaf,
+            light_prim: light_prims(&prims),
             bvh,
             prims,
             planes,
@@ -861,7 +897,7 @@ impl Accel {
             });
         }
         match &self.bvh {
-            Some(bvh) => bvh.any_leaves(o, d, tmin, tmax, |leaf, far| {
+            Some(bvh) => bvh.any_leaves(o, d, tmin, tmax, self.skipped_leaves(ignore, from), |leaf, far| {
                 let Leaf { first, count } = bvh.leaves()[leaf];
                 let counts = |id: u32| id != from && Some(self.prims[id as usize].owner) != ignore;
                 if let Some(tris) = &self.leaf_tris[leaf] {
@@ -880,6 +916,18 @@ impl Accel {
             }),
             None => false,
         }
+    }
+
+    /// The leaves [`Accel::occluded_from`] need not test: those holding only primitive `from`
+    /// or the sphere of light `ignore`.
+    #[inline]
+    fn skipped_leaves(&self, ignore: Option<Owner>, from: u32) -> [u32; 2] {
+        let lone = |p: u32| self.lone_leaf.get(p as usize).copied().unwrap_or(u32::MAX);
+        let light = match ignore {
+            Some(Owner::Light(l)) => self.light_prim.get(l as usize).copied().unwrap_or(u32::MAX),
+            _ => u32::MAX,
+        };
+        [lone(from), lone(light)]
     }
 
     /// [`Accel::occluded_from`] for four rays from one origin `o` at once: directions `d`

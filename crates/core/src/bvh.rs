@@ -129,10 +129,21 @@ impl Bvh {
     }
 
     /// Whether a primitive blocks `o + t·d` in (tmin, tmax): `leaf(index, tmax)` says whether
-    /// one of leaf `index`'s does. Stops at the first blocker.
+    /// one of leaf `index`'s does. Stops at the first blocker. The leaves `skip` (indices, or
+    /// `u32::MAX` for none) are taken to block nothing and are not tested.
     #[inline(always)]
-    pub fn any_leaves(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, leaf: impl FnMut(usize, f32) -> bool) -> bool {
-        self.isa.run(o, d, Any { bvh: self, tmin, tmax, leaf })
+    pub fn any_leaves(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        skip: [u32; 2],
+        leaf: impl FnMut(usize, f32) -> bool,
+    ) -> bool {
+        // As slots: a leaf index with the flag (`u32::MAX`, no leaf, stays EMPTY).
+        let skip = skip.map(|l| l | LEAF);
+        self.isa.run(o, d, Any { bvh: self, tmin, tmax, skip, leaf })
     }
 }
 
@@ -208,6 +219,8 @@ struct Any<'a, F> {
     bvh: &'a Bvh,
     tmin: f32,
     tmax: f32,
+    /// Slots of leaves not to test.
+    skip: [u32; 2],
     leaf: F,
 }
 
@@ -216,7 +229,7 @@ impl<F: FnMut(usize, f32) -> bool> Walk for Any<'_, F> {
 
     #[inline(always)]
     fn run<S: Slab>(self, ray: &S) -> bool {
-        let Self { bvh, tmin, tmax, mut leaf } = self;
+        let Self { bvh, tmin, tmax, skip, mut leaf } = self;
         // Entries: nodes; entry 0 is the root.
         let (mut fixed, mut heap) = ([0u32; STACK], Vec::new());
         let stack = if bvh.stack_need <= STACK {
@@ -236,7 +249,7 @@ impl<F: FnMut(usize, f32) -> bool> Walk for Any<'_, F> {
                 mask &= mask - 1;
                 let slot = node.child[k];
                 if slot & LEAF != 0 {
-                    if leaf((slot & !LEAF) as usize, tmax) {
+                    if slot != skip[0] && slot != skip[1] && leaf((slot & !LEAF) as usize, tmax) {
                         return true;
                     }
                 } else {
@@ -376,7 +389,7 @@ mod tests {
                 .min_by(|a, b| a.0.total_cmp(&b.0));
             let walked = bvh.closest(o, d, 0.0, tmax, |id, far| cube_t(ordered[id], o, d, 0.0, far));
             assert_eq!(walked.map(|h| h.0), brute.map(|h| h.0), "{n} boxes, ray {r}: closest hit");
-            let blocked = bvh.any_leaves(o, d, 0.0, tmax, |leaf, far| {
+            let blocked = bvh.any_leaves(o, d, 0.0, tmax, [u32::MAX; 2], |leaf, far| {
                 let Leaf { first, count } = bvh.leaves()[leaf];
                 (first..first + count).any(|id| cube_t(ordered[id as usize], o, d, 0.0, far) < far)
             });
