@@ -139,11 +139,18 @@ impl Material {
         self.kd.max_element() > 0.0
     }
 
-    /// Whether the material reflects or transmits: light leaving it can make caustics, and
-    /// the path tracer aims diffuse bounces at spheres of it.
+    /// Whether the material reflects or transmits: light leaving it can make caustics.
     #[must_use]
     pub fn is_specular(&self) -> bool {
         self.kr.max_element() > 0.0 || self.kt.max_element() > 0.0
+    }
+
+    /// Whether the material is a mirror or clear glass: it reflects or transmits, through delta
+    /// lobes only, and has no diffuse lobe. The path tracer's caustic connections follow
+    /// chains of such hits to a light.
+    #[must_use]
+    pub fn is_delta_specular(&self) -> bool {
+        self.is_specular() && self.kd.max_element() <= 0.0 && self.reflection.is_delta() && self.transmission.is_delta()
     }
 
     /// Whether a reflected or transmitted lobe with weight has a density (gloss or

@@ -343,31 +343,79 @@ fn emissive_surfaces_light_diffuse_ones_through_the_final_gather() {
     assert!(d < 0.8 * t, "distributed ({d}) leaves the panel's light out");
 }
 
-/// The path tracer's diffuse bounces aimed at the glass sphere (a mixture with the cosine lobe,
-/// weighted by the mixture density) change no expected value: with and without, the caustic
-/// scene converges to the same image, and the error at equal spp is no higher. (It was 0.64x
-/// cosine's here while only camera rays split at glass; since heavy paths split at every glass
-/// hit, cosine bounces lose the coin-flip noise of the glass's reflected highlight too and the
-/// two are even on this scene, while on the kit's P4 aiming still gives 1.33x the error per
-/// second: `docs/benchmarks.md` §2c.)
+/// Caustic connections (diffuse hits send extra rays into the cones of the specular spheres,
+/// followed through delta lobes to a light; combined with the path's own bounce by the
+/// balance heuristic) change no expected value and lower the error at equal spp, through the
+/// glass sphere of the caustic scene and through the same sphere made a mirror. The light is
+/// large here so that cosine bounces alone find the caustic often enough to be a reference.
 #[test]
-fn aiming_diffuse_bounces_at_specular_spheres_is_unbiased_and_no_noisier() {
-    let scene = caustic(48, 32, 0.3);
-    assert_eq!(scene.specular_spheres.len(), 1, "the caustic scene has one glass sphere");
-    let on = settings(&scene, IntegratorKind::Path);
-    assert!(on.specular_sampling, "on by default");
-    let off = RenderSettings { specular_sampling: false, seed: 77, ..on };
-    let (reference, _) = render_range(&scene, &off, 0..4096, 2, None);
-    let (aimed, _) = render_range(&scene, &RenderSettings { seed: 5, ..on }, 0..256, 2, None);
-    let (plain, _) = render_range(&scene, &RenderSettings { seed: 5, ..off }, 0..256, 2, None);
-    let (m_ref, m_aimed) = (film_mean(&reference), film_mean(&aimed));
-    let (e_aimed, e_plain) = (tile_error(&aimed, &reference, 4), tile_error(&plain, &reference, 4));
-    eprintln!(
-        "mean {m_ref:.5} vs {m_aimed:.5}; 4x4-tile rel. RMSE at 256 spp: aimed {e_aimed:.4}, cosine {e_plain:.4}"
-    );
-    // (At 4096 spp, three seeds each: 0.4414 aimed vs 0.4409 cosine on average, spread 0.002.)
-    assert!((m_aimed / m_ref - 1.0).abs() < 0.02, "image means differ: {m_ref} vs {m_aimed}");
-    assert!(e_aimed < 1.1 * e_plain, "aiming made the error worse: {e_aimed} vs {e_plain}");
+fn caustic_connections_are_unbiased_and_lower_the_error() {
+    for mirror in [false, true] {
+        let mut desc = caustic(48, 32, 1.0).desc;
+        if mirror {
+            let glass = desc.materials.get_mut("glass").expect("the caustic scene has a glass");
+            (glass.k_transmitted, glass.fresnel) = (None, false);
+        }
+        let scene = build(desc);
+        assert_eq!(scene.specular_spheres.len(), 1, "the caustic scene has one specular sphere");
+        let on = settings(&scene, IntegratorKind::Path);
+        assert!(on.specular_sampling, "on by default");
+        let off = RenderSettings { specular_sampling: false, ..on };
+        // Unbiased: per 12x8-pixel block, the means of 16 independent renders with and without
+        // connections agree within their standard errors: |z| below 5 in all 16 blocks. (It is
+        // 1.7 and 4.1 here, the largest where cosine bounces alone still leave rare bright
+        // samples, so that their standard error is underestimated; counting a light reached
+        // through the sphere fully after a connection, a double count, gives 80.)
+        let blocks = |s: &RenderSettings| -> Vec<Vec<f64>> {
+            (1..=16u64)
+                .map(|seed| {
+                    block_means(&render_range(&scene, &RenderSettings { seed, ..*s }, 0..256, 2, None).0, 12, 8)
+                })
+                .collect()
+        };
+        let (b_on, b_off) = (blocks(&on), blocks(&off));
+        let mut worst = 0f64;
+        for k in 0..b_on[0].len() {
+            let (m_on, se_on) = mean_and_se(b_on.iter().map(|b| b[k]));
+            let (m_off, se_off) = mean_and_se(b_off.iter().map(|b| b[k]));
+            let z = (m_on - m_off).abs() / (se_on * se_on + se_off * se_off).sqrt();
+            worst = worst.max(z);
+        }
+        // Lower error: the spread between the seeds' renders, summed over the blocks.
+        let spread =
+            |b: &[Vec<f64>]| (0..b[0].len()).map(|k| mean_and_se(b.iter().map(|x| x[k])).1.powi(2)).sum::<f64>();
+        let (v_on, v_off) = (spread(&b_on), spread(&b_off));
+        eprintln!(
+            "mirror {mirror}: largest |z| of a block {worst:.2}; variance of the block means with / without connections {v_on:.3e} / {v_off:.3e}"
+        );
+        assert!(worst < 5.0, "connections moved a block mean by {worst} standard errors");
+        assert!(v_on < 0.8 * v_off, "connections did not lower the error: {v_on} vs {v_off}");
+    }
+}
+
+/// Means of `bw × bh` pixel blocks (all channels), row by row.
+fn block_means(f: &Film, bw: u32, bh: u32) -> Vec<f64> {
+    let mut out = Vec::new();
+    for by in 0..f.height / bh {
+        for bx in 0..f.width / bw {
+            let mut sum = 0f64;
+            for y in by * bh..(by + 1) * bh {
+                for x in bx * bw..(bx + 1) * bw {
+                    sum += f64::from(f.mean((y * f.width + x) as usize).element_sum());
+                }
+            }
+            out.push(sum / f64::from(3 * bw * bh));
+        }
+    }
+    out
+}
+
+/// Mean of `xs` and the standard error of that mean.
+fn mean_and_se(xs: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
+    let n = xs.clone().count() as f64;
+    let m = xs.clone().sum::<f64>() / n;
+    let var = xs.map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
+    (m, (var / n).sqrt())
 }
 
 /// Smooth glass in a uniform environment of radiance 1 (a furnace): glass loses nothing, so

@@ -6,7 +6,8 @@
 //!   light at each diffuse hit (progressive photon mapping, see [`crate::photon`]).
 //!
 //! They share a [`Tracer`] (one camera sample's state: scene, sampler, time, counters) and its
-//! building blocks: light sampling (`direct`) and the choice of one lobe per hit (`bounce`).
+//! building blocks: light sampling (`direct`), the choice of one lobe per hit (`bounce`) and
+//! the path tracer's caustic connections (`caustic`).
 //! Scattering is asked of [`crate::bsdf::Bsdf`], lights of [`crate::light::Light`]; the
 //! sampler's numbers are drawn here, in a fixed order per sample, and handed to them.
 //!
@@ -15,6 +16,7 @@
 //! nothing: energy is conserved whenever k_d + k_r + k_t <= 1.
 
 mod bounce;
+mod caustic;
 mod direct;
 mod distributed;
 pub mod pass;
@@ -58,8 +60,8 @@ pub struct Tracer<'a> {
     photons: Option<&'a PhotonMap>,
     /// Samples per area light at the next diffuse vertex (then 1).
     light_split: u32,
-    /// Whether diffuse bounces of the path tracer also aim at specular spheres.
-    aim_specular: bool,
+    /// Whether the path tracer makes caustic connections at diffuse hits.
+    connect_caustics: bool,
     /// Hits of this camera sample's tree that traced both reflection and transmission so far
     /// (see [`Tracer::split`]).
     splits: u32,
@@ -74,7 +76,17 @@ impl<'a> Tracer<'a> {
         stats: &'a mut Stats,
         sampler: &'a mut PixelSampler,
     ) -> Self {
-        Self { scene, max_depth, time, stats, sampler, photons: None, light_split: 1, aim_specular: false, splits: 0 }
+        Self {
+            scene,
+            max_depth,
+            time,
+            stats,
+            sampler,
+            photons: None,
+            light_split: 1,
+            connect_caustics: false,
+            splits: 0,
+        }
     }
 
     /// Uses what the integrator prepared for this sample index (the photon integrator's map;
@@ -93,11 +105,11 @@ impl<'a> Tracer<'a> {
         self
     }
 
-    /// Lets the path tracer aim diffuse bounces at mirror and glass spheres too (off by
-    /// default, and never in the photon tracer).
+    /// Lets the path tracer make caustic connections towards mirror and glass spheres at
+    /// diffuse hits (off by default; the other integrators never do).
     #[must_use]
     pub fn with_specular_sampling(mut self, on: bool) -> Self {
-        self.aim_specular = on;
+        self.connect_caustics = on;
         self
     }
 

@@ -1,7 +1,9 @@
 //! An unbiased path tracer, the reference: next-event estimation for the diffuse lobe, one lobe
 //! followed per hit (chosen by weight; heavy paths on smooth glass follow both), MIS between
-//! gloss-lobe and light sampling, Russian roulette past four bounces.
+//! gloss-lobe and light sampling, caustic connections at diffuse hits (`caustic`), Russian
+//! roulette past four bounces.
 
+use super::caustic::{CAUSTIC_CONNECTIONS, CAUSTIC_WEIGHT, SpecularCones, passes_chain, path_share};
 use super::direct::LightCount;
 use super::{Integrator, Tracer};
 use crate::accel::Owner;
@@ -16,21 +18,24 @@ pub(super) struct Path;
 impl Integrator for Path {
     fn li(&self, t: &mut Tracer<'_>, ray: &Ray) -> Vec3A {
         if t.scene.features.hit_lookups {
-            t.path_from::<true>(*ray, Vec3A::ONE, LightCount::Full, 1)
+            t.path_from::<true>(*ray, Vec3A::ONE, LightCount::Full, 1.0, 1)
         } else {
-            t.path_from::<false>(*ray, Vec3A::ONE, LightCount::Full, 1)
+            t.path_from::<false>(*ray, Vec3A::ONE, LightCount::Full, 1.0, 1)
         }
     }
 }
 
 impl Tracer<'_> {
     /// The path tracer from `ray` with throughput `beta` at segment `depth`; `light_weight`
-    /// says how a light hit by `ray` counts; `LOOKUPS`: the scene's `hit_lookups`.
+    /// says how a light hit by `ray` counts, and `caustic` the MIS weight of a light reached
+    /// through delta lobes since the last diffuse bounce (see [`super::caustic`]); `LOOKUPS`:
+    /// the scene's `hit_lookups`.
     fn path_from<const LOOKUPS: bool>(
         &mut self,
         mut ray: Ray,
         mut beta: Vec3A,
         mut light_weight: LightCount,
+        mut caustic: f32,
         mut depth: u32,
     ) -> Vec3A {
         let scene = self.scene;
@@ -46,7 +51,7 @@ impl Tracer<'_> {
                 Owner::Light(i) => {
                     if ray.d.dot(hit.surface.ng) < 0.0 {
                         match light_weight {
-                            LightCount::Full => l += beta * scene.lights[i as usize].radiance(),
+                            LightCount::Full => l += beta * scene.lights[i as usize].radiance() * caustic,
                             LightCount::Mis(pdf) => l += beta * self.light_seen(i, ray.o, ray.d, Some(pdf)),
                             LightCount::None => {}
                         }
@@ -62,14 +67,23 @@ impl Tracer<'_> {
                 break;
             }
             let bsdf = Bsdf::new(&m, &s, ray.d);
+            let (pd, pr, pt) = bsdf.lobe_weights();
+            let total = pd + pr + pt;
+            // Connections made here, with whom the path's own diffuse bounce shares caustics.
+            let mut connections = None;
             if let Some(diffuse) = bsdf.diffuse() {
                 l += beta * diffuse.kd * self.direct_diffuse(&s, false);
+                if self.connect_caustics && !scene.specular_spheres.is_empty() && luminance(beta) >= CAUSTIC_WEIGHT {
+                    let cones = SpecularCones::around(&scene.specular_spheres, s.p);
+                    if !cones.is_empty() {
+                        l += beta * self.caustic_connections::<LOOKUPS>(&s, diffuse.kd, pd / total, depth, &cones);
+                        connections = Some(cones);
+                    }
+                }
             }
             if scene.features.lobes_see_delta_lights && bsdf.has_lobe_density() {
                 l += beta * self.delta_lights_through_lobes(&s, &bsdf);
             }
-            let (pd, pr, pt) = bsdf.lobe_weights();
-            let total = pd + pr + pt;
             if total <= 0.0 {
                 break;
             }
@@ -87,6 +101,7 @@ impl Tracer<'_> {
                         s.spawn_above(b.wi, self.time),
                         beta * b.weight,
                         LightCount::Full,
+                        caustic,
                         depth + 1,
                     );
                 }
@@ -96,12 +111,20 @@ impl Tracer<'_> {
                         s.spawn(b.wi, self.time),
                         beta * b.weight,
                         LightCount::Full,
+                        caustic,
                         depth + 1,
                     );
                 }
                 break;
             }
             let Some(b) = self.sample_bounce(&s, &bsdf, (pd, pr, pt)) else { break };
+            caustic = match (b.kind, b.pdf, &connections) {
+                (LobeKind::Diffuse, Some(p), Some(cones)) => {
+                    path_share(p * pd / total, CAUSTIC_CONNECTIONS, cones, b.ray.d)
+                }
+                _ if passes_chain(&bsdf, pd) => caustic,
+                _ => 1.0,
+            };
             beta *= b.weight;
             ray = b.ray;
             light_weight = match (b.kind, b.pdf) {

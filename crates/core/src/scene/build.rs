@@ -63,7 +63,7 @@ pub const MAX_FOCUS_DISTANCE: f32 = 1e12;
 /// `f32` and 76 % of the image was black. `tests/extremes.rs` renders at this limit.
 pub const MIN_LIGHT_RADIUS: f32 = 1e-9;
 
-/// Most specular spheres the path tracer aims diffuse bounces at (the first ones found).
+/// Most specular spheres the path tracer's caustic connections aim at (the first ones found).
 pub const MAX_SPECULAR_SPHERES: usize = 8;
 
 /// A render-ready scene.
@@ -84,8 +84,8 @@ pub struct Scene {
     pub background: Vec3A,
     /// What the scene uses.
     pub features: SceneFeatures,
-    /// Static mirror, glass and glossy spheres (centre, radius): the path tracer also aims
-    /// diffuse bounces at them (light focused through them makes caustics).
+    /// Static mirror and clear glass spheres (centre, radius): the path tracer's caustic
+    /// connections aim at them (light focused through them makes caustics).
     pub specular_spheres: Vec<(Vec3A, f32)>,
     /// Textures of the materials, shared with the cache (empty without textured models).
     pub textures: Vec<Arc<Texture>>,
@@ -567,7 +567,7 @@ impl Scene {
             .iter()
             .filter_map(|p| match (p.shape, p.owner) {
                 (Shape::Sphere { center, radius }, Owner::Surface(m))
-                    if p.velocity == Vec3A::ZERO && materials[m as usize].is_specular() =>
+                    if p.velocity == Vec3A::ZERO && materials[m as usize].is_delta_specular() =>
                 {
                     Some((center, radius))
                 }
