@@ -262,3 +262,58 @@ fn a_ray_tree_of_materials_reflecting_and_transmitting_everything_stays_bounded(
         assert!(rays <= 16 * 17 * 64, "{integrator:?}: {rays} secondary rays for 16 samples");
     }
 }
+
+#[test]
+fn caustic_connections_in_a_hall_of_mirrors_stay_bounded() {
+    // A diffuse ball beside a sphere reflecting and transmitting everything, inside a mirror
+    // sphere, at the deepest paths allowed: each diffuse hit's connection may bounce between
+    // them up to max_depth times, and every branch of the tree may make one.
+    let sc = scene(
+        r#"
+        [render]
+        width = 4
+        height = 4
+        max_depth = 64
+        integrator = "path"
+        [camera]
+        position = [0, 0, 2.5]
+        look_at = [0, 0, 0]
+        [materials.both]
+        k_reflected = 1
+        k_transmitted = 1
+        ior = 1.5
+        [materials.mirror]
+        k_reflected = 1
+        [materials.white]
+        diffuse = [1, 1, 1]
+        [[objects]]
+        type = "sphere"
+        center = [0, 0, 0]
+        radius = 0.8
+        material = "both"
+        [[objects]]
+        type = "sphere"
+        center = [0, -1.6, 0]
+        radius = 0.6
+        material = "white"
+        [[objects]]
+        type = "sphere"
+        center = [0, 0, 0]
+        radius = 3
+        material = "mirror"
+        [[lights]]
+        type = "sphere"
+        center = [0, 1.6, 0]
+        radius = 0.2
+        power = 10
+        "#,
+    );
+    assert_eq!(sc.specular_spheres.len(), 2, "the inner sphere and the mirror are delta specular");
+    let s = RenderSettings::from_scene(&sc);
+    let (film, on) = render_range(&sc, &s, 0..4, 1, None);
+    let (_, off) = render_range(&sc, &RenderSettings { specular_sampling: false, ..s }, 0..4, 1, None);
+    assert!(film.to_rgb().iter().all(|v| v.is_finite()));
+    assert!(on.secondary_rays > off.secondary_rays, "no connection was made: {} vs {}", on.secondary_rays, off.secondary_rays);
+    // 64 samples, at most 17 chains of 64 hits each, each hit with a connection of 64 rays.
+    assert!(on.secondary_rays <= 64 * 17 * 64 * 65, "{} secondary rays for 64 samples", on.secondary_rays);
+}
