@@ -6,7 +6,8 @@
 # (V4), a bright emitter behind a silhouette (V5), a glass caustic with the path tracer (V6), a
 # 5120-triangle mesh with two lights in the frame (V7), a small light far behind the focal
 # plane blurred into a disc by a wide lens (V8), two glass spheres' caustics of one small light
-# with the path tracer (V9), thirteen lights of which none dominates (V10).
+# with the path tracer (V9), thirteen lights of which none dominates (V10), a caustic through a
+# 5120-triangle glass mesh with the path tracer (V11).
 #
 # There is no Mitsuba reference for them: the reference is Penumbra's own render in two halves
 # with other seeds (cached in OUT/refs), each adaptive to REF_NOISE (REF_NOISE_PATH for

@@ -90,8 +90,8 @@ pub struct RenderArgs {
     /// for the path tracer).
     #[arg(long)]
     pub light_samples: Option<u32>,
-    /// Path tracer: caustic connections, extra rays from diffuse hits into mirror and glass
-    /// spheres, followed to a light (default: the scene's `render.specular_sampling`, true).
+    /// Path tracer: caustic connections, extra rays from diffuse hits towards mirror and glass
+    /// objects, followed to a light (default: the scene's `render.specular_sampling`, true).
     #[arg(long)]
     pub specular_sampling: Option<bool>,
     /// Exposure of the PNG in stops.

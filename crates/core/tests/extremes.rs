@@ -308,12 +308,17 @@ fn caustic_connections_in_a_hall_of_mirrors_stay_bounded() {
         power = 10
         "#,
     );
-    assert_eq!(sc.specular_spheres.len(), 2, "the inner sphere and the mirror are delta specular");
+    assert_eq!(sc.caustic_targets.len(), 2, "the inner sphere and the mirror are delta specular");
     let s = RenderSettings::from_scene(&sc);
     let (film, on) = render_range(&sc, &s, 0..4, 1, None);
     let (_, off) = render_range(&sc, &RenderSettings { specular_sampling: false, ..s }, 0..4, 1, None);
     assert!(film.to_rgb().iter().all(|v| v.is_finite()));
-    assert!(on.secondary_rays > off.secondary_rays, "no connection was made: {} vs {}", on.secondary_rays, off.secondary_rays);
+    assert!(
+        on.secondary_rays > off.secondary_rays,
+        "no connection was made: {} vs {}",
+        on.secondary_rays,
+        off.secondary_rays
+    );
     // 64 samples, at most 17 chains of 64 hits each, each hit with a connection of 64 rays.
     assert!(on.secondary_rays <= 64 * 17 * 64 * 65, "{} secondary rays for 64 samples", on.secondary_rays);
 }

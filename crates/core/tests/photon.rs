@@ -343,27 +343,48 @@ fn emissive_surfaces_light_diffuse_ones_through_the_final_gather() {
     assert!(d < 0.8 * t, "distributed ({d}) leaves the panel's light out");
 }
 
-/// Caustic connections (diffuse hits send extra rays into the cones of the specular spheres,
-/// followed through delta lobes to a light; combined with the path's own bounce by the
-/// balance heuristic) change no expected value and lower the error at equal spp, through the
-/// glass sphere of the caustic scene and through the same sphere made a mirror. The light is
-/// large here so that cosine bounces alone find the caustic often enough to be a reference.
+/// Caustic connections (diffuse hits send extra rays towards the scene's mirror and glass
+/// objects, followed through delta lobes to a light; combined with the path's own bounce by the
+/// balance heuristic) change no expected value and lower the error at equal spp: through the
+/// glass sphere of the caustic scene, the same sphere made a mirror, and a glass box mesh in
+/// its place (aimed at through its bounding sphere). The light is large here so that cosine
+/// bounces alone find the caustic often enough to be a reference.
 #[test]
 fn caustic_connections_are_unbiased_and_lower_the_error() {
-    for mirror in [false, true] {
+    for case in ["glass sphere", "mirror sphere", "glass box mesh"] {
         let mut desc = caustic(48, 32, 1.0).desc;
-        if mirror {
-            let glass = desc.materials.get_mut("glass").expect("the caustic scene has a glass");
-            (glass.k_transmitted, glass.fresnel) = (None, false);
+        let dir = std::env::temp_dir().join(format!("penumbra-caustic-box-{}", std::process::id()));
+        match case {
+            "mirror sphere" => {
+                let glass = desc.materials.get_mut("glass").expect("the caustic scene has a glass");
+                (glass.k_transmitted, glass.fresnel) = (None, false);
+            }
+            "glass box mesh" => {
+                std::fs::create_dir_all(&dir).expect("temp dir");
+                std::fs::write(dir.join("box.obj"), BOX_OBJ).expect("box.obj written");
+                let sphere =
+                    desc.objects.iter().position(|o| matches!(o, ObjectDesc::Sphere { .. })).expect("a sphere");
+                let mesh = format!("type = \"mesh\"\nfile = {:?}\nmaterial = \"glass\"\n", dir.join("box.obj"));
+                desc.objects[sphere] = toml::from_str(&mesh).expect("a mesh object");
+            }
+            _ => {}
         }
         let scene = build(desc);
-        assert_eq!(scene.specular_spheres.len(), 1, "the caustic scene has one specular sphere");
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(scene.caustic_targets.len(), 1, "{case}: one caustic target");
+        if case == "glass box mesh" {
+            let (c, r) = scene.caustic_targets[0];
+            assert!(
+                c.distance(glam::Vec3A::new(0.0, 0.8, 0.0)) < 1e-5 && (r - 0.8 * 3f32.sqrt()).abs() < 1e-4,
+                "{c} {r}"
+            );
+        }
         let on = settings(&scene, IntegratorKind::Path);
         assert!(on.specular_sampling, "on by default");
         let off = RenderSettings { specular_sampling: false, ..on };
         // Unbiased: per 12x8-pixel block, the means of 16 independent renders with and without
         // connections agree within their standard errors: |z| below 5 in all 16 blocks. (It is
-        // 1.7 and 4.1 here, the largest where cosine bounces alone still leave rare bright
+        // 1.7, 4.1 and 1.7 here, the largest where cosine bounces alone still leave rare bright
         // samples, so that their standard error is underestimated; counting a light reached
         // through the sphere fully after a connection, a double count, gives 80.)
         let blocks = |s: &RenderSettings| -> Vec<Vec<f64>> {
@@ -386,12 +407,21 @@ fn caustic_connections_are_unbiased_and_lower_the_error() {
             |b: &[Vec<f64>]| (0..b[0].len()).map(|k| mean_and_se(b.iter().map(|x| x[k])).1.powi(2)).sum::<f64>();
         let (v_on, v_off) = (spread(&b_on), spread(&b_off));
         eprintln!(
-            "mirror {mirror}: largest |z| of a block {worst:.2}; variance of the block means with / without connections {v_on:.3e} / {v_off:.3e}"
+            "{case}: largest |z| of a block {worst:.2}; variance of the block means with / without connections {v_on:.3e} / {v_off:.3e}"
         );
-        assert!(worst < 5.0, "connections moved a block mean by {worst} standard errors");
-        assert!(v_on < 0.8 * v_off, "connections did not lower the error: {v_on} vs {v_off}");
+        assert!(worst < 5.0, "{case}: connections moved a block mean by {worst} standard errors");
+        // (0.29x and 0.15x through the spheres, which focus the light; 0.88x through the box,
+        // whose flat faces only shift it.)
+        let most = if case == "glass box mesh" { 0.95 } else { 0.8 };
+        assert!(v_on < most * v_off, "{case}: connections did not lower the error: {v_on} vs {v_off}");
     }
 }
+
+/// A glass box 1.6 wide and deep, 1.6 tall, standing on the floor at the origin, faces wound
+/// outwards.
+const BOX_OBJ: &str = "v -0.8 0 -0.8\nv 0.8 0 -0.8\nv 0.8 0 0.8\nv -0.8 0 0.8\n\
+v -0.8 1.6 -0.8\nv 0.8 1.6 -0.8\nv 0.8 1.6 0.8\nv -0.8 1.6 0.8\n\
+f 1 2 3\nf 1 3 4\nf 5 8 7\nf 5 7 6\nf 4 3 7\nf 4 7 8\nf 1 5 6\nf 1 6 2\nf 2 6 7\nf 2 7 3\nf 1 4 8\nf 1 8 5\n";
 
 /// Means of `bw × bh` pixel blocks (all channels), row by row.
 fn block_means(f: &Film, bw: u32, bh: u32) -> Vec<f64> {

@@ -1,6 +1,7 @@
 //! Caustic connections of the path tracer. At a diffuse vertex, besides the path's own cosine
-//! bounce, [`CAUSTIC_CONNECTIONS`] directions are drawn in the cones of the scene's mirror and
-//! glass spheres and followed through mirrors and clear glass only; a connection scores where
+//! bounce, [`CAUSTIC_CONNECTIONS`] directions are drawn in the cones of the bounding spheres of
+//! the scene's mirror and glass objects (`Scene::caustic_targets`) and followed through mirrors
+//! and clear glass only; a connection scores where
 //! its chain reaches a light, and stops at the first surface that is not a delta lobe. Caustic
 //! paths (light ← glass or mirror ← diffuse) are what cosine sampling rarely finds; a connection
 //! finds them at the price of a few ray casts, without the next-event estimates and bounces a
@@ -46,7 +47,7 @@ impl Tracer<'_> {
         kd: Vec3A,
         p_lobe: f32,
         depth: u32,
-        cones: &SpecularCones,
+        cones: &TargetCones,
     ) -> Vec3A {
         let scene = self.scene;
         let n = CAUSTIC_CONNECTIONS as f32;
@@ -100,7 +101,7 @@ impl Tracer<'_> {
 /// direction `wi` counts with, when that vertex made `connections` connections: the path's
 /// share of the balance heuristic (`p_path`: density of the bounce, lobe choice included).
 #[inline]
-pub(super) fn path_share(p_path: f32, connections: u32, cones: &SpecularCones, wi: Vec3A) -> f32 {
+pub(super) fn path_share(p_path: f32, connections: u32, cones: &TargetCones, wi: Vec3A) -> f32 {
     p_path / (p_path + connections as f32 * cones.pdf(wi))
 }
 
@@ -112,18 +113,19 @@ pub(super) fn passes_chain(bsdf: &Bsdf<'_>, pd: f32) -> bool {
     pd <= 0.0 && !bsdf.has_lobe_density()
 }
 
-/// The cones of directions from a point towards the scene's specular spheres it is outside of.
-pub(super) struct SpecularCones {
+/// The cones of directions from a point towards the caustic targets (bounding spheres) it is
+/// outside of.
+pub(super) struct TargetCones {
     /// (Axis towards the sphere's centre, its cone); only the chosen cone needs a frame.
-    cones: [(Vec3A, Cone); crate::scene::MAX_SPECULAR_SPHERES],
+    cones: [(Vec3A, Cone); crate::scene::MAX_CAUSTIC_TARGETS],
     n: usize,
 }
 
-impl SpecularCones {
+impl TargetCones {
     /// The cones of `spheres` (centre, radius) seen from `p`.
     #[inline]
     pub(super) fn around(spheres: &[(Vec3A, f32)], p: Vec3A) -> Self {
-        let mut cones = [(Vec3A::Z, Cone { cos_max: 1.0, one_minus_cos_max: 0.0 }); crate::scene::MAX_SPECULAR_SPHERES];
+        let mut cones = [(Vec3A::Z, Cone { cos_max: 1.0, one_minus_cos_max: 0.0 }); crate::scene::MAX_CAUSTIC_TARGETS];
         let mut n = 0;
         for &(c, r) in spheres {
             let to_c = c - p;
@@ -136,7 +138,7 @@ impl SpecularCones {
         Self { cones, n }
     }
 
-    /// Whether the point sees no specular sphere from outside.
+    /// Whether the point is inside every target.
     #[inline]
     pub(super) fn is_empty(&self) -> bool {
         self.n == 0
@@ -151,7 +153,7 @@ impl SpecularCones {
         Frame::from_z(axis).to_world(cone.sample(u))
     }
 
-    /// Density of `wi` under [`SpecularCones::sample`] (0 if empty).
+    /// Density of `wi` under [`TargetCones::sample`] (0 if empty).
     #[inline]
     pub(super) fn pdf(&self, wi: Vec3A) -> f32 {
         self.cones[..self.n]

@@ -105,7 +105,7 @@ impl<'a> Tracer<'a> {
         self
     }
 
-    /// Lets the path tracer make caustic connections towards mirror and glass spheres at
+    /// Lets the path tracer make caustic connections towards mirror and glass objects at
     /// diffuse hits (off by default; the other integrators never do).
     #[must_use]
     pub fn with_specular_sampling(mut self, on: bool) -> Self {

@@ -3,7 +3,7 @@
 //! gloss-lobe and light sampling, caustic connections at diffuse hits (`caustic`), Russian
 //! roulette past four bounces.
 
-use super::caustic::{CAUSTIC_CONNECTIONS, CAUSTIC_WEIGHT, SpecularCones, passes_chain, path_share};
+use super::caustic::{CAUSTIC_CONNECTIONS, CAUSTIC_WEIGHT, TargetCones, passes_chain, path_share};
 use super::direct::LightCount;
 use super::{Integrator, Tracer};
 use crate::accel::Owner;
@@ -73,8 +73,8 @@ impl Tracer<'_> {
             let mut connections = None;
             if let Some(diffuse) = bsdf.diffuse() {
                 l += beta * diffuse.kd * self.direct_diffuse(&s, false);
-                if self.connect_caustics && !scene.specular_spheres.is_empty() && luminance(beta) >= CAUSTIC_WEIGHT {
-                    let cones = SpecularCones::around(&scene.specular_spheres, s.p);
+                if self.connect_caustics && !scene.caustic_targets.is_empty() && luminance(beta) >= CAUSTIC_WEIGHT {
+                    let cones = TargetCones::around(&scene.caustic_targets, s.p);
                     if !cones.is_empty() {
                         l += beta * self.caustic_connections::<LOOKUPS>(&s, diffuse.kd, pd / total, depth, &cones);
                         connections = Some(cones);

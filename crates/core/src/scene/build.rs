@@ -63,8 +63,8 @@ pub const MAX_FOCUS_DISTANCE: f32 = 1e12;
 /// `f32` and 76 % of the image was black. `tests/extremes.rs` renders at this limit.
 pub const MIN_LIGHT_RADIUS: f32 = 1e-9;
 
-/// Most specular spheres the path tracer's caustic connections aim at (the first ones found).
-pub const MAX_SPECULAR_SPHERES: usize = 8;
+/// Most objects the path tracer's caustic connections aim at (the first ones in the scene).
+pub const MAX_CAUSTIC_TARGETS: usize = 8;
 
 /// A render-ready scene.
 pub struct Scene {
@@ -84,9 +84,10 @@ pub struct Scene {
     pub background: Vec3A,
     /// What the scene uses.
     pub features: SceneFeatures,
-    /// Static mirror and clear glass spheres (centre, radius): the path tracer's caustic
-    /// connections aim at them (light focused through them makes caustics).
-    pub specular_spheres: Vec<(Vec3A, f32)>,
+    /// Bounding spheres (centre, radius) of the static mirror and clear glass objects (spheres,
+    /// quads, meshes placed once), in the scene's order: the path tracer's caustic connections
+    /// aim at them (light focused through them makes caustics).
+    pub caustic_targets: Vec<(Vec3A, f32)>,
     /// Textures of the materials, shared with the cache (empty without textured models).
     pub textures: Vec<Arc<Texture>>,
     /// glTF parameters of the materials mapped per hit (`Material::pbr`), empty without
@@ -300,7 +301,9 @@ impl Scene {
         let base_dir = path.parent().unwrap_or(Path::new("."));
         let moving_possible = camera.shutter_close > camera.shutter_open;
         let mut moving = false;
+        let mut caustic_targets = Vec::new();
         for (i, o) in desc.objects.iter().enumerate() {
+            let first_prim = prims.len();
             let p = vec![key("objects"), Step::Index(i)];
             let mat_of = |name: &String| {
                 names.get(name).copied().ok_or_else(|| {
@@ -513,6 +516,12 @@ impl Scene {
                     }
                 }
             }
+            // In the scene's order, so that how the BVH orders primitives never changes an image.
+            if caustic_targets.len() < MAX_CAUSTIC_TARGETS
+                && let Some(target) = caustic_target(&prims[first_prim..], &materials)
+            {
+                caustic_targets.push(target);
+            }
         }
         let mut lights = Vec::new();
         for (i, l) in desc.lights.iter().enumerate() {
@@ -562,19 +571,6 @@ impl Scene {
         } else {
             (camera.shutter_open, camera.shutter_open)
         };
-        // In the scene's order, so that how the BVH orders primitives never changes an image.
-        let specular_spheres = prims
-            .iter()
-            .filter_map(|p| match (p.shape, p.owner) {
-                (Shape::Sphere { center, radius }, Owner::Surface(m))
-                    if p.velocity == Vec3A::ZERO && materials[m as usize].is_delta_specular() =>
-                {
-                    Some((center, radius))
-                }
-                _ => None,
-            })
-            .take(MAX_SPECULAR_SPHERES)
-            .collect();
         let (uvs, colors) = corners.into_parts();
         let accel =
             Accel::build(prims, planes, normals, t0, t1).with_corners(uvs, colors).with_instances(blases, instances);
@@ -599,7 +595,7 @@ impl Scene {
             accel,
             background,
             features,
-            specular_spheres,
+            caustic_targets,
             textures,
             pbr,
             notes,
@@ -1300,4 +1296,29 @@ fn build_light(ctx: &Ctx<'_>, p: &[Step], l: &LightDesc) -> Result<Light, SceneE
             }
         }
     }
+}
+
+/// The sphere caustic connections aim at for one object's primitives: the sphere itself, or a
+/// bounding sphere of the object's static mirror and clear glass quads and triangles (`None`
+/// without any; placements of meshes stored once are not aimed at).
+fn caustic_target(prims: &[Primitive], materials: &[Material]) -> Option<(Vec3A, f32)> {
+    let mut corners = Vec::new();
+    for p in prims {
+        let Owner::Surface(m) = p.owner else { continue };
+        if p.velocity != Vec3A::ZERO || !materials[m as usize].is_delta_specular() {
+            continue;
+        }
+        match p.shape {
+            Shape::Sphere { center, radius } => return Some((center, radius)),
+            Shape::Quad { corner, edge_u, edge_v, .. } => {
+                corners.extend([corner, corner + edge_u, corner + edge_v, corner + edge_u + edge_v]);
+            }
+            Shape::Triangle { v0, e1, e2, .. } => corners.extend([v0, v0 + e1, v0 + e2]),
+            Shape::Instance { .. } => {}
+        }
+    }
+    let (lo, hi) = corners.iter().fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    let center = (lo + hi) * 0.5;
+    let radius = corners.iter().map(|&v| v.distance(center)).fold(0.0, f32::max);
+    (radius > 0.0 && radius.is_finite()).then_some((center, radius))
 }

@@ -15,7 +15,7 @@ pub use asset::{
     FileAlpha, FileCamera, FileLight, FileLightKind, FileMaterial, LoadedMesh, MeshCache, SharedMesh, is_gltf, is_model,
 };
 pub use build::{
-    MAX_FOCUS_DISTANCE, MAX_RADIUS, MAX_SPECULAR_SPHERES, MIN_LIGHT_RADIUS, Scene, SceneFeatures, parse_toml,
+    MAX_CAUSTIC_TARGETS, MAX_FOCUS_DISTANCE, MAX_RADIUS, MIN_LIGHT_RADIUS, Scene, SceneFeatures, parse_toml,
 };
 pub use desc::{
     BookmarkDesc, CameraDesc, FileLightEdit, IntegratorKind, LightDesc, MAX_APERTURE_BLADES, MaterialDesc, ObjectDesc,
