@@ -45,6 +45,28 @@ fn split_sample_ranges_merge_into_the_single_render() {
     }
 }
 
+/// The path tracer's caustic connections draw a variable number of dimensions per sample (one
+/// chain per diffuse hit, as long as it stays on glass); the image still depends only on each
+/// sample's own indices.
+#[test]
+fn path_traced_caustics_are_the_same_on_any_thread_count_and_merge() {
+    let (sc, mut s) = small("caustic.toml");
+    s.integrator = penumbra_core::IntegratorKind::Path;
+    assert!(s.specular_sampling && !sc.caustic_targets.is_empty(), "connections on, to the glass ball");
+    for sampler in SamplerKind::ALL {
+        s.sampler = sampler;
+        let (whole, stats) = render_range(&sc, &s, 0..9, 1, None);
+        let (threaded, threaded_stats) = render_range(&sc, &s, 0..9, 3, None);
+        assert!(whole == threaded, "{sampler}: 1 and 3 threads differ");
+        assert_eq!(stats, threaded_stats, "{sampler}: work counters differ");
+        let mut merged = Film::new(s.width, s.height);
+        for r in [0..4, 4..5, 5..9] {
+            merged.merge(&render_range(&sc, &s, r, 2, None).0);
+        }
+        assert!(merged == whole, "{sampler}: merged ranges differ from the single render");
+    }
+}
+
 #[test]
 fn different_seeds_give_different_noise() {
     let (sc, mut s) = small("scene3.toml");
