@@ -1,8 +1,8 @@
 //! Caustic connections of the path tracer. At a diffuse vertex, besides the path's own cosine
 //! bounce, [`CAUSTIC_CONNECTIONS`] directions are drawn in the cones of the bounding spheres of
 //! the scene's mirror and glass objects (`Scene::caustic_targets`) and followed through mirrors
-//! and clear glass only; a connection scores where
-//! its chain reaches a light, and stops at the first surface that is not a delta lobe. Caustic
+//! and clear glass only; a connection scores where its chain reaches a light, and stops at the
+//! first surface that is not a delta lobe. Caustic
 //! paths (light ← glass or mirror ← diffuse) are what cosine sampling rarely finds; a connection
 //! finds them at the price of a few ray casts, without the next-event estimates and bounces a
 //! full path pays for.

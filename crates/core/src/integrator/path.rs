@@ -73,7 +73,11 @@ impl Tracer<'_> {
             let mut connections = None;
             if let Some(diffuse) = bsdf.diffuse() {
                 l += beta * diffuse.kd * self.direct_diffuse(&s, false);
-                if self.connect_caustics && !scene.caustic_targets.is_empty() && luminance(beta) >= CAUSTIC_WEIGHT {
+                if self.connect_caustics
+                    && pd > 0.0
+                    && !scene.caustic_targets.is_empty()
+                    && luminance(beta) >= CAUSTIC_WEIGHT
+                {
                     let cones = TargetCones::around(&scene.caustic_targets, s.p);
                     if !cones.is_empty() {
                         l += beta * self.caustic_connections::<LOOKUPS>(&s, diffuse.kd, pd / total, depth, &cones);
