@@ -31,8 +31,8 @@ use std::f32::consts::FRAC_1_PI;
 pub(super) const CAUSTIC_CONNECTIONS: u32 = 1;
 
 /// Diffuse vertices whose path weight (luminance of the throughput from the camera) is at
-/// least this make connections. Diffuse hits seen in a glass's reflection (Fresnel weight
-/// about 0.04) carry much of a caustic's error there: at 0.1, P4 gave 0.78x and V6 0.74x the
+/// least this make connections. Lighter hits, such as the floor seen in a glass's reflection
+/// (Fresnel weight about 0.04), still see caustics: at 0.1, P4 gave 0.78x and V6 0.74x the
 /// error per second of 0.03 (three seeds each); below 0.03 nothing more is gained.
 pub(super) const CAUSTIC_WEIGHT: f32 = 0.03;
 
