@@ -334,10 +334,22 @@ fn shape_bounds(shape: &Shape, offset: Vec3A) -> Aabb {
     Aabb::new(min + offset - pad, max + offset + pad)
 }
 
-/// Up to this many bounded primitives are tested one after the other instead of through the
-/// BVH: for a handful of spheres and quads a flat loop beats the walk (P1, P2 of the peers
-/// scenes: about a quarter of the render time went to traversal).
+/// Scenes whose bounded primitives make at most this many tests are tested one after the
+/// other instead of through the BVH: for a handful of spheres and quads a flat loop beats the
+/// walk (P1, P2 of the peers scenes: about a quarter of the render time went to traversal),
+/// and so it does for a small mesh (a glass cube: its twelve triangles are three four-lane
+/// tests). A static sphere or any other primitive counts one, four static triangles one.
 const LINEAR_MAX: usize = 8;
+
+/// The tests a flat loop over `prims` makes (see [`LINEAR_MAX`]).
+fn flat_tests(prims: &[Primitive]) -> usize {
+    let tris = prims.iter().filter(|p| is_static_triangle(p)).count();
+    prims.len() - tris + tris.div_ceil(4)
+}
+
+fn is_static_triangle(p: &Primitive) -> bool {
+    matches!(p.shape, Shape::Triangle { .. }) && p.velocity == Vec3A::ZERO
+}
 
 /// A lane mask from the low four bits of `bits`.
 #[inline]
@@ -354,15 +366,17 @@ fn build_bvh(prims: &[Primitive], t0: f32, t1: f32) -> (Bvh, Vec<Primitive>) {
     (bvh, ordered)
 }
 
-/// The flat loop's lists of a handful of primitives: static spheres in lanes of four, and the
-/// indices of the rest.
-fn flat_lists(prims: &[Primitive]) -> (Vec<Spheres4>, Vec<u32>) {
+/// The flat loop's lists of a handful of primitives: static spheres and static triangles in
+/// lanes of four, and the indices of the rest.
+fn flat_lists(prims: &[Primitive]) -> (Vec<Spheres4>, Vec<FlatTriangles>, Vec<u32>) {
     let mut spheres4 = Vec::new();
     let mut others = Vec::new();
     let mut lanes: Vec<u32> = Vec::new();
+    let mut tri_lanes: Vec<u32> = Vec::new();
     for (i, p) in prims.iter().enumerate() {
         match p.shape {
             Shape::Sphere { .. } if p.velocity == Vec3A::ZERO => lanes.push(i as u32),
+            _ if is_static_triangle(p) => tri_lanes.push(i as u32),
             _ => others.push(i as u32),
         }
     }
@@ -381,7 +395,26 @@ fn flat_lists(prims: &[Primitive]) -> (Vec<Spheres4>, Vec<u32>) {
         }
         spheres4.push(Spheres4 { cx: c[0], cy: c[1], cz: c[2], r2, prim });
     }
-    (spheres4, others)
+    let tris4 = tri_lanes
+        .chunks(4)
+        .map(|chunk| {
+            let leaf: Vec<Primitive> = chunk.iter().map(|&i| prims[i as usize]).collect();
+            let tris = leaf_triangles(&leaf).expect("static triangles only");
+            let prim = std::array::from_fn(|k| chunk.get(k).copied().unwrap_or(u32::MAX));
+            FlatTriangles { tris, prim, len: chunk.len() as u64 }
+        })
+        .collect();
+    (spheres4, tris4, others)
+}
+
+/// Up to four static triangles of a flat scene tested together.
+#[derive(Clone, Copy, Debug)]
+struct FlatTriangles {
+    tris: Triangles4,
+    /// Index in `Accel::prims` of each lane (`u32::MAX` for unused lanes).
+    prim: [u32; 4],
+    /// Lanes used.
+    len: u64,
 }
 
 /// Four static spheres tested together (structure of arrays; SSE through glam's `Vec4`).
@@ -459,6 +492,8 @@ pub struct Accel {
     instances: Vec<Instance>,
     /// Flat scenes: the static spheres, four at a time.
     spheres4: Vec<Spheres4>,
+    /// Flat scenes: the static triangles, four at a time.
+    tris4: Vec<FlatTriangles>,
     /// Flat scenes: the other primitives (indices in `prims`), tested one by one.
     others: Vec<u32>,
     /// Per leaf of the BVH, its triangles four lanes wide when it holds static triangles only.
@@ -528,13 +563,14 @@ impl Accel {
     /// Builds the BVH; bounds cover each primitive's motion over `[t0, t1]`.
     #[must_use]
     pub fn build(prims: Vec<Primitive>, planes: Vec<Plane>, normals: Vec<Vec3A>, t0: f32, t1: f32) -> Self {
-        let (bvh, prims, spheres4, others): (Option<Bvh>, _, _, _) = if prims.len() <= LINEAR_MAX {
-            // Few primitives: no BVH; static spheres in lanes of four, the rest one by one.
-            let (spheres4, others) = flat_lists(&prims);
-            (None, prims, spheres4, others)
+        let (bvh, prims, (spheres4, tris4, others)): (Option<Bvh>, _, _) = if flat_tests(&prims) <= LINEAR_MAX {
+            // Few primitives: no BVH; static spheres and triangles in lanes of four, the rest
+            // one by one.
+            let lists = flat_lists(&prims);
+            (None, prims, lists)
         } else {
             let (bvh, ordered) = build_bvh(&prims, t0, t1);
-            (Some(bvh), ordered, Vec::new(), Vec::new())
+            (Some(bvh), ordered, (Vec::new(), Vec::new(), Vec::new()))
         };
         let leaf_tris = bvh.as_ref().map_or_else(Vec::new, |b| leaf_triangles_of(b, &prims));
         let lone_leaf = bvh.as_ref().map_or_else(Vec::new, |b| lone_leaves(b, &prims));
@@ -551,6 +587,7 @@ impl Accel {
             blases: Vec::new(),
             instances: Vec::new(),
             spheres4,
+            tris4,
             others,
         }
     }
@@ -762,6 +799,13 @@ impl Accel {
                     best = Some(c.prim[lane] as usize);
                 }
             }
+            for c in &self.tris4 {
+                stats.triangle_tests += c.len;
+                if let Some((t, lane)) = nearest_lane(c.tris.hits(o, d, tmin, best_t), best_t, 0) {
+                    best_t = t;
+                    best = Some(c.prim[lane as usize] as usize);
+                }
+            }
             for &i in &self.others {
                 let p = &self.prims[i as usize];
                 let (t, s) = if INSTANCES {
@@ -891,6 +935,9 @@ impl Accel {
                     bits &= bits - 1;
                 }
             }
+            if self.tris4_block(o, d, tmin, tmax, ignore, from, stats) {
+                return true;
+            }
             return self.others.iter().any(|&i| {
                 let p = &self.prims[i as usize];
                 i != from && Some(p.owner) != ignore && self.prim_t(p, o, d, tmin, tmax, time, stats) < tmax
@@ -916,6 +963,34 @@ impl Accel {
             }),
             None => false,
         }
+    }
+
+    /// Whether a static triangle of a flat scene other than `from` and not of `ignore` blocks
+    /// `o + t·d` in (tmin, tmax).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn tris4_block(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        ignore: Option<Owner>,
+        from: u32,
+        stats: &mut Stats,
+    ) -> bool {
+        self.tris4.iter().any(|c| {
+            stats.triangle_tests += c.len;
+            let mut lanes = c.tris.hits(o, d, tmin, tmax).cmplt(Vec4::splat(tmax)).bitmask();
+            while lanes != 0 {
+                let i = c.prim[lanes.trailing_zeros() as usize];
+                if i != from && Some(self.prims[i as usize].owner) != ignore {
+                    return true;
+                }
+                lanes &= lanes - 1;
+            }
+            false
+        })
     }
 
     /// The leaves [`Accel::occluded_from`] need not test: those holding only primitive `from`
@@ -991,10 +1066,11 @@ impl Accel {
         while bits != 0 {
             let l = bits.trailing_zeros() as usize;
             let dir = lane_dir(l);
-            let blocked = self.others.iter().any(|&i| {
-                let p = &self.prims[i as usize];
-                i != from && Some(p.owner) != ignore && self.prim_t(p, o, dir, 0.0, tmax[l], time, stats) < tmax[l]
-            });
+            let blocked = self.tris4_block(o, dir, 0.0, tmax[l], ignore, from, stats)
+                || self.others.iter().any(|&i| {
+                    let p = &self.prims[i as usize];
+                    i != from && Some(p.owner) != ignore && self.prim_t(p, o, dir, 0.0, tmax[l], time, stats) < tmax[l]
+                });
             if blocked {
                 occluded |= 1 << l;
             }

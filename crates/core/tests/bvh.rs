@@ -46,6 +46,25 @@ fn random_prims(rng: &mut Rng, n: usize, degenerate: bool, moving: bool) -> Vec<
         .collect()
 }
 
+/// `n` random triangles (static unless `moving`), then one sphere and one quad: a small mesh
+/// beside other shapes.
+fn mesh_and_shapes(rng: &mut Rng, n: usize, moving: bool) -> Vec<Primitive> {
+    let mut prims: Vec<Primitive> = (0..n)
+        .map(|i| {
+            let (v0, e1, e2) = (rng.v(8.0), rng.v(4.0), rng.v(4.0));
+            let velocity = if moving && i % 2 == 0 { rng.v(2.0) } else { Vec3A::ZERO };
+            Primitive {
+                shape: Shape::Triangle { v0, e1, e2, normals: u32::MAX, uvs: u32::MAX },
+                velocity,
+                owner: Owner::Surface(i as u32),
+            }
+        })
+        .collect();
+    let mut rest = random_prims(rng, 3, false, false);
+    prims.extend(rest.drain(1..));
+    prims
+}
+
 fn check(accel: &Accel, rng: &mut Rng, rays: usize, moving: bool) {
     let mut stats = Stats::default();
     for _ in 0..rays {
@@ -72,6 +91,25 @@ fn bvh_matches_brute_force_on_random_primitives() {
     for n in [1usize, 2, 3, 7, 100, 2000] {
         let accel = Accel::build(random_prims(&mut rng, n, false, false), vec![], vec![], 0.0, 0.0);
         check(&accel, &mut rng, 2000, false);
+    }
+}
+
+/// A small mesh is tested four triangles at a time in the flat loop (no BVH) and finds exactly
+/// what testing every primitive finds; a few more triangles take the BVH.
+#[test]
+fn small_meshes_take_the_flat_loop_and_match_brute_force() {
+    let mut rng = Rng::new(5);
+    for (n, moving, flat) in [
+        (1usize, false, true),
+        (5, false, true),
+        (12, false, true),
+        (24, false, true),
+        (25, false, false),
+        (6, true, true),
+    ] {
+        let accel = Accel::build(mesh_and_shapes(&mut rng, n, moving), vec![], vec![], 0.0, 1.0);
+        assert_eq!(accel.is_flat(), flat, "{n} triangles");
+        check(&accel, &mut rng, 3000, moving);
     }
 }
 
@@ -116,8 +154,10 @@ fn four_ray_occlusion_matches_single_rays() {
     use penumbra_core::accel::NO_PRIM;
     let mut rng = Rng::new(41);
     let mut stats = Stats::default();
-    for (n, moving) in [(6usize, false), (8, false), (7, true), (300, false)] {
-        let prims = random_prims(&mut rng, n, false, moving);
+    for (n, moving, mesh) in
+        [(6usize, false, false), (8, false, false), (7, true, false), (300, false, false), (14, false, true)]
+    {
+        let prims = if mesh { mesh_and_shapes(&mut rng, n, moving) } else { random_prims(&mut rng, n, false, moving) };
         let targets: Vec<Vec3A> = prims
             .iter()
             .map(|p| match p.shape {

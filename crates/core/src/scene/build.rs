@@ -110,9 +110,9 @@ impl Scene {
     /// Samples per sphere light at the first diffuse vertex of a camera path when the scene
     /// does not say, for `integrator`: splitting pays where a shadow ray costs much less than
     /// a camera sample and direct light makes most of the noise. 4 when the geometry is a
-    /// handful of primitives tested in a flat loop (a shadow ray there costs about a fifth of
-    /// a camera sample), 2 with a BVH (meshes: a shadow ray costs nearly as much as the camera
-    /// ray), halved with three or more sphere lights; 1 without sphere lights (point lights
+    /// handful of primitives, a small mesh among them, tested in a flat loop (a shadow ray
+    /// there costs about a fifth of a camera sample), 2 with a BVH (larger meshes: a shadow ray
+    /// costs nearly as much as the camera ray), halved with three or more sphere lights; 1 without sphere lights (point lights
     /// are exact with one) and for the path tracer, whose noise is mostly indirect light.
     /// Measured in `docs/benchmarks.md` §2a.
     #[must_use]
