@@ -7,7 +7,8 @@
 # 5120-triangle mesh with two lights in the frame (V7), a small light far behind the focal
 # plane blurred into a disc by a wide lens (V8), two glass spheres' caustics of one small light
 # with the path tracer (V9), thirteen lights of which none dominates (V10), a caustic through a
-# 5120-triangle glass mesh with the path tracer (V11).
+# 5120-triangle glass mesh with the path tracer (V11), a glass cube (12 triangles) whose flat
+# faces shift the light instead of focusing it, with the path tracer (V12).
 #
 # There is no Mitsuba reference for them: the reference is Penumbra's own render in two halves
 # with other seeds (cached in OUT/refs), each adaptive to REF_NOISE (REF_NOISE_PATH for

@@ -401,7 +401,11 @@ fn flat_lists(prims: &[Primitive]) -> (Vec<Spheres4>, Vec<FlatTriangles>, Vec<u3
             let leaf: Vec<Primitive> = chunk.iter().map(|&i| prims[i as usize]).collect();
             let tris = leaf_triangles(&leaf).expect("static triangles only");
             let prim = std::array::from_fn(|k| chunk.get(k).copied().unwrap_or(u32::MAX));
-            FlatTriangles { tris, prim, len: chunk.len() as u64 }
+            let (lo, hi) = leaf.iter().fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), p| {
+                let b = shape_bounds(&p.shape, Vec3A::ZERO);
+                (lo.min(b.min.into()), hi.max(b.max.into()))
+            });
+            FlatTriangles { tris, prim, len: chunk.len() as u64, lo, hi }
         })
         .collect();
     (spheres4, tris4, others)
@@ -415,6 +419,28 @@ struct FlatTriangles {
     prim: [u32; 4],
     /// Lanes used.
     len: u64,
+    /// Bounds of the four (padded as the BVH pads them).
+    lo: Vec3A,
+    hi: Vec3A,
+}
+
+impl FlatTriangles {
+    /// Whether `o + t·d` (`inv_d` = [`clamped_recip`] of d) may meet the four in (tmin, tmax):
+    /// a slab test of their padded box, which a ray that hits one of them always passes, so
+    /// skipping the four when it fails changes no hit (most rays of a scene with a small mesh
+    /// pass beside it).
+    #[inline(always)]
+    fn may_hit(&self, o: Vec3A, inv_d: Vec3A, tmin: f32, tmax: f32) -> bool {
+        let (t0, t1) = ((self.lo - o) * inv_d, (self.hi - o) * inv_d);
+        let (near, far) = (t0.min(t1).max_element(), t0.max(t1).min_element());
+        near <= far && far > tmin && near < tmax
+    }
+}
+
+/// 1/d per axis, within ±1e30: no infinity, so that the slab test never forms 0·∞.
+#[inline(always)]
+fn clamped_recip(d: Vec3A) -> Vec3A {
+    d.recip().clamp(Vec3A::splat(-1e30), Vec3A::splat(1e30))
 }
 
 /// Four static spheres tested together (structure of arrays; SSE through glam's `Vec4`).
@@ -799,7 +825,11 @@ impl Accel {
                     best = Some(c.prim[lane] as usize);
                 }
             }
+            let inv_d = clamped_recip(d);
             for c in &self.tris4 {
+                if !c.may_hit(o, inv_d, tmin, best_t) {
+                    continue;
+                }
                 stats.triangle_tests += c.len;
                 if let Some((t, lane)) = nearest_lane(c.tris.hits(o, d, tmin, best_t), best_t, 0) {
                     best_t = t;
@@ -979,7 +1009,11 @@ impl Accel {
         from: u32,
         stats: &mut Stats,
     ) -> bool {
+        let inv_d = clamped_recip(d);
         self.tris4.iter().any(|c| {
+            if !c.may_hit(o, inv_d, tmin, tmax) {
+                return false;
+            }
             stats.triangle_tests += c.len;
             let mut lanes = c.tris.hits(o, d, tmin, tmax).cmplt(Vec4::splat(tmax)).bitmask();
             while lanes != 0 {
