@@ -334,17 +334,18 @@ fn shape_bounds(shape: &Shape, offset: Vec3A) -> Aabb {
     Aabb::new(min + offset - pad, max + offset + pad)
 }
 
-/// Scenes whose bounded primitives make at most this many tests are tested one after the
-/// other instead of through the BVH: for a handful of spheres and quads a flat loop beats the
-/// walk (P1, P2 of the peers scenes: about a quarter of the render time went to traversal),
-/// and so it does for a small mesh (a glass cube: its twelve triangles are three four-lane
-/// tests). A static sphere or any other primitive counts one, four static triangles one.
+/// Scenes of at most this many bounded primitives other than static triangles, and at most
+/// this many lanes of four static triangles, are tested one after the other instead of
+/// through the BVH: for a handful of spheres and quads a flat loop beats the walk (P1, P2 of
+/// the peers scenes: about a quarter of the render time went to traversal), and so it does for
+/// small meshes, whose lanes a ray skips by their box (a glass cube: three lanes; three cubes,
+/// nine lanes: 10-15 % faster than the BVH; an 80-triangle icosphere, twenty lanes: slower).
 const LINEAR_MAX: usize = 8;
 
-/// The tests a flat loop over `prims` makes (see [`LINEAR_MAX`]).
-fn flat_tests(prims: &[Primitive]) -> usize {
+/// Whether a flat loop tests `prims` (see [`LINEAR_MAX`]).
+fn is_flat_set(prims: &[Primitive]) -> bool {
     let tris = prims.iter().filter(|p| is_static_triangle(p)).count();
-    prims.len() - tris + tris.div_ceil(4)
+    prims.len() - tris <= LINEAR_MAX && tris.div_ceil(4) <= LINEAR_MAX
 }
 
 fn is_static_triangle(p: &Primitive) -> bool {
@@ -589,7 +590,7 @@ impl Accel {
     /// Builds the BVH; bounds cover each primitive's motion over `[t0, t1]`.
     #[must_use]
     pub fn build(prims: Vec<Primitive>, planes: Vec<Plane>, normals: Vec<Vec3A>, t0: f32, t1: f32) -> Self {
-        let (bvh, prims, (spheres4, tris4, others)): (Option<Bvh>, _, _) = if flat_tests(&prims) <= LINEAR_MAX {
+        let (bvh, prims, (spheres4, tris4, others)): (Option<Bvh>, _, _) = if is_flat_set(&prims) {
             // Few primitives: no BVH; static spheres and triangles in lanes of four, the rest
             // one by one.
             let lists = flat_lists(&prims);

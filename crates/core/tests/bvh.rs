@@ -104,7 +104,8 @@ fn small_meshes_take_the_flat_loop_and_match_brute_force() {
         (5, false, true),
         (12, false, true),
         (24, false, true),
-        (25, false, false),
+        (32, false, true),
+        (33, false, false),
         (6, true, true),
     ] {
         let accel = Accel::build(mesh_and_shapes(&mut rng, n, moving), vec![], vec![], 0.0, 1.0);
