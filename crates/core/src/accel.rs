@@ -826,16 +826,11 @@ impl Accel {
                     best = Some(c.prim[lane] as usize);
                 }
             }
-            let inv_d = clamped_recip(d);
-            for c in &self.tris4 {
-                if !c.may_hit(o, inv_d, tmin, best_t) {
-                    continue;
-                }
-                stats.triangle_tests += c.len;
-                if let Some((t, lane)) = nearest_lane(c.tris.hits(o, d, tmin, best_t), best_t, 0) {
-                    best_t = t;
-                    best = Some(c.prim[lane as usize] as usize);
-                }
+            if !self.tris4.is_empty()
+                && let Some((t, i)) = self.flat_triangles_hit(o, d, tmin, best_t, stats)
+            {
+                best_t = t;
+                best = Some(i);
             }
             for &i in &self.others {
                 let p = &self.prims[i as usize];
@@ -966,7 +961,7 @@ impl Accel {
                     bits &= bits - 1;
                 }
             }
-            if self.tris4_block(o, d, tmin, tmax, ignore, from, stats) {
+            if !self.tris4.is_empty() && self.tris4_block(o, d, tmin, tmax, ignore, from, stats) {
                 return true;
             }
             return self.others.iter().any(|&i| {
@@ -996,10 +991,31 @@ impl Accel {
         }
     }
 
+    /// The nearest hit (distance, primitive) among the static triangles of a flat scene in
+    /// (tmin, tmax). Out of line, so that the flat loop of scenes without them keeps its code.
+    #[inline(never)]
+    fn flat_triangles_hit(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, stats: &mut Stats) -> Option<(f32, usize)> {
+        let inv_d = clamped_recip(d);
+        let mut best = None;
+        let mut best_t = tmax;
+        for c in &self.tris4 {
+            if !c.may_hit(o, inv_d, tmin, best_t) {
+                continue;
+            }
+            stats.triangle_tests += c.len;
+            if let Some((t, lane)) = nearest_lane(c.tris.hits(o, d, tmin, best_t), best_t, 0) {
+                best_t = t;
+                best = Some((t, c.prim[lane as usize] as usize));
+            }
+        }
+        best
+    }
+
     /// Whether a static triangle of a flat scene other than `from` and not of `ignore` blocks
     /// `o + t·d` in (tmin, tmax).
+    /// Out of line, as [`Accel::flat_triangles_hit`].
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(never)]
     fn tris4_block(
         &self,
         o: Vec3A,
@@ -1101,7 +1117,7 @@ impl Accel {
         while bits != 0 {
             let l = bits.trailing_zeros() as usize;
             let dir = lane_dir(l);
-            let blocked = self.tris4_block(o, dir, 0.0, tmax[l], ignore, from, stats)
+            let blocked = (!self.tris4.is_empty() && self.tris4_block(o, dir, 0.0, tmax[l], ignore, from, stats))
                 || self.others.iter().any(|&i| {
                     let p = &self.prims[i as usize];
                     i != from && Some(p.owner) != ignore && self.prim_t(p, o, dir, 0.0, tmax[l], time, stats) < tmax[l]
