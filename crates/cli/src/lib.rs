@@ -86,8 +86,8 @@ pub struct RenderArgs {
     pub max_depth: Option<u32>,
     /// Samples of each sphere light at the first diffuse hit of every camera ray (shadow-ray
     /// splitting; default: the scene's `render.light_samples`, else 4 for a few primitives
-    /// (small meshes included), 2 with larger meshes, halved with three or more sphere lights, 1 without sphere lights and
-    /// for the path tracer).
+    /// (small meshes included), 2 with larger meshes, halved with three or more sphere lights,
+    /// 1 without sphere lights and for the path tracer).
     #[arg(long)]
     pub light_samples: Option<u32>,
     /// Path tracer: caustic connections, extra rays from diffuse hits towards mirror and glass

@@ -426,8 +426,8 @@ struct FlatTriangles {
 }
 
 impl FlatTriangles {
-    /// Whether `o + t·d` (`inv_d` = [`clamped_recip`] of d) may meet the four in (tmin, tmax):
-    /// a slab test of their padded box, which a ray that hits one of them always passes, so
+    /// Whether `o + t·d` (`inv_d` = [`crate::bvh::inverse`] of d, as the BVH's walk takes it)
+    /// may meet the four in (tmin, tmax): a slab test of their padded box, which a ray that hits one of them always passes, so
     /// skipping the four when it fails changes no hit (most rays of a scene with a small mesh
     /// pass beside it).
     #[inline(always)]
@@ -436,12 +436,6 @@ impl FlatTriangles {
         let (near, far) = (t0.min(t1).max_element(), t0.max(t1).min_element());
         near <= far && far > tmin && near < tmax
     }
-}
-
-/// 1/d per axis, within ±1e30: no infinity, so that the slab test never forms 0·∞.
-#[inline(always)]
-fn clamped_recip(d: Vec3A) -> Vec3A {
-    d.recip().clamp(Vec3A::splat(-1e30), Vec3A::splat(1e30))
 }
 
 /// Four static spheres tested together (structure of arrays; SSE through glam's `Vec4`).
@@ -995,7 +989,7 @@ impl Accel {
     /// (tmin, tmax). Out of line, so that the flat loop of scenes without them keeps its code.
     #[inline(never)]
     fn flat_triangles_hit(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, stats: &mut Stats) -> Option<(f32, usize)> {
-        let inv_d = clamped_recip(d);
+        let inv_d = Vec3A::from_array(crate::bvh::inverse(d));
         let mut best = None;
         let mut best_t = tmax;
         for c in &self.tris4 {
@@ -1026,7 +1020,7 @@ impl Accel {
         from: u32,
         stats: &mut Stats,
     ) -> bool {
-        let inv_d = clamped_recip(d);
+        let inv_d = Vec3A::from_array(crate::bvh::inverse(d));
         self.tris4.iter().any(|c| {
             if !c.may_hit(o, inv_d, tmin, tmax) {
                 return false;

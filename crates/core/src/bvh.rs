@@ -11,6 +11,8 @@
 #[allow(unsafe_code)]
 mod slab;
 
+pub(crate) use slab::inverse;
+
 use glam::Vec3A;
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::Bvh2;

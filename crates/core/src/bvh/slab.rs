@@ -93,9 +93,10 @@ fn run_avx<W: Walk>(o: Vec3A, d: Vec3A, walk: W) -> W::Out {
 /// The inverse direction, zero components replaced by a tiny value of the same sign so that
 /// no lane computes 0·∞.
 #[inline(always)]
-fn inverse(d: Vec3A) -> [f32; 3] {
-    let safe = |x: f32| if x == 0.0 { 1e-30f32.copysign(x) } else { x };
-    [safe(d.x), safe(d.y), safe(d.z)].map(|x| 1.0 / x)
+pub(crate) fn inverse(d: Vec3A) -> [f32; 3] {
+    // Lane by lane the scalar 1/x of each (corrected) component: one vector division.
+    let safe = Vec3A::select(d.cmpeq(Vec3A::ZERO), Vec3A::splat(1e-30).copysign(d), d);
+    safe.recip().to_array()
 }
 
 /// A ray for the slab test in two four-lane halves: origin and inverse direction per axis.

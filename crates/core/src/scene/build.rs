@@ -112,8 +112,9 @@ impl Scene {
     /// a camera sample and direct light makes most of the noise. 4 when the geometry is a
     /// handful of primitives, a small mesh among them, tested in a flat loop (a shadow ray
     /// there costs about a fifth of a camera sample), 2 with a BVH (larger meshes: a shadow ray
-    /// costs nearly as much as the camera ray), halved with three or more sphere lights; 1 without sphere lights (point lights
-    /// are exact with one) and for the path tracer, whose noise is mostly indirect light.
+    /// costs nearly as much as the camera ray), halved with three or more sphere lights; 1
+    /// without sphere lights (point lights are exact with one) and for the path tracer, whose
+    /// noise is mostly indirect light.
     /// Measured in `docs/benchmarks.md` §2a.
     #[must_use]
     pub fn auto_light_samples(&self, integrator: IntegratorKind) -> u32 {
