@@ -19,6 +19,7 @@ use anyhow::{Context, Result, bail};
 use penumbra_core::adaptive::{AdaptiveTarget, DEFAULT_MIN_SPP, Stop, render_adaptive};
 use penumbra_core::image_io::{read_exr, write_exr};
 use penumbra_core::metrics::{ErrorMetrics, compare, log_log_slope, time_to_error};
+use penumbra_core::pilot;
 use penumbra_core::sampling::PixelSampler;
 use penumbra_core::scene::{LightDesc, ObjectDesc};
 use penumbra_core::settings::MAX_SIDE;
@@ -780,6 +781,9 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
         let path = kit.join("scenes").join(format!("{name}.json"));
         let scene = Scene::load_with(&path, &MeshCache::default())?;
         let s = RenderSettings { sampler, ..RenderSettings::from_scene(&scene) };
+        // As `penumbra render`: an automatic light-sample count is measured by a pilot, timed
+        // with each render.
+        let automatic = scene.desc.render.light_samples.is_none();
         let r = read_exr(&kit.join("refs").join(format!("{name}_ref.exr")))?;
         let var = read_exr(&kit.join("refs").join(format!("{name}_ref_var.exr")))?;
         // One row: a render, its error against the reference, its time to 1 % and 5 %; the
@@ -834,7 +838,10 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
         let uniform = format!("penumbra:{}", sampler.name());
         let mut top_secs = 0.0;
         for &spp in &a.peers_spp {
-            let secs = row(uniform.clone(), Some(spp) == top_spp, &|| render_range(&scene, &s, 0..spp, threads, None))?;
+            let secs = row(uniform.clone(), Some(spp) == top_spp, &|| {
+                let (s, _) = pilot::resolve(&scene, s, automatic, threads);
+                render_range(&scene, &s, 0..spp, threads, None)
+            })?;
             if Some(spp) == top_spp {
                 top_secs = secs;
             }
@@ -853,6 +860,7 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
             let deadline = Some(Instant::now() + limit);
             let target = AdaptiveTarget { rel_error: noise, min_spp: DEFAULT_MIN_SPP, max_spp: 1 << 20, deadline };
             row(format!("{uniform}:adaptive:{noise}"), true, &|| {
+                let (s, _) = pilot::resolve(&scene, s, automatic, threads);
                 let out = render_adaptive(&scene, &s, &target, threads);
                 if out.stop != Stop::Target {
                     println!("{name}: the adaptive render to {noise} stopped early ({:?})", out.stop);

@@ -84,10 +84,11 @@ pub struct RenderArgs {
     /// Maximum path segments (default: the scene's).
     #[arg(long)]
     pub max_depth: Option<u32>,
-    /// Samples of each sphere light at the first diffuse hit of every camera ray (shadow-ray
-    /// splitting; default: the scene's `render.light_samples`, else 4 for a few primitives
-    /// (small meshes included), 2 with larger meshes, halved with three or more sphere lights,
-    /// 1 without sphere lights and for the path tracer).
+    /// Samples of each area light at the first diffuse hit of every camera ray (shadow-ray
+    /// splitting; default: the scene's `render.light_samples`, else for the distributed
+    /// integrator 1, 2 or 4 as a pilot render of every 16th pixel measures best, 1 without
+    /// area lights and for the path tracer; the photon integrator: 4 for a few primitives,
+    /// 2 with larger meshes, halved with three or more area lights).
     #[arg(long)]
     pub light_samples: Option<u32>,
     /// Path tracer: caustic connections, extra rays from diffuse hits towards mirror and glass
@@ -497,6 +498,9 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
         );
     }
     let t0 = Instant::now();
+    // The pilot that measures an automatic light-sample count is part of the render's time.
+    let automatic = a.light_samples.or(scene.desc.render.light_samples).is_none();
+    let (s, pilot) = penumbra_core::pilot::resolve(&scene, s, automatic, threads);
     let mut adaptive_partial = None;
     let (film, stats, spp, secs) = if adaptive {
         let r = render_adaptively(&scene, &s, a, shutter, tiles.as_ref(), threads, t0)?;
@@ -506,9 +510,8 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
         let (film, stats, secs) = std::thread::scope(|sc| {
             // Timed inside the thread: the loop below only notices the end at its next poll.
             let h = sc.spawn(|| {
-                let t = Instant::now();
                 let (film, stats) = render_range(&scene, &s, range.clone(), threads, Some(&progress));
-                (film, stats, t.elapsed().as_secs_f64())
+                (film, stats, t0.elapsed().as_secs_f64())
             });
             while !h.is_finished() {
                 bar.set_position(progress.load(Ordering::Relaxed) as u64);
@@ -548,6 +551,15 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
         stats.rays() as f64 / secs / 1e6,
         stats.rays() as f64 / samples.max(1.0)
     );
+    if let Some(p) = pilot {
+        println!(
+            "light samples: {} per area light, chosen by a pilot (variance at 1 / {}: {:.3e} / {:.3e})",
+            p.light_samples,
+            penumbra_core::pilot::HIGH,
+            p.variance[0],
+            p.variance[1]
+        );
+    }
     if stats.photons > 0 {
         println!(
             "photons: {} emitted ({} per sample index), {} photon rays",

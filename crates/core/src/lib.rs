@@ -31,6 +31,7 @@ pub mod math;
 pub mod metrics;
 pub mod partial;
 pub mod photon;
+pub mod pilot;
 pub mod render;
 pub mod rounds;
 pub mod sampling;

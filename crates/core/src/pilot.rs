@@ -1,0 +1,161 @@
+//! Whether a render's shadow rays pay, measured rather than guessed: a pilot render of every
+//! 64th pixel at one and at four samples per area light tells how much of the image's noise
+//! the extra shadow rays remove. Where they remove next to none, the render takes one sample;
+//! elsewhere it keeps the count of [`Scene::auto_light_samples`].
+//!
+//! Splitting pays where direct light makes the noise (soft shadows: four samples reach 1 % in
+//! a quarter of the time of one on P1) and is wasted where the noise is in the camera's
+//! dimensions (a light or a bright silhouette in the frame, a defocused highlight: there the
+//! error is the same at every count, and one sample reaches it 9-26 % sooner). No rule on the
+//! scene's contents tells these apart (a light in the frame does not mean its edge dominates:
+//! P2 has one and needs four), so the choice is made from the scene's own noise.
+//!
+//! **Estimate.** For each pilot pixel, samples [0, 64) in two halves: the squared difference
+//! of their means over four estimates the variance of the 64-sample mean, as the adaptive
+//! sampler's error estimate does ([`crate::adaptive`]). Both counts use the same sample
+//! indices, so the camera's dimensions (pixel position, lens point, time) are the same and the
+//! two sums differ by the light sampling alone. One sample is chosen when four leave at least
+//! 1/1.15 of the variance of one, i.e. light sampling makes under about a tenth of it.
+//!
+//! Only that one-sided decision is made: how the shares of noise change with the sample count
+//! depends on the sampler's convergence in each dimension (with Sobol', a lens blur's noise
+//! falls much faster than a soft shadow's: on `bench/variants/V1_focus_wide.json` the light's
+//! share is under a tenth at 16 samples and over half at 256), so a pilot at low counts cannot
+//! rank two, four and eight samples, only recognise noise that shadow rays do not touch; the
+//! tests at 64 samples measured in `docs/benchmarks.md` §2f separate the scenes by a wide gap.
+//! The choice, like the image, depends only on the scene and the settings (no clocks), so every
+//! machine of a farm makes the same one.
+
+use crate::render::render_sample;
+use crate::sampling::PixelSampler;
+use crate::scene::{IntegratorKind, Scene};
+use crate::settings::RenderSettings;
+use crate::stats::Stats;
+
+/// Every `STEP`-th pixel in x and in y is a pilot pixel.
+const STEP: u32 = 8;
+/// Samples per pilot pixel, in two halves.
+const SAMPLES: u32 = 64;
+/// The count the pilot compares with one.
+pub const HIGH: u32 = 4;
+/// One sample when the variance at one is below this times the variance at [`HIGH`].
+const NEGLIGIBLE: f64 = 1.15;
+
+/// What the pilot measured and chose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pilot {
+    /// The chosen samples per area light at the first diffuse vertex.
+    pub light_samples: u32,
+    /// Estimated image variance (sum over the pilot pixels of the variance of a 64-sample
+    /// mean, RGB summed) at one and at four samples.
+    pub variance: [f64; 2],
+}
+
+/// Whether a pilot decides the light-sample count of `s` for `scene`: the count is automatic
+/// (`automatic`: the scene and the command line leave it open), the integrator is Cook's
+/// distributed tracer (the path tracer takes one; the photon integrator keeps the rule of
+/// [`Scene::auto_light_samples`], since its per-pass photon maps would have to be built for
+/// the pilot too), some light is an area light (point lights are exact with one) and the
+/// rule's count (in `s`) is more than one.
+#[must_use]
+pub fn applies(scene: &Scene, s: &RenderSettings, automatic: bool) -> bool {
+    automatic
+        && s.integrator == IntegratorKind::Distributed
+        && s.light_samples > 1
+        && scene.lights.iter().any(|l| !l.is_delta())
+}
+
+/// `s` with its light-sample count measured when [`applies`] (else unchanged), and the pilot.
+#[must_use]
+pub fn resolve(scene: &Scene, s: RenderSettings, automatic: bool, threads: usize) -> (RenderSettings, Option<Pilot>) {
+    if !applies(scene, &s, automatic) {
+        return (s, None);
+    }
+    let p = measure(scene, &s, threads);
+    (RenderSettings { light_samples: p.light_samples, ..s }, Some(p))
+}
+
+/// Measures whether `s` (whose light-sample count is the rule's) takes one sample instead for
+/// `scene` (see the module comment), on `threads` threads; the result does not depend on the
+/// thread count.
+#[must_use]
+pub fn measure(scene: &Scene, s: &RenderSettings, threads: usize) -> Pilot {
+    let v1 = pilot_variance(scene, &RenderSettings { light_samples: 1, ..*s }, threads);
+    let v4 = pilot_variance(scene, &RenderSettings { light_samples: HIGH, ..*s }, threads);
+    Pilot { light_samples: choose([v1, v4], s.light_samples), variance: [v1, v4] }
+}
+
+/// One sample if the measured variances say light sampling makes next to none of the noise,
+/// else `rule` (also when the estimates are not finite).
+fn choose([v1, v4]: [f64; 2], rule: u32) -> u32 {
+    if !(v1.is_finite() && v4.is_finite()) {
+        return rule;
+    }
+    if v1 <= NEGLIGIBLE * v4 { 1 } else { rule }
+}
+
+/// The pilot's estimated image variance at the settings' light-sample count.
+fn pilot_variance(scene: &Scene, s: &RenderSettings, threads: usize) -> f64 {
+    let pixels: Vec<(u32, u32)> = (first(s.height)..s.height)
+        .step_by(STEP as usize)
+        .flat_map(|y| (first(s.width)..s.width).step_by(STEP as usize).map(move |x| (x, y)))
+        .collect();
+    let chunk = pixels.len().div_ceil(threads.max(1)).max(1);
+    let parts: Vec<Vec<f64>> = std::thread::scope(|sc| {
+        let handles: Vec<_> = pixels
+            .chunks(chunk)
+            .map(|part| {
+                sc.spawn(move || {
+                    let mut stats = Stats::default();
+                    let mut sampler = PixelSampler::new(s.sampler, s.seed);
+                    part.iter().map(|&(x, y)| pixel_d2(scene, s, &mut sampler, x, y, &mut stats)).collect()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().expect("pilot thread")).collect()
+    });
+    // Summed in pixel order, whatever the chunks: the same total on any thread count.
+    parts.iter().flatten().sum()
+}
+
+/// The first pilot coordinate of an axis of `n` pixels: the middle of the first step.
+fn first(n: u32) -> u32 {
+    (STEP / 2).min(n.saturating_sub(1))
+}
+
+/// Samples [0, SAMPLES) of pixel (x, y): the squared difference of the two halves' means over
+/// four, RGB summed.
+fn pixel_d2(scene: &Scene, s: &RenderSettings, sampler: &mut PixelSampler, x: u32, y: u32, stats: &mut Stats) -> f64 {
+    let pixel = y * s.width + x;
+    let mut half = [[0f64; 3]; 2];
+    for i in 0..SAMPLES {
+        sampler.start(pixel, i);
+        let v = render_sample(scene, s, sampler, x, y, stats);
+        let h = &mut half[(i >= SAMPLES / 2) as usize];
+        for (c, a) in h.iter_mut().enumerate() {
+            *a += f64::from(v[c]);
+        }
+    }
+    let n = f64::from(SAMPLES / 2);
+    (0..3).map(|c| ((half[0][c] - half[1][c]) / n).powi(2) / 4.0).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::choose;
+
+    #[test]
+    fn noise_the_shadow_rays_do_not_remove_takes_one_sample() {
+        // A light's edge in the frame: the same variance at both counts.
+        assert_eq!(choose([6.785, 6.757], 4), 1);
+        // Soft shadows (P1): four samples cut the variance 4.9x; the rule's count stays.
+        assert_eq!(choose([8.1e-4, 1.66e-4], 4), 4);
+        // A wide lens (V1): at 64 samples the light's share is a third; the rule's count stays.
+        assert_eq!(choose([4.25e-3, 2.83e-3], 4), 4);
+        assert_eq!(choose([1.41e-3, 1.02e-3], 2), 2);
+        // No noise at all: one; non-finite estimates: the rule.
+        assert_eq!(choose([0.0, 0.0], 4), 1);
+        assert_eq!(choose([f64::NAN, 1.0], 4), 4);
+        assert_eq!(choose([1.0, f64::INFINITY], 2), 2);
+    }
+}
