@@ -781,8 +781,8 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
         let path = kit.join("scenes").join(format!("{name}.json"));
         let scene = Scene::load_with(&path, &MeshCache::default())?;
         let s = RenderSettings { sampler, ..RenderSettings::from_scene(&scene) };
-        // As `penumbra render`: an automatic light-sample count is measured by a pilot, timed
-        // with each render.
+        // As `penumbra render`: an automatic light-sample count of a uniform render is measured
+        // by a pilot, timed with the render.
         let automatic = scene.desc.render.light_samples.is_none();
         let r = read_exr(&kit.join("refs").join(format!("{name}_ref.exr")))?;
         let var = read_exr(&kit.join("refs").join(format!("{name}_ref_var.exr")))?;
@@ -860,7 +860,6 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
             let deadline = Some(Instant::now() + limit);
             let target = AdaptiveTarget { rel_error: noise, min_spp: DEFAULT_MIN_SPP, max_spp: 1 << 20, deadline };
             row(format!("{uniform}:adaptive:{noise}"), true, &|| {
-                let (s, _) = pilot::resolve(&scene, s, automatic, threads);
                 let out = render_adaptive(&scene, &s, &target, threads);
                 if out.stop != Stop::Target {
                     println!("{name}: the adaptive render to {noise} stopped early ({:?})", out.stop);

@@ -86,9 +86,10 @@ pub struct RenderArgs {
     pub max_depth: Option<u32>,
     /// Samples of each area light at the first diffuse hit of every camera ray (shadow-ray
     /// splitting; default: the scene's `render.light_samples`, else for the distributed
-    /// integrator 1, 2 or 4 as a pilot render of every 16th pixel measures best, 1 without
-    /// area lights and for the path tracer; the photon integrator: 4 for a few primitives,
-    /// 2 with larger meshes, halved with three or more area lights).
+    /// integrator 4 for a few primitives (small meshes included), 2 with larger meshes, halved
+    /// with three or more area lights, lowered to 1 in a uniform render where a pilot of every
+    /// 16th pixel finds that the extra shadow rays remove next to none of the noise; 1 without
+    /// area lights and for the path tracer; the photon integrator keeps the rule).
     #[arg(long)]
     pub light_samples: Option<u32>,
     /// Path tracer: caustic connections, extra rays from diffuse hits towards mirror and glass
@@ -498,8 +499,9 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
         );
     }
     let t0 = Instant::now();
-    // The pilot that measures an automatic light-sample count is part of the render's time.
-    let automatic = a.light_samples.or(scene.desc.render.light_samples).is_none();
+    // The pilot that measures an automatic light-sample count of a uniform render is part of
+    // the render's time.
+    let automatic = !adaptive && a.light_samples.or(scene.desc.render.light_samples).is_none();
     let (s, pilot) = penumbra_core::pilot::resolve(&scene, s, automatic, threads);
     let mut adaptive_partial = None;
     let (film, stats, spp, secs) = if adaptive {

@@ -1,29 +1,33 @@
-//! Whether a render's shadow rays pay, measured rather than guessed: a pilot render of every
-//! 64th pixel at one and at four samples per area light tells how much of the image's noise
-//! the extra shadow rays remove. Where they remove next to none, the render takes one sample;
-//! elsewhere it keeps the count of [`Scene::auto_light_samples`].
+//! Whether a uniform render's shadow rays pay, measured rather than guessed: a pilot render of
+//! every 16th pixel at one and at four samples per area light tells how much of the image's
+//! noise the extra shadow rays remove. Where they remove next to none, the render takes one
+//! sample; elsewhere it keeps the count of [`Scene::auto_light_samples`].
 //!
 //! Splitting pays where direct light makes the noise (soft shadows: four samples reach 1 % in
 //! a quarter of the time of one on P1) and is wasted where the noise is in the camera's
 //! dimensions (a light or a bright silhouette in the frame, a defocused highlight: there the
-//! error is the same at every count, and one sample reaches it 9-26 % sooner). No rule on the
+//! error is the same at every count, and one sample reaches it 10-35 % sooner). No rule on the
 //! scene's contents tells these apart (a light in the frame does not mean its edge dominates:
 //! P2 has one and needs four), so the choice is made from the scene's own noise.
 //!
-//! **Estimate.** For each pilot pixel, samples [0, 64) in two halves: the squared difference
-//! of their means over four estimates the variance of the 64-sample mean, as the adaptive
+//! **Estimate.** For each pilot pixel, samples [0, 32) in two halves: the squared difference
+//! of their means over four estimates the variance of the 32-sample mean, as the adaptive
 //! sampler's error estimate does ([`crate::adaptive`]). Both counts use the same sample
 //! indices, so the camera's dimensions (pixel position, lens point, time) are the same and the
-//! two sums differ by the light sampling alone. One sample is chosen when four leave at least
-//! 1/1.15 of the variance of one, i.e. light sampling makes under about a tenth of it.
+//! two sums differ by the light sampling alone. One sample is chosen when four leave more than
+//! 1/1.1 of the variance of one, i.e. light sampling makes under about a tenth of it.
 //!
-//! Only that one-sided decision is made: how the shares of noise change with the sample count
+//! Only that one-sided decision is made. How the shares of noise change with the sample count
 //! depends on the sampler's convergence in each dimension (with Sobol', a lens blur's noise
 //! falls much faster than a soft shadow's: on `bench/variants/V1_focus_wide.json` the light's
-//! share is under a tenth at 16 samples and over half at 256), so a pilot at low counts cannot
-//! rank two, four and eight samples, only recognise noise that shadow rays do not touch; the
-//! tests at 64 samples measured in `docs/benchmarks.md` §2f separate the scenes by a wide gap.
-//! The choice, like the image, depends only on the scene and the settings (no clocks), so every
+//! share is under a tenth at 16 samples and over half at 256), so a pilot at a low count cannot
+//! rank two, four and eight samples; it can recognise noise that shadow rays do not touch at
+//! all, where the two variances agree to a few per cent (`docs/benchmarks.md` §2f: over eight
+//! seeds, at most 1.05 on scenes whose error is an edge, at least 1.24 on the others).
+//!
+//! The pilot costs about four samples per pixel, so adaptive renders (a quarter of whose
+//! samples that would be on the direct-lit kit scenes) and the viewer keep the rule. The
+//! choice, like the image, depends only on the scene and the settings (no clocks): every
 //! machine of a farm makes the same one.
 
 use crate::render::render_sample;
@@ -33,25 +37,26 @@ use crate::settings::RenderSettings;
 use crate::stats::Stats;
 
 /// Every `STEP`-th pixel in x and in y is a pilot pixel.
-const STEP: u32 = 8;
+const STEP: u32 = 4;
 /// Samples per pilot pixel, in two halves.
-const SAMPLES: u32 = 64;
+const SAMPLES: u32 = 32;
 /// The count the pilot compares with one.
 pub const HIGH: u32 = 4;
 /// One sample when the variance at one is below this times the variance at [`HIGH`].
-const NEGLIGIBLE: f64 = 1.15;
+const NEGLIGIBLE: f64 = 1.1;
 
 /// What the pilot measured and chose.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pilot {
     /// The chosen samples per area light at the first diffuse vertex.
     pub light_samples: u32,
-    /// Estimated image variance (sum over the pilot pixels of the variance of a 64-sample
+    /// Estimated image variance (sum over the pilot pixels of the variance of a 32-sample
     /// mean, RGB summed) at one and at four samples.
     pub variance: [f64; 2],
 }
 
-/// Whether a pilot decides the light-sample count of `s` for `scene`: the count is automatic
+/// Whether a pilot decides the light-sample count of a uniform render of `s` for `scene`: the
+/// count is automatic
 /// (`automatic`: the scene and the command line leave it open), the integrator is Cook's
 /// distributed tracer (the path tracer takes one; the photon integrator keeps the rule of
 /// [`Scene::auto_light_samples`], since its per-pass photon maps would have to be built for
@@ -150,8 +155,8 @@ mod tests {
         assert_eq!(choose([6.785, 6.757], 4), 1);
         // Soft shadows (P1): four samples cut the variance 4.9x; the rule's count stays.
         assert_eq!(choose([8.1e-4, 1.66e-4], 4), 4);
-        // A wide lens (V1): at 64 samples the light's share is a third; the rule's count stays.
-        assert_eq!(choose([4.25e-3, 2.83e-3], 4), 4);
+        // A wide lens (V1): at 32 samples the light's share is a fifth; the rule's count stays.
+        assert_eq!(choose([4.25e-3, 3.43e-3], 4), 4);
         assert_eq!(choose([1.41e-3, 1.02e-3], 2), 2);
         // No noise at all: one; non-finite estimates: the rule.
         assert_eq!(choose([0.0, 0.0], 4), 1);

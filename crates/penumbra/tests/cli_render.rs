@@ -238,3 +238,59 @@ fn the_peers_bench_puts_adaptive_rows_beside_the_uniform_ladder() {
         name.starts_with("V2_penumbra_sobol_adaptive_0.05_") && name.ends_with(".exr")
     }));
 }
+
+/// A floor and wall lit by a large, bright sphere light in the frame: its silhouette, not the
+/// light sampling, makes the noise.
+const LIGHT_IN_FRAME: &str = r#"
+[render]
+width = 96
+height = 64
+[camera]
+position = [0, 1, 4]
+look_at = [0, 1, 0]
+vfov_deg = 50
+[materials.white]
+diffuse = [0.7, 0.7, 0.7]
+[[objects]]
+type = "plane"
+point = [0, 0, 0]
+normal = [0, 1, 0]
+material = "white"
+[[objects]]
+type = "quad"
+corner = [-4, 0, -1.5]
+edge_u = [8, 0, 0]
+edge_v = [0, 5, 0]
+material = "white"
+[[lights]]
+type = "sphere"
+center = [0.4, 1.2, 0.5]
+radius = 0.6
+radiance = [200, 200, 200]
+"#;
+
+#[test]
+fn a_uniform_render_measures_its_light_sample_count_and_partials_record_it() {
+    let dir = scratch();
+    let scene = tmp(&dir, "edge.toml");
+    std::fs::write(&scene, LIGHT_IN_FRAME).unwrap();
+    let render = |extra: &[&str]| {
+        let out =
+            bin().args(["render", scene.to_str().unwrap(), "--quiet", "--threads", "2"]).args(extra).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let exr = tmp(&dir, "e.exr");
+    let exr = exr.to_str().unwrap();
+    let stdout = render(&["--spp", "4", "--exr", exr]);
+    assert!(stdout.contains("light samples: 1 per area light, chosen by a pilot"), "{stdout}");
+    // A given count, and an adaptive render, take no pilot.
+    assert!(!render(&["--spp", "4", "--exr", exr, "--light-samples", "4"]).contains("pilot"));
+    assert!(!render(&["--noise", "0.2", "--spp", "64", "--exr", exr]).contains("pilot"));
+    // A farm's partial carries the measured count, so every part of a job agrees.
+    let part = tmp(&dir, "p.exr");
+    render(&["--samples", "2..4", "--partial", part.to_str().unwrap()]);
+    let v = bin().args(["verify", part.to_str().unwrap(), "--json"]).output().unwrap();
+    let json = String::from_utf8_lossy(&v.stdout);
+    assert!(json.contains("\"light_samples\":1"), "{json}");
+}
