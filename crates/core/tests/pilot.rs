@@ -10,35 +10,7 @@ use penumbra_core::{RenderSettings, Scene};
 /// A wall and floor lit by a large, bright sphere light in the frame, with nothing between:
 /// the noise is the light's silhouette.
 fn light_in_frame() -> Scene {
-    common::scene(
-        r#"
-        [render]
-        width = 96
-        height = 64
-        [camera]
-        position = [0, 1, 4]
-        look_at = [0, 1, 0]
-        vfov_deg = 50
-        [materials.white]
-        diffuse = [0.7, 0.7, 0.7]
-        [[objects]]
-        type = "plane"
-        point = [0, 0, 0]
-        normal = [0, 1, 0]
-        material = "white"
-        [[objects]]
-        type = "quad"
-        corner = [-4, 0, -1.5]
-        edge_u = [8, 0, 0]
-        edge_v = [0, 5, 0]
-        material = "white"
-        [[lights]]
-        type = "sphere"
-        center = [0.4, 1.2, 0.5]
-        radius = 0.6
-        radiance = [200, 200, 200]
-        "#,
-    )
+    common::scene(include_str!("../../../tests/data/scenes/bright-light-in-frame.toml"))
 }
 
 /// A sphere on the floor under a light out of the frame: the noise is its soft shadow.

@@ -239,41 +239,11 @@ fn the_peers_bench_puts_adaptive_rows_beside_the_uniform_ladder() {
     }));
 }
 
-/// A floor and wall lit by a large, bright sphere light in the frame: its silhouette, not the
-/// light sampling, makes the noise.
-const LIGHT_IN_FRAME: &str = r#"
-[render]
-width = 96
-height = 64
-[camera]
-position = [0, 1, 4]
-look_at = [0, 1, 0]
-vfov_deg = 50
-[materials.white]
-diffuse = [0.7, 0.7, 0.7]
-[[objects]]
-type = "plane"
-point = [0, 0, 0]
-normal = [0, 1, 0]
-material = "white"
-[[objects]]
-type = "quad"
-corner = [-4, 0, -1.5]
-edge_u = [8, 0, 0]
-edge_v = [0, 5, 0]
-material = "white"
-[[lights]]
-type = "sphere"
-center = [0.4, 1.2, 0.5]
-radius = 0.6
-radiance = [200, 200, 200]
-"#;
-
 #[test]
 fn a_uniform_render_measures_its_light_sample_count_and_partials_record_it() {
     let dir = scratch();
-    let scene = tmp(&dir, "edge.toml");
-    std::fs::write(&scene, LIGHT_IN_FRAME).unwrap();
+    // A bright light's silhouette makes the noise there, which shadow rays do not touch.
+    let scene = repo("tests/data/scenes/bright-light-in-frame.toml");
     let render = |extra: &[&str]| {
         let out =
             bin().args(["render", scene.to_str().unwrap(), "--quiet", "--threads", "2"]).args(extra).output().unwrap();
