@@ -35,11 +35,14 @@ use crate::sampling::PixelSampler;
 use crate::scene::{IntegratorKind, Scene};
 use crate::settings::RenderSettings;
 use crate::stats::Stats;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
 /// Every `STEP`-th pixel in x and in y is a pilot pixel.
 const STEP: u32 = 4;
 /// Samples per pilot pixel, in two halves.
 const SAMPLES: u32 = 32;
+/// Pilot pixels a thread takes at a time.
+const RUN: usize = 64;
 /// The count the pilot compares with one.
 pub const HIGH: u32 = 4;
 /// One sample when the variance at one is below this times the variance at [`HIGH`].
@@ -105,22 +108,27 @@ fn pilot_variance(scene: &Scene, s: &RenderSettings, threads: usize) -> f64 {
         .step_by(STEP as usize)
         .flat_map(|y| (first(s.width)..s.width).step_by(STEP as usize).map(move |x| (x, y)))
         .collect();
-    let chunk = pixels.len().div_ceil(threads.max(1)).max(1);
-    let parts: Vec<Vec<f64>> = std::thread::scope(|sc| {
-        let handles: Vec<_> = pixels
-            .chunks(chunk)
-            .map(|part| {
-                sc.spawn(move || {
-                    let mut stats = Stats::default();
-                    let mut sampler = PixelSampler::new(s.sampler, s.seed);
-                    part.iter().map(|&(x, y)| pixel_d2(scene, s, &mut sampler, x, y, &mut stats)).collect()
-                })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().expect("pilot thread")).collect()
+    // Runs of pixels handed out in turn, so that a costly region does not leave a thread idle;
+    // each run's sum lands in its own slot (an f64's bits).
+    let runs: Vec<&[(u32, u32)]> = pixels.chunks(RUN).collect();
+    let sums: Vec<AtomicU64> = runs.iter().map(|_| AtomicU64::new(0)).collect();
+    let next = AtomicUsize::new(0);
+    std::thread::scope(|sc| {
+        for _ in 0..threads.max(1) {
+            sc.spawn(|| {
+                let mut stats = Stats::default();
+                let mut sampler = PixelSampler::new(s.sampler, s.seed);
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(run) = runs.get(k) else { break };
+                    let d2: f64 = run.iter().map(|&(x, y)| pixel_d2(scene, s, &mut sampler, x, y, &mut stats)).sum();
+                    sums[k].store(d2.to_bits(), Ordering::Relaxed);
+                }
+            });
+        }
     });
-    // Summed in pixel order, whatever the chunks: the same total on any thread count.
-    parts.iter().flatten().sum()
+    // Summed in run order, whichever thread took a run: the same total on any thread count.
+    sums.iter().map(|b| f64::from_bits(b.load(Ordering::Relaxed))).sum()
 }
 
 /// The first pilot coordinate of an axis of `n` pixels: the middle of the first step.
