@@ -6,7 +6,7 @@
 //! Splitting pays where direct light makes the noise (soft shadows: four samples reach 1 % in
 //! a quarter of the time of one on P1) and is wasted where the noise is in the camera's
 //! dimensions (a light or a bright silhouette in the frame, a defocused highlight: there the
-//! error is the same at every count, and one sample reaches it 10-35 % sooner). No rule on the
+//! error is the same at every count, and one sample reaches it 7-27 % sooner). No rule on the
 //! scene's contents tells these apart (a light in the frame does not mean its edge dominates:
 //! P2 has one and needs four), so the choice is made from the scene's own noise.
 //!
