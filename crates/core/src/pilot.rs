@@ -25,8 +25,9 @@
 //! all, where the two variances agree to a few per cent (`docs/benchmarks.md` §2f: over eight
 //! seeds, at most 1.05 on scenes whose error is an edge, at least 1.24 on the others).
 //!
-//! The pilot costs about four samples per pixel, so adaptive renders (a quarter of whose
-//! samples that would be on the direct-lit kit scenes) and the viewer keep the rule. The
+//! The pilot costs about four samples per pixel, so adaptive renders (the direct-lit variants
+//! of `bench/variants` average 17-25 samples a pixel at their target) and the viewer keep the
+//! rule. The
 //! choice, like the image, depends only on the scene and the settings (no clocks): every
 //! machine of a farm makes the same one.
 
