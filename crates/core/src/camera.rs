@@ -79,6 +79,13 @@ impl Camera {
         (origin, if dir.is_finite() { dir } else { d.normalize() })
     }
 
+    /// The point on the focal plane that every lens ray through image point `(px, py)` passes.
+    #[inline]
+    #[must_use]
+    pub fn focus_point(&self, r: &Raster, px: f32, py: f32) -> Vec3A {
+        self.position + self.dir_through(r, px, py) * self.focus_distance
+    }
+
     /// Uniform point of the aperture shape at unit radius for lens sample `u`.
     #[inline]
     #[must_use]

@@ -25,6 +25,7 @@ pub mod fsio;
 pub mod image_io;
 pub mod integrator;
 pub mod interaction;
+pub mod lens_light;
 pub mod light;
 pub mod material;
 pub mod math;

@@ -49,14 +49,30 @@ pub fn render_sample_with(
     stats: &mut Stats,
 ) -> Vec3A {
     let raster = scene.camera.raster(s.width, s.height);
-    let ray = camera_sample(scene, &raster, sampler, x, y, stats);
-    trace_camera_ray(scene, s, sampler, &ray, data, stats)
+    let cs = camera_sample(scene, &raster, sampler, x, y, stats);
+    trace_camera_ray(scene, s, sampler, &cs, data, stats)
 }
 
-/// The camera ray of the sample the sampler is started on (its first dimensions: pixel
-/// position, lens point, time).
+/// A camera sample: its ray, and where the scene samples its lights' views through the lens
+/// ([`crate::lens_light`]), the ray's focal point and that technique's sample.
+#[derive(Clone, Copy, Debug)]
+struct CameraSample {
+    ray: Ray,
+    focus: Vec3A,
+    u_light: glam::Vec2,
+}
+
+/// The camera sample the sampler is started on (its first dimensions: pixel position, lens
+/// point, time, and the lens-light technique's point).
 #[inline]
-fn camera_sample(scene: &Scene, raster: &Raster, sampler: &mut PixelSampler, x: u32, y: u32, stats: &mut Stats) -> Ray {
+fn camera_sample(
+    scene: &Scene,
+    raster: &Raster,
+    sampler: &mut PixelSampler,
+    x: u32,
+    y: u32,
+    stats: &mut Stats,
+) -> CameraSample {
     let f = scene.features;
     let (u_pix, u_lens) = if f.thin_lens {
         stats.lens_samples += 1;
@@ -73,10 +89,16 @@ fn camera_sample(scene: &Scene, raster: &Raster, sampler: &mut PixelSampler, x: 
     } else {
         cam.shutter_open
     };
-    let (o, d) = cam.ray_through(raster, x as f32 + u_pix.x, y as f32 + u_pix.y, u_lens);
+    let (px, py) = (x as f32 + u_pix.x, y as f32 + u_pix.y);
+    let (o, d) = cam.ray_through(raster, px, py, u_lens);
     stats.samples += 1;
     stats.camera_rays += 1;
-    Ray::new(o, d, time)
+    let (focus, u_light) = if scene.lens_lights.is_empty() {
+        (Vec3A::ZERO, glam::Vec2::ZERO)
+    } else {
+        (cam.focus_point(raster, px, py), sampler.get_2d())
+    };
+    CameraSample { ray: Ray::new(o, d, time), focus, u_light }
 }
 
 /// Radiance along a camera ray (the sampler continues after the camera's dimensions).
@@ -85,15 +107,21 @@ fn trace_camera_ray(
     scene: &Scene,
     s: &RenderSettings,
     sampler: &mut PixelSampler,
-    ray: &Ray,
+    cs: &CameraSample,
     data: IndexData<'_>,
     stats: &mut Stats,
 ) -> Vec3A {
-    let l = Tracer::new(scene, s.max_depth, ray.time, stats, sampler)
+    let ray = &cs.ray;
+    let lens = !scene.lens_lights.is_empty();
+    let mut l = Tracer::new(scene, s.max_depth, ray.time, stats, sampler)
         .with_index_data(data)
         .with_light_samples(s.light_samples)
         .with_specular_sampling(s.specular_sampling)
+        .with_lens_focus(lens.then_some(cs.focus))
         .li(s.integrator, ray);
+    if lens {
+        l += crate::lens_light::sample(scene, cs.focus, cs.u_light, ray.time, stats);
+    }
     if l.is_finite() {
         l.max(Vec3A::ZERO)
     } else {
@@ -217,7 +245,9 @@ pub(crate) fn render_pixel_batched(
     mut sink: impl FnMut(u32, &[Vec3A]),
 ) {
     let pixel = y * s.width + x;
-    let mut rays = [Ray::new(Vec3A::ZERO, Vec3A::Z, 0.0); BATCH];
+    let mut rays =
+        [CameraSample { ray: Ray::new(Vec3A::ZERO, Vec3A::Z, 0.0), focus: Vec3A::ZERO, u_light: glam::Vec2::ZERO };
+            BATCH];
     let mut values = [Vec3A::ZERO; BATCH];
     let mut first = range.start;
     while first < range.end {

@@ -283,3 +283,50 @@ fn inside_a_closed_sphere_only_lights_within_it_count_and_no_shadow_ray_leaves_i
         assert!(stats.cone_samples > 0);
     }
 }
+
+#[test]
+fn a_light_of_zero_radiance_is_a_black_sphere_that_takes_no_shadow_rays() {
+    // A black sphere between a lit floor and the camera, given once as a light of radiance 0
+    // and once as an object of a black material: the same image, sample for sample, and no
+    // shadow ray aimed at the black one (it would be a ray per diffuse hit spent on nothing).
+    let make = |black: &str| {
+        scene(&format!(
+            r#"
+            [render]
+            width = 12
+            height = 8
+            [camera]
+            position = [0, 2, 6]
+            look_at = [0, 0, 0]
+            [materials.floor]
+            diffuse = [0.7, 0.7, 0.7]
+            [materials.black]
+            [[objects]]
+            type = "plane"
+            point = [0, 0, 0]
+            normal = [0, 1, 0]
+            material = "floor"
+            {black}
+            [[lights]]
+            type = "sphere"
+            center = [1, 4, 1]
+            radius = 0.5
+            radiance = [20, 20, 20]
+            "#
+        ))
+    };
+    let as_light = make(
+        "[[lights]]\n            type = \"sphere\"\n            center = [0, 1, 0]\n            radius = 0.6\n            radiance = [0, 0, 0]",
+    );
+    let as_object = make(
+        "[[objects]]\n            type = \"sphere\"\n            center = [0, 1, 0]\n            radius = 0.6\n            material = \"black\"",
+    );
+    assert_eq!(as_light.lights.len(), 1, "the black light is not a light");
+    assert!(as_light.notes.iter().any(|n| n.contains("lights[0] emits nothing")), "{:?}", as_light.notes);
+    let (a, sa) = render(&as_light, 16, SamplerKind::Sobol, 2);
+    let (b, sb) = render(&as_object, 16, SamplerKind::Sobol, 2);
+    assert!((0..96).all(|i| a.mean(i) == b.mean(i)), "the images differ");
+    assert_eq!(sa.shadow_rays, sb.shadow_rays);
+    // It is there: some pixel sees it (black) where the floor behind it is lit.
+    assert!((0..96).any(|i| a.mean(i) == glam::Vec3A::ZERO));
+}

@@ -47,7 +47,7 @@ impl Tracer<'_> {
         let m = match hit.owner {
             Owner::Light(i) => {
                 return if ray.d.dot(hit.surface.ng) < 0.0 {
-                    self.light_seen(i, ray.o, ray.d, lobe_pdf)
+                    self.light_seen(i, ray.o, ray.d, lobe_pdf) * self.view_weight(i, depth, ray)
                 } else {
                     Vec3A::ZERO
                 };

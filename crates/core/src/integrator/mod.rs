@@ -65,6 +65,9 @@ pub struct Tracer<'a> {
     /// Hits of this camera sample's tree that traced both reflection and transmission so far
     /// (see [`Tracer::split`]).
     splits: u32,
+    /// The camera ray's focal point where the scene samples its lights' views through the
+    /// lens ([`crate::lens_light`]): a light the camera ray sees is weighted against that.
+    lens_focus: Option<glam::Vec3A>,
 }
 
 impl<'a> Tracer<'a> {
@@ -86,6 +89,7 @@ impl<'a> Tracer<'a> {
             light_split: 1,
             connect_caustics: false,
             splits: 0,
+            lens_focus: None,
         }
     }
 
@@ -102,6 +106,14 @@ impl<'a> Tracer<'a> {
     #[must_use]
     pub fn with_light_samples(mut self, k: u32) -> Self {
         self.light_split = k.max(1);
+        self
+    }
+
+    /// The camera ray's focal point, where the scene samples its lights' views through the
+    /// lens (see [`crate::lens_light`]).
+    #[must_use]
+    pub fn with_lens_focus(mut self, focus: Option<Vec3A>) -> Self {
+        self.lens_focus = focus;
         self
     }
 
@@ -127,6 +139,16 @@ impl<'a> Tracer<'a> {
     /// branch weights from the camera) traces both reflection and transmission instead of
     /// choosing one at random: at weights of at least [`SPLIT_WEIGHT`], at most [`MAX_SPLITS`]
     /// times per camera sample. Counts the split.
+    /// The weight of light `i` seen by `ray` at tree or path depth `depth`: against the lens
+    /// technique for the camera ray itself (depth 1), else 1.
+    #[inline]
+    fn view_weight(&self, i: u32, depth: u32, ray: &Ray) -> f32 {
+        match self.lens_focus {
+            Some(focus) if depth == 1 => crate::lens_light::view_weight(self.scene, i, focus, ray.o, ray.d),
+            _ => 1.0,
+        }
+    }
+
     #[inline]
     fn split(&mut self, weight: f32) -> bool {
         let split = weight >= SPLIT_WEIGHT && self.splits < MAX_SPLITS;

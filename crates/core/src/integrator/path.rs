@@ -51,7 +51,11 @@ impl Tracer<'_> {
                 Owner::Light(i) => {
                     if ray.d.dot(hit.surface.ng) < 0.0 {
                         match light_weight {
-                            LightCount::Full => l += beta * scene.lights[i as usize].radiance() * caustic,
+                            LightCount::Full => {
+                                l += beta
+                                    * scene.lights[i as usize].radiance()
+                                    * (caustic * self.view_weight(i, depth, &ray));
+                            }
                             LightCount::Mis(pdf) => l += beta * self.light_seen(i, ray.o, ray.d, Some(pdf)),
                             LightCount::None => {}
                         }

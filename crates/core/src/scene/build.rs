@@ -101,6 +101,9 @@ pub struct Scene {
     /// The index of the environment map's light, if the scene has one (it replaces the
     /// background for rays that escape).
     pub environment: Option<u32>,
+    /// The sphere lights whose direct views through the lens are also sampled from the light
+    /// ([`crate::lens_light`]); empty for a pinhole.
+    pub lens_lights: Vec<u32>,
     /// Files read besides the scene and its mesh files (MTL, textures, glTF buffers,
     /// environment maps): their contents are part of the scene's hash too.
     pub dependencies: Vec<PathBuf>,
@@ -525,9 +528,26 @@ impl Scene {
             }
         }
         let mut lights = Vec::new();
+        let mut black = None;
         for (i, l) in desc.lights.iter().enumerate() {
             let p = vec![key("lights"), Step::Index(i)];
             let light = build_light(&ctx, &p, l)?;
+            if light.power().max_element() <= 0.0 {
+                // A light of zero radiance lights nothing: no shadow ray is aimed at it, and
+                // a sphere stays in the scene as the opaque black surface it is.
+                notes.push(format!("lights[{i}] emits nothing: it is not sampled as a light"));
+                if let Some(shape) = light.shape() {
+                    let m = match black {
+                        Some(m) => m,
+                        None => {
+                            materials.push(build_material(&ctx, &p, &MaterialDesc::default())?);
+                            *black.insert(materials.len() as u32 - 1)
+                        }
+                    };
+                    prims.push(Primitive { shape, velocity: Vec3A::ZERO, owner: Owner::Surface(m) });
+                }
+                continue;
+            }
             if let Some(shape) = light.shape() {
                 prims.push(Primitive { shape, velocity: Vec3A::ZERO, owner: Owner::Light(lights.len() as u32) });
             }
@@ -587,6 +607,7 @@ impl Scene {
                 || emitter_of.iter().any(|&l| l != u32::MAX)
                 || environment.is_some(),
         };
+        let lens_lights = crate::lens_light::candidates(&camera, &lights);
         Ok(Self {
             desc,
             path: path.to_path_buf(),
@@ -602,6 +623,7 @@ impl Scene {
             notes,
             emitter_of,
             environment,
+            lens_lights,
             dependencies,
         })
     }
