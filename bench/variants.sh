@@ -8,7 +8,10 @@
 # plane blurred into a disc by a wide lens (V8), two glass spheres' caustics of one small light
 # with the path tracer (V9), thirteen lights of which none dominates (V10), a caustic through a
 # 5120-triangle glass mesh with the path tracer (V11), a glass cube (12 triangles) whose flat
-# faces shift the light instead of focusing it, with the path tracer (V12).
+# faces shift the light instead of focusing it, with the path tracer (V12), two small bright
+# lights far out of focus behind a wide lens (V13), a mirror's caustic with the path tracer and
+# its light cut by the frame (V14), a bright light half hidden by a sphere given as a light of
+# radiance 0 (V15).
 #
 # There is no Mitsuba reference for them: the reference is Penumbra's own render in two halves
 # with other seeds (cached in OUT/refs), each adaptive to REF_NOISE (REF_NOISE_PATH for
