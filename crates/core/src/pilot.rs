@@ -8,7 +8,8 @@
 //! dimensions (a light or a bright silhouette in the frame, a defocused highlight: there the
 //! error is the same at every count, and one sample reaches it 7-27 % sooner). No rule on the
 //! scene's contents tells these apart (a light in the frame does not mean its edge dominates:
-//! P2 has one and needs four), so the choice is made from the scene's own noise.
+//! the held-out `H8_huge_close_light` of `bench/heldout` has a large one beside its two
+//! spheres and keeps four), so the choice is made from the scene's own noise.
 //!
 //! **Estimate.** For each pilot pixel, samples [0, 32) in two halves: the squared difference
 //! of their means over four estimates the variance of the 32-sample mean, as the adaptive
