@@ -97,6 +97,36 @@ impl Camera {
         }
     }
 
+    /// Area of the aperture (the disk, or the polygon inscribed in it).
+    #[must_use]
+    pub fn lens_area(&self) -> f32 {
+        let r2 = self.aperture_radius * self.aperture_radius;
+        if self.aperture_blades == 0 {
+            std::f32::consts::PI * r2
+        } else {
+            let n = self.aperture_blades as f32;
+            0.5 * n * (std::f32::consts::TAU / n).sin() * r2
+        }
+    }
+
+    /// Whether lens point `l` (world units along `right` and `up` from the centre) lies on the
+    /// aperture: within the radius, and for a polygon inside the edge of its sector.
+    #[must_use]
+    pub fn lens_contains(&self, l: Vec2) -> bool {
+        let r = self.aperture_radius;
+        if l.length_squared() > r * r {
+            return false;
+        }
+        if self.aperture_blades == 0 {
+            return true;
+        }
+        let n = self.aperture_blades as f32;
+        let step = std::f32::consts::TAU / n;
+        let k = ((l.y.atan2(l.x) - self.aperture_rotation) / step).floor();
+        let normal = self.aperture_rotation + (k + 0.5) * step;
+        l.dot(Vec2::new(normal.cos(), normal.sin())) <= r * (0.5 * step).cos()
+    }
+
     /// Depth along `forward` of a world point.
     #[must_use]
     pub fn depth_of(&self, p: Vec3A) -> f32 {

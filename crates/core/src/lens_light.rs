@@ -9,7 +9,7 @@
 //! there, continued back to the lens plane. Every ray from a lens point a through F that hits
 //! the light lies on such a line, so the two techniques cover the same direct views of the
 //! light, and the balance heuristic (Veach 1997) weighs them: with p_u = 1/(πA²) the uniform
-//! density on a lens of radius A, and p_l(a) = q·cos θ / (|a − F|²·Ω) the cone's density
+//! density on a round lens of radius A (one over the area of a polygonal one), and p_l(a) = q·cos θ / (|a − F|²·Ω) the cone's density
 //! carried to the lens plane (θ between the line and the lens axis, Ω the cone's solid angle,
 //! q the probability of choosing that light), a view of the light counts L·p_u/(p_u + p_l)
 //! from either technique. Only direct views of these lights are weighted; everything else the
@@ -17,7 +17,8 @@
 //! is the light it aimed at.
 //!
 //! Which lights take part is decided once per scene ([`candidates`]): sphere lights in front of
-//! a round lens and near the view frustum widened by the lens blur. Leaving a light out only
+//! the lens and near the view frustum widened by the lens blur. A polygonal aperture works the
+//! same way with its own area and edges ([`Camera::lens_area`], [`Camera::lens_contains`]). Leaving a light out only
 //! costs variance (its views then count in full from the uniform technique), so the test can
 //! be loose.
 
@@ -29,17 +30,16 @@ use crate::sampling::warp::Cone;
 use crate::scene::Scene;
 use crate::stats::Stats;
 use glam::{Vec2, Vec3A};
-use std::f32::consts::PI;
 
 /// The largest image aspect (width / height) the frustum test allows for: a light beside a
 /// wider image is left out (which only costs variance).
 const MAX_ASPECT: f32 = 16.0;
 
-/// The sphere lights of `lights` that camera rays through a round lens may see directly (see
-/// the module comment); empty for a pinhole or a polygonal aperture.
+/// The sphere lights of `lights` that camera rays through the lens may see directly (see the
+/// module comment); empty for a pinhole.
 #[must_use]
 pub fn candidates(camera: &Camera, lights: &[Light]) -> Vec<u32> {
-    if !camera.has_lens() || camera.aperture_blades != 0 {
+    if !camera.has_lens() {
         return Vec::new();
     }
     let (a, f, tv) = (camera.aperture_radius, camera.focus_distance, camera.tan_half_vfov);
@@ -88,7 +88,7 @@ fn cone_from(l: &SphereLight, focus: Vec3A) -> Option<(Cone, Vec3A)> {
 /// The uniform lens density p_u.
 #[inline]
 fn uniform_pdf(camera: &Camera) -> f32 {
-    1.0 / (PI * camera.aperture_radius * camera.aperture_radius)
+    1.0 / camera.lens_area()
 }
 
 /// The weight of a direct view of light `li` by the camera ray from lens point `o` along unit
@@ -125,9 +125,7 @@ pub fn sample(scene: &Scene, focus: Vec3A, u: Vec2, time: f32, stats: &mut Stats
     let t = -(focus - cam.position).dot(cam.forward) / cos;
     let a = focus + w * t;
     let l = a - cam.position;
-    let (lx, ly) = (l.dot(cam.right), l.dot(cam.up));
-    let r = cam.aperture_radius;
-    if !t.is_finite() || lx * lx + ly * ly > r * r {
+    if !t.is_finite() || !cam.lens_contains(Vec2::new(l.dot(cam.right), l.dot(cam.up))) {
         return Vec3A::ZERO;
     }
     let d = if t < 0.0 { w } else { -w };

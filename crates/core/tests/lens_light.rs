@@ -1,6 +1,6 @@
 //! Sphere lights seen through the lens, also sampled from the lights (`lens_light`): the bokeh
-//! of a small light against its closed form, the same image as uniform lens sampling where
-//! the light is partly hidden, and no cost where no light can be seen.
+//! of a small light against its closed form, a partly hidden light against the lens integral
+//! by quadrature (round and hexagonal apertures), and no cost where no light can be seen.
 
 mod common;
 
@@ -54,17 +54,38 @@ fn the_bokeh_of_a_small_light_has_its_closed_form_value() {
         assert!((v / expect - 1.0).abs() < 0.05, "pixel {i}: {v} against {expect}");
     }
     assert!(stats.camera_rays > stats.samples, "the light technique traced no rays");
+    // A hexagonal aperture of the same radius: the same disc of lens points over the hexagon's
+    // smaller area.
+    let hex = bokeh_scene(9, 9, 0.5, "aperture_blades = 6", 0.2, "");
+    assert_eq!(hex.lens_lights, vec![0]);
+    let (film, _) = render(&hex, 64, SamplerKind::Sobol, 2);
+    let hexagon = 3.0 * (std::f64::consts::PI / 3.0).sin() * 0.04;
+    let expect = 100.0 * std::f64::consts::PI * (2.0 * tan).powi(2) / hexagon;
+    for i in 0..81 {
+        let v = f64::from(film.mean(i).x);
+        assert!((v / expect - 1.0).abs() < 0.05, "hexagon, pixel {i}: {v} against {expect}");
+    }
+}
+
+/// Whether the line from `a` towards `f` meets the sphere (`c`, `r`) in front of `a`, and at
+/// what distance (f64, for the quadrature below).
+fn hits(a: [f64; 3], f: [f64; 3], c: [f64; 3], r: f64) -> Option<f64> {
+    let d = [f[0] - a[0], f[1] - a[1], f[2] - a[2]];
+    let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let d = d.map(|x| x / len);
+    let oc = [a[0] - c[0], a[1] - c[1], a[2] - c[2]];
+    let b = oc[0] * d[0] + oc[1] * d[1] + oc[2] * d[2];
+    let disc = b * b - (oc[0] * oc[0] + oc[1] * oc[1] + oc[2] * oc[2] - r * r);
+    (disc > 0.0 && -b - disc.sqrt() > 0.0).then(|| -b - disc.sqrt())
 }
 
 #[test]
-fn with_the_light_partly_hidden_the_image_is_that_of_uniform_lens_sampling() {
+fn with_the_light_partly_hidden_the_image_is_the_lens_integral() {
     // A sphere halfway to the light hides part of it from part of the lens (its edge crosses
-    // the view's axis). The round lens (lights sampled through the lens too) against a
-    // 32-blade polygon, which takes no part (uniform lens points only). In this narrow view
-    // every pixel sees the light through a region well inside both apertures, so the images
-    // differ only by the uniform density: the polygon's is higher by the ratio of the areas.
-    // Compared on 3x3 tiles. (The same lens with and without the light technique agreed
-    // within 0.1 % on every tile at 4096 spp when this was written.)
+    // the view's axis). Each pixel's value is L times the fraction of the lens (and of the
+    // pixel) from which the ray through the focal point meets the light before the sphere:
+    // computed here by quadrature (2x2 points per pixel, a 400x400 grid over the lens) and
+    // compared on 3x3 tiles, for the round lens and a hexagon.
     let extra = r#"
         [[objects]]
         type = "sphere"
@@ -72,36 +93,59 @@ fn with_the_light_partly_hidden_the_image_is_that_of_uniform_lens_sampling() {
         radius = 0.6
         material = "grey"
         "#;
-    let round = bokeh_scene(9, 9, 0.5, "", 1.0, extra);
-    let polygon = bokeh_scene(9, 9, 0.5, "aperture_blades = 32", 1.0, extra);
-    assert_eq!(round.lens_lights, vec![0]);
-    assert!(polygon.lens_lights.is_empty());
-    let (a, _) = render(&round, 256, SamplerKind::Sobol, 2);
-    let (b, _) = render(&polygon, 8192, SamplerKind::Sobol, 2);
-    let n = 32.0f64;
-    let areas = std::f64::consts::PI / (n / 2.0 * (std::f64::consts::TAU / n).sin());
-    let tile = |f: &penumbra_core::Film, tx: u32, ty: u32| -> f64 {
-        let mut s = 0.0;
-        for y in ty * 3..ty * 3 + 3 {
-            for x in tx * 3..tx * 3 + 3 {
-                s += f64::from(f.mean((y * 9 + x) as usize).x);
+    let tan_half = (0.25f64).to_radians().tan();
+    for blades in [0u32, 6] {
+        let aperture = if blades == 0 { String::new() } else { format!("aperture_blades = {blades}") };
+        let sc = bokeh_scene(9, 9, 0.5, &aperture, 1.0, extra);
+        assert_eq!(sc.lens_lights, vec![0]);
+        let (film, _) = render(&sc, 256, SamplerKind::Sobol, 2);
+        let cam = sc.camera;
+        let mut expect = [0.0f64; 81];
+        for (i, e) in expect.iter_mut().enumerate() {
+            let (px, py) = ((i % 9) as f64, (i / 9) as f64);
+            let (mut seen, mut on_lens) = (0u64, 0u64);
+            for (sx, sy) in [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
+                // The focal point of image point (px + sx, py + sy), 2 along −z.
+                let x = (2.0 * (px + sx) / 9.0 - 1.0) * tan_half * 2.0;
+                let y = (1.0 - 2.0 * (py + sy) / 9.0) * tan_half * 2.0;
+                let f = [x, y, -2.0];
+                for gy in 0..400 {
+                    for gx in 0..400 {
+                        let l = glam::Vec2::new(
+                            (gx as f32 + 0.5) / 400.0 * 0.4 - 0.2,
+                            (gy as f32 + 0.5) / 400.0 * 0.4 - 0.2,
+                        );
+                        if !cam.lens_contains(l) {
+                            continue;
+                        }
+                        on_lens += 1;
+                        let a = [f64::from(l.x), f64::from(l.y), 0.0];
+                        if let Some(t) = hits(a, f, [0.0, 0.0, -20.0], 1.0)
+                            && hits(a, f, [0.6, 0.0, -10.0], 0.6).is_none_or(|u| u > t)
+                        {
+                            seen += 1;
+                        }
+                    }
+                }
+            }
+            *e = 100.0 * seen as f64 / on_lens as f64;
+        }
+        let tile = |v: &dyn Fn(usize) -> f64, tx: usize, ty: usize| -> f64 {
+            (ty * 3..ty * 3 + 3).flat_map(|y| (tx * 3..tx * 3 + 3).map(move |x| y * 9 + x)).map(v).sum::<f64>() / 9.0
+        };
+        let open = 100.0 * (2.0 / (18.0f64 * 18.0 - 1.0).sqrt() / 0.2).powi(2);
+        for ty in 0..3 {
+            for tx in 0..3 {
+                let got = tile(&|i| f64::from(film.mean(i).x), tx, ty);
+                let want = tile(&|i| expect[i], tx, ty);
+                assert!((got / want - 1.0).abs() < 0.01, "blades {blades}, tile ({tx}, {ty}): {got} against {want}");
+                if blades == 0 {
+                    // The sphere hides part of the light: unhidden, L·(2·tan θ / 0.2)².
+                    assert!(want > 0.2 * open && want < 0.8 * open, "tile ({tx}, {ty}): {want} of {open}");
+                }
             }
         }
-        s / 9.0
-    };
-    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-    for ty in 0..3 {
-        for tx in 0..3 {
-            let (ta, tb) = (tile(&a, tx, ty), tile(&b, tx, ty) / areas);
-            assert!((ta / tb - 1.0).abs() < 0.01, "tile ({tx}, {ty}): {ta} against {tb}");
-            (lo, hi) = (lo.min(ta), hi.max(ta));
-        }
     }
-    // The sphere hides part of the light: unhidden, a pixel would read L·(2·tan θ / 0.2)² with
-    // sin θ = 1/18 (as in the closed-form test).
-    let tan = 1.0f64 / (18.0f64 * 18.0 - 1.0).sqrt();
-    let open = 100.0 * (2.0 * tan / 0.2).powi(2);
-    assert!(lo > 0.2 * open && hi < 0.8 * open, "tiles from {lo} to {hi} of {open}: the sphere hides none or all");
 }
 
 #[test]
