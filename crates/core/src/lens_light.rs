@@ -9,8 +9,8 @@
 //! there, continued back to the lens plane. Every ray from a lens point a through F that hits
 //! the light lies on such a line, so the two techniques cover the same direct views of the
 //! light, and the balance heuristic (Veach 1997) weighs them: with p_u = 1/(πA²) the uniform
-//! density on a round lens of radius A (one over the area of a polygonal one), and p_l(a) = q·cos θ / (|a − F|²·Ω) the cone's density
-//! carried to the lens plane (θ between the line and the lens axis, Ω the cone's solid angle,
+//! density on a round lens of radius A (one over the area of a polygonal one), and
+//! p_l(a) = q·cos θ / (|a − F|²·Ω) the cone's density carried to the lens plane (θ between the line and the lens axis, Ω the cone's solid angle,
 //! q the probability of choosing that light), a view of the light counts L·p_u/(p_u + p_l)
 //! from either technique. Only direct views of these lights are weighted; everything else the
 //! camera ray sees counts in full, and the light technique's ray counts only if its first hit
