@@ -17,10 +17,10 @@
 //! is the light it aimed at.
 //!
 //! Which lights take part is decided once per scene ([`candidates`]): sphere lights in front of
-//! the lens and near the view frustum widened by the lens blur. A polygonal aperture works the
-//! same way with its own area and edges ([`Camera::lens_area`], [`Camera::lens_contains`]). Leaving a light out only
-//! costs variance (its views then count in full from the uniform technique), so the test can
-//! be loose.
+//! the lens and near the view frustum widened by the lens blur. Leaving a light out only costs
+//! variance (its views then count in full from the uniform technique), so the test can be
+//! loose. A polygonal aperture works the same way with its own area and edges
+//! ([`Camera::lens_area`], [`Camera::lens_contains`]).
 
 use crate::accel::Owner;
 use crate::camera::Camera;

@@ -12,7 +12,7 @@ use crate::sampling::PixelSampler;
 use crate::scene::Scene;
 use crate::settings::RenderSettings;
 use crate::stats::Stats;
-use glam::Vec3A;
+use glam::{Vec2, Vec3A};
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
@@ -59,7 +59,7 @@ pub fn render_sample_with(
 struct CameraSample {
     ray: Ray,
     focus: Vec3A,
-    u_light: glam::Vec2,
+    u_light: Vec2,
 }
 
 /// The camera sample the sampler is started on (its first dimensions: pixel position, lens
@@ -80,7 +80,7 @@ fn camera_sample(
         // edge depends on both at once.
         sampler.get_4d()
     } else {
-        (sampler.get_2d(), glam::Vec2::ZERO)
+        (sampler.get_2d(), Vec2::ZERO)
     };
     let cam = &scene.camera;
     let time = if f.motion {
@@ -94,7 +94,7 @@ fn camera_sample(
     stats.samples += 1;
     stats.camera_rays += 1;
     let (focus, u_light) = if scene.lens_lights.is_empty() {
-        (Vec3A::ZERO, glam::Vec2::ZERO)
+        (Vec3A::ZERO, Vec2::ZERO)
     } else {
         (cam.focus_point(raster, px, py), sampler.get_2d())
     };
@@ -246,8 +246,7 @@ pub(crate) fn render_pixel_batched(
 ) {
     let pixel = y * s.width + x;
     let mut rays =
-        [CameraSample { ray: Ray::new(Vec3A::ZERO, Vec3A::Z, 0.0), focus: Vec3A::ZERO, u_light: glam::Vec2::ZERO };
-            BATCH];
+        [CameraSample { ray: Ray::new(Vec3A::ZERO, Vec3A::Z, 0.0), focus: Vec3A::ZERO, u_light: Vec2::ZERO }; BATCH];
     let mut values = [Vec3A::ZERO; BATCH];
     let mut first = range.start;
     while first < range.end {

@@ -67,7 +67,7 @@ pub struct Tracer<'a> {
     splits: u32,
     /// The camera ray's focal point where the scene samples its lights' views through the
     /// lens ([`crate::lens_light`]): a light the camera ray sees is weighted against that.
-    lens_focus: Option<glam::Vec3A>,
+    lens_focus: Option<Vec3A>,
 }
 
 impl<'a> Tracer<'a> {
@@ -135,10 +135,6 @@ impl<'a> Tracer<'a> {
         }
     }
 
-    /// Whether a hit reached with path weight `weight` (the luminance of the product of the
-    /// branch weights from the camera) traces both reflection and transmission instead of
-    /// choosing one at random: at weights of at least [`SPLIT_WEIGHT`], at most [`MAX_SPLITS`]
-    /// times per camera sample. Counts the split.
     /// The weight of light `i` seen by `ray` at tree or path depth `depth`: against the lens
     /// technique for the camera ray itself (depth 1), else 1.
     #[inline]
@@ -149,6 +145,10 @@ impl<'a> Tracer<'a> {
         }
     }
 
+    /// Whether a hit reached with path weight `weight` (the luminance of the product of the
+    /// branch weights from the camera) traces both reflection and transmission instead of
+    /// choosing one at random: at weights of at least [`SPLIT_WEIGHT`], at most [`MAX_SPLITS`]
+    /// times per camera sample. Counts the split.
     #[inline]
     fn split(&mut self, weight: f32) -> bool {
         let split = weight >= SPLIT_WEIGHT && self.splits < MAX_SPLITS;
