@@ -142,3 +142,12 @@ pub struct Raster {
     sy: f32,
     oy: f32,
 }
+
+impl Raster {
+    /// Image-plane coordinates at unit distance (u along `right`, v along `up`) of raster
+    /// point `(px, py)`, in f64.
+    #[must_use]
+    pub fn image_plane(&self, px: f64, py: f64) -> (f64, f64) {
+        (px * f64::from(self.sx) + f64::from(self.ox), py * f64::from(self.sy) + f64::from(self.oy))
+    }
+}

@@ -55,14 +55,14 @@ impl Block {
 /// Largest sample value kept; larger ones (never physical here) are clamped so sums cannot overflow.
 const MAX_SAMPLE: f32 = 1e12;
 
-/// Converts a non-negative scaled value to fixed point, truncating (a bias below 2⁻⁴⁰ per
-/// sample, far under f32 precision). Values below 2⁶² (every radiance below ~4·10⁶, squares
-/// below ~2·10³) go through i64, a single instruction, where an f64 to i128 conversion is a
-/// library call.
+/// Converts a scaled value to fixed point, truncating towards zero (a bias below 2⁻⁴⁰ per
+/// sample, far under f32 precision). Magnitudes below 2⁶² (every radiance below ~4·10⁶,
+/// squares below ~2·10³) go through i64, a single instruction, where an f64 to i128
+/// conversion is a library call.
 #[inline]
 fn to_fixed(x: f64) -> i128 {
     const LIMIT: f64 = (1u64 << 62) as f64;
-    if x < LIMIT { i128::from(x as i64) } else { x as i128 }
+    if x.abs() < LIMIT { i128::from(x as i64) } else { x as i128 }
 }
 
 /// An i128 fixed-point sum as f64: one instruction when it fits in an i64 (sums below 2²³
@@ -126,19 +126,20 @@ impl Film {
         self.count.is_empty()
     }
 
-    /// Adds one sample to pixel `i` (finite, non-negative radiance expected).
+    /// Adds one sample to pixel `i` (see [`Film::add_all`]).
     #[inline]
     pub fn add(&mut self, i: usize, v: Vec3A) {
         self.add_all(i, std::slice::from_ref(&v));
     }
 
-    /// Adds samples to pixel `i` (finite, non-negative radiance expected; others are clamped
-    /// to [0, 10¹²]): the sums are the same however the samples are grouped.
+    /// Adds samples to pixel `i` (finite radiance expected, clamped to ±10¹²; negative only
+    /// where a control variate was subtracted, see [`crate::light_silhouette`]): the sums are
+    /// the same however the samples are grouped.
     #[inline]
     pub fn add_all(&mut self, i: usize, vs: &[Vec3A]) {
         let (mut sum, mut sq) = ([0i128; 3], [0i128; 3]);
         for v in vs {
-            let v = v.clamp(Vec3A::ZERO, Vec3A::splat(MAX_SAMPLE));
+            let v = v.clamp(Vec3A::splat(-MAX_SAMPLE), Vec3A::splat(MAX_SAMPLE));
             for c in 0..3 {
                 let x = f64::from(v[c]);
                 sum[c] += to_fixed(x * SCALE);

@@ -33,7 +33,7 @@ use glam::{Vec2, Vec3A};
 
 /// The largest image aspect (width / height) the frustum test allows for: a light beside a
 /// wider image is left out (which only costs variance).
-const MAX_ASPECT: f32 = 16.0;
+pub(crate) const MAX_ASPECT: f32 = 16.0;
 
 /// The sphere lights of `lights` that camera rays through the lens may see directly (see the
 /// module comment); empty for a pinhole.

@@ -27,6 +27,7 @@ pub mod integrator;
 pub mod interaction;
 pub mod lens_light;
 pub mod light;
+pub mod light_silhouette;
 pub mod material;
 pub mod math;
 pub mod metrics;

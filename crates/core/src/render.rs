@@ -7,6 +7,7 @@ use crate::film::Film;
 use crate::integrator::Tracer;
 use crate::integrator::pass::{IndexData, PassData, PassPlan, PassWork};
 use crate::interaction::Ray;
+use crate::light_silhouette::{self, PixelRim};
 use crate::rounds::{AdaptiveTarget, DEFAULT_MIN_SPP, Rounds};
 use crate::sampling::PixelSampler;
 use crate::scene::Scene;
@@ -49,8 +50,9 @@ pub fn render_sample_with(
     stats: &mut Stats,
 ) -> Vec3A {
     let raster = scene.camera.raster(s.width, s.height);
+    let rim = light_silhouette::pixel(scene, &raster, x, y, stats);
     let cs = camera_sample(scene, &raster, sampler, x, y, stats);
-    trace_camera_ray(scene, s, sampler, &cs, data, stats)
+    trace_camera_ray(scene, s, sampler, &cs, rim.as_ref(), data, stats)
 }
 
 /// A camera sample: its ray, and where the scene samples its lights' views through the lens
@@ -101,13 +103,16 @@ fn camera_sample(
     CameraSample { ray: Ray::new(o, d, time), focus, u_light }
 }
 
-/// Radiance along a camera ray (the sampler continues after the camera's dimensions).
+/// Radiance along a camera ray (the sampler continues after the camera's dimensions), with
+/// the control variate of the light outlines crossing its pixel (`rim`, see
+/// [`crate::light_silhouette`]).
 #[inline]
 fn trace_camera_ray(
     scene: &Scene,
     s: &RenderSettings,
     sampler: &mut PixelSampler,
     cs: &CameraSample,
+    rim: Option<&PixelRim>,
     data: IndexData<'_>,
     stats: &mut Stats,
 ) -> Vec3A {
@@ -122,11 +127,15 @@ fn trace_camera_ray(
     if lens {
         l += crate::lens_light::sample(scene, cs.focus, cs.u_light, ray.time, stats);
     }
-    if l.is_finite() {
+    let l = if l.is_finite() {
         l.max(Vec3A::ZERO)
     } else {
         stats.nonfinite_samples += 1;
         Vec3A::ZERO
+    };
+    match rim {
+        Some(rim) => l + rim.correction(&scene.silhouettes, ray.d),
+        None => l,
     }
 }
 
@@ -245,6 +254,7 @@ pub(crate) fn render_pixel_batched(
     mut sink: impl FnMut(u32, &[Vec3A]),
 ) {
     let pixel = y * s.width + x;
+    let rim = light_silhouette::pixel(scene, raster, x, y, stats);
     let mut rays =
         [CameraSample { ray: Ray::new(Vec3A::ZERO, Vec3A::Z, 0.0), focus: Vec3A::ZERO, u_light: Vec2::ZERO }; BATCH];
     let mut values = [Vec3A::ZERO; BATCH];
@@ -259,7 +269,7 @@ pub(crate) fn render_pixel_batched(
         }
         for (k, (ray, v)) in rays[..n as usize].iter().zip(&mut values).enumerate() {
             sampler.start_at(pixel, first + k as u32, dim);
-            *v = trace_camera_ray(scene, s, sampler, ray, IndexData::default(), stats);
+            *v = trace_camera_ray(scene, s, sampler, ray, rim.as_ref(), IndexData::default(), stats);
         }
         sink(first, &values[..n as usize]);
         first += n;

@@ -7,6 +7,7 @@
 
 mod common;
 
+use glam::Vec3A;
 use penumbra_core::adaptive::{
     AdaptiveState, AdaptiveTarget, Next, RoundPart, Stop, TileSpec, render_adaptive, render_round, tile_count,
 };
@@ -16,8 +17,9 @@ use penumbra_core::sampling::{PixelSampler, SamplerKind};
 use penumbra_core::{Film, RenderSettings, Scene, Stats, render_range};
 use std::time::Instant;
 
-/// A diffuse room corner with a sphere light in the frame: its silhouette carries most of the
-/// error of a uniform render.
+/// A diffuse room corner with a sphere light in the frame, partly behind a small sphere: that
+/// sphere's outline against the light carries most of the error of a uniform render (the
+/// light's own outline is subtracted as a control variate, `light_silhouette`).
 fn light_in_frame() -> Scene {
     common::scene(
         r#"
@@ -48,6 +50,11 @@ fn light_in_frame() -> Scene {
         center = [-0.6, 0.5, 0]
         radius = 0.5
         material = "red"
+        [[objects]]
+        type = "sphere"
+        center = [0.4, 1.3, 2.1]
+        radius = 0.12
+        material = "white"
         [[lights]]
         type = "sphere"
         center = [0.9, 1.6, 0.2]
@@ -62,22 +69,37 @@ fn target(rel_error: f64, max_spp: u32) -> AdaptiveTarget {
 }
 
 /// Relative RMSE of `film` against `reference` (RMSE over pixels and channels / mean), with
-/// the reference's own noise taken out (its variance of the mean is unbiased: independent
-/// samples), as the peers kit's `rel_rmse_c`.
-fn rel_rmse(film: &Film, reference: &Film) -> f64 {
+/// the reference's own noise taken out, as the peers kit's `rel_rmse_c`.
+fn rel_rmse(film: &Film, reference: &Reference) -> f64 {
     let (mut se, mut var, mut mean) = (0f64, 0f64, 0f64);
     for i in 0..film.len() {
-        let (a, b) = (film.mean(i), reference.mean(i));
+        let (a, b) = (film.mean(i), reference.mean[i]);
         se += f64::from((a - b).length_squared());
-        var += f64::from(reference.variance_of_mean(i).element_sum());
+        var += f64::from(reference.var[i].element_sum());
         mean += f64::from(b.element_sum());
     }
     ((se - var).max(0.0) / (3 * film.len()) as f64).sqrt() / (mean / (3 * film.len()) as f64)
 }
 
-fn reference(scene: &Scene, s: &RenderSettings) -> Film {
-    let rs = RenderSettings { sampler: SamplerKind::Independent, seed: 99, ..*s };
-    render_range(scene, &rs, 0..4096, 2, None).0
+/// Per pixel, a reference's mean and the variance of that mean.
+struct Reference {
+    mean: Vec<Vec3A>,
+    var: Vec<Vec3A>,
+}
+
+/// The mean of eight Sobol' renders of 1024 samples with their own seeds, whose spread gives
+/// an unbiased variance of that mean (a single render's sample variance overstates Sobol's
+/// error; independent samples would need many times more to settle the edge).
+fn reference(scene: &Scene, s: &RenderSettings) -> Reference {
+    let films: Vec<Film> =
+        (0..8).map(|k| render_range(scene, &RenderSettings { seed: 99 + k, ..*s }, 0..1024, 2, None).0).collect();
+    let (mut mean, mut var) = (Vec::new(), Vec::new());
+    for i in 0..films[0].len() {
+        let m = films.iter().map(|f| f.mean(i)).sum::<Vec3A>() / 8.0;
+        var.push(films.iter().map(|f| (f.mean(i) - m) * (f.mean(i) - m)).sum::<Vec3A>() / (7.0 * 8.0));
+        mean.push(m);
+    }
+    Reference { mean, var }
 }
 
 #[test]
@@ -180,7 +202,7 @@ fn where_the_error_is_the_same_everywhere_adaptive_is_no_worse_than_uniform() {
         let spp = u32::try_from(total.div_ceil(film.len() as u64)).unwrap();
         let (uniform, _) = render_range(&sc, &s, 0..spp, 2, None);
         let (a, u) = (rel_rmse(film, &reference), rel_rmse(&uniform, &reference));
-        // Measured: 1.016 and 1.000 of the uniform error.
+        // Measured: 1.020 and 0.997 of the uniform error.
         assert!(a <= 1.15 * u, "goal {goal}: adaptive {a} vs uniform {u} at {spp} spp on average");
     }
 }

@@ -16,6 +16,7 @@ use crate::interaction::Ray;
 use crate::light::{
     DirectionalLight, EmitTriangle, EnvironmentLight, Light, MeshLight, PointLight, SphereLight, SpotLight,
 };
+use crate::light_silhouette::Silhouette;
 use crate::material::{Material, Pbr};
 use crate::settings::RenderSettings;
 use crate::shape::Shape;
@@ -104,6 +105,9 @@ pub struct Scene {
     /// The sphere lights whose direct views through the lens are also sampled from the light
     /// ([`crate::lens_light`]); empty for a pinhole.
     pub lens_lights: Vec<u32>,
+    /// The sphere lights whose outlines a pinhole sees, as ellipses on the image plane: pixels
+    /// they cross subtract them as a control variate ([`crate::light_silhouette`]).
+    pub silhouettes: Vec<Silhouette>,
     /// Files read besides the scene and its mesh files (MTL, textures, glTF buffers,
     /// environment maps): their contents are part of the scene's hash too.
     pub dependencies: Vec<PathBuf>,
@@ -608,6 +612,7 @@ impl Scene {
                 || environment.is_some(),
         };
         let lens_lights = crate::lens_light::candidates(&camera, &lights);
+        let silhouettes = crate::light_silhouette::candidates(&camera, &lights);
         Ok(Self {
             desc,
             path: path.to_path_buf(),
@@ -624,6 +629,7 @@ impl Scene {
             emitter_of,
             environment,
             lens_lights,
+            silhouettes,
             dependencies,
         })
     }

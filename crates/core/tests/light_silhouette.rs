@@ -1,0 +1,171 @@
+//! Sphere lights seen through a pinhole, their outlines subtracted as a control variate
+//! (`light_silhouette`): a light on black is exact at one sample and covers each pixel by the
+//! fraction a fine grid of rays finds; with ground, shadows and an occluder hiding part of the
+//! outline, the image is the one without the variate (chi-square over tiles) and the outline's
+//! noise is gone; lenses, lights behind the eye and an eye inside a light take no part.
+
+mod common;
+
+use common::{gamma_q, render, scene};
+use penumbra_core::SamplerKind;
+use penumbra_core::light_silhouette;
+
+/// A 48x36 image from the origin down −z (vfov 30°) of a light of radius `r` and radiance 50
+/// at `center`; `extra` adds objects, `camera` camera keys.
+fn light_scene(center: [f32; 3], r: f32, camera: &str, extra: &str) -> penumbra_core::Scene {
+    let [x, y, z] = center;
+    scene(&format!(
+        r#"
+        [render]
+        width = 48
+        height = 36
+        [camera]
+        position = [0, 0, 0]
+        look_at = [0, 0, -1]
+        vfov_deg = 30
+        {camera}
+        [materials.grey]
+        diffuse = [0.6, 0.6, 0.6]
+        {extra}
+        [[lights]]
+        type = "sphere"
+        center = [{x}, {y}, {z}]
+        radius = {r}
+        radiance = [50, 50, 50]
+        "#
+    ))
+}
+
+/// The fraction of pixel (x, y) of a 48x36 image (vfov 30°, eye at the origin looking down
+/// −z) whose rays meet the sphere (`center`, `r`), from an n × n grid of ray directions.
+fn grid_coverage(x: u32, y: u32, center: [f64; 3], r: f64, n: u32) -> f64 {
+    let (w, h) = (48.0, 36.0);
+    let t = (15.0f64).to_radians().tan();
+    let c = center;
+    let mut hits = 0;
+    for i in 0..n {
+        for j in 0..n {
+            let px = f64::from(x) + (f64::from(i) + 0.5) / f64::from(n);
+            let py = f64::from(y) + (f64::from(j) + 0.5) / f64::from(n);
+            let d = [(2.0 * px / w - 1.0) * t * w / h, (1.0 - 2.0 * py / h) * t, -1.0];
+            let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            let dc = d[0] * c[0] + d[1] * c[1] + d[2] * c[2];
+            let cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
+            hits += u32::from(dc > 0.0 && dc * dc >= dd * (cc - r * r));
+        }
+    }
+    f64::from(hits) / f64::from(n * n)
+}
+
+#[test]
+fn a_light_on_black_is_exact_at_one_sample_and_covers_each_pixel_as_rays_do() {
+    // Nothing but the light, partly cut by the right edge of the image.
+    let center = [1.55f32, 0.3, -6.0];
+    let sc = light_scene(center, 0.9, "", "");
+    assert_eq!(sc.silhouettes.len(), 1);
+    let (one, _) = render(&sc, 1, SamplerKind::Sobol, 2);
+    let (many, _) = render(&sc, 64, SamplerKind::Sobol, 1);
+    let c64 = center.map(f64::from);
+    let mut outline = 0;
+    for y in 0..36 {
+        for x in 0..48 {
+            let i = (y * 48 + x) as usize;
+            let (a, b) = (f64::from(one.mean(i).x), f64::from(many.mean(i).x));
+            // Every sample of a pixel is ∫c: one sample is as good as 64.
+            assert!((a - b).abs() <= 1e-4 * (1.0 + b), "pixel ({x}, {y}): {a} at 1 spp, {b} at 64");
+            if a > 0.0 && a < 50.0 {
+                // A 512 × 512 grid finds the fraction to about ±0.3 %.
+                let grid = 50.0 * grid_coverage(x, y, c64, 0.9, 512);
+                assert!((a - grid).abs() <= 50.0 * 0.005, "pixel ({x}, {y}): {a}, a grid of rays {grid}");
+                outline += 1;
+            } else {
+                assert_eq!(a, 50.0 * grid_coverage(x, y, c64, 0.9, 8), "pixel ({x}, {y})");
+            }
+        }
+    }
+    assert!(outline > 40, "only {outline} pixels on the outline");
+}
+
+#[test]
+fn with_occluders_the_image_is_unbiased_and_the_outline_loses_its_noise() {
+    // Ground lit by the light; a grey sphere in front hides part of the light, its outline
+    // included (where the variate must not be taken).
+    let objects = r#"
+        [[objects]]
+        type = "plane"
+        point = [0, -1.2, 0]
+        normal = [0, 1, 0]
+        material = "grey"
+        [[objects]]
+        type = "sphere"
+        center = [0.4, 0.4, -4.0]
+        radius = 0.3
+        material = "grey"
+    "#;
+    let center = [1.2f32, 0.6, -6.0];
+    let with = light_scene(center, 0.6, "", objects);
+    let mut without = light_scene(center, 0.6, "", objects);
+    without.silhouettes.clear();
+    let (fa, _) = render(&with, 256, SamplerKind::Sobol, 2);
+    // Without the variate: independent samples (an unbiased variance estimate), another seed.
+    let mut s = penumbra_core::RenderSettings::from_scene(&without);
+    (s.sampler, s.seed) = (SamplerKind::Independent, 7);
+    let (fb, _) = penumbra_core::render_range(&without, &s, 0..1024, 2, None);
+
+    // The pixels that take the variate, and those the outline crosses but the sphere hides.
+    let raster = with.camera.raster(48, 36);
+    let mut stats = penumbra_core::Stats::default();
+    let (mut taken, mut hidden) = (Vec::new(), 0);
+    for y in 0..36 {
+        for x in 0..48 {
+            let cov = grid_coverage(x, y, center.map(f64::from), 0.6, 16);
+            let rim = light_silhouette::pixel(&with, &raster, x, y, &mut stats);
+            if rim.is_some() {
+                taken.push((y * 48 + x) as usize);
+            } else if cov > 0.05 && cov < 0.95 {
+                hidden += 1;
+            }
+        }
+    }
+    assert!(taken.len() > 20 && hidden > 3, "{} pixels take the variate, {hidden} are hidden", taken.len());
+
+    // Same expectation: 4x4 tiles, chi-square of the differences by their variances (Sobol's
+    // is pessimistic, so the statistic runs low; a wrong offset on the outline, tens of the
+    // tile's standard deviations, would not).
+    let (mut chi2, mut dof) = (0.0, 0);
+    for ty in 0..9 {
+        for tx in 0..12 {
+            let (mut d, mut v) = (0.0, 0.0);
+            for y in ty * 4..ty * 4 + 4 {
+                for x in tx * 4..tx * 4 + 4 {
+                    let i = y * 48 + x;
+                    d += f64::from(fa.mean(i).x - fb.mean(i).x);
+                    v += f64::from(fa.variance_of_mean(i).x + fb.variance_of_mean(i).x);
+                }
+            }
+            if v > 0.0 {
+                chi2 += d * d / v;
+                dof += 1;
+            }
+        }
+    }
+    let p = gamma_q(f64::from(dof) / 2.0, chi2 / 2.0);
+    assert!(p > 1e-4, "tiles differ: chi2 {chi2} over {dof} tiles, p = {p}");
+
+    // Where taken, the noise falls by far more than ten times (the same samples without it).
+    let (fc, _) = render(&without, 256, SamplerKind::Sobol, 2);
+    let var = |f: &penumbra_core::Film| taken.iter().map(|&i| f64::from(f.variance_of_mean(i).x)).sum::<f64>();
+    let (va, vc) = (var(&fa), var(&fc));
+    assert!(va * 20.0 < vc, "variance on the outline {va} with the variate, {vc} without");
+}
+
+#[test]
+fn lenses_lights_behind_and_an_eye_inside_a_light_take_no_part() {
+    let lens = light_scene([0.5, 0.0, -6.0], 0.9, "aperture_radius = 0.1\nfocus_distance = 6", "");
+    assert!(lens.silhouettes.is_empty(), "a lens blurs the outline: lens_light's part");
+    assert!(light_scene([0.0, 0.0, 6.0], 0.9, "", "").silhouettes.is_empty(), "behind the eye");
+    assert!(light_scene([0.0, 0.0, -0.5], 0.9, "", "").silhouettes.is_empty(), "eye inside");
+    // Beside the eye, its cone reaching behind it: the plane cuts no ellipse.
+    assert!(light_scene([3.0, 0.0, -0.2], 0.9, "", "").silhouettes.is_empty(), "beside");
+    assert_eq!(light_scene([0.5, 0.0, -6.0], 0.9, "", "").silhouettes.len(), 1);
+}
