@@ -77,26 +77,31 @@ pub fn candidates(camera: &Camera, lights: &[Light]) -> Vec<Silhouette> {
 
 /// The ellipse of light `l`, if its cone lies wholly in front of the eye.
 fn silhouette(camera: &Camera, light: u32, l: &SphereLight) -> Option<Silhouette> {
-    let v = (l.center - camera.position).as_dvec3();
+    let v = l.center.as_dvec3() - camera.position.as_dvec3();
     let (r, dist2) = (f64::from(l.radius), v.length_squared());
     if dist2 <= r * r * (1.0 + 1e-6) {
         return None;
     }
     let cos2 = 1.0 - r * r / dist2;
-    let axis = |a: Vec3A| a.as_dvec3().dot(v) / dist2.sqrt();
-    let (cx, cy, cz) = (axis(camera.right), axis(camera.up), axis(camera.forward));
+    // Camera rays go along p = F + u·R + v·U with the camera's f32 vectors, which are unit and
+    // orthogonal only to f32 precision: their Gram matrix G stands in for the identity, or
+    // the ellipse would be off by that much relative to its small half-angle (1e-4 of it at
+    // a light of 2°, a bias of 0.1 % of the light's radiance on the outline).
+    let basis = [camera.right, camera.up, camera.forward].map(Vec3A::as_dvec3);
+    let g = |i: usize, j: usize| basis[i].dot(basis[j]);
+    let [cx, cy, cz] = basis.map(|b| b.dot(v) / dist2.sqrt());
     // The cone is in front when its axis is within 90° − α of the view axis; a margin keeps
     // the ellipse well-conditioned (a nearly parabolic one reaches far beyond any image).
     if cz <= 0.0 || cx * cx + cy * cy >= cos2 * (1.0 - 1e-6) {
         return None;
     }
-    // Q(u, v) = pᵀ(ĉĉᵀ − cos²·I)p with p = (u, v, 1) is ≥ 0 on the ellipse.
-    let (a, b, c) = (cx * cx - cos2, cx * cy, cy * cy - cos2);
-    let (d, e, f) = (cx * cz, cy * cz, cz * cz - cos2);
+    // Q(u, v) = qᵀ(ĉĉᵀ − cos²·G)q with q = (u, v, 1) is ≥ 0 where the ray meets the sphere.
+    let (a, b, c) = (cx * cx - cos2 * g(0, 0), cx * cy - cos2 * g(0, 1), cy * cy - cos2 * g(1, 1));
+    let (d, e, f) = (cx * cz - cos2 * g(0, 2), cy * cz - cos2 * g(1, 2), cz * cz - cos2 * g(2, 2));
     let det = a * c - b * b;
     let center = DVec2::new((b * e - c * d) / det, (b * d - a * e) / det);
     let k = d * center.x + e * center.y + f;
-    if !(det > 0.0 && k > 0.0) {
+    if !(det > 0.0 && a < 0.0 && k > 0.0) {
         return None;
     }
     // wᵀNw ≤ 1 with N = −S/k, S = [[a, b], [b, c]]; N = LLᵀ (Cholesky), z = Lᵀw.

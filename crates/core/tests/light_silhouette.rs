@@ -10,9 +10,14 @@ use common::{gamma_q, render, scene};
 use penumbra_core::SamplerKind;
 use penumbra_core::light_silhouette;
 
-/// A 48x36 image from the origin down −z (vfov 30°) of a light of radius `r` and radiance 50
-/// at `center`; `extra` adds objects, `camera` camera keys.
+/// A 48x36 image of a light of radius `r` and radiance 50 at `center`; `extra` adds objects,
+/// `camera` camera keys (without a position: from the origin down −z, vfov 30°).
 fn light_scene(center: [f32; 3], r: f32, camera: &str, extra: &str) -> penumbra_core::Scene {
+    let camera = if camera.contains("position") {
+        camera.to_string()
+    } else {
+        format!("position = [0, 0, 0]\nlook_at = [0, 0, -1]\nvfov_deg = 30\n{camera}")
+    };
     let [x, y, z] = center;
     scene(&format!(
         r#"
@@ -20,9 +25,6 @@ fn light_scene(center: [f32; 3], r: f32, camera: &str, extra: &str) -> penumbra_
         width = 48
         height = 36
         [camera]
-        position = [0, 0, 0]
-        look_at = [0, 0, -1]
-        vfov_deg = 30
         {camera}
         [materials.grey]
         diffuse = [0.6, 0.6, 0.6]
@@ -36,54 +38,56 @@ fn light_scene(center: [f32; 3], r: f32, camera: &str, extra: &str) -> penumbra_
     ))
 }
 
-/// The fraction of pixel (x, y) of a 48x36 image (vfov 30°, eye at the origin looking down
-/// −z) whose rays meet the sphere (`center`, `r`), from an n × n grid of ray directions.
-fn grid_coverage(x: u32, y: u32, center: [f64; 3], r: f64, n: u32) -> f64 {
-    let (w, h) = (48.0, 36.0);
-    let t = (15.0f64).to_radians().tan();
-    let c = center;
-    let mut hits = 0;
+/// The fraction of pixel (x, y) whose camera rays meet the sphere (`center`, `r`), from an
+/// n × n grid of the scene's own pinhole directions.
+fn grid_coverage(sc: &penumbra_core::Scene, x: u32, y: u32, center: [f32; 3], r: f32, n: u32) -> f64 {
+    let cam = &sc.camera;
+    let v = (glam::Vec3A::from(center).as_dvec3() - cam.position.as_dvec3()).to_array();
+    let (vv, rr) = (v.iter().map(|c| c * c).sum::<f64>(), f64::from(r) * f64::from(r));
+    let mut hits = 0u64;
     for i in 0..n {
         for j in 0..n {
-            let px = f64::from(x) + (f64::from(i) + 0.5) / f64::from(n);
-            let py = f64::from(y) + (f64::from(j) + 0.5) / f64::from(n);
-            let d = [(2.0 * px / w - 1.0) * t * w / h, (1.0 - 2.0 * py / h) * t, -1.0];
-            let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            let dc = d[0] * c[0] + d[1] * c[1] + d[2] * c[2];
-            let cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
-            hits += u32::from(dc > 0.0 && dc * dc >= dd * (cc - r * r));
+            let px = x as f32 + (i as f32 + 0.5) / n as f32;
+            let py = y as f32 + (j as f32 + 0.5) / n as f32;
+            let d = cam.pinhole_dir(px, py, 48, 36).normalize().as_dvec3().to_array();
+            let dd: f64 = d.iter().map(|c| c * c).sum();
+            let dv: f64 = d.iter().zip(&v).map(|(a, b)| a * b).sum();
+            hits += u64::from(dv > 0.0 && dv * dv >= dd * (vv - rr));
         }
     }
-    f64::from(hits) / f64::from(n * n)
+    hits as f64 / f64::from(n * n)
 }
 
 #[test]
 fn a_light_on_black_is_exact_at_one_sample_and_covers_each_pixel_as_rays_do() {
-    // Nothing but the light, partly cut by the right edge of the image.
-    let center = [1.55f32, 0.3, -6.0];
-    let sc = light_scene(center, 0.9, "", "");
-    assert_eq!(sc.silhouettes.len(), 1);
-    let (one, _) = render(&sc, 1, SamplerKind::Sobol, 2);
-    let (many, _) = render(&sc, 64, SamplerKind::Sobol, 1);
-    let c64 = center.map(f64::from);
-    let mut outline = 0;
-    for y in 0..36 {
-        for x in 0..48 {
-            let i = (y * 48 + x) as usize;
-            let (a, b) = (f64::from(one.mean(i).x), f64::from(many.mean(i).x));
-            // Every sample of a pixel is ∫c: one sample is as good as 64.
-            assert!((a - b).abs() <= 1e-4 * (1.0 + b), "pixel ({x}, {y}): {a} at 1 spp, {b} at 64");
-            if a > 0.0 && a < 50.0 {
-                // A 512 × 512 grid finds the fraction to about ±0.3 %.
-                let grid = 50.0 * grid_coverage(x, y, c64, 0.9, 512);
-                assert!((a - grid).abs() <= 50.0 * 0.005, "pixel ({x}, {y}): {a}, a grid of rays {grid}");
-                outline += 1;
-            } else {
-                assert_eq!(a, 50.0 * grid_coverage(x, y, c64, 0.9, 8), "pixel ({x}, {y})");
+    // Nothing but the light: partly cut by the right edge of the image; and a small, distant
+    // one through a tilted, narrow view (1.5°), where an ellipse computed as if the camera's
+    // f32 vectors were exactly orthonormal would be off by about a per cent.
+    let tilted = "position = [0.2, 0.1, 0]\nlook_at = [0.21, 0.106, -1]\nup = [0.3, 1, 0.2]\nvfov_deg = 1.5";
+    for (center, r, camera) in [([1.55f32, 0.3, -6.0], 0.9, ""), ([0.6, 0.345, -40.0], 0.1, tilted)] {
+        let sc = light_scene(center, r, camera, "");
+        assert_eq!(sc.silhouettes.len(), 1);
+        let (one, _) = render(&sc, 1, SamplerKind::Sobol, 2);
+        let (many, _) = render(&sc, 64, SamplerKind::Sobol, 1);
+        let mut outline = 0;
+        for y in 0..36 {
+            for x in 0..48 {
+                let i = (y * 48 + x) as usize;
+                let (a, b) = (f64::from(one.mean(i).x), f64::from(many.mean(i).x));
+                // Every sample of a pixel is ∫c: one sample is as good as 64.
+                assert!((a - b).abs() <= 1e-4 * (1.0 + b), "pixel ({x}, {y}): {a} at 1 spp, {b} at 64");
+                if a > 0.0 && a < 50.0 {
+                    // A 1024 × 1024 grid of rays finds the fraction to about ±0.1 %.
+                    let grid = 50.0 * grid_coverage(&sc, x, y, center, r, 1024);
+                    assert!((a - grid).abs() <= 50.0 * 2e-3, "{camera}: pixel ({x}, {y}): {a}, a grid of rays {grid}");
+                    outline += 1;
+                } else {
+                    assert_eq!(a, 50.0 * grid_coverage(&sc, x, y, center, r, 8), "pixel ({x}, {y})");
+                }
             }
         }
+        assert!(outline > 20, "{camera}: only {outline} pixels on the outline");
     }
-    assert!(outline > 40, "only {outline} pixels on the outline");
 }
 
 #[test]
@@ -118,7 +122,7 @@ fn with_occluders_the_image_is_unbiased_and_the_outline_loses_its_noise() {
     let (mut taken, mut hidden) = (Vec::new(), 0);
     for y in 0..36 {
         for x in 0..48 {
-            let cov = grid_coverage(x, y, center.map(f64::from), 0.6, 16);
+            let cov = grid_coverage(&with, x, y, center, 0.6, 16);
             let rim = light_silhouette::pixel(&with, &raster, x, y, &mut stats);
             if rim.is_some() {
                 taken.push((y * 48 + x) as usize);
