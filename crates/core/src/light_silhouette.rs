@@ -130,7 +130,7 @@ pub struct PixelRim {
     /// Σ radiance × covered fraction of the pixel.
     offset: Vec3A,
     /// Indices into the scene's silhouettes.
-    lights: [u8; MAX_PER_PIXEL],
+    lights: [u16; MAX_PER_PIXEL],
     /// How many of `lights` are used.
     n: u8,
 }
@@ -147,7 +147,7 @@ pub fn pixel(scene: &Scene, raster: &Raster, x: u32, y: u32, stats: &mut Stats) 
     let (x1, y1) = raster.image_plane(f64::from(x) + 1.0, f64::from(y) + 1.0);
     let (lo, hi) = (DVec2::new(x0.min(x1), y0.min(y1)), DVec2::new(x0.max(x1), y0.max(y1)));
     let mut rim = PixelRim { offset: Vec3A::ZERO, lights: [0; MAX_PER_PIXEL], n: 0 };
-    for (i, s) in silhouettes.iter().enumerate().take(usize::from(u8::MAX)) {
+    for (i, s) in silhouettes.iter().enumerate().take(usize::from(u16::MAX)) {
         if (rim.n as usize) == MAX_PER_PIXEL {
             break;
         }
@@ -165,7 +165,7 @@ pub fn pixel(scene: &Scene, raster: &Raster, x: u32, y: u32, stats: &mut Stats) 
         let f = coverage(&corners);
         if f > 0.0 && s.outline_seen(scene, &corners, stats) {
             rim.offset += s.radiance * f as f32;
-            rim.lights[rim.n as usize] = i as u8;
+            rim.lights[rim.n as usize] = i as u16;
             rim.n += 1;
         }
     }

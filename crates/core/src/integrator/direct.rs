@@ -10,7 +10,7 @@ use crate::bsdf::Bsdf;
 use crate::bsdf::diffuse::cosine_direction;
 use crate::interaction::Ray;
 use crate::interaction::{Interaction, SHADOW_EPSILON};
-use crate::light::{Light, LightFrom, LightSample};
+use crate::light::{Light, LightFrom, LightSample, LightSelection, PICKS_PER_SPLIT, Pick};
 use crate::material::Material;
 use glam::{BVec4A, Vec2, Vec3A, Vec4};
 use std::f32::consts::FRAC_1_PI;
@@ -73,39 +73,19 @@ impl Tracer<'_> {
         // Splitting: the first diffuse vertex of a camera path takes `light_split` samples of
         // each area light; later vertices take one.
         let k = std::mem::replace(&mut self.light_split, 1);
-        for (li, light) in self.scene.lights.iter().enumerate() {
-            let Some(from) = light.seen_from(light.sample_origin(s.p, origin)) else { continue };
-            if light.is_delta() {
-                sum += self.light_contribution(s, origin, li, from.sample(Vec2::ZERO));
-                continue;
+        let scene = self.scene;
+        match &scene.light_selection {
+            Some(selection) => {
+                for &li in &selection.always {
+                    sum += self.light_samples(s, origin, li as usize, k);
+                }
+                sum += self.chosen_lights(s, origin, selection, k * PICKS_PER_SPLIT);
             }
-            self.stats.cone_samples += u64::from(k);
-            // Points first, then (from three on, four lanes wide) directions and shadow rays:
-            // loops without data-dependent branches overlap in the CPU. For two, half-empty
-            // lanes would cost more than they save.
-            let mut part = Vec3A::ZERO;
-            let mut us = [Vec2::ZERO; 4];
-            for first in (0..k).step_by(4) {
-                let n = (k - first).min(4) as usize;
-                self.sampler.get_2d_split(first, k, &mut us[..n]);
-                // Inside a sphere, one by one: each point is checked against the enclosing
-                // sphere before its shadow ray is traced.
-                let four = if k > 2 && s.inside == NO_PRIM {
-                    self.light_contributions4(s, origin, li, &from, &us, n)
-                } else {
-                    None
-                };
-                match four {
-                    Some(c) => part += c,
-                    None => {
-                        for &u in &us[..n] {
-                            part += self.light_contribution(s, origin, li, from.sample(u));
-                        }
-                    }
+            None => {
+                for li in 0..scene.lights.len() {
+                    sum += self.light_samples(s, origin, li, k);
                 }
             }
-            self.sampler.skip_dimension();
-            sum += if k == 1 { part } else { part / k as f32 };
         }
         if environment {
             // Cosine-weighted direction: L·(cos/π)/(cos/π) = L.
@@ -118,6 +98,80 @@ impl Tracer<'_> {
             }
         }
         sum
+    }
+
+    /// Light `li`'s part of [`Tracer::direct_diffuse`] at `s`: the mean of `k` samples (one for
+    /// a delta light).
+    #[inline]
+    fn light_samples(&mut self, s: &Interaction, origin: Vec3A, li: usize, k: u32) -> Vec3A {
+        let scene = self.scene;
+        let light = &scene.lights[li];
+        let Some(from) = light.seen_from(light.sample_origin(s.p, origin)) else { return Vec3A::ZERO };
+        if light.is_delta() {
+            return self.light_contribution(s, origin, li, from.sample(Vec2::ZERO));
+        }
+        self.stats.cone_samples += u64::from(k);
+        // Points first, then (from three on, four lanes wide) directions and shadow rays:
+        // loops without data-dependent branches overlap in the CPU. For two, half-empty
+        // lanes would cost more than they save.
+        let mut part = Vec3A::ZERO;
+        let mut us = [Vec2::ZERO; 4];
+        for first in (0..k).step_by(4) {
+            let n = (k - first).min(4) as usize;
+            self.sampler.get_2d_split(first, k, &mut us[..n]);
+            // Inside a sphere, one by one: each point is checked against the enclosing
+            // sphere before its shadow ray is traced.
+            let four = if k > 2 && s.inside == NO_PRIM {
+                self.light_contributions4(s, origin, li, &from, &us, n)
+            } else {
+                None
+            };
+            match four {
+                Some(c) => part += c,
+                None => {
+                    for &u in &us[..n] {
+                        part += self.light_contribution(s, origin, li, from.sample(u));
+                    }
+                }
+            }
+        }
+        self.sampler.skip_dimension();
+        if k == 1 { part } else { part / k as f32 }
+    }
+
+    /// `n` samples of lights chosen among many ([`LightSelection`]): each point's x picks the
+    /// light (and, remapped within the choice, stays uniform for the point on it); the mean of
+    /// contribution / probability.
+    fn chosen_lights(&mut self, s: &Interaction, origin: Vec3A, selection: &LightSelection, n: u32) -> Vec3A {
+        let scene = self.scene;
+        let mut part = Vec3A::ZERO;
+        let (mut us, mut xs, mut picks) = ([Vec2::ZERO; 16], [0.0f32; 16], [Pick { light: 0, prob: 0.0, u: 0.0 }; 16]);
+        for first in (0..n).step_by(16) {
+            let m = (n - first).min(16) as usize;
+            for c in (0..m).step_by(4) {
+                let e = (c + 4).min(m);
+                self.sampler.get_2d_split(first + c as u32, n, &mut us[c..e]);
+            }
+            for (x, u) in xs[..m].iter_mut().zip(&us) {
+                *x = u.x;
+            }
+            if !selection.pick(s.p, &xs[..m], &mut picks[..m]) {
+                break;
+            }
+            for (pick, u) in picks[..m].iter().zip(&us) {
+                if pick.prob <= 0.0 {
+                    continue;
+                }
+                let li = pick.light as usize;
+                let light = &scene.lights[li];
+                let Some(from) = light.seen_from(light.sample_origin(s.p, origin)) else { continue };
+                self.stats.cone_samples += u64::from(!light.is_delta());
+                let ls = from.sample(Vec2::new(pick.u, u.y));
+                part += self.light_contribution(s, origin, li, ls) / pick.prob;
+            }
+        }
+        self.sampler.skip_dimension();
+        part / n as f32
     }
 
     /// The sum of [`Tracer::light_contribution`] over the first `n` (1..=4) points `us` of

@@ -6,6 +6,7 @@ mod directional;
 mod environment;
 mod mesh;
 mod point;
+mod selection;
 mod sphere;
 mod spot;
 
@@ -13,6 +14,7 @@ pub use directional::DirectionalLight;
 pub use environment::{EnvironmentFrom, EnvironmentLight};
 pub use mesh::{EmitTriangle, MeshFrom, MeshLight};
 pub use point::PointLight;
+pub use selection::{LightSelection, MANY_LIGHTS, PICKS_PER_SPLIT, Pick};
 pub use sphere::{SphereFrom, SphereLight};
 pub use spot::SpotLight;
 

@@ -13,6 +13,7 @@ use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
 use crate::fsio::{MAX_SCENE_BYTES, read_text_bounded};
 use crate::interaction::Ray;
+use crate::light::LightSelection;
 use crate::light::{
     DirectionalLight, EmitTriangle, EnvironmentLight, Light, MeshLight, PointLight, SphereLight, SpotLight,
 };
@@ -108,6 +109,9 @@ pub struct Scene {
     /// The sphere lights whose outlines a pinhole sees, as ellipses on the image plane: pixels
     /// they cross subtract them as a control variate ([`crate::light_silhouette`]).
     pub silhouettes: Vec<Silhouette>,
+    /// With more than [`crate::light::MANY_LIGHTS`] lights, what diffuse hits choose among
+    /// them by (`None`: every light is sampled).
+    pub light_selection: Option<LightSelection>,
     /// Files read besides the scene and its mesh files (MTL, textures, glTF buffers,
     /// environment maps): their contents are part of the scene's hash too.
     pub dependencies: Vec<PathBuf>,
@@ -613,6 +617,7 @@ impl Scene {
         };
         let lens_lights = crate::lens_light::candidates(&camera, &lights);
         let silhouettes = crate::light_silhouette::candidates(&camera, &lights);
+        let light_selection = LightSelection::new(&lights);
         Ok(Self {
             desc,
             path: path.to_path_buf(),
@@ -630,6 +635,7 @@ impl Scene {
             environment,
             lens_lights,
             silhouettes,
+            light_selection,
             dependencies,
         })
     }
