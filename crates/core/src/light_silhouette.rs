@@ -52,6 +52,8 @@ pub struct Silhouette {
     map: [f64; 3],
     /// Half extents of the ellipse along u and v.
     half: DVec2,
+    /// The largest half extent along v of the scene's silhouettes (see [`candidates`]).
+    reach: f64,
 }
 
 /// Most outlines one pixel subtracts (pixels crossed by more count the first ones only, which
@@ -64,7 +66,7 @@ pub fn candidates(camera: &Camera, lights: &[Light]) -> Vec<Silhouette> {
     if camera.has_lens() {
         return Vec::new();
     }
-    lights
+    let mut list: Vec<Silhouette> = lights
         .iter()
         .enumerate()
         .filter_map(|(i, l)| match l {
@@ -72,7 +74,13 @@ pub fn candidates(camera: &Camera, lights: &[Light]) -> Vec<Silhouette> {
             _ => None,
         })
         .filter(|s| in_view(camera, s))
-        .collect()
+        .collect();
+    // In order of the ellipses' centres along v, each knowing the largest half extent along
+    // v of all, so that a pixel finds those that can reach it by two binary searches.
+    list.sort_by(|a, b| a.center.y.total_cmp(&b.center.y));
+    let reach = list.iter().map(|s| s.half.y).fold(0.0, f64::max);
+    list.iter_mut().for_each(|s| s.reach = reach);
+    list
 }
 
 /// The ellipse of light `l`, if its cone lies wholly in front of the eye.
@@ -111,7 +119,8 @@ fn silhouette(camera: &Camera, light: u32, l: &SphereLight) -> Option<Silhouette
     let l22 = (nc - l21 * l21).sqrt();
     let ndet = na * nc - nb * nb;
     let half = DVec2::new((nc / ndet).sqrt(), (na / ndet).sqrt());
-    let s = Silhouette { light, radiance: l.radiance, to_center: v, cos2, center, map: [l11, l21, l22], half };
+    let s =
+        Silhouette { light, radiance: l.radiance, to_center: v, cos2, center, map: [l11, l21, l22], half, reach: 0.0 };
     s.map.iter().chain([half.x, half.y, center.x, center.y].iter()).all(|x| x.is_finite()).then_some(s)
 }
 
@@ -147,7 +156,10 @@ pub fn pixel(scene: &Scene, raster: &Raster, x: u32, y: u32, stats: &mut Stats) 
     let (x1, y1) = raster.image_plane(f64::from(x) + 1.0, f64::from(y) + 1.0);
     let (lo, hi) = (DVec2::new(x0.min(x1), y0.min(y1)), DVec2::new(x0.max(x1), y0.max(y1)));
     let mut rim = PixelRim { offset: Vec3A::ZERO, lights: [0; MAX_PER_PIXEL], n: 0 };
-    for (i, s) in silhouettes.iter().enumerate().take(usize::from(u16::MAX)) {
+    let reach = silhouettes[0].reach;
+    let first = silhouettes.partition_point(|s| s.center.y < lo.y - reach);
+    let end = silhouettes.partition_point(|s| s.center.y <= hi.y + reach).min(usize::from(u16::MAX));
+    for (i, s) in silhouettes.iter().enumerate().take(end).skip(first) {
         if (rim.n as usize) == MAX_PER_PIXEL {
             break;
         }
