@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{gamma_q, render, scene};
+use common::{render, scene, tile_chi_square};
 use penumbra_core::SamplerKind;
 use penumbra_core::light_silhouette;
 
@@ -136,24 +136,7 @@ fn with_occluders_the_image_is_unbiased_and_the_outline_loses_its_noise() {
     // Same expectation: 4x4 tiles, chi-square of the differences by their variances (Sobol's
     // is pessimistic, so the statistic runs low; a wrong offset on the outline, tens of the
     // tile's standard deviations, would not).
-    let (mut chi2, mut dof) = (0.0, 0);
-    for ty in 0..9 {
-        for tx in 0..12 {
-            let (mut d, mut v) = (0.0, 0.0);
-            for y in ty * 4..ty * 4 + 4 {
-                for x in tx * 4..tx * 4 + 4 {
-                    let i = y * 48 + x;
-                    d += f64::from(fa.mean(i).x - fb.mean(i).x);
-                    v += f64::from(fa.variance_of_mean(i).x + fb.variance_of_mean(i).x);
-                }
-            }
-            if v > 0.0 {
-                chi2 += d * d / v;
-                dof += 1;
-            }
-        }
-    }
-    let p = gamma_q(f64::from(dof) / 2.0, chi2 / 2.0);
+    let (chi2, dof, p) = tile_chi_square(&fa, &fb, 48, 0);
     assert!(p > 1e-4, "tiles differ: chi2 {chi2} over {dof} tiles, p = {p}");
 
     // Where taken, the noise falls by far more than ten times (the same samples without it).

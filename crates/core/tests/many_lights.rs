@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{gamma_q, scene};
+use common::{scene, tile_chi_square};
 use penumbra_core::{RenderSettings, SamplerKind, render_range};
 
 /// A floor and a sphere under 30 lights (sphere lights of several sizes and point lights).
@@ -56,24 +56,7 @@ fn choosing_among_many_lights_keeps_the_image_of_sampling_them_all() {
         let s = RenderSettings { sampler: SamplerKind::Independent, ..RenderSettings::from_scene(&chosen) };
         let (fa, sa) = render_range(&chosen, &RenderSettings { seed: 1, ..s }, 0..512, 2, None);
         let (fb, sb) = render_range(&all, &RenderSettings { seed: 2, ..s }, 0..128, 2, None);
-        let (mut chi2, mut dof) = (0.0, 0);
-        for ty in 0..6 {
-            for tx in 0..8 {
-                let (mut d, mut v) = (0.0, 0.0);
-                for y in ty * 4..ty * 4 + 4 {
-                    for x in tx * 4..tx * 4 + 4 {
-                        let i = y * 32 + x;
-                        d += f64::from(fa.mean(i).y - fb.mean(i).y);
-                        v += f64::from(fa.variance_of_mean(i).y + fb.variance_of_mean(i).y);
-                    }
-                }
-                if v > 0.0 {
-                    chi2 += d * d / v;
-                    dof += 1;
-                }
-            }
-        }
-        let p = gamma_q(f64::from(dof) / 2.0, chi2 / 2.0);
+        let (chi2, dof, p) = tile_chi_square(&fa, &fb, 32, 1);
         assert!(p > 1e-4 && dof > 40, "{integrator}: chi2 {chi2} over {dof} tiles, p = {p}");
         // Per sample, a few shadow rays instead of one per light.
         let per = |st: &penumbra_core::Stats| st.shadow_rays as f64 / st.samples as f64;

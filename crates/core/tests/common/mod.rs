@@ -203,3 +203,28 @@ pub fn render(
     s.sampler = sampler;
     penumbra_core::render_range(scene, &s, 0..spp, threads, None)
 }
+
+/// Whether two films of `width` pixels a row have the same expectation: the chi-square of
+/// their differences over 4x4 tiles (channel `c`), each by the sum of both films' variances
+/// of the mean; returns (chi-square, tiles with a variance, p-value).
+pub fn tile_chi_square(a: &penumbra_core::Film, b: &penumbra_core::Film, width: usize, c: usize) -> (f64, u32, f64) {
+    let height = a.len() / width;
+    let (mut chi2, mut dof) = (0.0, 0);
+    for ty in 0..height / 4 {
+        for tx in 0..width / 4 {
+            let (mut d, mut v) = (0.0, 0.0);
+            for y in ty * 4..ty * 4 + 4 {
+                for x in tx * 4..tx * 4 + 4 {
+                    let i = y * width + x;
+                    d += f64::from(a.mean(i)[c] - b.mean(i)[c]);
+                    v += f64::from(a.variance_of_mean(i)[c] + b.variance_of_mean(i)[c]);
+                }
+            }
+            if v > 0.0 {
+                chi2 += d * d / v;
+                dof += 1;
+            }
+        }
+    }
+    (chi2, dof, gamma_q(f64::from(dof) / 2.0, chi2 / 2.0))
+}
