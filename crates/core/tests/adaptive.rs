@@ -13,7 +13,7 @@ use penumbra_core::adaptive::{
 };
 use penumbra_core::partial::{MergeError, Merger, Partial, PartialHeader, SampleSet};
 use penumbra_core::render::render_sample;
-use penumbra_core::sampling::{PixelSampler, SamplerKind};
+use penumbra_core::sampling::PixelSampler;
 use penumbra_core::{Film, RenderSettings, Scene, Stats, render_range};
 use std::time::Instant;
 
