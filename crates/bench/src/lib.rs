@@ -849,7 +849,7 @@ fn peers(a: &BenchArgs, kit: &Path) -> Result<()> {
         let path_traced = s.integrator == penumbra_core::IntegratorKind::Path;
         let noises = if path_traced && !a.peers_noise_path.is_empty() { &a.peers_noise_path } else { &a.peers_noise };
         for &noise in noises {
-            if !penumbra_core::integrator::pass::PassPlan::new(&scene, &s).is_empty() {
+            if penumbra_core::integrator::pass::PassPlan::new(&scene, &s).fixes_counts() {
                 println!("{name}: no adaptive rows: the {} integrator renders uniform passes", s.integrator.name());
                 break;
             }

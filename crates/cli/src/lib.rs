@@ -310,7 +310,7 @@ fn render_adaptively(
     // --spp is the cap; without it, effectively unbounded.
     let max = a.spp.unwrap_or(1 << 20);
     let target = a.noise.unwrap_or(0.0);
-    if !PassPlan::new(scene, s).is_empty() {
+    if PassPlan::new(scene, s).fixes_counts() {
         if a.time_limit.is_some() || a.resume.is_some() || a.tiles.is_some() || a.partial.is_some() {
             bail!(
                 "--time-limit, --resume, --tiles and --partial need per-pixel sample counts, which the {} integrator's photon maps do not allow here",

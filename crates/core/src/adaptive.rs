@@ -34,8 +34,9 @@ pub use crate::film::tile_count;
 pub use crate::rounds::{AdaptiveTarget, DEFAULT_MIN_SPP, Stop};
 
 use crate::film::Film;
+use crate::integrator::pass::{PassData, PassPlan};
 use crate::partial::{AdaptiveHeader, AdaptivePixels, Partial, PartialHeader, SampleSet};
-use crate::render::{BLOCK, Block, blocks, render_blocks, render_pixel_batched, render_sample};
+use crate::render::{BLOCK, Block, blocks, render_blocks, render_pixel};
 use crate::rounds::{half_d2, next_round};
 use crate::sampling::PixelSampler;
 use crate::scene::Scene;
@@ -330,12 +331,20 @@ pub fn render_round(
     threads: usize,
 ) -> (RoundPart, Stats) {
     let have = &state.film.count;
+    // The indices some pixel of these tiles takes, whose light paths (if any) the round traces.
+    let (mut lo, mut hi) = (u32::MAX, 0);
+    for b in blocks(s.width, s.height).into_iter().filter(|&b| tiles.contains(tile_index(b, s.width))) {
+        for p in b.pixels(s.width).filter(|&p| have[p] < want[p]) {
+            (lo, hi) = (lo.min(have[p]), hi.max(want[p]));
+        }
+    }
+    let work = PassPlan::new(scene, s).begin_round(lo.min(hi)..hi);
     let (film, stats) = render_blocks(
         s,
         threads,
-        |_| (),
-        |(), b, stats| {
-            tiles.contains(tile_index(b, s.width)).then(|| render_block_round(scene, s, b, have, want, stats))
+        |stats| work.resolve(scene, stats),
+        |pass, b, stats| {
+            tiles.contains(tile_index(b, s.width)).then(|| render_block_round(scene, s, b, have, want, pass, stats))
         },
     );
     let mut d2 = vec![0f64; film.len()];
@@ -359,6 +368,7 @@ fn render_block_round(
     b: Block,
     have: &[u32],
     want: &[u32],
+    pass: &PassData<'_>,
     stats: &mut Stats,
 ) -> Film {
     let mut film = Film::new(b.w, b.h);
@@ -370,16 +380,7 @@ fn render_block_round(
             let pixel = (y * s.width + x) as usize;
             let i = (by * b.w + bx) as usize;
             let range = have[pixel]..want[pixel];
-            if sampler.resumable() {
-                render_pixel_batched(scene, s, &raster, &mut sampler, (x, y), range, stats, |_, vs| {
-                    film.add_all(i, vs)
-                });
-            } else {
-                for index in range {
-                    sampler.start(pixel as u32, index);
-                    film.add(i, render_sample(scene, s, &mut sampler, x, y, stats));
-                }
-            }
+            render_pixel(scene, s, &raster, &mut sampler, (x, y), range, pass, stats, |vs| film.add_all(i, vs));
         }
     }
     film

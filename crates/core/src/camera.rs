@@ -150,4 +150,10 @@ impl Raster {
     pub fn image_plane(&self, px: f64, py: f64) -> (f64, f64) {
         (px * f64::from(self.sx) + f64::from(self.ox), py * f64::from(self.sy) + f64::from(self.oy))
     }
+
+    /// Raster coordinates of image-plane point `(u, v)` (the inverse of the map).
+    #[must_use]
+    pub fn to_raster(&self, u: f32, v: f32) -> (f32, f32) {
+        ((u - self.ox) / self.sx, (v - self.oy) / self.sy)
+    }
 }

@@ -42,8 +42,10 @@ use std::ops::Range;
 
 /// Version of the partial file format written by this build. 2: light splitting, specular
 /// sampling and 4D lens points changed which samples an index means, so version-1 files
-/// (their header lacks `light_samples`, `specular_sampling`) are refused, not mixed in.
-pub const FORMAT_VERSION: u32 = 2;
+/// (their header lacks `light_samples`, `specular_sampling`) are refused, not mixed in. 3: the
+/// path tracer's light paths (`integrator::light_tracer`) changed what a sample of a caustic
+/// scene holds, so version-2 partials of the same header are refused too.
+pub const FORMAT_VERSION: u32 = 3;
 
 const CHANNEL_COLOURS: [&str; 3] = ["r", "g", "b"];
 

@@ -52,7 +52,7 @@ pub fn render_sample_with(
     let raster = scene.camera.raster(s.width, s.height);
     let rim = light_silhouette::pixel(scene, &raster, x, y, stats);
     let cs = camera_sample(scene, &raster, sampler, x, y, stats);
-    trace_camera_ray(scene, s, sampler, &cs, rim.as_ref(), data, stats)
+    trace_camera_ray(scene, s, sampler, &cs, rim.as_ref(), data, stats) + data.splat(y * s.width + x)
 }
 
 /// A camera sample: its ray, and where the scene samples its lights' views through the lens
@@ -105,7 +105,8 @@ fn camera_sample(
 
 /// Radiance along a camera ray (the sampler continues after the camera's dimensions), with
 /// the control variate of the light outlines crossing its pixel (`rim`, see
-/// [`crate::light_silhouette`]).
+/// [`crate::light_silhouette`]); the caller adds what the index's light paths bring to the
+/// pixel ([`IndexData::splat`]).
 #[inline]
 fn trace_camera_ray(
     scene: &Scene,
@@ -196,7 +197,7 @@ fn render_block_from(
     if pass.per_index() {
         // One sample index at a time over the whole block keeps its data in cache (the film's
         // exact sums make the order of samples irrelevant).
-        for (k, index) in range.enumerate() {
+        for index in range {
             for by in 0..block.h {
                 if cancel() {
                     return None;
@@ -207,7 +208,7 @@ fn render_block_from(
                         continue;
                     }
                     sampler.start(y * s.width + x, index);
-                    let v = render_sample_with(scene, s, &mut sampler, x, y, pass.at(k), stats);
+                    let v = render_sample_with(scene, s, &mut sampler, x, y, pass.at(index), stats);
                     film.add((by * block.w + bx) as usize, v);
                 }
             }
@@ -223,16 +224,7 @@ fn render_block_from(
             let (x, y) = (block.x0 + bx, block.y0 + by);
             let i = (by * block.w + bx) as usize;
             let range = span(x, y);
-            if sampler.resumable() {
-                render_pixel_batched(scene, s, &raster, &mut sampler, (x, y), range, stats, |_, vs| {
-                    film.add_all(i, vs);
-                });
-            } else {
-                for index in range {
-                    sampler.start(y * s.width + x, index);
-                    film.add(i, render_sample(scene, s, &mut sampler, x, y, stats));
-                }
-            }
+            render_pixel(scene, s, &raster, &mut sampler, (x, y), range, pass, stats, |vs| film.add_all(i, vs));
         }
     }
     Some(film)
@@ -243,13 +235,15 @@ fn render_block_from(
 /// [`BATCH`] samples are made first, in a loop without data-dependent branches whose
 /// iterations overlap in the CPU, then traced.
 #[inline]
-pub(crate) fn render_pixel_batched(
+#[allow(clippy::too_many_arguments)]
+fn render_pixel_batched(
     scene: &Scene,
     s: &RenderSettings,
     raster: &Raster,
     sampler: &mut PixelSampler,
     (x, y): (u32, u32),
     range: Range<u32>,
+    pass: &PassData<'_>,
     stats: &mut Stats,
     mut sink: impl FnMut(u32, &[Vec3A]),
 ) {
@@ -268,11 +262,37 @@ pub(crate) fn render_pixel_batched(
             dim = sampler.dimension();
         }
         for (k, (ray, v)) in rays[..n as usize].iter().zip(&mut values).enumerate() {
+            let data = pass.at(first + k as u32);
             sampler.start_at(pixel, first + k as u32, dim);
-            *v = trace_camera_ray(scene, s, sampler, ray, rim.as_ref(), IndexData::default(), stats);
+            *v = trace_camera_ray(scene, s, sampler, ray, rim.as_ref(), data, stats) + data.splat(pixel);
         }
         sink(first, &values[..n as usize]);
         first += n;
+    }
+}
+
+/// Samples `range` of pixel `(x, y)` with the data of `pass`, handed to `sink` in runs: batched
+/// ([`render_pixel_batched`]) with a counter-based sampler, one at a time with a stream.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn render_pixel(
+    scene: &Scene,
+    s: &RenderSettings,
+    raster: &Raster,
+    sampler: &mut PixelSampler,
+    (x, y): (u32, u32),
+    range: Range<u32>,
+    pass: &PassData<'_>,
+    stats: &mut Stats,
+    mut sink: impl FnMut(&[Vec3A]),
+) {
+    if sampler.resumable() {
+        render_pixel_batched(scene, s, raster, sampler, (x, y), range, pass, stats, |_, vs| sink(vs));
+    } else {
+        for index in range {
+            sampler.start(y * s.width + x, index);
+            sink(&[render_sample_with(scene, s, sampler, x, y, pass.at(index), stats)]);
+        }
     }
 }
 
@@ -844,7 +864,7 @@ impl Renderer {
     /// with `render --noise`'s defaults: the first rounds give every pixel
     /// [`DEFAULT_MIN_SPP`] samples, the spp target caps every pixel.
     fn rounds(job: &Job) -> Option<Rounds> {
-        let rel_error = job.target.rel_error.filter(|_| job.plan.is_empty())?;
+        let rel_error = job.target.rel_error.filter(|_| !job.plan.fixes_counts())?;
         let max_spp = job.target.spp.unwrap_or(1 << 20);
         let goal = AdaptiveTarget { rel_error, min_spp: DEFAULT_MIN_SPP.min(max_spp), max_spp, deadline: None };
         Some(Rounds::new((job.settings.width * job.settings.height) as usize, &goal))
@@ -1186,11 +1206,17 @@ fn begin_pass(sh: &Shared, job: &Job, a: &mut Accum) -> bool {
             return false;
         }
         let (from, to) = (a.film.count.clone(), r.want.clone());
+        let (lo, hi) = from
+            .iter()
+            .zip(&to)
+            .filter(|(f, t)| f < t)
+            .fold((u32::MAX, 0), |(lo, hi), (&f, &t)| (lo.min(f), hi.max(t)));
         a.pass_blocks = Arc::new(with_work(&from, &to));
         a.pass_span = Span::Pixels(Arc::new(from), Arc::new(to));
         a.open.push(OpenPass { pass, left: a.pass_blocks.len(), waiting: Vec::new() });
         a.pass_range = 0..0;
-        a.pass_work = PassWork::default();
+        // The round's light paths, if any (see `PassPlan::begin_round`).
+        a.pass_work = job.plan.begin_round(lo.min(hi)..hi);
         return true;
     }
     // A new pass brings the pixels of the region (all of them without one) from the fewest

@@ -29,13 +29,17 @@ pub struct Stats {
     pub photon_rays: u64,
     /// Photons emitted (photon integrator).
     pub photons: u64,
+    /// Light paths traced for the path tracer's caustics (`integrator::light_tracer`).
+    pub light_paths: u64,
+    /// Rays those light paths traced, their camera connections included.
+    pub light_path_rays: u64,
 }
 
 impl Stats {
     /// All rays traced.
     #[must_use]
     pub fn rays(&self) -> u64 {
-        self.camera_rays + self.secondary_rays + self.shadow_rays + self.photon_rays
+        self.camera_rays + self.secondary_rays + self.shadow_rays + self.photon_rays + self.light_path_rays
     }
 }
 
@@ -53,5 +57,7 @@ impl AddAssign for Stats {
         self.nonfinite_samples += o.nonfinite_samples;
         self.photon_rays += o.photon_rays;
         self.photons += o.photons;
+        self.light_paths += o.light_paths;
+        self.light_path_rays += o.light_path_rays;
     }
 }

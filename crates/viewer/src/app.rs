@@ -890,7 +890,7 @@ impl ViewerApp {
         self.settings = scaled_settings(&self.scene, &self.render, self.state.resolution_scale);
         self.epoch_target = self.state.target();
         self.adaptive = self.epoch_target.rel_error.is_some()
-            && penumbra_core::integrator::pass::PassPlan::new(&self.scene, &self.settings).is_empty();
+            && !penumbra_core::integrator::pass::PassPlan::new(&self.scene, &self.settings).fixes_counts();
         self.renderer.restart_with(self.scene.clone(), self.settings, self.epoch_target);
         self.shown = None;
         self.summary = None;

@@ -17,7 +17,7 @@
 use super::Tracer;
 use crate::accel::Owner;
 use crate::bsdf::Bsdf;
-use crate::interaction::Interaction;
+use crate::interaction::{Interaction, Ray};
 use crate::math::Frame;
 use crate::sampling::warp::Cone;
 use glam::{Vec2, Vec3A};
@@ -40,7 +40,8 @@ impl Tracer<'_> {
     /// Light reaching the diffuse vertex `s` through delta chains, by [`CAUSTIC_CONNECTIONS`]
     /// directions drawn in `cones` (not empty), per unit of path throughput: `kd` is the
     /// diffuse weight, `p_lobe` the probability that the path's own bounce takes the diffuse
-    /// lobe, `depth` the segment that reached `s`. `LOOKUPS`: the scene's `hit_lookups`.
+    /// lobe, `depth` the segment that reached `s`, `lt_cam` 1 / p_cam(x) where light paths
+    /// share these caustics (else 0, see [`ChainShare`]). `LOOKUPS`: the scene's `hit_lookups`.
     pub(super) fn caustic_connections<const LOOKUPS: bool>(
         &mut self,
         s: &Interaction,
@@ -48,6 +49,7 @@ impl Tracer<'_> {
         p_lobe: f32,
         depth: u32,
         cones: &TargetCones,
+        lt_cam: f32,
     ) -> Vec3A {
         let scene = self.scene;
         let n = CAUSTIC_CONNECTIONS as f32;
@@ -60,7 +62,9 @@ impl Tracer<'_> {
                 continue;
             }
             let p_cone = cones.pdf(wi);
-            let mut beta = kd * (cos * FRAC_1_PI / (p_lobe * cos * FRAC_1_PI + n * p_cone));
+            let den = p_lobe * cos * FRAC_1_PI + n * p_cone;
+            let share = ChainShare { weight: 1.0, den, lt: if lt_cam > 0.0 { wi.dot(s.ng) * lt_cam } else { 0.0 } };
+            let mut beta = kd * (cos * FRAC_1_PI / den);
             let mut ray = s.spawn_above(wi, self.time);
             let mut segment = depth + 1;
             let mut through_delta = false;
@@ -69,7 +73,8 @@ impl Tracer<'_> {
                 let m = match hit.owner {
                     Owner::Light(i) => {
                         if through_delta && ray.d.dot(hit.surface.ng) < 0.0 {
-                            l += beta * scene.lights[i as usize].radiance();
+                            let w = self.chain_weight(&share, i, &ray, hit.surface.t, hit.surface.ng);
+                            l += beta * scene.lights[i as usize].radiance() * w;
                         }
                         break;
                     }
@@ -97,12 +102,49 @@ impl Tracer<'_> {
     }
 }
 
-/// The weight a light reached through delta lobes after the path's own diffuse bounce in
-/// direction `wi` counts with, when that vertex made `connections` connections: the path's
-/// share of the balance heuristic (`p_path`: density of the bounce, lobe choice included).
-#[inline]
-pub(super) fn path_share(p_path: f32, connections: u32, cones: &TargetCones, wi: Vec3A) -> f32 {
-    p_path / (p_path + connections as f32 * cones.pdf(wi))
+/// How a light reached through delta lobes after the path's last diffuse bounce counts: the
+/// share of the bounce's own strategy against the connections made there (`weight`: 1 when
+/// none were made), and at the camera ray's diffuse hit of a sample index with light paths,
+/// what their share needs (see [`super::light_tracer`]): `den`, the density of the path
+/// tracer's strategies in the bounce's direction ω, and `lt` = |cos_x(ω)| / p_cam(x) (0: no
+/// light paths).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct ChainShare {
+    pub weight: f32,
+    pub den: f32,
+    pub lt: f32,
+}
+
+impl ChainShare {
+    /// A light counts in full.
+    pub const FULL: Self = Self { weight: 1.0, den: 1.0, lt: 0.0 };
+
+    /// After a diffuse bounce of density `p_path` (lobe choice included) in direction `wi`
+    /// where `connections` were made in `cones` (if any); `lt_cam`: 1 / p_cam(x) at the camera
+    /// ray's hit of an index with light paths, else 0; `ng`: the hit's geometric normal.
+    #[inline]
+    pub(super) fn after_bounce(p_path: f32, cones: Option<&TargetCones>, wi: Vec3A, ng: Vec3A, lt_cam: f32) -> Self {
+        let lt = if lt_cam > 0.0 { wi.dot(ng).abs() * lt_cam } else { 0.0 };
+        match cones {
+            Some(cones) => {
+                let den = p_path + CAUSTIC_CONNECTIONS as f32 * cones.pdf(wi);
+                Self { weight: p_path / den, den, lt }
+            }
+            None => Self { weight: 1.0, den: p_path, lt },
+        }
+    }
+}
+
+impl Tracer<'_> {
+    /// The weight of light `i`, met by `ray` at distance `t` (normal `ng` there), under `share`.
+    #[inline]
+    pub(super) fn chain_weight(&self, share: &ChainShare, i: u32, ray: &Ray, t: f32, ng: Vec3A) -> f32 {
+        if share.lt > 0.0 {
+            share.weight * self.light_path_share(i, ray.at(t), ng, ray, share.den, share.lt)
+        } else {
+            share.weight
+        }
+    }
 }
 
 /// Whether a connection's chain goes on through this hit, and a light seen after it keeps the

@@ -6,8 +6,9 @@
 //!   light at each diffuse hit (progressive photon mapping, see [`crate::photon`]).
 //!
 //! They share a [`Tracer`] (one camera sample's state: scene, sampler, time, counters) and its
-//! building blocks: light sampling (`direct`), the choice of one lobe per hit (`bounce`) and
-//! the path tracer's caustic connections (`caustic`).
+//! building blocks: light sampling (`direct`), the choice of one lobe per hit (`bounce`), the
+//! path tracer's caustic connections (`caustic`) and its light paths to the camera
+//! (`light_tracer`).
 //! Scattering is asked of [`crate::bsdf::Bsdf`], lights of [`crate::light::Light`]; the
 //! sampler's numbers are drawn here, in a fixed order per sample, and handed to them.
 //!
@@ -19,6 +20,7 @@ mod bounce;
 mod caustic;
 mod direct;
 mod distributed;
+pub mod light_tracer;
 pub mod pass;
 mod path;
 mod photon;
@@ -58,6 +60,9 @@ pub struct Tracer<'a> {
     pub stats: &'a mut Stats,
     sampler: &'a mut PixelSampler,
     photons: Option<&'a PhotonMap>,
+    /// The render's light paths, when this sample index has them ([`light_tracer`]): the path
+    /// tracer's first diffuse hit then shares caustics with them.
+    light_paths: Option<&'a light_tracer::LightPaths>,
     /// Samples per area light at the next diffuse vertex (then 1).
     light_split: u32,
     /// Whether the path tracer makes caustic connections at diffuse hits.
@@ -86,6 +91,7 @@ impl<'a> Tracer<'a> {
             stats,
             sampler,
             photons: None,
+            light_paths: None,
             light_split: 1,
             connect_caustics: false,
             splits: 0,
@@ -98,6 +104,7 @@ impl<'a> Tracer<'a> {
     #[must_use]
     pub fn with_index_data(mut self, data: pass::IndexData<'a>) -> Self {
         self.photons = data.photons;
+        self.light_paths = data.light_paths.map(|(p, _)| p);
         self
     }
 

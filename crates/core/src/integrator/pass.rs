@@ -1,47 +1,76 @@
-//! Work an integrator needs done once per pass of sample indices before their camera samples
-//! are traced: for the photon integrator, the photon map of each index (one map per sample
-//! index, see [`crate::photon`]); nothing for the others. The render loops see only these
-//! types, and the workers that render a pass's blocks are the ones that trace its maps.
+//! Work an integrator needs done once per sample index before that index's camera samples are
+//! traced: for the photon integrator, the photon map of each index (see [`crate::photon`]);
+//! for the path tracer, the light paths of each index that reach the camera
+//! ([`super::light_tracer`]); nothing otherwise. The render loops see only these types, and
+//! the workers that render a pass's blocks are the ones that trace its data.
 
+use super::light_tracer::{LightPaths, ROUND_INDICES, SharedSplats, SplatMap};
 use crate::photon::{PhotonMap, PhotonSetup, SharedMaps};
 use crate::scene::Scene;
 use crate::settings::RenderSettings;
 use crate::stats::Stats;
 use std::ops::Range;
-use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, OnceLock};
 
-/// What a render's integrator prepares per pass, decided once per render from the scene and
-/// the settings.
+/// What a render's integrator prepares per sample index, decided once per render from the
+/// scene and the settings.
 #[derive(Clone, Debug, Default)]
 pub struct PassPlan {
     photons: Option<Arc<PhotonSetup>>,
+    light_paths: Option<Arc<LightPaths>>,
+    /// The light paths of adaptive rounds (those of the first [`ROUND_INDICES`] indices).
+    round_paths: Option<Arc<LightPaths>>,
 }
 
 impl PassPlan {
     /// The plan of a render of `scene` with `settings`.
     #[must_use]
     pub fn new(scene: &Scene, settings: &RenderSettings) -> Self {
-        Self { photons: PhotonSetup::new(scene, settings).map(Arc::new) }
+        let light_paths = LightPaths::new(scene, settings);
+        Self {
+            photons: PhotonSetup::new(scene, settings).map(Arc::new),
+            round_paths: light_paths.clone().map(|p| Arc::new(p.below(ROUND_INDICES))),
+            light_paths: light_paths.map(Arc::new),
+        }
     }
 
-    /// Whether the integrator needs per-pass work (then samples of one index are rendered
-    /// together: per-pixel sample counts do not apply).
+    /// Whether samples of one index must be rendered together (photon maps): then per-pixel
+    /// sample counts do not apply.
     #[must_use]
-    pub fn is_empty(&self) -> bool {
-        self.photons.is_none()
+    pub fn fixes_counts(&self) -> bool {
+        self.photons.is_some()
     }
 
-    /// Most sample indices one pass should hold: a pass's photon maps stay in memory until its
-    /// samples are done, so keep them within about 2^22 photons (~170 MB).
+    /// Most sample indices one pass should hold: a pass's maps stay in memory until its
+    /// samples are done, so keep them within about 2^22 photons (~170 MB) or light paths.
     #[must_use]
     pub fn max_pass_len(&self) -> u32 {
-        self.photons.as_ref().map_or(u32::MAX, |p| ((1u32 << 22) / p.count.max(1)).clamp(1, 64))
+        let count = self.photons.as_ref().map(|p| p.count).or(self.light_paths.as_ref().map(|p| p.count));
+        count.map_or(u32::MAX, |n| ((1u32 << 22) / n.max(1)).clamp(1, 64))
     }
 
-    /// The (not yet done) work of the pass of sample indices `range`.
+    /// The (not yet done) work of the uniform pass of sample indices `range`.
     #[must_use]
     pub fn begin(&self, range: Range<u32>) -> PassWork {
-        PassWork { photons: self.photons.as_ref().map(|setup| (setup.clone(), Arc::new(SharedMaps::new(range)))) }
+        self.begin_with(range, self.light_paths.as_ref())
+    }
+
+    /// The (not yet done) work of an adaptive round whose pixels take indices within `range`.
+    #[must_use]
+    pub fn begin_round(&self, range: Range<u32>) -> PassWork {
+        self.begin_with(range, self.round_paths.as_ref())
+    }
+
+    fn begin_with(&self, range: Range<u32>, paths: Option<&Arc<LightPaths>>) -> PassWork {
+        let splats = paths.and_then(|p| {
+            let end = range.end.min(p.index_limit());
+            (end > range.start).then(|| (p.clone(), Arc::new(SharedSplats::new(range.start..end))))
+        });
+        PassWork {
+            photons: self.photons.as_ref().map(|setup| (setup.clone(), Arc::new(SharedMaps::new(range)))),
+            splats,
+        }
     }
 }
 
@@ -49,6 +78,7 @@ impl PassPlan {
 #[derive(Clone, Debug, Default)]
 pub struct PassWork {
     photons: Option<(Arc<PhotonSetup>, Arc<SharedMaps>)>,
+    splats: Option<(Arc<LightPaths>, Arc<SharedSplats>)>,
 }
 
 impl PassWork {
@@ -56,31 +86,49 @@ impl PassWork {
     /// what the pass's samples need.
     #[must_use]
     pub fn resolve<'a>(&'a self, scene: &Scene, stats: &mut Stats) -> PassData<'a> {
-        PassData {
-            maps: self.photons.as_ref().map_or_else(Vec::new, |(setup, maps)| maps.get_all(scene, setup, stats)),
+        let mut data = PassData::default();
+        if let Some((setup, maps)) = &self.photons {
+            data.first = maps.first;
+            data.maps = maps.get_all(|i, st| PhotonMap::build(scene, setup, i, 1, st), stats);
         }
+        if let Some((paths, splats)) = &self.splats {
+            data.splats_first = splats.first;
+            data.splats = splats.get_all(|i, st| SplatMap::build(scene, paths, i, st), stats);
+            data.light_paths = Some(paths);
+        }
+        data
     }
 }
 
 /// What the samples of a pass need, by sample index.
 #[derive(Clone, Debug, Default)]
 pub struct PassData<'a> {
-    /// The photon map of each index of the pass, in order (empty: none).
+    /// The photon map of each index from `first` on, in order (empty: none).
     maps: Vec<&'a PhotonMap>,
+    first: u32,
+    /// The light paths of each index from `splats_first` on (empty: none).
+    splats: Vec<&'a SplatMap>,
+    splats_first: u32,
+    light_paths: Option<&'a LightPaths>,
 }
 
 impl PassData<'_> {
-    /// Whether samples depend on per-index data: then blocks are rendered one sample index at a
-    /// time, so that the index's data stays in cache.
+    /// Whether samples depend on per-index photon maps: then blocks are rendered one sample
+    /// index at a time, so that the index's map stays in cache.
     #[must_use]
     pub fn per_index(&self) -> bool {
         !self.maps.is_empty()
     }
 
-    /// The data of the `k`-th sample index of the pass.
+    /// The data of sample index `index` (none outside the pass).
     #[must_use]
-    pub fn at(&self, k: usize) -> IndexData<'_> {
-        IndexData { photons: self.maps.get(k).copied() }
+    pub fn at(&self, index: u32) -> IndexData<'_> {
+        let get = |first: u32| index.checked_sub(first).map(|k| k as usize);
+        let splats = get(self.splats_first).and_then(|k| self.splats.get(k).copied());
+        IndexData {
+            photons: get(self.first).and_then(|k| self.maps.get(k).copied()),
+            light_paths: self.light_paths.zip(splats),
+        }
     }
 }
 
@@ -88,4 +136,46 @@ impl PassData<'_> {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct IndexData<'a> {
     pub(crate) photons: Option<&'a PhotonMap>,
+    /// The light paths of the render and this index's map of them.
+    pub(crate) light_paths: Option<(&'a LightPaths, &'a SplatMap)>,
+}
+
+impl IndexData<'_> {
+    /// What this index's light paths add to a sample of `pixel`.
+    #[inline]
+    #[must_use]
+    pub fn splat(&self, pixel: u32) -> glam::Vec3A {
+        self.light_paths.map_or(glam::Vec3A::ZERO, |(_, m)| m.at(pixel))
+    }
+}
+
+/// Per-index data of one pass, built by whichever workers need it first: each builds the
+/// indices nobody has claimed yet, then waits for the others.
+#[derive(Debug)]
+pub struct PerIndex<T> {
+    /// The first sample index.
+    pub first: u32,
+    slots: Vec<OnceLock<T>>,
+    next: AtomicUsize,
+}
+
+impl<T> PerIndex<T> {
+    /// Empty slots for sample indices `range`.
+    #[must_use]
+    pub fn new(range: Range<u32>) -> Self {
+        Self { first: range.start, slots: range.map(|_| OnceLock::new()).collect(), next: AtomicUsize::new(0) }
+    }
+
+    /// Every index's data, building unclaimed ones on this thread with `build` and waiting for
+    /// those being built.
+    pub fn get_all(&self, build: impl Fn(u32, &mut Stats) -> T, stats: &mut Stats) -> Vec<&T> {
+        loop {
+            let k = self.next.fetch_add(1, Ordering::AcqRel);
+            if k >= self.slots.len() {
+                break;
+            }
+            let _ = self.slots[k].set(build(self.first + k as u32, stats));
+        }
+        self.slots.iter().map(OnceLock::wait).collect()
+    }
 }

@@ -3,7 +3,7 @@
 //! gloss-lobe and light sampling, caustic connections at diffuse hits (`caustic`), Russian
 //! roulette past four bounces.
 
-use super::caustic::{CAUSTIC_CONNECTIONS, CAUSTIC_WEIGHT, TargetCones, passes_chain, path_share};
+use super::caustic::{CAUSTIC_WEIGHT, ChainShare, TargetCones, passes_chain};
 use super::direct::LightCount;
 use super::{Integrator, Tracer};
 use crate::accel::Owner;
@@ -18,24 +18,24 @@ pub(super) struct Path;
 impl Integrator for Path {
     fn li(&self, t: &mut Tracer<'_>, ray: &Ray) -> Vec3A {
         if t.scene.features.hit_lookups {
-            t.path_from::<true>(*ray, Vec3A::ONE, LightCount::Full, 1.0, 1)
+            t.path_from::<true>(*ray, Vec3A::ONE, LightCount::Full, ChainShare::FULL, 1)
         } else {
-            t.path_from::<false>(*ray, Vec3A::ONE, LightCount::Full, 1.0, 1)
+            t.path_from::<false>(*ray, Vec3A::ONE, LightCount::Full, ChainShare::FULL, 1)
         }
     }
 }
 
 impl Tracer<'_> {
     /// The path tracer from `ray` with throughput `beta` at segment `depth`; `light_weight`
-    /// says how a light hit by `ray` counts, and `caustic` the MIS weight of a light reached
-    /// through delta lobes since the last diffuse bounce (see [`super::caustic`]); `LOOKUPS`:
+    /// says how a light hit by `ray` counts, and `caustic` how a light reached through delta
+    /// lobes since the last diffuse bounce does (see [`ChainShare`]); `LOOKUPS`:
     /// the scene's `hit_lookups`.
     fn path_from<const LOOKUPS: bool>(
         &mut self,
         mut ray: Ray,
         mut beta: Vec3A,
         mut light_weight: LightCount,
-        mut caustic: f32,
+        mut caustic: ChainShare,
         mut depth: u32,
     ) -> Vec3A {
         let scene = self.scene;
@@ -52,9 +52,9 @@ impl Tracer<'_> {
                     if ray.d.dot(hit.surface.ng) < 0.0 {
                         match light_weight {
                             LightCount::Full => {
-                                l += beta
-                                    * scene.lights[i as usize].radiance()
-                                    * (caustic * self.view_weight(i, depth, &ray));
+                                let w = self.chain_weight(&caustic, i, &ray, hit.surface.t, hit.surface.ng);
+                                l +=
+                                    beta * scene.lights[i as usize].radiance() * (w * self.view_weight(i, depth, &ray));
                             }
                             LightCount::Mis(pdf) => l += beta * self.light_seen(i, ray.o, ray.d, Some(pdf)),
                             LightCount::None => {}
@@ -73,8 +73,13 @@ impl Tracer<'_> {
             let bsdf = Bsdf::new(&m, &s, ray.d);
             let (pd, pr, pt) = bsdf.lobe_weights();
             let total = pd + pr + pt;
-            // Connections made here, with whom the path's own diffuse bounce shares caustics.
+            // Connections made here, with whom the path's own diffuse bounce shares caustics, and
+            // at the camera ray's hit of an index with light paths, 1 / p_cam (else 0).
             let mut connections = None;
+            let lt_cam = match self.light_paths {
+                Some(paths) if depth == 1 => paths.inverse_camera_density(scene, ray.d, s.ng, hit.surface.t),
+                _ => 0.0,
+            };
             if let Some(diffuse) = bsdf.diffuse() {
                 l += beta * diffuse.kd * self.direct_diffuse(&s, false);
                 if self.connect_caustics
@@ -84,7 +89,8 @@ impl Tracer<'_> {
                 {
                     let cones = TargetCones::around(&scene.caustic_targets, s.p);
                     if !cones.is_empty() {
-                        l += beta * self.caustic_connections::<LOOKUPS>(&s, diffuse.kd, pd / total, depth, &cones);
+                        l += beta
+                            * self.caustic_connections::<LOOKUPS>(&s, diffuse.kd, pd / total, depth, &cones, lt_cam);
                         connections = Some(cones);
                     }
                 }
@@ -126,12 +132,12 @@ impl Tracer<'_> {
                 break;
             }
             let Some(b) = self.sample_bounce(&s, &bsdf, (pd, pr, pt)) else { break };
-            caustic = match (b.kind, b.pdf, &connections) {
-                (LobeKind::Diffuse, Some(p), Some(cones)) => {
-                    path_share(p * pd / total, CAUSTIC_CONNECTIONS, cones, b.ray.d)
+            caustic = match (b.kind, b.pdf) {
+                (LobeKind::Diffuse, Some(p)) if connections.is_some() || lt_cam > 0.0 => {
+                    ChainShare::after_bounce(p * pd / total, connections.as_ref(), b.ray.d, s.ng, lt_cam)
                 }
                 _ if passes_chain(&bsdf, pd) => caustic,
-                _ => 1.0,
+                _ => ChainShare::FULL,
             };
             beta *= b.weight;
             ray = b.ray;

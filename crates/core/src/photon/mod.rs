@@ -425,39 +425,9 @@ fn trace_one(
     tracer.trace_photon(light, power, setup.indirect, out)
 }
 
-/// Photon maps of one pass, built by whichever render workers need them first: each worker
-/// builds maps nobody has claimed yet, then waits for the others.
-#[derive(Debug)]
-pub struct SharedMaps {
-    first: u32,
-    maps: Vec<std::sync::OnceLock<PhotonMap>>,
-    next: std::sync::atomic::AtomicUsize,
-}
-
-impl SharedMaps {
-    /// Empty slots for the maps of sample indices `range`.
-    #[must_use]
-    pub fn new(range: std::ops::Range<u32>) -> Self {
-        Self {
-            first: range.start,
-            maps: range.map(|_| std::sync::OnceLock::new()).collect(),
-            next: std::sync::atomic::AtomicUsize::new(0),
-        }
-    }
-
-    /// Every map, building unclaimed ones on this thread and waiting for those being built.
-    pub fn get_all(&self, scene: &Scene, setup: &PhotonSetup, stats: &mut Stats) -> Vec<&PhotonMap> {
-        loop {
-            let k = self.next.fetch_add(1, std::sync::atomic::Ordering::AcqRel);
-            if k >= self.maps.len() {
-                break;
-            }
-            let map = PhotonMap::build(scene, setup, self.first + k as u32, 1, stats);
-            let _ = self.maps[k].set(map);
-        }
-        self.maps.iter().map(std::sync::OnceLock::wait).collect()
-    }
-}
+/// Photon maps of one pass, built by whichever render workers need them first (see
+/// [`crate::integrator::pass::PerIndex`]).
+pub type SharedMaps = crate::integrator::pass::PerIndex<PhotonMap>;
 
 #[cfg(test)]
 mod tests {

@@ -1,0 +1,157 @@
+//! The path tracer's light paths to the camera (`integrator::light_tracer`): unbiased against
+//! the path tracer without them, lower error on caustics, bit-identical across threads, sample
+//! ranges and adaptive rounds, and traced only where they apply.
+
+use penumbra_core::adaptive::{AdaptiveTarget, render_adaptive};
+use penumbra_core::integrator::light_tracer::ROUND_INDICES;
+use penumbra_core::render::{blocks, render_block};
+use penumbra_core::scene::{LightDesc, ObjectDesc};
+use penumbra_core::{Film, IntegratorKind, MeshCache, RenderSettings, Scene, Stats, render_range};
+use std::path::Path;
+
+fn asset(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets").join(name)
+}
+
+/// The caustic scene (glass sphere on a floor under a small light) at `w × h`, path traced,
+/// with the light's radius set to `radius`; `edit` changes the description first.
+fn caustic(w: u32, h: u32, radius: f32, edit: impl FnOnce(&mut penumbra_core::SceneDesc)) -> (Scene, RenderSettings) {
+    let mut desc = Scene::load(&asset("caustic.toml")).expect("caustic.toml loads").desc;
+    (desc.render.width, desc.render.height) = (w, h);
+    let LightDesc::Sphere { radius: r, .. } = &mut desc.lights[0] else {
+        panic!("the caustic scene's light is a sphere")
+    };
+    *r = radius;
+    edit(&mut desc);
+    let scene = Scene::build(desc, &asset("caustic.toml"), &MeshCache::default()).expect("scene builds");
+    let s = RenderSettings { integrator: IntegratorKind::Path, ..RenderSettings::from_scene(&scene) };
+    (scene, s)
+}
+
+/// The image without light paths: blocks rendered without the pass's data, so the path
+/// tracer's strategies count in full.
+fn without_light_paths(scene: &Scene, s: &RenderSettings, spp: u32) -> Film {
+    let mut film = Film::new(s.width, s.height);
+    for b in blocks(s.width, s.height) {
+        let f = render_block(scene, s, b, 0..spp, &mut Stats::default(), &|| false).expect("not cancelled");
+        film.merge_block(b.x0, b.y0, &f);
+    }
+    film
+}
+
+/// Means of `bw × bh` pixel blocks (all channels), row by row.
+fn block_means(f: &Film, bw: u32, bh: u32) -> Vec<f64> {
+    let mut out = Vec::new();
+    for by in 0..f.height / bh {
+        for bx in 0..f.width / bw {
+            let mut sum = 0f64;
+            for y in by * bh..(by + 1) * bh {
+                for x in bx * bw..(bx + 1) * bw {
+                    sum += f64::from(f.mean((y * f.width + x) as usize).element_sum());
+                }
+            }
+            out.push(sum / f64::from(bw * bh * 3));
+        }
+    }
+    out
+}
+
+fn mean_and_se(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len() as f64;
+    let m = xs.iter().sum::<f64>() / n;
+    let var = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
+    (m, (var / n).sqrt())
+}
+
+/// Per 12x8-pixel block, the means of 16 seeds' renders with and without light paths agree
+/// within their standard errors (|z| < 5 in all 16 blocks), and the spread of the block means
+/// falls: through the glass sphere, which focuses the light, and through a glass box in its
+/// place, whose flat faces shift it (a mesh, aimed at through its bounding sphere).
+#[test]
+fn light_paths_are_unbiased_and_lower_the_error() {
+    for case in ["glass sphere", "glass box mesh"] {
+        let dir = std::env::temp_dir().join(format!("penumbra-light-paths-box-{}", std::process::id()));
+        let (scene, s) = caustic(48, 32, 0.3, |d| {
+            if case == "glass box mesh" {
+                std::fs::create_dir_all(&dir).expect("temp dir");
+                std::fs::write(dir.join("box.obj"), BOX_OBJ).expect("box.obj written");
+                let sphere = d.objects.iter().position(|o| matches!(o, ObjectDesc::Sphere { .. })).expect("a sphere");
+                let mesh = format!("type = \"mesh\"\nfile = {:?}\nmaterial = \"glass\"\n", dir.join("box.obj"));
+                d.objects[sphere] = toml::from_str(&mesh).expect("a mesh object");
+            }
+        });
+        let _ = std::fs::remove_dir_all(&dir);
+        let spp = 128;
+        let (mut with, mut without) = (Vec::new(), Vec::new());
+        for seed in 1..=16u64 {
+            let s = RenderSettings { seed, ..s };
+            let (film, stats) = render_range(&scene, &s, 0..spp, 2, None);
+            assert!(stats.light_paths > 0, "{case}: light paths traced");
+            with.push(block_means(&film, 12, 8));
+            without.push(block_means(&without_light_paths(&scene, &s, spp), 12, 8));
+        }
+        let (mut worst, mut v_with, mut v_without) = (0f64, 0f64, 0f64);
+        for k in 0..with[0].len() {
+            let (m1, se1) = mean_and_se(&with.iter().map(|b| b[k]).collect::<Vec<_>>());
+            let (m0, se0) = mean_and_se(&without.iter().map(|b| b[k]).collect::<Vec<_>>());
+            worst = worst.max((m1 - m0).abs() / (se1 * se1 + se0 * se0).sqrt());
+            (v_with, v_without) = (v_with + se1 * se1, v_without + se0 * se0);
+        }
+        eprintln!(
+            "{case}: largest |z| {worst:.2}; variance of the block means with / without {v_with:.3e} / {v_without:.3e}"
+        );
+        assert!(worst < 5.0, "{case}: light paths moved a block mean by {worst} standard errors");
+        assert!(v_with < 0.7 * v_without, "{case}: light paths did not lower the error: {v_with} vs {v_without}");
+    }
+}
+
+/// Light paths are a function of the seed and the sample index: the image is the same on one
+/// thread and two, split into sample ranges and merged, and adaptive on one thread and two.
+#[test]
+fn light_paths_are_bit_identical_across_threads_and_splits() {
+    let (scene, s) = caustic(40, 24, 0.1, |_| {});
+    let (one, stats) = render_range(&scene, &s, 0..6, 1, None);
+    assert!(stats.light_paths > 0);
+    let (two, _) = render_range(&scene, &s, 0..6, 2, None);
+    assert!(one == two, "one thread and two differ");
+    let (mut split, _) = render_range(&scene, &s, 0..2, 2, None);
+    split.merge(&render_range(&scene, &s, 2..6, 1, None).0);
+    assert!(one == split, "a split render differs");
+    let target = AdaptiveTarget { rel_error: 0.05, min_spp: 4, max_spp: 24, deadline: None };
+    let (a1, a2) = (render_adaptive(&scene, &s, &target, 1), render_adaptive(&scene, &s, &target, 2));
+    assert!(a1.stats.light_paths > 0);
+    assert!(a1.state == a2.state, "adaptive renders on one thread and two differ");
+}
+
+/// Only where they can add something: not for the distributed tracer, not with connections
+/// off, not through a lens, not without mirror or glass; adaptive rounds trace them for the
+/// first indices only.
+#[test]
+fn light_paths_only_where_they_apply() {
+    let traced = |scene: &Scene, s: &RenderSettings| render_range(scene, s, 0..2, 2, None).1.light_paths;
+    let (scene, s) = caustic(32, 16, 0.1, |_| {});
+    assert!(traced(&scene, &s) > 0);
+    assert_eq!(traced(&scene, &RenderSettings { integrator: IntegratorKind::Distributed, ..s }), 0);
+    assert_eq!(traced(&scene, &RenderSettings { specular_sampling: false, ..s }), 0);
+    let (lens, s_lens) = caustic(32, 16, 0.1, |d| d.camera.aperture_radius = Some(0.05));
+    assert_eq!(traced(&lens, &s_lens), 0, "a lens");
+    let (matte, s_matte) = caustic(32, 16, 0.1, |d| {
+        let glass = d.materials.get_mut("glass").expect("the caustic scene has a glass");
+        (glass.k_reflected, glass.k_transmitted, glass.diffuse) = (None, None, Some([0.5; 3]));
+    });
+    assert_eq!(traced(&matte, &s_matte), 0, "no mirror or glass");
+    // An adaptive render to a tight target: some pixels go far past the first indices, whose
+    // light paths alone are traced (once per round that needs an index).
+    let target = AdaptiveTarget { rel_error: 0.001, min_spp: 4, max_spp: 256, deadline: None };
+    let r = render_adaptive(&scene, &s, &target, 2);
+    let most = r.state.film.count.iter().max().copied().unwrap_or(0);
+    assert!(most > ROUND_INDICES, "{most}");
+    let per_index = traced(&scene, &s) / 2;
+    assert!(r.stats.light_paths <= u64::from(r.state.round * ROUND_INDICES) * per_index);
+}
+
+/// A glass box 1.6 wide and deep, 1.6 tall, standing on the floor at the origin, faces wound
+/// outwards.
+const BOX_OBJ: &str = "v -0.8 0 -0.8\nv 0.8 0 -0.8\nv 0.8 0 0.8\nv -0.8 0 0.8\n\
+v -0.8 1.6 -0.8\nv 0.8 1.6 -0.8\nv 0.8 1.6 0.8\nv -0.8 1.6 0.8\n\
+f 1 2 3\nf 1 3 4\nf 5 8 7\nf 5 7 6\nf 4 3 7\nf 4 7 8\nf 1 5 6\nf 1 6 2\nf 2 6 7\nf 2 7 3\nf 1 4 8\nf 1 8 5\n";
