@@ -570,6 +570,9 @@ pub fn render(a: &RenderArgs) -> Result<RenderReport> {
             stats.photon_rays
         );
     }
+    if stats.light_paths > 0 {
+        println!("light paths: {} traced for the caustics, {} rays", stats.light_paths, stats.light_path_rays);
+    }
     if stats.nonfinite_samples > 0 {
         println!("warning: {} non-finite samples were replaced by zero", stats.nonfinite_samples);
     }

@@ -34,7 +34,7 @@ pub use crate::film::tile_count;
 pub use crate::rounds::{AdaptiveTarget, DEFAULT_MIN_SPP, Stop};
 
 use crate::film::Film;
-use crate::integrator::pass::{PassData, PassPlan};
+use crate::integrator::pass::{PassData, PassPlan, PassWork};
 use crate::partial::{AdaptiveHeader, AdaptivePixels, Partial, PartialHeader, SampleSet};
 use crate::render::{BLOCK, Block, blocks, render_blocks, render_pixel};
 use crate::rounds::{half_d2, next_round};
@@ -218,6 +218,7 @@ pub fn render_adaptive_from(
 ) -> AdaptiveRender {
     let all = SampleSet::from_range(0..tile_count(s.width, s.height));
     let mut stats = Stats::default();
+    let rounds = PassPlan::new(scene, s).rounds();
     loop {
         let (next, rel_error) = state.next(target);
         let stop = match next {
@@ -225,7 +226,7 @@ pub fn render_adaptive_from(
             _ if state.round >= 2 && target.deadline.is_some_and(|d| Instant::now() >= d) => Some(Stop::Time),
             Next::Stop(stop) => Some(stop),
             Next::Round(want) => {
-                let (part, st) = render_round(scene, s, &state, &want, &all, threads);
+                let (part, st) = render_round_with(scene, s, &state, &want, &all, threads, &rounds);
                 stats += st;
                 state.absorb(&part);
                 None
@@ -330,6 +331,19 @@ pub fn render_round(
     tiles: &SampleSet,
     threads: usize,
 ) -> (RoundPart, Stats) {
+    render_round_with(scene, s, state, want, tiles, threads, &PassPlan::new(scene, s).rounds())
+}
+
+/// [`render_round`] with the rounds' light paths traced so far (see [`PassPlan::rounds`]).
+fn render_round_with(
+    scene: &Scene,
+    s: &RenderSettings,
+    state: &AdaptiveState,
+    want: &[u32],
+    tiles: &SampleSet,
+    threads: usize,
+    rounds: &PassWork,
+) -> (RoundPart, Stats) {
     let have = &state.film.count;
     // The indices some pixel of these tiles takes, whose light paths (if any) the round traces.
     let (mut lo, mut hi) = (u32::MAX, 0);
@@ -338,7 +352,7 @@ pub fn render_round(
             (lo, hi) = (lo.min(have[p]), hi.max(want[p]));
         }
     }
-    let work = PassPlan::new(scene, s).begin_round(lo.min(hi)..hi);
+    let work = rounds.within(lo.min(hi)..hi);
     let (film, stats) = render_blocks(
         s,
         threads,

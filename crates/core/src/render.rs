@@ -608,6 +608,9 @@ struct Accum {
     open: Vec<OpenPass>,
     /// The integrator's work of the pass being handed out.
     pass_work: PassWork,
+    /// With adaptive rounds, their light paths, kept from round to round (see
+    /// [`PassPlan::rounds`]).
+    round_work: PassWork,
     done: bool,
     /// When to stop (kept here so that workers read it under the same lock as the film).
     target: Target,
@@ -894,6 +897,7 @@ impl Renderer {
             next_block: 0,
             open: Vec::new(),
             pass_work: PassWork::default(),
+            round_work: if rounds.is_some() { job.plan.rounds() } else { PassWork::default() },
             done: false,
             target: job.target,
             pass_range: 0..0,
@@ -1215,8 +1219,8 @@ fn begin_pass(sh: &Shared, job: &Job, a: &mut Accum) -> bool {
         a.pass_span = Span::Pixels(Arc::new(from), Arc::new(to));
         a.open.push(OpenPass { pass, left: a.pass_blocks.len(), waiting: Vec::new() });
         a.pass_range = 0..0;
-        // The round's light paths, if any (see `PassPlan::begin_round`).
-        a.pass_work = job.plan.begin_round(lo.min(hi)..hi);
+        // The light paths of the round's indices, if any.
+        a.pass_work = a.round_work.within(lo.min(hi)..hi);
         return true;
     }
     // A new pass brings the pixels of the region (all of them without one) from the fewest

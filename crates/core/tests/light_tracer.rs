@@ -3,7 +3,7 @@
 //! ranges and adaptive rounds, and traced only where they apply.
 
 use penumbra_core::adaptive::{AdaptiveTarget, render_adaptive};
-use penumbra_core::integrator::light_tracer::ROUND_INDICES;
+use penumbra_core::integrator::light_tracer::LightPaths;
 use penumbra_core::render::{blocks, render_block};
 use penumbra_core::scene::{LightDesc, ObjectDesc};
 use penumbra_core::{Film, IntegratorKind, MeshCache, RenderSettings, Scene, Stats, render_range};
@@ -141,13 +141,14 @@ fn light_paths_only_where_they_apply() {
     });
     assert_eq!(traced(&matte, &s_matte), 0, "no mirror or glass");
     // An adaptive render to a tight target: some pixels go far past the first indices, whose
-    // light paths alone are traced (once per round that needs an index).
-    let target = AdaptiveTarget { rel_error: 0.001, min_spp: 4, max_spp: 256, deadline: None };
+    // light paths alone are traced, each index's once however many rounds take it.
+    let target = AdaptiveTarget { rel_error: 0.0005, min_spp: 4, max_spp: 2048, deadline: None };
     let r = render_adaptive(&scene, &s, &target, 2);
     let most = r.state.film.count.iter().max().copied().unwrap_or(0);
-    assert!(most > ROUND_INDICES, "{most}");
-    let per_index = traced(&scene, &s) / 2;
-    assert!(r.stats.light_paths <= u64::from(r.state.round * ROUND_INDICES) * per_index);
+    let paths = LightPaths::new(&scene, &s).expect("light paths");
+    let indices = paths.round_indices();
+    assert!(most > indices && r.state.round > 4, "{most} {indices} {}", r.state.round);
+    assert_eq!(r.stats.light_paths, u64::from(indices) * u64::from(paths.count));
 }
 
 /// A glass box 1.6 wide and deep, 1.6 tall, standing on the floor at the origin, faces wound

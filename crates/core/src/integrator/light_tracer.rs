@@ -23,7 +23,8 @@
 //!
 //! Only pinholes, only sphere lights (others keep the path tracer's strategies), only the
 //! path tracer with caustic connections on. Light paths per index: [`PATHS_PER_PIXEL`] times
-//! the pixel count; adaptive rounds trace them for the first [`ROUND_INDICES`] indices only.
+//! the pixel count; adaptive rounds trace them for the first indices only
+//! ([`LightPaths::round_indices`]).
 
 use super::Tracer;
 use super::caustic::{CAUSTIC_CONNECTIONS, TargetCones, passes_chain};
@@ -44,10 +45,12 @@ use std::f32::consts::{FRAC_1_PI, PI};
 /// Light paths traced per sample index, per pixel of the image.
 pub const PATHS_PER_PIXEL: f32 = 0.25;
 
-/// Adaptive rounds, which give a few pixels thousands of samples, trace light paths for
-/// sample indices below this only: every index with light paths costs a whole map, whoever
-/// needs it. (Uniform renders trace them at every index.)
-pub const ROUND_INDICES: u32 = 64;
+/// Light paths an adaptive render traces at most. Its rounds, which give a few pixels
+/// thousands of samples, trace light paths for the first indices only: every index with light
+/// paths costs a whole map however few pixels take it, and the maps are kept for later rounds
+/// (about 2 KB per thousand paths on the caustic variants, at most 20 bytes a path). Uniform
+/// renders trace them at every index, a pass's maps at a time.
+pub const ROUND_PATHS: u32 = 1 << 24;
 
 /// Salt that separates light-path numbers from camera samples and photons of the same seed.
 const LIGHT_PATH_SALT: u64 = 0x6c69_6768_745f_7031; // "light_p1"
@@ -143,6 +146,15 @@ impl LightPaths {
     #[must_use]
     pub fn index_limit(&self) -> u32 {
         self.indices
+    }
+
+    /// The indices with light paths in adaptive rounds: [`ROUND_PATHS`] over the paths per
+    /// index, within 16..=1024. (On V12, 320x240, at `--noise 0.04`: 64 indices took 2.4x the
+    /// time to 1 % of 512-1024, whose pixels stop by 1024 samples, where with 64 some went on
+    /// to 16384; `docs/benchmarks.md` §2j.)
+    #[must_use]
+    pub fn round_indices(&self) -> u32 {
+        (ROUND_PATHS / self.count.max(1)).clamp(16, 1024)
     }
 
     /// The light sending path `k`.
@@ -254,7 +266,11 @@ impl Tracer<'_> {
             let bsdf = Bsdf::new(&m, &s, ray.d);
             let (pd, pr, pt) = bsdf.lobe_weights();
             if bsdf.diffuse().is_some() {
-                return if chain == 0 { None } else { self.connect_to_camera(paths, s.p, -ray.d, throughput, (l, y, n_y, w)) };
+                return if chain == 0 {
+                    None
+                } else {
+                    self.connect_to_camera(paths, s.p, -ray.d, throughput, (l, y, n_y, w))
+                };
             }
             // The camera ray and the segment to the light take two of the path's segments.
             if !passes_chain(&bsdf, pd) || pr + pt <= 0.0 || chain + 2 >= self.max_depth {

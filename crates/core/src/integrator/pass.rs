@@ -4,13 +4,13 @@
 //! ([`super::light_tracer`]); nothing otherwise. The render loops see only these types, and
 //! the workers that render a pass's blocks are the ones that trace its data.
 
-use super::light_tracer::{LightPaths, ROUND_INDICES, SharedSplats, SplatMap};
+use super::light_tracer::{LightPaths, SharedSplats, SplatMap};
 use crate::photon::{PhotonMap, PhotonSetup, SharedMaps};
 use crate::scene::Scene;
 use crate::settings::RenderSettings;
 use crate::stats::Stats;
 use std::ops::Range;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, OnceLock};
 
 /// What a render's integrator prepares per sample index, decided once per render from the
@@ -19,7 +19,8 @@ use std::sync::{Arc, OnceLock};
 pub struct PassPlan {
     photons: Option<Arc<PhotonSetup>>,
     light_paths: Option<Arc<LightPaths>>,
-    /// The light paths of adaptive rounds (those of the first [`ROUND_INDICES`] indices).
+    /// The light paths of adaptive rounds (those of the first
+    /// [`LightPaths::round_indices`] indices).
     round_paths: Option<Arc<LightPaths>>,
 }
 
@@ -30,7 +31,7 @@ impl PassPlan {
         let light_paths = LightPaths::new(scene, settings);
         Self {
             photons: PhotonSetup::new(scene, settings).map(Arc::new),
-            round_paths: light_paths.clone().map(|p| Arc::new(p.below(ROUND_INDICES))),
+            round_paths: light_paths.clone().map(|p| Arc::new(p.clone().below(p.round_indices()))),
             light_paths: light_paths.map(Arc::new),
         }
     }
@@ -56,10 +57,13 @@ impl PassPlan {
         self.begin_with(range, self.light_paths.as_ref())
     }
 
-    /// The (not yet done) work of an adaptive round whose pixels take indices within `range`.
+    /// The light paths of a render's adaptive rounds (those of its first
+    /// [`LightPaths::round_indices`] indices), traced as rounds need them and kept for later
+    /// rounds: each round takes [`PassWork::within`] the indices its pixels take.
     #[must_use]
-    pub fn begin_round(&self, range: Range<u32>) -> PassWork {
-        self.begin_with(range, self.round_paths.as_ref())
+    pub fn rounds(&self) -> PassWork {
+        let n = self.round_paths.as_ref().map_or(0, |p| p.index_limit());
+        self.begin_with(0..n, self.round_paths.as_ref())
     }
 
     fn begin_with(&self, range: Range<u32>, paths: Option<&Arc<LightPaths>>) -> PassWork {
@@ -68,8 +72,9 @@ impl PassPlan {
             (end > range.start).then(|| (p.clone(), Arc::new(SharedSplats::new(range.start..end))))
         });
         PassWork {
-            photons: self.photons.as_ref().map(|setup| (setup.clone(), Arc::new(SharedMaps::new(range)))),
+            photons: self.photons.as_ref().map(|setup| (setup.clone(), Arc::new(SharedMaps::new(range.clone())))),
             splats,
+            range,
         }
     }
 }
@@ -79,21 +84,28 @@ impl PassPlan {
 pub struct PassWork {
     photons: Option<(Arc<PhotonSetup>, Arc<SharedMaps>)>,
     splats: Option<(Arc<LightPaths>, Arc<SharedSplats>)>,
+    /// The indices whose data [`PassWork::resolve`] gives.
+    range: Range<u32>,
 }
 
 impl PassWork {
-    /// Does the part nobody has claimed yet on this thread, waits for the rest, and returns
-    /// what the pass's samples need.
+    /// The same work (and what is already done of it), resolving only the indices `range`.
+    #[must_use]
+    pub fn within(&self, range: Range<u32>) -> Self {
+        Self { range, ..self.clone() }
+    }
+
+    /// Does the part of its indices nobody has claimed yet on this thread, waits for the rest,
+    /// and returns what the pass's samples need.
     #[must_use]
     pub fn resolve<'a>(&'a self, scene: &Scene, stats: &mut Stats) -> PassData<'a> {
         let mut data = PassData::default();
+        let r = self.range.clone();
         if let Some((setup, maps)) = &self.photons {
-            data.first = maps.first;
-            data.maps = maps.get_all(|i, st| PhotonMap::build(scene, setup, i, 1, st), stats);
+            (data.first, data.maps) = maps.get(r.clone(), |i, st| PhotonMap::build(scene, setup, i, 1, st), stats);
         }
         if let Some((paths, splats)) = &self.splats {
-            data.splats_first = splats.first;
-            data.splats = splats.get_all(|i, st| SplatMap::build(scene, paths, i, st), stats);
+            (data.splats_first, data.splats) = splats.get(r, |i, st| SplatMap::build(scene, paths, i, st), stats);
             data.light_paths = Some(paths);
         }
         data
@@ -149,33 +161,39 @@ impl IndexData<'_> {
     }
 }
 
-/// Per-index data of one pass, built by whichever workers need it first: each builds the
-/// indices nobody has claimed yet, then waits for the others.
+/// Per-index data of one pass (or of a render's rounds), built by whichever workers need it
+/// first: each builds the indices it needs that nobody has claimed yet, then waits for the
+/// others.
 #[derive(Debug)]
 pub struct PerIndex<T> {
-    /// The first sample index.
-    pub first: u32,
+    first: u32,
     slots: Vec<OnceLock<T>>,
-    next: AtomicUsize,
+    claimed: Vec<AtomicBool>,
 }
 
 impl<T> PerIndex<T> {
     /// Empty slots for sample indices `range`.
     #[must_use]
     pub fn new(range: Range<u32>) -> Self {
-        Self { first: range.start, slots: range.map(|_| OnceLock::new()).collect(), next: AtomicUsize::new(0) }
+        Self {
+            first: range.start,
+            slots: range.clone().map(|_| OnceLock::new()).collect(),
+            claimed: range.map(|_| AtomicBool::new(false)).collect(),
+        }
     }
 
-    /// Every index's data, building unclaimed ones on this thread with `build` and waiting for
-    /// those being built.
-    pub fn get_all(&self, build: impl Fn(u32, &mut Stats) -> T, stats: &mut Stats) -> Vec<&T> {
-        loop {
-            let k = self.next.fetch_add(1, Ordering::AcqRel);
-            if k >= self.slots.len() {
-                break;
+    /// The data of the indices of `range` that have slots (the first of them, and each in
+    /// order), building unclaimed ones on this thread with `build` and waiting for those
+    /// being built.
+    pub fn get(&self, range: Range<u32>, build: impl Fn(u32, &mut Stats) -> T, stats: &mut Stats) -> (u32, Vec<&T>) {
+        let end = self.first + self.slots.len() as u32;
+        let (lo, hi) = (range.start.clamp(self.first, end), range.end.clamp(self.first, end));
+        let ks = (lo - self.first) as usize..(hi.max(lo) - self.first) as usize;
+        for k in ks.clone() {
+            if !self.claimed[k].swap(true, Ordering::AcqRel) {
+                let _ = self.slots[k].set(build(self.first + k as u32, stats));
             }
-            let _ = self.slots[k].set(build(self.first + k as u32, stats));
         }
-        self.slots.iter().map(OnceLock::wait).collect()
+        (lo, self.slots[ks].iter().map(OnceLock::wait).collect())
     }
 }
