@@ -356,7 +356,7 @@ fn render_round_with(
     let (film, stats) = render_blocks(
         s,
         threads,
-        |stats| work.resolve(scene, stats),
+        |stats| work.resolve(scene, stats, &|| false).expect("never cancelled"),
         |pass, b, stats| {
             tiles.contains(tile_index(b, s.width)).then(|| render_block_round(scene, s, b, have, want, pass, stats))
         },

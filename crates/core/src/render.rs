@@ -348,7 +348,7 @@ fn render_pass(
     render_blocks(
         s,
         threads,
-        |stats| work.resolve(scene, stats),
+        |stats| work.resolve(scene, stats, &|| false).expect("never cancelled"),
         |pass, b, stats| {
             let film = render_block_with(scene, s, b, range.clone(), pass, stats, &|| false);
             match progress {
@@ -1324,8 +1324,10 @@ fn render_claimed_block(
     let epoch = job.epoch;
     let mut stats = Stats::default();
     let cancel = || sh.epoch.load(Ordering::Relaxed) != epoch || sh.quit.load(Ordering::Relaxed);
-    // The first workers to reach a pass do its integrator work (one photon map each).
-    let data = if cancel() { PassData::default() } else { work.resolve(&job.scene, &mut stats) };
+    // The first workers to reach a pass do its integrator work (one map of an index each).
+    let Some(data) = work.resolve(&job.scene, &mut stats, &cancel) else {
+        return;
+    };
     let w = job.settings.width;
     let film = match span {
         Span::All(r) => {

@@ -3,7 +3,7 @@
 //! ranges and adaptive rounds, and traced only where they apply.
 
 use penumbra_core::adaptive::{AdaptiveTarget, render_adaptive};
-use penumbra_core::integrator::light_tracer::LightPaths;
+use penumbra_core::integrator::light_tracer::{DECAY_AFTER, LightPaths};
 use penumbra_core::render::{blocks, render_block};
 use penumbra_core::scene::{LightDesc, ObjectDesc};
 use penumbra_core::{Film, IntegratorKind, MeshCache, RenderSettings, Scene, Stats, render_range};
@@ -124,8 +124,8 @@ fn light_paths_are_bit_identical_across_threads_and_splits() {
 }
 
 /// Only where they can add something: not for the distributed tracer, not with connections
-/// off, not through a lens, not without mirror or glass; adaptive rounds trace them for the
-/// first indices only.
+/// off, not through a lens, not without mirror or glass; adaptive rounds trace each index's
+/// once, fewer of them at late indices.
 #[test]
 fn light_paths_only_where_they_apply() {
     let traced = |scene: &Scene, s: &RenderSettings| render_range(scene, s, 0..2, 2, None).1.light_paths;
@@ -145,10 +145,11 @@ fn light_paths_only_where_they_apply() {
     let target = AdaptiveTarget { rel_error: 0.0005, min_spp: 4, max_spp: 2048, deadline: None };
     let r = render_adaptive(&scene, &s, &target, 2);
     let most = r.state.film.count.iter().max().copied().unwrap_or(0);
-    let paths = LightPaths::new(&scene, &s).expect("light paths");
-    let indices = paths.round_indices();
-    assert!(most > indices && r.state.round > 4, "{most} {indices} {}", r.state.round);
-    assert_eq!(r.stats.light_paths, u64::from(indices) * u64::from(paths.count));
+    let rounds = LightPaths::new(&scene, &s).expect("light paths").for_rounds();
+    assert!(most > 2 * DECAY_AFTER && r.state.round > 4, "{most} {}", r.state.round);
+    let once: u64 = (0..most.min(rounds.index_limit())).map(|i| u64::from(rounds.count_at(i))).sum();
+    assert_eq!(r.stats.light_paths, once);
+    assert!(rounds.count_at(2 * DECAY_AFTER) < rounds.count / 3 * 2);
 }
 
 /// A glass box 1.6 wide and deep, 1.6 tall, standing on the floor at the origin, faces wound
@@ -156,3 +157,86 @@ fn light_paths_only_where_they_apply() {
 const BOX_OBJ: &str = "v -0.8 0 -0.8\nv 0.8 0 -0.8\nv 0.8 0 0.8\nv -0.8 0 0.8\n\
 v -0.8 1.6 -0.8\nv 0.8 1.6 -0.8\nv 0.8 1.6 0.8\nv -0.8 1.6 0.8\n\
 f 1 2 3\nf 1 3 4\nf 5 8 7\nf 5 7 6\nf 4 3 7\nf 4 7 8\nf 1 5 6\nf 1 6 2\nf 2 6 7\nf 2 7 3\nf 1 4 8\nf 1 8 5\n";
+
+/// A point light beside a plane mirror lights the floor as itself and its mirror image do,
+/// I·cos/d² each, and the floor leaves k_d/π times their sum. No camera path reaches a point
+/// light through the mirror: without light paths the image holds the direct part alone.
+#[test]
+fn a_point_light_in_a_plane_mirror_lights_the_floor_as_its_mirror_image() {
+    let text = r#"
+[render]
+width = 32
+height = 32
+spp = 1024
+max_depth = 3
+integrator = "path"
+[camera]
+position = [-0.5, 4.0, 0.0]
+look_at = [-0.5, 0.0, 0.0]
+up = [0.0, 0.0, -1.0]
+vfov_deg = 28
+[materials.floor]
+diffuse = [0.5, 0.5, 0.5]
+[materials.mirror]
+k_reflected = 1
+[[objects]]
+type = "quad"
+corner = [-3.0, 0.0, 3.0]
+edge_u = [6.0, 0.0, 0.0]
+edge_v = [0.0, 0.0, -6.0]
+material = "floor"
+[[objects]]
+type = "quad"
+corner = [1.0, 0.0, -1.0]
+edge_u = [0.0, 0.0, 2.0]
+edge_v = [0.0, 1.0, 0.0]
+material = "mirror"
+[[lights]]
+type = "sphere"
+center = [-0.5, 1.0, 0.0]
+power = 12.566370614359172
+"#;
+    let dir = std::env::temp_dir().join(format!("penumbra-mirror-point-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("mirror.toml");
+    std::fs::write(&path, text).expect("scene written");
+    let scene = Scene::load(&path).expect("the scene loads");
+    let _ = std::fs::remove_dir_all(&dir);
+    let s = RenderSettings::from_scene(&scene);
+    // Irradiance I/d³ (I = 1, the light 1 above the floor) from the light and its image at x = 2.5.
+    let (light, image) = (glam::Vec3A::new(-0.5, 1.0, 0.0), glam::Vec3A::new(2.5, 1.0, 0.0));
+    let expected = |x: u32, y: u32| -> (f64, f64) {
+        let d = scene.camera.pinhole_dir(x as f32 + 0.5, y as f32 + 0.5, s.width, s.height);
+        let p = scene.camera.position + d * (-scene.camera.position.y / d.y);
+        let e = |l: glam::Vec3A| f64::from(l.distance(p)).powi(-3);
+        let k = 0.5 / std::f64::consts::PI;
+        (k * e(light), k * e(image))
+    };
+    let (with, stats) = render_range(&scene, &s, 0..1024, 2, None);
+    assert!(stats.light_paths > 0);
+    let without = without_light_paths(&scene, &s, 64);
+    // Per 16x16 block, and over the image: the mirror's part within 3 % and 1.5 %; without
+    // light paths, none of it.
+    let (mut sum, mut sum_expected, mut missing) = (0f64, 0f64, 0f64);
+    for (bx, by) in [(0, 0), (16, 0), (0, 16), (16, 16)] {
+        let (mut got, mut want) = (0f64, 0f64);
+        for y in by..by + 16 {
+            for x in bx..bx + 16 {
+                let i = (y * s.width + x) as usize;
+                let (direct, mirrored) = expected(x, y);
+                got += f64::from(with.mean(i).y) - direct;
+                want += mirrored;
+                missing += (f64::from(without.mean(i).y) - direct).abs();
+            }
+        }
+        assert!((got / want - 1.0).abs() < 0.03, "block ({bx}, {by}): mirror image {got} against {want}");
+        (sum, sum_expected) = (sum + got, sum_expected + want);
+    }
+    eprintln!(
+        "the mirror image's light: {:.5} of the expected; the direct part alone without light paths: off by {:.2e}",
+        sum / sum_expected,
+        missing / sum_expected
+    );
+    assert!((sum / sum_expected - 1.0).abs() < 0.015, "{sum} against {sum_expected}");
+    assert!(missing < 0.01 * sum_expected, "without light paths the image is the direct light's: {missing}");
+}

@@ -21,10 +21,12 @@
 //! tracer's own strategies put q into their denominators. Specular choices and Russian
 //! roulette are left out of every density alike, so the weights still sum to one.
 //!
-//! Only pinholes, only sphere lights (others keep the path tracer's strategies), only the
-//! path tracer with caustic connections on. Light paths per index: [`PATHS_PER_PIXEL`] times
-//! the pixel count; adaptive rounds trace them for the first indices only
-//! ([`LightPaths::round_indices`]).
+//! Point and spot lights send light paths too: no camera path reaches them, so their caustics
+//! (which the path tracer alone never renders) count in full, I(ω)·T·k_d·cos_s/π ·
+//! p_cam(x)/(N_l·p_dir(ω)·cos_x). Only pinholes, only sphere, point and spot lights (others keep
+//! the path tracer's strategies), only the path tracer with caustic connections on. Light paths per index: [`PATHS_PER_PIXEL`] times
+//! the pixel count; adaptive rounds trace them for the first indices only, fewer per index
+//! from [`DECAY_AFTER`] on ([`LightPaths::for_rounds`]).
 
 use super::Tracer;
 use super::caustic::{CAUSTIC_CONNECTIONS, TargetCones, passes_chain};
@@ -58,15 +60,16 @@ const LIGHT_PATH_SALT: u64 = 0x6c69_6768_745f_7031; // "light_p1"
 /// Everything that decides the light paths of a render.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LightPaths {
-    /// Per scene light, the first path index it sends (ascending; one past the end last).
-    start: Vec<u32>,
-    /// Per scene light, its paths per index times the density of a point on its surface:
-    /// N_l · p_A, the light's factor in q (0 for lights that send none).
-    density: Vec<f32>,
-    /// Paths per index.
+    /// Per scene light, the luminance of its power (0: it sends no paths).
+    power: Vec<f64>,
+    /// Per scene light, the density of a point on its surface, 1/(4πr²) (0 for delta lights).
+    area_density: Vec<f32>,
+    /// Paths per index (of the first indices, in adaptive rounds).
     pub count: u32,
     /// Sample indices below this have light paths.
     indices: u32,
+    /// Whether indices from [`DECAY_AFTER`] on have fewer paths (adaptive rounds).
+    decays: bool,
     seed: u64,
     sampler: SamplerKind,
     max_depth: u32,
@@ -77,10 +80,24 @@ pub struct LightPaths {
     pixel_area: f32,
 }
 
+/// In adaptive rounds, index i ≥ this has `count · DECAY_AFTER / (i + 1)` paths: the pixels
+/// that take late indices are few, so a late map serves few samples, and the light paths'
+/// weight falls with their number where they are fewer.
+pub const DECAY_AFTER: u32 = 64;
+
+/// The paths of one index among the lights.
+struct Split {
+    /// Per scene light, the first path index it sends (ascending; one past the end last).
+    start: Vec<u32>,
+    /// Per scene light, its paths times the density of a point on its surface: N_l · p_A, the
+    /// light's factor in q (0 for lights that send none or are delta lights).
+    density: Vec<f32>,
+}
+
 impl LightPaths {
     /// The light paths a uniform render of `scene` with `s` traces, or `None`: another
-    /// integrator, connections off, a lens, no mirror or glass target, no sphere light with
-    /// power, or a depth that leaves no room for a chain.
+    /// integrator, connections off, a lens, no mirror or glass target, no sphere, point or
+    /// spot light with power, or a depth that leaves no room for a chain.
     #[must_use]
     pub fn new(scene: &Scene, s: &RenderSettings) -> Option<Self> {
         if s.integrator != IntegratorKind::Path
@@ -92,7 +109,10 @@ impl LightPaths {
             return None;
         }
         let lum = |l: &Light| match l {
-            Light::Sphere(sl) if sl.radius > 0.0 => f64::from(crate::bsdf::luminance(sl.power()).max(0.0)),
+            Light::Sphere(sl) if sl.radius <= 0.0 => 0.0,
+            Light::Sphere(_) | Light::Point(_) | Light::Spot(_) => {
+                f64::from(crate::bsdf::luminance(l.power()).max(0.0))
+            }
             _ => 0.0,
         };
         let power: Vec<f64> = scene.lights.iter().map(lum).collect();
@@ -100,31 +120,25 @@ impl LightPaths {
         if !(total > 0.0 && total.is_finite()) {
             return None;
         }
-        let count = ((f64::from(s.width) * f64::from(s.height) * f64::from(PATHS_PER_PIXEL)).round() as u32).max(1);
-        // Paths per light in proportion to power, at least one per lit light (as photons).
-        let (mut start, mut density) = (Vec::with_capacity(power.len() + 1), Vec::with_capacity(power.len()));
-        let (mut next, mut acc) = (0u32, 0.0f64);
-        for (l, &w) in scene.lights.iter().zip(&power) {
-            start.push(next);
-            let first = next;
-            if w > 0.0 {
-                acc += w;
-                next = (((acc / total) * f64::from(count)).round() as u32).max(next + 1);
-            }
-            density.push(match l {
-                Light::Sphere(sl) if next > first => (next - first) as f32 / (4.0 * PI * sl.radius * sl.radius),
+        let area_density = scene
+            .lights
+            .iter()
+            .map(|l| match l {
+                Light::Sphere(sl) => 1.0 / (4.0 * PI * sl.radius * sl.radius),
                 _ => 0.0,
-            });
-        }
-        start.push(next);
+            })
+            .collect();
+        let lit = power.iter().filter(|&&w| w > 0.0).count() as u32;
+        let count = ((f64::from(s.width) * f64::from(s.height) * f64::from(PATHS_PER_PIXEL)).round() as u32).max(lit);
         let raster = scene.camera.raster(s.width, s.height);
         let (u0, v0) = raster.image_plane(0.0, 0.0);
         let (u1, v1) = raster.image_plane(1.0, 1.0);
         Some(Self {
-            start,
-            density,
-            count: next,
+            power,
+            area_density,
+            count,
             indices: u32::MAX,
+            decays: false,
             seed: mix64(s.seed ^ LIGHT_PATH_SALT),
             sampler: s.sampler,
             max_depth: s.max_depth,
@@ -135,10 +149,12 @@ impl LightPaths {
         })
     }
 
-    /// The same light paths, traced for sample indices below `n` only.
+    /// The light paths of adaptive rounds: for the first [`LightPaths::round_indices`]
+    /// indices only, fewer from [`DECAY_AFTER`] on.
     #[must_use]
-    pub fn below(mut self, n: u32) -> Self {
-        self.indices = n;
+    pub fn for_rounds(mut self) -> Self {
+        self.decays = true;
+        self.indices = self.round_indices();
         self
     }
 
@@ -148,26 +164,76 @@ impl LightPaths {
         self.indices
     }
 
-    /// The indices with light paths in adaptive rounds: [`ROUND_PATHS`] over the paths per
-    /// index, within 16..=1024. (On V12, 320x240, at `--noise 0.04`: 64 indices took 2.4x the
-    /// time to 1 % of 512-1024, whose pixels stop by 1024 samples, where with 64 some went on
-    /// to 16384; `docs/benchmarks.md` §2j.)
+    /// Paths of sample index `index` (0 at and beyond the limit).
     #[must_use]
-    pub fn round_indices(&self) -> u32 {
-        (ROUND_PATHS / self.count.max(1)).clamp(16, 1024)
+    pub fn count_at(&self, index: u32) -> u32 {
+        if index >= self.indices {
+            0
+        } else if !self.decays || index < DECAY_AFTER {
+            self.count
+        } else {
+            let lit = self.power.iter().filter(|&&w| w > 0.0).count() as u64;
+            (u64::from(self.count) * u64::from(DECAY_AFTER) / (u64::from(index) + 1)).max(lit) as u32
+        }
     }
 
+    /// The indices with light paths in adaptive rounds: as many as keep their paths within
+    /// [`ROUND_PATHS`], at least 16 and at most 4096. (On V12, 320x240, at `--noise 0.04`:
+    /// 64 indices of full maps took 2.4x the time to 1 % of 512-1024, whose pixels stop by
+    /// 1024 samples where with 64 some went on to 16384; `docs/benchmarks.md` §2j.)
+    #[must_use]
+    pub fn round_indices(&self) -> u32 {
+        let rounds = Self { decays: true, indices: u32::MAX, ..self.clone() };
+        let mut total = 0u64;
+        let mut n = 0;
+        while n < 4096 {
+            total += u64::from(rounds.count_at(n));
+            if total > u64::from(ROUND_PATHS) {
+                break;
+            }
+            n += 1;
+        }
+        n.max(16)
+    }
+
+    /// How `count` paths divide among the lights: in proportion to power, at least one per lit
+    /// light (as photons).
+    fn split(&self, count: u32) -> Split {
+        let total: f64 = self.power.iter().sum();
+        let (mut start, mut density) = (Vec::with_capacity(self.power.len() + 1), Vec::with_capacity(self.power.len()));
+        let (mut next, mut acc) = (0u32, 0.0f64);
+        for (&w, &a) in self.power.iter().zip(&self.area_density) {
+            start.push(next);
+            let first = next;
+            if w > 0.0 {
+                acc += w;
+                next = (((acc / total) * f64::from(count)).round() as u32).max(next + 1);
+            }
+            density.push((next - first) as f32 * a);
+        }
+        start.push(next);
+        Split { start, density }
+    }
+
+    /// 1 / p_cam(x) for a camera ray `d` (unit) from the pinhole that meets a surface of
+    /// geometric normal `ng` at distance `t`: d² · A_pixel · cos³θ / |cos_x| (finite: at a
+    /// grazing hit the light paths take all of the weight, and give a value of about 0).
+    #[inline]
+    pub(super) fn inverse_camera_density(&self, scene: &Scene, d: Vec3A, ng: Vec3A, t: f32) -> f32 {
+        let c = d.dot(scene.camera.forward);
+        (t * t * self.pixel_area * c * c * c / d.dot(ng).abs()).min(f32::MAX)
+    }
+}
+
+impl Split {
     /// The light sending path `k`.
     fn light_of(&self, k: u32) -> usize {
         self.start.partition_point(|&s| s <= k) - 1
     }
 
-    /// 1 / p_cam(x) for a camera ray `d` (unit) from the pinhole that meets a surface of
-    /// geometric normal `ng` at distance `t`: d² · A_pixel · cos³θ / |cos_x|.
-    #[inline]
-    pub(super) fn inverse_camera_density(&self, scene: &Scene, d: Vec3A, ng: Vec3A, t: f32) -> f32 {
-        let c = d.dot(scene.camera.forward);
-        t * t * self.pixel_area * c * c * c / d.dot(ng).abs()
+    /// Paths light `l` sends.
+    fn paths_of(&self, l: usize) -> u32 {
+        self.start[l + 1] - self.start[l]
     }
 }
 
@@ -176,6 +242,8 @@ impl LightPaths {
 pub struct SplatMap {
     pixels: Vec<u32>,
     values: Vec<Vec3A>,
+    /// Per scene light, N_l · p_A of this index (see [`Split`]).
+    density: Vec<f32>,
 }
 
 impl SplatMap {
@@ -183,10 +251,11 @@ impl SplatMap {
     /// depend on who builds the map).
     #[must_use]
     pub fn build(scene: &Scene, paths: &LightPaths, index: u32, stats: &mut Stats) -> Self {
+        let split = paths.split(paths.count_at(index));
         let mut sampler = PixelSampler::new(paths.sampler, paths.seed);
         let mut hits: Vec<(u32, Vec3A)> = Vec::new();
         let cam = &scene.camera;
-        for k in 0..paths.count {
+        for k in 0..split.start.last().copied().unwrap_or(0) {
             // The stream of index `index` is the sample stream of "pixel" `index` under a salted
             // seed: path k is sample k.
             sampler.start(index, k);
@@ -196,15 +265,15 @@ impl SplatMap {
             } else {
                 cam.shutter_open
             };
-            let l = paths.light_of(k);
+            let l = split.light_of(k);
             let mut t = Tracer::new(scene, paths.max_depth, time, stats, &mut sampler);
-            if let Some(hit) = t.trace_light_path(paths, l) {
+            if let Some(hit) = t.trace_light_path(paths, &split, l) {
                 hits.push(hit);
             }
         }
         // Stable: a pixel's values stay in path order.
         hits.sort_by_key(|h| h.0);
-        let mut map = Self::default();
+        let mut map = Self { density: split.density, ..Self::default() };
         for (p, v) in hits {
             if map.pixels.last() == Some(&p) {
                 *map.values.last_mut().expect("a value per pixel") += v;
@@ -240,22 +309,36 @@ impl Tracer<'_> {
     /// One light path from light `l` (numbers from the sampler as started): its pixel and the
     /// value it adds there, if it reaches a diffuse surface the pinhole sees after at least
     /// one delta lobe.
-    fn trace_light_path(&mut self, paths: &LightPaths, l: usize) -> Option<(u32, Vec3A)> {
+    fn trace_light_path(&mut self, paths: &LightPaths, split: &Split, l: usize) -> Option<(u32, Vec3A)> {
         let scene = self.scene;
-        let Light::Sphere(light) = &scene.lights[l] else { return None };
-        let n_y = uniform_sphere(self.sampler.get_2d());
-        let y = light.center + n_y * light.radius;
-        let (v, u) = (self.sampler.get_1d(), self.sampler.get_2d());
-        let cones = TargetCones::around(&scene.caustic_targets, y);
-        if cones.is_empty() {
-            return None;
-        }
-        let w = cones.sample(v, u);
-        if w.dot(n_y) <= 0.0 {
-            return None;
-        }
-        let mut ray = Ray::new(y + n_y * offset_scale(y), w, self.time);
-        let mut throughput = light.radiance;
+        let (origin, mut ray, mut throughput) = match &scene.lights[l] {
+            Light::Sphere(light) => {
+                let n_y = uniform_sphere(self.sampler.get_2d());
+                let y = light.center + n_y * light.radius;
+                let w = aim(scene, y, self.sampler.get_1d(), self.sampler.get_2d())?.0;
+                if w.dot(n_y) <= 0.0 {
+                    return None;
+                }
+                let ray = Ray::new(y + n_y * offset_scale(y), w, self.time);
+                (Origin::Area { l, y, n_y, w }, ray, light.radiance)
+            }
+            // Delta lights: I(ω) / (N_l · p_dir(ω)), which no camera path can reach.
+            Light::Point(light) => {
+                let (w, p_dir) = aim(scene, light.position, self.sampler.get_1d(), self.sampler.get_2d())?;
+                let weight = light.intensity / (split.paths_of(l) as f32 * p_dir);
+                (Origin::Delta, Ray::new(light.position, w, self.time), weight)
+            }
+            Light::Spot(light) => {
+                let (w, p_dir) = aim(scene, light.position, self.sampler.get_1d(), self.sampler.get_2d())?;
+                let f = light.falloff(w.dot(light.direction));
+                if f <= 0.0 {
+                    return None;
+                }
+                let weight = light.intensity * (f / (split.paths_of(l) as f32 * p_dir));
+                (Origin::Delta, Ray::new(light.position, w, self.time), weight)
+            }
+            _ => return None,
+        };
         let mut chain = 0u32;
         loop {
             self.stats.light_path_rays += 1;
@@ -269,7 +352,7 @@ impl Tracer<'_> {
                 return if chain == 0 {
                     None
                 } else {
-                    self.connect_to_camera(paths, s.p, -ray.d, throughput, (l, y, n_y, w))
+                    self.connect_to_camera(paths, &split.density, s.p, -ray.d, throughput, &origin)
                 };
             }
             // The camera ray and the segment to the light take two of the path's segments.
@@ -283,16 +366,17 @@ impl Tracer<'_> {
         }
     }
 
-    /// Connects the diffuse point `p`, which light reaches from direction `wi` with chain
-    /// weight `throughput` times the emitted radiance, to the pinhole; `(l, y, n_y, w_y)`: the
-    /// light, the point on it, its normal and the direction the path left it in.
+    /// Connects the diffuse point `p`, which light reaches from direction `wi` with weight
+    /// `throughput` (the emitted radiance times the chain's weight, for a delta light already
+    /// over its density), to the pinhole.
     fn connect_to_camera(
         &mut self,
         paths: &LightPaths,
+        density: &[f32],
         p: Vec3A,
         wi: Vec3A,
         throughput: Vec3A,
-        (l, y, n_y, w_y): (usize, Vec3A, Vec3A, Vec3A),
+        origin: &Origin,
     ) -> Option<(u32, Vec3A)> {
         let scene = self.scene;
         let cam = &scene.camera;
@@ -325,13 +409,19 @@ impl Tracer<'_> {
         if cos_g <= 0.0 || cos_s <= 0.0 {
             return None;
         }
-        let (pd, pr, pt) = bsdf.lobe_weights();
-        let p_path = pd / (pd + pr + pt) * cos_s * FRAC_1_PI;
-        let cones = TargetCones::around(&scene.caustic_targets, s.p);
-        let p_cone = if cones.is_empty() { 0.0 } else { CAUSTIC_CONNECTIONS as f32 * cones.pdf(wi) };
-        let lt = cos_g * paths.inverse_camera_density(scene, d, s.ng, hit.surface.t);
-        let q = light_density(scene, paths, l, y, n_y, w_y, lt);
-        let v = throughput * kd * (cos_s * FRAC_1_PI / (p_path + p_cone + q));
+        let inv_p_cam = paths.inverse_camera_density(scene, d, s.ng, hit.surface.t);
+        let v = match *origin {
+            // β·f·(cos_s/cos_g)·p_cam: the light's flux arrives in the measure cos_g·dω·dA.
+            Origin::Delta => throughput * kd * (cos_s * FRAC_1_PI / (cos_g * inv_p_cam)),
+            Origin::Area { l, y, n_y, w } => {
+                let (pd, pr, pt) = bsdf.lobe_weights();
+                let p_path = pd / (pd + pr + pt) * cos_s * FRAC_1_PI;
+                let cones = TargetCones::around(&scene.caustic_targets, s.p);
+                let p_cone = if cones.is_empty() { 0.0 } else { CAUSTIC_CONNECTIONS as f32 * cones.pdf(wi) };
+                let q = light_density(scene, density[l], y, n_y, w, cos_g * inv_p_cam);
+                throughput * kd * (cos_s * FRAC_1_PI / (p_path + p_cone + q))
+            }
+        };
         v.is_finite().then_some((pixel, v))
     }
 
@@ -342,8 +432,8 @@ impl Tracer<'_> {
     #[inline]
     pub(super) fn light_path_share(&self, i: u32, y: Vec3A, ng: Vec3A, ray: &Ray, den: f32, lt: f32) -> f32 {
         match self.light_paths {
-            Some(paths) if lt > 0.0 => {
-                let q = light_density(self.scene, paths, i as usize, y, ng, -ray.d, lt);
+            Some((_, map)) if lt > 0.0 => {
+                let q = light_density(self.scene, map.density[i as usize], y, ng, -ray.d, lt);
                 den / (den + q)
             }
             _ => 1.0,
@@ -351,11 +441,32 @@ impl Tracer<'_> {
     }
 }
 
-/// q: the density of light `l`'s paths leaving `y` (normal `n_y`) in direction `w_y`, in the
-/// measure of the path tracer's direction at the diffuse hit (`lt` = |cos_x| / p_cam there).
+/// Where a light path started, for its value at the camera.
+enum Origin {
+    /// Point `y` (normal `n_y`) of sphere light `l`, left in direction `w`: weighed against the
+    /// path tracer's strategies.
+    Area { l: usize, y: Vec3A, n_y: Vec3A, w: Vec3A },
+    /// A point or spot light, which only light paths find through delta lobes: in full.
+    Delta,
+}
+
+/// A direction from `p` uniform in the cones of the caustic targets it is outside of (`v`
+/// picks the cone, `u` the direction) and its density; `None` inside all of them.
 #[inline]
-fn light_density(scene: &Scene, paths: &LightPaths, l: usize, y: Vec3A, n_y: Vec3A, w_y: Vec3A, lt: f32) -> f32 {
-    let n_l = paths.density[l];
+fn aim(scene: &Scene, p: Vec3A, v: f32, u: glam::Vec2) -> Option<(Vec3A, f32)> {
+    let cones = TargetCones::around(&scene.caustic_targets, p);
+    if cones.is_empty() {
+        return None;
+    }
+    let w = cones.sample(v, u);
+    Some((w, cones.pdf(w)))
+}
+
+/// q: the density of the paths of a light with factor `n_l` (N_l · p_A) leaving `y` (normal
+/// `n_y`) in direction `w_y`, in the measure of the path tracer's direction at the diffuse hit
+/// (`lt` = |cos_x| / p_cam there).
+#[inline]
+fn light_density(scene: &Scene, n_l: f32, y: Vec3A, n_y: Vec3A, w_y: Vec3A, lt: f32) -> f32 {
     let cos_y = w_y.dot(n_y);
     if n_l <= 0.0 || cos_y <= 0.0 {
         return 0.0;
@@ -373,7 +484,7 @@ mod tests {
 
     #[test]
     fn splat_map_sums_by_pixel() {
-        let map = SplatMap { pixels: vec![3, 9], values: vec![Vec3A::ONE, Vec3A::splat(2.0)] };
+        let map = SplatMap { pixels: vec![3, 9], values: vec![Vec3A::ONE, Vec3A::splat(2.0)], density: Vec::new() };
         assert_eq!(map.at(3), Vec3A::ONE);
         assert_eq!(map.at(9), Vec3A::splat(2.0));
         assert_eq!(map.at(4), Vec3A::ZERO);

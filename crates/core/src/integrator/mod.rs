@@ -62,7 +62,7 @@ pub struct Tracer<'a> {
     photons: Option<&'a PhotonMap>,
     /// The render's light paths, when this sample index has them ([`light_tracer`]): the path
     /// tracer's first diffuse hit then shares caustics with them.
-    light_paths: Option<&'a light_tracer::LightPaths>,
+    light_paths: Option<(&'a light_tracer::LightPaths, &'a light_tracer::SplatMap)>,
     /// Samples per area light at the next diffuse vertex (then 1).
     light_split: u32,
     /// Whether the path tracer makes caustic connections at diffuse hits.
@@ -104,7 +104,7 @@ impl<'a> Tracer<'a> {
     #[must_use]
     pub fn with_index_data(mut self, data: pass::IndexData<'a>) -> Self {
         self.photons = data.photons;
-        self.light_paths = data.light_paths.map(|(p, _)| p);
+        self.light_paths = data.light_paths;
         self
     }
 

@@ -19,8 +19,7 @@ use std::sync::{Arc, OnceLock};
 pub struct PassPlan {
     photons: Option<Arc<PhotonSetup>>,
     light_paths: Option<Arc<LightPaths>>,
-    /// The light paths of adaptive rounds (those of the first
-    /// [`LightPaths::round_indices`] indices).
+    /// The light paths of adaptive rounds ([`LightPaths::for_rounds`]).
     round_paths: Option<Arc<LightPaths>>,
 }
 
@@ -31,7 +30,7 @@ impl PassPlan {
         let light_paths = LightPaths::new(scene, settings);
         Self {
             photons: PhotonSetup::new(scene, settings).map(Arc::new),
-            round_paths: light_paths.clone().map(|p| Arc::new(p.clone().below(p.round_indices()))),
+            round_paths: light_paths.clone().map(|p| Arc::new(p.for_rounds())),
             light_paths: light_paths.map(Arc::new),
         }
     }
@@ -57,9 +56,9 @@ impl PassPlan {
         self.begin_with(range, self.light_paths.as_ref())
     }
 
-    /// The light paths of a render's adaptive rounds (those of its first
-    /// [`LightPaths::round_indices`] indices), traced as rounds need them and kept for later
-    /// rounds: each round takes [`PassWork::within`] the indices its pixels take.
+    /// The light paths of a render's adaptive rounds ([`LightPaths::for_rounds`]), traced as
+    /// rounds need them and kept for later rounds: each round takes [`PassWork::within`] the
+    /// indices its pixels take.
     #[must_use]
     pub fn rounds(&self) -> PassWork {
         let n = self.round_paths.as_ref().map_or(0, |p| p.index_limit());
@@ -96,19 +95,22 @@ impl PassWork {
     }
 
     /// Does the part of its indices nobody has claimed yet on this thread, waits for the rest,
-    /// and returns what the pass's samples need.
+    /// and returns what the pass's samples need; `None` once `cancel` says so (checked between
+    /// indices and while waiting: a map in the making is finished, the others are left).
     #[must_use]
-    pub fn resolve<'a>(&'a self, scene: &Scene, stats: &mut Stats) -> PassData<'a> {
+    pub fn resolve<'a>(&'a self, scene: &Scene, stats: &mut Stats, cancel: &dyn Fn() -> bool) -> Option<PassData<'a>> {
         let mut data = PassData::default();
         let r = self.range.clone();
         if let Some((setup, maps)) = &self.photons {
-            (data.first, data.maps) = maps.get(r.clone(), |i, st| PhotonMap::build(scene, setup, i, 1, st), stats);
+            (data.first, data.maps) =
+                maps.get(r.clone(), |i, st| PhotonMap::build(scene, setup, i, 1, st), stats, cancel)?;
         }
         if let Some((paths, splats)) = &self.splats {
-            (data.splats_first, data.splats) = splats.get(r, |i, st| SplatMap::build(scene, paths, i, st), stats);
+            (data.splats_first, data.splats) =
+                splats.get(r, |i, st| SplatMap::build(scene, paths, i, st), stats, cancel)?;
             data.light_paths = Some(paths);
         }
-        data
+        Some(data)
     }
 }
 
@@ -184,16 +186,39 @@ impl<T> PerIndex<T> {
 
     /// The data of the indices of `range` that have slots (the first of them, and each in
     /// order), building unclaimed ones on this thread with `build` and waiting for those
-    /// being built.
-    pub fn get(&self, range: Range<u32>, build: impl Fn(u32, &mut Stats) -> T, stats: &mut Stats) -> (u32, Vec<&T>) {
+    /// being built; `None` once `cancel` says so (a builder that stops leaves its later
+    /// claims to nobody: only the cancelled render was waiting for them).
+    pub fn get(
+        &self,
+        range: Range<u32>,
+        build: impl Fn(u32, &mut Stats) -> T,
+        stats: &mut Stats,
+        cancel: &dyn Fn() -> bool,
+    ) -> Option<(u32, Vec<&T>)> {
         let end = self.first + self.slots.len() as u32;
         let (lo, hi) = (range.start.clamp(self.first, end), range.end.clamp(self.first, end));
         let ks = (lo - self.first) as usize..(hi.max(lo) - self.first) as usize;
         for k in ks.clone() {
+            if cancel() {
+                return None;
+            }
             if !self.claimed[k].swap(true, Ordering::AcqRel) {
                 let _ = self.slots[k].set(build(self.first + k as u32, stats));
             }
         }
-        (lo, self.slots[ks].iter().map(OnceLock::wait).collect())
+        let mut out = Vec::with_capacity(ks.len());
+        for slot in &self.slots[ks] {
+            loop {
+                if let Some(v) = slot.get() {
+                    out.push(v);
+                    break;
+                }
+                if cancel() {
+                    return None;
+                }
+                std::thread::sleep(std::time::Duration::from_micros(200));
+            }
+        }
+        Some((lo, out))
     }
 }

@@ -77,7 +77,7 @@ impl Tracer<'_> {
             // at the camera ray's hit of an index with light paths, 1 / p_cam (else 0).
             let mut connections = None;
             let lt_cam = match self.light_paths {
-                Some(paths) if depth == 1 => paths.inverse_camera_density(scene, ray.d, s.ng, hit.surface.t),
+                Some((paths, _)) if depth == 1 => paths.inverse_camera_density(scene, ray.d, s.ng, hit.surface.t),
                 _ => 0.0,
             };
             if let Some(diffuse) = bsdf.diffuse() {
