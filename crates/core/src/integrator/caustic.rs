@@ -5,7 +5,8 @@
 //! first surface that is not a delta lobe. Caustic
 //! paths (light ← glass or mirror ← diffuse) are what cosine sampling rarely finds; a connection
 //! finds them at the price of a few ray casts, without the next-event estimates and bounces a
-//! full path pays for.
+//! full path pays for. At the camera ray's hit of a sample index with light paths none are
+//! made: the light paths find those caustics ([`super::light_tracer`]).
 //!
 //! Unbiased by the balance heuristic over the two strategies (multi-sample MIS): a light seen
 //! through a delta chain after the path's own diffuse bounce counts with weight
@@ -40,8 +41,7 @@ impl Tracer<'_> {
     /// Light reaching the diffuse vertex `s` through delta chains, by [`CAUSTIC_CONNECTIONS`]
     /// directions drawn in `cones` (not empty), per unit of path throughput: `kd` is the
     /// diffuse weight, `p_lobe` the probability that the path's own bounce takes the diffuse
-    /// lobe, `depth` the segment that reached `s`, `lt_cam` 1 / p_cam(x) where light paths
-    /// share these caustics (else 0, see [`ChainShare`]). `LOOKUPS`: the scene's `hit_lookups`.
+    /// lobe, `depth` the segment that reached `s`. `LOOKUPS`: the scene's `hit_lookups`.
     pub(super) fn caustic_connections<const LOOKUPS: bool>(
         &mut self,
         s: &Interaction,
@@ -49,7 +49,6 @@ impl Tracer<'_> {
         p_lobe: f32,
         depth: u32,
         cones: &TargetCones,
-        lt_cam: f32,
     ) -> Vec3A {
         let scene = self.scene;
         let n = CAUSTIC_CONNECTIONS as f32;
@@ -62,9 +61,7 @@ impl Tracer<'_> {
                 continue;
             }
             let p_cone = cones.pdf(wi);
-            let den = p_lobe * cos * FRAC_1_PI + n * p_cone;
-            let share = ChainShare { weight: 1.0, den, lt: if lt_cam > 0.0 { wi.dot(s.ng) * lt_cam } else { 0.0 } };
-            let mut beta = kd * (cos * FRAC_1_PI / den);
+            let mut beta = kd * (cos * FRAC_1_PI / (p_lobe * cos * FRAC_1_PI + n * p_cone));
             let mut ray = s.spawn_above(wi, self.time);
             let mut segment = depth + 1;
             let mut through_delta = false;
@@ -73,8 +70,7 @@ impl Tracer<'_> {
                 let m = match hit.owner {
                     Owner::Light(i) => {
                         if through_delta && ray.d.dot(hit.surface.ng) < 0.0 {
-                            let w = self.chain_weight(&share, i, &ray, hit.surface.t, hit.surface.ng);
-                            l += beta * scene.lights[i as usize].radiance() * w;
+                            l += beta * scene.lights[i as usize].radiance();
                         }
                         break;
                     }
@@ -104,10 +100,10 @@ impl Tracer<'_> {
 
 /// How a light reached through delta lobes after the path's last diffuse bounce counts: the
 /// share of the bounce's own strategy against the connections made there (`weight`: 1 when
-/// none were made), and at the camera ray's diffuse hit of a sample index with light paths,
-/// what their share needs (see [`super::light_tracer`]): `den`, the density of the path
-/// tracer's strategies in the bounce's direction ω, and `lt` = |cos_x(ω)| / p_cam(x) (0: no
-/// light paths).
+/// none were made), and at the camera ray's diffuse hit of a sample index with light paths
+/// (where no connections are made), what their share needs (see [`super::light_tracer`]):
+/// `den`, the density of the bounce in its direction ω, and `lt` = |cos_x(ω)| / p_cam(x) (0:
+/// no light paths).
 #[derive(Clone, Copy, Debug)]
 pub(super) struct ChainShare {
     pub weight: f32,
@@ -120,7 +116,7 @@ impl ChainShare {
     pub const FULL: Self = Self { weight: 1.0, den: 1.0, lt: 0.0 };
 
     /// After a diffuse bounce of density `p_path` (lobe choice included) in direction `wi`
-    /// where `connections` were made in `cones` (if any); `lt_cam`: 1 / p_cam(x) at the camera
+    /// where connections were made in `cones` (if any); `lt_cam`: 1 / p_cam(x) at the camera
     /// ray's hit of an index with light paths, else 0; `ng`: the hit's geometric normal.
     #[inline]
     pub(super) fn after_bounce(p_path: f32, cones: Option<&TargetCones>, wi: Vec3A, ng: Vec3A, lt_cam: f32) -> Self {

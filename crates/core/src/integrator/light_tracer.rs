@@ -8,18 +8,21 @@
 //! (seed, pixel, index), so images stay bit-identical on any thread count, mergeable, and
 //! per-pixel counts (adaptive rounds) still apply.
 //!
-//! Unbiased by the balance heuristic over three strategies for a path camera → x → S+ → y on
-//! a light, at the camera ray's diffuse hit x: the path's own cosine bounce (density p_path in
-//! the direction ω leaving x, lobe choice included), the caustic connections (`caustic`:
-//! n·p_cone(ω)), and the light paths, whose density in the same measure is
+//! Unbiased by the balance heuristic over two strategies for a path camera → x → S+ → y on a
+//! light, at the camera ray's diffuse hit x: the path's own cosine bounce (density p_path in
+//! the direction ω leaving x, lobe choice included) and the light paths, whose density in the
+//! same measure is
 //! q = N_l · p_A(y) · p_dir(y → ω_y) · |cos_x(ω)| / (|cos_y| · p_cam(x))
 //! (N_l paths of light l per index; p_A = 1/(4πr²) the density of the point y on the sphere;
 //! p_dir that of its direction in the targets' cones from y; p_cam(x) the density of x under
 //! the pixel's camera samples, |cos_x(cam)| / (d² · A_pixel · cos³θ); the delta chain maps
 //! (x, ω) to (y, ω_y) with dA_x·cos_x·dω = dA_y·cos_y·dω_y). A light path then adds
-//! L_e · T · k_d·cos_s/π / (p_path + n·p_cone + q), where T is the chain's weight; the path
-//! tracer's own strategies put q into their denominators. Specular choices and Russian
-//! roulette are left out of every density alike, so the weights still sum to one.
+//! L_e · T · k_d·cos_s/π / (p_path + q), where T is the chain's weight, and the path tracer's
+//! bounce counts p_path / (p_path + q). There the light paths take the place of the caustic
+//! connections (`caustic`), which deeper diffuse hits still make: with both, the connections
+//! removed little more error than they cost (V12, V9, P4, V14 and the held-out glass torus:
+//! 1.2-1.55x the error per second without them, `docs/benchmarks.md` §2j). Specular choices and
+//! Russian roulette are left out of every density alike, so the weights still sum to one.
 //!
 //! Point and spot lights send light paths too: no camera path reaches them, so their caustics
 //! (which the path tracer alone never renders) count in full, I(ω)·T·k_d·cos_s/π ·
@@ -29,7 +32,7 @@
 //! from [`DECAY_AFTER`] on ([`LightPaths::for_rounds`]).
 
 use super::Tracer;
-use super::caustic::{CAUSTIC_CONNECTIONS, TargetCones, passes_chain};
+use super::caustic::{TargetCones, passes_chain};
 use crate::accel::Owner;
 use crate::bsdf::Bsdf;
 use crate::camera::Raster;
@@ -416,10 +419,8 @@ impl Tracer<'_> {
             Origin::Area { l, y, n_y, w } => {
                 let (pd, pr, pt) = bsdf.lobe_weights();
                 let p_path = pd / (pd + pr + pt) * cos_s * FRAC_1_PI;
-                let cones = TargetCones::around(&scene.caustic_targets, s.p);
-                let p_cone = if cones.is_empty() { 0.0 } else { CAUSTIC_CONNECTIONS as f32 * cones.pdf(wi) };
                 let q = light_density(scene, density[l], y, n_y, w, cos_g * inv_p_cam);
-                throughput * kd * (cos_s * FRAC_1_PI / (p_path + p_cone + q))
+                throughput * kd * (cos_s * FRAC_1_PI / (p_path + q))
             }
         };
         v.is_finite().then_some((pixel, v))

@@ -82,15 +82,17 @@ impl Tracer<'_> {
             };
             if let Some(diffuse) = bsdf.diffuse() {
                 l += beta * diffuse.kd * self.direct_diffuse(&s, false);
+                // Where light paths reach the camera ray's hit they take the connections' place
+                // (as much error for a quarter to a third less time on the caustic variants).
                 if self.connect_caustics
+                    && lt_cam == 0.0
                     && pd > 0.0
                     && !scene.caustic_targets.is_empty()
                     && luminance(beta) >= CAUSTIC_WEIGHT
                 {
                     let cones = TargetCones::around(&scene.caustic_targets, s.p);
                     if !cones.is_empty() {
-                        l += beta
-                            * self.caustic_connections::<LOOKUPS>(&s, diffuse.kd, pd / total, depth, &cones, lt_cam);
+                        l += beta * self.caustic_connections::<LOOKUPS>(&s, diffuse.kd, pd / total, depth, &cones);
                         connections = Some(cones);
                     }
                 }
