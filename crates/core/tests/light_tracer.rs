@@ -65,13 +65,18 @@ fn mean_and_se(xs: &[f64]) -> (f64, f64) {
 
 /// Per 12x8-pixel block, the means of 16 seeds' renders with and without light paths agree
 /// within their standard errors (|z| < 5 in all 16 blocks), and the spread of the block means
-/// falls: through the glass sphere, which focuses the light, and through a glass box in its
-/// place, whose flat faces shift it (a mesh, aimed at through its bounding sphere).
+/// falls: through the glass sphere, which focuses the light, through a glass box in its
+/// place, whose flat faces shift it (a mesh, aimed at through its bounding sphere), and through
+/// the sphere seen by a thin lens.
 #[test]
 fn light_paths_are_unbiased_and_lower_the_error() {
-    for case in ["glass sphere", "glass box mesh"] {
+    for case in ["glass sphere", "glass box mesh", "glass sphere through a lens"] {
         let dir = std::env::temp_dir().join(format!("penumbra-light-paths-box-{}", std::process::id()));
         let (scene, s) = caustic(48, 32, 0.3, |d| {
+            if case == "glass sphere through a lens" {
+                // In focus at the sphere, the caustic on the floor beside it blurred.
+                (d.camera.aperture_radius, d.camera.focus_distance) = (Some(0.15), Some(6.5));
+            }
             if case == "glass box mesh" {
                 std::fs::create_dir_all(&dir).expect("temp dir");
                 std::fs::write(dir.join("box.obj"), BOX_OBJ).expect("box.obj written");
@@ -124,7 +129,7 @@ fn light_paths_are_bit_identical_across_threads_and_splits() {
 }
 
 /// Only where they can add something: not for the distributed tracer, not with connections
-/// off, not through a lens, not without mirror or glass; adaptive rounds trace each index's
+/// off, not without mirror or glass (through a lens too); adaptive rounds trace each index's
 /// once, fewer of them at late indices.
 #[test]
 fn light_paths_only_where_they_apply() {
@@ -134,7 +139,7 @@ fn light_paths_only_where_they_apply() {
     assert_eq!(traced(&scene, &RenderSettings { integrator: IntegratorKind::Distributed, ..s }), 0);
     assert_eq!(traced(&scene, &RenderSettings { specular_sampling: false, ..s }), 0);
     let (lens, s_lens) = caustic(32, 16, 0.1, |d| d.camera.aperture_radius = Some(0.05));
-    assert_eq!(traced(&lens, &s_lens), 0, "a lens");
+    assert!(traced(&lens, &s_lens) > 0, "a lens");
     let (matte, s_matte) = caustic(32, 16, 0.1, |d| {
         let glass = d.materials.get_mut("glass").expect("the caustic scene has a glass");
         (glass.k_reflected, glass.k_transmitted, glass.diffuse) = (None, None, Some([0.5; 3]));

@@ -1,5 +1,5 @@
-//! Light tracing of the path tracer's caustics seen from the pinhole. Per sample index, paths
-//! leave the sphere lights towards the mirror and glass objects (`Scene::caustic_targets`),
+//! Light tracing of the path tracer's caustics seen by the camera. Per sample index, paths
+//! leave the lights towards the mirror and glass objects (`Scene::caustic_targets`),
 //! follow delta lobes to the first diffuse surface and connect it to the camera: light →
 //! specular+ → diffuse → eye, the paths that camera rays find only when a bounce happens to
 //! reach a light through the glass. Each path adds its value to the pixel it projects into
@@ -15,7 +15,8 @@
 //! q = N_l · p_A(y) · p_dir(y → ω_y) · |cos_x(ω)| / (|cos_y| · p_cam(x))
 //! (N_l paths of light l per index; p_A = 1/(4πr²) the density of the point y on the sphere;
 //! p_dir that of its direction in the targets' cones from y; p_cam(x) the density of x under
-//! the pixel's camera samples, |cos_x(cam)| / (d² · A_pixel · cos³θ); the delta chain maps
+//! the pixel's camera samples, |cos_x(cam)| / (d² · A_pixel · cos³θ) for a camera ray at θ to
+//! the view axis; the delta chain maps
 //! (x, ω) to (y, ω_y) with dA_x·cos_x·dω = dA_y·cos_y·dω_y). A light path then adds
 //! L_e · T · k_d·cos_s/π / (p_path + q), where T is the chain's weight, and the path tracer's
 //! bounce counts p_path / (p_path + q). There the light paths take the place of the caustic
@@ -26,10 +27,12 @@
 //!
 //! Point and spot lights send light paths too: no camera path reaches them, so their caustics
 //! (which the path tracer alone never renders) count in full, I(ω)·T·k_d·cos_s/π ·
-//! p_cam(x)/(N_l·p_dir(ω)·cos_x). Only pinholes, only sphere, point and spot lights (others keep
-//! the path tracer's strategies), only the path tracer with caustic connections on. Light paths per index: [`PATHS_PER_PIXEL`] times
-//! the pixel count; adaptive rounds trace them for the first indices only, fewer per index
-//! from [`DECAY_AFTER`] on ([`LightPaths::for_rounds`]).
+//! p_cam(x)/(N_l·p_dir(ω)·cos_x). Through a thin lens a connection takes a uniform lens point,
+//! and p_cam(x) is that of the lens point's ray (the lens density cancels). Only sphere, point
+//! and spot lights (others keep the path tracer's strategies), only the path tracer with
+//! caustic connections on. Light paths per index: [`PATHS_PER_PIXEL`] times the pixel count;
+//! adaptive rounds trace them for the first indices only, fewer per index from
+//! [`DECAY_AFTER`] on ([`LightPaths::for_rounds`]).
 
 use super::Tracer;
 use super::caustic::{TargetCones, passes_chain};
@@ -99,13 +102,12 @@ struct Split {
 
 impl LightPaths {
     /// The light paths a uniform render of `scene` with `s` traces, or `None`: another
-    /// integrator, connections off, a lens, no mirror or glass target, no sphere, point or
-    /// spot light with power, or a depth that leaves no room for a chain.
+    /// integrator, connections off, no mirror or glass target, no sphere, point or spot light
+    /// with power, or a depth that leaves no room for a chain.
     #[must_use]
     pub fn new(scene: &Scene, s: &RenderSettings) -> Option<Self> {
         if s.integrator != IntegratorKind::Path
             || !s.specular_sampling
-            || scene.camera.has_lens()
             || scene.caustic_targets.is_empty()
             || s.max_depth < 3
         {
@@ -218,9 +220,10 @@ impl LightPaths {
         Split { start, density }
     }
 
-    /// 1 / p_cam(x) for a camera ray `d` (unit) from the pinhole that meets a surface of
-    /// geometric normal `ng` at distance `t`: d² · A_pixel · cos³θ / |cos_x| (finite: at a
-    /// grazing hit the light paths take all of the weight, and give a value of about 0).
+    /// 1 / p_cam(x) for a camera ray `d` (unit) from the pinhole, or from a lens point given
+    /// that point, that meets a surface of geometric normal `ng` at distance `t`:
+    /// d² · A_pixel · cos³θ / |cos_x| (finite: at a grazing hit the light paths take all of
+    /// the weight, and give a value of about 0).
     #[inline]
     pub(super) fn inverse_camera_density(&self, scene: &Scene, d: Vec3A, ng: Vec3A, t: f32) -> f32 {
         let c = d.dot(scene.camera.forward);
@@ -310,7 +313,7 @@ impl SplatMap {
 
 impl Tracer<'_> {
     /// One light path from light `l` (numbers from the sampler as started): its pixel and the
-    /// value it adds there, if it reaches a diffuse surface the pinhole sees after at least
+    /// value it adds there, if it reaches a diffuse surface the camera sees after at least
     /// one delta lobe.
     fn trace_light_path(&mut self, paths: &LightPaths, split: &Split, l: usize) -> Option<(u32, Vec3A)> {
         let scene = self.scene;
@@ -371,7 +374,7 @@ impl Tracer<'_> {
 
     /// Connects the diffuse point `p`, which light reaches from direction `wi` with weight
     /// `throughput` (the emitted radiance times the chain's weight, for a delta light already
-    /// over its density), to the pinhole.
+    /// over its density), to the camera.
     fn connect_to_camera(
         &mut self,
         paths: &LightPaths,
@@ -383,21 +386,38 @@ impl Tracer<'_> {
     ) -> Option<(u32, Vec3A)> {
         let scene = self.scene;
         let cam = &scene.camera;
-        let to = p - cam.position;
+        // Through a lens, a uniform point of the aperture: the camera samples' lens points have
+        // that density too, so it leaves the weights, and p_cam(x) given the lens point has the
+        // pinhole's form along the ray from it.
+        let lens = if cam.has_lens() {
+            let l = cam.lens_point(self.sampler.get_2d()) * cam.aperture_radius;
+            l.x * cam.right + l.y * cam.up
+        } else {
+            Vec3A::ZERO
+        };
+        let o = cam.position + lens;
+        let to = p - o;
         let dist = to.length();
         let d = to / dist;
         let fwd = d.dot(cam.forward);
         if !(fwd > 0.0 && dist.is_finite()) {
             return None;
         }
-        let (px, py) = paths.raster.to_raster(d.dot(cam.right) / fwd, d.dot(cam.up) / fwd);
+        // The image point whose focal point the ray from the lens point through `p` passes.
+        let (u, v) = if cam.has_lens() {
+            let f = cam.focus_distance;
+            (lens.dot(cam.right) / f + d.dot(cam.right) / fwd, lens.dot(cam.up) / f + d.dot(cam.up) / fwd)
+        } else {
+            (d.dot(cam.right) / fwd, d.dot(cam.up) / fwd)
+        };
+        let (px, py) = paths.raster.to_raster(u, v);
         if !(px >= 0.0 && py >= 0.0 && px < paths.width as f32 && py < paths.height as f32) {
             return None;
         }
         let pixel = (py as u32).min(paths.height - 1) * paths.width + (px as u32).min(paths.width - 1);
         // The camera ray through the point must meet it first; its hit is the one the path
         // tracer's camera sample would shade there.
-        let ray = Ray::new(cam.position, d, self.time);
+        let ray = Ray::new(o, d, self.time);
         self.stats.light_path_rays += 1;
         let hit = scene.accel.intersect_ray(&ray, self.stats)?;
         let Owner::Surface(mi) = hit.owner else { return None };
