@@ -222,3 +222,35 @@ impl<T> PerIndex<T> {
         Some((lo, out))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    #[test]
+    fn per_index_builds_each_index_once_and_stops_when_cancelled() {
+        let slots = PerIndex::<u32>::new(10..20);
+        let built = Cell::new(0);
+        let build = |i: u32, _: &mut Stats| {
+            built.set(built.get() + 1);
+            i * 2
+        };
+        let mut st = Stats::default();
+        // Outside the slots' range: clipped.
+        let (first, got) = slots.get(5..13, build, &mut st, &|| false).expect("not cancelled");
+        assert_eq!((first, got.iter().map(|v| **v).collect::<Vec<_>>()), (10, vec![20, 22, 24]));
+        // Cancelled after two more builds (the check comes before each index): nothing
+        // returned, the rest left unclaimed.
+        let calls = Cell::new(0);
+        let cancel = || {
+            calls.set(calls.get() + 1);
+            calls.get() > 5
+        };
+        assert!(slots.get(10..20, build, &mut st, &cancel).is_none());
+        assert_eq!(built.get(), 5);
+        let (_, all) = slots.get(10..20, build, &mut st, &|| false).expect("not cancelled");
+        assert_eq!(all.iter().map(|v| **v).collect::<Vec<_>>(), (10..20).map(|i| i * 2).collect::<Vec<_>>());
+        assert_eq!(built.get(), 10, "each index built once");
+    }
+}
