@@ -201,23 +201,9 @@ impl LightPaths {
         n.max(16)
     }
 
-    /// How `count` paths divide among the lights: in proportion to power, at least one per lit
-    /// light (as photons).
+    /// How `count` paths divide among the lights (see [`Split::new`]).
     fn split(&self, count: u32) -> Split {
-        let total: f64 = self.power.iter().sum();
-        let (mut start, mut density) = (Vec::with_capacity(self.power.len() + 1), Vec::with_capacity(self.power.len()));
-        let (mut next, mut acc) = (0u32, 0.0f64);
-        for (&w, &a) in self.power.iter().zip(&self.area_density) {
-            start.push(next);
-            let first = next;
-            if w > 0.0 {
-                acc += w;
-                next = (((acc / total) * f64::from(count)).round() as u32).max(next + 1);
-            }
-            density.push((next - first) as f32 * a);
-        }
-        start.push(next);
-        Split { start, density }
+        Split::new(&self.power, &self.area_density, count)
     }
 
     /// 1 / p_cam(x) for a camera ray `d` (unit) from the pinhole, or from a lens point given
@@ -232,6 +218,25 @@ impl LightPaths {
 }
 
 impl Split {
+    /// `count` paths among lights of power `power` (luminance) and surface densities
+    /// `area_density`: in proportion to power, at least one per lit light (as photons).
+    fn new(power: &[f64], area_density: &[f32], count: u32) -> Self {
+        let total: f64 = power.iter().sum();
+        let (mut start, mut density) = (Vec::with_capacity(power.len() + 1), Vec::with_capacity(power.len()));
+        let (mut next, mut acc) = (0u32, 0.0f64);
+        for (&w, &a) in power.iter().zip(area_density) {
+            start.push(next);
+            let first = next;
+            if w > 0.0 {
+                acc += w;
+                next = (((acc / total) * f64::from(count)).round() as u32).max(next + 1);
+            }
+            density.push((next - first) as f32 * a);
+        }
+        start.push(next);
+        Self { start, density }
+    }
+
     /// The light sending path `k`.
     fn light_of(&self, k: u32) -> usize {
         self.start.partition_point(|&s| s <= k) - 1
@@ -296,18 +301,6 @@ impl SplatMap {
     #[must_use]
     pub fn at(&self, pixel: u32) -> Vec3A {
         self.pixels.binary_search(&pixel).map_or(Vec3A::ZERO, |i| self.values[i])
-    }
-
-    /// Pixels the map reaches.
-    #[must_use]
-    pub fn len(&self) -> usize {
-        self.pixels.len()
-    }
-
-    /// Whether no path reached the camera.
-    #[must_use]
-    pub fn is_empty(&self) -> bool {
-        self.pixels.is_empty()
     }
 }
 
@@ -502,6 +495,15 @@ pub type SharedSplats = super::pass::PerIndex<SplatMap>;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn paths_divide_by_power_with_one_at_least_per_lit_light() {
+        let split = Split::new(&[3.0, 0.0, 1.0, 1e-9], &[0.5, 0.0, 2.0, 1.0], 100);
+        assert_eq!(split.start, vec![0, 75, 75, 100, 101]);
+        assert_eq!((0..4).map(|l| split.paths_of(l)).collect::<Vec<_>>(), vec![75, 0, 25, 1]);
+        assert_eq!(split.density, vec![37.5, 0.0, 50.0, 1.0]);
+        assert_eq!((split.light_of(0), split.light_of(74), split.light_of(75), split.light_of(100)), (0, 0, 2, 3));
+    }
 
     #[test]
     fn splat_map_sums_by_pixel() {
