@@ -2,6 +2,9 @@
 //! the path tracer without them, lower error on caustics, bit-identical across threads, sample
 //! ranges and adaptive rounds, and traced only where they apply.
 
+mod common;
+
+use common::{block_means, mean_and_se};
 use penumbra_core::adaptive::{AdaptiveTarget, render_adaptive};
 use penumbra_core::integrator::light_tracer::{DECAY_AFTER, LightPaths};
 use penumbra_core::render::{blocks, render_block};
@@ -39,30 +42,6 @@ fn without_light_paths(scene: &Scene, s: &RenderSettings, spp: u32) -> Film {
     film
 }
 
-/// Means of `bw × bh` pixel blocks (all channels), row by row.
-fn block_means(f: &Film, bw: u32, bh: u32) -> Vec<f64> {
-    let mut out = Vec::new();
-    for by in 0..f.height / bh {
-        for bx in 0..f.width / bw {
-            let mut sum = 0f64;
-            for y in by * bh..(by + 1) * bh {
-                for x in bx * bw..(bx + 1) * bw {
-                    sum += f64::from(f.mean((y * f.width + x) as usize).element_sum());
-                }
-            }
-            out.push(sum / f64::from(bw * bh * 3));
-        }
-    }
-    out
-}
-
-fn mean_and_se(xs: &[f64]) -> (f64, f64) {
-    let n = xs.len() as f64;
-    let m = xs.iter().sum::<f64>() / n;
-    let var = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
-    (m, (var / n).sqrt())
-}
-
 /// Per 12x8-pixel block, the means of 16 seeds' renders with and without light paths agree
 /// within their standard errors (|z| < 5 in all 16 blocks), and the spread of the block means
 /// falls: through the glass sphere, which focuses the light, through a glass box in its
@@ -97,8 +76,8 @@ fn light_paths_are_unbiased_and_lower_the_error() {
         }
         let (mut worst, mut v_with, mut v_without) = (0f64, 0f64, 0f64);
         for k in 0..with[0].len() {
-            let (m1, se1) = mean_and_se(&with.iter().map(|b| b[k]).collect::<Vec<_>>());
-            let (m0, se0) = mean_and_se(&without.iter().map(|b| b[k]).collect::<Vec<_>>());
+            let (m1, se1) = mean_and_se(with.iter().map(|b| b[k]));
+            let (m0, se0) = mean_and_se(without.iter().map(|b| b[k]));
             worst = worst.max((m1 - m0).abs() / (se1 * se1 + se0 * se0).sqrt());
             (v_with, v_without) = (v_with + se1 * se1, v_without + se0 * se0);
         }

@@ -1,6 +1,9 @@
 //! Photon mapping: convergence to the path tracer, energy, furnace, determinism, and the
 //! progressive renderer with per-pass photon maps.
 
+mod common;
+
+use common::{block_means, mean_and_se};
 use penumbra_core::photon::{PhotonMap, PhotonSetup};
 use penumbra_core::scene::{LightDesc, ObjectDesc};
 use penumbra_core::{
@@ -422,31 +425,6 @@ fn caustic_connections_are_unbiased_and_lower_the_error() {
 const BOX_OBJ: &str = "v -0.8 0 -0.8\nv 0.8 0 -0.8\nv 0.8 0 0.8\nv -0.8 0 0.8\n\
 v -0.8 1.6 -0.8\nv 0.8 1.6 -0.8\nv 0.8 1.6 0.8\nv -0.8 1.6 0.8\n\
 f 1 2 3\nf 1 3 4\nf 5 8 7\nf 5 7 6\nf 4 3 7\nf 4 7 8\nf 1 5 6\nf 1 6 2\nf 2 6 7\nf 2 7 3\nf 1 4 8\nf 1 8 5\n";
-
-/// Means of `bw × bh` pixel blocks (all channels), row by row.
-fn block_means(f: &Film, bw: u32, bh: u32) -> Vec<f64> {
-    let mut out = Vec::new();
-    for by in 0..f.height / bh {
-        for bx in 0..f.width / bw {
-            let mut sum = 0f64;
-            for y in by * bh..(by + 1) * bh {
-                for x in bx * bw..(bx + 1) * bw {
-                    sum += f64::from(f.mean((y * f.width + x) as usize).element_sum());
-                }
-            }
-            out.push(sum / f64::from(3 * bw * bh));
-        }
-    }
-    out
-}
-
-/// Mean of `xs` and the standard error of that mean.
-fn mean_and_se(xs: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
-    let n = xs.clone().count() as f64;
-    let m = xs.clone().sum::<f64>() / n;
-    let var = xs.map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
-    (m, (var / n).sqrt())
-}
 
 /// Smooth glass in a uniform environment of radiance 1 (a furnace): glass loses nothing, so
 /// every pixel shows exactly 1 whatever the path, as long as paths are not cut short. Camera

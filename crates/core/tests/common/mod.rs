@@ -228,3 +228,28 @@ pub fn tile_chi_square(a: &penumbra_core::Film, b: &penumbra_core::Film, width: 
     }
     (chi2, dof, gamma_q(f64::from(dof) / 2.0, chi2 / 2.0))
 }
+
+/// Means of `bw × bh` pixel blocks of `f` (all channels), row by row.
+pub fn block_means(f: &penumbra_core::Film, bw: u32, bh: u32) -> Vec<f64> {
+    let mut out = Vec::new();
+    for by in 0..f.height / bh {
+        for bx in 0..f.width / bw {
+            let mut sum = 0f64;
+            for y in by * bh..(by + 1) * bh {
+                for x in bx * bw..(bx + 1) * bw {
+                    sum += f64::from(f.mean((y * f.width + x) as usize).element_sum());
+                }
+            }
+            out.push(sum / f64::from(3 * bw * bh));
+        }
+    }
+    out
+}
+
+/// Mean of `xs` and the standard error of that mean.
+pub fn mean_and_se(xs: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
+    let n = xs.clone().count() as f64;
+    let m = xs.clone().sum::<f64>() / n;
+    let var = xs.map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
+    (m, (var / n).sqrt())
+}
