@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{block_means, mean_and_se};
+use common::{BOX_OBJ, block_means, mean_and_se};
 use penumbra_core::adaptive::{AdaptiveTarget, render_adaptive};
 use penumbra_core::integrator::light_tracer::{DECAY_AFTER, LightPaths};
 use penumbra_core::render::{blocks, render_block};
@@ -136,12 +136,6 @@ fn light_paths_only_where_they_apply() {
     assert!(rounds.count_at(2 * DECAY_AFTER) < rounds.count / 3 * 2);
 }
 
-/// A glass box 1.6 wide and deep, 1.6 tall, standing on the floor at the origin, faces wound
-/// outwards.
-const BOX_OBJ: &str = "v -0.8 0 -0.8\nv 0.8 0 -0.8\nv 0.8 0 0.8\nv -0.8 0 0.8\n\
-v -0.8 1.6 -0.8\nv 0.8 1.6 -0.8\nv 0.8 1.6 0.8\nv -0.8 1.6 0.8\n\
-f 1 2 3\nf 1 3 4\nf 5 8 7\nf 5 7 6\nf 4 3 7\nf 4 7 8\nf 1 5 6\nf 1 6 2\nf 2 6 7\nf 2 7 3\nf 1 4 8\nf 1 8 5\n";
-
 /// A point light beside a plane mirror lights the floor as itself and its mirror image do,
 /// I·cos/d² each, and the floor leaves k_d/π times their sum. No camera path reaches a point
 /// light through the mirror: without light paths the image holds the direct part alone.
@@ -180,12 +174,7 @@ type = "sphere"
 center = [-0.5, 1.0, 0.0]
 power = 12.566370614359172
 "#;
-    let dir = std::env::temp_dir().join(format!("penumbra-mirror-point-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join("mirror.toml");
-    std::fs::write(&path, text).expect("scene written");
-    let scene = Scene::load(&path).expect("the scene loads");
-    let _ = std::fs::remove_dir_all(&dir);
+    let scene = common::scene(text);
     let s = RenderSettings::from_scene(&scene);
     // Irradiance I/d³ (I = 1, the light 1 above the floor) from the light and its image at x = 2.5.
     let (light, image) = (glam::Vec3A::new(-0.5, 1.0, 0.0), glam::Vec3A::new(2.5, 1.0, 0.0));

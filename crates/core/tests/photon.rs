@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{block_means, mean_and_se};
+use common::{BOX_OBJ, block_means, mean_and_se};
 use penumbra_core::photon::{PhotonMap, PhotonSetup};
 use penumbra_core::scene::{LightDesc, ObjectDesc};
 use penumbra_core::{
@@ -419,12 +419,6 @@ fn caustic_connections_are_unbiased_and_lower_the_error() {
         assert!(v_on < most * v_off, "{case}: connections did not lower the error: {v_on} vs {v_off}");
     }
 }
-
-/// A glass box 1.6 wide and deep, 1.6 tall, standing on the floor at the origin, faces wound
-/// outwards.
-const BOX_OBJ: &str = "v -0.8 0 -0.8\nv 0.8 0 -0.8\nv 0.8 0 0.8\nv -0.8 0 0.8\n\
-v -0.8 1.6 -0.8\nv 0.8 1.6 -0.8\nv 0.8 1.6 0.8\nv -0.8 1.6 0.8\n\
-f 1 2 3\nf 1 3 4\nf 5 8 7\nf 5 7 6\nf 4 3 7\nf 4 7 8\nf 1 5 6\nf 1 6 2\nf 2 6 7\nf 2 7 3\nf 1 4 8\nf 1 8 5\n";
 
 /// Smooth glass in a uniform environment of radiance 1 (a furnace): glass loses nothing, so
 /// every pixel shows exactly 1 whatever the path, as long as paths are not cut short. Camera
