@@ -17,9 +17,10 @@ use penumbra_core::sampling::PixelSampler;
 use penumbra_core::{Film, RenderSettings, Scene, Stats, render_range};
 use std::time::Instant;
 
-/// A diffuse room corner with a sphere light in the frame, partly behind a small sphere: that
-/// sphere's outline against the light carries most of the error of a uniform render (the
-/// light's own outline is subtracted as a control variate, `light_silhouette`).
+/// A diffuse room corner with a sphere light in the frame, partly behind a small square card:
+/// the card's outline against the light carries most of the error of a uniform render (the
+/// light's own outline, and a sphere's in front of it, are subtracted as a control variate,
+/// `light_silhouette`; a card's is not).
 fn light_in_frame() -> Scene {
     common::scene(
         r#"
@@ -51,9 +52,10 @@ fn light_in_frame() -> Scene {
         radius = 0.5
         material = "red"
         [[objects]]
-        type = "sphere"
-        center = [0.4, 1.3, 2.1]
-        radius = 0.12
+        type = "quad"
+        corner = [0.28, 1.18, 2.1]
+        edge_u = [0.24, 0, 0]
+        edge_v = [0, 0.24, 0]
         material = "white"
         [[lights]]
         type = "sphere"

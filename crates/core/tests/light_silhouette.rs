@@ -1,8 +1,9 @@
 //! Sphere lights seen through a pinhole, their outlines subtracted as a control variate
 //! (`light_silhouette`): a light on black is exact at one sample and covers each pixel by the
-//! fraction a fine grid of rays finds; with ground, shadows and an occluder hiding part of the
-//! outline, the image is the one without the variate (chi-square over tiles) and the outline's
-//! noise is gone; lenses, lights behind the eye and an eye inside a light take no part.
+//! fraction a fine grid of rays finds; with ground, shadows, a sphere in front of the light and
+//! a quad hiding part of its outline, the image is the one without the variate (chi-square over
+//! tiles) and the noise of the outline and of the sphere's edge over the light is gone; lenses,
+//! lights behind the eye and an eye inside a light take no part.
 
 mod common;
 
@@ -90,10 +91,41 @@ fn a_light_on_black_is_exact_at_one_sample_and_covers_each_pixel_as_rays_do() {
     }
 }
 
+/// Over an n × n grid of pixel (x, y)'s camera rays, how many meet the light (`center`, `r`)
+/// but not the sphere `occ`, and how many meet both.
+fn grid_hidden(
+    sc: &penumbra_core::Scene,
+    x: u32,
+    y: u32,
+    light: ([f32; 3], f32),
+    occ: ([f32; 3], f32),
+    n: u32,
+) -> (u32, u32) {
+    let cam = &sc.camera;
+    let meets = |d: glam::DVec3, (c, r): ([f32; 3], f32)| {
+        let v = glam::Vec3A::from(c).as_dvec3() - cam.position.as_dvec3();
+        let dv = d.dot(v);
+        dv > 0.0 && dv * dv >= d.length_squared() * (v.length_squared() - f64::from(r) * f64::from(r))
+    };
+    let (mut seen, mut hidden) = (0, 0);
+    for i in 0..n {
+        for j in 0..n {
+            let px = x as f32 + (i as f32 + 0.5) / n as f32;
+            let py = y as f32 + (j as f32 + 0.5) / n as f32;
+            let d = cam.pinhole_dir(px, py, 48, 36).normalize().as_dvec3();
+            if meets(d, light) {
+                if meets(d, occ) { hidden += 1 } else { seen += 1 }
+            }
+        }
+    }
+    (seen, hidden)
+}
+
 #[test]
-fn with_occluders_the_image_is_unbiased_and_the_outline_loses_its_noise() {
-    // Ground lit by the light; a grey sphere in front hides part of the light, its outline
-    // included (where the variate must not be taken).
+fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_noise() {
+    // Ground lit by the light; a grey sphere in front hides its left part (the sphere's edge
+    // over it takes the variate), a quad its lower right, outline included (where the variate
+    // must not be taken).
     let objects = r#"
         [[objects]]
         type = "plane"
@@ -105,8 +137,14 @@ fn with_occluders_the_image_is_unbiased_and_the_outline_loses_its_noise() {
         center = [0.4, 0.4, -4.0]
         radius = 0.3
         material = "grey"
+        [[objects]]
+        type = "quad"
+        corner = [0.78, -0.5, -3.0]
+        edge_u = [2, 0, 0]
+        edge_v = [0, 0.8, 0]
+        material = "grey"
     "#;
-    let center = [1.2f32, 0.6, -6.0];
+    let (center, occ) = ([1.2f32, 0.6, -6.0], ([0.4f32, 0.4, -4.0], 0.3f32));
     let with = light_scene(center, 0.6, "", objects);
     let mut without = light_scene(center, 0.6, "", objects);
     without.silhouettes.clear();
@@ -116,22 +154,37 @@ fn with_occluders_the_image_is_unbiased_and_the_outline_loses_its_noise() {
     (s.sampler, s.seed) = (SamplerKind::Independent, 7);
     let (fb, _) = penumbra_core::render_range(&without, &s, 0..1024, 2, None);
 
-    // The pixels that take the variate, and those the outline crosses but the sphere hides.
+    // The pixels that take the variate; those the sphere's edge crosses over the light; those
+    // the light's outline crosses, left of the sphere and right of the quad, that do not.
     let raster = with.camera.raster(48, 36);
     let mut stats = penumbra_core::Stats::default();
-    let (mut taken, mut hidden) = (Vec::new(), 0);
+    let (mut taken, mut edge, mut refused) = (Vec::new(), Vec::new(), 0);
     for y in 0..36 {
         for x in 0..48 {
-            let cov = grid_coverage(&with, x, y, center, 0.6, 16);
+            let i = (y * 48 + x) as usize;
             let rim = light_silhouette::pixel(&with, &raster, x, y, &mut stats);
             if rim.is_some() {
-                taken.push((y * 48 + x) as usize);
-            } else if cov > 0.05 && cov < 0.95 {
-                hidden += 1;
+                taken.push(i);
+            }
+            let (seen, hidden) = grid_hidden(&with, x, y, (center, 0.6), occ, 16);
+            let (u, v) = raster.image_plane(f64::from(x) + 0.5, f64::from(y) + 0.5);
+            let behind_quad = u > 0.25 && v < 0.11;
+            if seen > 8 && hidden > 8 && !behind_quad {
+                edge.push(i);
+                assert!(rim.is_some(), "pixel ({x}, {y}) on the sphere's edge over the light takes no variate");
+            }
+            let cov = grid_coverage(&with, x, y, center, 0.6, 16);
+            if rim.is_none() && cov > 0.05 && cov < 0.95 {
+                refused += 1;
             }
         }
     }
-    assert!(taken.len() > 20 && hidden > 3, "{} pixels take the variate, {hidden} are hidden", taken.len());
+    assert!(
+        taken.len() > 20 && edge.len() > 4 && refused > 3,
+        "{} pixels take the variate, {} on the sphere's edge, {refused} refuse",
+        taken.len(),
+        edge.len()
+    );
 
     // Same expectation: 4x4 tiles, chi-square of the differences by their variances (Sobol's
     // is pessimistic, so the statistic runs low; a wrong offset on the outline, tens of the
@@ -139,11 +192,15 @@ fn with_occluders_the_image_is_unbiased_and_the_outline_loses_its_noise() {
     let (chi2, dof, p) = tile_chi_square(&fa, &fb, 48, 0);
     assert!(p > 1e-4, "tiles differ: chi2 {chi2} over {dof} tiles, p = {p}");
 
-    // Where taken, the noise falls by far more than ten times (the same samples without it).
+    // Where taken, and on the sphere's edge alone, the noise falls by far more than ten
+    // times (the same samples without it).
     let (fc, _) = render(&without, 256, SamplerKind::Sobol, 2);
-    let var = |f: &penumbra_core::Film| taken.iter().map(|&i| f64::from(f.variance_of_mean(i).x)).sum::<f64>();
-    let (va, vc) = (var(&fa), var(&fc));
-    assert!(va * 20.0 < vc, "variance on the outline {va} with the variate, {vc} without");
+    let var =
+        |f: &penumbra_core::Film, px: &[usize]| px.iter().map(|&i| f64::from(f.variance_of_mean(i).x)).sum::<f64>();
+    for (name, px) in [("outline", &taken), ("sphere's edge", &edge)] {
+        let (va, vc) = (var(&fa, px), var(&fc, px));
+        assert!(va * 20.0 < vc, "variance on the {name} {va} with the variate, {vc} without");
+    }
 }
 
 #[test]

@@ -616,7 +616,7 @@ impl Scene {
                 || environment.is_some(),
         };
         let lens_lights = crate::lens_light::candidates(&camera, &lights);
-        let silhouettes = crate::light_silhouette::candidates(&camera, &lights);
+        let silhouettes = crate::light_silhouette::candidates(&camera, &lights, accel.primitives());
         let light_selection = LightSelection::new(&lights);
         Ok(Self {
             desc,
