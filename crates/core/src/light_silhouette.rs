@@ -16,12 +16,16 @@
 //!
 //! An occluder's edge in front of the light is as noisy (V5 of `bench/variants`: a diffuse
 //! sphere half hiding a light held all but 0.02 % of the image's squared error in its
-//! outline's pixels). For static spheres wholly nearer the eye than the light, c leaves out
-//! what they hide: c(x) = L·[x meets the light and none of them], whose integral over a pixel
-//! (the light's ellipse less theirs) is the integral over v of the length of that set along
-//! the line (`Silhouette::visible_fraction`, Gauss–Legendre between the places the length
-//! is not smooth). Other occluders (planes, quads, meshes, moving spheres) keep their edges'
-//! noise, f − c jumping there by as much as f did; a sample can be negative.
+//! outline's pixels). For what lies wholly nearer the eye than the light (static spheres,
+//! whose outlines are ellipses, and triangles and quads, which project to convex polygons), c
+//! leaves out what they hide: c(x) = L·[x meets the light and none of them], whose integral
+//! over a pixel (the light's ellipse less their covers) is the integral over v of the length
+//! of that set along the line (`Silhouette::visible_fraction`, Gauss–Legendre between the
+//! places the length is not smooth). A light's occluders are binned in a grid over its
+//! ellipse, so that a mesh in front of it costs a pixel only its triangles there. Other
+//! occluders (planes, placed meshes, moving shapes, shapes reaching back beyond the light's
+//! nearest point) keep their edges' noise, f − c jumping there by as much as f did; a sample
+//! can be negative.
 //!
 //! Where an unlisted occluder hides the outline itself, f is smooth across it and c is not:
 //! the variate would add the noise it removes elsewhere. So a pixel takes a light's variate
@@ -42,7 +46,7 @@ use crate::light::Light;
 use crate::scene::Scene;
 use crate::shape::Shape;
 use crate::stats::Stats;
-use glam::{DVec2, DVec3, Vec3A};
+use glam::{DMat3, DVec2, DVec3, Vec3A};
 
 /// A sphere seen from the eye: the cone of directions that meet it, and the ellipse the cone
 /// cuts in the image plane at unit distance (coordinates u along `right`, v along `up`, as
@@ -70,39 +74,81 @@ pub struct Silhouette {
     /// Radiance of the light.
     radiance: Vec3A,
     outline: Outline,
-    /// Static spheres wholly nearer the eye than the light whose outlines overlap its own:
-    /// c leaves out what they hide, so that their edges in front of the light lose their noise
-    /// too.
+    /// What lies wholly nearer the eye than the light and overlaps its outline (static
+    /// spheres, triangles and quads): c leaves out what they hide, so that their edges in
+    /// front of the light lose their noise too.
     occluders: Vec<Occluder>,
+    /// The occluders by the cells of a grid over the outline's box.
+    grid: Grid,
+    /// World directions to the image plane: q = M·d, (u, v) = (q.x, q.y) / q.z.
+    to_plane: DMat3,
     /// The largest half extent along v of the scene's silhouettes (see [`candidates`]).
     reach: f64,
 }
 
-/// A sphere in front of a light (see [`Silhouette::occluders`]).
+/// Something in front of a light (see [`Silhouette::occluders`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Occluder {
-    outline: Outline,
+    cover: Cover,
     /// Its primitive in the scene's accel ([`Hit::prim`]).
     prim: u32,
+}
+
+/// What an occluder covers of the image plane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Cover {
+    /// A sphere's outline.
+    Disc(Outline),
+    /// A triangle's or quad's corners.
+    Polygon(Polygon),
+}
+
+/// A convex polygon of three or four corners on the image plane, counter-clockwise.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Polygon {
+    corners: [DVec2; 4],
+    /// How many of `corners` are used.
+    n: usize,
+    /// Its box.
+    lo: DVec2,
+    hi: DVec2,
+}
+
+/// A light's occluders binned by the cells of an n × n grid over its outline's box, so that a
+/// pixel tests only those whose boxes share a cell with it (a mesh in front of a light lists
+/// thousands of triangles).
+#[derive(Clone, Debug, PartialEq)]
+struct Grid {
+    lo: DVec2,
+    /// Cells per unit of u and v.
+    scale: DVec2,
+    n: u32,
+    /// Cell c holds `items[start[c]..start[c + 1]]`.
+    start: Vec<u32>,
+    items: Vec<u16>,
 }
 
 /// Most outlines one pixel subtracts (pixels crossed by more count the first ones only, which
 /// is as unbiased).
 const MAX_PER_PIXEL: usize = 4;
 
-/// Most occluder outlines a pixel's variate follows; a light whose occluders cross a pixel
-/// more often than that takes no variate there.
-const MAX_HIDING: usize = 4;
+/// Most occluder edges a pixel's variate follows; a light whose occluders cross a pixel more
+/// often than that takes no variate there.
+const MAX_HIDING: usize = 48;
 
-/// Most occluders listed per light, the largest outlines first.
-const MAX_OCCLUDERS: usize = 64;
+/// Most occluders listed per light (in the accel's order).
+const MAX_OCCLUDERS: usize = u16::MAX as usize;
 
-/// The silhouettes of `lights` seen by `camera`, with the spheres among `prims` (the scene's
-/// primitives, in its accel's order) in front of each (see the module comment); empty for a
-/// lens.
+/// The silhouettes of `lights` seen by `camera`, with what among `prims` (the scene's
+/// primitives, in its accel's order) lies in front of each (see the module comment); empty for
+/// a lens.
 #[must_use]
 pub fn candidates(camera: &Camera, lights: &[Light], prims: &[Primitive]) -> Vec<Silhouette> {
     if camera.has_lens() {
+        return Vec::new();
+    }
+    let to_plane = DMat3::from_cols(camera.right.as_dvec3(), camera.up.as_dvec3(), camera.forward.as_dvec3()).inverse();
+    if !to_plane.is_finite() {
         return Vec::new();
     }
     let mut list: Vec<Silhouette> = lights
@@ -111,11 +157,18 @@ pub fn candidates(camera: &Camera, lights: &[Light], prims: &[Primitive]) -> Vec
         .filter_map(|(i, l)| match l {
             Light::Sphere(s) if s.radiance.max_element() > 0.0 => {
                 let outline = Outline::new(camera, s.center, s.radius)?;
-                in_view(camera, &outline).then(|| Silhouette {
+                if !in_view(camera, &outline) {
+                    return None;
+                }
+                let occluders = occluders(camera, &outline, f64::from(s.radius), &to_plane, prims);
+                let grid = Grid::new(&outline, &occluders);
+                Some(Silhouette {
                     light: i as u32,
                     radiance: s.radiance,
                     outline,
-                    occluders: occluders(camera, &outline, f64::from(s.radius), prims),
+                    occluders,
+                    grid,
+                    to_plane,
                     reach: 0.0,
                 })
             }
@@ -130,36 +183,47 @@ pub fn candidates(camera: &Camera, lights: &[Light], prims: &[Primitive]) -> Vec
     list
 }
 
-/// The static spheres among `prims` wholly nearer the eye than the light of outline `light`
-/// and radius `radius` whose outlines reach into its outline's box.
-fn occluders(camera: &Camera, light: &Outline, radius: f64, prims: &[Primitive]) -> Vec<Occluder> {
+/// The static spheres, triangles and quads among `prims` wholly nearer the eye than the light
+/// of outline `light` and radius `radius` whose covers reach into its outline's box.
+fn occluders(camera: &Camera, light: &Outline, radius: f64, to_plane: &DMat3, prims: &[Primitive]) -> Vec<Occluder> {
+    let eye = camera.position.as_dvec3();
     let dist = light.to_center.length();
     let (near, axis) = (dist - radius, light.to_center / dist);
     let (sin_l, cos_l) = (radius / dist, light.cos2.sqrt());
     let (lo, hi) = (light.center - light.half, light.center + light.half);
-    let mut list: Vec<Occluder> = prims
-        .iter()
-        .enumerate()
-        .filter_map(|(i, p)| {
-            let Shape::Sphere { center, radius } = p.shape else { return None };
-            let v = center.as_dvec3() - camera.position.as_dvec3();
-            let (d, r) = (v.length(), f64::from(radius));
-            if p.velocity != Vec3A::ZERO || d + r >= near {
-                return None;
+    let mut list = Vec::new();
+    for (i, p) in prims.iter().enumerate() {
+        if list.len() == MAX_OCCLUDERS {
+            break;
+        }
+        if p.velocity != Vec3A::ZERO {
+            continue;
+        }
+        let cover = match p.shape {
+            Shape::Sphere { center, radius } => {
+                let v = center.as_dvec3() - eye;
+                let (d, r) = (v.length(), f64::from(radius));
+                // The two cones overlap iff the angle between their axes is below the sum of
+                // their half-angles: a cheap cull before the ellipse.
+                let (sin_o, cos_axes) = (r / d, v.dot(axis) / d);
+                let cos_o = (1.0 - sin_o * sin_o).max(0.0).sqrt();
+                if d + r >= near || cos_axes < cos_l * cos_o - sin_l * sin_o {
+                    continue;
+                }
+                Outline::new(camera, center, radius).map(Cover::Disc)
             }
-            // The two cones overlap iff the angle between their axes is below the sum of
-            // their half-angles: a cheap cull before the ellipse.
-            let (sin_o, cos_axes) = (r / d, v.dot(axis) / d);
-            let cos_o = (1.0 - sin_o * sin_o).max(0.0).sqrt();
-            if cos_axes < cos_l * cos_o - sin_l * sin_o {
-                return None;
+            Shape::Triangle { v0, e1, e2, .. } => Polygon::new(&[v0, v0 + e1, v0 + e2], eye, near, to_plane),
+            Shape::Quad { corner, edge_u, edge_v, .. } => {
+                Polygon::new(&[corner, corner + edge_u, corner + edge_u + edge_v, corner + edge_v], eye, near, to_plane)
             }
-            let outline = Outline::new(camera, center, radius)?;
-            outline.overlaps(lo, hi).then_some(Occluder { outline, prim: i as u32 })
-        })
-        .collect();
-    list.sort_by(|a, b| (b.outline.half.x * b.outline.half.y).total_cmp(&(a.outline.half.x * a.outline.half.y)));
-    list.truncate(MAX_OCCLUDERS);
+            Shape::Instance { .. } => None,
+        };
+        if let Some(cover) = cover
+            && cover.overlaps(lo, hi)
+        {
+            list.push(Occluder { cover, prim: i as u32 });
+        }
+    }
     list
 }
 
@@ -182,7 +246,7 @@ pub struct PixelRim {
     lights: [u16; MAX_PER_PIXEL],
     /// How many of `lights` are used.
     n: u8,
-    /// The occluders whose outlines cross the pixel: (place in `lights`, index among that
+    /// The occluders whose edges cross the pixel: (place in `lights`, index among that
     /// silhouette's occluders).
     hides: [(u8, u16); MAX_HIDING],
     /// How many of `hides` are used.
@@ -214,28 +278,30 @@ pub fn pixel(scene: &Scene, raster: &Raster, x: u32, y: u32, stats: &mut Stats) 
         }
         let corners = s.outline.disc_corners(lo, hi);
         let inside = corners.iter().all(|z| z.length_squared() <= 1.0);
-        // The occluders whose outlines cross the pixel; one that covers it hides the light
-        // there (c = 0 = ∫c).
+        // The occluders whose edges cross the pixel; one that covers it hides the light there
+        // (c = 0 = ∫c).
         let mut crossing = [0u16; MAX_HIDING];
         let (mut m, mut hidden, mut crowded) = (0, false, false);
-        for (j, o) in s.occluders.iter().enumerate() {
-            if !o.outline.overlaps(lo, hi) {
-                continue;
+        let room = MAX_HIDING - rim.n_hides as usize;
+        s.grid.visit(&s.occluders, lo, hi, |j| {
+            let c = &s.occluders[j].cover;
+            if !c.overlaps(lo, hi) {
+                return true;
             }
-            let q = o.outline.disc_corners(lo, hi);
-            if q.iter().all(|z| z.length_squared() <= 1.0) {
+            if c.covers(lo, hi) {
                 hidden = true;
-                break;
+                return false;
             }
-            if coverage(&q) > 0.0 {
-                if m + rim.n_hides as usize == MAX_HIDING {
+            if c.crosses(lo, hi) {
+                if m == room {
                     crowded = true;
-                    break;
+                    return false;
                 }
                 crossing[m] = j as u16;
                 m += 1;
             }
-        }
+            true
+        });
         if hidden || crowded || (inside && m == 0) {
             continue; // inside and unhidden: c = ∫c
         }
@@ -358,8 +424,9 @@ impl Outline {
     }
 
     /// Points to probe at the middle of every arc of the outline within the pixel
-    /// [`lo`, `hi`] (an outline wholly inside it at four): (on the outline, half a pixel and at
-    /// most 5 % of the radius inside, as far outside), on the image plane.
+    /// [`lo`, `hi`] (an outline wholly inside it at four, none in a pixel wholly inside it):
+    /// (on the outline, half a pixel and at most 5 % of the radius inside, as far outside), on
+    /// the image plane.
     fn arc_probes(&self, lo: DVec2, hi: DVec2) -> ([(DVec2, DVec2, DVec2); 8], usize) {
         let q = self.disc_corners(lo, hi);
         let mut angles = [0.0f64; 8];
@@ -373,7 +440,9 @@ impl Outline {
             }
         }
         let mut mids = [0.0f64; 8];
-        let m = if n == 0 {
+        let m = if n == 0 && q.iter().all(|z| z.length_squared() <= 1.0) {
+            0 // the pixel is inside: no outline in it
+        } else if n == 0 {
             mids[..4].copy_from_slice(&[0.0, 0.5, 1.0, 1.5].map(|k| k * std::f64::consts::PI));
             4
         } else {
@@ -409,12 +478,249 @@ impl Outline {
     }
 }
 
+impl Polygon {
+    /// The corners of `points` (a triangle's or a quad's, in order around it) on the image
+    /// plane, if every one is in front of the eye and nearer it than `near`; `None` for a
+    /// polygon seen edge on.
+    fn new(points: &[Vec3A], eye: DVec3, near: f64, to_plane: &DMat3) -> Option<Cover> {
+        let mut corners = [DVec2::ZERO; 4];
+        for (c, p) in corners.iter_mut().zip(points) {
+            let w = p.as_dvec3() - eye;
+            let q = *to_plane * w;
+            if w.length() >= near || q.z <= 1e-9 * w.length() {
+                return None;
+            }
+            *c = DVec2::new(q.x / q.z, q.y / q.z);
+        }
+        let n = points.len();
+        let twice_area: f64 = (0..n).map(|k| corners[k].perp_dot(corners[(k + 1) % n])).sum();
+        if !(twice_area.abs() > 0.0) || !corners.iter().all(|c| c.is_finite()) {
+            return None;
+        }
+        if twice_area < 0.0 {
+            corners[..n].reverse();
+        }
+        let lo = corners[..n].iter().fold(DVec2::INFINITY, |a, &c| a.min(c));
+        let hi = corners[..n].iter().fold(DVec2::NEG_INFINITY, |a, &c| a.max(c));
+        Some(Cover::Polygon(Self { corners, n, lo, hi }))
+    }
+
+    fn edges(&self) -> impl Iterator<Item = (DVec2, DVec2)> + '_ {
+        (0..self.n).map(|k| (self.corners[k], self.corners[(k + 1) % self.n]))
+    }
+
+    fn contains(&self, w: DVec2) -> bool {
+        self.edges().all(|(a, b)| (b - a).perp_dot(w - a) >= 0.0)
+    }
+}
+
+impl Cover {
+    /// The box of what it covers.
+    fn bounds(&self) -> (DVec2, DVec2) {
+        match self {
+            Cover::Disc(o) => (o.center - o.half, o.center + o.half),
+            Cover::Polygon(p) => (p.lo, p.hi),
+        }
+    }
+
+    /// Whether its box meets the box [`lo`, `hi`].
+    fn overlaps(&self, lo: DVec2, hi: DVec2) -> bool {
+        let (a, b) = self.bounds();
+        !(hi.x < a.x || lo.x > b.x || hi.y < a.y || lo.y > b.y)
+    }
+
+    fn contains(&self, w: DVec2) -> bool {
+        match self {
+            Cover::Disc(o) => o.contains(w),
+            Cover::Polygon(p) => p.contains(w),
+        }
+    }
+
+    /// Whether it covers the whole pixel [`lo`, `hi`] (both are convex: its corners do).
+    fn covers(&self, lo: DVec2, hi: DVec2) -> bool {
+        [(lo.x, lo.y), (hi.x, lo.y), (hi.x, hi.y), (lo.x, hi.y)].iter().all(|&(u, v)| self.contains(DVec2::new(u, v)))
+    }
+
+    /// Whether it covers some of the pixel [`lo`, `hi`], whose box it overlaps.
+    fn crosses(&self, lo: DVec2, hi: DVec2) -> bool {
+        match self {
+            Cover::Disc(o) => coverage(&o.disc_corners(lo, hi)) > 0.0,
+            // Apart only if one edge has all four corners of the pixel outside it.
+            Cover::Polygon(p) => !p.edges().any(|(a, b)| {
+                [(lo.x, lo.y), (hi.x, lo.y), (hi.x, hi.y), (lo.x, hi.y)]
+                    .iter()
+                    .all(|&(u, v)| (b - a).perp_dot(DVec2::new(u, v) - a) < 0.0)
+            }),
+        }
+    }
+
+    /// Its chord along the line v = `v`: the ends' u, if it meets the line.
+    fn chord(&self, v: f64) -> Option<(f64, f64)> {
+        match self {
+            Cover::Disc(o) => o.chord(v),
+            Cover::Polygon(p) => {
+                let (mut a, mut b) = (f64::INFINITY, f64::NEG_INFINITY);
+                for (s, t) in p.edges() {
+                    if (s.y <= v) != (t.y <= v) {
+                        let u = s.x + (v - s.y) * (t.x - s.x) / (t.y - s.y);
+                        (a, b) = (a.min(u), b.max(u));
+                    }
+                }
+                (b > a).then_some((a, b))
+            }
+        }
+    }
+
+    /// Calls `cut` with the v where its chord's length within u in [`lo.x`, `hi.x`] may
+    /// not be smooth: its top and bottom (corners), and where it crosses those two sides.
+    fn cuts(&self, lo: DVec2, hi: DVec2, mut cut: impl FnMut(f64)) {
+        match self {
+            Cover::Disc(o) => {
+                let ends = [o.center.y - o.half.y, o.center.y + o.half.y];
+                ends.into_iter().chain(o.crossings_of_column(lo.x)).chain(o.crossings_of_column(hi.x)).for_each(cut);
+            }
+            Cover::Polygon(p) => {
+                for (s, t) in p.edges() {
+                    cut(s.y);
+                    for u in [lo.x, hi.x] {
+                        if (s.x <= u) != (t.x <= u) {
+                            cut(s.y + (u - s.x) * (t.y - s.y) / (t.x - s.x));
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Points to probe at the middle of every piece of its edge within the pixel [`lo`,
+    /// `hi`]: (on the edge, a little inside, as far outside), on the image plane.
+    fn probes(&self, lo: DVec2, hi: DVec2) -> ([(DVec2, DVec2, DVec2); 8], usize) {
+        match self {
+            Cover::Disc(o) => o.arc_probes(lo, hi),
+            Cover::Polygon(p) => {
+                let size = (p.hi - p.lo).min_element();
+                let step = (0.25 * (hi - lo).min_element()).min(0.05 * size);
+                let mut probes = [(DVec2::ZERO, DVec2::ZERO, DVec2::ZERO); 8];
+                let mut m = 0;
+                for (s, t) in p.edges() {
+                    if let Some((t0, t1)) = clip_to_box(s, t, lo, hi) {
+                        let mid = s + (t - s) * (0.5 * (t0 + t1));
+                        let inward = (t - s).perp().normalize_or_zero() * step;
+                        probes[m] = (mid, mid + inward, mid - inward);
+                        m += 1;
+                    }
+                }
+                (probes, m)
+            }
+        }
+    }
+
+    /// Whether the ray from the eye along `d` meets it (`to_plane` as [`Silhouette::to_plane`]).
+    #[inline]
+    fn meets(&self, d: Vec3A, to_plane: &DMat3) -> bool {
+        match self {
+            Cover::Disc(o) => o.meets(d),
+            Cover::Polygon(p) => {
+                let q = *to_plane * d.as_dvec3();
+                q.z > 0.0 && p.contains(DVec2::new(q.x / q.z, q.y / q.z))
+            }
+        }
+    }
+}
+
+/// The parameters [t0, t1] of the part of segment a + t·(b − a), t in [0, 1], within the box
+/// [`lo`, `hi`], if any (Liang–Barsky).
+fn clip_to_box(a: DVec2, b: DVec2, lo: DVec2, hi: DVec2) -> Option<(f64, f64)> {
+    let d = b - a;
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [(-d.x, a.x - lo.x), (d.x, hi.x - a.x), (-d.y, a.y - lo.y), (d.y, hi.y - a.y)] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+        }
+    }
+    (t0 < t1).then_some((t0, t1))
+}
+
+impl Grid {
+    /// `occluders` binned over the box of `outline`.
+    fn new(outline: &Outline, occluders: &[Occluder]) -> Self {
+        let lo = outline.center - outline.half;
+        let n = ((occluders.len() as f64).sqrt().ceil() as u32).clamp(1, 64);
+        let scale = DVec2::splat(f64::from(n)) / (2.0 * outline.half);
+        let mut grid = Self { lo, scale, n, start: vec![0; (n * n + 1) as usize], items: Vec::new() };
+        let cells_of = |g: &Self, o: &Occluder| {
+            let (a, b) = o.cover.bounds();
+            g.cells(a, b)
+        };
+        for o in occluders {
+            let (x0, y0, x1, y1) = cells_of(&grid, o);
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    grid.start[(y * n + x + 1) as usize] += 1;
+                }
+            }
+        }
+        for c in 1..grid.start.len() {
+            grid.start[c] += grid.start[c - 1];
+        }
+        let mut fill = grid.start.clone();
+        grid.items = vec![0; grid.start[(n * n) as usize] as usize];
+        for (j, o) in occluders.iter().enumerate() {
+            let (x0, y0, x1, y1) = cells_of(&grid, o);
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    let c = (y * n + x) as usize;
+                    grid.items[fill[c] as usize] = j as u16;
+                    fill[c] += 1;
+                }
+            }
+        }
+        grid
+    }
+
+    /// The cells (x0, y0, x1, y1), inclusive, that the box [`a`, `b`] overlaps.
+    fn cells(&self, a: DVec2, b: DVec2) -> (u32, u32, u32, u32) {
+        let top = f64::from(self.n - 1);
+        let cell = |w: DVec2| ((w - self.lo) * self.scale).clamp(DVec2::ZERO, DVec2::splat(top));
+        let (p, q) = (cell(a), cell(b));
+        (p.x as u32, p.y as u32, q.x as u32, q.y as u32)
+    }
+
+    /// Calls `f` once with each occluder whose box shares a cell with the box [`lo`, `hi`],
+    /// until it returns false.
+    fn visit(&self, occluders: &[Occluder], lo: DVec2, hi: DVec2, mut f: impl FnMut(usize) -> bool) {
+        let (x0, y0, x1, y1) = self.cells(lo, hi);
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let c = (y * self.n + x) as usize;
+                for &j in &self.items[self.start[c] as usize..self.start[c + 1] as usize] {
+                    // Once: in the first cell of the two boxes' common ones.
+                    let (a, b) = occluders[j as usize].cover.bounds();
+                    let (ox, oy, _, _) = self.cells(a, b);
+                    if x == x0.max(ox) && y == y0.max(oy) && !f(j as usize) {
+                        return;
+                    }
+                }
+            }
+        }
+    }
+}
+
 impl Silhouette {
     /// Whether the eye sees what c says just inside and outside the edges of the part of the
     /// light seen in the pixel [`lo`, `hi`] (its occluders `crossing`, indices into
     /// `occluders`): the light just inside its outline at the middle of every arc of it within
-    /// the pixel that no occluder hides, and at every arc of an occluder's outline over the
-    /// light, that occluder just inside it and the light just outside.
+    /// the pixel that no occluder hides, and at every edge of an occluder over the light, an
+    /// occluder just inside it and the light just outside.
     fn outline_seen(&self, scene: &Scene, lo: DVec2, hi: DVec2, crossing: &[u16], stats: &mut Stats) -> bool {
         let cam = &scene.camera;
         let mut first_hit = |w: DVec2| -> Option<Hit> {
@@ -423,8 +729,9 @@ impl Silhouette {
             scene.accel.intersect(cam.position, d, 0.0, f32::INFINITY, cam.shutter_open, stats)
         };
         let hidden = |w: DVec2, except: usize| {
-            crossing.iter().any(|&j| j as usize != except && self.occluders[j as usize].outline.contains(w))
+            crossing.iter().any(|&j| j as usize != except && self.occluders[j as usize].cover.contains(w))
         };
+        let listed = |h: &Hit| crossing.iter().any(|&j| self.occluders[j as usize].prim == h.prim);
         let light = Owner::Light(self.light);
         let (probes, m) = self.outline.arc_probes(lo, hi);
         for &(_, inner, _) in &probes[..m] {
@@ -433,13 +740,14 @@ impl Silhouette {
             }
         }
         for &j in crossing {
-            let o = &self.occluders[j as usize];
-            let (probes, m) = o.outline.arc_probes(lo, hi);
+            let (probes, m) = self.occluders[j as usize].cover.probes(lo, hi);
             for &(edge, inner, outer) in &probes[..m] {
+                // Edges inside another occluder (a mesh's between its triangles) are no edge
+                // of what is seen.
                 if !self.outline.contains(edge) || hidden(edge, j as usize) {
                     continue;
                 }
-                if first_hit(inner).is_none_or(|h| h.prim != o.prim) {
+                if first_hit(inner).is_none_or(|h| !listed(&h)) {
                     return false;
                 }
                 if self.outline.contains(outer)
@@ -453,11 +761,11 @@ impl Silhouette {
         true
     }
 
-    /// The fraction of the pixel [`lo`, `hi`] inside the light's outline and outside those of
-    /// its occluders `crossing`: the integral over v of the length of that set along the
-    /// line, between the v where it is not smooth.
+    /// The fraction of the pixel [`lo`, `hi`] inside the light's outline and outside the
+    /// covers of its occluders `crossing`: the integral over v of the length of that set along
+    /// the line, between the v where it is not smooth.
     fn visible_fraction(&self, lo: DVec2, hi: DVec2, crossing: &[u16]) -> f64 {
-        let occ = |k: usize| &self.occluders[crossing[k] as usize].outline;
+        let occ = |k: usize| &self.occluders[crossing[k] as usize].cover;
         let length = |v: f64| {
             let Some((a, b)) = self.outline.chord(v) else { return 0.0 };
             let (a, b) = (a.max(lo.x), b.min(hi.x));
@@ -487,20 +795,21 @@ impl Silhouette {
             }
             (b - a) - covered
         };
-        // Where the length is not smooth: at the outlines' tops and bottoms and where they
-        // cross the pixel's sides (where two outlines cross, the recursion finds the kink).
-        let mut cuts = [0.0f64; 2 + 6 * (1 + MAX_HIDING)];
+        // Where the length is not smooth: at the outlines' tops and bottoms, the polygons'
+        // corners and where they all cross the pixel's sides (where two edges cross, the
+        // recursion finds the kink).
+        let mut cuts = [0.0f64; 2 + 12 * (1 + MAX_HIDING)];
         cuts[..2].copy_from_slice(&[lo.y, hi.y]);
         let mut n = 2;
-        for k in 0..=crossing.len() {
-            let e = if k == 0 { &self.outline } else { occ(k - 1) };
-            let ends = [e.center.y - e.half.y, e.center.y + e.half.y];
-            for v in ends.into_iter().chain(e.crossings_of_column(lo.x)).chain(e.crossings_of_column(hi.x)) {
-                if v > lo.y && v < hi.y {
-                    cuts[n] = v;
-                    n += 1;
-                }
+        let mut cut = |v: f64| {
+            if v > lo.y && v < hi.y {
+                cuts[n] = v;
+                n += 1;
             }
+        };
+        Cover::Disc(self.outline).cuts(lo, hi, &mut cut);
+        for k in 0..crossing.len() {
+            occ(k).cuts(lo, hi, &mut cut);
         }
         let cuts = &mut cuts[..n];
         cuts.sort_by(f64::total_cmp);
@@ -553,7 +862,7 @@ impl PixelRim {
             if s.outline.meets(d)
                 && !self.hides[..self.n_hides as usize]
                     .iter()
-                    .any(|&(slot, j)| usize::from(slot) == k && s.occluders[j as usize].outline.meets(d))
+                    .any(|&(slot, j)| usize::from(slot) == k && s.occluders[j as usize].cover.meets(d, &s.to_plane))
             {
                 v -= s.radiance;
             }
@@ -667,9 +976,16 @@ mod tests {
         Outline { to_center: DVec3::Z, cos2: 0.5, center, map: [l11, l21, l22], half }
     }
 
-    fn light_with(outline: Outline, occluders: &[Outline]) -> Silhouette {
-        let occluders = occluders.iter().map(|&outline| Occluder { outline, prim: 0 }).collect();
-        Silhouette { light: 0, radiance: Vec3A::ONE, outline, occluders, reach: 0.0 }
+    fn light_with(outline: Outline, covers: &[Cover]) -> Silhouette {
+        let occluders: Vec<Occluder> = covers.iter().map(|&cover| Occluder { cover, prim: 0 }).collect();
+        let grid = Grid::new(&outline, &occluders);
+        Silhouette { light: 0, radiance: Vec3A::ONE, outline, occluders, grid, to_plane: DMat3::IDENTITY, reach: 0.0 }
+    }
+
+    /// A polygon of corners `c` (in either order) on the image plane.
+    fn polygon(c: &[DVec2]) -> Cover {
+        let points: Vec<Vec3A> = c.iter().map(|p| Vec3A::new(p.x as f32, p.y as f32, 1.0)).collect();
+        Polygon::new(&points, DVec3::ZERO, 10.0, &DMat3::IDENTITY).expect("a polygon in front")
     }
 
     /// The fraction of [lo, hi] in the light's ellipse and outside its occluders', by the
@@ -680,7 +996,7 @@ mod tests {
             for j in 0..n {
                 let w = lo
                     + (hi - lo) * DVec2::new((f64::from(i) + 0.5) / f64::from(n), (f64::from(j) + 0.5) / f64::from(n));
-                inside += u64::from(s.outline.contains(w) && !s.occluders.iter().any(|o| o.outline.contains(w)));
+                inside += u64::from(s.outline.contains(w) && !s.occluders.iter().any(|o| o.cover.contains(w)));
             }
         }
         inside as f64 / f64::from(n * n)
@@ -711,17 +1027,34 @@ mod tests {
     }
 
     #[test]
-    fn visible_fraction_with_occluders_matches_a_fine_grid_and_the_ellipse_areas() {
+    fn visible_fraction_with_occluders_matches_a_fine_grid_and_the_closed_forms() {
         // An occluder wholly inside the pixel and the light: the light's coverage less the
         // occluder's area (π/(l11·l22)).
         let light = ellipse(DVec2::ZERO, 4.0, 0.5, 3.0);
         let small = ellipse(DVec2::new(0.02, 0.01), 60.0, -10.0, 45.0);
-        let s = light_with(light, &[small]);
+        let s = light_with(light, &[Cover::Disc(small)]);
         let (lo, hi) = (DVec2::new(-0.05, -0.04), DVec2::new(0.08, 0.07));
         let area = (hi.x - lo.x) * (hi.y - lo.y);
         let want = 1.0 - std::f64::consts::PI / (60.0 * 45.0) / area;
         let got = s.visible_fraction(lo, hi, &[0]);
         assert!((got - want).abs() < 1e-9, "{got} against {want}");
+        // A triangle inside, and a quad over the pixel's left half and part of the triangle:
+        // half the pixel less the triangle's part right of the middle (to 1e-7: `polygon`
+        // rounds the corners to f32).
+        let tri = polygon(&[DVec2::new(0.0, 0.0), DVec2::new(0.04, 0.01), DVec2::new(0.0, 0.03)]);
+        let s = light_with(light, &[tri]);
+        let want = 1.0 - 0.5 * 0.04 * 0.03 / area;
+        let got = s.visible_fraction(lo, hi, &[0]);
+        assert!((got - want).abs() < 1e-7, "triangle: {got} against {want}");
+        let mid = 0.5 * (lo.x + hi.x);
+        let left =
+            polygon(&[DVec2::new(-1.0, -1.0), DVec2::new(mid, -1.0), DVec2::new(mid, 1.0), DVec2::new(-1.0, 1.0)]);
+        let s = light_with(light, &[tri, left]);
+        // The triangle right of u = mid (0.015): a smaller triangle similar to its part there.
+        let right = 0.5 * 0.04 * 0.03 * ((0.04 - mid) / 0.04f64).powi(2);
+        let want = 0.5 - right / area;
+        let got = s.visible_fraction(lo, hi, &[0, 1]);
+        assert!((got - want).abs() < 1e-7, "triangle and quad: {got} against {want}");
 
         // Random pixels where one or two occluders cross the light's outline and each other.
         let mut h = 0x9e37_79b9_7f4a_7c15u64;
@@ -730,18 +1063,36 @@ mod tests {
             (h >> 11) as f64 / (1u64 << 53) as f64
         };
         let mut partial = 0;
-        for k in 0..60 {
+        for k in 0..120 {
             let light = ellipse(DVec2::ZERO, 8.0 + 4.0 * next(), 3.0 * next() - 1.5, 8.0 + 4.0 * next());
-            let occ: Vec<Outline> = (0..1 + k % 2)
-                .map(|_| {
+            // Discs, triangles and quads, two of them every other case.
+            let occ: Vec<Cover> = (0..1 + k % 2)
+                .map(|i| {
                     let c = DVec2::new(next() - 0.5, next() - 0.5) * 0.2;
-                    ellipse(c, 10.0 + 20.0 * next(), 6.0 * next() - 3.0, 10.0 + 20.0 * next())
+                    let mut corner = || c + DVec2::new(next() - 0.5, next() - 0.5) * 0.15;
+                    match (k / 2 + i) % 3 {
+                        0 => Cover::Disc(ellipse(c, 10.0 + 20.0 * next(), 6.0 * next() - 3.0, 10.0 + 20.0 * next())),
+                        1 => polygon(&[corner(), corner(), corner()]),
+                        _ => {
+                            let (a, b) = (
+                                DVec2::new(0.05 + 0.1 * next(), 0.03 * next()),
+                                DVec2::new(0.02 * next(), 0.05 + 0.1 * next()),
+                            );
+                            polygon(&[c, c + a, c + a + b, c + b])
+                        }
+                    }
                 })
                 .collect();
             let s = light_with(light, &occ);
-            // A pixel on the first occluder's outline.
-            let (phi, side) = (std::f64::consts::TAU * next(), 0.005 + 0.02 * next());
-            let lo = occ[0].plane_point(DVec2::new(phi.cos(), phi.sin())) - DVec2::splat(side / 2.0);
+            // A pixel on the first occluder's edge.
+            let (t, side) = (next(), 0.005 + 0.02 * next());
+            let on_edge = match occ[0] {
+                Cover::Disc(o) => {
+                    o.plane_point(DVec2::new((std::f64::consts::TAU * t).cos(), (std::f64::consts::TAU * t).sin()))
+                }
+                Cover::Polygon(p) => p.corners[0] + (p.corners[1] - p.corners[0]) * t,
+            };
+            let lo = on_edge - DVec2::splat(side / 2.0);
             let hi = lo + DVec2::splat(side);
             let all: Vec<u16> = (0..occ.len() as u16).collect();
             let (got, grid) = (s.visible_fraction(lo, hi, &all), grid_visible(&s, lo, hi, 1000));

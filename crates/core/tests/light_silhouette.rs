@@ -1,9 +1,9 @@
 //! Sphere lights seen through a pinhole, their outlines subtracted as a control variate
 //! (`light_silhouette`): a light on black is exact at one sample and covers each pixel by the
-//! fraction a fine grid of rays finds; with ground, shadows, a sphere in front of the light and
-//! a quad hiding part of its outline, the image is the one without the variate (chi-square over
-//! tiles) and the noise of the outline and of the sphere's edge over the light is gone; lenses,
-//! lights behind the eye and an eye inside a light take no part.
+//! fraction a fine grid of rays finds; with ground, shadows, a sphere and a mesh in front of the
+//! light and a quad hiding part of its outline, the image is the one without the variate
+//! (chi-square over tiles) and the noise of the outline and of the sphere's and the mesh's edges
+//! over the light is gone; lenses, lights behind the eye and an eye inside a light take no part.
 
 mod common;
 
@@ -91,42 +91,50 @@ fn a_light_on_black_is_exact_at_one_sample_and_covers_each_pixel_as_rays_do() {
     }
 }
 
-/// Over an n × n grid of pixel (x, y)'s camera rays, how many meet the light (`center`, `r`)
-/// but not the sphere `occ`, and how many meet both.
-fn grid_hidden(
-    sc: &penumbra_core::Scene,
-    x: u32,
-    y: u32,
-    light: ([f32; 3], f32),
-    occ: ([f32; 3], f32),
-    n: u32,
-) -> (u32, u32) {
+/// What the camera rays of pixel (x, y) see first, over an n × n grid of them.
+#[derive(Default)]
+struct Seen {
+    light: u32,
+    sphere: u32,
+    mesh: u32,
+    quad: u32,
+}
+
+fn first_hits(sc: &penumbra_core::Scene, x: u32, y: u32, n: u32) -> Seen {
+    use penumbra_core::accel::Owner;
+    use penumbra_core::shape::Shape;
     let cam = &sc.camera;
-    let meets = |d: glam::DVec3, (c, r): ([f32; 3], f32)| {
-        let v = glam::Vec3A::from(c).as_dvec3() - cam.position.as_dvec3();
-        let dv = d.dot(v);
-        dv > 0.0 && dv * dv >= d.length_squared() * (v.length_squared() - f64::from(r) * f64::from(r))
-    };
-    let (mut seen, mut hidden) = (0, 0);
+    let mut seen = Seen::default();
+    let mut stats = penumbra_core::Stats::default();
     for i in 0..n {
         for j in 0..n {
-            let px = x as f32 + (i as f32 + 0.5) / n as f32;
-            let py = y as f32 + (j as f32 + 0.5) / n as f32;
-            let d = cam.pinhole_dir(px, py, 48, 36).normalize().as_dvec3();
-            if meets(d, light) {
-                if meets(d, occ) { hidden += 1 } else { seen += 1 }
+            let (px, py) = (x as f32 + (i as f32 + 0.5) / n as f32, y as f32 + (j as f32 + 0.5) / n as f32);
+            let d = cam.pinhole_dir(px, py, 48, 36).normalize();
+            let Some(h) = sc.accel.intersect(cam.position, d, 0.0, f32::INFINITY, 0.0, &mut stats) else { continue };
+            match (h.owner, sc.accel.primitives().get(h.prim as usize).map(|p| p.shape)) {
+                (Owner::Light(_), _) => seen.light += 1,
+                (_, Some(Shape::Sphere { .. })) => seen.sphere += 1,
+                (_, Some(Shape::Triangle { .. })) => seen.mesh += 1,
+                (_, Some(Shape::Quad { .. })) => seen.quad += 1,
+                _ => {}
             }
         }
     }
-    (seen, hidden)
+    seen
 }
 
 #[test]
 fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_noise() {
-    // Ground lit by the light; a grey sphere in front hides its left part (the sphere's edge
-    // over it takes the variate), a quad its lower right, outline included (where the variate
+    // Ground lit by the light; in front of it a grey sphere hides its left part and a small
+    // box mesh its upper right (their edges over the light take the variate), and a quad
+    // reaching back beyond the light its lower right, outline included (a quad not wholly
+    // nearer the eye than the light takes no part, and where it hides the outline the variate
     // must not be taken).
-    let objects = r#"
+    let dir = std::env::temp_dir().join(format!("penumbra-silhouette-box-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    std::fs::write(dir.join("box.obj"), common::BOX_OBJ).expect("box.obj written");
+    let objects = format!(
+        r#"
         [[objects]]
         type = "plane"
         point = [0, -1.2, 0]
@@ -138,15 +146,24 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
         radius = 0.3
         material = "grey"
         [[objects]]
+        type = "mesh"
+        file = {:?}
+        scale = 0.25
+        translate = [0.9, 0.4, -3.5]
+        material = "grey"
+        [[objects]]
         type = "quad"
         corner = [0.78, -0.5, -3.0]
-        edge_u = [2, 0, 0]
+        edge_u = [3, 0, -6]
         edge_v = [0, 0.8, 0]
         material = "grey"
-    "#;
-    let (center, occ) = ([1.2f32, 0.6, -6.0], ([0.4f32, 0.4, -4.0], 0.3f32));
-    let with = light_scene(center, 0.6, "", objects);
-    let mut without = light_scene(center, 0.6, "", objects);
+        "#,
+        dir.join("box.obj")
+    );
+    let center = [1.2f32, 0.6, -6.0];
+    let with = light_scene(center, 0.6, "", &objects);
+    let mut without = light_scene(center, 0.6, "", &objects);
+    let _ = std::fs::remove_dir_all(&dir);
     without.silhouettes.clear();
     let (fa, _) = render(&with, 256, SamplerKind::Sobol, 2);
     // Without the variate: independent samples (an unbiased variance estimate), another seed.
@@ -154,11 +171,12 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
     (s.sampler, s.seed) = (SamplerKind::Independent, 7);
     let (fb, _) = penumbra_core::render_range(&without, &s, 0..1024, 2, None);
 
-    // The pixels that take the variate; those the sphere's edge crosses over the light; those
-    // the light's outline crosses, left of the sphere and right of the quad, that do not.
+    // The pixels that take the variate; those where the sphere's or the mesh's edge crosses
+    // the light (rays see both, not the quad), which must; those the light's outline crosses
+    // that do not.
     let raster = with.camera.raster(48, 36);
     let mut stats = penumbra_core::Stats::default();
-    let (mut taken, mut edge, mut refused) = (Vec::new(), Vec::new(), 0);
+    let (mut taken, mut sphere_edge, mut mesh_edge, mut refused) = (Vec::new(), Vec::new(), Vec::new(), 0);
     for y in 0..36 {
         for x in 0..48 {
             let i = (y * 48 + x) as usize;
@@ -166,12 +184,15 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
             if rim.is_some() {
                 taken.push(i);
             }
-            let (seen, hidden) = grid_hidden(&with, x, y, (center, 0.6), occ, 16);
-            let (u, v) = raster.image_plane(f64::from(x) + 0.5, f64::from(y) + 0.5);
-            let behind_quad = u > 0.25 && v < 0.11;
-            if seen > 8 && hidden > 8 && !behind_quad {
-                edge.push(i);
-                assert!(rim.is_some(), "pixel ({x}, {y}) on the sphere's edge over the light takes no variate");
+            let seen = first_hits(&with, x, y, 16);
+            if seen.light > 8 && seen.quad == 0 {
+                for (edge, n, name) in [(&mut sphere_edge, seen.sphere, "sphere"), (&mut mesh_edge, seen.mesh, "mesh")]
+                {
+                    if n > 8 {
+                        edge.push(i);
+                        assert!(rim.is_some(), "pixel ({x}, {y}) on the {name}'s edge over the light takes no variate");
+                    }
+                }
             }
             let cov = grid_coverage(&with, x, y, center, 0.6, 16);
             if rim.is_none() && cov > 0.05 && cov < 0.95 {
@@ -179,12 +200,8 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
             }
         }
     }
-    assert!(
-        taken.len() > 20 && edge.len() > 4 && refused > 3,
-        "{} pixels take the variate, {} on the sphere's edge, {refused} refuse",
-        taken.len(),
-        edge.len()
-    );
+    let counts = (taken.len(), sphere_edge.len(), mesh_edge.len(), refused);
+    assert!(counts.0 > 20 && counts.1 > 4 && counts.2 > 4 && counts.3 > 3, "taken, on edges, refused: {counts:?}");
 
     // Same expectation: 4x4 tiles, chi-square of the differences by their variances (Sobol's
     // is pessimistic, so the statistic runs low; a wrong offset on the outline, tens of the
@@ -192,12 +209,12 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
     let (chi2, dof, p) = tile_chi_square(&fa, &fb, 48, 0);
     assert!(p > 1e-4, "tiles differ: chi2 {chi2} over {dof} tiles, p = {p}");
 
-    // Where taken, and on the sphere's edge alone, the noise falls by far more than ten
+    // Where taken, and on each occluder's edge alone, the noise falls by far more than ten
     // times (the same samples without it).
     let (fc, _) = render(&without, 256, SamplerKind::Sobol, 2);
     let var =
         |f: &penumbra_core::Film, px: &[usize]| px.iter().map(|&i| f64::from(f.variance_of_mean(i).x)).sum::<f64>();
-    for (name, px) in [("outline", &taken), ("sphere's edge", &edge)] {
+    for (name, px) in [("outline", &taken), ("sphere's edge", &sphere_edge), ("mesh's edge", &mesh_edge)] {
         let (va, vc) = (var(&fa, px), var(&fc, px));
         assert!(va * 20.0 < vc, "variance on the {name} {va} with the variate, {vc} without");
     }

@@ -8,7 +8,7 @@ use penumbra_core::pilot;
 use penumbra_core::{RenderSettings, Scene};
 
 /// A wall and floor lit by a large, bright sphere light in the frame, crossed by a bar in
-/// front of it: the noise is the bar's outline against the light.
+/// front of it (reaching back beyond it): the noise is the bar's outline against the light.
 fn light_in_frame() -> Scene {
     common::scene(include_str!("../../../tests/data/scenes/bright-light-in-frame.toml"))
 }
