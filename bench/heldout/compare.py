@@ -1,15 +1,17 @@
-# The rows of `bench/variants.sh VARIANTS_OUT` run on the held-out scenes, recomputed against
-# the Mitsuba references of mitsuba_refs.sh; and Penumbra's own references against Mitsuba's.
+# The rows of `bench/variants.sh VARIANTS_OUT` whose scenes have Mitsuba references in
+# HELDOUT_DIR/refs (mitsuba_refs.sh: the held-out scenes, or any others), recomputed against
+# them; and Penumbra's own references against Mitsuba's.
 #   $PEERS_PYTHON bench/heldout/compare.py VARIANTS_OUT HELDOUT_DIR [PEERS_TOOLS]
 import os, sys
 out, held = sys.argv[1], sys.argv[2]
 tools = sys.argv[3] if len(sys.argv) > 3 else os.path.join(os.path.dirname(os.path.abspath(__file__)), '../../../shared/peers/tools')
 sys.path.insert(0, tools); import metrics
-rows=[l for l in open(f'{out}/variants.md') if l.startswith('| H')]
+cells=lambda l: [x.strip() for x in l.strip().strip('|').split('|')]
+rows=[l for l in open(f'{out}/variants.md') if l.startswith('| ') and os.path.exists(f'{held}/refs/{cells(l)[0]}_ref.exr')]
 print('| scene | P t@1% | adaptive t@1% | Mitsuba t@1% | ratio P/M | ratio adaptive/M | rel_rmse_c P / A / M | Penumbra ref vs Mitsuba ref: rel_rmse_c, mean ratio |')
 print('|---|---|---|---|---|---|---|---|')
 for l in rows:
-    c=[x.strip() for x in l.strip().strip('|').split('|')]
+    c=cells(l)
     v=c[0]; t1=[float(c[1]),float(c[2]),float(c[3])]; e=[float(x) for x in c[6].split('/')]
     secs=[t*(0.01/ee)**2 for t,ee in zip(t1,e)]
     mr=metrics.read_exr(f'{held}/refs/{v}_ref.exr'); mv=metrics.read_exr(f'{held}/refs/{v}_ref_var.exr')
