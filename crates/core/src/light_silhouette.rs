@@ -139,6 +139,12 @@ const MAX_HIDING: usize = 48;
 /// Most occluders listed per light (in the accel's order).
 const MAX_OCCLUDERS: usize = u16::MAX as usize;
 
+/// Most occluders listed over all lights (about 110 bytes each).
+const MAX_LISTED: usize = 1 << 18;
+
+/// Most primitive tests over all lights (lights in view × primitives).
+const OCCLUDER_TESTS: usize = 1 << 24;
+
 /// The silhouettes of `lights` seen by `camera`, with what among `prims` (the scene's
 /// primitives, in its accel's order) lies in front of each (see the module comment); empty for
 /// a lens.
@@ -151,6 +157,10 @@ pub fn candidates(camera: &Camera, lights: &[Light], prims: &[Primitive]) -> Vec
     if !to_plane.is_finite() {
         return Vec::new();
     }
+    // Every light in view looks at every primitive: past a budget of such tests, or of
+    // occluders listed, the remaining lights list none (a scene of hundreds of lights in the
+    // frame over a large mesh builds in milliseconds, not seconds).
+    let (mut tests, mut listed) = (0usize, 0usize);
     let mut list: Vec<Silhouette> = lights
         .iter()
         .enumerate()
@@ -160,7 +170,13 @@ pub fn candidates(camera: &Camera, lights: &[Light], prims: &[Primitive]) -> Vec
                 if !in_view(camera, &outline) {
                     return None;
                 }
-                let occluders = occluders(camera, &outline, f64::from(s.radius), &to_plane, prims);
+                tests += prims.len();
+                let occluders = if tests <= OCCLUDER_TESTS && listed < MAX_LISTED {
+                    occluders(camera, &outline, f64::from(s.radius), &to_plane, prims, MAX_LISTED - listed)
+                } else {
+                    Vec::new()
+                };
+                listed += occluders.len();
                 let grid = Grid::new(&outline, &occluders);
                 Some(Silhouette {
                     light: i as u32,
@@ -184,8 +200,16 @@ pub fn candidates(camera: &Camera, lights: &[Light], prims: &[Primitive]) -> Vec
 }
 
 /// The static spheres, triangles and quads among `prims` wholly nearer the eye than the light
-/// of outline `light` and radius `radius` whose covers reach into its outline's box.
-fn occluders(camera: &Camera, light: &Outline, radius: f64, to_plane: &DMat3, prims: &[Primitive]) -> Vec<Occluder> {
+/// of outline `light` and radius `radius` whose covers reach into its outline's box, at most
+/// `budget` of them.
+fn occluders(
+    camera: &Camera,
+    light: &Outline,
+    radius: f64,
+    to_plane: &DMat3,
+    prims: &[Primitive],
+    budget: usize,
+) -> Vec<Occluder> {
     let eye = camera.position.as_dvec3();
     let dist = light.to_center.length();
     let (near, axis) = (dist - radius, light.to_center / dist);
@@ -193,7 +217,7 @@ fn occluders(camera: &Camera, light: &Outline, radius: f64, to_plane: &DMat3, pr
     let (lo, hi) = (light.center - light.half, light.center + light.half);
     let mut list = Vec::new();
     for (i, p) in prims.iter().enumerate() {
-        if list.len() == MAX_OCCLUDERS {
+        if list.len() == MAX_OCCLUDERS.min(budget) {
             break;
         }
         if p.velocity != Vec3A::ZERO {

@@ -221,6 +221,95 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
 }
 
 #[test]
+fn a_light_on_black_behind_black_occluders_is_exact_at_one_sample() {
+    // Black occluders in front of the light: a sphere, a tilted quad, a small box mesh, and
+    // shapes that take no part (a strip reaching behind the eye, one reaching back beyond the
+    // light, a sphere whose far side does). Where only listed shapes cross a pixel, f = c for
+    // every sample, so one sample is ∫c, which a fine grid of the camera's own rays must find;
+    // where the others do, the pixel keeps plain samples.
+    let dir = std::env::temp_dir().join(format!("penumbra-silhouette-black-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    std::fs::write(dir.join("box.obj"), common::BOX_OBJ).expect("box.obj written");
+    let objects = format!(
+        r#"
+        [materials.black]
+        diffuse = [0, 0, 0]
+        [[objects]]
+        type = "sphere"
+        center = [0.25, 0.15, -3.0]
+        radius = 0.2
+        material = "black"
+        [[objects]]
+        type = "quad"
+        corner = [0.55, -0.5, -4.0]
+        edge_u = [0.5, 0.1, 0.2]
+        edge_v = [0.1, 0.45, -0.1]
+        material = "black"
+        [[objects]]
+        type = "mesh"
+        file = {:?}
+        scale = 0.15
+        translate = [0.7, 0.35, -3.5]
+        material = "black"
+        [[objects]]
+        type = "quad"
+        corner = [0.0, -0.3, 1.0]
+        edge_u = [0, 0, -4.0]
+        edge_v = [0.05, 0, 0]
+        material = "black"
+        [[objects]]
+        type = "quad"
+        corner = [0.35, -0.2, -2.0]
+        edge_u = [0, 0, -8]
+        edge_v = [0, 0.05, 0]
+        material = "black"
+        [[objects]]
+        type = "sphere"
+        center = [0.0, -0.05, -4.7]
+        radius = 0.42
+        material = "black"
+        "#,
+        dir.join("box.obj")
+    );
+    let center = [0.3f32, 0.05, -6.0];
+    let sc = light_scene(center, 0.9, "", &objects);
+    let _ = std::fs::remove_dir_all(&dir);
+    let (one, _) = render(&sc, 1, SamplerKind::Sobol, 2);
+    let (many, _) = render(&sc, 64, SamplerKind::Sobol, 1);
+    let cam = &sc.camera;
+    let mut stats = penumbra_core::Stats::default();
+    let (mut exact, mut edges, mut plain) = (0, 0, 0);
+    for y in 0..36 {
+        for x in 0..48 {
+            let i = (y * 48 + x) as usize;
+            let (a, b) = (f64::from(one.mean(i).x), f64::from(many.mean(i).x));
+            assert!(a.is_finite() && b.is_finite(), "pixel ({x}, {y})");
+            if (a - b).abs() > 1e-4 * (1.0 + b) {
+                plain += 1; // an unlisted shape's edge
+                continue;
+            }
+            exact += 1;
+            if a > 0.5 && a < 49.5 {
+                // The light's share of a 128 × 128 grid of the pixel's rays.
+                let n = 128;
+                let mut lit = 0u32;
+                for k in 0..n * n {
+                    let px = x as f32 + ((k % n) as f32 + 0.5) / n as f32;
+                    let py = y as f32 + ((k / n) as f32 + 0.5) / n as f32;
+                    let d = cam.pinhole_dir(px, py, 48, 36).normalize();
+                    let hit = sc.accel.intersect(cam.position, d, 0.0, f32::INFINITY, 0.0, &mut stats);
+                    lit += u32::from(hit.is_some_and(|h| matches!(h.owner, penumbra_core::accel::Owner::Light(_))));
+                }
+                let grid = 50.0 * f64::from(lit) / f64::from(n * n);
+                assert!((a - grid).abs() <= 50.0 * 4e-3, "pixel ({x}, {y}): {a}, a grid of rays {grid}");
+                edges += 1;
+            }
+        }
+    }
+    assert!(edges > 60 && plain > 10, "{exact} pixels exact at one sample, {edges} of them on edges; {plain} plain");
+}
+
+#[test]
 fn lenses_lights_behind_and_an_eye_inside_a_light_take_no_part() {
     let lens = light_scene([0.5, 0.0, -6.0], 0.9, "aperture_radius = 0.1\nfocus_distance = 6", "");
     assert!(lens.silhouettes.is_empty(), "a lens blurs the outline: lens_light's part");
