@@ -236,10 +236,16 @@ fn occluders(
                 }
                 Outline::new(camera, center, radius).map(Cover::Disc)
             }
-            Shape::Triangle { v0, e1, e2, .. } => Polygon::new(&[v0, v0 + e1, v0 + e2], eye, near, to_plane),
-            Shape::Quad { corner, edge_u, edge_v, .. } => {
-                Polygon::new(&[corner, corner + edge_u, corner + edge_u + edge_v, corner + edge_v], eye, near, to_plane)
+            Shape::Triangle { v0, e1, e2, .. } => {
+                Polygon::project(&[v0, v0 + e1, v0 + e2], eye, near, to_plane).map(Cover::Polygon)
             }
+            Shape::Quad { corner, edge_u, edge_v, .. } => Polygon::project(
+                &[corner, corner + edge_u, corner + edge_u + edge_v, corner + edge_v],
+                eye,
+                near,
+                to_plane,
+            )
+            .map(Cover::Polygon),
             Shape::Instance { .. } => None,
         };
         if let Some(cover) = cover
@@ -506,7 +512,7 @@ impl Polygon {
     /// The corners of `points` (a triangle's or a quad's, in order around it) on the image
     /// plane, if every one is in front of the eye and nearer it than `near`; `None` for a
     /// polygon seen edge on.
-    fn new(points: &[Vec3A], eye: DVec3, near: f64, to_plane: &DMat3) -> Option<Cover> {
+    fn project(points: &[Vec3A], eye: DVec3, near: f64, to_plane: &DMat3) -> Option<Self> {
         let mut corners = [DVec2::ZERO; 4];
         for (c, p) in corners.iter_mut().zip(points) {
             let w = p.as_dvec3() - eye;
@@ -518,7 +524,7 @@ impl Polygon {
         }
         let n = points.len();
         let twice_area: f64 = (0..n).map(|k| corners[k].perp_dot(corners[(k + 1) % n])).sum();
-        if !(twice_area.abs() > 0.0) || !corners.iter().all(|c| c.is_finite()) {
+        if !corners.iter().all(|c| c.is_finite()) || twice_area == 0.0 {
             return None;
         }
         if twice_area < 0.0 {
@@ -526,7 +532,7 @@ impl Polygon {
         }
         let lo = corners[..n].iter().fold(DVec2::INFINITY, |a, &c| a.min(c));
         let hi = corners[..n].iter().fold(DVec2::NEG_INFINITY, |a, &c| a.max(c));
-        Some(Cover::Polygon(Self { corners, n, lo, hi }))
+        Some(Self { corners, n, lo, hi })
     }
 
     fn edges(&self) -> impl Iterator<Item = (DVec2, DVec2)> + '_ {
@@ -1009,7 +1015,7 @@ mod tests {
     /// A polygon of corners `c` (in either order) on the image plane.
     fn polygon(c: &[DVec2]) -> Cover {
         let points: Vec<Vec3A> = c.iter().map(|p| Vec3A::new(p.x as f32, p.y as f32, 1.0)).collect();
-        Polygon::new(&points, DVec3::ZERO, 10.0, &DMat3::IDENTITY).expect("a polygon in front")
+        Cover::Polygon(Polygon::project(&points, DVec3::ZERO, 10.0, &DMat3::IDENTITY).expect("a polygon in front"))
     }
 
     /// The fraction of [lo, hi] in the light's ellipse and outside its occluders', by the
