@@ -131,8 +131,7 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
     // nearer the eye than the light takes no part, and where it hides the outline the variate
     // must not be taken).
     let dir = std::env::temp_dir().join(format!("penumbra-silhouette-box-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    std::fs::write(dir.join("box.obj"), common::BOX_OBJ).expect("box.obj written");
+    let box_obj = common::box_obj_in(&dir);
     let objects = format!(
         r#"
         [[objects]]
@@ -158,7 +157,7 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
         edge_v = [0, 0.8, 0]
         material = "grey"
         "#,
-        dir.join("box.obj")
+        box_obj
     );
     let center = [1.2f32, 0.6, -6.0];
     let with = light_scene(center, 0.6, "", &objects);
@@ -228,8 +227,7 @@ fn a_light_on_black_behind_black_occluders_is_exact_at_one_sample() {
     // every sample, so one sample is ∫c, which a fine grid of the camera's own rays must find;
     // where the others do, the pixel keeps plain samples.
     let dir = std::env::temp_dir().join(format!("penumbra-silhouette-black-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    std::fs::write(dir.join("box.obj"), common::BOX_OBJ).expect("box.obj written");
+    let box_obj = common::box_obj_in(&dir);
     let objects = format!(
         r#"
         [materials.black]
@@ -269,7 +267,7 @@ fn a_light_on_black_behind_black_occluders_is_exact_at_one_sample() {
         radius = 0.42
         material = "black"
         "#,
-        dir.join("box.obj")
+        box_obj
     );
     let center = [0.3f32, 0.05, -6.0];
     let sc = light_scene(center, 0.9, "", &objects);

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{BOX_OBJ, block_means, mean_and_se};
+use common::{block_means, box_obj_in, mean_and_se};
 use penumbra_core::adaptive::{AdaptiveTarget, render_adaptive};
 use penumbra_core::integrator::light_tracer::{DECAY_AFTER, LightPaths};
 use penumbra_core::render::{blocks, render_block};
@@ -57,10 +57,8 @@ fn light_paths_are_unbiased_and_lower_the_error() {
                 (d.camera.aperture_radius, d.camera.focus_distance) = (Some(0.15), Some(6.5));
             }
             if case == "glass box mesh" {
-                std::fs::create_dir_all(&dir).expect("temp dir");
-                std::fs::write(dir.join("box.obj"), BOX_OBJ).expect("box.obj written");
                 let sphere = d.objects.iter().position(|o| matches!(o, ObjectDesc::Sphere { .. })).expect("a sphere");
-                let mesh = format!("type = \"mesh\"\nfile = {:?}\nmaterial = \"glass\"\n", dir.join("box.obj"));
+                let mesh = format!("type = \"mesh\"\nfile = {:?}\nmaterial = \"glass\"\n", box_obj_in(&dir));
                 d.objects[sphere] = toml::from_str(&mesh).expect("a mesh object");
             }
         });

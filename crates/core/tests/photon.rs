@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{BOX_OBJ, block_means, mean_and_se};
+use common::{block_means, box_obj_in, mean_and_se};
 use penumbra_core::photon::{PhotonMap, PhotonSetup};
 use penumbra_core::scene::{LightDesc, ObjectDesc};
 use penumbra_core::{
@@ -363,11 +363,9 @@ fn caustic_connections_are_unbiased_and_lower_the_error() {
                 (glass.k_transmitted, glass.fresnel) = (None, false);
             }
             "glass box mesh" => {
-                std::fs::create_dir_all(&dir).expect("temp dir");
-                std::fs::write(dir.join("box.obj"), BOX_OBJ).expect("box.obj written");
                 let sphere =
                     desc.objects.iter().position(|o| matches!(o, ObjectDesc::Sphere { .. })).expect("a sphere");
-                let mesh = format!("type = \"mesh\"\nfile = {:?}\nmaterial = \"glass\"\n", dir.join("box.obj"));
+                let mesh = format!("type = \"mesh\"\nfile = {:?}\nmaterial = \"glass\"\n", box_obj_in(&dir));
                 desc.objects[sphere] = toml::from_str(&mesh).expect("a mesh object");
             }
             _ => {}

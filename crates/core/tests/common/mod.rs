@@ -259,3 +259,12 @@ pub fn mean_and_se(xs: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
 pub const BOX_OBJ: &str = "v -0.8 0 -0.8\nv 0.8 0 -0.8\nv 0.8 0 0.8\nv -0.8 0 0.8\n\
 v -0.8 1.6 -0.8\nv 0.8 1.6 -0.8\nv 0.8 1.6 0.8\nv -0.8 1.6 0.8\n\
 f 1 2 3\nf 1 3 4\nf 5 8 7\nf 5 7 6\nf 4 3 7\nf 4 7 8\nf 1 5 6\nf 1 6 2\nf 2 6 7\nf 2 7 3\nf 1 4 8\nf 1 8 5\n";
+
+/// Writes [`BOX_OBJ`] as `box.obj` in folder `dir` (made if missing; the caller removes it)
+/// and returns the file's path, for scenes that place the box.
+pub fn box_obj_in(dir: &std::path::Path) -> std::path::PathBuf {
+    std::fs::create_dir_all(dir).expect("temp dir");
+    let file = dir.join("box.obj");
+    std::fs::write(&file, BOX_OBJ).expect("box.obj written");
+    file
+}
