@@ -966,6 +966,14 @@ fn disc_triangle(a: DVec2, b: DVec2) -> f64 {
 mod tests {
     use super::*;
 
+    /// Numbers in [0, 1) from seed `h`, the same on every run.
+    fn uniforms(mut h: u64) -> impl FnMut() -> f64 {
+        move || {
+            h = crate::sampling::mix64(h);
+            (h >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     fn square(x0: f64, y0: f64, x1: f64, y1: f64) -> [DVec2; 4] {
         [DVec2::new(x0, y0), DVec2::new(x1, y0), DVec2::new(x1, y1), DVec2::new(x0, y1)]
     }
@@ -1035,11 +1043,7 @@ mod tests {
     #[test]
     fn visible_fraction_without_occluders_is_the_closed_form_coverage() {
         let light = light_with(ellipse(DVec2::new(0.1, -0.05), 9.0, 2.5, 7.0), &[]);
-        let mut h = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            h = crate::sampling::mix64(h);
-            (h >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniforms(0x2545_f491_4f6c_dd1du64);
         let mut crossed = 0;
         for _ in 0..300 {
             let side = 0.002 + 0.05 * next();
@@ -1087,11 +1091,7 @@ mod tests {
         assert!((got - want).abs() < 1e-7, "triangle and quad: {got} against {want}");
 
         // Random pixels where one or two occluders cross the light's outline and each other.
-        let mut h = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            h = crate::sampling::mix64(h);
-            (h >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniforms(0x9e37_79b9_7f4a_7c15u64);
         let mut partial = 0;
         for k in 0..120 {
             let light = ellipse(DVec2::ZERO, 8.0 + 4.0 * next(), 3.0 * next() - 1.5, 8.0 + 4.0 * next());
@@ -1135,11 +1135,7 @@ mod tests {
     #[test]
     fn coverage_of_pixels_on_the_outline_matches_a_fine_grid() {
         // Small squares at many places across the circle, against 1000 × 1000 grid points.
-        let mut h = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            h = crate::sampling::mix64(h);
-            (h >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniforms(0x9e37_79b9_7f4a_7c15u64);
         let mut crossed = 0;
         for _ in 0..200 {
             let (a, r, side) = (next() * std::f64::consts::TAU, 0.8 + 0.4 * next(), 0.02 + 0.3 * next());
