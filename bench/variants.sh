@@ -12,7 +12,8 @@
 # lights far out of focus behind a wide lens (V13), a mirror's caustic with the path tracer and
 # its light cut by the frame (V14), a bright light half hidden by a sphere given as a light of
 # radiance 0 (V15), a small bright light half hidden by the 5120-triangle mesh (V16), a light
-# rising behind the ground quad's far edge (V17).
+# rising behind the ground quad's far edge (V17), lights behind a sphere and a wall that reach back
+# beyond them (V18).
 #
 # There is no Mitsuba reference for them: the reference is Penumbra's own render in two halves
 # with other seeds (cached in OUT/refs), each adaptive to REF_NOISE (REF_NOISE_PATH for

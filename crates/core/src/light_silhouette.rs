@@ -16,16 +16,17 @@
 //!
 //! An occluder's edge in front of the light is as noisy (V5 of `bench/variants`: a diffuse
 //! sphere half hiding a light held all but 0.02 % of the image's squared error in its
-//! outline's pixels). For what lies wholly nearer the eye than the light (static spheres,
-//! whose outlines are ellipses, and triangles and quads, which project to convex polygons), c
-//! leaves out what they hide: c(x) = L·[x meets the light and none of them], whose integral
-//! over a pixel (the light's ellipse less their covers) is the integral over v of the length
-//! of that set along the line (`Silhouette::visible_fraction`, Gauss–Legendre between the
-//! places the length is not smooth). A light's occluders are binned in a grid over its
-//! ellipse, so that a mesh in front of it costs a pixel only its triangles there. Other
-//! occluders (planes, placed meshes, moving shapes, shapes reaching back beyond the light's
-//! nearest point) keep their edges' noise, f − c jumping there by as much as f did; a sample
-//! can be negative.
+//! outline's pixels). For what hides the light wherever a ray meets both (static spheres,
+//! whose outlines are ellipses, and triangles and quads, which project to convex polygons,
+//! that lie wholly nearer the eye than the light or apart from it and in front of it: see
+//! [`polygon_cover`]), c leaves out what they hide: c(x) = L·[x meets the light and none of
+//! them], whose integral over a pixel (the light's ellipse less their covers) is the integral
+//! over v of the length of that set along the line (`Silhouette::visible_fraction`,
+//! Gauss–Legendre between the places the length is not smooth). A light's occluders are
+//! binned in a grid over its ellipse, so that a mesh in front of it costs a pixel only its
+//! triangles there. Other occluders (planes, placed meshes, moving shapes, shapes that meet
+//! the light or reach behind the eye) keep their edges' noise, f − c jumping there by as much
+//! as f did; a sample can be negative.
 //!
 //! Where an unlisted occluder hides the outline itself, f is smooth across it and c is not:
 //! the variate would add the noise it removes elsewhere. So a pixel takes a light's variate
@@ -74,9 +75,9 @@ pub struct Silhouette {
     /// Radiance of the light.
     radiance: Vec3A,
     outline: Outline,
-    /// What lies wholly nearer the eye than the light and overlaps its outline (static
-    /// spheres, triangles and quads): c leaves out what they hide, so that their edges in
-    /// front of the light lose their noise too.
+    /// What hides the light wherever both are seen and overlaps its outline (static spheres,
+    /// triangles and quads): c leaves out what they hide, so that their edges in front of the
+    /// light lose their noise too.
     occluders: Vec<Occluder>,
     /// The occluders by the cells of a grid over the outline's box.
     grid: Grid,
@@ -153,7 +154,8 @@ pub fn candidates(camera: &Camera, lights: &[Light], prims: &[Primitive]) -> Vec
     if camera.has_lens() {
         return Vec::new();
     }
-    let to_plane = DMat3::from_cols(camera.right.as_dvec3(), camera.up.as_dvec3(), camera.forward.as_dvec3()).inverse();
+    let from_plane = DMat3::from_cols(camera.right.as_dvec3(), camera.up.as_dvec3(), camera.forward.as_dvec3());
+    let to_plane = from_plane.inverse();
     if !to_plane.is_finite() {
         return Vec::new();
     }
@@ -172,7 +174,14 @@ pub fn candidates(camera: &Camera, lights: &[Light], prims: &[Primitive]) -> Vec
                 }
                 tests += prims.len();
                 let occluders = if tests <= OCCLUDER_TESTS && listed < MAX_LISTED {
-                    occluders(camera, &outline, f64::from(s.radius), &to_plane, prims, MAX_LISTED - listed)
+                    occluders(
+                        camera,
+                        &outline,
+                        f64::from(s.radius),
+                        (&to_plane, &from_plane),
+                        prims,
+                        MAX_LISTED - listed,
+                    )
                 } else {
                     Vec::new()
                 };
@@ -199,14 +208,15 @@ pub fn candidates(camera: &Camera, lights: &[Light], prims: &[Primitive]) -> Vec
     list
 }
 
-/// The static spheres, triangles and quads among `prims` wholly nearer the eye than the light
-/// of outline `light` and radius `radius` whose covers reach into its outline's box, at most
-/// `budget` of them.
+/// The static spheres, triangles and quads among `prims` that hide the light of outline
+/// `light` and radius `radius` wherever a ray meets both (see [`in_front`]) and whose covers
+/// reach into its outline's box, at most `budget` of them. `from_plane` maps image-plane
+/// points (u, v, 1) to world directions.
 fn occluders(
     camera: &Camera,
     light: &Outline,
     radius: f64,
-    to_plane: &DMat3,
+    (to_plane, from_plane): (&DMat3, &DMat3),
     prims: &[Primitive],
     budget: usize,
 ) -> Vec<Occluder> {
@@ -215,6 +225,7 @@ fn occluders(
     let (near, axis) = (dist - radius, light.to_center / dist);
     let (sin_l, cos_l) = (radius / dist, light.cos2.sqrt());
     let (lo, hi) = (light.center - light.half, light.center + light.half);
+    let ball = (eye + light.to_center, radius);
     let mut list = Vec::new();
     for (i, p) in prims.iter().enumerate() {
         if list.len() == MAX_OCCLUDERS.min(budget) {
@@ -231,21 +242,22 @@ fn occluders(
                 // their half-angles: a cheap cull before the ellipse.
                 let (sin_o, cos_axes) = (r / d, v.dot(axis) / d);
                 let cos_o = (1.0 - sin_o * sin_o).max(0.0).sqrt();
-                if d + r >= near || cos_axes < cos_l * cos_o - sin_l * sin_o {
+                if cos_axes < cos_l * cos_o - sin_l * sin_o {
                     continue;
                 }
-                Outline::new(camera, center, radius).map(Cover::Disc)
+                disc_cover(camera, center, radius, near, light, ball)
             }
             Shape::Triangle { v0, e1, e2, .. } => {
-                Polygon::project(&[v0, v0 + e1, v0 + e2], eye, near, to_plane).map(Cover::Polygon)
+                polygon_cover(&[v0, v0 + e1, v0 + e2], eye, near, (to_plane, from_plane), light, ball)
             }
-            Shape::Quad { corner, edge_u, edge_v, .. } => Polygon::project(
+            Shape::Quad { corner, edge_u, edge_v, .. } => polygon_cover(
                 &[corner, corner + edge_u, corner + edge_u + edge_v, corner + edge_v],
                 eye,
                 near,
-                to_plane,
-            )
-            .map(Cover::Polygon),
+                (to_plane, from_plane),
+                light,
+                ball,
+            ),
             Shape::Instance { .. } => None,
         };
         if let Some(cover) = cover
@@ -255,6 +267,108 @@ fn occluders(
         }
     }
     list
+}
+
+/// The cover of the static sphere (`center`, `radius`) if it hides the light (outline
+/// `light`, `ball` its centre and radius) wherever a ray meets both, as [`polygon_cover`]
+/// decides for polygons (two disjoint balls are convex too).
+fn disc_cover(
+    camera: &Camera,
+    center: Vec3A,
+    radius: f32,
+    near: f64,
+    light: &Outline,
+    ball: (DVec3, f64),
+) -> Option<Cover> {
+    let o = Outline::new(camera, center, radius)?;
+    let (c, r) = (center.as_dvec3(), f64::from(radius));
+    let in_front = c.distance(camera.position.as_dvec3()) + r < near
+        || c.distance(ball.0) > (ball.1 + r) * (1.0 + 1e-9)
+            && cones_common_direction(&o, light)
+                .is_some_and(|dir| matches!((o.entry(dir), light.entry(dir)), (Some(a), Some(b)) if a < b));
+    in_front.then_some(Cover::Disc(o))
+}
+
+/// The cover of the convex polygon `points` if it hides the light (outline `light`, `ball` its
+/// centre and radius) wherever a ray meets both: it lies wholly nearer the eye than the light's
+/// nearest point `near`, or it is apart from the light and in front of it along one ray
+/// through both. The rays through both form the intersection of two convex cones, which is
+/// connected, and along each of them the polygon's point and the sphere's chord are disjoint:
+/// which comes first cannot change from one such ray to another, so one ray decides (a wall
+/// reaching back beyond the light, a mesh's triangles at the light's depth).
+fn polygon_cover(
+    points: &[Vec3A],
+    eye: DVec3,
+    near: f64,
+    (to_plane, from_plane): (&DMat3, &DMat3),
+    light: &Outline,
+    ball: (DVec3, f64),
+) -> Option<Cover> {
+    let poly = Polygon::project(points, eye, to_plane)?;
+    let p: Vec<DVec3> = points.iter().map(|p| p.as_dvec3()).collect();
+    if p.iter().all(|q| q.distance(eye) < near) {
+        return Some(Cover::Polygon(poly));
+    }
+    let (center, radius) = ball;
+    let apart = (1..p.len() - 1)
+        .all(|k| closest_on_triangle(center, p[0], p[k], p[k + 1]).distance(center) > radius * (1.0 + 1e-9));
+    if !apart {
+        return None;
+    }
+    let w = poly.common_point(light)?;
+    let dir = *from_plane * DVec3::new(w.x, w.y, 1.0);
+    let n = (p[1] - p[0]).cross(p[2] - p[0]);
+    let t_poly = n.dot(p[0] - eye) / n.dot(dir);
+    let t_light = light.entry(dir)?;
+    (t_poly > 0.0 && t_poly < t_light).then_some(Cover::Polygon(poly))
+}
+
+/// A direction inside both the cone of `a` and that of `b` (which overlap), on the great
+/// circle through their axes: the middle of the arc they share there.
+fn cones_common_direction(a: &Outline, b: &Outline) -> Option<DVec3> {
+    let (x, y) = (a.to_center.normalize(), b.to_center.normalize());
+    let half_angle = |o: &Outline| o.cos2.sqrt().clamp(-1.0, 1.0).acos();
+    let theta = x.dot(y).clamp(-1.0, 1.0).acos();
+    if theta < 1e-12 {
+        return Some(x);
+    }
+    let phi = (0.5 * (theta + half_angle(a) - half_angle(b))).clamp(0.0, theta);
+    let d = (x * (theta - phi).sin() + y * phi.sin()) / theta.sin();
+    d.is_finite().then_some(d)
+}
+
+/// The point of triangle (`a`, `b`, `c`) nearest `p` (Ericson, Real-Time Collision Detection
+/// §5.1.5: by the Voronoi region of `p`).
+fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return a + ab * (d1 / (d1 - d3));
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return a + ac * (d2 / (d2 - d6));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && d4 - d3 >= 0.0 && d5 - d6 >= 0.0 {
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    }
+    let denom = 1.0 / (va + vb + vc);
+    a + ab * (vb * denom) + ac * (vc * denom)
 }
 
 /// Whether the ellipse reaches into the view of an image of any aspect up to
@@ -499,6 +613,13 @@ impl Outline {
         (probes, m)
     }
 
+    /// Where the ray from the eye along `d` enters the sphere, in units of |d|.
+    fn entry(&self, d: DVec3) -> Option<f64> {
+        let (b, dd, vv) = (d.dot(self.to_center), d.length_squared(), self.to_center.length_squared());
+        let disc = b * b - dd * vv * self.cos2;
+        (b > 0.0 && disc >= 0.0).then(|| (b - disc.sqrt()) / dd)
+    }
+
     /// Whether the ray from the eye along `d` meets the sphere.
     #[inline]
     fn meets(&self, d: Vec3A) -> bool {
@@ -510,14 +631,13 @@ impl Outline {
 
 impl Polygon {
     /// The corners of `points` (a triangle's or a quad's, in order around it) on the image
-    /// plane, if every one is in front of the eye and nearer it than `near`; `None` for a
-    /// polygon seen edge on.
-    fn project(points: &[Vec3A], eye: DVec3, near: f64, to_plane: &DMat3) -> Option<Self> {
+    /// plane, if every one is in front of the eye; `None` for a polygon seen edge on.
+    fn project(points: &[Vec3A], eye: DVec3, to_plane: &DMat3) -> Option<Self> {
         let mut corners = [DVec2::ZERO; 4];
         for (c, p) in corners.iter_mut().zip(points) {
             let w = p.as_dvec3() - eye;
             let q = *to_plane * w;
-            if w.length() >= near || q.z <= 1e-9 * w.length() {
+            if q.z <= 1e-9 * w.length() {
                 return None;
             }
             *c = DVec2::new(q.x / q.z, q.y / q.z);
@@ -541,6 +661,26 @@ impl Polygon {
 
     fn contains(&self, w: DVec2) -> bool {
         self.edges().all(|(a, b)| (b - a).perp_dot(w - a) >= 0.0)
+    }
+
+    /// A point inside both the polygon and the ellipse `o`, if they overlap by more than a
+    /// touch: the ellipse's centre, or the middle of an edge's part inside the ellipse.
+    fn common_point(&self, o: &Outline) -> Option<DVec2> {
+        if self.contains(o.center) {
+            return Some(o.center);
+        }
+        self.edges().find_map(|(a, b)| {
+            let (za, zb) = (o.disc_point(a.x, a.y), o.disc_point(b.x, b.y));
+            let e = zb - za;
+            let (qa, qb, qc) = (e.length_squared(), za.dot(e), za.length_squared() - 1.0);
+            let disc = qb * qb - qa * qc;
+            if !(qa > 0.0 && disc > 0.0) {
+                return None;
+            }
+            let s = disc.sqrt();
+            let (t0, t1) = (((-qb - s) / qa).max(0.0), ((-qb + s) / qa).min(1.0));
+            (t0 < t1).then(|| a + (b - a) * (0.5 * (t0 + t1)))
+        })
     }
 }
 
@@ -1023,7 +1163,7 @@ mod tests {
     /// A polygon of corners `c` (in either order) on the image plane.
     fn polygon(c: &[DVec2]) -> Cover {
         let points: Vec<Vec3A> = c.iter().map(|p| Vec3A::new(p.x as f32, p.y as f32, 1.0)).collect();
-        Cover::Polygon(Polygon::project(&points, DVec3::ZERO, 10.0, &DMat3::IDENTITY).expect("a polygon in front"))
+        Cover::Polygon(Polygon::project(&points, DVec3::ZERO, &DMat3::IDENTITY).expect("a polygon in front"))
     }
 
     /// The fraction of [lo, hi] in the light's ellipse and outside its occluders', by the
@@ -1146,5 +1286,150 @@ mod tests {
             crossed += usize::from(exact > 0.0 && exact < 1.0);
         }
         assert!(crossed > 100, "only {crossed} squares on the outline");
+    }
+
+    /// Where the ray from the origin along `d` meets triangle (`a`, `b`, `c`), if it does.
+    fn triangle_hit(d: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<f64> {
+        let (e1, e2) = (b - a, c - a);
+        let p = d.cross(e2);
+        let det = e1.dot(p);
+        let s = -a;
+        let (u, q) = (s.dot(p) / det, s.cross(e1));
+        let (v, t) = (d.dot(q) / det, e2.dot(q) / det);
+        (u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t > 0.0).then_some(t)
+    }
+
+    #[test]
+    fn listed_occluders_hide_the_light_wherever_both_are_seen() {
+        // Random lights, and triangles, quads and spheres about the lines of sight to them at
+        // depths from in front to behind: a shape apart from the light is listed iff rays
+        // meeting both meet it first, which 3000 rays per case check; a shape meeting the light
+        // is not.
+        let camera = Camera {
+            position: Vec3A::ZERO,
+            forward: Vec3A::NEG_Z,
+            right: Vec3A::X,
+            up: Vec3A::Y,
+            tan_half_vfov: 0.5,
+            aperture_radius: 0.0,
+            aperture_blades: 0,
+            aperture_rotation: 0.0,
+            focus_distance: 1.0,
+            shutter_open: 0.0,
+            shutter_close: 0.0,
+        };
+        let from_plane = DMat3::from_cols(DVec3::X, DVec3::Y, DVec3::NEG_Z);
+        let to_plane = from_plane.inverse();
+        let mut u = uniforms(17);
+        let (mut listed, mut beyond_near, mut refused_apart, mut meeting) = (0, 0, 0, 0);
+        for case in 0..1500 {
+            let lc = DVec3::new(2.0 * u() - 1.0, 2.0 * u() - 1.0, -4.0 - 4.0 * u());
+            let lr = 0.3 + 0.7 * u();
+            let light = Outline::new(&camera, lc.as_vec3a(), lr as f32).expect("in front");
+            let ball = (lc, lr);
+            let near = lc.length() - lr;
+            // A point near the line of sight to the light, at a depth from 0.3 to 1.7 of it.
+            let mut around = |spread: f64| {
+                let k = 0.6 + 0.8 * u();
+                lc * k + DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * spread
+            };
+            let kind = case % 3;
+            type Hit = Box<dyn Fn(DVec3) -> Option<f64>>;
+            let (cover, apart, reaches_back, hit): (Option<Cover>, bool, bool, Hit) = if kind == 2 {
+                let (c, r) = (around(1.5), 0.2 + 0.6 * u());
+                let Some(_) = Outline::new(&camera, c.as_vec3a(), r as f32) else { continue };
+                let o = disc_cover(&camera, c.as_vec3a(), r as f32, near, &light, ball);
+                let (c32, r32) = (c.as_vec3a().as_dvec3(), f64::from(r as f32));
+                let hit = move |d: DVec3| {
+                    let (b, cc) = (d.dot(c32), c32.length_squared() - r32 * r32);
+                    let disc = b * b - d.length_squared() * cc;
+                    (disc >= 0.0 && b > 0.0).then(|| (b - disc.sqrt()) / d.length_squared())
+                };
+                (o, c32.distance(lc) > lr + r32, c32.length() + r32 >= near, Box::new(hit))
+            } else {
+                let a = around(1.0);
+                let (e1, e2) = (
+                    DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 2.0,
+                    DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 2.0,
+                );
+                let pts: Vec<Vec3A> = if kind == 0 {
+                    vec![a, a + e1, a + e2].into_iter().map(DVec3::as_vec3a).collect()
+                } else {
+                    vec![a, a + e1, a + e1 + e2, a + e2].into_iter().map(DVec3::as_vec3a).collect()
+                };
+                let p: Vec<DVec3> = pts.iter().map(|q| q.as_dvec3()).collect();
+                let o = polygon_cover(&pts, DVec3::ZERO, near, (&to_plane, &from_plane), &light, ball);
+                let apart = (1..p.len() - 1).all(|k| closest_on_triangle(lc, p[0], p[k], p[k + 1]).distance(lc) > lr);
+                let reaches_back = p.iter().any(|q| q.length() >= near);
+                let hit = move |d: DVec3| {
+                    triangle_hit(d, p[0], p[1], p[2])
+                        .or_else(|| (p.len() == 4).then(|| triangle_hit(d, p[0], p[2], p[3])).flatten())
+                };
+                (o, apart, reaches_back, Box::new(hit))
+            };
+            // Rays through the light's ellipse: which of the two does each meet first?
+            let (mut first, mut second) = (0, 0);
+            for _ in 0..3000 {
+                let w = light.center + light.half * DVec2::new(2.0 * u() - 1.0, 2.0 * u() - 1.0);
+                let d = from_plane * DVec3::new(w.x, w.y, 1.0);
+                let (Some(tl), Some(to)) = (light.entry(d), hit(d)) else { continue };
+                if to < tl { first += 1 } else { second += 1 }
+            }
+            if !apart {
+                assert!(cover.is_none(), "case {case}: listed, yet it meets the light");
+                meeting += 1;
+                continue;
+            }
+            assert!(
+                first == 0 || second == 0,
+                "case {case}: apart, yet in front on {first} rays and behind on {second}"
+            );
+            if first + second == 0 {
+                continue;
+            }
+            assert_eq!(
+                cover.is_some(),
+                first > 0,
+                "case {case}: listed {}, first on {first} of {} rays",
+                cover.is_some(),
+                first + second
+            );
+            if cover.is_some() {
+                listed += 1;
+                beyond_near += usize::from(reaches_back);
+            } else {
+                refused_apart += 1;
+            }
+        }
+        assert!(
+            listed > 250 && beyond_near > 60 && refused_apart > 300 && meeting > 300,
+            "{listed} listed ({beyond_near} reaching back beyond the light's nearest point), {refused_apart} apart behind it, {meeting} meeting it"
+        );
+    }
+
+    #[test]
+    fn the_nearest_point_of_a_triangle_is_no_farther_than_any_of_a_fine_grid_of_its_points() {
+        let mut u = uniforms(23);
+        let mut r = || DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 4.0;
+        for case in 0..300 {
+            let (p, a, b, c) = (r(), r(), r(), r());
+            let q = closest_on_triangle(p, a, b, c);
+            let n = 150;
+            let grid = (0..=n)
+                .flat_map(|i| (0..=n - i).map(move |j| (f64::from(i) / f64::from(n), f64::from(j) / f64::from(n))))
+                .map(|(s, t)| p.distance(a + (b - a) * s + (c - a) * t))
+                .fold(f64::INFINITY, f64::min);
+            let edge = (b - a).length().max((c - a).length());
+            assert!(p.distance(q) <= grid + 1e-12, "case {case}: {} beyond the grid's {grid}", p.distance(q));
+            assert!(
+                grid - p.distance(q) <= edge / f64::from(n),
+                "case {case}: {} far below the grid's {grid}",
+                p.distance(q)
+            );
+            // On the triangle: barycentric coordinates in [0, 1].
+            let m = DMat3::from_cols(b - a, c - a, (b - a).cross(c - a));
+            let w = m.inverse() * (q - a);
+            assert!(w.x >= -1e-9 && w.y >= -1e-9 && w.x + w.y <= 1.0 + 1e-9 && w.z.abs() < 1e-9, "case {case}: {w}");
+        }
     }
 }

@@ -17,10 +17,10 @@ use penumbra_core::sampling::PixelSampler;
 use penumbra_core::{Film, RenderSettings, Scene, Stats, render_range};
 use std::time::Instant;
 
-/// A diffuse room corner with a sphere light in the frame, crossed by a thin bar in front of it
-/// that reaches back beyond it: the bar's outline against the light carries most of the error
-/// of a uniform render (the light's own outline, and those of what lies wholly nearer the eye,
-/// are subtracted as a control variate, `light_silhouette`; this bar's are not).
+/// A diffuse room corner with a sphere light in the frame, pierced by a thin bar: the bar's
+/// outline against the light carries most of the error of a uniform render (the light's own
+/// outline, and those of what hides it apart from it, are subtracted as a control variate,
+/// `light_silhouette`; a shape that meets the light is not).
 fn light_in_frame() -> Scene {
     common::scene(
         r#"
@@ -53,8 +53,8 @@ fn light_in_frame() -> Scene {
         material = "red"
         [[objects]]
         type = "quad"
-        corner = [-3, 1.25, -3]
-        edge_u = [3.45, 0, 5.1]
+        corner = [-0.1, 1.55, 2.2]
+        edge_u = [2, 0, -4]
         edge_v = [0, 0.1, 0]
         material = "white"
         [[lights]]

@@ -98,6 +98,8 @@ struct Seen {
     sphere: u32,
     mesh: u32,
     quad: u32,
+    /// Thin quads (an edge shorter than 0.1).
+    bar: u32,
 }
 
 fn first_hits(sc: &penumbra_core::Scene, x: u32, y: u32, n: u32) -> Seen {
@@ -115,6 +117,9 @@ fn first_hits(sc: &penumbra_core::Scene, x: u32, y: u32, n: u32) -> Seen {
                 (Owner::Light(_), _) => seen.light += 1,
                 (_, Some(Shape::Sphere { .. })) => seen.sphere += 1,
                 (_, Some(Shape::Triangle { .. })) => seen.mesh += 1,
+                (_, Some(Shape::Quad { edge_u, edge_v, .. })) if edge_u.length().min(edge_v.length()) < 0.1 => {
+                    seen.bar += 1
+                }
                 (_, Some(Shape::Quad { .. })) => seen.quad += 1,
                 _ => {}
             }
@@ -125,11 +130,11 @@ fn first_hits(sc: &penumbra_core::Scene, x: u32, y: u32, n: u32) -> Seen {
 
 #[test]
 fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_noise() {
-    // Ground lit by the light; in front of it a grey sphere hides its left part and a small
-    // box mesh its upper right (their edges over the light take the variate), and a quad
-    // reaching back beyond the light its lower right, outline included (a quad not wholly
-    // nearer the eye than the light takes no part, and where it hides the outline the variate
-    // must not be taken).
+    // Ground lit by the light; in front of it a grey sphere hides its left part, a small box
+    // mesh its upper right and a wall reaching back beyond the light, apart from it, its lower
+    // right (their edges over the light take the variate); a bar piercing the light crosses
+    // its top, outline included (a shape that meets the light takes no part, and where it
+    // hides the outline the variate must not be taken).
     let dir = std::env::temp_dir().join(format!("penumbra-silhouette-box-{}", std::process::id()));
     let box_obj = common::box_obj_in(&dir);
     let objects = format!(
@@ -156,6 +161,12 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
         edge_u = [3, 0, -6]
         edge_v = [0, 0.8, 0]
         material = "grey"
+        [[objects]]
+        type = "quad"
+        corner = [0.2, 0.93, -5.0]
+        edge_u = [2.0, 0, -2.0]
+        edge_v = [0, 0.06, 0]
+        material = "grey"
         "#,
         box_obj
     );
@@ -170,12 +181,13 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
     (s.sampler, s.seed) = (SamplerKind::Independent, 7);
     let (fb, _) = penumbra_core::render_range(&without, &s, 0..1024, 2, None);
 
-    // The pixels that take the variate; those where the sphere's or the mesh's edge crosses
-    // the light (rays see both, not the quad), which must; those the light's outline crosses
-    // that do not.
+    // The pixels that take the variate; those where the sphere's, the mesh's or the wall's
+    // edge crosses the light (rays see both, not the bar), which must; those the light's
+    // outline crosses that do not.
     let raster = with.camera.raster(48, 36);
     let mut stats = penumbra_core::Stats::default();
-    let (mut taken, mut sphere_edge, mut mesh_edge, mut refused) = (Vec::new(), Vec::new(), Vec::new(), 0);
+    let (mut taken, mut sphere_edge, mut mesh_edge, mut wall_edge, mut refused) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), 0);
     for y in 0..36 {
         for x in 0..48 {
             let i = (y * 48 + x) as usize;
@@ -184,9 +196,12 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
                 taken.push(i);
             }
             let seen = first_hits(&with, x, y, 16);
-            if seen.light > 8 && seen.quad == 0 {
-                for (edge, n, name) in [(&mut sphere_edge, seen.sphere, "sphere"), (&mut mesh_edge, seen.mesh, "mesh")]
-                {
+            if seen.light > 8 && seen.bar == 0 {
+                for (edge, n, name) in [
+                    (&mut sphere_edge, seen.sphere, "sphere"),
+                    (&mut mesh_edge, seen.mesh, "mesh"),
+                    (&mut wall_edge, seen.quad, "wall"),
+                ] {
                     if n > 8 {
                         edge.push(i);
                         assert!(rim.is_some(), "pixel ({x}, {y}) on the {name}'s edge over the light takes no variate");
@@ -199,8 +214,11 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
             }
         }
     }
-    let counts = (taken.len(), sphere_edge.len(), mesh_edge.len(), refused);
-    assert!(counts.0 > 20 && counts.1 > 4 && counts.2 > 4 && counts.3 > 3, "taken, on edges, refused: {counts:?}");
+    let counts = (taken.len(), sphere_edge.len(), mesh_edge.len(), wall_edge.len(), refused);
+    assert!(
+        counts.0 > 20 && counts.1 > 4 && counts.2 > 4 && counts.3 > 4 && counts.4 > 3,
+        "taken, on edges, refused: {counts:?}"
+    );
 
     // Same expectation: 4x4 tiles, chi-square of the differences by their variances (Sobol's
     // is pessimistic, so the statistic runs low; a wrong offset on the outline, tens of the
@@ -213,7 +231,9 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
     let (fc, _) = render(&without, 256, SamplerKind::Sobol, 2);
     let var =
         |f: &penumbra_core::Film, px: &[usize]| px.iter().map(|&i| f64::from(f.variance_of_mean(i).x)).sum::<f64>();
-    for (name, px) in [("outline", &taken), ("sphere's edge", &sphere_edge), ("mesh's edge", &mesh_edge)] {
+    for (name, px) in
+        [("outline", &taken), ("sphere's edge", &sphere_edge), ("mesh's edge", &mesh_edge), ("wall's edge", &wall_edge)]
+    {
         let (va, vc) = (var(&fa, px), var(&fc, px));
         assert!(va * 20.0 < vc, "variance on the {name} {va} with the variate, {vc} without");
     }
@@ -221,11 +241,13 @@ fn with_occluders_the_image_is_unbiased_and_the_edges_over_the_light_lose_their_
 
 #[test]
 fn a_light_on_black_behind_black_occluders_is_exact_at_one_sample() {
-    // Black occluders in front of the light: a sphere, a tilted quad, a small box mesh, and
-    // shapes that take no part (a strip reaching behind the eye, one reaching back beyond the
-    // light, a sphere whose far side does). Where only listed shapes cross a pixel, f = c for
-    // every sample, so one sample is ∫c, which a fine grid of the camera's own rays must find;
-    // where the others do, the pixel keeps plain samples.
+    // Black occluders in front of the light: a sphere, a tilted quad, a small box mesh, a
+    // sphere whose far side reaches back beyond the light's nearest point (apart from the
+    // light, so in front of it wherever both are seen), and shapes that take no part (a strip
+    // reaching behind the eye, one piercing the light). Where only listed shapes cross a pixel,
+    // f = c for every sample, so one sample is ∫c, which a fine grid of the camera's own rays
+    // must find; where the others do, the pixel keeps plain samples (86 pixels on edges are
+    // exact when only what lies wholly nearer than the light is listed, 108 with the sphere).
     let dir = std::env::temp_dir().join(format!("penumbra-silhouette-black-{}", std::process::id()));
     let box_obj = common::box_obj_in(&dir);
     let objects = format!(
@@ -304,7 +326,7 @@ fn a_light_on_black_behind_black_occluders_is_exact_at_one_sample() {
             }
         }
     }
-    assert!(edges > 60 && plain > 10, "{exact} pixels exact at one sample, {edges} of them on edges; {plain} plain");
+    assert!(edges > 100 && plain > 10, "{exact} pixels exact at one sample, {edges} of them on edges; {plain} plain");
 }
 
 #[test]
