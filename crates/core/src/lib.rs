@@ -26,6 +26,7 @@ pub mod image_io;
 pub mod integrator;
 pub mod interaction;
 pub mod lens_light;
+pub mod lens_outline;
 pub mod light;
 pub mod light_silhouette;
 pub mod material;

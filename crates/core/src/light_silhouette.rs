@@ -53,18 +53,18 @@ use glam::{DMat3, DVec2, DVec3, Vec3A};
 /// cuts in the image plane at unit distance (coordinates u along `right`, v along `up`, as
 /// [`Camera::raster`] maps pixels).
 #[derive(Clone, Copy, Debug, PartialEq)]
-struct Outline {
+pub(crate) struct Outline {
     /// Centre of the sphere relative to the eye.
     to_center: DVec3,
     /// cos² of the cone's half-angle: a direction d meets the sphere iff d·v > 0 and
     /// (d·v)² ≥ cos²·|d|²·|v|² (v = `to_center`).
     cos2: f64,
     /// Centre of the ellipse.
-    center: DVec2,
+    pub(crate) center: DVec2,
     /// z = (a·w.x + b·w.y, c·w.y) maps w = (u, v) − centre into the unit disc.
     map: [f64; 3],
     /// Half extents of the ellipse along u and v.
-    half: DVec2,
+    pub(crate) half: DVec2,
 }
 
 /// A sphere light whose outline camera rays may see.
@@ -467,9 +467,14 @@ pub fn pixel(scene: &Scene, raster: &Raster, x: u32, y: u32, stats: &mut Stats) 
 impl Outline {
     /// The outline of the sphere (`center`, `radius`), if its cone lies wholly in front of the
     /// eye.
-    fn new(camera: &Camera, center: Vec3A, radius: f32) -> Option<Self> {
-        let v = center.as_dvec3() - camera.position.as_dvec3();
-        let (r, dist2) = (f64::from(radius), v.length_squared());
+    pub(crate) fn new(camera: &Camera, center: Vec3A, radius: f32) -> Option<Self> {
+        Self::seen_from(camera, camera.position.as_dvec3(), center.as_dvec3(), f64::from(radius))
+    }
+
+    /// [`Outline::new`] from eye point `eye` with the camera's axes (a point on its lens).
+    pub(crate) fn seen_from(camera: &Camera, eye: DVec3, center: DVec3, r: f64) -> Option<Self> {
+        let v = center - eye;
+        let dist2 = v.length_squared();
         if dist2 <= r * r * (1.0 + 1e-6) {
             return None;
         }
@@ -508,7 +513,7 @@ impl Outline {
     }
 
     /// Whether the ellipse's box meets the box [`lo`, `hi`].
-    fn overlaps(&self, lo: DVec2, hi: DVec2) -> bool {
+    pub(crate) fn overlaps(&self, lo: DVec2, hi: DVec2) -> bool {
         !(hi.x < self.center.x - self.half.x
             || lo.x > self.center.x + self.half.x
             || hi.y < self.center.y - self.half.y
@@ -523,7 +528,7 @@ impl Outline {
     }
 
     /// The corners of the pixel [`lo`, `hi`] in disc coordinates, in order around it.
-    fn disc_corners(&self, lo: DVec2, hi: DVec2) -> [DVec2; 4] {
+    pub(crate) fn disc_corners(&self, lo: DVec2, hi: DVec2) -> [DVec2; 4] {
         [(lo.x, lo.y), (hi.x, lo.y), (hi.x, hi.y), (lo.x, hi.y)].map(|(u, v)| self.disc_point(u, v))
     }
 
@@ -622,7 +627,7 @@ impl Outline {
 
     /// Whether the ray from the eye along `d` meets the sphere.
     #[inline]
-    fn meets(&self, d: Vec3A) -> bool {
+    pub(crate) fn meets(&self, d: Vec3A) -> bool {
         let d = d.as_dvec3();
         let dv = d.dot(self.to_center);
         dv > 0.0 && dv * dv >= self.cos2 * d.length_squared() * self.to_center.length_squared()

@@ -7,6 +7,7 @@ use crate::film::Film;
 use crate::integrator::Tracer;
 use crate::integrator::pass::{IndexData, PassData, PassPlan, PassWork};
 use crate::interaction::Ray;
+use crate::lens_outline::{self, LensRim};
 use crate::light_silhouette::{self, PixelRim};
 use crate::rounds::{AdaptiveTarget, DEFAULT_MIN_SPP, Rounds};
 use crate::sampling::PixelSampler;
@@ -50,9 +51,36 @@ pub fn render_sample_with(
     stats: &mut Stats,
 ) -> Vec3A {
     let raster = scene.camera.raster(s.width, s.height);
-    let rim = light_silhouette::pixel(scene, &raster, x, y, stats);
+    let rim = Rim::of_pixel(scene, &raster, x, y, stats);
     let cs = camera_sample(scene, &raster, sampler, x, y, stats);
     trace_camera_ray(scene, s, sampler, &cs, rim.as_ref(), data, stats) + data.splat(y * s.width + x)
+}
+
+/// The control variate of a pixel crossed by lights' outlines: through a pinhole
+/// ([`crate::light_silhouette`]) or a lens ([`crate::lens_outline`]).
+#[derive(Clone, Copy, Debug)]
+enum Rim {
+    Pinhole(PixelRim),
+    Lens(LensRim),
+}
+
+impl Rim {
+    #[inline]
+    fn of_pixel(scene: &Scene, raster: &Raster, x: u32, y: u32, stats: &mut Stats) -> Option<Self> {
+        if let Some(r) = light_silhouette::pixel(scene, raster, x, y, stats) {
+            return Some(Rim::Pinhole(r));
+        }
+        lens_outline::pixel(scene, raster, x, y).map(Rim::Lens)
+    }
+
+    /// What a sample whose camera ray is `ray` adds to its radiance (∫c − c).
+    #[inline]
+    fn correction(&self, scene: &Scene, ray: &Ray) -> Vec3A {
+        match self {
+            Rim::Pinhole(r) => r.correction(&scene.silhouettes, ray.d),
+            Rim::Lens(r) => r.correction(&scene.lens_outlines, &scene.camera, ray.o, ray.d),
+        }
+    }
 }
 
 /// A camera sample: its ray, and where the scene samples its lights' views through the lens
@@ -104,8 +132,8 @@ fn camera_sample(
 }
 
 /// Radiance along a camera ray (the sampler continues after the camera's dimensions), with
-/// the control variate of the light outlines crossing its pixel (`rim`, see
-/// [`crate::light_silhouette`]); the caller adds what the index's light paths bring to the
+/// the control variate of the light outlines crossing its pixel (`rim`, see [`Rim`]); the
+/// caller adds what the index's light paths bring to the
 /// pixel ([`IndexData::splat`]).
 #[inline]
 fn trace_camera_ray(
@@ -113,7 +141,7 @@ fn trace_camera_ray(
     s: &RenderSettings,
     sampler: &mut PixelSampler,
     cs: &CameraSample,
-    rim: Option<&PixelRim>,
+    rim: Option<&Rim>,
     data: IndexData<'_>,
     stats: &mut Stats,
 ) -> Vec3A {
@@ -135,7 +163,7 @@ fn trace_camera_ray(
         Vec3A::ZERO
     };
     match rim {
-        Some(rim) => l + rim.correction(&scene.silhouettes, ray.d),
+        Some(rim) => l + rim.correction(scene, ray),
         None => l,
     }
 }
@@ -248,7 +276,7 @@ fn render_pixel_batched(
     mut sink: impl FnMut(u32, &[Vec3A]),
 ) {
     let pixel = y * s.width + x;
-    let rim = light_silhouette::pixel(scene, raster, x, y, stats);
+    let rim = Rim::of_pixel(scene, raster, x, y, stats);
     let mut rays =
         [CameraSample { ray: Ray::new(Vec3A::ZERO, Vec3A::Z, 0.0), focus: Vec3A::ZERO, u_light: Vec2::ZERO }; BATCH];
     let mut values = [Vec3A::ZERO; BATCH];

@@ -175,7 +175,12 @@ fn a_light_out_of_view_or_a_pinhole_takes_no_part() {
         radiance = [1, 1, 1]
         "#,
     );
-    assert_eq!(behind.lens_lights, vec![2], "only the light in front, in view");
+    let candidates = penumbra_core::lens_light::candidates(&behind.camera, &behind.lights);
+    assert_eq!(candidates, vec![2], "only the light in front, in view");
+    // That light is near focus (blur 0.017 of an image radius 0.2) with nothing before it: the
+    // lens outline's variate takes it instead.
+    assert!(behind.lens_lights.is_empty());
+    assert_eq!(behind.lens_outlines.iter().map(|o| o.light).collect::<Vec<_>>(), vec![2]);
     let pinhole = bokeh_scene(8, 8, 20.0, "", 0.2, "").desc;
     let mut desc = pinhole.clone();
     desc.camera.aperture_radius = Some(0.0);

@@ -332,7 +332,7 @@ fn a_light_on_black_behind_black_occluders_is_exact_at_one_sample() {
 #[test]
 fn lenses_lights_behind_and_an_eye_inside_a_light_take_no_part() {
     let lens = light_scene([0.5, 0.0, -6.0], 0.9, "aperture_radius = 0.1\nfocus_distance = 6", "");
-    assert!(lens.silhouettes.is_empty(), "a lens blurs the outline: lens_light's part");
+    assert!(lens.silhouettes.is_empty(), "a lens blurs the outline: lens_outline's part");
     assert!(light_scene([0.0, 0.0, 6.0], 0.9, "", "").silhouettes.is_empty(), "behind the eye");
     assert!(light_scene([0.0, 0.0, -0.5], 0.9, "", "").silhouettes.is_empty(), "eye inside");
     // Beside the eye, its cone reaching behind it: the plane cuts no ellipse.

@@ -13,6 +13,7 @@ use crate::bsdf::{Reflection, Transmission};
 use crate::camera::Camera;
 use crate::fsio::{MAX_SCENE_BYTES, read_text_bounded};
 use crate::interaction::Ray;
+use crate::lens_outline::LensOutline;
 use crate::light::LightSelection;
 use crate::light::{
     DirectionalLight, EmitTriangle, EnvironmentLight, Light, MeshLight, PointLight, SphereLight, SpotLight,
@@ -109,6 +110,10 @@ pub struct Scene {
     /// The sphere lights whose outlines a pinhole sees, as ellipses on the image plane: pixels
     /// they cross subtract them as a control variate ([`crate::light_silhouette`]).
     pub silhouettes: Vec<Silhouette>,
+    /// Sphere lights in the frame seen through the lens near focus, with nothing between them
+    /// and the lens: their outlines per lens point as a control variate
+    /// ([`crate::lens_outline`]); these are not among `lens_lights`.
+    pub lens_outlines: Vec<LensOutline>,
     /// With more than [`crate::light::MANY_LIGHTS`] lights, what diffuse hits choose among
     /// them by (`None`: every light is sampled).
     pub light_selection: Option<LightSelection>,
@@ -615,7 +620,9 @@ impl Scene {
                 || emitter_of.iter().any(|&l| l != u32::MAX)
                 || environment.is_some(),
         };
-        let lens_lights = crate::lens_light::candidates(&camera, &lights);
+        let lens_outlines = crate::lens_outline::candidates(&camera, &lights, accel.primitives(), accel.planes());
+        let mut lens_lights = crate::lens_light::candidates(&camera, &lights);
+        lens_lights.retain(|&i| lens_outlines.iter().all(|o| o.light != i));
         let silhouettes = crate::light_silhouette::candidates(&camera, &lights, accel.primitives());
         let light_selection = LightSelection::new(&lights);
         Ok(Self {
@@ -635,6 +642,7 @@ impl Scene {
             environment,
             lens_lights,
             silhouettes,
+            lens_outlines,
             light_selection,
             dependencies,
         })

@@ -1,0 +1,108 @@
+//! Sphere lights seen through a thin lens near focus, their outlines per lens point subtracted
+//! as a control variate (`lens_outline`): the image is the one without the variate (chi-square
+//! over tiles) and the outline's noise falls by far more than ten times; a shape between the
+//! lens and the light, a light blurred into a bokeh disc, a pinhole and a light reaching behind
+//! the lens take no part.
+
+mod common;
+
+use common::{render, scene, tile_chi_square};
+use penumbra_core::SamplerKind;
+use penumbra_core::lens_outline;
+
+/// A 48x36 image through a lens of radius `aperture` focused at `focus`, from the origin down
+/// −z (vfov 30°), of a light of radius `r` and radiance 50 at `center` above a lit ground;
+/// `extra` adds objects.
+fn lens_scene(center: [f32; 3], r: f32, aperture: f32, focus: f32, extra: &str) -> penumbra_core::Scene {
+    let [x, y, z] = center;
+    scene(&format!(
+        r#"
+        [render]
+        width = 48
+        height = 36
+        [camera]
+        position = [0, 0, 0]
+        look_at = [0, 0, -1]
+        vfov_deg = 30
+        aperture_radius = {aperture}
+        focus_distance = {focus}
+        [materials.grey]
+        diffuse = [0.6, 0.6, 0.6]
+        [[objects]]
+        type = "plane"
+        point = [0, -1.2, 0]
+        normal = [0, 1, 0]
+        material = "grey"
+        [[objects]]
+        type = "sphere"
+        center = [-1.0, -0.8, -4.0]
+        radius = 0.4
+        material = "grey"
+        {extra}
+        [[lights]]
+        type = "sphere"
+        center = [{x}, {y}, {z}]
+        radius = {r}
+        radiance = [50, 50, 50]
+        "#
+    ))
+}
+
+#[test]
+fn a_light_near_focus_through_a_lens_is_unbiased_and_its_outline_loses_its_noise() {
+    // In focus, and 1.5 nearer: the light's image then moves by up to a quarter of a pixel
+    // between lens points, so the variate leaves more of the noise.
+    for (focus, gain) in [(6.0, 20.0), (4.5, 4.0)] {
+        let with = lens_scene([1.2, 0.5, -6.0], 0.6, 0.1, focus, "");
+        assert_eq!(with.lens_outlines.len(), 1, "focus {focus}");
+        assert!(with.lens_lights.is_empty(), "focus {focus}: the light is the variate's, not lens_light's");
+        let mut without = lens_scene([1.2, 0.5, -6.0], 0.6, 0.1, focus, "");
+        without.lens_outlines.clear();
+        let (fa, _) = render(&with, 256, SamplerKind::Sobol, 2);
+        let (fc, _) = render(&without, 256, SamplerKind::Sobol, 2);
+        let mut s = penumbra_core::RenderSettings::from_scene(&without);
+        (s.sampler, s.seed) = (SamplerKind::Independent, 7);
+        let (fb, _) = penumbra_core::render_range(&without, &s, 0..1024, 2, None);
+        let (chi2, dof, p) = tile_chi_square(&fa, &fb, 48, 0);
+        assert!(p > 1e-4, "focus {focus}: tiles differ: chi2 {chi2} over {dof} tiles, p = {p}");
+
+        let raster = with.camera.raster(48, 36);
+        let band: Vec<usize> = (0..36u32)
+            .flat_map(|y| (0..48u32).map(move |x| (x, y)))
+            .filter(|&(x, y)| lens_outline::pixel(&with, &raster, x, y).is_some())
+            .map(|(x, y)| (y * 48 + x) as usize)
+            .collect();
+        assert!(band.len() > 20 && band.len() < 300, "focus {focus}: {} pixels in the band", band.len());
+        let var = |f: &penumbra_core::Film| band.iter().map(|&i| f64::from(f.variance_of_mean(i).x)).sum::<f64>();
+        let (va, vc) = (var(&fa), var(&fc));
+        assert!(va * gain < vc, "focus {focus}: variance on the outline {va} with the variate, {vc} without");
+    }
+}
+
+#[test]
+fn what_stands_between_lens_and_light_or_blurs_it_into_a_disc_takes_no_part() {
+    let light = [1.2f32, 0.5, -6.0];
+    // Behind the light, beside the lens and the light, or below: no obstacle.
+    let wall = "[[objects]]\ntype = \"quad\"\ncorner = [-5, -2, -9]\nedge_u = [10, 0, 0]\nedge_v = [0, 6, 0]\nmaterial = \"grey\"";
+    assert_eq!(lens_scene(light, 0.6, 0.1, 6.0, wall).lens_outlines.len(), 1, "a wall behind the light");
+    // A small sphere on the way, a quad crossing the hull, a plane through the light.
+    for (what, extra) in [
+        ("a sphere", "[[objects]]\ntype = \"sphere\"\ncenter = [0.6, 0.25, -3.0]\nradius = 0.05\nmaterial = \"grey\""),
+        (
+            "a quad",
+            "[[objects]]\ntype = \"quad\"\ncorner = [0.3, -1, -2]\nedge_u = [0, 0, -0.1]\nedge_v = [0, 3, 0]\nmaterial = \"grey\"",
+        ),
+        ("a plane", "[[objects]]\ntype = \"plane\"\npoint = [0.3, 0, 0]\nnormal = [1, 0, 0.1]\nmaterial = \"grey\""),
+    ] {
+        let sc = lens_scene(light, 0.6, 0.1, 6.0, extra);
+        assert!(sc.lens_outlines.is_empty(), "{what} between the lens and the light");
+        assert_eq!(sc.lens_lights, vec![0], "{what}: the light is sampled through the lens instead");
+    }
+    // A small light far behind the focal plane of a wide lens: a bokeh disc, lens_light's part.
+    let bokeh = lens_scene([0.5, 0.2, -30.0], 0.1, 0.3, 3.0, "");
+    assert!(bokeh.lens_outlines.is_empty());
+    assert_eq!(bokeh.lens_lights, vec![0]);
+    // A pinhole (light_silhouette's part) and a light reaching behind the lens plane.
+    assert!(lens_scene(light, 0.6, 0.0, 6.0, "").lens_outlines.is_empty());
+    assert!(lens_scene([1.2, 0.5, -0.3], 0.6, 0.1, 6.0, "").lens_outlines.is_empty());
+}
