@@ -14,7 +14,7 @@
 # radiance 0 (V15), a small bright light half hidden by the 5120-triangle mesh (V16), a light
 # rising behind the ground quad's far edge (V17), lights behind a sphere and a wall that reach back
 # beyond them (V18), V4's light in the frame through a lens, in focus (V19), and V1's wide lens
-# with a light in the upper frame behind the focal plane (V20).
+# with a light in the upper frame behind the focal plane (V20), V5 through a lens (V21).
 #
 # There is no Mitsuba reference for them: the reference is Penumbra's own render in two halves
 # with other seeds (cached in OUT/refs), each adaptive to REF_NOISE (REF_NOISE_PATH for

@@ -17,11 +17,13 @@
 //! and only the variation of C over the lens is left of the outline's noise, small where the
 //! light is in focus and smooth in a (not a step) anywhere.
 //!
-//! c = f on the light only if nothing hides it from any lens point: a light takes part only if
-//! no other shape reaches into the hull of the lens and the light ([`candidates`], shapes
-//! tested by their planes or bounding spheres; a miss only costs variance), and only if its
-//! blur is below its own image radius (a bokeh disc, where a small part of the lens sees the
-//! light, is [`crate::lens_light`]'s). A point of the light at depth z moves on the image plane
+//! c = f on the light only where nothing hides it. A light takes part if its blur is below its
+//! own image radius (a bokeh disc, where a small part of the lens sees the light, is
+//! [`crate::lens_light`]'s), if no plane cuts the hull of the lens and the light, and if at
+//! most [`MAX_OBSTACLES`] other shapes reach into that hull ([`candidates`]: shapes tested by
+//! their planes or bounding spheres; a miss only costs variance). A pixel then takes part
+//! unless the rays from the whole lens through it may meet one of those shapes before the
+//! light (`LensOutline::obstructed`). A point of the light at depth z moves on the image plane
 //! by l·(1/f − 1/z) between lens points, at most `blur`: a pixel whose box, widened by `blur`,
 //! lies wholly inside or wholly outside the ellipse seen from the lens centre has constant c
 //! and takes no part.
@@ -41,8 +43,11 @@ const MAX_PER_PIXEL: usize = 4;
 /// part.
 const CLEAR_TESTS: usize = 1 << 22;
 
-/// A sphere light in view of the lens, with nothing between it and the lens.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Most shapes reaching into the hull of the lens and a light that still takes part.
+const MAX_OBSTACLES: usize = 16;
+
+/// A sphere light in view of the lens near focus.
+#[derive(Clone, Debug, PartialEq)]
 pub struct LensOutline {
     /// Index of the light in the scene.
     pub light: u32,
@@ -53,6 +58,9 @@ pub struct LensOutline {
     outline: Outline,
     /// How far any point of the light's image moves between lens points (image-plane units).
     blur: f64,
+    /// Balls around the shapes that reach into the hull of the lens and the light: pixels
+    /// whose rays may meet one take no part.
+    obstacles: Vec<(DVec3, f64)>,
 }
 
 /// The lights of `lights` that take part (see the module comment), given the scene's
@@ -93,10 +101,22 @@ pub fn candidates(camera: &Camera, lights: &[Light], prims: &[Primitive], planes
             }
             tests += prims.len() + planes.len();
             let hull = Hull { eye, forward, lens: a, center, radius };
-            let clear = tests <= CLEAR_TESTS
-                && planes.iter().all(|p| hull.beside_plane(p.point.as_dvec3(), p.normal.as_dvec3()))
-                && prims.iter().all(|p| p.owner == Owner::Light(i as u32) || hull.misses(p));
-            clear.then_some(LensOutline { light: i as u32, center, radius, radiance: s.radiance, outline, blur })
+            if tests > CLEAR_TESTS || !planes.iter().all(|p| hull.beside_plane(p.point.as_dvec3(), p.normal.as_dvec3()))
+            {
+                return None;
+            }
+            let shutter = (camera.shutter_open, camera.shutter_close);
+            let mut obstacles = Vec::new();
+            for p in prims {
+                if p.owner == Owner::Light(i as u32) || hull.misses(p, shutter) {
+                    continue;
+                }
+                if obstacles.len() == MAX_OBSTACLES {
+                    return None;
+                }
+                obstacles.push(bounding_ball(p, shutter));
+            }
+            Some(LensOutline { light: i as u32, center, radius, radiance: s.radiance, outline, blur, obstacles })
         })
         .collect()
 }
@@ -121,10 +141,12 @@ impl Hull {
         (de > spread && ds > self.radius) || (de < -spread && ds < -self.radius)
     }
 
-    /// Whether primitive `p` (moving ones over their whole path) surely stays out of the hull.
-    fn misses(&self, p: &Primitive) -> bool {
+    /// Whether primitive `p` (a moving one over the `shutter` interval) surely stays out of the
+    /// hull.
+    fn misses(&self, p: &Primitive, shutter: (f32, f32)) -> bool {
         if p.velocity != Vec3A::ZERO {
-            return false;
+            let (c, r) = bounding_ball(p, shutter);
+            return self.ball_misses(c, r);
         }
         match p.shape {
             Shape::Sphere { center, radius } => self.ball_misses(center.as_dvec3(), f64::from(radius)),
@@ -150,21 +172,57 @@ impl Hull {
     }
 
     /// Whether the ball (`c`, `r`) stays out of the hull. A point of the hull is within
-    /// lens + λ·(radius − lens) of eye + λ·(centre − eye) for some λ in [0, 1]; the distance
-    /// less that radius is convex in λ, so a ternary search finds its least value.
+    /// lens + λ·(radius − lens) of eye + λ·(centre − eye) for some λ in [0, 1].
     fn ball_misses(&self, c: DVec3, r: f64) -> bool {
-        let gap =
-            |t: f64| c.distance(self.eye + (self.center - self.eye) * t) - (self.lens + (self.radius - self.lens) * t);
-        let (mut lo, mut hi) = (0.0f64, 1.0f64);
-        for _ in 0..60 {
-            let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
-            if gap(m1) <= gap(m2) {
-                hi = m2;
-            } else {
-                lo = m1;
-            }
+        let scale = self.center.distance(self.eye);
+        least_gap(c, (self.eye, self.center), (self.lens, self.radius), (0.0, 1.0)) > r * (1.0 + 1e-9) + 1e-9 * scale
+    }
+}
+
+/// The least over t in `span` of |c − (a + t·(b − a))| − (ra + t·(rb − ra)): a distance less a
+/// linear radius, convex in t, so a ternary search finds it.
+fn least_gap(c: DVec3, (a, b): (DVec3, DVec3), (ra, rb): (f64, f64), (t0, t1): (f64, f64)) -> f64 {
+    let gap = |t: f64| c.distance(a + (b - a) * t) - (ra + (rb - ra) * t);
+    let (mut lo, mut hi) = (t0, t1);
+    for _ in 0..60 {
+        let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+        if gap(m1) <= gap(m2) {
+            hi = m2;
+        } else {
+            lo = m1;
         }
-        gap(0.5 * (lo + hi)) > r * (1.0 + 1e-9) + 1e-9 * self.center.distance(self.eye)
+    }
+    gap(0.5 * (lo + hi))
+}
+
+/// A ball around primitive `p` over the `shutter` interval.
+fn bounding_ball(p: &Primitive, (t0, t1): (f32, f32)) -> (DVec3, f64) {
+    let (lo, hi) = p.shape.bounds();
+    let (m0, m1) = (p.velocity * t0, p.velocity * t1);
+    let (lo, hi) = ((lo + m0.min(m1)).as_dvec3(), (hi + m0.max(m1)).as_dvec3());
+    (0.5 * (lo + hi), 0.5 * (hi - lo).length())
+}
+
+impl LensOutline {
+    /// Whether a camera ray of the pixel [`lo`, `hi`] may meet one of the obstacles before the
+    /// light's far side. The ray from lens point a through focal-plane point F is, at depth
+    /// t·f, (1 − t)·a + t·F: within A·|1 − t| + t·h of (1 − t)·eye + t·Fc, with Fc the centre
+    /// of the pixel's focal-plane square and h its half-diagonal (a radius linear in t on
+    /// either side of the focal plane).
+    fn obstructed(&self, camera: &Camera, lo: DVec2, hi: DVec2) -> bool {
+        let eye = camera.position.as_dvec3();
+        let f = f64::from(camera.focus_distance);
+        let [right, up, forward] = [camera.right, camera.up, camera.forward].map(Vec3A::as_dvec3);
+        let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+        let fc = eye + (forward + right * mid.x + up * mid.y) * f;
+        let h = f * half.length();
+        let a = f64::from(camera.aperture_radius);
+        let far = ((self.center - eye).dot(forward) + self.radius) / f;
+        self.obstacles.iter().any(|&(c, r)| {
+            let margin = r * (1.0 + 1e-9) + 1e-9 * f;
+            least_gap(c, (eye, fc), (a, h), (0.0, far.min(1.0))) <= margin
+                || far > 1.0 && least_gap(c, (eye, fc), (-a, h), (1.0, far)) <= margin
+        })
     }
 }
 
@@ -200,6 +258,9 @@ pub fn pixel(scene: &Scene, raster: &Raster, x: u32, y: u32) -> Option<LensRim> 
         }
         let corners = o.outline.disc_corners(wlo, whi);
         if corners.iter().all(|z| z.length_squared() <= 1.0) || coverage(&corners) == 0.0 {
+            continue;
+        }
+        if !o.obstacles.is_empty() && o.obstructed(&scene.camera, lo, hi) {
             continue;
         }
         rim.lights[rim.n as usize] = i as u16;
