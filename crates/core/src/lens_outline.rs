@@ -101,8 +101,9 @@ pub fn candidates(camera: &Camera, lights: &[Light], prims: &[Primitive], planes
             }
             tests += prims.len() + planes.len();
             let hull = Hull { eye, forward, lens: a, center, radius };
-            if tests > CLEAR_TESTS || !planes.iter().all(|p| hull.beside_plane(p.point.as_dvec3(), p.normal.as_dvec3()))
-            {
+            let beside =
+                |p: &Plane| p.velocity == Vec3A::ZERO && hull.beside_plane(p.point.as_dvec3(), p.normal.as_dvec3());
+            if tests > CLEAR_TESTS || !planes.iter().all(beside) {
                 return None;
             }
             let shutter = (camera.shutter_open, camera.shutter_close);
@@ -148,6 +149,15 @@ impl Hull {
             let (c, r) = bounding_ball(p, shutter);
             return self.ball_misses(c, r);
         }
+        // Boxes apart first: most of a large mesh's triangles are rejected without a root.
+        let (lo, hi) = p.shape.bounds();
+        let (hull_lo, hull_hi) = (
+            (self.eye - DVec3::splat(self.lens)).min(self.center - DVec3::splat(self.radius)),
+            (self.eye + DVec3::splat(self.lens)).max(self.center + DVec3::splat(self.radius)),
+        );
+        if lo.as_dvec3().cmpgt(hull_hi).any() || hi.as_dvec3().cmplt(hull_lo).any() {
+            return true;
+        }
         match p.shape {
             Shape::Sphere { center, radius } => self.ball_misses(center.as_dvec3(), f64::from(radius)),
             Shape::Triangle { v0, e1, e2, .. } => self.polygon_misses(&[v0, v0 + e1, v0 + e2]),
@@ -162,7 +172,11 @@ impl Hull {
     }
 
     fn polygon_misses(&self, points: &[Vec3A]) -> bool {
-        let p: Vec<DVec3> = points.iter().map(|q| q.as_dvec3()).collect();
+        let mut p = [DVec3::ZERO; 4];
+        for (q, v) in p.iter_mut().zip(points) {
+            *q = v.as_dvec3();
+        }
+        let p = &p[..points.len()];
         let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
         if n != DVec3::ZERO && self.beside_plane(p[0], n) {
             return true;
@@ -174,8 +188,15 @@ impl Hull {
     /// Whether the ball (`c`, `r`) stays out of the hull. A point of the hull is within
     /// lens + λ·(radius − lens) of eye + λ·(centre − eye) for some λ in [0, 1].
     fn ball_misses(&self, c: DVec3, r: f64) -> bool {
-        let scale = self.center.distance(self.eye);
-        least_gap(c, (self.eye, self.center), (self.lens, self.radius), (0.0, 1.0)) > r * (1.0 + 1e-9) + 1e-9 * scale
+        let axis = self.center - self.eye;
+        let margin = r * (1.0 + 1e-9) + 1e-9 * axis.length();
+        // Far from the axis segment by more than the larger radius: no search needed (a large
+        // mesh's triangles away from the light cost a few operations each).
+        let t = ((c - self.eye).dot(axis) / axis.length_squared()).clamp(0.0, 1.0);
+        if c.distance(self.eye + axis * t) - self.lens.max(self.radius) > margin {
+            return true;
+        }
+        least_gap(c, (self.eye, self.center), (self.lens, self.radius), (0.0, 1.0)) > margin
     }
 }
 
@@ -218,8 +239,13 @@ impl LensOutline {
         let h = f * half.length();
         let a = f64::from(camera.aperture_radius);
         let far = ((self.center - eye).dot(forward) + self.radius) / f;
+        let (axis, widest) = ((fc - eye) * far, a.max(h).max(a * (far - 1.0).abs() + far * h));
         self.obstacles.iter().any(|&(c, r)| {
             let margin = r * (1.0 + 1e-9) + 1e-9 * f;
+            let t = ((c - eye).dot(axis) / axis.length_squared()).clamp(0.0, 1.0);
+            if c.distance(eye + axis * t) - widest > margin {
+                return false;
+            }
             least_gap(c, (eye, fc), (a, h), (0.0, far.min(1.0))) <= margin
                 || far > 1.0 && least_gap(c, (eye, fc), (-a, h), (1.0, far)) <= margin
         })
@@ -299,13 +325,7 @@ impl LensRim {
 mod tests {
     use super::*;
 
-    /// Numbers in [0, 1) from seed `h`, the same on every run.
-    fn uniforms(mut h: u64) -> impl FnMut() -> f64 {
-        move || {
-            h = crate::sampling::mix64(h);
-            (h >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::sampling::test_uniforms as uniforms;
 
     /// A point of the cube [−s, s]³.
     fn r3(u: &mut impl FnMut() -> f64, s: f64) -> DVec3 {

@@ -1111,13 +1111,7 @@ fn disc_triangle(a: DVec2, b: DVec2) -> f64 {
 mod tests {
     use super::*;
 
-    /// Numbers in [0, 1) from seed `h`, the same on every run.
-    fn uniforms(mut h: u64) -> impl FnMut() -> f64 {
-        move || {
-            h = crate::sampling::mix64(h);
-            (h >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::sampling::test_uniforms as uniforms;
 
     fn square(x0: f64, y0: f64, x1: f64, y1: f64) -> [DVec2; 4] {
         [DVec2::new(x0, y0), DVec2::new(x1, y0), DVec2::new(x1, y1), DVec2::new(x0, y1)]

@@ -48,6 +48,28 @@ fn lens_scene(center: [f32; 3], r: f32, aperture: f32, focus: f32, extra: &str) 
     ))
 }
 
+/// Asserts that `with` (the variate) and `without` have the same expectation (chi-square over
+/// tiles against 1024 independent samples of `without`) and that over `pixels` the variance of
+/// 256-spp means falls by more than `gain` times with the variate.
+fn unbiased_and_quieter(
+    with: &penumbra_core::Scene,
+    without: &penumbra_core::Scene,
+    pixels: &[usize],
+    gain: f64,
+    what: &str,
+) {
+    let (fa, _) = render(with, 256, SamplerKind::Sobol, 2);
+    let (fc, _) = render(without, 256, SamplerKind::Sobol, 2);
+    let mut s = penumbra_core::RenderSettings::from_scene(without);
+    (s.sampler, s.seed) = (SamplerKind::Independent, 7);
+    let (fb, _) = penumbra_core::render_range(without, &s, 0..1024, 2, None);
+    let (chi2, dof, p) = tile_chi_square(&fa, &fb, 48, 0);
+    assert!(p > 1e-4, "{what}: tiles differ: chi2 {chi2} over {dof} tiles, p = {p}");
+    let var = |f: &penumbra_core::Film| pixels.iter().map(|&i| f64::from(f.variance_of_mean(i).x)).sum::<f64>();
+    let (va, vc) = (var(&fa), var(&fc));
+    assert!(va * gain < vc, "{what}: variance {va} with the variate, {vc} without");
+}
+
 #[test]
 fn a_light_near_focus_through_a_lens_is_unbiased_and_its_outline_loses_its_noise() {
     // In focus, and 1.5 nearer: the light's image then moves by up to a quarter of a pixel
@@ -58,14 +80,6 @@ fn a_light_near_focus_through_a_lens_is_unbiased_and_its_outline_loses_its_noise
         assert!(with.lens_lights.is_empty(), "focus {focus}: the light is the variate's, not lens_light's");
         let mut without = lens_scene([1.2, 0.5, -6.0], 0.6, 0.1, focus, "");
         without.lens_outlines.clear();
-        let (fa, _) = render(&with, 256, SamplerKind::Sobol, 2);
-        let (fc, _) = render(&without, 256, SamplerKind::Sobol, 2);
-        let mut s = penumbra_core::RenderSettings::from_scene(&without);
-        (s.sampler, s.seed) = (SamplerKind::Independent, 7);
-        let (fb, _) = penumbra_core::render_range(&without, &s, 0..1024, 2, None);
-        let (chi2, dof, p) = tile_chi_square(&fa, &fb, 48, 0);
-        assert!(p > 1e-4, "focus {focus}: tiles differ: chi2 {chi2} over {dof} tiles, p = {p}");
-
         let raster = with.camera.raster(48, 36);
         let band: Vec<usize> = (0..36u32)
             .flat_map(|y| (0..48u32).map(move |x| (x, y)))
@@ -73,9 +87,7 @@ fn a_light_near_focus_through_a_lens_is_unbiased_and_its_outline_loses_its_noise
             .map(|(x, y)| (y * 48 + x) as usize)
             .collect();
         assert!(band.len() > 20 && band.len() < 300, "focus {focus}: {} pixels in the band", band.len());
-        let var = |f: &penumbra_core::Film| band.iter().map(|&i| f64::from(f.variance_of_mean(i).x)).sum::<f64>();
-        let (va, vc) = (var(&fa), var(&fc));
-        assert!(va * gain < vc, "focus {focus}: variance on the outline {va} with the variate, {vc} without");
+        unbiased_and_quieter(&with, &without, &band, gain, &format!("focus {focus}"));
     }
 }
 
@@ -135,16 +147,7 @@ fn pixels_whose_rays_may_meet_a_shape_before_the_light_take_no_part() {
         "{} pixels take the variate, {refused} on the shapes' edges do not",
         taken.len()
     );
-    let (fa, _) = render(&with, 256, SamplerKind::Sobol, 2);
-    let (fc, _) = render(&without, 256, SamplerKind::Sobol, 2);
-    let mut s = penumbra_core::RenderSettings::from_scene(&without);
-    (s.sampler, s.seed) = (SamplerKind::Independent, 7);
-    let (fb, _) = penumbra_core::render_range(&without, &s, 0..1024, 2, None);
-    let (chi2, dof, p) = tile_chi_square(&fa, &fb, 48, 0);
-    assert!(p > 1e-4, "tiles differ: chi2 {chi2} over {dof} tiles, p = {p}");
-    let var = |f: &penumbra_core::Film| taken.iter().map(|&i| f64::from(f.variance_of_mean(i).x)).sum::<f64>();
-    let (va, vc) = (var(&fa), var(&fc));
-    assert!(va * 20.0 < vc, "variance where taken {va} with the variate, {vc} without");
+    unbiased_and_quieter(&with, &without, &taken, 20.0, "obstacles");
 }
 
 #[test]
