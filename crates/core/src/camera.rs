@@ -1,7 +1,7 @@
 //! Pinhole and thin-lens camera (Cook 1984; conventions of `shared/peers`: planar focus).
 
 use crate::sampling::warp::{concentric_disk, regular_polygon};
-use glam::{Vec2, Vec3A};
+use glam::{DVec2, Vec2, Vec3A};
 
 /// A perspective camera with an optional thin lens and a shutter interval.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -149,6 +149,14 @@ impl Raster {
     #[must_use]
     pub fn image_plane(&self, px: f64, py: f64) -> (f64, f64) {
         (px * f64::from(self.sx) + f64::from(self.ox), py * f64::from(self.sy) + f64::from(self.oy))
+    }
+
+    /// The box of pixel `(x, y)` on the image plane: its lowest and highest (u, v).
+    #[must_use]
+    pub fn pixel_box(&self, x: u32, y: u32) -> (DVec2, DVec2) {
+        let (x0, y0) = self.image_plane(f64::from(x), f64::from(y));
+        let (x1, y1) = self.image_plane(f64::from(x) + 1.0, f64::from(y) + 1.0);
+        (DVec2::new(x0.min(x1), y0.min(y1)), DVec2::new(x0.max(x1), y0.max(y1)))
     }
 
     /// Raster coordinates of image-plane point `(u, v)` (the inverse of the map).

@@ -270,9 +270,7 @@ pub fn pixel(scene: &Scene, raster: &Raster, x: u32, y: u32) -> Option<LensRim> 
     if outlines.is_empty() {
         return None;
     }
-    let (x0, y0) = raster.image_plane(f64::from(x), f64::from(y));
-    let (x1, y1) = raster.image_plane(f64::from(x) + 1.0, f64::from(y) + 1.0);
-    let (lo, hi) = (DVec2::new(x0.min(x1), y0.min(y1)), DVec2::new(x0.max(x1), y0.max(y1)));
+    let (lo, hi) = raster.pixel_box(x, y);
     let mut rim = LensRim { lo, hi, lights: [0; MAX_PER_PIXEL], n: 0 };
     for (i, o) in outlines.iter().enumerate().take(usize::from(u16::MAX)) {
         if rim.n as usize == MAX_PER_PIXEL {

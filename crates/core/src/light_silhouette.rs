@@ -405,9 +405,7 @@ pub fn pixel(scene: &Scene, raster: &Raster, x: u32, y: u32, stats: &mut Stats) 
     if silhouettes.is_empty() {
         return None;
     }
-    let (x0, y0) = raster.image_plane(f64::from(x), f64::from(y));
-    let (x1, y1) = raster.image_plane(f64::from(x) + 1.0, f64::from(y) + 1.0);
-    let (lo, hi) = (DVec2::new(x0.min(x1), y0.min(y1)), DVec2::new(x0.max(x1), y0.max(y1)));
+    let (lo, hi) = raster.pixel_box(x, y);
     let mut rim =
         PixelRim { offset: Vec3A::ZERO, lights: [0; MAX_PER_PIXEL], n: 0, hides: [(0, 0); MAX_HIDING], n_hides: 0 };
     let reach = silhouettes[0].reach;
