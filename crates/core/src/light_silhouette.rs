@@ -305,7 +305,11 @@ fn polygon_cover(
     ball: (DVec3, f64),
 ) -> Option<Cover> {
     let poly = Polygon::project(points, eye, to_plane)?;
-    let p: Vec<DVec3> = points.iter().map(|p| p.as_dvec3()).collect();
+    let mut corners = [DVec3::ZERO; 4];
+    for (c, q) in corners.iter_mut().zip(points) {
+        *c = q.as_dvec3();
+    }
+    let p = &corners[..points.len()];
     if p.iter().all(|q| q.distance(eye) < near) {
         return Some(Cover::Polygon(poly));
     }
