@@ -99,9 +99,9 @@ fn polygon_ends_are_corners_and_the_centre() {
 }
 
 /// Renders a small emitter (9 pixels in radius through a pinhole) far behind the focal plane through a `blades`-bladed lens; returns
-/// the number of corners of its bokeh: the maxima of the blob's radius against the angle
-/// about its centroid.
-fn bokeh_corners(blades: u32) -> usize {
+/// the number of corners of its bokeh, from the blob's radius against the angle about its
+/// centroid, and how many times the power of that symmetry exceeds the next one's.
+fn bokeh_corners(blades: u32) -> (usize, f64) {
     let s = scene(&format!(
         r#"
 [render]
@@ -126,9 +126,21 @@ material = "light"
     ));
     let (film, _) = common::render(&s, 256, penumbra_core::SamplerKind::Sobol, 2);
     let rgb = film.to_rgb();
-    let lum: Vec<f32> = rgb.chunks(3).map(|p| p[0]).collect();
-    // About 6 % of a blob pixel's lens samples reach the emitter: half the mean of the lit
-    // pixels separates the blob from the black background despite that noise.
+    let raw: Vec<f32> = rgb.chunks(3).map(|p| p[0]).collect();
+    // About 6 % of a blob pixel's lens samples reach the emitter: the 3x3 mean of each pixel,
+    // thresholded at half the mean of the lit pixels, separates the blob from the black
+    // background despite that noise.
+    let lum: Vec<f32> = (0..128 * 128)
+        .map(|i| {
+            let (x, y) = ((i % 128) as i32, (i / 128) as i32);
+            let mut sum = 0.0;
+            for (dx, dy) in (-1..=1).flat_map(|dx| (-1..=1).map(move |dy| (dx, dy))) {
+                let (u, v) = ((x + dx).clamp(0, 127), (y + dy).clamp(0, 127));
+                sum += raw[(v * 128 + u) as usize];
+            }
+            sum / 9.0
+        })
+        .collect();
     let lit: Vec<f32> = lum.iter().copied().filter(|&l| l > 0.0).collect();
     let level = lit.iter().sum::<f32>() / lit.len().max(1) as f32;
     let inside: Vec<(f64, f64)> = (0..128 * 128)
@@ -138,38 +150,50 @@ material = "light"
     assert!(inside.len() > 1000, "the bokeh is too small to measure: {} pixels", inside.len());
     let n = inside.len() as f64;
     let c = (inside.iter().map(|p| p.0).sum::<f64>() / n, inside.iter().map(|p| p.1).sum::<f64>() / n);
+    // The blob's radius at each angle about its centroid: where the bilinearly interpolated
+    // image first falls below the threshold, marching out in tenths of a pixel.
+    let at = |x: f64, y: f64| -> f64 {
+        let (x, y) = ((x - 0.5).clamp(0.0, 126.999), (y - 0.5).clamp(0.0, 126.999));
+        let (i, j) = (x as usize, y as usize);
+        let (fx, fy) = (x - i as f64, y - j as f64);
+        let v = |u: usize, w: usize| f64::from(lum[w * 128 + u]);
+        (v(i, j) * (1.0 - fx) + v(i + 1, j) * fx) * (1.0 - fy) + (v(i, j + 1) * (1.0 - fx) + v(i + 1, j + 1) * fx) * fy
+    };
     let bins = 180;
-    let mut r = vec![0f64; bins];
-    for p in &inside {
-        let (dx, dy) = (p.0 - c.0, p.1 - c.1);
-        let k = ((dy.atan2(dx).rem_euclid(TAU) / TAU * bins as f64) as usize).min(bins - 1);
-        r[k] = r[k].max(dx.hypot(dy));
-    }
-    // Smooth over ±3 bins (±6°) against pixel steps.
-    let smooth: Vec<f64> = (0..bins).map(|k| (0..7).map(|d| r[(k + bins + d - 3) % bins]).sum::<f64>() / 7.0).collect();
-    let (lo, hi) = smooth.iter().fold((f64::INFINITY, 0f64), |(a, b), &x| (a.min(x), b.max(x)));
-    // Rises from the lower quarter of the range to the upper quarter (hysteresis, so pixel
-    // noise near the middle does not count twice), over the second of two turns.
-    let (low, high) = (lo + (hi - lo) / 4.0, hi - (hi - lo) / 4.0);
-    let (mut above, mut rises) = (None, 0);
-    for k in 0..2 * bins {
-        let r = smooth[k % bins];
-        if r >= high && above == Some(false) {
-            rises += usize::from(k >= bins);
-        }
-        if r >= high {
-            above = Some(true);
-        } else if r <= low {
-            above = Some(false);
-        }
-    }
-    rises
+    let r: Vec<f64> = (0..bins)
+        .map(|k| {
+            let (sin, cos) = ((k as f64 + 0.5) / bins as f64 * TAU).sin_cos();
+            (1..640)
+                .map(|s| s as f64 * 0.1)
+                .find(|&d| at(c.0 + d * cos, c.1 + d * sin) < 0.5 * f64::from(level))
+                .unwrap_or(64.0)
+        })
+        .collect();
+    // A regular n-gon's radius about its centre repeats n times a turn: the angular frequency
+    // with the most power (2-12; 1 would be an off-centre circle) counts the corners, and how
+    // far it stands above the next says whether the blob has corners at all.
+    let mean = r.iter().sum::<f64>() / bins as f64;
+    let power: Vec<(usize, f64)> = (2..=12)
+        .map(|m| {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (k, rk) in r.iter().enumerate() {
+                let (sin, cos) = ((m * k) as f64 / bins as f64 * TAU).sin_cos();
+                (re, im) = (re + (rk - mean) * cos, im + (rk - mean) * sin);
+            }
+            (m, re * re + im * im)
+        })
+        .collect();
+    let (corners, top) = power.iter().copied().fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+    let next = power.iter().filter(|p| p.0 != corners).map(|p| p.1).fold(0.0, f64::max);
+    (corners, top / next)
 }
 
 #[test]
 fn bokeh_of_a_point_light_has_the_apertures_corners() {
     for blades in [3u32, 5, 6, 7] {
-        assert_eq!(bokeh_corners(blades), blades as usize, "{blades} blades");
+        let (corners, dominance) = bokeh_corners(blades);
+        assert_eq!(corners, blades as usize, "{blades} blades");
+        assert!(dominance > 4.0, "{blades} blades: the {corners}-fold symmetry only {dominance:.1}x the next");
     }
 }
 

@@ -418,9 +418,12 @@ impl PixelSampler {
         self.index_rev = index_rev;
     }
 
-    /// Four numbers stratified together: for the Sobol' sampler, Sobol' dimensions 0-3 of one
-    /// shuffled index, each Owen-scrambled (pixel position and lens together); the others
-    /// draw two 2D points. Consumes two dimensions.
+    /// A pixel position and a lens point, stratified together: for the Sobol' sampler, Sobol'
+    /// dimensions 0-3 of one shuffled index, each Owen-scrambled; the others draw two 2D
+    /// points. The lens point takes dimensions 0 and 1, the one pair of the four whose every
+    /// prefix of 2^k points is a (0,k,2)-net: a defocused pixel's noise is nearly all over the
+    /// lens, while the pixel's own box matters only at edges near focus. Consumes two
+    /// dimensions.
     #[inline]
     pub fn get_4d(&mut self) -> (Vec2, Vec2) {
         if self.kind != SamplerKind::Sobol {
@@ -440,7 +443,7 @@ impl PixelSampler {
             None => std::array::from_fn(|l| u32_to_unit(laine_karras(x[l], seeds[l]).reverse_bits())),
         };
         self.dim += 2;
-        (Vec2::new(v[0], v[1]), Vec2::new(v[2], v[3]))
+        (Vec2::new(v[2], v[3]), Vec2::new(v[0], v[1]))
     }
 
     /// Moves to the next dimension (after [`PixelSampler::get_2d_split`]).
@@ -645,7 +648,7 @@ mod tests {
     #[test]
     fn four_dimensional_sobol_points_are_stratified_in_every_pair() {
         // 64 points: every coordinate is a (0,1)-sequence (one point per 1/64 interval) and
-        // every pair, the pixel pair (Sobol' dimensions 0, 1), the lens pair (2, 3) and the
+        // every pair, the lens pair (Sobol' dimensions 0, 1), the pixel pair (2, 3) and the
         // mixed ones, holds one point per cell of an 8x8 grid.
         let mut s = PixelSampler::new(SamplerKind::Sobol, 5);
         let pts: Vec<[f32; 4]> = (0..64)
@@ -709,6 +712,31 @@ mod tests {
                 count[(cy * shape.0 + cx) as usize] += 1;
             }
             assert!(count.iter().all(|&c| c == 1), "{shape:?}: {count:?}");
+        }
+    }
+
+    #[test]
+    fn every_prefix_of_a_pixels_lens_points_is_a_net() {
+        // The lens pair of `get_4d`: for every k ≤ 8 and pixel, the first 2^k lens points hold
+        // one point in each elementary interval of area 2^-k, of every shape.
+        let mut s = PixelSampler::new(SamplerKind::Sobol, 9);
+        for pixel in [0, 3, 1 << 17] {
+            let lens: Vec<Vec2> = (0..256)
+                .map(|i| {
+                    s.start(pixel, i);
+                    s.get_4d().1
+                })
+                .collect();
+            for k in 0..=8u32 {
+                for a in 0..=k {
+                    let (nx, ny) = (1u32 << a, 1u32 << (k - a));
+                    let mut count = vec![0u32; 1 << k];
+                    for p in &lens[..1 << k] {
+                        count[((p.y * ny as f32) as u32 * nx + (p.x * nx as f32) as u32) as usize] += 1;
+                    }
+                    assert!(count.iter().all(|&c| c == 1), "pixel {pixel}, 2^{k} points, {nx}x{ny}");
+                }
+            }
         }
     }
 
