@@ -5,7 +5,7 @@
 //! error sits in a few pixels (a light in frame) and is no worse where the error is the same
 //! everywhere.
 
-mod common;
+use crate::common;
 
 use glam::Vec3A;
 use penumbra_core::adaptive::{

@@ -1,6 +1,6 @@
 //! Closed-form checks: irradiance from a sphere light, the thin-lens blur circle, furnaces.
 
-mod common;
+use crate::common;
 
 use common::{render, scene};
 use penumbra_core::{RenderSettings, SamplerKind, render_range};

@@ -1,7 +1,7 @@
 //! Polygonal apertures: the polygon sampler against the exact area of each cell it covers
 //! (chi-square), and the bokeh of a small light far out of focus having the aperture's corners.
 
-mod common;
+use crate::common;
 
 use common::{ALPHA, chi2_p_value, scene, uniforms};
 use glam::Vec2;

@@ -2,7 +2,7 @@
 //! gives it, weights are eval/pdf, delta lobes draw nothing, and world-space samples of the
 //! gloss and translucency lobes pass chi-square about their axes (the frames are right).
 
-mod common;
+use crate::common;
 
 use common::{chi2_symmetric_lobe, uniforms};
 use glam::{Vec2, Vec3A};

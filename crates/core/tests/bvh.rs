@@ -1,7 +1,5 @@
 //! The BVH against brute force: random triangles, spheres and quads, empty and degenerate sets.
 
-mod common;
-
 use glam::Vec3A;
 use penumbra_core::accel::{Accel, Owner, Primitive};
 use penumbra_core::sampling::{PixelSampler, SamplerKind};

@@ -1,7 +1,7 @@
 //! Chi-square goodness-of-fit tests of every sampled distribution against its pdf.
 //! Densities are written here from the formulas (in f64), independently of the library.
 
-mod common;
+use crate::common;
 
 use common::{ALPHA, CHI2_TESTS, chi2_p_value, chi2_symmetric_lobe, uniforms};
 use glam::{Vec2, Vec3A};

@@ -1,8 +1,6 @@
 //! Images are functions of (seed, pixel, sample index, dimension): the same on any number of
 //! threads, and sample ranges rendered apart merge into exactly the image rendered at once.
 
-mod common;
-
 use penumbra_core::{Film, RenderSettings, SamplerKind, Scene, render_range};
 use std::path::Path;
 

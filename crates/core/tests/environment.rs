@@ -2,7 +2,7 @@
 //! density integrating to one, irradiance under a constant map (π·L), and the distributed and
 //! path tracers agreeing on a floor lit by a map.
 
-mod common;
+use crate::common;
 
 use common::{ALPHA, CHI2_TESTS, chi2_p_value, uniforms};
 use glam::Vec3A;

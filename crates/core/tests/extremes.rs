@@ -1,6 +1,6 @@
 //! Stability at the extremes of every parameter, and "model only what the scene requires".
 
-mod common;
+use crate::common;
 
 use common::scene;
 use penumbra_core::{IntegratorKind, RenderSettings, SamplerKind, Scene, Stats, render_range};

@@ -2,7 +2,7 @@
 //! of a small light against its closed form, a partly hidden light against the lens integral
 //! by quadrature (round and hexagonal apertures), and no cost where no light can be seen.
 
-mod common;
+use crate::common;
 
 use common::{render, scene};
 use penumbra_core::SamplerKind;

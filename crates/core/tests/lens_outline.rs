@@ -4,7 +4,7 @@
 //! meet a shape before the light take no part, nor do lights behind a plane or many shapes, a
 //! light blurred into a bokeh disc, a pinhole and a light reaching behind the lens.
 
-mod common;
+use crate::common;
 
 use common::{render, scene, tile_chi_square};
 use penumbra_core::SamplerKind;

@@ -5,7 +5,7 @@
 //! (chi-square over tiles) and the noise of the outline and of the sphere's and the mesh's edges
 //! over the light is gone; lenses, lights behind the eye and an eye inside a light take no part.
 
-mod common;
+use crate::common;
 
 use common::{render, scene, tile_chi_square};
 use penumbra_core::SamplerKind;

@@ -2,7 +2,7 @@
 //! the path tracer without them, lower error on caustics, bit-identical across threads, sample
 //! ranges and adaptive rounds, and traced only where they apply.
 
-mod common;
+use crate::common;
 
 use common::{block_means, box_obj_in, mean_and_se};
 use penumbra_core::adaptive::{AdaptiveTarget, render_adaptive};

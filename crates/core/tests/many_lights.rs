@@ -2,7 +2,7 @@
 //! one that samples every light (chi-square over tiles, distributed and path integrators), at a
 //! fraction of the shadow rays.
 
-mod common;
+use crate::common;
 
 use common::{scene, tile_chi_square};
 use penumbra_core::{RenderSettings, SamplerKind, render_range};

@@ -2,7 +2,7 @@
 //! (chi-square), irradiance under a square emitter against Lambert's closed form, and the
 //! scenes that make them.
 
-mod common;
+use crate::common;
 
 use common::{ALPHA, CHI2_TESTS, chi2_p_value, uniforms};
 use glam::{DVec3, Vec2, Vec3A};

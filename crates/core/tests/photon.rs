@@ -1,7 +1,7 @@
 //! Photon mapping: convergence to the path tracer, energy, furnace, determinism, and the
 //! progressive renderer with per-pass photon maps.
 
-mod common;
+use crate::common;
 
 use common::{block_means, box_obj_in, mean_and_se};
 use penumbra_core::photon::{PhotonMap, PhotonSetup};

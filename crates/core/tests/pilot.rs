@@ -2,7 +2,7 @@
 //! bright edge in the frame that shadow rays cannot touch, the rule's count where soft shadows
 //! make it, the same choice on any thread count, and no pilot where the count is given.
 
-mod common;
+use crate::common;
 
 use penumbra_core::pilot;
 use penumbra_core::{RenderSettings, Scene};

@@ -2,7 +2,7 @@
 //! floor against the closed forms, the spot's photon directions by chi-square against its
 //! falloff, and the power their photons carry.
 
-mod common;
+use crate::common;
 
 use glam::{Mat4, Quat, Vec3A};
 use penumbra_core::light::{Light, SpotLight};
