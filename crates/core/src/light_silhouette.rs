@@ -19,13 +19,14 @@
 //! outline's pixels). For what hides the light wherever a ray meets both (static spheres,
 //! whose outlines are ellipses, and triangles and quads, which project to convex polygons,
 //! that lie wholly nearer the eye than the light or apart from it and in front of it: see
-//! [`polygon_cover`]), c leaves out what they hide: c(x) = L·[x meets the light and none of
+//! [`polygon_cover`]; a wall or floor running past the eye is cut just in front of it), c
+//! leaves out what they hide: c(x) = L·[x meets the light and none of
 //! them], whose integral over a pixel (the light's ellipse less their covers) is the integral
 //! over v of the length of that set along the line (`Silhouette::visible_fraction`,
 //! Gauss–Legendre between the places the length is not smooth). A light's occluders are
 //! binned in a grid over its ellipse, so that a mesh in front of it costs a pixel only its
 //! triangles there. Other occluders (planes, placed meshes, moving shapes, shapes that meet
-//! the light or reach behind the eye) keep their edges' noise, f − c jumping there by as much
+//! the light, spheres reaching behind the eye) keep their edges' noise, f − c jumping there by as much
 //! as f did; a sample can be negative.
 //!
 //! Where an unlisted occluder hides the outline itself, f is smooth across it and c is not:
@@ -104,10 +105,11 @@ enum Cover {
     Polygon(Polygon),
 }
 
-/// A convex polygon of three or four corners on the image plane, counter-clockwise.
+/// A convex polygon of three to five corners on the image plane, counter-clockwise (a quad
+/// cut by a plane in front of the eye has five).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Polygon {
-    corners: [DVec2; 4],
+    corners: [DVec2; 5],
     /// How many of `corners` are used.
     n: usize,
     /// Its box.
@@ -304,7 +306,19 @@ fn polygon_cover(
     light: &Outline,
     ball: (DVec3, f64),
 ) -> Option<Cover> {
-    let poly = Polygon::project(points, eye, to_plane)?;
+    // A polygon reaching behind the eye (a wall or floor running past the camera) is cut at
+    // a depth of a thousandth of the light's: its part nearer than that lies beyond the cut's
+    // image, which must then leave the light's ellipse on the side of the rest.
+    let (poly, cut) = Polygon::project(points, eye, to_plane, 1e-3 * near)?;
+    if let Some((a, b)) = cut {
+        let side = |w: DVec2| (b - a).perp_dot(w - a);
+        let inner = side(poly.centroid());
+        let (lo, hi) = (light.center - light.half, light.center + light.half);
+        let box_corners = [lo, DVec2::new(hi.x, lo.y), hi, DVec2::new(lo.x, hi.y)];
+        if !box_corners.iter().all(|&w| side(w) * inner > 0.0) {
+            return None;
+        }
+    }
     let mut corners = [DVec3::ZERO; 4];
     for (c, q) in corners.iter_mut().zip(points) {
         *c = q.as_dvec3();
@@ -638,18 +652,57 @@ impl Outline {
 
 impl Polygon {
     /// The corners of `points` (a triangle's or a quad's, in order around it) on the image
-    /// plane, if every one is in front of the eye; `None` for a polygon seen edge on.
-    fn project(points: &[Vec3A], eye: DVec3, to_plane: &DMat3) -> Option<Self> {
-        let mut corners = [DVec2::ZERO; 4];
-        for (c, p) in corners.iter_mut().zip(points) {
+    /// plane; `None` for a polygon seen edge on or wholly behind the eye. A polygon with a
+    /// corner at or behind the eye is cut at depth `cut_depth` (along the view axis): then
+    /// also the image of the cut, whose far side holds the image of the part cut off.
+    #[allow(clippy::type_complexity)]
+    fn project(
+        points: &[Vec3A],
+        eye: DVec3,
+        to_plane: &DMat3,
+        cut_depth: f64,
+    ) -> Option<(Self, Option<(DVec2, DVec2)>)> {
+        let mut view = [DVec3::ZERO; 4];
+        let mut behind = false;
+        for (q, p) in view.iter_mut().zip(points) {
             let w = p.as_dvec3() - eye;
-            let q = *to_plane * w;
-            if q.z <= 1e-9 * w.length() {
+            *q = *to_plane * w;
+            behind |= q.z <= 1e-9 * w.length();
+        }
+        let view = &view[..points.len()];
+        let mut corners = [DVec2::ZERO; 5];
+        let (n, cut) = if behind {
+            // Sutherland–Hodgman against depth ≥ cut_depth: a convex polygon stays convex and
+            // gains at most one corner.
+            let (mut n, mut cut) = (0, [DVec2::ZERO; 2]);
+            let mut n_cut = 0;
+            for (k, &a) in view.iter().enumerate() {
+                let b = view[(k + 1) % view.len()];
+                if a.z >= cut_depth {
+                    corners[n] = DVec2::new(a.x / a.z, a.y / a.z);
+                    n += 1;
+                }
+                if (a.z >= cut_depth) != (b.z >= cut_depth) {
+                    let q = a + (b - a) * ((cut_depth - a.z) / (b.z - a.z));
+                    let c = DVec2::new(q.x / cut_depth, q.y / cut_depth);
+                    corners[n] = c;
+                    n += 1;
+                    if n_cut < 2 {
+                        cut[n_cut] = c;
+                    }
+                    n_cut += 1;
+                }
+            }
+            if n < 3 || n_cut != 2 {
                 return None;
             }
-            *c = DVec2::new(q.x / q.z, q.y / q.z);
-        }
-        let n = points.len();
+            (n, Some((cut[0], cut[1])))
+        } else {
+            for (c, q) in corners.iter_mut().zip(view) {
+                *c = DVec2::new(q.x / q.z, q.y / q.z);
+            }
+            (view.len(), None)
+        };
         let twice_area: f64 = (0..n).map(|k| corners[k].perp_dot(corners[(k + 1) % n])).sum();
         if !corners.iter().all(|c| c.is_finite()) || twice_area == 0.0 {
             return None;
@@ -659,7 +712,12 @@ impl Polygon {
         }
         let lo = corners[..n].iter().fold(DVec2::INFINITY, |a, &c| a.min(c));
         let hi = corners[..n].iter().fold(DVec2::NEG_INFINITY, |a, &c| a.max(c));
-        Some(Self { corners, n, lo, hi })
+        Some((Self { corners, n, lo, hi }, cut))
+    }
+
+    /// The mean of its corners: a point inside it.
+    fn centroid(&self) -> DVec2 {
+        self.corners[..self.n].iter().sum::<DVec2>() / self.n as f64
     }
 
     fn edges(&self) -> impl Iterator<Item = (DVec2, DVec2)> + '_ {
@@ -975,7 +1033,7 @@ impl Silhouette {
         // Where the length is not smooth: at the outlines' tops and bottoms, the polygons'
         // corners and where they all cross the pixel's sides (where two edges cross, the
         // recursion finds the kink).
-        let mut cuts = [0.0f64; 2 + 12 * (1 + MAX_HIDING)];
+        let mut cuts = [0.0f64; 2 + 15 * (1 + MAX_HIDING)];
         cuts[..2].copy_from_slice(&[lo.y, hi.y]);
         let mut n = 2;
         let mut cut = |v: f64| {
@@ -1164,7 +1222,7 @@ mod tests {
     /// A polygon of corners `c` (in either order) on the image plane.
     fn polygon(c: &[DVec2]) -> Cover {
         let points: Vec<Vec3A> = c.iter().map(|p| Vec3A::new(p.x as f32, p.y as f32, 1.0)).collect();
-        Cover::Polygon(Polygon::project(&points, DVec3::ZERO, &DMat3::IDENTITY).expect("a polygon in front"))
+        Cover::Polygon(Polygon::project(&points, DVec3::ZERO, &DMat3::IDENTITY, 1e-3).expect("a polygon in front").0)
     }
 
     /// The fraction of [lo, hi] in the light's ellipse and outside its occluders', by the
@@ -1406,6 +1464,65 @@ mod tests {
             listed > 250 && beyond_near > 60 && refused_apart > 300 && meeting > 300,
             "{listed} listed ({beyond_near} reaching back beyond the light's nearest point), {refused_apart} apart behind it, {meeting} meeting it"
         );
+    }
+
+    #[test]
+    fn polygons_reaching_behind_the_eye_cover_exactly_what_they_hide() {
+        // Random lights, and walls (quads) and triangles from behind the eye to beside the
+        // line of sight at 0.3-1.5 of the light's depth: where one is listed, each of 3000 rays
+        // through the light's ellipse box that meets the light is said to be hidden iff it
+        // meets the shape in front of the eye (the part cut off near the eye included).
+        let camera = Camera {
+            position: Vec3A::ZERO,
+            forward: Vec3A::NEG_Z,
+            right: Vec3A::X,
+            up: Vec3A::Y,
+            tan_half_vfov: 0.5,
+            aperture_radius: 0.0,
+            aperture_blades: 0,
+            aperture_rotation: 0.0,
+            focus_distance: 1.0,
+            shutter_open: 0.0,
+            shutter_close: 0.0,
+        };
+        let from_plane = DMat3::from_cols(DVec3::X, DVec3::Y, DVec3::NEG_Z);
+        let to_plane = from_plane.inverse();
+        let mut u = uniforms(29);
+        let (mut listed, mut hidden_rays) = (0, 0);
+        for case in 0..1500 {
+            let lc = DVec3::new(2.0 * u() - 1.0, 2.0 * u() - 1.0, -4.0 - 4.0 * u());
+            let lr = 0.3 + 0.7 * u();
+            let light = Outline::new(&camera, lc.as_vec3a(), lr as f32).expect("in front");
+            let near = lc.length() - lr;
+            // From a point behind the eye (depth -0.2 to -3) to one beside the line of sight.
+            let behind = DVec3::new(u() - 0.5, u() - 0.5, 0.2 + 2.8 * u()) * DVec3::new(3.0, 3.0, 1.0);
+            let ahead = lc * (0.3 + 1.2 * u()) + DVec3::new(u() - 0.5, u() - 0.5, 0.0) * 2.0 * lr;
+            let side = DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 3.0;
+            let p: Vec<DVec3> = if case % 2 == 0 {
+                vec![behind, ahead, ahead + side, behind + side]
+            } else {
+                vec![behind, ahead, ahead + side]
+            };
+            let pts: Vec<Vec3A> = p.iter().map(|q| q.as_vec3a()).collect();
+            let p: Vec<DVec3> = pts.iter().map(|q| q.as_dvec3()).collect();
+            let Some(cover) = polygon_cover(&pts, DVec3::ZERO, near, (&to_plane, &from_plane), &light, (lc, lr)) else {
+                continue;
+            };
+            listed += 1;
+            for _ in 0..3000 {
+                let w = light.center + light.half * DVec2::new(2.0 * u() - 1.0, 2.0 * u() - 1.0);
+                let d = from_plane * DVec3::new(w.x, w.y, 1.0);
+                if light.entry(d).is_none() {
+                    continue;
+                }
+                let meets = triangle_hit(d, p[0], p[1], p[2])
+                    .or_else(|| (p.len() == 4).then(|| triangle_hit(d, p[0], p[2], p[3])).flatten())
+                    .is_some_and(|t| t > 0.0);
+                hidden_rays += usize::from(meets);
+                assert_eq!(cover.meets(d.as_vec3a(), &to_plane), meets, "case {case}: ray {d}");
+            }
+        }
+        assert!(listed > 500 && hidden_rays > 300_000, "{listed} listed, {hidden_rays} hidden rays");
     }
 
     #[test]
