@@ -1358,12 +1358,9 @@ mod tests {
         (u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t > 0.0).then_some(t)
     }
 
-    #[test]
-    fn listed_occluders_hide_the_light_wherever_both_are_seen() {
-        // Random lights, and triangles, quads and spheres about the lines of sight to them at
-        // depths from in front to behind: a shape apart from the light is listed iff rays
-        // meeting both meet it first, which 3000 rays per case check; a shape meeting the light
-        // is not.
+    /// A pinhole at the origin looking down −z, and its maps from world directions to the image
+    /// plane and back.
+    fn eye_at_origin() -> (Camera, DMat3, DMat3) {
         let camera = Camera {
             position: Vec3A::ZERO,
             forward: Vec3A::NEG_Z,
@@ -1378,7 +1375,16 @@ mod tests {
             shutter_close: 0.0,
         };
         let from_plane = DMat3::from_cols(DVec3::X, DVec3::Y, DVec3::NEG_Z);
-        let to_plane = from_plane.inverse();
+        (camera, from_plane.inverse(), from_plane)
+    }
+
+    #[test]
+    fn listed_occluders_hide_the_light_wherever_both_are_seen() {
+        // Random lights, and triangles, quads and spheres about the lines of sight to them at
+        // depths from in front to behind: a shape apart from the light is listed iff rays
+        // meeting both meet it first, which 3000 rays per case check; a shape meeting the light
+        // is not.
+        let (camera, to_plane, from_plane) = eye_at_origin();
         let mut u = uniforms(17);
         let (mut listed, mut beyond_near, mut refused_apart, mut meeting) = (0, 0, 0, 0);
         for case in 0..1500 {
@@ -1472,21 +1478,7 @@ mod tests {
         // line of sight at 0.3-1.5 of the light's depth: where one is listed, each of 3000 rays
         // through the light's ellipse box that meets the light is said to be hidden iff it
         // meets the shape in front of the eye (the part cut off near the eye included).
-        let camera = Camera {
-            position: Vec3A::ZERO,
-            forward: Vec3A::NEG_Z,
-            right: Vec3A::X,
-            up: Vec3A::Y,
-            tan_half_vfov: 0.5,
-            aperture_radius: 0.0,
-            aperture_blades: 0,
-            aperture_rotation: 0.0,
-            focus_distance: 1.0,
-            shutter_open: 0.0,
-            shutter_close: 0.0,
-        };
-        let from_plane = DMat3::from_cols(DVec3::X, DVec3::Y, DVec3::NEG_Z);
-        let to_plane = from_plane.inverse();
+        let (camera, to_plane, from_plane) = eye_at_origin();
         let mut u = uniforms(29);
         let (mut listed, mut hidden_rays) = (0, 0);
         for case in 0..1500 {
