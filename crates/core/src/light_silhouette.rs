@@ -20,14 +20,14 @@
 //! whose outlines are ellipses, and triangles and quads, which project to convex polygons,
 //! that lie wholly nearer the eye than the light or apart from it and in front of it: see
 //! [`polygon_cover`]; a wall or floor running past the eye is cut just in front of it), c
-//! leaves out what they hide: c(x) = L·[x meets the light and none of
-//! them], whose integral over a pixel (the light's ellipse less their covers) is the integral
-//! over v of the length of that set along the line (`Silhouette::visible_fraction`,
-//! Gauss–Legendre between the places the length is not smooth). A light's occluders are
-//! binned in a grid over its ellipse, so that a mesh in front of it costs a pixel only its
-//! triangles there. Other occluders (planes, placed meshes, moving shapes, shapes that meet
-//! the light, spheres reaching behind the eye) keep their edges' noise, f − c jumping there by as much
-//! as f did; a sample can be negative.
+//! leaves out what they hide: c(x) = L·[x meets the light and none of them], whose integral
+//! over a pixel (the light's ellipse less their covers) is the integral over v of the length
+//! of that set along the line (`Silhouette::visible_fraction`, Gauss–Legendre between the
+//! places the length is not smooth). A light's occluders are binned in a grid over its
+//! ellipse, so that a mesh in front of it costs a pixel only its triangles there. Other
+//! occluders (planes, placed meshes, moving shapes, shapes that meet the light, spheres
+//! reaching behind the eye) keep their edges' noise, f − c jumping there by as much as f did;
+//! a sample can be negative.
 //!
 //! Where an unlisted occluder hides the outline itself, f is smooth across it and c is not:
 //! the variate would add the noise it removes elsewhere. So a pixel takes a light's variate
