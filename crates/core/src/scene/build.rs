@@ -125,21 +125,18 @@ pub struct Scene {
 impl Scene {
     /// Samples per sphere light at the first diffuse vertex of a camera path when the scene
     /// does not say, for `integrator`: splitting pays where a shadow ray costs much less than
-    /// a camera sample and direct light makes most of the noise. 4 when the geometry is a
-    /// handful of primitives, a small mesh among them, tested in a flat loop (a shadow ray
-    /// there costs about a fifth of a camera sample), 2 with a BVH (larger meshes: a shadow ray
-    /// costs nearly as much as the camera ray), halved with three or more sphere lights; 1
-    /// without sphere lights (point lights are exact with one) and for the path tracer, whose
-    /// noise is mostly indirect light.
-    /// Measured in `docs/benchmarks.md` §2a.
+    /// a camera sample and direct light makes most of the noise. 4, with a flat loop or a BVH
+    /// (under a BVH too a shadow ray costs well below a camera sample: on 5120-triangle meshes
+    /// four beat two by 11-46 % in time to 1 %), halved with three or more sphere lights; 1 without sphere lights (point lights are exact with one) and for the path
+    /// tracer, whose noise is mostly indirect light.
+    /// Measured in `docs/benchmarks.md` §2a and, for meshes under a BVH, §2n.
     #[must_use]
     pub fn auto_light_samples(&self, integrator: IntegratorKind) -> u32 {
         let spheres = self.lights.iter().filter(|l| !l.is_delta()).count();
         if spheres == 0 || integrator == IntegratorKind::Path {
             return 1;
         }
-        let k = if self.accel.is_flat() { 4 } else { 2 };
-        if spheres >= 3 { (k / 2).max(1) } else { k }
+        if spheres >= 3 { 2 } else { 4 }
     }
 
     /// Material `m` where `ray` hit `hit`: the material itself, or for textured materials a
