@@ -86,9 +86,8 @@ pub struct RenderArgs {
     pub max_depth: Option<u32>,
     /// Samples of each area light at the first diffuse hit of every camera ray (shadow-ray
     /// splitting; default: the scene's `render.light_samples`, else for the distributed
-    /// integrator 4 for a few primitives (small meshes included), 2 with larger meshes, halved
-    /// with three or more area lights, lowered to 1 in a uniform render where a pilot of every
-    /// 16th pixel finds that the extra shadow rays remove next to none of the noise; 1 without
+    /// integrator 4 per sphere light, 2 with three or more sphere lights, lowered to 1 in a
+    /// uniform render where a pilot of every 16th pixel finds that the extra shadow rays remove next to none of the noise; 1 without
     /// area lights and for the path tracer; the photon integrator keeps the rule).
     #[arg(long)]
     pub light_samples: Option<u32>,
