@@ -87,8 +87,9 @@ pub struct RenderArgs {
     /// Samples of each area light at the first diffuse hit of every camera ray (shadow-ray
     /// splitting; default: the scene's `render.light_samples`, else for the distributed
     /// integrator 4 per sphere light, 2 with three or more sphere lights, lowered to 1 in a
-    /// uniform render where a pilot of every 16th pixel finds that the extra shadow rays remove next to none of the noise; 1 without
-    /// area lights and for the path tracer; the photon integrator keeps the rule).
+    /// uniform render where a pilot of every 16th pixel finds that the extra shadow rays remove
+    /// next to none of the noise; 1 without area lights and for the path tracer; the photon
+    /// integrator keeps the rule).
     #[arg(long)]
     pub light_samples: Option<u32>,
     /// Path tracer: caustic connections, extra rays from diffuse hits towards mirror and glass
