@@ -127,8 +127,9 @@ impl Scene {
     /// does not say, for `integrator`: splitting pays where a shadow ray costs much less than
     /// a camera sample and direct light makes most of the noise. 4, with a flat loop or a BVH
     /// (under a BVH too a shadow ray costs well below a camera sample: on 5120-triangle meshes
-    /// four beat two by 11-46 % in time to 1 %), halved with three or more sphere lights; 1 without sphere lights (point lights are exact with one) and for the path
-    /// tracer, whose noise is mostly indirect light.
+    /// four beat two by 11-46 % in time to 1 %), halved with three or more sphere lights; 1
+    /// without sphere lights (point lights are exact with one) and for the path tracer, whose
+    /// noise is mostly indirect light.
     /// Measured in `docs/benchmarks.md` §2a and, for meshes under a BVH, §2n.
     #[must_use]
     pub fn auto_light_samples(&self, integrator: IntegratorKind) -> u32 {
